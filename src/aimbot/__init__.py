@@ -1,0 +1,68 @@
+"""AimBot: shooting lines and scope reticles drawn onto robot camera images.
+
+See ``docs/conventions.md`` for axes, pixel, quaternion and depth conventions.
+"""
+
+from aimbot.camera import Camera, intrinsics_from_fov
+from aimbot.depth import metric_depth
+from aimbot.draw import draw_circle, draw_disc, draw_line
+from aimbot.end_effector import EndEffector
+from aimbot.errors import InputError
+from aimbot.geometry import (
+    axis_angle_to_matrix,
+    euler_to_matrix,
+    invert_rigid,
+    matrix_to_quat,
+    quat_to_matrix,
+    rigid_transform,
+)
+from aimbot.render import (
+    Augmented,
+    View,
+    augment,
+    render_batch,
+    reticle,
+    reticle_inplace,
+    shooting_line,
+    shooting_line_inplace,
+)
+from aimbot.style import DEFAULT_STYLE, PRESETS, Color, GraspSense, Jitter, Style
+from aimbot.trace import Trace, TraceBatch, TraceConfig, trace, trace_batch
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "DEFAULT_STYLE",
+    "PRESETS",
+    "Augmented",
+    "Camera",
+    "Color",
+    "EndEffector",
+    "GraspSense",
+    "InputError",
+    "Jitter",
+    "Style",
+    "Trace",
+    "TraceBatch",
+    "TraceConfig",
+    "View",
+    "augment",
+    "axis_angle_to_matrix",
+    "draw_circle",
+    "draw_disc",
+    "draw_line",
+    "euler_to_matrix",
+    "intrinsics_from_fov",
+    "invert_rigid",
+    "matrix_to_quat",
+    "metric_depth",
+    "quat_to_matrix",
+    "render_batch",
+    "reticle",
+    "reticle_inplace",
+    "rigid_transform",
+    "shooting_line",
+    "shooting_line_inplace",
+    "trace",
+    "trace_batch",
+]

@@ -1,0 +1,256 @@
+"""Rotations, rigid transforms and pinhole projection.
+
+All functions are vectorised over leading axes ``*`` and never modify their inputs.
+Conventions are those of ``docs/conventions.md``; each function repeats the ones it uses.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from aimbot.errors import fail
+
+QuatOrder = Literal["xyzw", "wxyz"]
+QUAT_ORDERS: tuple[str, ...] = ("xyzw", "wxyz")
+RIGID_TOLERANCE = 1e-4
+
+FloatArray = NDArray[np.float64]
+
+
+def as_float_array(value: ArrayLike, name: str, shape_tail: tuple[int, ...]) -> FloatArray:
+    """Convert ``value`` to a finite float64 array whose trailing axes are ``shape_tail``.
+
+    Args:
+        value: anything ``np.asarray`` accepts.
+        name: argument name used in the error message.
+        shape_tail: required trailing shape, e.g. ``(4, 4)``; leading axes are free.
+
+    Raises:
+        InputError: wrong trailing shape, non-numeric dtype or non-finite entries.
+    """
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise fail(name, f"cannot be read as numbers ({error})", "pass a numeric array") from None
+    if array.ndim < len(shape_tail) or array.shape[array.ndim - len(shape_tail) :] != shape_tail:
+        wanted = "(*, " + ", ".join(map(str, shape_tail)) + ")"
+        raise fail(name, f"has shape {array.shape}", f"pass an array of shape {wanted}")
+    if not np.all(np.isfinite(array)):
+        raise fail(name, "contains NaN or infinity", "pass finite values")
+    return array
+
+
+def normalize_quat(quat: ArrayLike, order: str = "xyzw", name: str = "quat") -> FloatArray:
+    """Return unit quaternions in ``xyzw`` order.
+
+    Convention:
+        ``order`` is ``"xyzw"`` (robosuite, SciPy, ROS) or ``"wxyz"`` (MuJoCo); the result is always
+        ``xyzw`` with unit norm.
+
+    Args:
+        quat: ``(*, 4)`` quaternions in ``order``.
+
+    Raises:
+        InputError: unknown order, wrong shape, non-finite or zero-norm quaternion.
+    """
+    if order not in QUAT_ORDERS:
+        raise fail("quat_order", f"is {order!r}", 'use "xyzw" (robosuite, SciPy) or "wxyz" (MuJoCo)')
+    q = as_float_array(quat, name, (4,))
+    if order == "wxyz":
+        q = q[..., [1, 2, 3, 0]]
+    norm = np.linalg.norm(q, axis=-1, keepdims=True)
+    if np.any(norm < 1e-12):
+        raise fail(name, "has zero norm", "pass a valid rotation quaternion")
+    return q / norm
+
+
+def quat_to_matrix(quat: ArrayLike, order: str = "xyzw") -> FloatArray:
+    """Rotation matrices ``(*, 3, 3)`` from quaternions ``(*, 4)``.
+
+    Convention:
+        ``order`` names the component order, ``"xyzw"`` or ``"wxyz"``; quaternions are normalised.
+        The matrix rotates column vectors: ``p_world = R @ p_ee`` for ``R`` of ``world_from_ee``.
+    """
+    x, y, z, w = np.moveaxis(normalize_quat(quat, order), -1, 0)
+    matrix = np.stack(
+        [
+            1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
+            2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
+            2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y),
+        ],
+        axis=-1,
+    )  # fmt: skip
+    return matrix.reshape(*matrix.shape[:-1], 3, 3)
+
+
+def matrix_to_quat(rotation: ArrayLike, order: str = "xyzw") -> FloatArray:
+    """Quaternions ``(*, 4)`` from rotation matrices ``(*, 3, 3)``, with ``w >= 0``.
+
+    Convention:
+        ``order`` is the component order of the result, ``"xyzw"`` or ``"wxyz"``.
+    """
+    if order not in QUAT_ORDERS:
+        raise fail("order", f"is {order!r}", 'use "xyzw" or "wxyz"')
+    m = as_float_array(rotation, "rotation", (3, 3))
+    # Shepperd's method: pick the largest of four candidate denominators for numerical stability.
+    trace = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
+    candidates = np.stack([trace, m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]], axis=-1)
+    best = np.argmax(candidates, axis=-1)
+    largest = np.take_along_axis(candidates, best[..., None], -1)[..., 0]
+    s = np.sqrt(np.maximum(1.0 + 2.0 * largest - trace, 1e-300))
+    r = m
+    w = np.empty(m.shape[:-2])
+    x = np.empty_like(w)
+    y = np.empty_like(w)
+    z = np.empty_like(w)
+    sel = best == 0
+    w[sel] = s[sel] / 2
+    x[sel] = (r[sel, 2, 1] - r[sel, 1, 2]) / (2 * s[sel])
+    y[sel] = (r[sel, 0, 2] - r[sel, 2, 0]) / (2 * s[sel])
+    z[sel] = (r[sel, 1, 0] - r[sel, 0, 1]) / (2 * s[sel])
+    sel = best == 1
+    x[sel] = s[sel] / 2
+    w[sel] = (r[sel, 2, 1] - r[sel, 1, 2]) / (2 * s[sel])
+    y[sel] = (r[sel, 0, 1] + r[sel, 1, 0]) / (2 * s[sel])
+    z[sel] = (r[sel, 0, 2] + r[sel, 2, 0]) / (2 * s[sel])
+    sel = best == 2
+    y[sel] = s[sel] / 2
+    w[sel] = (r[sel, 0, 2] - r[sel, 2, 0]) / (2 * s[sel])
+    x[sel] = (r[sel, 0, 1] + r[sel, 1, 0]) / (2 * s[sel])
+    z[sel] = (r[sel, 1, 2] + r[sel, 2, 1]) / (2 * s[sel])
+    sel = best == 3
+    z[sel] = s[sel] / 2
+    w[sel] = (r[sel, 1, 0] - r[sel, 0, 1]) / (2 * s[sel])
+    x[sel] = (r[sel, 0, 2] + r[sel, 2, 0]) / (2 * s[sel])
+    y[sel] = (r[sel, 1, 2] + r[sel, 2, 1]) / (2 * s[sel])
+    q = np.stack([x, y, z, w], axis=-1)
+    q *= np.where(q[..., 3:] < 0, -1.0, 1.0)
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    return q if order == "xyzw" else q[..., [3, 0, 1, 2]]
+
+
+def _elementary(axis: str, angle: FloatArray) -> FloatArray:
+    c, s = np.cos(angle), np.sin(angle)
+    one, zero = np.ones_like(angle), np.zeros_like(angle)
+    rows = {
+        "x": [one, zero, zero, zero, c, -s, zero, s, c],
+        "y": [c, zero, s, zero, one, zero, -s, zero, c],
+        "z": [c, -s, zero, s, c, zero, zero, zero, one],
+    }[axis]
+    return np.stack(rows, axis=-1).reshape(*angle.shape, 3, 3)
+
+
+def euler_to_matrix(angles: ArrayLike, axes: str = "xyz", degrees: bool = False) -> FloatArray:
+    """Rotation matrices ``(*, 3, 3)`` from Euler angles ``(*, 3)``.
+
+    Convention:
+        SciPy's naming: lower-case ``axes`` (``"xyz"``) are extrinsic rotations about the fixed axes,
+        applied in the order given; upper-case (``"XYZ"``) are intrinsic rotations about the moving
+        axes. Angles in radians unless ``degrees=True``. DROID stores ``world_from_cam`` as extrinsic
+        ``"xyz"``.
+    """
+    if len(axes) != 3 or not (axes.islower() or axes.isupper()) or set(axes.lower()) - set("xyz"):
+        raise fail("axes", f"is {axes!r}", 'use three of x/y/z, lower-case extrinsic ("xyz") or '
+                   'upper-case intrinsic ("XYZ")')  # fmt: skip
+    a = as_float_array(angles, "angles", (3,))
+    if degrees:
+        a = np.deg2rad(a)
+    mats = [_elementary(axis, a[..., i]) for i, axis in enumerate(axes.lower())]
+    if axes.islower():  # extrinsic: first rotation is applied first, so it is rightmost
+        return mats[2] @ mats[1] @ mats[0]
+    return mats[0] @ mats[1] @ mats[2]
+
+
+def axis_angle_to_matrix(rotvec: ArrayLike) -> FloatArray:
+    """Rotation matrices ``(*, 3, 3)`` from axis-angle vectors ``(*, 3)`` (Rodrigues' formula).
+
+    Convention:
+        The vector's direction is the rotation axis, its norm the angle in radians (right-handed).
+    """
+    r = as_float_array(rotvec, "rotvec", (3,))
+    angle = np.linalg.norm(r, axis=-1)
+    safe = np.where(angle < 1e-12, 1.0, angle)
+    k = r / safe[..., None]
+    kx, ky, kz = np.moveaxis(k, -1, 0)
+    zero = np.zeros_like(kx)
+    cross = np.stack([zero, -kz, ky, kz, zero, -kx, -ky, kx, zero], axis=-1).reshape(*kx.shape, 3, 3)
+    s = np.sin(angle)[..., None, None]
+    c = np.cos(angle)[..., None, None]
+    return np.eye(3) + s * cross + (1 - c) * (cross @ cross)
+
+
+def rigid_transform(rotation: ArrayLike, translation: ArrayLike) -> FloatArray:
+    """Stack rotations ``(*, 3, 3)`` and translations ``(*, 3)`` into ``(*, 4, 4)`` transforms.
+
+    Convention:
+        ``T @ [p, 1] = R @ p + t``: the transform maps source-frame points to the destination frame.
+    """
+    r = as_float_array(rotation, "rotation", (3, 3))
+    t = as_float_array(translation, "translation", (3,))
+    batch = np.broadcast_shapes(r.shape[:-2], t.shape[:-1])
+    out = np.zeros(batch + (4, 4))
+    out[..., :3, :3] = r
+    out[..., :3, 3] = t
+    out[..., 3, 3] = 1.0
+    return out
+
+
+def check_rigid(transform: ArrayLike, name: str) -> FloatArray:
+    """Validate ``(*, 4, 4)`` rigid transforms (orthonormal rotation, det +1, last row 0 0 0 1).
+
+    Raises:
+        InputError: naming ``name`` when the matrix is not a rigid transform (e.g. a projection
+        matrix, a scaled matrix or a transposed one).
+    """
+    t = as_float_array(transform, name, (4, 4))
+    r = t[..., :3, :3]
+    should_be_identity = np.swapaxes(r, -1, -2) @ r
+    if np.any(np.abs(should_be_identity - np.eye(3)) > RIGID_TOLERANCE) or np.any(np.linalg.det(r) < 0):
+        raise fail(name, "is not a rigid transform (its 3x3 block is not a rotation)",
+                   "pass a 4x4 [R t; 0 0 0 1] with orthonormal R, det(R)=+1, translation in metres")  # fmt: skip
+    if np.any(np.abs(t[..., 3, :] - np.array([0.0, 0.0, 0.0, 1.0])) > RIGID_TOLERANCE):
+        raise fail(name, "has a last row other than [0, 0, 0, 1]", "pass a rigid 4x4 transform")
+    return t
+
+
+def invert_rigid(transform: ArrayLike) -> FloatArray:
+    """Invert rigid transforms ``(*, 4, 4)``: ``world_from_cam = invert_rigid(cam_from_world)``."""
+    t = as_float_array(transform, "transform", (4, 4))
+    r_t = np.swapaxes(t[..., :3, :3], -1, -2)
+    out = np.zeros_like(t)
+    out[..., :3, :3] = r_t
+    out[..., :3, 3] = -(r_t @ t[..., :3, 3:4])[..., 0]
+    out[..., 3, 3] = 1.0
+    return out
+
+
+def transform_points(transform: ArrayLike, points: ArrayLike) -> FloatArray:
+    """Apply ``(*, 4, 4)`` transforms to points ``(*, N, 3)``: ``dst = R @ src + t``."""
+    t = np.asarray(transform, dtype=np.float64)
+    p = np.asarray(points, dtype=np.float64)
+    return p @ np.swapaxes(t[..., :3, :3], -1, -2) + t[..., None, :3, 3]
+
+
+def project_points(K: ArrayLike, points_cam: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Pinhole projection of camera-frame points ``(*, N, 3)`` to pixels.
+
+    Convention:
+        OpenCV camera axes (x right, y down, z forward); ``u = fx x / z + cx``,
+        ``v = fy y / z + cy`` (skew ``K[0, 1]`` honoured); pixel centres at integer coordinates.
+        Points with ``z <= 0`` (behind the camera) get ``uv = NaN``.
+
+    Returns:
+        ``uv`` ``(*, N, 2)`` in pixels and ``z`` ``(*, N)`` depth along the optical axis in metres.
+    """
+    k = np.asarray(K, dtype=np.float64)
+    p = np.asarray(points_cam, dtype=np.float64)
+    z = p[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_over_z = np.where(z > 0, p[..., 0] / z, np.nan)
+        y_over_z = np.where(z > 0, p[..., 1] / z, np.nan)
+    u = k[..., 0, 0, None] * x_over_z + k[..., 0, 1, None] * y_over_z + k[..., 0, 2, None]
+    v = k[..., 1, 1, None] * y_over_z + k[..., 1, 2, None]
+    return np.stack([u, v], axis=-1), z

@@ -1,0 +1,492 @@
+"""Drawing the cues: shooting lines on fixed views, reticles on wrist views (RenderOnFixedCamera and
+RenderOnWristCamera of the paper's Appendix A.1), for one view, several views of a frame, or a batch."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from functools import lru_cache
+from typing import Literal, NamedTuple
+
+import numba
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from aimbot.camera import Camera
+from aimbot.depth import depth_view
+from aimbot.draw import blend_ring, blend_segment
+from aimbot.end_effector import EndEffector
+from aimbot.errors import InputError, fail
+from aimbot.geometry import axis_angle_to_matrix
+from aimbot.style import DEFAULT_STYLE, Style
+from aimbot.trace import (
+    Trace,
+    _project,
+    camera_arrays,
+    check_depth_size,
+    march_ray,
+    pointing_directions,
+)
+
+ViewKind = Literal["fixed", "wrist"]
+LINE, RETICLE = 0, 1
+Image = NDArray[np.uint8]
+
+
+class _March(NamedTuple):
+    step: float
+    tolerance: int
+    epsilon: float
+    slack: float
+    holes_block: bool
+
+
+class _Shape(NamedTuple):
+    line_half_width: float
+    dot_radius: float
+    reticle_half_width: float
+    center_radius: float
+    min_length: float
+    max_length: float
+    max_distance: float
+    fixed_length: float  # <= 0: length adapts to the surface distance
+    bullseye: bool
+    rotate_with_roll: bool
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _ray_uv(k, rot, trans, origin, direction, distance):  # type: ignore[no-untyped-def]
+    point = origin + distance * direction
+    u, v, _ = _project(k, rot, trans, point)
+    return u, v
+
+
+@numba.njit(cache=True, nogil=True)
+def _draw_line_cue(image, k, rot, trans, origin, direction, step, visible, count, su, sv, closed,
+                   line_color, dot_color, shape):  # type: ignore[no-untyped-def]  # fmt: skip
+    """Green line over the longest visible span (open) or purple through every span (closed), then the dot.
+
+    Point -1 is the end-effector origin (visible: the caller checked), point i lies (i + 1) * step along.
+    """
+    best_first, best_last = -1, -1
+    run_first = -1
+    in_run = True
+    for i in range(count + 1):
+        visible_i = visible[i] if i < count else False
+        if visible_i and not in_run:
+            run_first = i
+            in_run = True
+        elif not visible_i and in_run:
+            run_last = i - 1
+            in_run = False
+            if closed:
+                _draw_span(image, k, rot, trans, origin, direction, step, run_first, run_last, su, sv,
+                           line_color, shape.line_half_width)  # fmt: skip
+            elif run_last - run_first > best_last - best_first:
+                best_first, best_last = run_first, run_last
+    if not closed:
+        _draw_span(image, k, rot, trans, origin, direction, step, best_first, best_last, su, sv,
+                   line_color, shape.line_half_width)  # fmt: skip
+    blend_segment(image, su, sv, su, sv, shape.dot_radius, dot_color, 1.0)
+
+
+@numba.njit(cache=True, nogil=True)
+def _draw_span(image, k, rot, trans, origin, direction, step, first, last, su, sv, color,
+               half_width):  # type: ignore[no-untyped-def]  # fmt: skip
+    if first == -1:
+        u0, v0 = su, sv
+    else:
+        u0, v0 = _ray_uv(k, rot, trans, origin, direction, (first + 1) * step)
+    if last == -1:
+        u1, v1 = su, sv
+    else:
+        u1, v1 = _ray_uv(k, rot, trans, origin, direction, (last + 1) * step)
+    blend_segment(image, u0, v0, u1, v1, half_width, color, 1.0)
+
+
+@numba.njit(cache=True, nogil=True)
+def _draw_reticle_cue(image, k, rot, trans, origin, direction, x_axis, step, last_visible, su, sv,
+                      arm_color, center_color, shape):  # type: ignore[no-untyped-def]  # fmt: skip
+    """Crosshair (or bullseye) at the last visible ray point, arms longer the nearer the surface."""
+    if last_visible >= 0:
+        distance = (last_visible + 1) * step
+        cu, cv = _ray_uv(k, rot, trans, origin, direction, distance)
+    else:
+        distance = np.inf
+        cu, cv = su, sv
+    if shape.fixed_length > 0.0:
+        length = shape.fixed_length
+    else:
+        scaling = max((shape.max_distance - distance) / shape.max_distance, 0.0)
+        length = shape.min_length + scaling * (shape.max_length - shape.min_length)
+    angle = 0.0
+    if shape.rotate_with_roll:
+        centre = origin + (0.0 if last_visible < 0 else distance) * direction
+        tip_u, tip_v = _ray_uv(k, rot, trans, centre, x_axis, 0.01)
+        if np.isfinite(tip_u) and np.isfinite(tip_v) and (tip_u != cu or tip_v != cv):
+            angle = np.arctan2(tip_v - cv, tip_u - cu)
+    if shape.bullseye:
+        blend_ring(image, cu, cv, length, shape.reticle_half_width, arm_color, 1.0)
+        blend_ring(image, cu, cv, length / 2, shape.reticle_half_width, arm_color, 1.0)
+    else:
+        du, dv = length * np.cos(angle), length * np.sin(angle)
+        blend_segment(image, cu - du, cv - dv, cu + du, cv + dv, shape.reticle_half_width, arm_color, 1.0)
+        blend_segment(image, cu + dv, cv - du, cu - dv, cv + du, shape.reticle_half_width, arm_color, 1.0)
+    blend_segment(image, cu, cv, cu, cv, shape.center_radius, center_color, 1.0)
+
+
+@numba.njit(cache=True, nogil=True)
+def _cue_frame(kind, image, depth, scale, k, rot, trans, origin, direction, x_axis, march, shape,
+               closed, primary, secondary, visible, start):  # type: ignore[no-untyped-def]  # fmt: skip
+    """March one ray and, if the end-effector origin is visible, draw the cue; returns the march result."""
+    count, last, start_visible = march_ray(depth, scale, k, rot, trans, origin, direction, march.step,
+                                           march.tolerance, march.epsilon, march.slack,
+                                           march.holes_block, visible, start)  # fmt: skip
+    if start_visible:
+        if kind == 0:
+            _draw_line_cue(image, k, rot, trans, origin, direction, march.step, visible, count,
+                           start[0], start[1], closed, primary, secondary, shape)  # fmt: skip
+        else:
+            _draw_reticle_cue(image, k, rot, trans, origin, direction, x_axis, march.step, last,
+                              start[0], start[1], primary, secondary, shape)  # fmt: skip
+    return count, last, start_visible
+
+
+@numba.njit(cache=True, nogil=True)
+def _cue_frames(kind, images, depth, scale, k, rot, trans, origins, directions, x_axes, march, shape,
+                closed, primary, secondary, visible, start, counts, last, start_visible):  # type: ignore[no-untyped-def]  # fmt: skip
+    moving = rot.shape[0] > 1
+    for f in range(images.shape[0]):
+        c = f if moving else 0
+        counts[f], last[f], start_visible[f] = _cue_frame(
+            kind, images[f], depth[f], scale, k, rot[c], trans[c], origins[f], directions[f], x_axes[f],
+            march, shape, closed[f], primary[f], secondary[f], visible[f], start[f],
+        )  # fmt: skip
+
+
+@lru_cache(maxsize=256)
+def _kernel_settings(style: Style, height: int, width: int) -> tuple[_March, _Shape]:
+    s = style.scale_for(height, width)
+    t = style.trace
+    march = _March(t.step_m, t.tolerance, t.depth_epsilon_m, t.ee_occlusion_slack_m, t.holes == "block")
+    shape = _Shape(
+        line_half_width=style.line_width_px * s / 2,
+        dot_radius=style.dot_radius_px * s,
+        reticle_half_width=style.reticle_width_px * s / 2,
+        center_radius=style.reticle_center_radius_px * s,
+        min_length=style.reticle_min_length_px * s,
+        max_length=style.reticle_max_length_px * s,
+        max_distance=style.max_surface_distance_m,
+        fixed_length=-1.0 if style.fixed_length_px is None else style.fixed_length_px * s,
+        bullseye=style.reticle_shape == "bullseye",
+        rotate_with_roll=style.rotate_with_roll,
+    )
+    return march, shape
+
+
+def _palette(style: Style, ee: EndEffector, kind: ViewKind) -> tuple[np.ndarray, np.ndarray]:
+    """Per-frame primary / secondary colours ``(F, 3)``: line and dot, or reticle arms and centre."""
+    is_open = np.atleast_1d(ee.is_open)
+    dot = np.where(is_open[:, None], style.dot_open.as_rgb(), style.dot_closed.as_rgb())
+    if kind == "fixed":
+        primary = np.where(is_open[:, None], style.line_open.as_rgb(), style.line_closed.as_rgb())
+    else:
+        primary = np.broadcast_to(np.array(style.reticle_color.as_rgb()), dot.shape)
+        if style.grasp is not None:
+            primary = np.where(grasped(ee, style)[:, None], style.grasp.color.as_rgb(), primary)
+    return np.ascontiguousarray(primary, dtype=np.float64), np.ascontiguousarray(dot, dtype=np.float64)
+
+
+def grasped(ee: EndEffector, style: Style) -> NDArray[np.bool_]:
+    """``(F,)`` (or ``(1,)``) whether an object is held, by the rule of :class:`aimbot.GraspSense`."""
+    if style.grasp is None:
+        return np.zeros(ee.num_frames or 1, dtype=bool)
+    if ee.gripper_width_m is None:
+        raise fail("ee.gripper_width_m", "is None but the style senses grasps",
+                   "pass the finger opening in metres (robosuite: sum of robot0_gripper_qpos magnitudes)")  # fmt: skip
+    width = np.atleast_1d(np.asarray(ee.gripper_width_m, dtype=float))
+    return ~np.atleast_1d(ee.is_open) & (width > style.grasp.min_width_m)
+
+
+def jittered(ee: EndEffector, style: Style) -> EndEffector:
+    """The end-effector misaligned by ``style.jitter`` (itself when the style has none).
+
+    The noise is drawn from a generator seeded by the jitter seed and the pose bytes, so one frame
+    is always perturbed the same way and all its cameras see the same misaligned pose.
+    """
+    if style.jitter is None:
+        return ee
+    j = style.jitter
+    positions = np.atleast_2d(ee.position)
+    rotations = ee.rotation.reshape(-1, 3, 3)
+    new_positions = np.empty_like(positions)
+    new_rotations = np.empty_like(rotations)
+    for f in range(len(positions)):
+        key = np.frombuffer(positions[f].tobytes() + rotations[f].tobytes(), dtype=np.uint32)
+        rng = np.random.default_rng([j.seed, *key.tolist()])
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        angle = math.radians(j.rotation_std_deg) * rng.normal()
+        new_positions[f] = positions[f] + rng.normal(scale=j.position_std_m, size=3)
+        new_rotations[f] = axis_angle_to_matrix(axis * angle) @ rotations[f]
+    shape = ee.position.shape
+    return EndEffector.from_rotation_matrix(
+        new_positions.reshape(shape), new_rotations.reshape(shape[:-1] + (3, 3)), ee.is_open, ee.gripper_width_m
+    )
+
+
+def check_rgb(rgb: ArrayLike, name: str = "rgb", batched: bool = False) -> Image:
+    """Validate an RGB image ``(H, W, 3)`` uint8 (``(F, H, W, 3)`` when ``batched``); returns it, no copy."""
+    image = np.asarray(rgb)
+    want = 4 if batched else 3
+    if image.ndim != want or image.shape[-1] != 3:
+        shape = "(F, H, W, 3)" if batched else "(H, W, 3)"
+        raise fail(name, f"has shape {image.shape}", f"pass RGB of shape {shape}")
+    if image.dtype != np.uint8:
+        raise fail(name, f"has dtype {image.dtype}", "pass uint8 RGB (use (x * 255).round().astype(np.uint8) for [0, 1] floats)")
+    return image
+
+
+def _render(
+    kind: ViewKind,
+    images: Image,
+    depth: ArrayLike,
+    camera: Camera,
+    ee: EndEffector,
+    style: Style,
+    depth_scale: float | None,
+    batched: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Draw the cues into ``images`` ``(F, H, W, 3)`` in place; returns the march results."""
+    depth_array, scale = depth_view(depth, depth_scale, batched=batched)
+    if not batched:
+        depth_array = depth_array[None]
+    check_depth_size(depth_array, camera)
+    frames, height, width = images.shape[:3]
+    if depth_array.shape[0] != frames:
+        raise fail("depth", f"holds {depth_array.shape[0]} frames for {frames} images", "pass one depth per image")
+    if (height, width) != (camera.height, camera.width):
+        raise fail("rgb", f"is {width}x{height} (WxH) but the camera images {camera.width}x{camera.height}",
+                   "pass the image the camera took, or use camera.resized(w, h)")  # fmt: skip
+    if (ee.num_frames or 1) != frames or (batched and ee.num_frames is None):
+        raise fail("ee", f"holds {ee.num_frames} frames for {frames} images", "pass one pose per image")
+    if camera.num_frames not in (None, frames):
+        raise fail("camera", f"has {camera.num_frames} poses for {frames} frames", "pass one pose or one per frame")
+    if not images.flags.writeable:
+        raise fail("rgb", "is read-only", "pass a writable array to the in-place variant (or use the copying one)")
+    ee = jittered(ee, style)
+    march, shape = _kernel_settings(style, height, width)
+    k, rot, trans = camera_arrays(camera)
+    rotations = ee.rotation.reshape(-1, 3, 3)
+    directions = np.ascontiguousarray(rotations @ np.asarray(style.trace.pointing_axis))
+    x_axes = np.ascontiguousarray(rotations[:, :, 0])
+    origins = np.ascontiguousarray(ee.position.reshape(-1, 3))
+    closed = ~np.atleast_1d(ee.is_open)
+    primary, secondary = _palette(style, ee, kind)
+    visible = np.zeros((frames, style.trace.max_steps), dtype=np.bool_)
+    start = np.empty((frames, 3))
+    counts = np.empty(frames, dtype=np.int32)
+    last = np.empty(frames, dtype=np.int32)
+    start_visible = np.empty(frames, dtype=np.bool_)
+    _cue_frames(LINE if kind == "fixed" else RETICLE, images, depth_array, scale, k, rot, trans, origins,
+                directions, x_axes, march, shape, closed, primary, secondary, visible, start, counts, last,
+                start_visible)  # fmt: skip
+    return visible, start, counts, last, start_visible, origins
+
+
+def _render_one(
+    kind: ViewKind, rgb: Image, depth: ArrayLike, camera: Camera, ee: EndEffector, style: Style,
+    depth_scale: float | None,
+) -> Trace:  # fmt: skip
+    if camera.num_frames is not None or ee.num_frames is not None:
+        raise fail("camera/ee", "carry a frame axis", "use render_batch for several frames")
+    image = check_rgb(rgb)
+    visible, start, counts, last, start_visible, origins = _render(
+        kind, image[None], depth, camera, ee, style, depth_scale, batched=False
+    )
+    count, stop = int(counts[0]), int(last[0])
+    drawn_ee = jittered(ee, style)
+    direction = pointing_directions(drawn_ee, style.trace)
+    result = Trace(
+        start_uv=None if start[0, 2] <= 0 else start[0, :2],
+        start_visible=bool(start_visible[0]),
+        visible=visible[0, :count],
+        stop_uv=None,
+        distance_m=None if stop < 0 else (stop + 1) * style.trace.step_m,
+        camera=camera,
+        origin=origins[0],
+        direction=direction,
+        step_m=style.trace.step_m,
+    )
+    if stop >= 0:
+        object.__setattr__(result, "stop_uv", result.points_uv[stop].copy())
+    return result
+
+
+def shooting_line_inplace(
+    rgb: Image, depth: ArrayLike, camera: Camera, ee: EndEffector, style: Style = DEFAULT_STYLE,
+    *, depth_scale: float | None = None,
+) -> Trace:  # fmt: skip
+    """Draw the shooting line of a fixed (global) camera into ``rgb`` itself; returns the :class:`Trace`.
+
+    Convention:
+        ``rgb`` ``(H, W, 3)`` uint8 RGB, modified in place; depth ``(H, W)`` metric z-depth aligned to
+        it (metres, or integer with ``depth_scale``); OpenCV camera axes; pixel centres at integers.
+        If the end-effector origin is not visible the image is left unchanged.
+    """
+    return _render_one("fixed", rgb, depth, camera, ee, style, depth_scale)
+
+
+def reticle_inplace(
+    rgb: Image, depth: ArrayLike, camera: Camera, ee: EndEffector, style: Style = DEFAULT_STYLE,
+    *, depth_scale: float | None = None,
+) -> Trace:  # fmt: skip
+    """Draw the scope reticle of a wrist camera into ``rgb`` itself; returns the :class:`Trace`.
+
+    Convention:
+        As :func:`shooting_line_inplace`; ``camera`` is the wrist camera's pose at this frame.
+    """
+    return _render_one("wrist", rgb, depth, camera, ee, style, depth_scale)
+
+
+def shooting_line(
+    rgb: ArrayLike, depth: ArrayLike, camera: Camera, ee: EndEffector, style: Style = DEFAULT_STYLE,
+    *, depth_scale: float | None = None,
+) -> Image:  # fmt: skip
+    """A copy of ``rgb`` with the shooting line of a fixed camera; ``rgb`` is left untouched.
+
+    Open gripper: a line over the longest visible span of the ray (green), red dot at the end-effector.
+    Closed: through every visible span (purple), blue dot. Unchanged copy when the origin is hidden.
+
+    Convention:
+        ``rgb`` ``(H, W, 3)`` uint8 RGB; depth ``(H, W)`` metric z-depth aligned to it (metres, or
+        integer with ``depth_scale``); OpenCV camera axes; pixel centres at integers.
+    """
+    out = check_rgb(rgb).copy()
+    _render_one("fixed", out, depth, camera, ee, style, depth_scale)
+    return out
+
+
+def reticle(
+    rgb: ArrayLike, depth: ArrayLike, camera: Camera, ee: EndEffector, style: Style = DEFAULT_STYLE,
+    *, depth_scale: float | None = None,
+) -> Image:  # fmt: skip
+    """A copy of ``rgb`` with the scope reticle of a wrist camera; ``rgb`` is left untouched.
+
+    The crosshair sits at the last visible point of the pointing ray (at the end-effector pixel when
+    none); its arms run from ``reticle_min_length_px`` (surface at or beyond ``max_surface_distance_m``)
+    to ``reticle_max_length_px`` (surface at 0 m), interpolated linearly in the distance.
+
+    Convention:
+        As :func:`shooting_line`; ``camera`` is the wrist camera's pose at this frame.
+    """
+    out = check_rgb(rgb).copy()
+    _render_one("wrist", out, depth, camera, ee, style, depth_scale)
+    return out
+
+
+def render_batch(
+    rgb: ArrayLike,
+    depth: ArrayLike,
+    camera: Camera,
+    ee: EndEffector,
+    kind: ViewKind,
+    style: Style = DEFAULT_STYLE,
+    *,
+    depth_scale: float | None = None,
+    inplace: bool = False,
+) -> Image:
+    """Cues on ``F`` frames of one camera in one compiled loop.
+
+    Convention:
+        ``rgb`` ``(F, H, W, 3)`` uint8 RGB; ``depth`` ``(F, H, W)`` metric z-depth (metres, or integer
+        with ``depth_scale``); ``camera.cam_from_world`` ``(4, 4)`` or ``(F, 4, 4)``; ``ee`` holds
+        ``F`` frames. OpenCV camera axes; pixel centres at integers.
+
+    Args:
+        kind: ``"fixed"`` (shooting line) or ``"wrist"`` (reticle).
+        inplace: draw into ``rgb`` (must be a writable uint8 array) instead of a copy.
+
+    Returns:
+        The augmented images ``(F, H, W, 3)`` (``rgb`` itself when ``inplace``).
+    """
+    if kind not in ("fixed", "wrist"):
+        raise fail("kind", f"is {kind!r}", 'use "fixed" (shooting line) or "wrist" (reticle)')
+    images = check_rgb(rgb, batched=True)
+    out = images if inplace else images.copy()
+    _render(kind, out, depth, camera, ee, style, depth_scale, batched=True)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class View:
+    """One camera's observation of a frame.
+
+    Attributes:
+        rgb: ``(H, W, 3)`` uint8 RGB.
+        depth: ``(H, W)`` metric z-depth aligned to ``rgb`` (metres, or integer with ``depth_scale``).
+        camera: the camera's intrinsics and pose at this frame.
+        kind: ``"fixed"`` (shooting line) or ``"wrist"`` (reticle).
+        depth_scale: metres per unit of integer depth.
+    """
+
+    rgb: ArrayLike
+    depth: ArrayLike
+    camera: Camera
+    kind: ViewKind = "fixed"
+    depth_scale: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("fixed", "wrist"):
+            raise fail("View.kind", f"is {self.kind!r}", 'use "fixed" (shooting line) or "wrist" (reticle)')
+
+
+@dataclass(frozen=True, eq=False)
+class Augmented:
+    """Result of :func:`augment`: new images, traces, and the reasons views were left unchanged.
+
+    Attributes:
+        images: view name -> augmented image (the original image object when the view failed).
+        traces: view name -> :class:`Trace` (``None`` for failed views).
+        errors: view name -> reason, only when ``strict=False`` and the view's input was bad.
+    """
+
+    images: dict[str, Image]
+    traces: dict[str, Trace | None] = field(default_factory=dict)
+    errors: dict[str, str] = field(default_factory=dict)
+
+
+def augment(
+    views: Mapping[str, View], ee: EndEffector, style: Style = DEFAULT_STYLE, *, strict: bool = True
+) -> Augmented:
+    """Augment every view of one frame: shooting lines on fixed views, reticles on wrist views.
+
+    Convention:
+        As :func:`shooting_line` / :func:`reticle`. The inputs are never modified. With
+        ``style.jitter`` all views see the same misaligned pose.
+
+    Args:
+        views: name -> :class:`View`.
+        ee: the end-effector at this frame.
+        strict: raise :class:`aimbot.InputError` on bad input (default); when False, a bad view is
+            returned unchanged and its reason is put in ``errors`` so one bad frame does not stop a
+            long dataset job.
+    """
+    images: dict[str, Image] = {}
+    traces: dict[str, Trace | None] = {}
+    errors: dict[str, str] = {}
+    drawn_ee = jittered(ee, style)
+    plain = replace(style, jitter=None)
+    for name, view in views.items():
+        try:
+            out = check_rgb(view.rgb, name=f"views[{name!r}].rgb").copy()
+            traces[name] = _render_one(view.kind, out, view.depth, view.camera, drawn_ee, plain, view.depth_scale)
+            images[name] = out
+        except InputError as error:
+            if strict:
+                raise InputError(f"views[{name!r}]: {error}") from None
+            images[name] = np.asarray(view.rgb)
+            traces[name] = None
+            errors[name] = str(error)
+    return Augmented(images, traces, errors)

@@ -1,0 +1,203 @@
+"""How the cues look: colours, sizes, reticle shape, and the paper's ablation presets."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Literal
+
+from aimbot.errors import fail
+from aimbot.trace import TraceConfig
+
+
+@dataclass(frozen=True)
+class Color:
+    """An 8-bit colour, stored as RGB; convert explicitly for BGR images (OpenCV).
+
+    Attributes:
+        r, g, b: channel values in ``[0, 255]``.
+    """
+
+    r: int
+    g: int
+    b: int
+
+    def __post_init__(self) -> None:
+        for name in ("r", "g", "b"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or not 0 <= value <= 255:
+                raise fail(f"Color.{name}", f"is {value!r}", "pass an integer in [0, 255]")
+
+    @classmethod
+    def from_hex(cls, text: str) -> Color:
+        """Parse ``"#RRGGBB"`` (or ``"RRGGBB"``)."""
+        digits = text.lstrip("#")
+        if len(digits) != 6:
+            raise fail("text", f"is {text!r}", 'pass "#RRGGBB"')
+        return cls(int(digits[0:2], 16), int(digits[2:4], 16), int(digits[4:6], 16))
+
+    @classmethod
+    def from_bgr(cls, b: int, g: int, r: int) -> Color:
+        """Build from values in OpenCV's BGR order."""
+        return cls(r, g, b)
+
+    def as_rgb(self) -> tuple[int, int, int]:
+        """``(r, g, b)``, the channel order of aimbot images."""
+        return (self.r, self.g, self.b)
+
+    def as_bgr(self) -> tuple[int, int, int]:
+        """``(b, g, r)``, for drawing on OpenCV (BGR) images."""
+        return (self.b, self.g, self.r)
+
+
+LIGHT_GREEN = Color(0, 230, 64)
+RED = Color(255, 0, 0)
+PURPLE = Color(160, 32, 240)
+BLUE = Color(0, 64, 255)
+GRAY = Color(128, 128, 128)
+YELLOW = Color(255, 214, 0)
+
+
+@dataclass(frozen=True)
+class GraspSense:
+    """Recolour the reticle when an object is held between the fingers.
+
+    Detection rule: the gripper is commanded closed (``is_open`` False) and the finger opening
+    ``EndEffector.gripper_width_m`` is still wider than ``min_width_m``: closed fingers that stop
+    short of touching each other are blocked by an object. This needs ``gripper_width_m``.
+
+    Attributes:
+        min_width_m: finger opening (metres) above which a closed gripper holds something.
+        color: reticle arm colour while an object is held.
+    """
+
+    min_width_m: float = 0.005
+    color: Color = YELLOW
+
+
+@dataclass(frozen=True)
+class Jitter:
+    """Misalign the cues from the true pose: the paper's "random" control.
+
+    The end-effector pose is perturbed before tracing by Gaussian noise on position and a rotation
+    about a random axis. The noise is seeded by ``seed`` and the pose itself, so a given frame is always
+    perturbed the same way (reproducible datasets) and every camera of a frame sees the same pose.
+
+    Attributes:
+        position_std_m: per-axis standard deviation of the position noise, metres.
+        rotation_std_deg: standard deviation of the rotation angle, degrees.
+        seed: base seed.
+    """
+
+    position_std_m: float = 0.03
+    rotation_std_deg: float = 15.0
+    seed: int = 0
+
+
+ReticleShape = Literal["crosshair", "bullseye"]
+
+
+@dataclass(frozen=True)
+class Style:
+    """Colours, sizes and shapes of the cues, and how the ray is traced.
+
+    Sizes are in pixels for a ``reference_size_px`` image and scale with ``min(H, W)``, so
+    128x128, 224x224, 256x256 and 480x640 images get cues of the same relative size.
+
+    Attributes:
+        name: preset name, recorded in dataset metadata.
+        line_open / line_closed: shooting-line colour by gripper state (green / purple).
+        dot_open / dot_closed: colour of the end-effector dot and reticle centre (red / blue).
+        reticle_color: reticle arm colour (green).
+        line_width_px: shooting-line width.
+        dot_radius_px: end-effector dot radius on fixed views.
+        reticle_width_px: reticle stroke width.
+        reticle_center_radius_px: reticle centre-dot radius.
+        reticle_min_length_px / reticle_max_length_px: arm length (centre to tip) at and beyond
+            ``max_surface_distance_m`` / at 0 m from the surface.
+        max_surface_distance_m: end-effector-to-surface distance at and beyond which arms are shortest.
+        fixed_length_px: when set, arms have this constant length (the "fixed length" ablation).
+        reticle_shape: ``"crosshair"`` or ``"bullseye"`` (concentric circles).
+        rotate_with_roll: turn the crosshair with the gripper's roll about its pointing axis.
+        reference_size_px: ``min(H, W)`` at which the pixel sizes above hold.
+        grasp: grasp-sense recolouring, or ``None``.
+        jitter: pose misalignment (the "random" control), or ``None``.
+        trace: how the pointing ray is marched.
+    """
+
+    name: str = "default"
+    line_open: Color = LIGHT_GREEN
+    line_closed: Color = PURPLE
+    dot_open: Color = RED
+    dot_closed: Color = BLUE
+    reticle_color: Color = LIGHT_GREEN
+    line_width_px: float = 2.0
+    dot_radius_px: float = 3.5
+    reticle_width_px: float = 2.0
+    reticle_center_radius_px: float = 3.0
+    reticle_min_length_px: float = 8.0
+    reticle_max_length_px: float = 30.0
+    max_surface_distance_m: float = 0.4
+    fixed_length_px: float | None = None
+    reticle_shape: ReticleShape = "crosshair"
+    rotate_with_roll: bool = False
+    reference_size_px: int = 256
+    grasp: GraspSense | None = None
+    jitter: Jitter | None = None
+    trace: TraceConfig = field(default_factory=TraceConfig)
+
+    def __post_init__(self) -> None:
+        sizes = ("line_width_px", "dot_radius_px", "reticle_width_px", "reticle_center_radius_px",
+                 "reticle_min_length_px", "reticle_max_length_px", "max_surface_distance_m")  # fmt: skip
+        for name in sizes:
+            if not getattr(self, name) > 0:
+                raise fail(f"Style.{name}", f"is {getattr(self, name)}", "pass a size > 0")
+        if self.reticle_max_length_px < self.reticle_min_length_px:
+            raise fail("Style.reticle_max_length_px", "is below reticle_min_length_px", "swap them")
+        if self.reticle_shape not in ("crosshair", "bullseye"):
+            raise fail("Style.reticle_shape", f"is {self.reticle_shape!r}", 'use "crosshair" or "bullseye"')
+
+    def scale_for(self, height: int, width: int) -> float:
+        """Factor applied to pixel sizes for a ``height x width`` image."""
+        return min(height, width) / self.reference_size_px
+
+    def scaled(self, factor: float, name: str | None = None) -> Style:
+        """All pixel sizes multiplied by ``factor`` (the "small scale" ablation uses 0.5)."""
+        fixed = None if self.fixed_length_px is None else self.fixed_length_px * factor
+        return replace(
+            self,
+            name=name or self.name,
+            line_width_px=self.line_width_px * factor,
+            dot_radius_px=self.dot_radius_px * factor,
+            reticle_width_px=self.reticle_width_px * factor,
+            reticle_center_radius_px=self.reticle_center_radius_px * factor,
+            reticle_min_length_px=self.reticle_min_length_px * factor,
+            reticle_max_length_px=self.reticle_max_length_px * factor,
+            fixed_length_px=fixed,
+        )
+
+    @staticmethod
+    def preset(name: str) -> Style:
+        """One of :data:`PRESETS` by name."""
+        if name not in PRESETS:
+            raise fail("style", f"is {name!r}", f"use one of {', '.join(PRESETS)}")
+        return PRESETS[name]
+
+
+DEFAULT_STYLE = Style()
+
+PRESETS: dict[str, Style] = {
+    "default": DEFAULT_STYLE,
+    "plain_color": replace(
+        DEFAULT_STYLE, name="plain_color", line_open=GRAY, line_closed=GRAY, dot_open=GRAY,
+        dot_closed=GRAY, reticle_color=GRAY,
+    ),  # fmt: skip
+    "grasp_sense": replace(DEFAULT_STYLE, name="grasp_sense", grasp=GraspSense()),
+    "fixed_length": replace(
+        DEFAULT_STYLE, name="fixed_length",
+        fixed_length_px=(DEFAULT_STYLE.reticle_min_length_px + DEFAULT_STYLE.reticle_max_length_px) / 2,
+    ),  # fmt: skip
+    "small_scale": DEFAULT_STYLE.scaled(0.5, name="small_scale"),
+    "bullseye": replace(DEFAULT_STYLE, name="bullseye", reticle_shape="bullseye"),
+    "random": replace(DEFAULT_STYLE, name="random", jitter=Jitter()),
+}
+"""The paper's default style and its Appendix A.2 ablations, plus the "random" misaligned control."""

@@ -1,0 +1,378 @@
+"""Marching the gripper's pointing ray through a depth image (the paper's FindStopPoint).
+
+The march is Algorithm FindStopPoint of the paper's Appendix A.1: from the end-effector origin, steps
+of ``step_m`` along the pointing axis; each point is projected and checked with CheckVisibility; the
+march ends once ``tolerance`` invisible points have been seen (counted in total, not consecutively, as
+in the paper) or after ``max_distance_m``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from functools import cached_property
+from typing import Any, Literal
+
+import numba
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from aimbot.camera import Camera
+from aimbot.depth import depth_view
+from aimbot.end_effector import EndEffector
+from aimbot.errors import fail
+from aimbot.geometry import FloatArray, as_float_array
+
+HolePolicy = Literal["pass", "block"]
+
+
+@dataclass(frozen=True)
+class TraceConfig:
+    """How the pointing ray is marched.
+
+    Attributes:
+        step_m: step length along the ray, metres (the paper's delta).
+        tolerance: number of invisible points after which the march ends (the paper's N).
+        max_distance_m: longest march, metres (2 m in the paper).
+        depth_epsilon_m: a point is visible when ``z + depth_epsilon_m < depth`` (the paper's epsilon).
+        ee_occlusion_slack_m: the end-effector origin itself counts as visible when it lies at most
+            this far behind the observed surface: the gripper's own fingers, a few centimetres from the
+            origin, would otherwise hide it and suppress the cue.
+        holes: how a ray point over a depth hole (non-finite or ``<= 0``) counts: ``"pass"`` treats
+            the hole as free space (visible), ``"block"`` as an occluder (invisible).
+        pointing_axis: the gripper's pointing direction in the end-effector frame (normalised).
+    """
+
+    step_m: float = 0.005
+    tolerance: int = 10
+    max_distance_m: float = 2.0
+    depth_epsilon_m: float = 0.005
+    ee_occlusion_slack_m: float = 0.03
+    holes: HolePolicy = "pass"
+    pointing_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+
+    def __post_init__(self) -> None:
+        if not self.step_m > 0:
+            raise fail("step_m", f"is {self.step_m}", "pass a step length in metres > 0")
+        if isinstance(self.tolerance, bool) or not isinstance(self.tolerance, int) or self.tolerance < 0:
+            raise fail("tolerance", f"is {self.tolerance!r}", "pass a whole number of points >= 0")
+        if not self.max_distance_m >= self.step_m:
+            raise fail("max_distance_m", f"is {self.max_distance_m}", "pass metres >= step_m")
+        if not (np.isfinite(self.depth_epsilon_m) and np.isfinite(self.ee_occlusion_slack_m)):
+            raise fail("depth_epsilon_m", "is not finite", "pass metres")
+        if self.holes not in ("pass", "block"):
+            raise fail("holes", f"is {self.holes!r}", 'use "pass" (holes are free space) or "block"')
+        axis = as_float_array(self.pointing_axis, "pointing_axis", (3,))
+        norm = float(np.linalg.norm(axis))
+        if axis.shape != (3,) or norm < 1e-9:
+            raise fail("pointing_axis", f"is {self.pointing_axis}", "pass a non-zero 3-vector, e.g. (0, 0, 1)")
+        object.__setattr__(self, "pointing_axis", tuple(float(a) / norm for a in axis))
+
+    @property
+    def max_steps(self) -> int:
+        """Number of ray points marched at most: ``floor(max_distance_m / step_m)``."""
+        return int(np.floor(self.max_distance_m / self.step_m + 1e-9))
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _project(k: np.ndarray, rot: np.ndarray, trans: np.ndarray, p: np.ndarray) -> tuple[float, float, float]:
+    x = rot[0, 0] * p[0] + rot[0, 1] * p[1] + rot[0, 2] * p[2] + trans[0]
+    y = rot[1, 0] * p[0] + rot[1, 1] * p[1] + rot[1, 2] * p[2] + trans[1]
+    z = rot[2, 0] * p[0] + rot[2, 1] * p[1] + rot[2, 2] * p[2] + trans[2]
+    if z <= 0.0:
+        return np.nan, np.nan, z
+    return k[0, 0] * x / z + k[0, 1] * y / z + k[0, 2], k[1, 1] * y / z + k[1, 2], z
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _is_visible(
+    depth: np.ndarray, scale: float, u: float, v: float, z: float, epsilon: float, holes_block: bool
+) -> bool:
+    """CheckVisibility: in front of the camera, inside the image, and nearer than the observed depth."""
+    if not z > 0.0:
+        return False
+    height, width = depth.shape
+    if not (-0.5 <= u < width - 0.5 and -0.5 <= v < height - 0.5):
+        return False
+    observed = depth[int(np.floor(v + 0.5)), int(np.floor(u + 0.5))] * scale
+    if not (observed > 0.0 and observed < np.inf):
+        return not holes_block
+    return z + epsilon < observed
+
+
+@numba.njit(cache=True, nogil=True)
+def march_ray(
+    depth: np.ndarray,
+    scale: float,
+    k: np.ndarray,
+    rot: np.ndarray,
+    trans: np.ndarray,
+    origin: np.ndarray,
+    direction: np.ndarray,
+    step: float,
+    tolerance: int,
+    epsilon: float,
+    slack: float,
+    holes_block: bool,
+    visible_out: np.ndarray,
+    start_out: np.ndarray,
+) -> tuple[int, int, bool]:
+    """March one ray; fills ``visible_out[:count]`` and ``start_out = (u, v, z)`` of the origin.
+
+    Returns ``(count, last_visible, start_visible)``: number of marched points, index of the last
+    visible one (-1 if none; point ``i`` lies ``(i + 1) * step`` from the origin), and whether the
+    origin is visible.
+    """
+    su, sv, sz = _project(k, rot, trans, origin)
+    start_out[0] = su
+    start_out[1] = sv
+    start_out[2] = sz
+    start_visible = _is_visible(depth, scale, su, sv, sz, epsilon - slack, holes_block)
+    point = np.empty(3)
+    invisible = 0
+    count = 0
+    last_visible = -1
+    for i in range(visible_out.shape[0]):
+        distance = (i + 1) * step
+        point[0] = origin[0] + distance * direction[0]
+        point[1] = origin[1] + distance * direction[1]
+        point[2] = origin[2] + distance * direction[2]
+        u, v, z = _project(k, rot, trans, point)
+        visible = _is_visible(depth, scale, u, v, z, epsilon, holes_block)
+        # Transcribed from FindStopPoint: count invisible points until the tolerance, then stop.
+        if invisible < tolerance and not visible:
+            invisible += 1
+        elif invisible >= tolerance:
+            break
+        visible_out[i] = visible
+        if visible:
+            last_visible = i
+        count += 1
+    return count, last_visible, start_visible
+
+
+@numba.njit(cache=True, nogil=True)
+def march_rays(
+    depth: np.ndarray,
+    scale: float,
+    k: np.ndarray,
+    rot: np.ndarray,
+    trans: np.ndarray,
+    origins: np.ndarray,
+    directions: np.ndarray,
+    step: float,
+    tolerance: int,
+    epsilon: float,
+    slack: float,
+    holes_block: bool,
+    visible_out: np.ndarray,
+    start_out: np.ndarray,
+    counts_out: np.ndarray,
+    last_out: np.ndarray,
+    start_visible_out: np.ndarray,
+) -> None:
+    """:func:`march_ray` over ``F`` frames; ``rot``/``trans`` have 1 (static camera) or ``F`` entries."""
+    moving = rot.shape[0] > 1
+    for f in range(origins.shape[0]):
+        c = f if moving else 0
+        count, last, start_visible = march_ray(
+            depth[f], scale, k, rot[c], trans[c], origins[f], directions[f], step, tolerance, epsilon,
+            slack, holes_block, visible_out[f], start_out[f],
+        )  # fmt: skip
+        counts_out[f] = count
+        last_out[f] = last
+        start_visible_out[f] = start_visible
+
+
+@dataclass(frozen=True, eq=False)
+class Trace:
+    """The pointing ray of one frame as seen by one camera.
+
+    Convention:
+        Pixels ``(u, v)`` with centres at integer coordinates; metres; ray point ``i`` lies
+        ``(i + 1) * step_m`` from the end-effector origin along the pointing axis.
+
+    Attributes:
+        start_uv: ``(2,)`` pixel of the end-effector origin, ``None`` when it is behind the camera.
+        start_visible: the origin is inside the image and not occluded (CheckVisibility).
+        visible: ``(N,)`` visibility of each marched point.
+        stop_uv: ``(2,)`` pixel of the last visible point, ``None`` when no point is visible.
+        distance_m: distance from the origin to that point along the ray, ``None`` when none.
+        points_world: ``(N, 3)`` marched points in world coordinates (metres).
+        points_uv: ``(N, 2)`` their pixels (NaN behind the camera).
+    """
+
+    start_uv: FloatArray | None
+    start_visible: bool
+    visible: NDArray[np.bool_]
+    stop_uv: FloatArray | None
+    distance_m: float | None
+    camera: Camera = field(repr=False)
+    origin: FloatArray = field(repr=False)
+    direction: FloatArray = field(repr=False)
+    step_m: float = field(repr=False)
+
+    @cached_property
+    def points_world(self) -> FloatArray:
+        distances = self.step_m * np.arange(1, len(self.visible) + 1)
+        return self.origin + distances[:, None] * self.direction
+
+    @cached_property
+    def points_uv(self) -> FloatArray:
+        return self.camera.project(self.points_world)[0]
+
+
+@dataclass(frozen=True, eq=False)
+class TraceBatch:
+    """Pointing rays of ``F`` frames seen by one camera (arrays; NaN where undefined).
+
+    Attributes:
+        start_uv: ``(F, 2)`` pixel of the end-effector origin (NaN behind the camera).
+        start_visible: ``(F,)`` bools.
+        num_points: ``(F,)`` number of marched points per frame.
+        visible: ``(F, max_steps)`` visibility; entries past ``num_points`` are False.
+        stop_uv: ``(F, 2)`` pixel of the last visible point (NaN when none).
+        distance_m: ``(F,)`` origin-to-stop distance along the ray (NaN when none), metres.
+    """
+
+    start_uv: FloatArray
+    start_visible: NDArray[np.bool_]
+    num_points: NDArray[np.int32]
+    visible: NDArray[np.bool_]
+    stop_uv: FloatArray
+    distance_m: FloatArray
+
+    def __len__(self) -> int:
+        return len(self.num_points)
+
+
+def pointing_directions(ee: EndEffector, config: TraceConfig) -> FloatArray:
+    """World-frame pointing directions ``(*, 3)``: the rotation of ``world_from_ee`` times the axis."""
+    return ee.rotation @ np.asarray(config.pointing_axis)
+
+
+def camera_arrays(camera: Camera) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``K (3, 3)``, rotations ``(C, 3, 3)`` and translations ``(C, 3)`` of ``cam_from_world`` for kernels."""
+    pose = camera.cam_from_world.reshape(-1, 4, 4)
+    return camera.K, np.ascontiguousarray(pose[:, :3, :3]), np.ascontiguousarray(pose[:, :3, 3])
+
+
+def check_depth_size(depth: np.ndarray, camera: Camera, name: str = "depth") -> None:
+    """Raise unless the depth's trailing ``(H, W)`` equals the camera's image size."""
+    if depth.shape[-2:] != (camera.height, camera.width):
+        raise fail(name, f"is {depth.shape[-1]}x{depth.shape[-2]} (WxH) but the camera images "
+                   f"{camera.width}x{camera.height}",
+                   "pass depth aligned to the image, or use camera.resized(w, h) for a resized image")  # fmt: skip
+
+
+def _config(config: TraceConfig | None, overrides: dict[str, Any]) -> TraceConfig:
+    base = config if config is not None else TraceConfig()
+    return TraceConfig(**{**asdict(base), **overrides}) if overrides else base
+
+
+def trace(
+    depth: ArrayLike,
+    camera: Camera,
+    ee: EndEffector,
+    *,
+    depth_scale: float | None = None,
+    config: TraceConfig | None = None,
+    **overrides: Any,
+) -> Trace:
+    """March the end-effector's pointing ray through one depth image.
+
+    Convention:
+        Depth: metric z-depth ``(H, W)`` aligned to ``camera``, metres (integer depth with
+        ``depth_scale``). OpenCV camera axes, pixel centres at integers. The ray starts at the
+        end-effector origin and runs along ``config.pointing_axis`` of the end-effector frame.
+
+    Args:
+        depth: ``(H, W)`` or ``(H, W, 1)`` depth image.
+        camera: a single-pose camera imaging ``W x H``.
+        ee: a single-frame end-effector.
+        depth_scale: metres per unit of integer depth.
+        config: march settings; keyword overrides (``step_m=``, ``tolerance=``, ``max_distance_m=``,
+            ``depth_epsilon_m=``, ``ee_occlusion_slack_m=``, ``holes=``, ``pointing_axis=``) replace
+            its fields.
+
+    Returns:
+        The :class:`Trace`.
+    """
+    cfg = _config(config, overrides)
+    if camera.num_frames is not None or ee.num_frames is not None:
+        raise fail("camera/ee", "carry a frame axis", "use trace_batch for several frames")
+    depth_array, scale = depth_view(depth, depth_scale)
+    check_depth_size(depth_array, camera)
+    k, rot, trans = camera_arrays(camera)
+    direction = pointing_directions(ee, cfg)
+    visible = np.zeros(cfg.max_steps, dtype=np.bool_)
+    start = np.empty(3)
+    count, last, start_visible = march_ray(
+        depth_array, scale, k, rot[0], trans[0], ee.position, direction, cfg.step_m, cfg.tolerance,
+        cfg.depth_epsilon_m, cfg.ee_occlusion_slack_m, cfg.holes == "block", visible, start,
+    )  # fmt: skip
+    trace_ = Trace(
+        start_uv=None if start[2] <= 0 else start[:2].copy(),
+        start_visible=bool(start_visible),
+        visible=visible[:count],
+        stop_uv=None,
+        distance_m=None if last < 0 else (last + 1) * cfg.step_m,
+        camera=camera,
+        origin=ee.position,
+        direction=direction,
+        step_m=cfg.step_m,
+    )
+    if last >= 0:
+        object.__setattr__(trace_, "stop_uv", trace_.points_uv[last].copy())
+    return trace_
+
+
+def trace_batch(
+    depth: ArrayLike,
+    camera: Camera,
+    ee: EndEffector,
+    *,
+    depth_scale: float | None = None,
+    config: TraceConfig | None = None,
+    **overrides: Any,
+) -> TraceBatch:
+    """March the pointing rays of ``F`` frames seen by one camera, in one compiled loop.
+
+    Convention:
+        As :func:`trace`. ``camera.cam_from_world`` is ``(4, 4)`` (fixed camera) or ``(F, 4, 4)``
+        (a moving wrist camera); ``ee`` holds ``F`` frames.
+
+    Args:
+        depth: ``(F, H, W)`` or ``(F, H, W, 1)`` depth images.
+
+    Returns:
+        A :class:`TraceBatch` of arrays with leading axis ``F``.
+    """
+    cfg = _config(config, overrides)
+    depth_array, scale = depth_view(depth, depth_scale, batched=True)
+    check_depth_size(depth_array, camera)
+    frames = depth_array.shape[0]
+    if ee.num_frames != frames:
+        raise fail("ee", f"holds {ee.num_frames} frames for {frames} depth images", "pass one pose per frame")
+    if camera.num_frames not in (None, frames):
+        raise fail("camera", f"has {camera.num_frames} poses for {frames} frames", "pass one pose or one per frame")
+    k, rot, trans = camera_arrays(camera)
+    directions = np.ascontiguousarray(pointing_directions(ee, cfg))
+    origins = np.ascontiguousarray(ee.position)
+    visible = np.zeros((frames, cfg.max_steps), dtype=np.bool_)
+    start = np.empty((frames, 3))
+    counts = np.empty(frames, dtype=np.int32)
+    last = np.empty(frames, dtype=np.int32)
+    start_visible = np.empty(frames, dtype=np.bool_)
+    march_rays(
+        depth_array, scale, k, rot, trans, origins, directions, cfg.step_m, cfg.tolerance,
+        cfg.depth_epsilon_m, cfg.ee_occlusion_slack_m, cfg.holes == "block", visible, start, counts,
+        last, start_visible,
+    )  # fmt: skip
+    has_stop = last >= 0
+    distance = np.where(has_stop, (last + 1) * cfg.step_m, np.nan)
+    stop_points = origins + np.where(has_stop, distance, 0.0)[:, None] * directions
+    stop_uv, _ = camera.project(stop_points[:, None, :]) if camera.num_frames else camera.project(stop_points)
+    stop_uv = stop_uv.reshape(frames, 2)
+    stop_uv[~has_stop] = np.nan
+    start_uv = np.where(start[:, 2:3] > 0, start[:, :2], np.nan)
+    return TraceBatch(start_uv, start_visible, counts, visible, stop_uv, distance)
