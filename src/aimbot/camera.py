@@ -112,6 +112,31 @@ class Camera:
         world_from_cam = rigid_transform(euler_to_matrix(pose[..., 3:], axes, degrees), pose[..., :3])
         return cls.from_world_from_cam(K, world_from_cam, width, height)
 
+    @classmethod
+    def look_at(
+        cls,
+        K: ArrayLike,
+        eye: ArrayLike,
+        target: ArrayLike,
+        width: int,
+        height: int,
+        up: ArrayLike = (0.0, 0.0, 1.0),
+    ) -> Camera:
+        """A camera at ``eye`` whose optical axis passes through ``target`` (world points, metres).
+
+        Convention:
+            OpenCV camera axes: +z towards ``target``, +y (image down) as close to ``-up`` as possible.
+        """
+        eye_w = as_float_array(eye, "eye", (3,))
+        forward = as_float_array(target, "target", (3,)) - eye_w
+        right = np.cross(forward, as_float_array(up, "up", (3,)))
+        if np.linalg.norm(forward) < 1e-9 or np.linalg.norm(right) < 1e-9:
+            raise fail("target", "coincides with eye or lies straight along up", "pick another target or up")
+        forward /= np.linalg.norm(forward)
+        right /= np.linalg.norm(right)
+        down = np.cross(forward, right)
+        return cls.from_world_from_cam(K, rigid_transform(np.stack([right, down, forward], axis=1), eye_w), width, height)
+
     @property
     def num_frames(self) -> int | None:
         """Number of frames of a moving camera, ``None`` for a single pose."""

@@ -1,0 +1,89 @@
+"""The ``aimbot`` command line: ``aimbot render`` here; simulator, dataset and robot commands from their
+packages (``aimbot.sim.cli``, ``aimbot.datasets.cli``, ``aimbot.robot.cli``)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from aimbot.errors import InputError
+
+STYLE_HELP = "style preset: default, plain_color, grasp_sense, fixed_length, small_scale, bullseye, random"
+
+
+def _render(args: argparse.Namespace) -> int:
+    from aimbot.io import camera_from_dict, end_effector_from_dict, load_depth, load_rgb, save_png
+    from aimbot.render import reticle, shooting_line
+    from aimbot.style import Style
+
+    rgb = load_rgb(args.rgb)
+    depth, scale = load_depth(args.depth, args.depth_scale)
+    camera = camera_from_dict(args.camera)
+    if (camera.width, camera.height) != (rgb.shape[1], rgb.shape[0]):
+        camera = camera.resized(rgb.shape[1], rgb.shape[0]) if args.resize_camera else camera
+    draw = shooting_line if args.kind == "fixed" else reticle
+    out = draw(rgb, depth, camera, end_effector_from_dict(args.ee), Style.preset(args.style), depth_scale=scale)
+    print(f"wrote {save_png(args.out, out)}")
+    return 0
+
+
+def _styles(args: argparse.Namespace) -> int:
+    from aimbot.style import PRESETS
+
+    for name, style in PRESETS.items():
+        print(f"{name:13s} {style}" if args.verbose else name)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``aimbot`` command with every subcommand registered."""
+    from aimbot import __version__
+    from aimbot.datasets import cli as datasets_cli
+    from aimbot.robot import cli as robot_cli
+    from aimbot.sim import cli as sim_cli
+
+    parser = argparse.ArgumentParser(prog="aimbot", description="AimBot visual cues for robot camera images.")
+    parser.add_argument("--version", action="version", version=f"aimbot {__version__}")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    render = commands.add_parser("render", help="draw the cue on one frame from files",
+                                 description="Draw a shooting line (fixed camera) or reticle (wrist camera) on one "
+                                 "RGB image, given aligned depth, the camera and the end-effector as JSON "
+                                 "(formats in docs/conventions.md).")  # fmt: skip
+    render.add_argument("--rgb", required=True, help="RGB image (PNG/JPEG)")
+    render.add_argument("--depth", required=True, help="aligned depth: .npy in metres, or 16-bit PNG with --depth-scale")
+    render.add_argument("--depth-scale", type=float, default=None, help="metres per depth unit (RealSense: 0.001)")
+    render.add_argument("--camera", required=True, help='camera JSON: {"K", "width", "height", "cam_from_world"|...}')
+    render.add_argument("--ee", required=True, help='end-effector JSON: {"position", "quat", "quat_order", "is_open"}')
+    render.add_argument("--kind", choices=("fixed", "wrist"), default="fixed", help="shooting line or reticle")
+    render.add_argument("--style", default="default", help=STYLE_HELP)
+    render.add_argument("--resize-camera", action="store_true",
+                        help="scale K when the image size differs from the camera's width/height")  # fmt: skip
+    render.add_argument("--out", required=True, help="output PNG")
+    render.set_defaults(func=_render)
+
+    styles = commands.add_parser("styles", help="list the style presets")
+    styles.add_argument("--verbose", action="store_true", help="print every field")
+    styles.set_defaults(func=_styles)
+
+    for module in (sim_cli, datasets_cli, robot_cli):
+        module.add_commands(commands)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``aimbot`` command; returns the exit code."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except InputError as error:
+        print(f"aimbot {args.command}: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"aimbot {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

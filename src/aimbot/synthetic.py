@@ -1,0 +1,82 @@
+"""A small synthetic table-top scene rendered analytically (RGB + exact depth).
+
+Used by the tests, the benchmarks, the golden images and the README pictures: a textured table at
+``z = 0`` and a box on it, seen by a fixed camera and by a wrist camera attached to the gripper.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from aimbot.camera import Camera, intrinsics_from_fov
+from aimbot.end_effector import EndEffector
+from aimbot.geometry import FloatArray, rigid_transform
+
+# The wrist camera sits 12 cm behind and 5 cm beside the gripper origin, looking along +z of the gripper.
+EE_FROM_WRIST_CAM = rigid_transform(np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]),
+                                    np.array([0.05, 0.0, -0.12]))  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A table (plane ``z = 0``) and an axis-aligned box, in metres (world frame, z up)."""
+
+    box_min: tuple[float, float, float] = (0.02, -0.04, 0.0)
+    box_max: tuple[float, float, float] = (0.10, 0.04, 0.08)
+
+    def render(self, camera: Camera) -> tuple[NDArray[np.uint8], NDArray[np.float32]]:
+        """RGB ``(H, W, 3)`` uint8 and metric z-depth ``(H, W)`` float32 (``inf`` where nothing is hit).
+
+        Convention:
+            OpenCV camera axes, pixel centres at integers; depth along the optical axis in metres.
+        """
+        u, v = np.meshgrid(np.arange(camera.width, dtype=float), np.arange(camera.height, dtype=float))
+        k = camera.K
+        rays_cam = np.stack([(u - k[0, 2] - k[0, 1] * (v - k[1, 2]) / k[1, 1]) / k[0, 0],
+                             (v - k[1, 2]) / k[1, 1], np.ones_like(u)], axis=-1)  # fmt: skip
+        world_from_cam = camera.world_from_cam
+        origin = world_from_cam[:3, 3]
+        rays = rays_cam @ world_from_cam[:3, :3].T  # z-component of rays_cam is 1: t is z-depth
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_table = np.where(rays[..., 2] < 0, -origin[2] / rays[..., 2], np.inf)
+            lo = (np.array(self.box_min) - origin) / rays
+            hi = (np.array(self.box_max) - origin) / rays
+        t_near = np.nanmax(np.minimum(lo, hi), axis=-1)
+        t_far = np.nanmin(np.maximum(lo, hi), axis=-1)
+        hits_box = (t_near <= t_far) & (t_far > 0)
+        t_box = np.where(hits_box, np.maximum(t_near, 0), np.inf)
+        depth = np.minimum(t_table, t_box)
+        point = origin + depth[..., None] * rays
+        checker = ((np.floor(point[..., 0] / 0.05) + np.floor(point[..., 1] / 0.05)) % 2)[..., None]
+        table = np.where(checker > 0, [150, 120, 90], [175, 145, 110])
+        on_top = np.abs(point[..., 2] - self.box_max[2]) < 1e-6
+        box = np.where(on_top[..., None], [200, 60, 50], [160, 40, 35])
+        rgb = np.where((t_box <= t_table)[..., None], box, table)
+        rgb = np.where(np.isfinite(depth)[..., None], rgb, [90, 110, 140])
+        return rgb.astype(np.uint8), depth.astype(np.float32)
+
+
+def fixed_camera(width: int = 256, height: int = 256) -> Camera:
+    """A front camera about 0.7 m from the box, 0.45 m up, 45 degrees vertical field of view."""
+    return Camera.look_at(intrinsics_from_fov(45.0, width, height), (0.3, -0.6, 0.45), (0.04, 0.0, 0.08), width, height)
+
+
+def wrist_camera(ee: EndEffector, width: int = 256, height: int = 256) -> Camera:
+    """The wrist camera of ``ee``: ``world_from_cam = world_from_ee @ EE_FROM_WRIST_CAM``, 70 deg fovy."""
+    return Camera.from_world_from_cam(intrinsics_from_fov(70.0, width, height), ee.world_from_ee @ EE_FROM_WRIST_CAM,
+                                      width, height)  # fmt: skip
+
+
+def gripper_pose(position: tuple[float, float, float] = (0.06, -0.12, 0.22), tilt_deg: float = 35.0,
+                 is_open: bool = True, gripper_width_m: float = 0.08) -> EndEffector:  # fmt: skip
+    """A gripper pointing down and tilted ``tilt_deg`` towards +y (the box), at ``position`` (metres)."""
+    return EndEffector.from_euler(position, (180.0 + tilt_deg, 0.0, 0.0), is_open, axes="xyz", degrees=True,
+                                  gripper_width_m=gripper_width_m)  # fmt: skip
+
+
+def ray_points(ee: EndEffector, distances: FloatArray) -> FloatArray:
+    """World points ``(N, 3)`` at ``distances`` (metres) along the gripper's +z axis."""
+    return ee.position + np.asarray(distances)[:, None] * ee.rotation[:, 2]
