@@ -60,6 +60,8 @@ class Camera:
     width: int
     height: int
     world_from_cam: FloatArray = field(init=False, repr=False)
+    rotations: FloatArray = field(init=False, repr=False)
+    translations: FloatArray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         k = as_float_array(self.K, "K", (3, 3))
@@ -80,6 +82,9 @@ class Camera:
         object.__setattr__(self, "K", _frozen(k))
         object.__setattr__(self, "cam_from_world", _frozen(pose))
         object.__setattr__(self, "world_from_cam", _frozen(invert_rigid(pose)))
+        # Contiguous (C, 3, 3) rotations and (C, 3) translations of cam_from_world, C = 1 or F, for kernels.
+        object.__setattr__(self, "rotations", _frozen(pose.reshape(-1, 4, 4)[:, :3, :3]))
+        object.__setattr__(self, "translations", _frozen(pose.reshape(-1, 4, 4)[:, :3, 3]))
         object.__setattr__(self, "width", int(self.width))
         object.__setattr__(self, "height", int(self.height))
 

@@ -37,6 +37,7 @@ def blend_segment(
         return
     height, width = image.shape[0], image.shape[1]
     reach = half_width + 1.0
+    outer2 = (half_width + 0.5) ** 2
     dx, dy = x1 - x0, y1 - y0
     length2 = dx * dx + dy * dy
     v_min = max(0, int(np.floor(min(y0, y1) - reach)))
@@ -60,8 +61,9 @@ def blend_segment(
             t = 0.0 if length2 == 0.0 else ((u - x0) * dx + (v - y0) * dy) / length2
             t = min(1.0, max(0.0, t))
             ex, ey = u - (x0 + t * dx), v - (y0 + t * dy)
-            coverage = half_width + 0.5 - np.sqrt(ex * ex + ey * ey)
-            if coverage > 0.0:
+            distance2 = ex * ex + ey * ey
+            if distance2 < outer2:
+                coverage = half_width + 0.5 - np.sqrt(distance2)
                 _blend_pixel(image, v, u, color, min(coverage, 1.0) * opacity)
 
 

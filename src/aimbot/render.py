@@ -6,8 +6,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from functools import lru_cache
-from typing import Literal, NamedTuple
+from typing import Literal
 
 import numba
 import numpy as np
@@ -19,40 +18,19 @@ from aimbot.draw import blend_ring, blend_segment
 from aimbot.end_effector import EndEffector
 from aimbot.errors import InputError, fail
 from aimbot.geometry import axis_angle_to_matrix
-from aimbot.style import DEFAULT_STYLE, Style
-from aimbot.trace import (
-    Trace,
-    _project,
-    camera_arrays,
-    check_depth_size,
-    march_ray,
-    pointing_directions,
-)
+from aimbot.style import DEFAULT_STYLE, Color, Style
+from aimbot.trace import Trace, _project, check_depth_size, march_ray
 
 ViewKind = Literal["fixed", "wrist"]
 LINE, RETICLE = 0, 1
 Image = NDArray[np.uint8]
 
 
-class _March(NamedTuple):
-    step: float
-    tolerance: int
-    epsilon: float
-    slack: float
-    holes_block: bool
-
-
-class _Shape(NamedTuple):
-    line_half_width: float
-    dot_radius: float
-    reticle_half_width: float
-    center_radius: float
-    min_length: float
-    max_length: float
-    max_distance: float
-    fixed_length: float  # <= 0: length adapts to the surface distance
-    bullseye: bool
-    rotate_with_roll: bool
+# Layout of the float64 settings vector the kernels read, one per style and image size (see _settings).
+# A flat array rather than a NamedTuple: numba types an array argument in a fraction of the time.
+(STEP, TOLERANCE, EPSILON, SLACK, HOLES_BLOCK, LINE_HALF_WIDTH, DOT_RADIUS, RETICLE_HALF_WIDTH, CENTER_RADIUS,
+ MIN_LENGTH, MAX_LENGTH, MAX_DISTANCE, FIXED_LENGTH, BULLSEYE, ROLL, AXIS_X, AXIS_Y, AXIS_Z) = range(18)  # fmt: skip
+NUM_SETTINGS = 18
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -64,7 +42,7 @@ def _ray_uv(k, rot, trans, origin, direction, distance):  # type: ignore[no-unty
 
 @numba.njit(cache=True, nogil=True)
 def _draw_line_cue(image, k, rot, trans, origin, direction, step, visible, count, su, sv, closed,
-                   line_color, dot_color, shape):  # type: ignore[no-untyped-def]  # fmt: skip
+                   line_color, dot_color, p):  # type: ignore[no-untyped-def]  # fmt: skip
     """Green line over the longest visible span (open) or purple through every span (closed), then the dot.
 
     Point -1 is the end-effector origin (visible: the caller checked), point i lies (i + 1) * step along.
@@ -82,13 +60,13 @@ def _draw_line_cue(image, k, rot, trans, origin, direction, step, visible, count
             in_run = False
             if closed:
                 _draw_span(image, k, rot, trans, origin, direction, step, run_first, run_last, su, sv,
-                           line_color, shape.line_half_width)  # fmt: skip
+                           line_color, p[LINE_HALF_WIDTH])  # fmt: skip
             elif run_last - run_first > best_last - best_first:
                 best_first, best_last = run_first, run_last
     if not closed:
         _draw_span(image, k, rot, trans, origin, direction, step, best_first, best_last, su, sv,
-                   line_color, shape.line_half_width)  # fmt: skip
-    blend_segment(image, su, sv, su, sv, shape.dot_radius, dot_color, 1.0)
+                   line_color, p[LINE_HALF_WIDTH])  # fmt: skip
+    blend_segment(image, su, sv, su, sv, p[DOT_RADIUS], dot_color, 1.0)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -107,7 +85,7 @@ def _draw_span(image, k, rot, trans, origin, direction, step, first, last, su, s
 
 @numba.njit(cache=True, nogil=True)
 def _draw_reticle_cue(image, k, rot, trans, origin, direction, x_axis, step, last_visible, su, sv,
-                      arm_color, center_color, shape):  # type: ignore[no-untyped-def]  # fmt: skip
+                      arm_color, center_color, p):  # type: ignore[no-untyped-def]  # fmt: skip
     """Crosshair (or bullseye) at the last visible ray point, arms longer the nearer the surface."""
     if last_visible >= 0:
         distance = (last_visible + 1) * step
@@ -115,87 +93,97 @@ def _draw_reticle_cue(image, k, rot, trans, origin, direction, x_axis, step, las
     else:
         distance = np.inf
         cu, cv = su, sv
-    if shape.fixed_length > 0.0:
-        length = shape.fixed_length
+    if p[FIXED_LENGTH] > 0.0:
+        length = p[FIXED_LENGTH]
     else:
-        scaling = max((shape.max_distance - distance) / shape.max_distance, 0.0)
-        length = shape.min_length + scaling * (shape.max_length - shape.min_length)
+        scaling = max((p[MAX_DISTANCE] - distance) / p[MAX_DISTANCE], 0.0)
+        length = p[MIN_LENGTH] + scaling * (p[MAX_LENGTH] - p[MIN_LENGTH])
     angle = 0.0
-    if shape.rotate_with_roll:
+    if p[ROLL] > 0:
         centre = origin + (0.0 if last_visible < 0 else distance) * direction
         tip_u, tip_v = _ray_uv(k, rot, trans, centre, x_axis, 0.01)
         if np.isfinite(tip_u) and np.isfinite(tip_v) and (tip_u != cu or tip_v != cv):
             angle = np.arctan2(tip_v - cv, tip_u - cu)
-    if shape.bullseye:
-        blend_ring(image, cu, cv, length, shape.reticle_half_width, arm_color, 1.0)
-        blend_ring(image, cu, cv, length / 2, shape.reticle_half_width, arm_color, 1.0)
+    if p[BULLSEYE] > 0:
+        blend_ring(image, cu, cv, length, p[RETICLE_HALF_WIDTH], arm_color, 1.0)
+        blend_ring(image, cu, cv, length / 2, p[RETICLE_HALF_WIDTH], arm_color, 1.0)
     else:
         du, dv = length * np.cos(angle), length * np.sin(angle)
-        blend_segment(image, cu - du, cv - dv, cu + du, cv + dv, shape.reticle_half_width, arm_color, 1.0)
-        blend_segment(image, cu + dv, cv - du, cu - dv, cv + du, shape.reticle_half_width, arm_color, 1.0)
-    blend_segment(image, cu, cv, cu, cv, shape.center_radius, center_color, 1.0)
+        blend_segment(image, cu - du, cv - dv, cu + du, cv + dv, p[RETICLE_HALF_WIDTH], arm_color, 1.0)
+        blend_segment(image, cu + dv, cv - du, cu - dv, cv + du, p[RETICLE_HALF_WIDTH], arm_color, 1.0)
+    blend_segment(image, cu, cv, cu, cv, p[CENTER_RADIUS], center_color, 1.0)
 
 
 @numba.njit(cache=True, nogil=True)
-def _cue_frame(kind, image, depth, scale, k, rot, trans, origin, direction, x_axis, march, shape,
-               closed, primary, secondary, visible, start):  # type: ignore[no-untyped-def]  # fmt: skip
+def _cue_frame(kind, image, depth, scale, k, rot, trans, origin, ee_rotation, p, closed, primary, secondary,
+               visible, start):  # type: ignore[no-untyped-def]  # fmt: skip
     """March one ray and, if the end-effector origin is visible, draw the cue; returns the march result."""
-    count, last, start_visible = march_ray(depth, scale, k, rot, trans, origin, direction, march.step,
-                                           march.tolerance, march.epsilon, march.slack,
-                                           march.holes_block, visible, start)  # fmt: skip
+    direction = ee_rotation[:, 0] * p[AXIS_X] + ee_rotation[:, 1] * p[AXIS_Y] + ee_rotation[:, 2] * p[AXIS_Z]
+    count, last, start_visible = march_ray(depth, scale, k, rot, trans, origin, direction, p[STEP],
+                                           int(p[TOLERANCE]), p[EPSILON], p[SLACK], p[HOLES_BLOCK] > 0,
+                                           visible, start)  # fmt: skip
     if start_visible:
-        if kind == 0:
-            _draw_line_cue(image, k, rot, trans, origin, direction, march.step, visible, count,
-                           start[0], start[1], closed, primary, secondary, shape)  # fmt: skip
+        if kind == LINE:
+            _draw_line_cue(image, k, rot, trans, origin, direction, p[STEP], visible, count, start[0], start[1],
+                           closed, primary, secondary, p)  # fmt: skip
         else:
-            _draw_reticle_cue(image, k, rot, trans, origin, direction, x_axis, march.step, last,
-                              start[0], start[1], primary, secondary, shape)  # fmt: skip
+            _draw_reticle_cue(image, k, rot, trans, origin, direction, ee_rotation[:, 0].copy(), p[STEP], last,
+                              start[0], start[1], primary, secondary, p)  # fmt: skip
     return count, last, start_visible
 
 
 @numba.njit(cache=True, nogil=True)
-def _cue_frames(kind, images, depth, scale, k, rot, trans, origins, directions, x_axes, march, shape,
-                closed, primary, secondary, visible, start, counts, last, start_visible):  # type: ignore[no-untyped-def]  # fmt: skip
+def _cue_frames(kind, images, depth, scale, k, rot, trans, origins, ee_rotations, p, closed, primary, secondary,
+                visible, start, counts, last, start_visible):  # type: ignore[no-untyped-def]  # fmt: skip
     moving = rot.shape[0] > 1
     for f in range(images.shape[0]):
         c = f if moving else 0
         counts[f], last[f], start_visible[f] = _cue_frame(
-            kind, images[f], depth[f], scale, k, rot[c], trans[c], origins[f], directions[f], x_axes[f],
-            march, shape, closed[f], primary[f], secondary[f], visible[f], start[f],
+            kind, images[f], depth[f], scale, k, rot[c], trans[c], origins[f], ee_rotations[f], p, closed[f],
+            primary[f], secondary[f], visible[f], start[f],
         )  # fmt: skip
 
 
-@lru_cache(maxsize=256)
-def _kernel_settings(style: Style, height: int, width: int) -> tuple[_March, _Shape]:
+@dataclass(frozen=True, eq=False)
+class _Settings:
+    """What the kernels need from a style at one image size; colour rows indexed by a 0/1 state."""
+
+    vector: np.ndarray  # (NUM_SETTINGS,) float64, read by the kernels
+    max_steps: int
+    line: np.ndarray  # (2, 3): closed, open
+    dot: np.ndarray  # (2, 3): closed, open
+    arms: np.ndarray  # (2, 3): not holding, holding (grasp sense)
+
+
+def _settings(style: Style, height: int, width: int) -> _Settings:
+    """The kernel settings of ``style`` at ``height x width``, cached on the style (it is per call)."""
+    cached = style.kernel_cache.get((height, width))
+    if cached is not None:
+        return cached  # type: ignore[no-any-return]
     s = style.scale_for(height, width)
     t = style.trace
-    march = _March(t.step_m, t.tolerance, t.depth_epsilon_m, t.ee_occlusion_slack_m, t.holes == "block")
-    shape = _Shape(
-        line_half_width=style.line_width_px * s / 2,
-        dot_radius=style.dot_radius_px * s,
-        reticle_half_width=style.reticle_width_px * s / 2,
-        center_radius=style.reticle_center_radius_px * s,
-        min_length=style.reticle_min_length_px * s,
-        max_length=style.reticle_max_length_px * s,
-        max_distance=style.max_surface_distance_m,
-        fixed_length=-1.0 if style.fixed_length_px is None else style.fixed_length_px * s,
-        bullseye=style.reticle_shape == "bullseye",
-        rotate_with_roll=style.rotate_with_roll,
+    vector = np.zeros(NUM_SETTINGS)
+    vector[[STEP, TOLERANCE, EPSILON, SLACK, HOLES_BLOCK]] = (
+        t.step_m, t.tolerance, t.depth_epsilon_m, t.ee_occlusion_slack_m, t.holes == "block"
     )
-    return march, shape
+    vector[[LINE_HALF_WIDTH, DOT_RADIUS, RETICLE_HALF_WIDTH, CENTER_RADIUS, MIN_LENGTH, MAX_LENGTH]] = (
+        np.array([style.line_width_px / 2, style.dot_radius_px, style.reticle_width_px / 2,
+                  style.reticle_center_radius_px, style.reticle_min_length_px, style.reticle_max_length_px]) * s
+    )  # fmt: skip
+    vector[MAX_DISTANCE] = style.max_surface_distance_m
+    vector[FIXED_LENGTH] = -1.0 if style.fixed_length_px is None else style.fixed_length_px * s
+    vector[BULLSEYE] = style.reticle_shape == "bullseye"
+    vector[ROLL] = style.rotate_with_roll
+    vector[[AXIS_X, AXIS_Y, AXIS_Z]] = t.pointing_axis
+    holding = style.reticle_color if style.grasp is None else style.grasp.color
 
+    def rows(*colors: Color) -> np.ndarray:
+        return np.array([c.as_rgb() for c in colors], dtype=np.float64)
 
-def _palette(style: Style, ee: EndEffector, kind: ViewKind) -> tuple[np.ndarray, np.ndarray]:
-    """Per-frame primary / secondary colours ``(F, 3)``: line and dot, or reticle arms and centre."""
-    is_open = np.atleast_1d(ee.is_open)
-    dot = np.where(is_open[:, None], style.dot_open.as_rgb(), style.dot_closed.as_rgb())
-    if kind == "fixed":
-        primary = np.where(is_open[:, None], style.line_open.as_rgb(), style.line_closed.as_rgb())
-    else:
-        primary = np.broadcast_to(np.array(style.reticle_color.as_rgb()), dot.shape)
-        if style.grasp is not None:
-            primary = np.where(grasped(ee, style)[:, None], style.grasp.color.as_rgb(), primary)
-    return np.ascontiguousarray(primary, dtype=np.float64), np.ascontiguousarray(dot, dtype=np.float64)
+    settings = _Settings(vector, t.max_steps, rows(style.line_closed, style.line_open),
+                         rows(style.dot_closed, style.dot_open), rows(style.reticle_color, holding))  # fmt: skip
+    style.kernel_cache[(height, width)] = settings
+    return settings
 
 
 def grasped(ee: EndEffector, style: Style) -> NDArray[np.bool_]:
@@ -248,80 +236,81 @@ def check_rgb(rgb: ArrayLike, name: str = "rgb", batched: bool = False) -> Image
     return image
 
 
-def _render(
-    kind: ViewKind,
-    images: Image,
-    depth: ArrayLike,
-    camera: Camera,
-    ee: EndEffector,
-    style: Style,
-    depth_scale: float | None,
-    batched: bool,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Draw the cues into ``images`` ``(F, H, W, 3)`` in place; returns the march results."""
-    depth_array, scale = depth_view(depth, depth_scale, batched=batched)
-    if not batched:
-        depth_array = depth_array[None]
-    check_depth_size(depth_array, camera)
+def _check_frames(images: Image, depth: np.ndarray, camera: Camera, ee: EndEffector, batched: bool) -> None:
+    check_depth_size(depth, camera)
     frames, height, width = images.shape[:3]
-    if depth_array.shape[0] != frames:
-        raise fail("depth", f"holds {depth_array.shape[0]} frames for {frames} images", "pass one depth per image")
     if (height, width) != (camera.height, camera.width):
         raise fail("rgb", f"is {width}x{height} (WxH) but the camera images {camera.width}x{camera.height}",
                    "pass the image the camera took, or use camera.resized(w, h)")  # fmt: skip
-    if (ee.num_frames or 1) != frames or (batched and ee.num_frames is None):
+    if not images.flags.writeable:
+        raise fail("rgb", "is read-only", "pass a writable array to the in-place variant (or use the copying one)")
+    if not batched:
+        if camera.num_frames is not None or ee.num_frames is not None:
+            raise fail("camera/ee", "carry a frame axis", "use render_batch for several frames")
+        return
+    if depth.shape[0] != frames:
+        raise fail("depth", f"holds {depth.shape[0]} frames for {frames} images", "pass one depth per image")
+    if ee.num_frames != frames:
         raise fail("ee", f"holds {ee.num_frames} frames for {frames} images", "pass one pose per image")
     if camera.num_frames not in (None, frames):
         raise fail("camera", f"has {camera.num_frames} poses for {frames} frames", "pass one pose or one per frame")
-    if not images.flags.writeable:
-        raise fail("rgb", "is read-only", "pass a writable array to the in-place variant (or use the copying one)")
-    ee = jittered(ee, style)
-    march, shape = _kernel_settings(style, height, width)
-    k, rot, trans = camera_arrays(camera)
-    rotations = ee.rotation.reshape(-1, 3, 3)
-    directions = np.ascontiguousarray(rotations @ np.asarray(style.trace.pointing_axis))
-    x_axes = np.ascontiguousarray(rotations[:, :, 0])
-    origins = np.ascontiguousarray(ee.position.reshape(-1, 3))
-    closed = ~np.atleast_1d(ee.is_open)
-    primary, secondary = _palette(style, ee, kind)
-    visible = np.zeros((frames, style.trace.max_steps), dtype=np.bool_)
-    start = np.empty((frames, 3))
-    counts = np.empty(frames, dtype=np.int32)
-    last = np.empty(frames, dtype=np.int32)
-    start_visible = np.empty(frames, dtype=np.bool_)
-    _cue_frames(LINE if kind == "fixed" else RETICLE, images, depth_array, scale, k, rot, trans, origins,
-                directions, x_axes, march, shape, closed, primary, secondary, visible, start, counts, last,
-                start_visible)  # fmt: skip
-    return visible, start, counts, last, start_visible, origins
+
+
+def _colors(kind: ViewKind, settings: _Settings, ee: EndEffector, style: Style) -> tuple[np.ndarray, np.ndarray]:
+    """Primary and secondary colours, ``(3,)`` or ``(F, 3)``: line and dot, or reticle arms and centre."""
+    is_open = np.asarray(ee.is_open, dtype=np.intp)
+    if kind == "fixed":
+        return settings.line[is_open], settings.dot[is_open]
+    holding = np.asarray(grasped(ee, style), dtype=np.intp) if style.grasp is not None else np.zeros_like(is_open)
+    return settings.arms[holding.reshape(is_open.shape)], settings.dot[is_open]
 
 
 def _render_one(
     kind: ViewKind, rgb: Image, depth: ArrayLike, camera: Camera, ee: EndEffector, style: Style,
     depth_scale: float | None,
 ) -> Trace:  # fmt: skip
-    if camera.num_frames is not None or ee.num_frames is not None:
-        raise fail("camera/ee", "carry a frame axis", "use render_batch for several frames")
+    """Draw one view's cue into ``rgb`` in place (the single-frame path, kept lean: it is per observation)."""
     image = check_rgb(rgb)
-    visible, start, counts, last, start_visible, origins = _render(
-        kind, image[None], depth, camera, ee, style, depth_scale, batched=False
-    )
-    count, stop = int(counts[0]), int(last[0])
-    drawn_ee = jittered(ee, style)
-    direction = pointing_directions(drawn_ee, style.trace)
-    result = Trace(
-        start_uv=None if start[0, 2] <= 0 else start[0, :2],
-        start_visible=bool(start_visible[0]),
-        visible=visible[0, :count],
-        stop_uv=None,
-        distance_m=None if stop < 0 else (stop + 1) * style.trace.step_m,
-        camera=camera,
-        origin=origins[0],
-        direction=direction,
-        step_m=style.trace.step_m,
-    )
-    if stop >= 0:
-        object.__setattr__(result, "stop_uv", result.points_uv[stop].copy())
-    return result
+    depth_array, scale = depth_view(depth, depth_scale)
+    _check_frames(image[None], depth_array, camera, ee, batched=False)
+    ee = jittered(ee, style)
+    settings = _settings(style, image.shape[0], image.shape[1])
+    if kind == "fixed":
+        primary, secondary = settings.line[int(ee.is_open)], settings.dot[int(ee.is_open)]
+    else:
+        holding = style.grasp is not None and bool(grasped(ee, style)[0])
+        primary, secondary = settings.arms[int(holding)], settings.dot[int(ee.is_open)]
+    visible = np.zeros(settings.max_steps, dtype=np.bool_)
+    start = np.empty(3)
+    count, last, start_visible = _cue_frame(
+        LINE if kind == "fixed" else RETICLE, image, depth_array, scale, camera.K, camera.rotations[0],
+        camera.translations[0], ee.position, ee.rotation, settings.vector, not ee.is_open, primary, secondary,
+        visible, start,
+    )  # fmt: skip
+    return Trace.from_march(start, start_visible, visible[:count], last, camera, ee.position,
+                            ee.rotation @ settings.vector[AXIS_X : AXIS_Z + 1], style.trace.step_m)  # fmt: skip
+
+
+def _render_frames(
+    kind: ViewKind, images: Image, depth: ArrayLike, camera: Camera, ee: EndEffector, style: Style,
+    depth_scale: float | None,
+) -> None:  # fmt: skip
+    """Draw the cues of ``F`` frames into ``images`` ``(F, H, W, 3)`` in place."""
+    depth_array, scale = depth_view(depth, depth_scale, batched=True)
+    _check_frames(images, depth_array, camera, ee, batched=True)
+    ee = jittered(ee, style)
+    settings = _settings(style, images.shape[1], images.shape[2])
+    frames = images.shape[0]
+    primary, secondary = _colors(kind, settings, ee, style)
+    visible = np.zeros((frames, settings.max_steps), dtype=np.bool_)
+    start = np.empty((frames, 3))
+    counts = np.empty(frames, dtype=np.int32)
+    last = np.empty(frames, dtype=np.int32)
+    start_visible = np.empty(frames, dtype=np.bool_)
+    _cue_frames(LINE if kind == "fixed" else RETICLE, images, depth_array, scale, camera.K, camera.rotations,
+                camera.translations, np.ascontiguousarray(ee.position), np.ascontiguousarray(ee.rotation),
+                settings.vector, ~np.asarray(ee.is_open), primary, secondary, visible, start, counts, last,
+                start_visible)  # fmt: skip
 
 
 def shooting_line_inplace(
@@ -415,7 +404,7 @@ def render_batch(
         raise fail("kind", f"is {kind!r}", 'use "fixed" (shooting line) or "wrist" (reticle)')
     images = check_rgb(rgb, batched=True)
     out = images if inplace else images.copy()
-    _render(kind, out, depth, camera, ee, style, depth_scale, batched=True)
+    _render_frames(kind, out, depth, camera, ee, style, depth_scale)
     return out
 
 

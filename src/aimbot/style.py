@@ -144,6 +144,10 @@ class Style:
     grasp: GraspSense | None = None
     jitter: Jitter | None = None
     trace: TraceConfig = field(default_factory=TraceConfig)
+    kernel_cache: dict[tuple[int, int], object] = field(
+        default_factory=dict, init=False, repr=False, compare=False, hash=False
+    )
+    """Compiled-kernel settings per image size, filled by aimbot.render (derived data, not style)."""
 
     def __post_init__(self) -> None:
         sizes = ("line_width_px", "dot_radius_px", "reticle_width_px", "reticle_center_radius_px",

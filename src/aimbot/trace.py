@@ -183,7 +183,7 @@ def march_rays(
         start_visible_out[f] = start_visible
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(eq=False)
 class Trace:
     """The pointing ray of one frame as seen by one camera.
 
@@ -195,8 +195,9 @@ class Trace:
         start_uv: ``(2,)`` pixel of the end-effector origin, ``None`` when it is behind the camera.
         start_visible: the origin is inside the image and not occluded (CheckVisibility).
         visible: ``(N,)`` visibility of each marched point.
-        stop_uv: ``(2,)`` pixel of the last visible point, ``None`` when no point is visible.
+        last_visible: index of the last visible point, -1 when none.
         distance_m: distance from the origin to that point along the ray, ``None`` when none.
+        stop_uv: ``(2,)`` pixel of the last visible point, ``None`` when no point is visible.
         points_world: ``(N, 3)`` marched points in world coordinates (metres).
         points_uv: ``(N, 2)`` their pixels (NaN behind the camera).
     """
@@ -204,12 +205,28 @@ class Trace:
     start_uv: FloatArray | None
     start_visible: bool
     visible: NDArray[np.bool_]
-    stop_uv: FloatArray | None
-    distance_m: float | None
+    last_visible: int
     camera: Camera = field(repr=False)
     origin: FloatArray = field(repr=False)
     direction: FloatArray = field(repr=False)
     step_m: float = field(repr=False)
+
+    @classmethod
+    def from_march(
+        cls, start: FloatArray, start_visible: bool, visible: NDArray[np.bool_], last_visible: int,
+        camera: Camera, origin: FloatArray, direction: FloatArray, step_m: float,
+    ) -> Trace:  # fmt: skip
+        """Wrap the outputs of :func:`march_ray` (``start = (u, v, z)`` of the origin)."""
+        start_uv = None if start[2] <= 0 else start[:2]
+        return cls(start_uv, bool(start_visible), visible, int(last_visible), camera, origin, direction, step_m)
+
+    @property
+    def distance_m(self) -> float | None:
+        return None if self.last_visible < 0 else (self.last_visible + 1) * self.step_m
+
+    @property
+    def stop_uv(self) -> FloatArray | None:
+        return None if self.last_visible < 0 else self.points_uv[self.last_visible]
 
     @cached_property
     def points_world(self) -> FloatArray:
@@ -252,8 +269,7 @@ def pointing_directions(ee: EndEffector, config: TraceConfig) -> FloatArray:
 
 def camera_arrays(camera: Camera) -> tuple[FloatArray, FloatArray, FloatArray]:
     """``K (3, 3)``, rotations ``(C, 3, 3)`` and translations ``(C, 3)`` of ``cam_from_world`` for kernels."""
-    pose = camera.cam_from_world.reshape(-1, 4, 4)
-    return camera.K, np.ascontiguousarray(pose[:, :3, :3]), np.ascontiguousarray(pose[:, :3, 3])
+    return camera.K, camera.rotations, camera.translations
 
 
 def check_depth_size(depth: np.ndarray, camera: Camera, name: str = "depth") -> None:
@@ -264,8 +280,11 @@ def check_depth_size(depth: np.ndarray, camera: Camera, name: str = "depth") -> 
                    "pass depth aligned to the image, or use camera.resized(w, h) for a resized image")  # fmt: skip
 
 
+DEFAULT_TRACE_CONFIG = TraceConfig()
+
+
 def _config(config: TraceConfig | None, overrides: dict[str, Any]) -> TraceConfig:
-    base = config if config is not None else TraceConfig()
+    base = config if config is not None else DEFAULT_TRACE_CONFIG
     return TraceConfig(**{**asdict(base), **overrides}) if overrides else base
 
 
@@ -310,20 +329,7 @@ def trace(
         depth_array, scale, k, rot[0], trans[0], ee.position, direction, cfg.step_m, cfg.tolerance,
         cfg.depth_epsilon_m, cfg.ee_occlusion_slack_m, cfg.holes == "block", visible, start,
     )  # fmt: skip
-    trace_ = Trace(
-        start_uv=None if start[2] <= 0 else start[:2].copy(),
-        start_visible=bool(start_visible),
-        visible=visible[:count],
-        stop_uv=None,
-        distance_m=None if last < 0 else (last + 1) * cfg.step_m,
-        camera=camera,
-        origin=ee.position,
-        direction=direction,
-        step_m=cfg.step_m,
-    )
-    if last >= 0:
-        object.__setattr__(trace_, "stop_uv", trace_.points_uv[last].copy())
-    return trace_
+    return Trace.from_march(start, start_visible, visible[:count], last, camera, ee.position, direction, cfg.step_m)
 
 
 def trace_batch(
