@@ -53,15 +53,16 @@ class Scene:
         checker = ((np.floor(point[..., 0] / 0.05) + np.floor(point[..., 1] / 0.05)) % 2)[..., None]
         table = np.where(checker > 0, [150, 120, 90], [175, 145, 110])
         on_top = np.abs(point[..., 2] - self.box_max[2]) < 1e-6
-        box = np.where(on_top[..., None], [200, 60, 50], [160, 40, 35])
+        box = np.where(on_top[..., None], [235, 232, 220], [190, 186, 175])
         rgb = np.where((t_box <= t_table)[..., None], box, table)
         rgb = np.where(np.isfinite(depth)[..., None], rgb, [90, 110, 140])
         return rgb.astype(np.uint8), depth.astype(np.float32)
 
 
 def fixed_camera(width: int = 256, height: int = 256) -> Camera:
-    """A front camera about 0.7 m from the box, 0.45 m up, 45 degrees vertical field of view."""
-    return Camera.look_at(intrinsics_from_fov(45.0, width, height), (0.3, -0.6, 0.45), (0.04, 0.0, 0.08), width, height)
+    """A front camera about 0.55 m from the box, 0.38 m up, 45 degrees vertical field of view."""
+    k = intrinsics_from_fov(45.0, width, height)
+    return Camera.look_at(k, (0.25, -0.45, 0.38), (0.04, -0.04, 0.1), width, height)
 
 
 def wrist_camera(ee: EndEffector, width: int = 256, height: int = 256) -> Camera:

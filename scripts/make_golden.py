@@ -1,0 +1,65 @@
+"""Regenerate the golden images of every style preset (tests/golden/) and the README gallery (docs/images/).
+
+    python scripts/make_golden.py            # rewrite tests/golden/*.png and docs/images/presets.png
+
+Each golden image is the synthetic scene of aimbot.synthetic at 200x150 (non-square): the fixed view with
+its shooting line beside the wrist view with its reticle, open gripper on the top row and closed
+gripper holding an object (finger opening 4 cm) on the bottom row. Review a diff of these images
+before committing them: they are what tests/test_golden.py holds the renderer to.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from aimbot import PRESETS, reticle, shooting_line
+from aimbot.io import save_png
+from aimbot.synthetic import Scene, fixed_camera, gripper_pose, wrist_camera
+
+ROOT = Path(__file__).resolve().parents[1]
+GOLDEN = ROOT / "tests" / "golden"
+GOLDEN_SIZE = (200, 150)
+
+
+def preset_panel(name: str, width: int, height: int) -> np.ndarray:
+    """Fixed | wrist views, open gripper above, closed gripper holding an object below, ``(2H, 2W, 3)``."""
+    scene = Scene()
+    style = PRESETS[name]
+    fixed = fixed_camera(width, height)
+    fixed_rgb, fixed_depth = scene.render(fixed)
+    rows = []
+    for is_open, width_m in ((True, 0.08), (False, 0.04)):
+        ee = gripper_pose(is_open=is_open, gripper_width_m=width_m)
+        wrist = wrist_camera(ee, width, height)
+        wrist_rgb, wrist_depth = scene.render(wrist)
+        rows.append(np.concatenate([shooting_line(fixed_rgb, fixed_depth, fixed, ee, style),
+                                    reticle(wrist_rgb, wrist_depth, wrist, ee, style)], axis=1))  # fmt: skip
+    return np.concatenate(rows, axis=0)
+
+
+def main() -> None:
+    for name in PRESETS:
+        path = save_png(GOLDEN / f"{name}.png", preset_panel(name, *GOLDEN_SIZE))
+        print(f"wrote {path.relative_to(ROOT)}")
+    from PIL import Image, ImageDraw
+
+    scene = Scene()
+    fixed_rgb, _ = scene.render(fixed_camera(256, 192))
+    ee = gripper_pose()
+    wrist_rgb, _ = scene.render(wrist_camera(ee, 256, 192))
+    raw = Image.fromarray(np.concatenate([fixed_rgb, wrist_rgb], axis=1))
+    ImageDraw.Draw(raw).text((6, 4), "raw (no cues)", fill=(255, 255, 255))
+    tiles = [np.asarray(raw)]
+    for name in PRESETS:
+        panel = Image.fromarray(preset_panel(name, 256, 192))
+        ImageDraw.Draw(panel).text((6, 4), name, fill=(255, 255, 255))
+        tiles.append(np.asarray(panel))
+    tiles[0] = np.concatenate([tiles[0], np.full_like(tiles[0], 255)], axis=0)  # raw: one row, pad to a panel
+    gallery = np.concatenate([np.concatenate(tiles[i : i + 2], axis=1) for i in range(0, len(tiles), 2)], axis=0)
+    print(f"wrote {save_png(ROOT / 'docs' / 'images' / 'presets.png', gallery).relative_to(ROOT)}")
+
+
+if __name__ == "__main__":
+    main()
