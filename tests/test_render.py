@@ -254,3 +254,20 @@ def test_random_style_is_misaligned_and_reproducible(fixed_view, wrist_view):
     other = augment({"front": View(*fixed_view)}, gripper_pose(position=(0.07, -0.12, 0.22)), style)
     assert not np.allclose(other.traces["front"].origin - np.array([0.07, -0.12, 0.22]),
                            a.traces["front"].origin - ee.position)  # fmt: skip
+
+
+def test_reticle_turns_with_the_gripper_roll_when_asked():
+    from dataclasses import replace
+
+    camera = Camera.look_at(K, (0.0, 0.0, 1.0), (0.0, 0.0, 0.0), W, H, up=(0.0, 1.0, 0.0))
+    depth = np.full((H, W), 1.0, np.float32)
+    rgb = np.zeros((H, W, 3), np.uint8)
+    rolled = EndEffector.from_euler([0.0, 0.0, 0.1], [180.0, 0.0, 45.0], True, axes="xyz", degrees=True)
+    upright = reticle(rgb, depth, camera, rolled)
+    turned = reticle(rgb, depth, camera, rolled, replace(DEFAULT_STYLE, rotate_with_roll=True))
+    centre = trace(depth, camera, rolled).stop_uv.round().astype(int)
+    arm = 6
+    u, v = centre
+    assert changed(upright, rgb)[v, u + arm] and not changed(upright, rgb)[v + arm, u + arm]
+    assert changed(turned, rgb)[v + arm, u + arm] or changed(turned, rgb)[v - arm, u + arm]
+    assert not changed(turned, rgb)[v, u + arm]

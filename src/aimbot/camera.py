@@ -95,7 +95,7 @@ class Camera:
         Convention:
             ``world_from_cam`` maps camera-frame points (OpenCV axes) to world points, metres.
         """
-        return cls(K, invert_rigid(check_rigid(world_from_cam, "world_from_cam")), width, height)
+        return cls(np.asarray(K, dtype=np.float64), invert_rigid(check_rigid(world_from_cam, "world_from_cam")), width, height)
 
     @classmethod
     def from_pose6(

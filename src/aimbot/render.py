@@ -34,7 +34,7 @@ NUM_SETTINGS = 18
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _ray_uv(k, rot, trans, origin, direction, distance):  # type: ignore[no-untyped-def]
+def _ray_uv(k, rot, trans, origin, direction, distance):
     point = origin + distance * direction
     u, v, _ = _project(k, rot, trans, point)
     return u, v
@@ -42,7 +42,7 @@ def _ray_uv(k, rot, trans, origin, direction, distance):  # type: ignore[no-unty
 
 @numba.njit(cache=True, nogil=True)
 def _draw_line_cue(image, k, rot, trans, origin, direction, step, visible, count, su, sv, closed,
-                   line_color, dot_color, p):  # type: ignore[no-untyped-def]  # fmt: skip
+                   line_color, dot_color, p):  # fmt: skip
     """Green line over the longest visible span (open) or purple through every span (closed), then the dot.
 
     Point -1 is the end-effector origin (visible: the caller checked), point i lies (i + 1) * step along.
@@ -71,7 +71,7 @@ def _draw_line_cue(image, k, rot, trans, origin, direction, step, visible, count
 
 @numba.njit(cache=True, nogil=True)
 def _draw_span(image, k, rot, trans, origin, direction, step, first, last, su, sv, color,
-               half_width):  # type: ignore[no-untyped-def]  # fmt: skip
+               half_width):  # fmt: skip
     if first == -1:
         u0, v0 = su, sv
     else:
@@ -85,7 +85,7 @@ def _draw_span(image, k, rot, trans, origin, direction, step, first, last, su, s
 
 @numba.njit(cache=True, nogil=True)
 def _draw_reticle_cue(image, k, rot, trans, origin, direction, x_axis, step, last_visible, su, sv,
-                      arm_color, center_color, p):  # type: ignore[no-untyped-def]  # fmt: skip
+                      arm_color, center_color, p):  # fmt: skip
     """Crosshair (or bullseye) at the last visible ray point, arms longer the nearer the surface."""
     if last_visible >= 0:
         distance = (last_visible + 1) * step
@@ -116,7 +116,7 @@ def _draw_reticle_cue(image, k, rot, trans, origin, direction, x_axis, step, las
 
 @numba.njit(cache=True, nogil=True)
 def _cue_frame(kind, image, depth, scale, k, rot, trans, origin, ee_rotation, p, closed, primary, secondary,
-               visible, start):  # type: ignore[no-untyped-def]  # fmt: skip
+               visible, start):  # fmt: skip
     """March one ray and, if the end-effector origin is visible, draw the cue; returns the march result."""
     direction = ee_rotation[:, 0] * p[AXIS_X] + ee_rotation[:, 1] * p[AXIS_Y] + ee_rotation[:, 2] * p[AXIS_Z]
     count, last, start_visible = march_ray(depth, scale, k, rot, trans, origin, direction, p[STEP],
@@ -134,7 +134,7 @@ def _cue_frame(kind, image, depth, scale, k, rot, trans, origin, ee_rotation, p,
 
 @numba.njit(cache=True, nogil=True)
 def _cue_frames(kind, images, depth, scale, k, rot, trans, origins, ee_rotations, p, closed, primary, secondary,
-                visible, start, counts, last, start_visible):  # type: ignore[no-untyped-def]  # fmt: skip
+                visible, start, counts, last, start_visible):  # fmt: skip
     moving = rot.shape[0] > 1
     for f in range(images.shape[0]):
         c = f if moving else 0
@@ -159,7 +159,7 @@ def _settings(style: Style, height: int, width: int) -> _Settings:
     """The kernel settings of ``style`` at ``height x width``, cached on the style (it is per call)."""
     cached = style.kernel_cache.get((height, width))
     if cached is not None:
-        return cached  # type: ignore[no-any-return]
+        return cached  # type: ignore[return-value]
     s = style.scale_for(height, width)
     t = style.trace
     vector = np.zeros(NUM_SETTINGS)

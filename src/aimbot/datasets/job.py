@@ -1,0 +1,472 @@
+"""The augmentation job: read every episode, draw the AimBot cues, write a new dataset, verify it.
+
+:func:`augment_dataset` runs one task per episode (:func:`augment_episode`) on an engine of
+:mod:`aimbot.datasets.engines` (local processes by default, or Ray). Each task
+
+1. reads the episode from the source (``reader.read_episode``),
+2. builds the cameras' inputs from the spec (:func:`aimbot.datasets.spec.episode_inputs`: upright
+   RGB and depth, the camera with per-frame poses for a moving camera, the batched end-effector),
+3. draws the cue on all frames of each camera with :func:`aimbot.render_batch` (shooting line
+   for ``kind = "fixed"``, reticle for ``"wrist"``) and puts the images back into their stored
+   orientation,
+4. replaces the spec's RGB columns with the augmented images (``keep_raw`` keeps the originals
+   as ``<key>_raw``), maps the episode to the sink's layout (``layout``, e.g. openpi's LIBERO
+   features) and writes it with ``writer.write_episode`` (atomic per episode).
+
+Resuming: episodes in ``writer.finished_episodes()`` are skipped, and temporary files left by a
+killed run are removed first, so a re-run after a kill completes the job and the result equals an
+uninterrupted run. On the first failing episode the job stops (running episodes finish), does not
+finalize, and raises :class:`AugmentError` naming the episode and key; episodes already written
+stay and are skipped by the next run. Finally ``writer.finalize`` writes the dataset-level files
+with the style and its parameters under ``"aimbot"``, and :func:`aimbot.datasets.verify.verify_dataset`
+reads the output back independently and fails loudly on any mismatch.
+
+One job per output at a time (stale temporary files are removed at the start).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from aimbot.datasets.episode import DatasetError, DatasetReader, DatasetWriter, Episode, is_temporary
+
+#: Test hook: seconds each task sleeps after writing its episode (lets tests kill a job mid-way).
+DELAY_ENV = "AIMBOT_AUGMENT_EPISODE_DELAY_S"
+
+#: Suffix of the raw copy of an augmented column (``keep_raw``).
+RAW_SUFFIX = "_raw"
+
+Layout = Callable[[Episode], Episode]
+
+
+class AugmentError(DatasetError):
+    """An episode could not be augmented; the message names the episode and the key."""
+
+
+def same_layout(episode: Episode) -> Episode:
+    """The identity layout: the output keeps the source's column names."""
+    return episode
+
+
+@dataclass(frozen=True)
+class AugmentTask:
+    """One episode's work, picklable (sent to worker processes or Ray tasks).
+
+    Attributes:
+        reader, writer: the source and sink (each worker uses its own unpickled copy).
+        spec: the dataset spec (:class:`aimbot.datasets.spec.Spec`).
+        style: the :class:`aimbot.Style`.
+        index: the episode index.
+        keep_raw: also write the unaugmented images as ``<key>_raw``.
+        layout: maps the augmented episode to the sink's columns (module-level function).
+        metadata: the reader's dataset-level metadata (``attr:`` references of the spec).
+    """
+
+    reader: Any
+    writer: Any
+    spec: Any
+    style: Any
+    index: int
+    keep_raw: bool
+    layout: Layout
+    metadata: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    """What one task did.
+
+    Attributes:
+        index: the episode index.
+        frames: frames written.
+        render_s: seconds spent in the AimBot core (building inputs and drawing).
+        total_s: seconds for the whole task (read, augment, encode, write).
+        changed_pixels: per camera, the fraction of pixels the cue changed (over all frames).
+    """
+
+    index: int
+    frames: int
+    render_s: float
+    total_s: float
+    changed_pixels: dict[str, float]
+
+
+@dataclass(frozen=True)
+class AugmentReport:
+    """What :func:`augment_dataset` did.
+
+    Attributes:
+        written: episodes written in this run; skipped: episodes finished by earlier runs.
+        frames: frames written in this run; seconds: wall time of the episode phase.
+        render_s, task_s: summed per-task seconds in the AimBot core and in whole tasks.
+        changed_pixels: per camera, mean fraction of pixels changed over this run's episodes.
+        verified: the :class:`~aimbot.datasets.verify.VerifyReport`, or None when not verified.
+    """
+
+    written: tuple[int, ...]
+    skipped: tuple[int, ...]
+    frames: int
+    seconds: float
+    render_s: float
+    task_s: float
+    changed_pixels: dict[str, float]
+    verified: Any = None
+
+    @property
+    def frames_per_s(self) -> float:
+        """Frames written per wall-clock second (0 when nothing was written)."""
+        return self.frames / self.seconds if self.seconds > 0 and self.frames else 0.0
+
+    @property
+    def aimbot_share(self) -> float:
+        """Fraction of the task time spent in the AimBot core (the rest is I/O and codecs)."""
+        return self.render_s / self.task_s if self.task_s > 0 else 0.0
+
+
+# --------------------------------------------------------------------------- per episode
+
+
+def output_columns(
+    episode: Episode, spec: Any, augmented: Mapping[str, np.ndarray] | None, keep_raw: bool
+) -> Episode:
+    """The episode with the spec's RGB columns replaced by ``augmented`` (by column key).
+
+    ``augmented=None`` keeps the raw images (what the output would hold without AimBot, used to
+    verify the untouched columns). With ``keep_raw`` each RGB column is also kept as
+    ``<key>_raw``.
+    """
+    columns = dict(episode.columns)
+    for camera in spec.cameras.values():
+        raw = episode.columns[camera.rgb]
+        if augmented is not None:
+            columns[camera.rgb] = augmented[camera.rgb]
+        if keep_raw:
+            columns[camera.rgb + RAW_SUFFIX] = raw
+    return Episode(index=episode.index, columns=columns, task=episode.task, attrs=dict(episode.attrs))
+
+
+def augment_columns(
+    episode: Episode, spec: Any, style: Any, metadata: Mapping[str, Any] | None = None
+) -> dict[str, np.ndarray]:
+    """Augmented RGB frames ``(T, H, W, 3)`` uint8 per spec RGB key, in the stored orientation.
+
+    Convention:
+        As :func:`aimbot.datasets.spec.episode_inputs`: the spec's ``K`` and poses describe the
+        upright image; the cue is drawn on the upright image, which is then put back into the
+        stored orientation, so the output is laid out like the source.
+
+    Raises:
+        DatasetError: naming the episode and the key of a missing or malformed input.
+    """
+    import aimbot
+    from aimbot.datasets.spec import episode_inputs, reorient
+
+    cameras, ee = episode_inputs(spec, episode, metadata)
+    out: dict[str, np.ndarray] = {}
+    for name, inputs in cameras.items():
+        drawn = aimbot.render_batch(
+            inputs.rgb, inputs.depth, inputs.camera, ee, inputs.kind, style,
+            depth_scale=inputs.depth_scale, inplace=True,
+        )  # fmt: skip
+        out[spec.cameras[name].rgb] = np.ascontiguousarray(reorient(drawn, inputs.orientation))
+    return out
+
+
+def augment_episode(task: AugmentTask) -> EpisodeResult:
+    """Read, augment and write one episode (the unit of work of every engine).
+
+    Raises:
+        DatasetError: naming the episode and key (corrupt input, spec mismatch).
+    """
+    start = time.perf_counter()
+    episode = task.reader.read_episode(task.index)
+    episode.check_lengths(f"{task.spec.source} (episode {task.index})")
+    raw = {camera.rgb: episode.columns.get(camera.rgb) for camera in task.spec.cameras.values()}
+    render_start = time.perf_counter()
+    augmented = augment_columns(episode, task.spec, task.style, task.metadata)
+    render_s = time.perf_counter() - render_start
+    changed = {}
+    for name, camera in task.spec.cameras.items():
+        before = raw[camera.rgb]
+        changed[name] = (
+            float(np.any(augmented[camera.rgb] != before, axis=-1).mean()) if before is not None else 0.0
+        )
+    out = task.layout(output_columns(episode, task.spec, augmented, task.keep_raw))
+    task.writer.write_episode(out)
+    delay = float(os.environ.get(DELAY_ENV, "0") or 0)
+    if delay > 0:
+        time.sleep(delay)
+    return EpisodeResult(task.index, episode.length, render_s, time.perf_counter() - start, changed)
+
+
+# --------------------------------------------------------------------------- the job
+
+
+def style_metadata(style: Any) -> dict[str, Any]:
+    """JSON-able record of a style: its name and every parameter (nested dataclasses as dicts)."""
+
+    def plain(value: Any) -> Any:
+        if dataclasses.is_dataclass(value) and not isinstance(value, type):
+            return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        if isinstance(value, tuple | list):
+            return [plain(v) for v in value]
+        if isinstance(value, np.generic):
+            return value.item()
+        return value
+
+    return {"name": getattr(style, "name", None), "parameters": plain(style)}
+
+
+def remove_stale_temporaries(writer: Any) -> list[Path]:
+    """Delete temporary files a killed run left in the writer's output; return what was removed.
+
+    Looks under the writer's ``root`` (LeRobot), its ``parts`` folder and beside its ``path``
+    (HDF5) for names made by :func:`aimbot.datasets.episode.replaced_atomically`.
+    """
+    removed: list[Path] = []
+    folders = [
+        Path(p) for p in (getattr(writer, "root", None), getattr(writer, "parts", None)) if p is not None
+    ]
+    for folder in folders:
+        if folder.is_dir():
+            for path in folder.rglob(".*"):
+                if path.is_file() and is_temporary(path):
+                    path.unlink()
+                    removed.append(path)
+    path = getattr(writer, "path", None)
+    if path is not None and Path(path).parent.is_dir():
+        for candidate in Path(path).parent.glob(f".{Path(path).stem}.*"):
+            if candidate.is_file() and is_temporary(candidate):
+                candidate.unlink()
+                removed.append(candidate)
+    return removed
+
+
+def expected_episodes(
+    reader: DatasetReader, spec: Any, indices: list[int], keep_raw: bool, layout: Layout
+) -> Iterator[tuple[int, dict[str, np.ndarray], set[str]]]:
+    """Per episode: the output columns as they would be without augmentation, and the output keys
+    the augmentation changes (found by mapping a marked copy of the images through ``layout``)."""
+    from aimbot.datasets.lerobot import FRAME_COLUMNS
+
+    for index in indices:
+        episode = reader.read_episode(index)
+        plain = layout(output_columns(episode, spec, None, keep_raw)).columns
+        marks = {camera.rgb: np.bitwise_not(episode.columns[camera.rgb]) for camera in spec.cameras.values()}
+        marked = layout(output_columns(episode, spec, marks, keep_raw)).columns
+        changed = {key for key, value in marked.items() if key not in plain or value is not plain[key]
+                   and not np.array_equal(value, plain[key])}  # fmt: skip
+        columns = {key: value for key, value in plain.items() if key not in FRAME_COLUMNS}
+        yield index, columns, changed
+
+
+def augment_dataset(
+    reader: DatasetReader,
+    writer: DatasetWriter,
+    spec: Any,
+    style: Any = None,
+    *,
+    workers: int = 1,
+    engine: str = "local",
+    ray_address: str | None = None,
+    limit: int | None = None,
+    keep_raw: bool = False,
+    layout: Layout = same_layout,
+    progress: bool = True,
+    verify: bool = True,
+    output: str | os.PathLike[str] | None = None,
+    extra_metadata: Mapping[str, Any] | None = None,
+) -> AugmentReport:
+    """Augment every episode of ``reader`` into ``writer``; resumable, verified.
+
+    Args:
+        reader: the source (:class:`~aimbot.datasets.episode.DatasetReader`, picklable).
+        writer: the sink (:class:`~aimbot.datasets.episode.DatasetWriter`, picklable).
+        spec: a :class:`~aimbot.datasets.spec.Spec` or the path of a TOML spec file.
+        style: an :class:`aimbot.Style`, a preset name, or None (``"default"``).
+        workers: worker processes (local) or CPUs of a local Ray instance.
+        engine: ``"local"`` or ``"ray"``.
+        ray_address: Ray cluster address (``engine="ray"``); None starts a local instance.
+        limit: process only the first ``limit`` episodes (a dry run; verified like a full run).
+        keep_raw: also write the unaugmented images as ``<key>_raw``.
+        layout: maps each augmented episode to the sink's columns (a picklable module-level
+            function, e.g. :func:`aimbot.datasets.lerobot.to_openpi_libero`); default unchanged.
+        progress: show a tqdm bar (episodes, frames/s, ETA).
+        verify: read the output back independently after finalizing and check it.
+        output: the output path for verification (default: the writer's ``root`` or ``path``).
+        extra_metadata: more entries for the ``"aimbot"`` metadata record.
+
+    Returns:
+        An :class:`AugmentReport`.
+
+    Raises:
+        AugmentError: an episode failed (named with its key); finished episodes are kept.
+        aimbot.datasets.spec.SpecError: the spec does not fit the dataset (checked before any work).
+        aimbot.datasets.verify.VerificationError: the written output does not match the source.
+    """
+    import aimbot
+    from aimbot.datasets.engines import progress_bar, run_tasks
+    from aimbot.datasets.spec import Spec, load_spec, validate_spec
+    from aimbot.datasets.verify import verify_dataset
+
+    if not isinstance(spec, Spec):
+        spec = load_spec(spec)
+    if style is None or isinstance(style, str):
+        style = aimbot.Style.preset(style or "default")
+    metadata = reader.metadata
+    validate_spec(spec, reader.features(), metadata)
+    indices = reader.episode_indices()
+    if limit is not None:
+        indices = indices[: max(0, int(limit))]
+    remove_stale_temporaries(writer)
+    finished = writer.finished_episodes()
+    todo = [i for i in indices if i not in finished]
+    tasks = [AugmentTask(reader, writer, spec, style, i, keep_raw, layout, metadata) for i in todo]
+    results: list[EpisodeResult] = []
+    failure = None
+    start = time.perf_counter()
+    outcomes = run_tasks(augment_episode, tasks, engine=engine, workers=workers, ray_address=ray_address)
+    with progress_bar(len(tasks), progress, "augment") as bar:
+        frames = 0
+        try:
+            for outcome in outcomes:
+                if outcome.error is not None:
+                    failure = outcome
+                    break
+                results.append(outcome.result)
+                frames += outcome.result.frames
+                bar.update(1)
+                elapsed = time.perf_counter() - start
+                bar.set_postfix_str(f"{frames / elapsed:.1f} frames/s" if elapsed > 0 else "")
+        finally:
+            outcomes.close()  # type: ignore[attr-defined]
+    seconds = time.perf_counter() - start
+    if failure is not None:
+        error = failure.error
+        detail = str(error) if isinstance(error, ValueError) else f"{error!r}\n{failure.traceback}"
+        done = sorted({r.index for r in results} | (finished & set(indices)))
+        raise AugmentError(
+            f"episode {failure.task.index} failed: {detail}\n(episodes {done} are written and kept; "
+            "fix the input and run again to resume)"
+        ) from error
+    record = {
+        "version": aimbot.__version__,
+        "style": style_metadata(style),
+        "spec": spec.source,
+        "cameras": {
+            name: {"rgb": cam.rgb, "depth": cam.depth, "kind": cam.kind} for name, cam in spec.cameras.items()
+        },
+        "keep_raw": keep_raw,
+        "raw_suffix": RAW_SUFFIX if keep_raw else None,
+        "source_format": metadata.get("format"),
+        **dict(extra_metadata or {}),
+    }
+    writer.finalize({"aimbot": record})
+    verified = None
+    if verify:
+        target = (
+            output if output is not None else getattr(writer, "root", None) or getattr(writer, "path", None)
+        )
+        if target is None:
+            raise AugmentError(
+                "verify: the writer has no root/path; pass output= to verify the written dataset"
+            )
+        changed: dict[int, set[str]] = {}
+
+        def expected() -> Iterator[tuple[int, dict[str, np.ndarray]]]:
+            for index, columns, keys in expected_episodes(reader, spec, indices, keep_raw, layout):
+                changed[index] = keys
+                yield index, columns
+
+        verified = verify_dataset(target, expected(), changed)
+    cams = list(spec.cameras)
+    mean_changed = {
+        c: float(np.mean([r.changed_pixels[c] for r in results])) if results else 0.0 for c in cams
+    }
+    return AugmentReport(
+        written=tuple(sorted(r.index for r in results)),
+        skipped=tuple(i for i in indices if i in finished),
+        frames=sum(r.frames for r in results),
+        seconds=seconds,
+        render_s=sum(r.render_s for r in results),
+        task_s=sum(r.total_s for r in results),
+        changed_pixels=mean_changed,
+        verified=verified,
+    )
+
+
+# --------------------------------------------------------------------------- sinks by name
+
+#: Sink formats of ``aimbot augment --format``.
+SINK_FORMATS: tuple[str, ...] = ("lerobot-v21", "lerobot-v30", "libero-hdf5", "hdf5")
+#: Output layouts of ``aimbot augment --layout``.
+LAYOUTS: tuple[str, ...] = ("same", "openpi-libero")
+
+
+def open_sink(
+    path: str | os.PathLike[str],
+    sink_format: str,
+    source_metadata: Mapping[str, Any],
+    *,
+    layout: str = "same",
+    images: str | None = None,
+) -> tuple[DatasetWriter, Layout]:
+    """The writer and layout function for a sink named as on the command line.
+
+    Args:
+        path: output directory (LeRobot) or ``.hdf5`` file.
+        sink_format: ``"lerobot-v21"``, ``"lerobot-v30"``, ``"libero-hdf5"`` (LIBERO keys, as
+            OpenVLA's RLDS builders read them) or ``"hdf5"`` (robomimic keys, unchanged).
+        source_metadata: the reader's metadata (``fps``, ``tasks``, HDF5 attributes to carry over).
+        layout: ``"same"`` (keep the source's keys) or ``"openpi-libero"`` (openpi's LIBERO
+            features ``image``, ``wrist_image``, ``state``, ``actions``; LeRobot sinks only).
+        images: LeRobot image storage, ``"video"`` or ``"image"`` (PNG); default ``"video"``, and
+            ``"image"`` for ``openpi-libero`` (what openpi's LIBERO conversion writes).
+
+    Raises:
+        aimbot.InputError: an unknown format or layout, or a layout the format cannot take.
+    """
+    from aimbot.errors import fail
+
+    if sink_format not in SINK_FORMATS:
+        raise fail("format", f"is {sink_format!r}", f"use one of {', '.join(SINK_FORMATS)}")
+    if layout not in LAYOUTS:
+        raise fail("layout", f"is {layout!r}", f"use one of {', '.join(LAYOUTS)}")
+    fps = float(source_metadata.get("fps") or 10.0)
+    if sink_format.startswith("lerobot"):
+        from aimbot.datasets.lerobot import (
+            OPENPI_LIBERO_FORMAT,
+            LeRobotFormat,
+            LeRobotWriter,
+            to_openpi_libero,
+        )
+
+        version = "v2.1" if sink_format == "lerobot-v21" else "v3.0"
+        if layout == "openpi-libero":
+            fmt = dataclasses.replace(
+                OPENPI_LIBERO_FORMAT, version=version, fps=fps, images=images or "image"
+            )
+            function: Layout = to_openpi_libero
+        else:
+            fmt = LeRobotFormat(version=version, fps=fps, images=images or "video")  # type: ignore[arg-type]
+            function = same_layout
+        return LeRobotWriter(path, fmt, tasks=list(source_metadata.get("tasks") or ())), function
+    if layout != "same":
+        raise fail("layout", f"{layout!r} needs a LeRobot format", "use --format lerobot-v21 or lerobot-v30")
+    from aimbot.datasets.hdf5 import Hdf5Writer, to_libero_layout
+
+    carried: dict[str, Any] = {}
+    if source_metadata.get("format") == "hdf5":  # env_args, problem_info, ... of robomimic/LIBERO files
+        carried = {k: v for k, v in source_metadata.items()
+                   if k not in ("format", "fps", "tasks", "total", "aimbot") and isinstance(v, str | int | float | dict | list)}  # fmt: skip
+    if sink_format == "libero-hdf5":
+        return Hdf5Writer(path, layout="libero", data_attrs=carried), to_libero_layout
+    return Hdf5Writer(path, layout="robomimic", data_attrs=carried), same_layout

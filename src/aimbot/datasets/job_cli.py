@@ -1,0 +1,134 @@
+"""``aimbot augment`` and ``aimbot regenerate``: argparse subcommands (standard library imports only)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+STYLE_HELP = "style preset: default, plain_color, grasp_sense, fixed_length, small_scale, bullseye, random"
+
+
+def _augment(args: argparse.Namespace) -> int:
+    from aimbot.datasets.episode import DatasetError
+    from aimbot.datasets.inspect import open_dataset
+    from aimbot.datasets.job import augment_dataset, open_sink
+    from aimbot.errors import InputError
+
+    try:
+        reader = open_dataset(args.source)
+        writer, layout = open_sink(args.destination, args.format, reader.metadata, layout=args.layout,
+                                   images=args.images)  # fmt: skip
+        report = augment_dataset(
+            reader, writer, args.spec, args.style,
+            workers=args.workers, engine=args.engine, ray_address=args.ray_address, limit=args.limit,
+            keep_raw=args.keep_raw, layout=layout, progress=not args.quiet, verify=not args.no_verify,
+            output=args.destination,
+        )  # fmt: skip
+    except (DatasetError, InputError) as error:
+        print(f"aimbot augment: {error}", file=sys.stderr)
+        return 2
+    verified = report.verified
+    print(
+        f"wrote {len(report.written)} episodes ({report.frames} frames, {report.frames_per_s:.1f} frames/s, "
+        f"AimBot {100 * report.aimbot_share:.1f}% of the task time), skipped {len(report.skipped)} finished"
+        + (
+            f"; verified {verified.episodes} episodes, {verified.frames} frames, {verified.exact_columns} exact "
+            f"columns, {verified.decoded_videos} videos"
+            if verified is not None
+            else "; not verified"
+        )  # fmt: skip
+        + f" -> {args.destination}"
+    )
+    return 0
+
+
+def _regenerate(args: argparse.Namespace) -> int:
+    from aimbot.datasets.episode import DatasetError
+    from aimbot.datasets.regenerate import (
+        RegenerateConfig,
+        parse_cameras,
+        parse_size,
+        regenerate_dataset,
+        spec_path_for,
+    )
+    from aimbot.errors import InputError
+
+    try:
+        width, height = parse_size(args.size)
+        config = RegenerateConfig(
+            cameras=parse_cameras(args.cameras), width=width, height=height, mode=args.mode
+        )
+        report = regenerate_dataset(args.source, args.destination, config, workers=args.workers,
+                                    engine=args.engine, ray_address=args.ray_address, limit=args.limit,
+                                    progress=not args.quiet)  # fmt: skip
+    except (DatasetError, InputError) as error:
+        print(f"aimbot regenerate: {error}", file=sys.stderr)
+        return 2
+    print(
+        f"regenerated {len(report.written)} demos ({report.frames} frames), skipped {len(report.skipped)} "
+        f"finished, dropped {len(report.failed_replays)} failed replays {list(report.failed_replays)}, "
+        f"{report.noops_dropped} no-op actions -> {args.destination}; spec: {spec_path_for(args.destination)}"
+    )
+    return 0
+
+
+def _engine_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    parser.add_argument("--engine", choices=("local", "ray"), default="local",
+                        help="local processes (default) or Ray tasks")  # fmt: skip
+    parser.add_argument("--ray-address", default=None,
+                        help="Ray cluster to join (e.g. auto, ray://head:10001); default: start a local Ray")  # fmt: skip
+    parser.add_argument("--limit", type=int, default=None, help="only the first K episodes (a dry run)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def add_commands(subparsers: Any) -> None:
+    """Register ``augment`` and ``regenerate`` on the ``aimbot`` command's subparsers."""
+    augment = subparsers.add_parser(
+        "augment",
+        help="write an AimBot-augmented copy of a dataset",
+        description="Draw AimBot cues on every frame of a dataset and write it as LeRobot v2.1/v3.0 or "
+        "LIBERO/robomimic HDF5. Resumable (re-run the same command after a kill), verified at the end "
+        "with independent readers. Exit code 0: done and verified, 2: an error (named episode and key).",
+    )
+    augment.add_argument("source", help="robomimic/LIBERO .hdf5 file or LeRobot dataset directory")
+    augment.add_argument("destination", help="output: LeRobot directory or .hdf5 file")
+    augment.add_argument(
+        "--spec", required=True, help="TOML spec mapping the source's keys (see aimbot inspect)"
+    )
+    augment.add_argument("--style", default="default", help=STYLE_HELP)
+    augment.add_argument("--format", choices=("lerobot-v21", "lerobot-v30", "libero-hdf5", "hdf5"),
+                         default="lerobot-v21", help="sink format (default lerobot-v21)")  # fmt: skip
+    augment.add_argument("--layout", choices=("same", "openpi-libero"), default="same",
+                         help="same: keep the source's keys; openpi-libero: openpi's LIBERO features "
+                         "image, wrist_image, state, actions (LeRobot sinks)")  # fmt: skip
+    augment.add_argument("--images", choices=("video", "image"), default=None,
+                         help="LeRobot image storage: mp4 video or PNG (default: video; PNG for openpi-libero)")  # fmt: skip
+    augment.add_argument(
+        "--keep-raw", action="store_true", help="also keep the unaugmented images as <key>_raw"
+    )
+    augment.add_argument("--no-verify", action="store_true", help="skip the final verification")
+    _engine_arguments(augment)
+    augment.set_defaults(func=_augment)
+
+    regenerate = subparsers.add_parser(
+        "regenerate",
+        help="replay robomimic/LIBERO demos in the simulator with depth and cameras",
+        description="Replay the demos of a robomimic/LIBERO HDF5 file in robosuite (or LIBERO) and write "
+        "a robomimic-layout HDF5 with RGB, metric depth and per-frame camera K / cam_from_world for the "
+        "chosen cameras, plus the spec for `aimbot augment` beside it (<stem>.aimbot.toml). Resumable.",
+    )
+    regenerate.add_argument("source", help="robomimic/LIBERO/robosuite .hdf5 with states, actions, env args")
+    regenerate.add_argument("destination", help="output .hdf5 file")
+    regenerate.add_argument(
+        "--cameras", default="agentview,robot0_eye_in_hand", help="comma-separated camera names"
+    )
+    regenerate.add_argument(
+        "--size", default="256", help="render size: N (square) or WIDTHxHEIGHT (default 256)"
+    )
+    regenerate.add_argument("--mode", choices=("states", "actions"), default="states",
+                            help="states: replay stored states (exact); actions: OpenVLA-style action replay "
+                            "(10 wait steps, no-ops dropped, failed replays dropped)")  # fmt: skip
+    _engine_arguments(regenerate)
+    regenerate.set_defaults(func=_regenerate)

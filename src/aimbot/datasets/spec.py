@@ -1,0 +1,662 @@
+"""The declarative dataset spec: which keys of a dataset hold what AimBot needs.
+
+A spec is a small TOML file::
+
+    [cameras.agentview]
+    rgb = "obs/agentview_image"          # (T, H, W, 3) uint8 column
+    depth = "obs/agentview_depth"        # (T, H, W) or (T, H, W, 1) column
+    depth_unit = "m"                     # "m", "mm", or depth_scale = <metres per unit>
+    kind = "fixed"                       # "fixed" (shooting line) or "wrist" (reticle)
+    orientation = "flip_vertical"        # how the stored image differs from upright:
+                                         # "none", "flip_vertical", "flip_horizontal", "rotate_180"
+    K = [[fx, 0, cx], [0, fy, cy], [0, 0, 1]]            # inline, or a reference (below)
+    cam_from_world = "obs/agentview_cam_from_world"      # or world_from_cam = ...
+
+    [cameras.eye_in_hand]
+    rgb = "obs/robot0_eye_in_hand_image"
+    depth = "obs/robot0_eye_in_hand_depth"
+    kind = "wrist"
+    K = "attr:robot0_eye_in_hand_K"
+    ee_from_cam = [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]  # world_from_ee @ ee_from_cam
+
+    [end_effector]
+    position = "obs/robot0_eef_pos"      # (T, 3), or a slice such as "state[0:3]"
+    rotation = "obs/robot0_eef_quat"
+    rotation_convention = "quat_xyzw"    # quat_xyzw | quat_wxyz | axis_angle | matrix |
+                                         # euler_<axes> (SciPy axes, e.g. euler_xyz, euler_XYZ)
+    degrees = false                      # Euler angles in degrees
+    # or: pose = "obs/ee_pose"           # (T, 4, 4) world_from_ee
+
+    [gripper]
+    key = "obs/robot0_gripper_qpos"      # value(s) deciding open/closed, e.g. "actions[6]"
+    reduce = "difference"                # first | mean | sum | difference (v[0] - v[1])
+    open_when = "above"                  # "above" or "below" the threshold means open
+    threshold = 0.02
+    width = "obs/gripper_width"          # optional finger opening, with width_scale (m per unit)
+
+References (``K``, ``cam_from_world``, ``world_from_cam``, ``ee_from_cam``, ``position`` ...):
+
+- an inline TOML array (a static value);
+- ``"<column>"`` or ``"<column>[a:b]"`` / ``"<column>[i]"``: a per-frame column of the episode
+  (the slice applies to the per-frame axis); a column whose frame values are all equal is a static
+  value in effect;
+- ``"attr:<name>"``: an episode attribute, else a dataset-level metadata entry (HDF5 attributes);
+- ``"file:<path>#<dotted.key>"``: a value inside a JSON calibration file (``path`` relative to the
+  spec file), or ``"file:<path>.npz#<name>"`` / ``"file:<path>.npy"``; resolved when loading.
+
+Convention:
+    ``K`` and the camera pose describe the *upright* image, i.e. the stored image after undoing
+    ``orientation``; :func:`episode_inputs` returns upright images and :func:`reorient` (its own
+    inverse) puts augmented images back into the stored orientation. Poses are 4x4 rigid
+    transforms named destination_from_source in metres; camera axes are OpenCV's (x right,
+    y down, z forward).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import tomllib
+
+from aimbot.datasets.episode import DatasetError, Episode, FeatureInfo, dataset_error
+
+Orientation = Literal["none", "flip_vertical", "flip_horizontal", "rotate_180"]
+ORIENTATIONS = ("none", "flip_vertical", "flip_horizontal", "rotate_180")
+ROTATIONS = ("quat_xyzw", "quat_wxyz", "axis_angle", "matrix")
+REDUCTIONS = ("first", "mean", "sum", "difference")
+_REF = re.compile(r"^(?P<key>[^\[\]]+?)(?:\[(?P<a>-?\d*)(?::(?P<b>-?\d*))?\])?$")
+
+#: A reference: a column name (optionally sliced), ``attr:<name>``, or an inline array.
+Ref = str | np.ndarray
+
+
+class SpecError(DatasetError):
+    """A spec is malformed or does not match the dataset; the message names the spec entry."""
+
+
+@dataclass(frozen=True, eq=False)
+class CameraSpec:
+    """Where one camera's inputs live. See the module docstring for the fields' meaning."""
+
+    name: str
+    rgb: str
+    depth: str
+    K: Ref
+    kind: Literal["fixed", "wrist"] = "fixed"
+    depth_scale: float | None = None
+    orientation: Orientation = "none"
+    cam_from_world: Ref | None = None
+    world_from_cam: Ref | None = None
+    ee_from_cam: Ref | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class EndEffectorSpec:
+    """End-effector pose: ``pose`` (4x4 world_from_ee) or ``position`` + ``rotation``."""
+
+    position: Ref | None = None
+    rotation: Ref | None = None
+    rotation_convention: str = "quat_xyzw"
+    degrees: bool = False
+    pose: Ref | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class GripperSpec:
+    """Open rule: ``reduce(values(key)) > threshold`` is open when ``open_when == "above"``."""
+
+    key: Ref
+    threshold: float = 0.0
+    open_when: Literal["above", "below"] = "above"
+    reduce: str = "first"
+    width: Ref | None = None
+    width_scale: float = 1.0
+
+
+@dataclass(frozen=True, eq=False)
+class Spec:
+    """A whole spec: cameras by name, the end effector and the gripper."""
+
+    cameras: dict[str, CameraSpec]
+    end_effector: EndEffectorSpec
+    gripper: GripperSpec
+    source: str = "<spec>"
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+# ----------------------------------------------------------------------------------------------
+# loading
+
+
+def _static(value: Any, where: str, base: Path | None) -> Ref:
+    """An inline TOML array -> float array; strings stay references (``file:`` resolved)."""
+    if isinstance(value, str):
+        if value.startswith("file:"):
+            return _load_file_ref(value, where, base)
+        if not (value.startswith("attr:") or _REF.match(value)):
+            raise SpecError(f"{where}: {value!r} is not a column reference like 'key' or 'key[0:3]'")
+        return value
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise SpecError(f"{where}: {value!r} is neither a key nor a numeric array") from e
+    return arr
+
+
+def _load_file_ref(ref: str, where: str, base: Path | None) -> np.ndarray:
+    path_part, _, key = ref[len("file:") :].partition("#")
+    path = Path(path_part)
+    if not path.is_absolute() and base is not None:
+        path = base / path
+    if not path.is_file():
+        raise SpecError(f"{where}: calibration file {path} not found")
+    if path.suffix == ".npy":
+        return np.asarray(np.load(path), dtype=np.float64)
+    if path.suffix == ".npz":
+        with np.load(path) as data:
+            if key not in data:
+                raise SpecError(f"{where}: {path} has no array {key!r} (has {sorted(data.files)})")
+            return np.asarray(data[key], dtype=np.float64)
+    node: Any = json.loads(path.read_text())
+    for part in filter(None, key.split(".")):
+        if not isinstance(node, dict) or part not in node:
+            raise SpecError(f"{where}: {path} has no entry {key!r} (stopped at {part!r})")
+        node = node[part]
+    return np.asarray(node, dtype=np.float64)
+
+
+def _choice(value: Any, options: tuple[str, ...], where: str) -> str:
+    if value not in options:
+        raise SpecError(f"{where}: {value!r} is not one of {', '.join(options)}")
+    return str(value)
+
+
+def _depth_scale(entry: Mapping[str, Any], where: str) -> float | None:
+    if "depth_scale" in entry:
+        return float(entry["depth_scale"])
+    unit = entry.get("depth_unit", "m")
+    scales = {"m": None, "mm": 0.001}
+    if unit not in scales:
+        raise SpecError(
+            f"{where}.depth_unit: {unit!r} is not 'm' or 'mm'; or give depth_scale (metres per unit)"
+        )
+    return scales[unit]
+
+
+def parse_spec(data: Mapping[str, Any], *, source: str = "<spec>", base: Path | None = None) -> Spec:
+    """Build a :class:`Spec` from a parsed TOML document (see the module docstring)."""
+    cams: dict[str, CameraSpec] = {}
+    raw_cams = data.get("cameras")
+    if not isinstance(raw_cams, dict) or not raw_cams:
+        raise SpecError(f"{source}: [cameras.<name>] tables are missing; declare at least one camera")
+    for name, entry in raw_cams.items():
+        w = f"{source}: cameras.{name}"
+        for req in ("rgb", "depth", "K"):
+            if req not in entry:
+                raise SpecError(f"{w}.{req} is missing")
+        kind = _choice(entry.get("kind", "fixed"), ("fixed", "wrist"), f"{w}.kind")
+        poses = [k for k in ("cam_from_world", "world_from_cam", "ee_from_cam") if k in entry]
+        if len(poses) != 1:
+            raise SpecError(
+                f"{w}: give exactly one of cam_from_world, world_from_cam, ee_from_cam "
+                f"(got {poses or 'none'})"
+            )
+        cams[name] = CameraSpec(
+            name=name,
+            rgb=str(entry["rgb"]),
+            depth=str(entry["depth"]),
+            K=_static(entry["K"], f"{w}.K", base),
+            kind=kind,  # type: ignore[arg-type]
+            depth_scale=_depth_scale(entry, w),
+            orientation=_choice(entry.get("orientation", "none"), ORIENTATIONS, f"{w}.orientation"),  # type: ignore[arg-type]
+            **{p: _static(entry[p], f"{w}.{p}", base) for p in poses},
+        )
+    ee = data.get("end_effector")
+    if not isinstance(ee, dict):
+        raise SpecError(f"{source}: [end_effector] table is missing")
+    w = f"{source}: end_effector"
+    if "pose" in ee:
+        ee_spec = EndEffectorSpec(pose=_static(ee["pose"], f"{w}.pose", base))
+    else:
+        for req in ("position", "rotation"):
+            if req not in ee:
+                raise SpecError(f"{w}.{req} is missing (or give pose = a (T, 4, 4) world_from_ee column)")
+        conv = str(ee.get("rotation_convention", "quat_xyzw"))
+        if conv not in ROTATIONS and not re.fullmatch(r"euler_([xyz]{3}|[XYZ]{3})", conv):
+            raise SpecError(
+                f"{w}.rotation_convention: {conv!r} is not one of {', '.join(ROTATIONS)} or euler_<axes>"
+            )
+        ee_spec = EndEffectorSpec(
+            position=_static(ee["position"], f"{w}.position", base),
+            rotation=_static(ee["rotation"], f"{w}.rotation", base),
+            rotation_convention=conv,
+            degrees=bool(ee.get("degrees", False)),
+        )
+    g = data.get("gripper")
+    if not isinstance(g, dict) or "key" not in g:
+        raise SpecError(f"{source}: [gripper] table with key = ... is missing")
+    w = f"{source}: gripper"
+    grip = GripperSpec(
+        key=_static(g["key"], f"{w}.key", base),
+        threshold=float(g.get("threshold", 0.0)),
+        open_when=_choice(g.get("open_when", "above"), ("above", "below"), f"{w}.open_when"),  # type: ignore[arg-type]
+        reduce=_choice(g.get("reduce", "first"), REDUCTIONS, f"{w}.reduce"),
+        width=_static(g["width"], f"{w}.width", base) if "width" in g else None,
+        width_scale=float(g.get("width_scale", 1.0)),
+    )
+    extra = {k: v for k, v in data.items() if k not in ("cameras", "end_effector", "gripper")}
+    return Spec(cameras=cams, end_effector=ee_spec, gripper=grip, source=source, extra=extra)
+
+
+def load_spec(path: str | Path) -> Spec:
+    """Read a TOML spec file (``file:`` references resolve relative to its folder)."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError as e:
+        raise SpecError(f"{path}: spec file not found") from e
+    except tomllib.TOMLDecodeError as e:
+        raise SpecError(f"{path}: invalid TOML ({e})") from e
+    return parse_spec(data, source=str(path), base=path.parent)
+
+
+# ----------------------------------------------------------------------------------------------
+# references
+
+
+def _split(ref: str) -> tuple[str, slice | int | None]:
+    m = _REF.match(ref)
+    if m is None:
+        raise SpecError(f"reference {ref!r} is not 'key', 'key[i]' or 'key[a:b]'")
+    key, a, b = m.group("key"), m.group("a"), m.group("b")
+    if a is None and b is None and "[" not in ref:
+        return key, None
+    if ":" not in ref[len(key) :]:
+        return key, int(a or 0)
+    return key, slice(int(a) if a else None, int(b) if b else None)
+
+
+def ref_shape(
+    ref: Ref, features: Mapping[str, FeatureInfo], metadata: Mapping[str, Any] | None = None
+) -> tuple[tuple[int, ...], bool] | None:
+    """Per-frame shape of a reference and whether it is per-frame; None if it cannot be found.
+
+    Column features are per-frame; inline arrays and ``attr:`` values are static.
+    """
+    if isinstance(ref, np.ndarray):
+        return ref.shape, False
+    if ref.startswith("attr:"):
+        if metadata is None or ref[5:] not in metadata:
+            return None
+        return np.shape(metadata[ref[5:]]), False
+    key, index = _split(ref)
+    if key not in features:
+        return None
+    shape = features[key].shape
+    if index is None:
+        return shape, True
+    rows = np.empty(shape[0] if shape else 1)[index]
+    return (np.shape(rows) + tuple(shape[1:])), True
+
+
+def resolve(
+    ref: Ref, episode: Episode, metadata: Mapping[str, Any] | None = None, *, what: str = ""
+) -> np.ndarray:
+    """Value of a reference for an episode: per-frame ``(T, ...)`` or static.
+
+    Raises:
+        DatasetError: naming the episode and the key when the column or attribute is missing.
+    """
+    if isinstance(ref, np.ndarray):
+        return ref
+    if ref.startswith("attr:"):
+        name = ref[5:]
+        if name in episode.attrs:
+            return np.asarray(episode.attrs[name], dtype=np.float64)
+        if metadata is not None and name in metadata:
+            return np.asarray(metadata[name], dtype=np.float64)
+        raise dataset_error(
+            what or "spec", episode.index, ref, "attribute not found in the episode or the dataset"
+        )
+    key, index = _split(ref)
+    if key not in episode.columns:
+        raise dataset_error(what or "spec", episode.index, key, "column missing from the episode")
+    value = episode.columns[key]
+    if index is None:
+        return value
+    return value[:, index] if isinstance(index, slice) else value[:, index]
+
+
+def reorient(images: np.ndarray, orientation: str, *, channels: bool = True) -> np.ndarray:
+    """Undo (or, identically, apply) an image orientation.
+
+    ``images`` is ``(..., H, W, C)`` with ``channels=True`` (RGB ``(T, H, W, 3)``) or
+    ``(..., H, W)`` with ``channels=False`` (depth ``(T, H, W)``). ``flip_vertical`` reverses rows,
+    ``flip_horizontal`` columns, ``rotate_180`` both; each is its own inverse. Returns a view.
+    """
+    h = images.ndim - (3 if channels else 2)
+    if orientation == "none":
+        return images
+    if orientation == "flip_vertical":
+        return np.flip(images, axis=h)
+    if orientation == "flip_horizontal":
+        return np.flip(images, axis=h + 1)
+    if orientation == "rotate_180":
+        return np.flip(images, axis=(h, h + 1))
+    raise ValueError(f"orientation: {orientation!r} is not one of {', '.join(ORIENTATIONS)}")
+
+
+# ----------------------------------------------------------------------------------------------
+# validation
+
+
+def _expect(
+    errors: list[str],
+    where: str,
+    ref: Ref | None,
+    features: Mapping[str, FeatureInfo],
+    metadata: Mapping[str, Any] | None,
+    sizes: tuple[tuple[int, ...], ...],
+) -> None:
+    if ref is None:
+        return
+    found = ref_shape(ref, features, metadata)
+    label = ref if isinstance(ref, str) else "inline value"
+    if found is None:
+        kind = "attribute" if isinstance(ref, str) and ref.startswith("attr:") else "key"
+        errors.append(f"{where}: {kind} {label!r} not found in the dataset")
+        return
+    shape, _ = found
+    if not any(shape == s for s in sizes):
+        want = " or ".join(str(s) for s in sizes)
+        errors.append(f"{where}: {label!r} has per-frame shape {shape}, expected {want}")
+
+
+def check_spec(
+    spec: Spec, features: Mapping[str, FeatureInfo], metadata: Mapping[str, Any] | None = None
+) -> list[str]:
+    """Check a spec against a dataset's features; returns the problems (empty when it fits).
+
+    Each message names the spec entry and the key, and says what is missing or which shape /
+    dtype was found and expected.
+    """
+    errors: list[str] = []
+    for name, cam in spec.cameras.items():
+        w = f"cameras.{name}"
+        rgb = features.get(cam.rgb)
+        hw: tuple[int, ...] | None = None
+        if rgb is None:
+            errors.append(f"{w}.rgb: key {cam.rgb!r} not found in the dataset")
+        elif (
+            rgb.kind not in ("image", "video")
+            or len(rgb.shape) != 3
+            or rgb.shape[2] != 3
+            or rgb.dtype != "uint8"
+        ):
+            errors.append(
+                f"{w}.rgb: {cam.rgb!r} is {rgb.kind} {rgb.dtype} {rgb.shape}, expected uint8 RGB (H, W, 3)"
+            )
+        else:
+            hw = rgb.shape[:2]
+        depth = features.get(cam.depth)
+        if depth is None:
+            errors.append(f"{w}.depth: key {cam.depth!r} not found in the dataset")
+        else:
+            dshape = depth.shape[:2] if len(depth.shape) == 3 and depth.shape[2] == 1 else depth.shape
+            if len(dshape) != 2:
+                errors.append(
+                    f"{w}.depth: {cam.depth!r} has per-frame shape {depth.shape}, "
+                    "expected (H, W) or (H, W, 1)"
+                )
+            elif hw is not None and tuple(dshape) != tuple(hw):
+                errors.append(
+                    f"{w}.depth: {cam.depth!r} is {tuple(dshape)} but rgb {cam.rgb!r} is {tuple(hw)}; "
+                    "depth must be pixel-aligned with the RGB image"
+                )
+            if np.dtype(depth.dtype).kind in "ui" and cam.depth_scale is None:
+                errors.append(
+                    f'{w}.depth: {cam.depth!r} is {depth.dtype}; set depth_unit = "mm" or depth_scale'
+                )
+        _expect(errors, f"{w}.K", cam.K, features, metadata, ((3, 3), (9,)))
+        for pose in ("cam_from_world", "world_from_cam", "ee_from_cam"):
+            _expect(errors, f"{w}.{pose}", getattr(cam, pose), features, metadata, ((4, 4), (16,)))
+    ee = spec.end_effector
+    if ee.pose is not None:
+        _expect(errors, "end_effector.pose", ee.pose, features, metadata, ((4, 4), (16,)))
+    else:
+        _expect(errors, "end_effector.position", ee.position, features, metadata, ((3,),))
+        conv = ee.rotation_convention
+        sizes = {"quat_xyzw": ((4,),), "quat_wxyz": ((4,),), "axis_angle": ((3,),), "matrix": ((3, 3), (9,))}
+        _expect(errors, "end_effector.rotation", ee.rotation, features, metadata, sizes.get(conv, ((3,),)))
+    g = spec.gripper
+    found = ref_shape(g.key, features, metadata)
+    if found is None:
+        errors.append(f"gripper.key: key {g.key!r} not found in the dataset")
+    else:
+        n = int(np.prod(found[0])) if found[0] else 1
+        if g.reduce == "difference" and n != 2:
+            errors.append(f"gripper.key: {g.key!r} has {n} values per frame; reduce = 'difference' needs 2")
+    if g.width is not None:
+        _expect(errors, "gripper.width", g.width, features, metadata, ((), (1,)))
+    return errors
+
+
+def validate_spec(
+    spec: Spec, features: Mapping[str, FeatureInfo], metadata: Mapping[str, Any] | None = None
+) -> None:
+    """Raise :class:`SpecError` listing every problem :func:`check_spec` finds."""
+    errors = check_spec(spec, features, metadata)
+    if errors:
+        raise SpecError(f"{spec.source} does not fit the dataset:\n  " + "\n  ".join(errors))
+
+
+# ----------------------------------------------------------------------------------------------
+# building core inputs
+
+
+@dataclass(frozen=True, eq=False)
+class CameraInputs:
+    """One camera's inputs for a whole episode, upright.
+
+    Attributes:
+        rgb: ``(T, H, W, 3)`` uint8, upright (stored orientation undone).
+        depth: ``(T, H, W)`` as stored (metres, or integer units with ``depth_scale``), upright.
+        camera: :class:`aimbot.Camera`; ``cam_from_world`` is ``(T, 4, 4)`` for a moving camera.
+        kind: ``"fixed"`` or ``"wrist"``.
+        depth_scale: metres per depth unit (None for metres).
+        orientation: the stored orientation (pass augmented images through :func:`reorient`).
+    """
+
+    rgb: np.ndarray
+    depth: np.ndarray
+    camera: Any
+    kind: Literal["fixed", "wrist"]
+    depth_scale: float | None
+    orientation: str
+
+
+def _per_frame(
+    value: np.ndarray, shape: tuple[int, ...], n: int, where: str, episode: int, key: str
+) -> np.ndarray:
+    """Broadcast a static value or check a per-frame one; returns ``(n, *shape)`` float64."""
+    v = np.asarray(value, dtype=np.float64)
+    size = int(np.prod(shape))
+    if v.size == size:
+        return np.broadcast_to(v.reshape(shape), (n, *shape))
+    if v.ndim >= 1 and v.shape[0] == n and v[0].size == size:
+        return v.reshape((n, *shape))
+    raise dataset_error(
+        where, episode, key, f"has shape {v.shape}, expected {shape} or ({n}, {', '.join(map(str, shape))})"
+    )
+
+
+def _label(ref: Ref) -> str:
+    return ref if isinstance(ref, str) else "inline value"
+
+
+def end_effector_poses(spec: Spec, episode: Episode, metadata: Mapping[str, Any] | None = None) -> Any:
+    """The episode's end-effector states as a batched :class:`aimbot.EndEffector` (``T`` frames).
+
+    Convention: rotation conventions as in ``docs/conventions.md`` (quaternion order explicit,
+    SciPy Euler axes, axis-angle in radians); the gripper is open where
+    ``reduce(values) > threshold`` (``open_when = "above"``) or ``< threshold`` (``"below"``).
+    """
+    import aimbot
+
+    n, where, i = episode.length, spec.source, episode.index
+    ee = spec.end_effector
+    if ee.pose is not None:
+        pose = _per_frame(
+            resolve(ee.pose, episode, metadata, what=where), (4, 4), n, where, i, _label(ee.pose)
+        )
+        position, rotation = pose[:, :3, 3], pose[:, :3, :3]
+    else:
+        assert ee.position is not None and ee.rotation is not None
+        position = _per_frame(
+            resolve(ee.position, episode, metadata, what=where), (3,), n, where, i, _label(ee.position)
+        )
+        raw = resolve(ee.rotation, episode, metadata, what=where)
+        conv, label = ee.rotation_convention, _label(ee.rotation)
+        if conv.startswith("quat_"):
+            rotation = aimbot.quat_to_matrix(_per_frame(raw, (4,), n, where, i, label), order=conv[5:])
+        elif conv == "axis_angle":
+            rotation = aimbot.axis_angle_to_matrix(_per_frame(raw, (3,), n, where, i, label))
+        elif conv == "matrix":
+            rotation = _per_frame(raw, (3, 3), n, where, i, label)
+        else:
+            rotation = aimbot.euler_to_matrix(
+                _per_frame(raw, (3,), n, where, i, label), axes=conv[6:], degrees=ee.degrees
+            )
+    g = spec.gripper
+    values = np.asarray(resolve(g.key, episode, metadata, what=where), dtype=np.float64).reshape(n, -1)
+    if g.reduce == "first":
+        x = values[:, 0]
+    elif g.reduce == "mean":
+        x = values.mean(axis=1)
+    elif g.reduce == "sum":
+        x = values.sum(axis=1)
+    else:
+        if values.shape[1] != 2:
+            raise dataset_error(
+                where, i, _label(g.key), f"has {values.shape[1]} values per frame; 'difference' needs 2"
+            )
+        x = values[:, 0] - values[:, 1]
+    is_open = x > g.threshold if g.open_when == "above" else x < g.threshold
+    width = None
+    if g.width is not None:
+        raw_w = resolve(g.width, episode, metadata, what=where)
+        width = np.abs(_per_frame(raw_w, (1,), n, where, i, _label(g.width))[:, 0]) * g.width_scale
+    return aimbot.EndEffector.from_rotation_matrix(position, rotation, is_open, gripper_width_m=width)
+
+
+def episode_inputs(
+    spec: Spec, episode: Episode, metadata: Mapping[str, Any] | None = None
+) -> tuple[dict[str, CameraInputs], Any]:
+    """All AimBot inputs of an episode: per camera :class:`CameraInputs` and the batched EE.
+
+    Feed ``render_batch(c.rgb, c.depth, c.camera, ee, c.kind, style, depth_scale=c.depth_scale)``
+    and store ``reorient(result, c.orientation)``.
+
+    Raises:
+        DatasetError: naming the episode and the key for a missing column or a wrong shape.
+    """
+    import aimbot
+
+    n, where, i = episode.length, spec.source, episode.index
+    ee = end_effector_poses(spec, episode, metadata)
+    cams: dict[str, CameraInputs] = {}
+    for name, cam in spec.cameras.items():
+        rgb = resolve(cam.rgb, episode, metadata, what=where)
+        depth = resolve(cam.depth, episode, metadata, what=where)
+        if rgb.ndim != 4 or rgb.shape[3] != 3 or rgb.dtype != np.uint8:
+            raise dataset_error(where, i, cam.rgb, f"is {rgb.dtype} {rgb.shape}, expected (T, H, W, 3) uint8")
+        if depth.ndim == 4 and depth.shape[3] == 1:
+            depth = depth[..., 0]
+        if depth.shape != rgb.shape[:3]:
+            raise dataset_error(
+                where,
+                i,
+                cam.depth,
+                f"has shape {depth.shape}, expected {rgb.shape[:3]} (pixel-aligned with {cam.rgb!r})",
+            )
+        k_all = _per_frame(resolve(cam.K, episode, metadata, what=where), (3, 3), n, where, i, _label(cam.K))
+        if not np.allclose(k_all, k_all[0]):
+            raise dataset_error(
+                where, i, _label(cam.K), "intrinsics change within the episode; aimbot needs one K per camera"
+            )
+        if cam.cam_from_world is not None:
+            cam_from_world = _per_frame(
+                resolve(cam.cam_from_world, episode, metadata, what=where),
+                (4, 4),
+                n,
+                where,
+                i,
+                _label(cam.cam_from_world),
+            )
+        elif cam.world_from_cam is not None:
+            world_from_cam = _per_frame(
+                resolve(cam.world_from_cam, episode, metadata, what=where),
+                (4, 4),
+                n,
+                where,
+                i,
+                _label(cam.world_from_cam),
+            )
+            cam_from_world = aimbot.invert_rigid(world_from_cam)
+        else:
+            assert cam.ee_from_cam is not None
+            ee_from_cam = _per_frame(
+                resolve(cam.ee_from_cam, episode, metadata, what=where),
+                (4, 4),
+                n,
+                where,
+                i,
+                _label(cam.ee_from_cam),
+            )
+            cam_from_world = aimbot.invert_rigid(ee.world_from_ee @ ee_from_cam)
+        static = bool(np.allclose(cam_from_world, cam_from_world[0]))
+        camera = aimbot.Camera(
+            k_all[0],
+            cam_from_world[0] if static else np.ascontiguousarray(cam_from_world),
+            rgb.shape[2],
+            rgb.shape[1],
+        )
+        cams[name] = CameraInputs(
+            rgb=np.ascontiguousarray(reorient(rgb, cam.orientation)),
+            depth=np.ascontiguousarray(reorient(depth, cam.orientation, channels=False)),
+            camera=camera,
+            kind=cam.kind,
+            depth_scale=cam.depth_scale,
+            orientation=cam.orientation,
+        )
+    return cams, ee
+
+
+def frame_inputs(
+    spec: Spec, episode: Episode, t: int, metadata: Mapping[str, Any] | None = None
+) -> tuple[dict[str, Any], Any]:
+    """Inputs of frame ``t``: ``({camera name: aimbot.View}, aimbot.EndEffector)``, upright images.
+
+    Built from :func:`episode_inputs` (one code path); for whole episodes prefer that one.
+    """
+    import aimbot
+
+    cams, ee = episode_inputs(spec, episode, metadata)
+    views = {}
+    for name, c in cams.items():
+        cfw = c.camera.cam_from_world
+        camera = (
+            c.camera if cfw.ndim == 2 else aimbot.Camera(c.camera.K, cfw[t], c.camera.width, c.camera.height)
+        )
+        views[name] = aimbot.View(c.rgb[t], c.depth[t], camera, kind=c.kind, depth_scale=c.depth_scale)
+    width = None if ee.gripper_width_m is None else float(np.asarray(ee.gripper_width_m)[t])
+    frame_ee = aimbot.EndEffector(
+        ee.position[t], ee.quat[t], bool(ee.is_open[t]), quat_order=ee.quat_order, gripper_width_m=width
+    )
+    return views, frame_ee

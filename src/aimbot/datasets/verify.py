@@ -1,0 +1,380 @@
+"""Final verification of a written dataset with readers independent of aimbot's own.
+
+The output is read back with h5py, pyarrow, Pillow and PyAV directly (not with
+:mod:`aimbot.datasets.hdf5` / :mod:`aimbot.datasets.lerobot`), following the published layouts:
+robomimic/LIBERO HDF5 (``data/demo_N/...``), LeRobot v2.1 (``meta/info.json`` path templates,
+``meta/episodes.jsonl``, one parquet and one mp4 per episode) and LeRobot v3.0
+(``meta/episodes/*.parquet`` rows with ``data/*`` and ``videos/<key>/*`` file indices and
+timestamps, multi-episode files). :func:`verify_dataset` then checks, per episode, that
+
+- the output has exactly the expected episodes;
+- every column has the source's frame count;
+- every column that the job did not change and that is stored losslessly (HDF5 arrays, parquet
+  numbers, PNG images) equals the source exactly (same dtype and values);
+- every video decodes, with the expected number of frames and frame size;
+
+and raises :class:`VerificationError` listing every problem (episode and key) otherwise.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from collections.abc import Callable, Iterable, Iterator, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from aimbot.datasets.episode import DatasetError
+
+
+class VerificationError(DatasetError):
+    """The written dataset does not match its source; the message lists each episode and key."""
+
+
+@dataclass(frozen=True)
+class StoredColumn:
+    """One column of one output episode as read back independently.
+
+    Attributes:
+        values: decoded per-frame values ``(T, ...)`` (RGB video: ``(T, H, W, 3)`` uint8; depth
+            video: ``(T, H, W)`` 12-bit codes as uint16; PNG: uint8 RGB; TIFF: float32).
+        lossless: whether the storage keeps values exactly (False for mp4 videos).
+        source: the file it came from (for messages).
+    """
+
+    values: np.ndarray
+    lossless: bool
+    source: str
+
+
+# --------------------------------------------------------------------------- independent readers
+
+
+def read_hdf5(path: str | Path) -> Iterator[tuple[int, dict[str, StoredColumn]]]:
+    """Yield ``(N, columns)`` for every ``data/demo_N`` of an HDF5 file, read with h5py."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        names = sorted((int(n.split("_")[1]), n) for n in f["data"] if n.startswith("demo_"))
+        for index, name in names:
+            columns: dict[str, StoredColumn] = {}
+
+            def visit(key: str, obj: Any, columns: dict[str, StoredColumn] = columns) -> None:
+                if isinstance(obj, h5py.Dataset) and obj.ndim >= 1:
+                    columns[key] = StoredColumn(obj[()], True, f"{path}:data/{name}/{key}")
+
+            f["data"][name].visititems(visit)
+            yield index, columns
+
+
+def hdf5_attrs(path: str | Path) -> dict[str, Any]:
+    """The ``data`` attributes of an HDF5 file (JSON strings parsed)."""
+    import h5py
+
+    out: dict[str, Any] = {}
+    with h5py.File(path, "r") as f:
+        for key, value in f["data"].attrs.items():
+            if isinstance(value, bytes):
+                value = value.decode()
+            if isinstance(value, str) and value[:1] in "{[":
+                try:
+                    value = json.loads(value)
+                except json.JSONDecodeError:
+                    pass
+            out[key] = value
+    return out
+
+
+def decode_video(path: str | Path, start_s: float | None = None, end_s: float | None = None) -> np.ndarray:
+    """All frames of an mp4 with presentation time in ``[start_s, end_s)``, decoded with PyAV.
+
+    RGB streams come back as ``(T, H, W, 3)`` uint8, gray (depth) streams as ``(T, H, W)`` uint16.
+
+    Raises:
+        DatasetError: the file is missing, cannot be opened or decoded, or has no frame in range.
+    """
+    import av
+
+    if not Path(path).is_file():
+        raise DatasetError(f"{path}: video file missing")
+    frames = []
+    try:
+        with av.open(str(path)) as container:
+            stream = container.streams.video[0]
+            gray = str(stream.codec_context.pix_fmt or "").startswith("gray")
+            half = 0.5 / float(stream.average_rate or 30)
+            for frame in container.decode(stream):
+                t = float(frame.time or 0.0)
+                if start_s is not None and t < start_s - half:
+                    continue
+                if end_s is not None and t >= end_s - half:
+                    break
+                frames.append(frame.to_ndarray(format="gray12le" if gray else "rgb24"))
+    except (av.error.FFmpegError, OSError, IndexError) as error:
+        raise DatasetError(f"{path}: video cannot be decoded ({error})") from error
+    if not frames:
+        raise DatasetError(f"{path}: video has no frames in [{start_s}, {end_s})")
+    return np.stack(frames)
+
+
+def _arrow_to_numpy(column: Any, shape: list[int]) -> np.ndarray:
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    array = column.combine_chunks() if isinstance(column, pa.ChunkedArray) else column
+    n = len(array)
+    while (
+        pa.types.is_list(array.type)
+        or pa.types.is_large_list(array.type)
+        or pa.types.is_fixed_size_list(array.type)
+    ):
+        array = pc.list_flatten(array)
+    values = array.to_numpy(zero_copy_only=False)
+    per_frame = tuple(shape) if list(shape) not in ([], [1]) else ()
+    return values.reshape((n, *per_frame))
+
+
+def _decode_stills(column: Any, path: str) -> np.ndarray:
+    from PIL import Image
+
+    frames = []
+    for item in column.to_pylist():
+        with Image.open(io.BytesIO(item["bytes"])) as image:
+            frames.append(
+                np.asarray(image) if image.mode in ("F", "I;16", "I") else np.asarray(image.convert("RGB"))
+            )
+    return np.stack(frames)
+
+
+def _parquet_columns(table: Any, features: Mapping[str, Any], path: str) -> dict[str, StoredColumn]:
+    out: dict[str, StoredColumn] = {}
+    for key, feature in features.items():
+        if feature["dtype"] == "video" or key not in table.column_names:
+            continue
+        if feature["dtype"] == "image":
+            out[key] = StoredColumn(_decode_stills(table[key], path), True, path)
+        elif feature["dtype"] == "string":
+            out[key] = StoredColumn(np.asarray(table[key].to_pylist(), dtype=object), True, path)
+        else:
+            out[key] = StoredColumn(_arrow_to_numpy(table[key], feature.get("shape") or []), True, path)
+    return out
+
+
+def read_lerobot(root: str | Path) -> Iterator[tuple[int, dict[str, StoredColumn]]]:
+    """Yield ``(episode_index, columns)`` of a LeRobot v2.1 or v3.0 dataset, read with pyarrow/PyAV.
+
+    Raises:
+        DatasetError: ``meta/info.json`` is missing or names an unknown ``codebase_version``.
+    """
+    root = Path(root)
+    info = lerobot_info(root)
+    version = str(info.get("codebase_version"))
+    if version == "v2.1":
+        yield from _read_v21(root, info)
+    elif version == "v3.0":
+        yield from _read_v30(root, info)
+    else:
+        raise DatasetError(f"{root}/meta/info.json: codebase_version {version!r} is not v2.1 or v3.0")
+
+
+def lerobot_info(root: str | Path) -> dict[str, Any]:
+    """``meta/info.json`` of a LeRobot dataset."""
+    path = Path(root) / "meta" / "info.json"
+    if not path.is_file():
+        raise DatasetError(f"{path}: missing; not a finalized LeRobot dataset")
+    return dict(json.loads(path.read_text()))
+
+
+def _read_v21(root: Path, info: dict[str, Any]) -> Iterator[tuple[int, dict[str, StoredColumn]]]:
+    import pyarrow.parquet as pq
+
+    features = info["features"]
+    chunks = int(info.get("chunks_size", 1000))
+    lines = (root / "meta" / "episodes.jsonl").read_text().splitlines()
+    for line in filter(None, lines):
+        index = int(json.loads(line)["episode_index"])
+        chunk = index // chunks
+        path = root / info["data_path"].format(episode_chunk=chunk, episode_index=index)
+        columns = _parquet_columns(pq.read_table(path), features, str(path))
+        for key, feature in features.items():
+            if feature["dtype"] == "video":
+                video = root / info["video_path"].format(
+                    episode_chunk=chunk, video_key=key, episode_index=index
+                )
+                columns[key] = StoredColumn(decode_video(video), False, str(video))
+        yield index, columns
+
+
+def _read_v30(root: Path, info: dict[str, Any]) -> Iterator[tuple[int, dict[str, StoredColumn]]]:
+    import pyarrow.parquet as pq
+
+    features = info["features"]
+    rows = []
+    for path in sorted((root / "meta" / "episodes").glob("chunk-*/file-*.parquet")):
+        rows.extend(pq.read_table(path).to_pylist())
+    tables: dict[tuple[int, int], Any] = {}
+    videos: dict[tuple[str, int, int], Path] = {}
+    for row in sorted(rows, key=lambda r: r["episode_index"]):
+        index = int(row["episode_index"])
+        where = (int(row["data/chunk_index"]), int(row["data/file_index"]))
+        if where not in tables:
+            tables[where] = pq.read_table(
+                root / info["data_path"].format(chunk_index=where[0], file_index=where[1])
+            )
+        table = tables[where]
+        mask = np.asarray(table["episode_index"].to_numpy()) == index
+        rows_of_episode = table.filter(mask)
+        path = str(root / info["data_path"].format(chunk_index=where[0], file_index=where[1]))
+        columns = _parquet_columns(rows_of_episode, features, path)
+        for key, feature in features.items():
+            if feature["dtype"] != "video":
+                continue
+            chunk, file = int(row[f"videos/{key}/chunk_index"]), int(row[f"videos/{key}/file_index"])
+            video = videos.setdefault(
+                (key, chunk, file),
+                root / info["video_path"].format(video_key=key, chunk_index=chunk, file_index=file),
+            )
+            frames = decode_video(
+                video, float(row[f"videos/{key}/from_timestamp"]), float(row[f"videos/{key}/to_timestamp"])
+            )
+            columns[key] = StoredColumn(frames, False, str(video))
+        yield index, columns
+
+
+def read_output(path: str | Path) -> Iterator[tuple[int, dict[str, StoredColumn]]]:
+    """Independent reader for any output: an ``.hdf5``/``.h5`` file or a LeRobot directory."""
+    p = Path(path)
+    if p.is_file() and p.suffix in (".hdf5", ".h5"):
+        return read_hdf5(p)
+    if (p / "meta" / "info.json").is_file():
+        return read_lerobot(p)
+    raise DatasetError(f"{p}: neither an HDF5 file nor a finalized LeRobot dataset (meta/info.json)")
+
+
+def output_metadata(path: str | Path) -> dict[str, Any]:
+    """The output's dataset-level metadata: HDF5 ``data`` attributes or LeRobot ``info.json``."""
+    p = Path(path)
+    return hdf5_attrs(p) if p.is_file() else lerobot_info(p)
+
+
+# --------------------------------------------------------------------------- the check
+
+
+@dataclass(frozen=True)
+class VerifyReport:
+    """What :func:`verify_dataset` checked.
+
+    Attributes:
+        episodes: episodes checked.
+        frames: frames over all episodes.
+        exact_columns: (episode, key) pairs compared value by value.
+        decoded_videos: number of video streams decoded.
+    """
+
+    episodes: int
+    frames: int
+    exact_columns: int
+    decoded_videos: int
+    problems: tuple[str, ...] = field(default=())
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    a, b = np.asarray(a), np.asarray(b)
+    if a.dtype == object or b.dtype == object:
+        return bool(a.shape[0] == b.shape[0] and all(str(x) == str(y) for x, y in zip(a, b, strict=True)))
+    if a.dtype != b.dtype or a.size != b.size:
+        return False
+    flat_a, flat_b = a.reshape(len(a), -1), b.reshape(len(b), -1)
+    return bool(np.array_equal(flat_a, flat_b, equal_nan=a.dtype.kind == "f"))
+
+
+def _frame_shape(values: np.ndarray) -> tuple[int, ...]:
+    shape = tuple(values.shape[1:])
+    return shape[:-1] if len(shape) == 3 and shape[-1] == 1 else shape
+
+
+def verify_dataset(
+    output: str | Path,
+    expected: Iterable[tuple[int, Mapping[str, np.ndarray]]],
+    changed: Mapping[int, Iterable[str]],
+    *,
+    on_episode: Callable[[int], None] | None = None,
+) -> VerifyReport:
+    """Check ``output`` against the expected episodes; raise :class:`VerificationError` on any problem.
+
+    Args:
+        output: the written dataset (HDF5 file or LeRobot directory).
+        expected: ``(episode_index, columns)`` with the columns the output must hold, as they would
+            be written *without* augmentation (the source mapped to the output's names); generated
+            lazily, one episode at a time.
+        changed: per episode, the output keys the job changed (augmented images): they are
+            checked for frame count, frame size and decodability, not values.
+        on_episode: called with each verified episode index (progress).
+
+    Returns:
+        A :class:`VerifyReport`.
+    """
+    problems: list[str] = []
+    exact = videos = frames = episodes = 0
+    stored_iter = read_output(output)
+    stored_by_index: dict[int, dict[str, StoredColumn]] = {}
+    expected_indices: list[int] = []
+    try:
+        for index, want in expected:
+            expected_indices.append(index)
+            while index not in stored_by_index:
+                try:
+                    got_index, got_columns = next(stored_iter)
+                except StopIteration:
+                    break
+                stored_by_index[got_index] = got_columns
+            got = stored_by_index.pop(index, None)
+            if got is None:
+                problems.append(f"episode {index}: missing in the output")
+                continue
+            episodes += 1
+            changed_keys = set(changed.get(index, ()))
+            for key, values in want.items():
+                values = np.asarray(values)
+                where = f"episode {index}, key {key!r}"
+                if key not in got:
+                    problems.append(f"{where}: missing in the output")
+                    continue
+                column = got[key]
+                n_want, n_got = len(values), len(column.values)
+                if n_got != n_want:
+                    problems.append(f"{where}: {n_got} frames in {column.source}, the source has {n_want}")
+                    continue
+                if not column.lossless:
+                    videos += 1
+                if column.values.ndim >= 3 and _frame_shape(column.values) != _frame_shape(values):
+                    problems.append(
+                        f"{where}: frames of shape {column.values.shape[1:]}, expected {values.shape[1:]}"
+                    )
+                    continue
+                if column.lossless and key not in changed_keys:
+                    exact += 1
+                    if not _same(column.values, values):
+                        problems.append(
+                            f"{where}: differs from the source ({column.source}); it must be copied unchanged"
+                        )
+            frames += len(next(iter(want.values()))) if want else 0
+            if on_episode is not None:
+                on_episode(index)
+        for got_index, _ in stored_iter:
+            stored_by_index[got_index] = {}
+    except DatasetError as error:
+        problems.append(str(error))
+    extra = sorted(set(stored_by_index) - set(expected_indices))
+    if extra:
+        problems.append(
+            f"episodes {extra}: in the output but not expected (stale output from another source?)"
+        )
+    report = VerifyReport(episodes, frames, exact, videos, tuple(problems))
+    if problems:
+        listed = "\n  ".join(problems[:50]) + ("\n  ..." if len(problems) > 50 else "")
+        raise VerificationError(f"{output}: verification failed ({len(problems)} problems):\n  {listed}")
+    return report

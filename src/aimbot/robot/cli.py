@@ -1,0 +1,119 @@
+"""``aimbot check-calibration``: draw the end-effector and a table grid onto a frame to check a calibration.
+
+Imports only the standard library at import time; the handler imports the rest.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+HANDS = ("robosuite", "franka", "flange")
+
+
+def add_commands(subparsers: argparse._SubParsersAction) -> None:
+    """Register the robot commands (``check-calibration``) on the ``aimbot`` CLI."""
+    parser = subparsers.add_parser(
+        "check-calibration",
+        help="overlay the projected end-effector axes and a table grid on a camera frame",
+        description=(
+            "Draw the end-effector (x/y/z axes in red/green/blue, pointing ray in yellow down to the table) "
+            "and a world-frame grid on the table plane onto IMAGE, seen through camera NAME of the "
+            "calibration file. If the calibration is right the axes sit on the gripper and the grid lies "
+            "flat on the table. The end-effector pose is given by --ee-pose (16 numbers: a row-major 4x4; "
+            "7: x y z + quaternion in --quat-order; 6: x y z + Euler angles in --euler-axes) or by "
+            "--joints (7 Franka Panda joint angles in radians). Write negative numbers in plain decimal "
+            "notation (-0.00001, not -1e-05): argparse takes '-1e-05' for an option."
+        ),
+    )
+    parser.add_argument("image", help="the camera frame (PNG/JPEG), at the calibrated resolution")
+    parser.add_argument(
+        "--calibration", required=True, help="calibration file (.json or .yaml), see docs/robot.md"
+    )
+    parser.add_argument("--camera", required=True, help="camera name in the calibration file")
+    pose = parser.add_mutually_exclusive_group(required=True)
+    pose.add_argument(
+        "--ee-pose", nargs="+", type=float, metavar="X", help="end-effector pose: 16, 7 or 6 numbers"
+    )
+    pose.add_argument("--joints", nargs=7, type=float, metavar="Q", help="7 Panda joint angles (radians)")
+    parser.add_argument(
+        "--quat-order", choices=("xyzw", "wxyz"), default="xyzw", help="order of a 7-number pose"
+    )
+    parser.add_argument(
+        "--euler-axes", default="xyz", help="Euler axes of a 6-number pose (lower-case extrinsic)"
+    )
+    parser.add_argument("--degrees", action="store_true", help="Euler angles of --ee-pose are in degrees")
+    parser.add_argument(
+        "--ee-frame", choices=("base", "world"), default="base",
+        help="frame of the pose: the robot base (as robots log it; world_from_base applied) or the world",
+    )  # fmt: skip
+    parser.add_argument(
+        "--hand", choices=HANDS, default="robosuite",
+        help="end-effector frame for --joints: robosuite's grip site, Franka's default TCP, or the flange",
+    )  # fmt: skip
+    parser.add_argument("--table-z", type=float, default=0.0, help="table height in the world frame, metres")
+    parser.add_argument("--grid-spacing", type=float, default=0.1, help="grid spacing, metres")
+    parser.add_argument("--grid-extent", type=float, default=0.5, help="grid half extent, metres")
+    parser.add_argument("--axis-length", type=float, default=0.1, help="length of the drawn EE axes, metres")
+    parser.add_argument("--out", required=True, help="output PNG")
+    parser.set_defaults(func=check_calibration_command)
+
+
+def _pose_from_numbers(values: list[float], quat_order: str, axes: str, degrees: bool) -> Any:
+    import numpy as np
+
+    from aimbot.errors import fail
+    from aimbot.geometry import check_rigid, euler_to_matrix, quat_to_matrix, rigid_transform
+
+    numbers = np.asarray(values, dtype=np.float64)
+    if numbers.size == 16:
+        return check_rigid(numbers.reshape(4, 4), "--ee-pose")
+    if numbers.size == 7:
+        return rigid_transform(quat_to_matrix(numbers[3:], quat_order), numbers[:3])
+    if numbers.size == 6:
+        return rigid_transform(euler_to_matrix(numbers[3:], axes, degrees), numbers[:3])
+    raise fail("--ee-pose", f"has {numbers.size} numbers",
+               "give 16 (row-major 4x4), 7 (x y z + quaternion) or 6 (x y z + Euler angles)")  # fmt: skip
+
+
+def check_calibration_command(args: argparse.Namespace) -> int:
+    """Handler of ``aimbot check-calibration``; returns the exit code.
+
+    Raises:
+        InputError: a bad calibration file, camera name, pose or image (``aimbot``'s main prints it
+        and exits with 2).
+    """
+    import numpy as np
+    from PIL import Image
+
+    from aimbot.errors import InputError
+    from aimbot.robot.calibration import load_calibration
+    from aimbot.robot.kinematics import FLANGE, FRANKA_HAND_TCP, ROBOSUITE_GRIP_SITE, panda_forward_kinematics
+    from aimbot.robot.overlay import OverlayConfig, calibration_overlay
+
+    calibration = load_calibration(args.calibration)
+    if args.joints is not None:
+        hand = {"robosuite": ROBOSUITE_GRIP_SITE, "franka": FRANKA_HAND_TCP, "flange": FLANGE}[args.hand]
+        frame_from_ee = panda_forward_kinematics(np.asarray(args.joints), hand=hand)
+    else:
+        frame_from_ee = _pose_from_numbers(args.ee_pose, args.quat_order, args.euler_axes, args.degrees)
+    world_from_ee = calibration.world_from_base @ frame_from_ee if args.ee_frame == "base" else frame_from_ee
+    camera = calibration.camera(args.camera, world_from_ee)
+    try:
+        rgb = np.asarray(Image.open(args.image).convert("RGB"))
+    except OSError as error:
+        raise InputError(f"image: cannot read {args.image!r} ({error}); pass a PNG or JPEG frame") from None
+    config = OverlayConfig(
+        table_z=args.table_z,
+        grid_spacing_m=args.grid_spacing,
+        grid_half_extent_m=args.grid_extent,
+        axis_length_m=args.axis_length,
+    )
+    overlay = calibration_overlay(rgb, camera, world_from_ee, config)
+    Image.fromarray(overlay).save(args.out)
+    uv, z = camera.project(world_from_ee[None, :3, 3])
+    where = (
+        "behind the camera" if not np.all(np.isfinite(uv)) else f"at pixel ({uv[0, 0]:.1f}, {uv[0, 1]:.1f})"
+    )
+    print(f"wrote {args.out}: end-effector {where}, {float(z[0]):.3f} m in front of camera {args.camera!r}")
+    return 0

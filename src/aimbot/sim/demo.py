@@ -1,0 +1,232 @@
+"""``aimbot demo``: a scripted approach-grasp-lift in robosuite with AimBot cues on every frame.
+
+Writes an mp4 (top row raw, bottom row augmented; fixed camera left, wrist camera right) and a contact
+sheet PNG (raw vs augmented at several time steps).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from aimbot.errors import fail
+
+# 256x256, two cameras with depth: ~0.9 s per step with OSMesa on 2 cores, so 90 steps take ~1.5 min.
+DEFAULT_STEPS = 90
+DEFAULT_CAMERAS = ("agentview", "robot0_eye_in_hand")
+# OSC_POSE maps an action of 1 to 0.05 m / 0.5 rad per step (robosuite's default Panda controller).
+OSC_MAX_TRANSLATION_M = 0.05
+OSC_MAX_ROTATION_RAD = 0.5
+# Hand-body orientation with the gripper's +z pointing straight down (robosuite's Panda home pose).
+POINT_DOWN = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
+
+
+@dataclass(frozen=True)
+class DemoConfig:
+    """Settings of :func:`run_demo`.
+
+    Attributes:
+        task: robosuite environment (``Lift``, ``Stack``, ``PickPlaceCan``, ...); Panda robot.
+        style: aimbot style preset name.
+        width, height: render size of both cameras, pixels.
+        steps: control steps (20 Hz).
+        out: output folder.
+        cameras: fixed camera then wrist camera.
+        sheet_frames: time steps shown in the contact sheet.
+        seed: scene seed.
+    """
+
+    task: str = "Lift"
+    style: str = "default"
+    width: int = 256
+    height: int = 256
+    steps: int = DEFAULT_STEPS
+    out: str | Path = "aimbot_demo"
+    cameras: tuple[str, str] = DEFAULT_CAMERAS
+    sheet_frames: int = 5
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class DemoResult:
+    """Files written by :func:`run_demo`, steps run, whether the object ended lifted, wall seconds."""
+
+    video: Path
+    sheet: Path
+    steps: int
+    success: bool
+    seconds: float
+
+
+def object_position(obs: Mapping[str, Any]) -> np.ndarray:
+    """Position ``(3,)`` of the object to grasp: the first ``<object>_pos`` key that is not the robot's."""
+    for key, value in obs.items():
+        if key.endswith("_pos") and not key.startswith(("robot", "gripper_to")) and np.shape(value) == (3,):
+            return np.asarray(value, dtype=np.float64)
+    raise fail("obs", "has no <object>_pos key", "use a task with an object (Lift, Stack, PickPlaceCan)")
+
+
+def rotation_error(current: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """Axis-angle ``(3,)`` (world frame, radians) rotating ``current`` onto ``target`` (both ``(3, 3)``)."""
+    from robosuite.utils.transform_utils import mat2quat, quat2axisangle
+
+    return np.asarray(quat2axisangle(mat2quat(target @ current.T)))
+
+
+@dataclass
+class ScriptedGrasp:
+    """Proportional controller for OSC_POSE: approach above the object, descend, close, lift.
+
+    Each phase drives the grip site to a target with ``action = clip(gain * error / max_step, -1, 1)`` and
+    keeps the gripper pointing straight down; the gripper command is -1 (open) until the grasp phase.
+    """
+
+    gain: float = 0.6
+    hover_m: float = 0.08
+    lift_m: float = 0.15
+    close_steps: int = 8
+    phase: str = "approach"
+    phase_steps: int = 0
+    grasp_target: np.ndarray | None = None
+
+    @property
+    def gripper_open(self) -> bool:
+        """Whether the last command opened the gripper."""
+        return self.phase in ("approach", "descend")
+
+    def __call__(self, obs: Mapping[str, Any]) -> np.ndarray:
+        """The 7-vector action for ``obs``; advances the phase."""
+        from robosuite.utils.transform_utils import quat2mat
+
+        position = np.asarray(obs["robot0_eef_pos"], dtype=np.float64)
+        target_object = object_position(obs)
+        self.phase_steps += 1
+        if self.phase == "approach":
+            target = target_object + [0.0, 0.0, self.hover_m]
+            if np.linalg.norm(target - position) < 0.015 or self.phase_steps > 40:
+                self.phase, self.phase_steps = "descend", 0
+        if self.phase == "descend":
+            target = target_object + [0.0, 0.0, -0.005]
+            if abs(position[2] - target[2]) < 0.01 or self.phase_steps > 30:
+                self.phase, self.phase_steps = "grasp", 0
+                self.grasp_target = position.copy()
+        if self.phase == "grasp":
+            target = self.grasp_target if self.grasp_target is not None else position
+            if self.phase_steps > self.close_steps:
+                self.phase, self.phase_steps = "lift", 0
+        if self.phase == "lift":
+            base = self.grasp_target if self.grasp_target is not None else position
+            target = base + [0.0, 0.0, self.lift_m]
+        translation = np.clip(self.gain * (target - position) / OSC_MAX_TRANSLATION_M, -1.0, 1.0)
+        current = quat2mat(np.asarray(obs["robot0_eef_quat"], dtype=np.float64))
+        rotation = np.clip(self.gain * rotation_error(current, POINT_DOWN) / OSC_MAX_ROTATION_RAD, -1.0, 1.0)
+        return np.concatenate([translation, rotation, [-1.0 if self.gripper_open else 1.0]])
+
+
+def make_env(task: str, cameras: Sequence[str], width: int, height: int, seed: int) -> Any:
+    """A robosuite ``task`` env with a Panda, OSC_POSE, and ``cameras`` rendering RGB + depth."""
+    import robosuite
+
+    if task not in robosuite.ALL_ENVIRONMENTS:
+        raise fail("--task", f"is {task!r}", f"pick one of {sorted(robosuite.ALL_ENVIRONMENTS)}")
+    np.random.seed(seed)
+    return robosuite.make(
+        task,
+        robots="Panda",
+        has_renderer=False,
+        has_offscreen_renderer=True,
+        use_camera_obs=True,
+        camera_names=list(cameras),
+        camera_heights=height,
+        camera_widths=width,
+        camera_depths=True,
+        control_freq=20,
+        horizon=10_000,
+        ignore_done=True,
+    )
+
+
+def contact_sheet(raw: Sequence[Sequence[np.ndarray]], augmented: Sequence[Sequence[np.ndarray]],
+                  labels: Sequence[str]) -> np.ndarray:  # fmt: skip
+    """Grid image: one row per time step, ``raw[i][c] | augmented[i][c]`` per camera ``c``, labelled.
+
+    Convention:
+        Top-down ``(H, W, 3)`` uint8 images; the label (e.g. ``"t=12"``) is written in the row's
+        first cell, the column headers in a strip above.
+    """
+    from PIL import Image, ImageDraw
+
+    from aimbot.sim.video import tile
+
+    rows = []
+    for i, label in enumerate(labels):
+        cells = []
+        for raw_image, aug_image in zip(raw[i], augmented[i], strict=True):
+            cells += [raw_image, aug_image]
+        row = Image.fromarray(tile([cells], gap=4))
+        ImageDraw.Draw(row).text((4, 4), label, fill=(255, 255, 255))
+        rows.append([np.asarray(row)])
+    grid = tile(rows, gap=4)
+    header = Image.new("RGB", (grid.shape[1], 16), (0, 0, 0))
+    draw = ImageDraw.Draw(header)
+    cell_w = raw[0][0].shape[1] + 4
+    for c in range(len(raw[0])):
+        draw.text(((2 * c) * cell_w + 4, 2), "raw", fill=(255, 255, 255))
+        draw.text(((2 * c + 1) * cell_w + 4, 2), "AimBot", fill=(255, 255, 255))
+    return np.concatenate([np.asarray(header), grid], axis=0)
+
+
+def run_demo(config: DemoConfig, progress: bool = True) -> DemoResult:
+    """Run the scripted episode, augment both cameras every step, write the mp4 and the contact sheet."""
+    from tqdm import tqdm
+
+    from aimbot.sim.obs import augment_obs, resolve_style
+    from aimbot.sim.orientation import robosuite_orientation
+    from aimbot.sim.video import VideoWriter, tile, write_png
+
+    if config.steps < 1:
+        raise fail("--steps", f"is {config.steps}", "pass at least 1")
+    if config.width < 8 or config.height < 8:
+        raise fail("--width/--height", f"is {config.width}x{config.height}", "pass at least 8x8 pixels")
+    style = resolve_style(config.style)
+    start = time.perf_counter()
+    out = Path(config.out)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = f"{config.task.lower()}_{config.style}"
+    video_path, sheet_path = out / f"{stem}.mp4", out / f"{stem}_sheet.png"
+    env = make_env(config.task, config.cameras, config.width, config.height, config.seed)
+    orientation = robosuite_orientation()
+    views = {config.cameras[0]: "fixed", config.cameras[1]: "wrist"}
+    controller = ScriptedGrasp()
+    sheet_steps = set(np.linspace(0, config.steps, max(1, config.sheet_frames)).round().astype(int).tolist())
+    sheet_raw: list[list[np.ndarray]] = []
+    sheet_aug: list[list[np.ndarray]] = []
+    labels: list[str] = []
+    success = False
+    try:
+        obs = env.reset()
+        with VideoWriter(video_path, fps=20) as writer:
+            for t in tqdm(range(config.steps + 1), desc=f"aimbot demo {config.task}", disable=not progress):
+                is_open = controller.gripper_open
+                augmented = augment_obs(env, obs, views, style, orientation=orientation,
+                                        open_rule=lambda _obs, is_open=is_open: is_open)  # fmt: skip
+                raw = [np.ascontiguousarray(orientation.to_top_down(obs[f"{c}_image"])) for c in config.cameras]
+                aug = [np.ascontiguousarray(orientation.to_top_down(augmented[f"{c}_image"])) for c in config.cameras]
+                writer.write(tile([raw, aug]))
+                if t in sheet_steps:
+                    sheet_raw.append(raw)
+                    sheet_aug.append(aug)
+                    labels.append(f"t={t} {controller.phase}")
+                if t == config.steps:
+                    break
+                obs, _, _, _ = env.step(controller(obs))
+        success = bool(env._check_success())
+    finally:
+        env.close()
+    write_png(sheet_path, contact_sheet(sheet_raw, sheet_aug, labels))
+    return DemoResult(video_path, sheet_path, config.steps, success, time.perf_counter() - start)

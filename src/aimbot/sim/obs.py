@@ -1,0 +1,261 @@
+"""robosuite / LIBERO observation dicts in, aimbot views, end-effectors and augmented dicts out."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from aimbot.errors import InputError, fail
+from aimbot.sim.camera import camera_from_sim, metric_depth
+from aimbot.sim.orientation import Orientation
+
+WRIST_CAMERA_MARKERS = ("eye_in_hand", "wrist")
+# robosuite's Panda grip site lies at the silhouette edge of the hand seen from robot0_eye_in_hand, about
+# 4 cm behind the palm surface there, so the core's default slack (3 cm) hides the reticle in most frames.
+# A camera fixed to the hand always sees the fingertips' region the same way, so wrist views get this slack.
+WRIST_EE_OCCLUSION_SLACK_M = 0.06
+
+
+@dataclass(frozen=True)
+class WidthOpenRule:
+    """Gripper open rule from finger width: open when ``gripper_width_m > min_open_width_m``.
+
+    robosuite's Panda gripper is fully open at 0.08 m and starts episodes at 0.042 m; a grasped Lift cube
+    holds it at about 0.04 m. Width alone cannot tell "closed on a wide object" from "open", so closed-loop
+    code that knows the commanded gripper action should prefer it (the wrappers' ``open_rule="action"``).
+    """
+
+    min_open_width_m: float = 0.06
+
+    def __call__(self, width_m: np.ndarray) -> np.ndarray:
+        """``(...)`` bools, True where the width (metres) says open."""
+        return np.asarray(width_m) > self.min_open_width_m
+
+
+DEFAULT_OPEN_RULE = WidthOpenRule()
+
+# An open rule: a width threshold in metres, a WidthOpenRule, or a callable taking the observation dict and
+# returning a bool (or (F,) bools for batched observations).
+OpenRule = float | WidthOpenRule | Callable[[Mapping[str, Any]], Any]
+
+
+def obs_key(obs: Mapping[str, Any], key: str, hint: str) -> np.ndarray:
+    """``np.asarray(obs[key])``; a missing key raises InputError naming it and ``hint`` (the fix)."""
+    if key not in obs:
+        present = sorted(k for k in obs if not k.endswith(("_image", "_depth")))
+        raise InputError(f"obs[{key!r}]: missing (present: {present}); {hint}")
+    return np.asarray(obs[key])
+
+
+def gripper_width_from_qpos(qpos: np.ndarray) -> np.ndarray:
+    """Finger opening in metres from two-finger slide-joint positions ``(..., 2)``.
+
+    Convention:
+        robosuite/LIBERO Panda gripper: ``robot0_gripper_qpos = [q_left, q_right]`` with ``q_left >= 0`` and
+        ``q_right <= 0`` (metres each finger has moved out), so the opening is ``|q_left| + |q_right|``
+        (0.08 m fully open). Other grippers with hinge joints do not give metres; pass ``open_rule`` and
+        set ``gripper_width_m`` yourself there.
+    """
+    q = np.asarray(qpos, dtype=np.float64)
+    if q.shape[-1:] != (2,):
+        raise fail("gripper_qpos", f"has shape {q.shape}", "pass the two finger joint positions, (..., 2)")
+    return np.abs(q).sum(axis=-1)
+
+
+def ee_from_obs(
+    obs: Mapping[str, Any],
+    prefix: str = "robot0_",
+    open_rule: OpenRule = DEFAULT_OPEN_RULE,
+    quat_key: str = "eef_quat",
+) -> Any:
+    """The :class:`aimbot.EndEffector` of a robosuite/LIBERO observation (one frame or ``F`` stacked frames).
+
+    Reads ``{prefix}eef_pos`` ``(3,)``/``(F, 3)``, ``{prefix}{quat_key}`` ``(4,)``/``(F, 4)`` and
+    ``{prefix}gripper_qpos`` ``(2,)``/``(F, 2)``.
+
+    Convention:
+        World frame, metres. ``robot0_eef_pos`` is the grip site (between the finger pads).
+        ``robot0_eef_quat`` is xyzw; in robosuite 1.5 it is the hand *body* orientation and
+        ``robot0_eef_quat_site`` the grip *site* orientation: they differ by 90 degrees about z but share
+        the +z axis, which points out between the fingers (checked against the model in tests/sim), so
+        either gives the same shooting direction (``TraceConfig.pointing_axis="+z"``). Datasets from
+        robosuite <= 1.4 and LIBERO only have ``eef_quat``, hence the default.
+        ``gripper_width_m`` from :func:`gripper_width_from_qpos`.
+
+    Args:
+        obs: observation dict.
+        prefix: robot prefix, ``"robot0_"`` for the first robot.
+        open_rule: width threshold in metres (open when wider), a :class:`WidthOpenRule`, or a callable
+            ``obs -> bool`` (``(F,)`` bools for stacked frames).
+        quat_key: ``"eef_quat"`` or ``"eef_quat_site"``.
+    """
+    from aimbot import EndEffector
+
+    hint = "pass a robosuite/LIBERO observation dict (or set prefix= for another robot)"
+    position = obs_key(obs, f"{prefix}eef_pos", hint)
+    quat = obs_key(obs, f"{prefix}{quat_key}", hint)
+    width = gripper_width_from_qpos(obs_key(obs, f"{prefix}gripper_qpos", hint))
+    if isinstance(open_rule, int | float) and not isinstance(open_rule, bool):
+        open_rule = WidthOpenRule(float(open_rule))
+    if isinstance(open_rule, WidthOpenRule):
+        is_open = open_rule(width)
+    elif callable(open_rule):
+        is_open = np.asarray(open_rule(obs), dtype=bool)
+    else:
+        raise fail("open_rule", f"is {open_rule!r}", "pass a width in metres or a callable obs -> bool")
+    is_open = np.broadcast_to(is_open, width.shape)
+    batch = width.shape
+    return EndEffector(
+        position,
+        quat,
+        bool(is_open) if not batch else is_open.copy(),
+        quat_order="xyzw",
+        gripper_width_m=float(width) if not batch else width,
+    )
+
+
+def sim_of(env: Any) -> Any:
+    """The MuJoCo sim behind ``env``: a robosuite env, robosuite's GymWrapper, LIBERO's env, or a gymnasium
+    wrapper stack around one of them."""
+    current = env
+    for _ in range(16):
+        sim = getattr(current, "sim", None)
+        if sim is not None:
+            return sim
+        nxt = getattr(current, "env", None)
+        if nxt is None or nxt is current:
+            break
+        current = nxt
+    raise fail("env", f"is a {type(env).__name__} without a MuJoCo sim", "pass a robosuite or LIBERO env")
+
+
+def default_views(obs: Mapping[str, Any]) -> dict[str, str]:
+    """Cameras of ``obs`` that have both ``<name>_image`` and ``<name>_depth``: wrist cameras (names with
+    ``eye_in_hand`` or ``wrist``) as ``"wrist"``, the others as ``"fixed"``."""
+    views = {}
+    for key in obs:
+        if key.endswith("_image") and f"{key[: -len('_image')]}_depth" in obs:
+            name = key[: -len("_image")]
+            views[name] = "wrist" if any(m in name for m in WRIST_CAMERA_MARKERS) else "fixed"
+    return views
+
+
+def resolve_orientation(orientation: Orientation | None) -> Orientation:
+    """``orientation``, or the running robosuite's ``macros.IMAGE_CONVENTION`` without rotation."""
+    if orientation is not None:
+        return orientation
+    from aimbot.sim.orientation import robosuite_orientation
+
+    return robosuite_orientation(rotate_180=False)
+
+
+def views_from_obs(
+    env: Any,
+    obs: Mapping[str, Any],
+    cameras: Mapping[str, str] | None = None,
+    orientation: Orientation | None = None,
+) -> dict[str, Any]:
+    """:class:`aimbot.View` per camera of a robosuite/LIBERO observation, images turned top-down.
+
+    Needs ``<camera>_image`` ``(H, W, 3)`` uint8 and ``<camera>_depth`` ``(H, W, 1)`` (create the env with
+    ``camera_depths=True``). The camera pose is read from ``env``'s sim now, so call this right after the
+    ``reset``/``step`` that produced ``obs``.
+
+    Convention:
+        ``orientation`` says how the observation images are laid out (default: robosuite's
+        ``macros.IMAGE_CONVENTION``, no rotation); the views' RGB and depth are top-down (flipped views of
+        the observation arrays), depth metric z in metres, cameras in OpenCV axes.
+
+    Args:
+        env: robosuite env / GymWrapper / LIBERO env (anything :func:`sim_of` accepts).
+        obs: observation dict.
+        cameras: ``{camera_name: "fixed" | "wrist"}``; default :func:`default_views`.
+        orientation: layout of the observation images.
+    """
+    from aimbot import View
+
+    orientation = resolve_orientation(orientation)
+    cameras = default_views(obs) if cameras is None else cameras
+    if not cameras:
+        raise fail("cameras", "is empty and obs has no <camera>_image with <camera>_depth",
+                   "create the env with camera_depths=True or pass cameras={name: 'fixed'|'wrist'}")  # fmt: skip
+    sim = sim_of(env)
+    views = {}
+    for name, kind in cameras.items():
+        hint = f"create the env with camera_names including {name!r} and camera_depths=True"
+        rgb = orientation.to_top_down(obs_key(obs, f"{name}_image", hint))
+        depth = metric_depth(sim, orientation.to_top_down(obs_key(obs, f"{name}_depth", hint)))
+        height, width = rgb.shape[:2]
+        views[name] = View(rgb, depth, camera_from_sim(sim, name, width, height), kind=kind)
+    return views
+
+
+def augment_obs(
+    env: Any,
+    obs: Mapping[str, Any],
+    views: Mapping[str, str] | None = None,
+    style: Any = None,
+    *,
+    orientation: Orientation | None = None,
+    ee: Any = None,
+    prefix: str = "robot0_",
+    open_rule: OpenRule = DEFAULT_OPEN_RULE,
+    strict: bool = True,
+) -> dict[str, Any]:
+    """The observation dict with AimBot cues drawn on the chosen camera images; other keys untouched.
+
+    Returns a new dict holding the same objects as ``obs`` except ``<camera>_image`` of each camera in
+    ``views``, which becomes a new ``(H, W, 3)`` uint8 array laid out like the input (same orientation).
+
+    Convention:
+        As :func:`views_from_obs` (orientation of the observation images) and :func:`ee_from_obs`
+        (end-effector from ``robot0_eef_pos``, ``robot0_eef_quat`` xyzw, ``robot0_gripper_qpos``).
+
+    Args:
+        env: robosuite env / GymWrapper / LIBERO env.
+        obs: observation dict from the ``reset``/``step`` that left ``env`` in its current state.
+        views: ``{camera_name: "fixed" | "wrist"}`` (shooting line / reticle); default :func:`default_views`.
+        style: an :class:`aimbot.Style`, a preset name, or None for the default style.
+        orientation: layout of the observation images (default robosuite's ``macros.IMAGE_CONVENTION``).
+        ee: an :class:`aimbot.EndEffector` to use instead of reading it from ``obs``.
+        prefix, open_rule: passed to :func:`ee_from_obs`.
+        strict: False leaves a camera's image unaugmented instead of raising when its cue cannot be drawn.
+    """
+    import aimbot
+
+    orientation = resolve_orientation(orientation)
+    aim_views = views_from_obs(env, obs, views, orientation)
+    end_effector = ee if ee is not None else ee_from_obs(obs, prefix=prefix, open_rule=open_rule)
+    base = resolve_style(style)
+    out = dict(obs)
+    for kind in ("fixed", "wrist"):
+        group = {name: view for name, view in aim_views.items() if view.kind == kind}
+        if group:
+            result = aimbot.augment(group, end_effector, style=sim_style(base, kind), strict=strict)
+            for name, image in result.images.items():
+                out[f"{name}_image"] = np.ascontiguousarray(orientation.from_top_down(image))
+    return out
+
+
+def sim_style(style: Any, kind: str) -> Any:
+    """``style`` as used on a simulator view of ``kind``: wrist views get an end-effector occlusion slack of
+    at least :data:`WRIST_EE_OCCLUSION_SLACK_M` (the palm hides the grip site from the wrist camera)."""
+    from dataclasses import replace
+
+    if kind != "wrist" or style.trace.ee_occlusion_slack_m >= WRIST_EE_OCCLUSION_SLACK_M:
+        return style
+    return replace(style, trace=replace(style.trace, ee_occlusion_slack_m=WRIST_EE_OCCLUSION_SLACK_M))
+
+
+def resolve_style(style: Any) -> Any:
+    """An :class:`aimbot.Style` from a Style, a preset name (``aimbot.PRESETS``) or None (default style)."""
+    import aimbot
+
+    if style is None:
+        return aimbot.Style()
+    if isinstance(style, str):
+        return aimbot.Style.preset(style)
+    return style

@@ -1,0 +1,97 @@
+"""`aimbot render` and the JSON/PNG/NPY readers it uses, run as a user would."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from aimbot import InputError, shooting_line
+from aimbot.io import camera_from_dict, end_effector_from_dict, load_depth
+from aimbot.synthetic import Scene, fixed_camera, gripper_pose
+
+
+@pytest.fixture
+def frame_files(tmp_path):
+    camera = fixed_camera(200, 150)
+    rgb, depth = Scene().render(camera)
+    ee = gripper_pose()
+    Image.fromarray(rgb).save(tmp_path / "rgb.png")
+    np.save(tmp_path / "depth.npy", depth)
+    millimetres = np.where(np.isfinite(depth), np.round(depth * 1000), 0).astype(np.uint16)
+    Image.fromarray(millimetres).save(tmp_path / "depth.png")
+    (tmp_path / "camera.json").write_text(json.dumps({"K": camera.K.tolist(), "width": 200, "height": 150,
+                                                      "world_from_cam": camera.world_from_cam.tolist()}))  # fmt: skip
+    (tmp_path / "ee.json").write_text(json.dumps({"position": ee.position.tolist(), "quat": ee.quat.tolist(),
+                                                  "quat_order": "xyzw", "is_open": True}))  # fmt: skip
+    return tmp_path, rgb, depth, camera, ee
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "aimbot.cli", *args], capture_output=True, text=True, timeout=120)
+
+
+def test_render_writes_the_augmented_png(frame_files):
+    folder, rgb, depth, camera, ee = frame_files
+    result = run_cli("render", "--rgb", str(folder / "rgb.png"), "--depth", str(folder / "depth.npy"),
+                     "--camera", str(folder / "camera.json"), "--ee", str(folder / "ee.json"),
+                     "--out", str(folder / "out.png"))  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    assert "wrote" in result.stdout
+    written = np.asarray(Image.open(folder / "out.png"))
+    assert np.array_equal(written, shooting_line(rgb, depth, camera, ee))
+
+
+def test_render_16_bit_png_needs_a_scale(frame_files):
+    folder, *_ = frame_files
+    args = ["render", "--rgb", str(folder / "rgb.png"), "--depth", str(folder / "depth.png"), "--camera",
+            str(folder / "camera.json"), "--ee", str(folder / "ee.json"), "--out", str(folder / "out.png")]  # fmt: skip
+    result = run_cli(*args)
+    assert result.returncode == 2 and "depth_scale" in result.stderr and "Traceback" not in result.stderr
+    assert run_cli(*args, "--depth-scale", "0.001", "--kind", "wrist", "--style", "bullseye").returncode == 0
+
+
+def test_render_reports_a_bad_file_clearly(frame_files):
+    folder, *_ = frame_files
+    (folder / "bad.json").write_text(json.dumps({"K": np.eye(3).tolist(), "width": 200, "height": 150}))
+    result = run_cli("render", "--rgb", str(folder / "rgb.png"), "--depth", str(folder / "depth.npy"),
+                     "--camera", str(folder / "bad.json"), "--ee", str(folder / "ee.json"), "--out",
+                     str(folder / "out.png"))  # fmt: skip
+    assert result.returncode == 2
+    assert "camera: gives poses none; give exactly one of cam_from_world, world_from_cam, pose6" in result.stderr
+
+
+def test_styles_lists_every_preset():
+    result = run_cli("styles")
+    assert result.returncode == 0
+    assert result.stdout.split() == ["default", "plain_color", "grasp_sense", "fixed_length", "small_scale",
+                                      "bullseye", "random"]  # fmt: skip
+
+
+def test_camera_and_end_effector_formats_agree():
+    camera = fixed_camera(64, 48)
+    as_pose = {"K": camera.K.tolist(), "width": 64, "height": 48, "cam_from_world": camera.cam_from_world.tolist()}
+    np.testing.assert_allclose(camera_from_dict(as_pose).world_from_cam, camera.world_from_cam, atol=1e-12)
+    pose6 = {"K": camera.K.tolist(), "width": 64, "height": 48, "pose6": [0.1, 0.2, 0.3, 90, 0, 45], "degrees": True}
+    assert camera_from_dict(pose6).world_from_cam[0, 3] == pytest.approx(0.1)
+    ee = gripper_pose()
+    forms = [
+        {"position": ee.position.tolist(), "quat": ee.quat[[3, 0, 1, 2]].tolist(), "quat_order": "wxyz", "is_open": True},
+        {"matrix": ee.world_from_ee.tolist(), "is_open": True},
+        {"position": ee.position.tolist(), "rotation": ee.rotation.tolist(), "is_open": True},
+        {"position": ee.position.tolist(), "euler": [215.0, 0.0, 0.0], "degrees": True, "is_open": True},
+    ]
+    for form in forms:
+        np.testing.assert_allclose(end_effector_from_dict(form).rotation, ee.rotation, atol=1e-9)
+    with pytest.raises(InputError, match='lacks "is_open"'):
+        end_effector_from_dict({"position": [0, 0, 0], "quat": [0, 0, 0, 1]})
+
+
+def test_load_depth_errors(tmp_path):
+    with pytest.raises(InputError, match="does not exist"):
+        load_depth(tmp_path / "missing.npy")
+    np.save(tmp_path / "mm.npy", np.ones((4, 4), np.uint16))
+    with pytest.raises(InputError, match="depth_scale"):
+        load_depth(tmp_path / "mm.npy")
