@@ -36,8 +36,7 @@ def check_visibility(u, v, z, depth, height, width, epsilon):
     return not (observed <= z + epsilon)
 
 
-def find_stop_point(p, rotation, cam_from_world, K, depth, height, width, step, tolerance, epsilon,
-                    max_distance=2.0):  # fmt: skip
+def find_stop_point(p, rotation, cam_from_world, K, depth, height, width, step, tolerance, epsilon, max_distance=2.0):
     d = rotation[:, 2]
     points3d, points2d, visibility = [], [], []
     n = 0
@@ -59,7 +58,7 @@ def find_stop_point(p, rotation, cam_from_world, K, depth, height, width, step, 
 
 def _spans(points2d, visibility, start):
     spans, current = [], [start]
-    for uv, vis in zip(points2d, visibility):
+    for uv, vis in zip(points2d, visibility, strict=True):
         if vis:
             current.append(uv)
         elif current:
@@ -70,14 +69,28 @@ def _spans(points2d, visibility, start):
     return spans
 
 
-def render_on_fixed_camera(rgb, depth, cam_from_world, K, position, rotation, is_open, step=0.005, tolerance=10,
-                           epsilon=0.005, slack=0.03, width_px=2.0, dot_radius=3.5):  # fmt: skip
+def render_on_fixed_camera(
+    rgb,
+    depth,
+    cam_from_world,
+    K,
+    position,
+    rotation,
+    is_open,
+    step=0.005,
+    tolerance=10,
+    epsilon=0.005,
+    slack=0.03,
+    width_px=2.0,
+    dot_radius=3.5,
+):
     height, width = depth.shape
     u, v, z = wld2img(position, cam_from_world, K)
     if not check_visibility(u, v, z, depth, height, width, epsilon - slack):
         return rgb.copy()
-    _, points2d, visibility = find_stop_point(position, rotation, cam_from_world, K, depth, height, width, step,
-                                              tolerance, epsilon)  # fmt: skip
+    _, points2d, visibility = find_stop_point(
+        position, rotation, cam_from_world, K, depth, height, width, step, tolerance, epsilon
+    )
     image = Image.fromarray(rgb)
     draw = ImageDraw.Draw(image)
     spans = _spans(points2d, visibility, (u, v))
@@ -89,15 +102,31 @@ def render_on_fixed_camera(rgb, depth, cam_from_world, K, position, rotation, is
     return np.asarray(image)
 
 
-def render_on_wrist_camera(rgb, depth, cam_from_world, K, position, rotation, is_open, step=0.005, tolerance=10,
-                           epsilon=0.005, slack=0.03, max_distance=0.4, min_length=8.0, max_length=30.0,
-                           width_px=2.0, center_radius=3.0):  # fmt: skip
+def render_on_wrist_camera(
+    rgb,
+    depth,
+    cam_from_world,
+    K,
+    position,
+    rotation,
+    is_open,
+    step=0.005,
+    tolerance=10,
+    epsilon=0.005,
+    slack=0.03,
+    max_distance=0.4,
+    min_length=8.0,
+    max_length=30.0,
+    width_px=2.0,
+    center_radius=3.0,
+):
     height, width = depth.shape
     u, v, z = wld2img(position, cam_from_world, K)
     if not check_visibility(u, v, z, depth, height, width, epsilon - slack):
         return rgb.copy()
-    _, points2d, visibility = find_stop_point(position, rotation, cam_from_world, K, depth, height, width, step,
-                                              tolerance, epsilon)  # fmt: skip
+    _, points2d, visibility = find_stop_point(
+        position, rotation, cam_from_world, K, depth, height, width, step, tolerance, epsilon
+    )
     center, distance = (u, v), math.inf
     for i in range(len(visibility) - 1, -1, -1):
         if visibility[i]:

@@ -16,10 +16,10 @@ import time
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
-from baseline import render_on_fixed_camera, render_on_wrist_camera  # noqa: E402
 
 import aimbot  # noqa: E402
 from aimbot import synthetic  # noqa: E402
+from baseline import render_on_fixed_camera, render_on_wrist_camera  # noqa: E402
 
 TARGETS = {"new image": 20.0, "in place": 50.0}
 
@@ -29,8 +29,9 @@ def poses(count: int, seed: int = 0) -> list[aimbot.EndEffector]:
     out = []
     for _ in range(count):
         position = rng.uniform([-0.05, -0.2, 0.12], [0.15, 0.05, 0.35])
-        out.append(synthetic.gripper_pose(tuple(position), tilt_deg=float(rng.uniform(-40, 40)),
-                                          is_open=bool(rng.integers(2))))  # fmt: skip
+        out.append(
+            synthetic.gripper_pose(tuple(position), tilt_deg=float(rng.uniform(-40, 40)), is_open=bool(rng.integers(2)))
+        )
     return out
 
 
@@ -69,20 +70,24 @@ def main() -> None:
     scratch = fixed_rgb.copy()
     cases = {
         "shooting_line": {
-            "baseline": lambda f: render_on_fixed_camera(fixed_rgb, fixed_depth, fixed.cam_from_world, fixed.K,
-                                                         f[0].position, f[0].rotation, f[0].is_open),  # fmt: skip
+            "baseline": lambda f: render_on_fixed_camera(
+                fixed_rgb, fixed_depth, fixed.cam_from_world, fixed.K, f[0].position, f[0].rotation, f[0].is_open
+            ),
             "new image": lambda f: aimbot.shooting_line(fixed_rgb, fixed_depth, fixed, f[0]),
             "in place": lambda f: aimbot.shooting_line_inplace(scratch, fixed_depth, fixed, f[0]),
         },
         "reticle": {
-            "baseline": lambda f: render_on_wrist_camera(f[2], f[3], f[1].cam_from_world, f[1].K, f[0].position,
-                                                         f[0].rotation, f[0].is_open),  # fmt: skip
+            "baseline": lambda f: render_on_wrist_camera(
+                f[2], f[3], f[1].cam_from_world, f[1].K, f[0].position, f[0].rotation, f[0].is_open
+            ),
             "new image": lambda f: aimbot.reticle(f[2], f[3], f[1], f[0]),
             "in place": lambda f: aimbot.reticle_inplace(scratch, f[3], f[1], f[0]),
         },
     }
-    print(f"aimbot core benchmark: {size}x{size}, {len(frames)} frames, one core; EE visible on the fixed view in "
-          f"{visible:.0%} of frames, {lengths:.0f} ray points marched on average")  # fmt: skip
+    print(
+        f"aimbot core benchmark: {size}x{size}, {len(frames)} frames, one core; EE visible on the fixed view in "
+        f"{visible:.0%} of frames, {lengths:.0f} ray points marched on average"
+    )
     for cue, variants in cases.items():
         baseline = best_of(warm(variants["baseline"]), frames)
         print(f"  {cue:14s} baseline (paper transcription, Python loop + PIL): {baseline * 1e6:9.1f} us/view")
@@ -90,25 +95,43 @@ def main() -> None:
             seconds = best_of(warm(variants[variant]), frames)
             ratio = baseline / seconds
             verdict = "ok" if ratio >= TARGETS[variant] else "BELOW TARGET"
-            print(f"  {cue:14s} aimbot {variant:9s}: {seconds * 1e6:9.1f} us/view  {ratio:7.1f}x faster "
-                  f"(target >= {TARGETS[variant]:.0f}x: {verdict})")  # fmt: skip
+            print(
+                f"  {cue:14s} aimbot {variant:9s}: {seconds * 1e6:9.1f} us/view  {ratio:7.1f}x faster "
+                f"(target >= {TARGETS[variant]:.0f}x: {verdict})"
+            )
 
     batch_poses = poses(args.batch, seed=1)
-    ee = aimbot.EndEffector(np.stack([p.position for p in batch_poses]), np.stack([p.quat for p in batch_poses]),
-                            np.array([p.is_open for p in batch_poses]))  # fmt: skip
+    ee = aimbot.EndEffector(
+        np.stack([p.position for p in batch_poses]),
+        np.stack([p.quat for p in batch_poses]),
+        np.array([p.is_open for p in batch_poses]),
+    )
     depths = np.broadcast_to(fixed_depth, (args.batch, size, size))
-    aimbot.trace_batch(depths[:10], fixed, ee.frame_slice(slice(0, 10)) if hasattr(ee, "frame_slice") else
-                       aimbot.EndEffector(ee.position[:10], ee.quat[:10], ee.is_open[:10]))  # fmt: skip
+    aimbot.trace_batch(
+        depths[:10],
+        fixed,
+        ee.frame_slice(slice(0, 10))
+        if hasattr(ee, "frame_slice")
+        else aimbot.EndEffector(ee.position[:10], ee.quat[:10], ee.is_open[:10]),
+    )
     start = time.perf_counter()
     batch = aimbot.trace_batch(depths, fixed, ee)
     seconds = time.perf_counter() - start
     rate = args.batch / seconds
-    print(f"  trace_batch    {args.batch} frames in {seconds * 1e3:.1f} ms: {rate:,.0f} traces/s "
-          f"(target >= 100,000: {'ok' if rate >= 1e5 else 'BELOW TARGET'}); "
-          f"mean {batch.num_points.mean():.0f} points/ray")  # fmt: skip
+    print(
+        f"  trace_batch    {args.batch} frames in {seconds * 1e3:.1f} ms: {rate:,.0f} traces/s "
+        f"(target >= 100,000: {'ok' if rate >= 1e5 else 'BELOW TARGET'}); "
+        f"mean {batch.num_points.mean():.0f} points/ray"
+    )
     images = np.broadcast_to(fixed_rgb, (1000, size, size, 3)).copy()
-    aimbot.render_batch(images[:2], depths[:2], fixed, aimbot.EndEffector(ee.position[:2], ee.quat[:2],
-                        ee.is_open[:2]), "fixed", inplace=True)  # fmt: skip
+    aimbot.render_batch(
+        images[:2],
+        depths[:2],
+        fixed,
+        aimbot.EndEffector(ee.position[:2], ee.quat[:2], ee.is_open[:2]),
+        "fixed",
+        inplace=True,
+    )
     sub = aimbot.EndEffector(ee.position[:1000], ee.quat[:1000], ee.is_open[:1000])
     start = time.perf_counter()
     aimbot.render_batch(images, depths[:1000], fixed, sub, "fixed", inplace=True)

@@ -34,8 +34,15 @@ def preset_panel(name: str, width: int, height: int) -> np.ndarray:
         ee = gripper_pose(is_open=is_open, gripper_width_m=width_m)
         wrist = wrist_camera(ee, width, height)
         wrist_rgb, wrist_depth = scene.render(wrist)
-        rows.append(np.concatenate([shooting_line(fixed_rgb, fixed_depth, fixed, ee, style),
-                                    reticle(wrist_rgb, wrist_depth, wrist, ee, style)], axis=1))  # fmt: skip
+        rows.append(
+            np.concatenate(
+                [
+                    shooting_line(fixed_rgb, fixed_depth, fixed, ee, style),
+                    reticle(wrist_rgb, wrist_depth, wrist, ee, style),
+                ],
+                axis=1,
+            )
+        )
     return np.concatenate(rows, axis=0)
 
 

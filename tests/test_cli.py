@@ -22,10 +22,14 @@ def frame_files(tmp_path):
     np.save(tmp_path / "depth.npy", depth)
     millimetres = np.where(np.isfinite(depth), np.round(depth * 1000), 0).astype(np.uint16)
     Image.fromarray(millimetres).save(tmp_path / "depth.png")
-    (tmp_path / "camera.json").write_text(json.dumps({"K": camera.K.tolist(), "width": 200, "height": 150,
-                                                      "world_from_cam": camera.world_from_cam.tolist()}))  # fmt: skip
-    (tmp_path / "ee.json").write_text(json.dumps({"position": ee.position.tolist(), "quat": ee.quat.tolist(),
-                                                  "quat_order": "xyzw", "is_open": True}))  # fmt: skip
+    (tmp_path / "camera.json").write_text(
+        json.dumps(
+            {"K": camera.K.tolist(), "width": 200, "height": 150, "world_from_cam": camera.world_from_cam.tolist()}
+        )
+    )
+    (tmp_path / "ee.json").write_text(
+        json.dumps({"position": ee.position.tolist(), "quat": ee.quat.tolist(), "quat_order": "xyzw", "is_open": True})
+    )
     return tmp_path, rgb, depth, camera, ee
 
 
@@ -35,9 +39,19 @@ def run_cli(*args):
 
 def test_render_writes_the_augmented_png(frame_files):
     folder, rgb, depth, camera, ee = frame_files
-    result = run_cli("render", "--rgb", str(folder / "rgb.png"), "--depth", str(folder / "depth.npy"),
-                     "--camera", str(folder / "camera.json"), "--ee", str(folder / "ee.json"),
-                     "--out", str(folder / "out.png"))  # fmt: skip
+    result = run_cli(
+        "render",
+        "--rgb",
+        str(folder / "rgb.png"),
+        "--depth",
+        str(folder / "depth.npy"),
+        "--camera",
+        str(folder / "camera.json"),
+        "--ee",
+        str(folder / "ee.json"),
+        "--out",
+        str(folder / "out.png"),
+    )
     assert result.returncode == 0, result.stderr
     assert "wrote" in result.stdout
     written = np.asarray(Image.open(folder / "out.png"))
@@ -46,8 +60,19 @@ def test_render_writes_the_augmented_png(frame_files):
 
 def test_render_16_bit_png_needs_a_scale(frame_files):
     folder, *_ = frame_files
-    args = ["render", "--rgb", str(folder / "rgb.png"), "--depth", str(folder / "depth.png"), "--camera",
-            str(folder / "camera.json"), "--ee", str(folder / "ee.json"), "--out", str(folder / "out.png")]  # fmt: skip
+    args = [
+        "render",
+        "--rgb",
+        str(folder / "rgb.png"),
+        "--depth",
+        str(folder / "depth.png"),
+        "--camera",
+        str(folder / "camera.json"),
+        "--ee",
+        str(folder / "ee.json"),
+        "--out",
+        str(folder / "out.png"),
+    ]
     result = run_cli(*args)
     assert result.returncode == 2 and "depth_scale" in result.stderr and "Traceback" not in result.stderr
     assert run_cli(*args, "--depth-scale", "0.001", "--kind", "wrist", "--style", "bullseye").returncode == 0
@@ -56,9 +81,19 @@ def test_render_16_bit_png_needs_a_scale(frame_files):
 def test_render_reports_a_bad_file_clearly(frame_files):
     folder, *_ = frame_files
     (folder / "bad.json").write_text(json.dumps({"K": np.eye(3).tolist(), "width": 200, "height": 150}))
-    result = run_cli("render", "--rgb", str(folder / "rgb.png"), "--depth", str(folder / "depth.npy"),
-                     "--camera", str(folder / "bad.json"), "--ee", str(folder / "ee.json"), "--out",
-                     str(folder / "out.png"))  # fmt: skip
+    result = run_cli(
+        "render",
+        "--rgb",
+        str(folder / "rgb.png"),
+        "--depth",
+        str(folder / "depth.npy"),
+        "--camera",
+        str(folder / "bad.json"),
+        "--ee",
+        str(folder / "ee.json"),
+        "--out",
+        str(folder / "out.png"),
+    )
     assert result.returncode == 2
     assert "camera: gives poses none; give exactly one of cam_from_world, world_from_cam, pose6" in result.stderr
 
@@ -66,8 +101,15 @@ def test_render_reports_a_bad_file_clearly(frame_files):
 def test_styles_lists_every_preset():
     result = run_cli("styles")
     assert result.returncode == 0
-    assert result.stdout.split() == ["default", "plain_color", "grasp_sense", "fixed_length", "small_scale",
-                                      "bullseye", "random"]  # fmt: skip
+    assert result.stdout.split() == [
+        "default",
+        "plain_color",
+        "grasp_sense",
+        "fixed_length",
+        "small_scale",
+        "bullseye",
+        "random",
+    ]
 
 
 def test_camera_and_end_effector_formats_agree():
@@ -78,7 +120,12 @@ def test_camera_and_end_effector_formats_agree():
     assert camera_from_dict(pose6).world_from_cam[0, 3] == pytest.approx(0.1)
     ee = gripper_pose()
     forms = [
-        {"position": ee.position.tolist(), "quat": ee.quat[[3, 0, 1, 2]].tolist(), "quat_order": "wxyz", "is_open": True},
+        {
+            "position": ee.position.tolist(),
+            "quat": ee.quat[[3, 0, 1, 2]].tolist(),
+            "quat_order": "wxyz",
+            "is_open": True,
+        },
         {"matrix": ee.world_from_ee.tolist(), "is_open": True},
         {"position": ee.position.tolist(), "rotation": ee.rotation.tolist(), "is_open": True},
         {"position": ee.position.tolist(), "euler": [215.0, 0.0, 0.0], "degrees": True, "is_open": True},

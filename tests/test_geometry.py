@@ -52,8 +52,9 @@ def test_matrix_to_quat_round_trips(q):
 @settings(max_examples=30)
 def test_euler_matches_scipy(axes, a):
     np.testing.assert_allclose(euler_to_matrix(a, axes), Rotation.from_euler(axes, a).as_matrix(), atol=1e-12)
-    np.testing.assert_allclose(euler_to_matrix(np.rad2deg(a), axes, degrees=True),
-                               Rotation.from_euler(axes, a).as_matrix(), atol=1e-9)  # fmt: skip
+    np.testing.assert_allclose(
+        euler_to_matrix(np.rad2deg(a), axes, degrees=True), Rotation.from_euler(axes, a).as_matrix(), atol=1e-9
+    )
 
 
 @given(vectors)

@@ -13,13 +13,12 @@ from aimbot import (
     augment,
     render_batch,
     reticle,
-    reticle_inplace,
     shooting_line,
     shooting_line_inplace,
     trace,
 )
 from aimbot.style import BLUE, GRAY, LIGHT_GREEN, PURPLE, RED, YELLOW
-from aimbot.synthetic import Scene, fixed_camera, gripper_pose, wrist_camera
+from aimbot.synthetic import gripper_pose, wrist_camera
 
 K = np.array([[200.0, 0.0, 79.5], [0.0, 200.0, 59.5], [0.0, 0.0, 1.0]])
 W, H = 160, 120
@@ -102,16 +101,20 @@ def test_open_draws_longest_span_closed_draws_every_span():
     result = trace(depth, camera, EndEffector.from_euler([-0.15, 0.0, 0.3], [0.0, 95.0, 0.0], True, degrees=True))
     runs = np.diff(np.flatnonzero(np.diff(np.r_[0, result.visible.astype(int), 0])))[::2]
     assert len(runs) >= 2 and runs[0] < runs[1:].max()  # the first span (from the EE) is not the longest
-    opened = shooting_line(rgb, depth, camera,
-                           EndEffector.from_euler([-0.15, 0.0, 0.3], [0.0, 95.0, 0.0], True, degrees=True))  # fmt: skip
-    closed = shooting_line(rgb, depth, camera,
-                           EndEffector.from_euler([-0.15, 0.0, 0.3], [0.0, 95.0, 0.0], False, degrees=True))  # fmt: skip
+    opened = shooting_line(
+        rgb, depth, camera, EndEffector.from_euler([-0.15, 0.0, 0.3], [0.0, 95.0, 0.0], True, degrees=True)
+    )
+    closed = shooting_line(
+        rgb, depth, camera, EndEffector.from_euler([-0.15, 0.0, 0.3], [0.0, 95.0, 0.0], False, degrees=True)
+    )
     row = int(round(result.start_uv[1]))
     first_span = slice(start_u + 5, start_u + 10)  # between the EE dot and the occluder
     assert changed(closed, rgb)[row - 1 : row + 2, first_span].any()
     assert not changed(opened, rgb)[row - 1 : row + 2, first_span].any()
     beyond = slice(start_u + 20, start_u + 30)
-    assert changed(opened, rgb)[row - 1 : row + 2, beyond].any() and changed(closed, rgb)[row - 1 : row + 2, beyond].any()
+    assert (
+        changed(opened, rgb)[row - 1 : row + 2, beyond].any() and changed(closed, rgb)[row - 1 : row + 2, beyond].any()
+    )
 
 
 def test_line_leaving_the_image_is_clipped_not_clamped():
@@ -157,14 +160,17 @@ def test_cue_size_is_relative_to_the_image(scene, size):
     scale = min(width, height) / 256
     # Arms of 8 + 0.5 * 22 px at 256 px (the surface is 0.2 m away), round caps of half the 2 px stroke.
     expected_px = 2 * (8 + 0.5 * 22 + 1) * scale + 1
-    assert (xs.max() - xs.min() + 1) / min(width, height) == pytest.approx(expected_px / min(width, height), abs=2.5 / min(size))
+    assert (xs.max() - xs.min() + 1) / min(width, height) == pytest.approx(
+        expected_px / min(width, height), abs=2.5 / min(size)
+    )
 
 
 def test_render_batch_equals_single_views(fixed_view):
     rgb, depth, camera = fixed_view
     poses = [gripper_pose(position=(0.02 * i, -0.12, 0.22), is_open=i % 2 == 0) for i in range(5)]
-    batch_ee = EndEffector(np.stack([p.position for p in poses]), np.stack([p.quat for p in poses]),
-                           np.array([p.is_open for p in poses]))  # fmt: skip
+    batch_ee = EndEffector(
+        np.stack([p.position for p in poses]), np.stack([p.quat for p in poses]), np.array([p.is_open for p in poses])
+    )
     images = np.repeat(rgb[None], 5, axis=0)
     depths = np.repeat(depth[None], 5, axis=0)
     out = render_batch(images, depths, camera, batch_ee, "fixed")
@@ -228,7 +234,9 @@ def test_plain_color_uses_gray_only(fixed_view):
     out = shooting_line(*fixed_view, gripper_pose(), PRESETS["plain_color"])
     drawn = out[changed(out, fixed_view[0])][:, None, :]
     assert len(drawn) > 10
-    assert has_color(drawn, GRAY, tolerance=0) and not has_color(drawn, RED, 60) and not has_color(drawn, LIGHT_GREEN, 60)
+    assert (
+        has_color(drawn, GRAY, tolerance=0) and not has_color(drawn, RED, 60) and not has_color(drawn, LIGHT_GREEN, 60)
+    )
 
 
 def test_grasp_sense_recolours_reticle_only_when_holding(wrist_view):
@@ -252,8 +260,9 @@ def test_random_style_is_misaligned_and_reproducible(fixed_view, wrist_view):
     # Both views see the same misaligned pose.
     np.testing.assert_allclose(a.traces["front"].origin, a.traces["wrist"].origin)
     other = augment({"front": View(*fixed_view)}, gripper_pose(position=(0.07, -0.12, 0.22)), style)
-    assert not np.allclose(other.traces["front"].origin - np.array([0.07, -0.12, 0.22]),
-                           a.traces["front"].origin - ee.position)  # fmt: skip
+    assert not np.allclose(
+        other.traces["front"].origin - np.array([0.07, -0.12, 0.22]), a.traces["front"].origin - ee.position
+    )
 
 
 def test_reticle_turns_with_the_gripper_roll_when_asked():

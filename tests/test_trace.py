@@ -2,12 +2,12 @@
 
 import numpy as np
 import pytest
-from baseline import find_stop_point
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from aimbot import Camera, EndEffector, InputError, TraceConfig, trace, trace_batch
 from aimbot.synthetic import gripper_pose
+from baseline import find_stop_point
 
 K = np.array([[200.0, 0.0, 79.5], [0.0, 200.0, 59.5], [0.0, 0.0, 1.0]])
 W, H = 160, 120
@@ -112,8 +112,18 @@ def test_march_equals_the_paper_transcription(fixed_view, wrist_view, seed):
     ee = random_pose(rng)
     for _, depth, camera in (fixed_view, wrist_view):
         result = trace(depth, camera, ee)
-        _, points2d, visibility = find_stop_point(ee.position, ee.rotation, camera.cam_from_world, camera.K,
-                                                  depth, camera.height, camera.width, 0.005, 10, 0.005)  # fmt: skip
+        _, points2d, visibility = find_stop_point(
+            ee.position,
+            ee.rotation,
+            camera.cam_from_world,
+            camera.K,
+            depth,
+            camera.height,
+            camera.width,
+            0.005,
+            10,
+            0.005,
+        )
         assert result.visible.tolist() == visibility
         uv = np.array([(np.nan, np.nan) if u is None else (u, v) for u, v in points2d]).reshape(-1, 2)
         np.testing.assert_allclose(result.points_uv, uv, atol=1e-6)
@@ -123,8 +133,9 @@ def test_batch_equals_single_frames(fixed_view):
     _, depth, camera = fixed_view
     rng = np.random.default_rng(3)
     poses = [random_pose(rng) for _ in range(12)] + [gripper_pose()]
-    batch_ee = EndEffector(np.stack([p.position for p in poses]), np.stack([p.quat for p in poses]),
-                           np.array([p.is_open for p in poses]))  # fmt: skip
+    batch_ee = EndEffector(
+        np.stack([p.position for p in poses]), np.stack([p.quat for p in poses]), np.array([p.is_open for p in poses])
+    )
     batch = trace_batch(np.broadcast_to(depth, (len(poses),) + depth.shape), camera, batch_ee)
     for f, pose in enumerate(poses):
         single = trace(depth, camera, pose)
@@ -145,8 +156,7 @@ def test_batch_with_moving_camera(scene):
     cameras = [wrist_camera(p, W, H) for p in poses]
     depths = np.stack([scene.render(c)[1] for c in cameras])
     moving = Camera(K=cameras[0].K, cam_from_world=np.stack([c.cam_from_world for c in cameras]), width=W, height=H)
-    batch_ee = EndEffector(np.stack([p.position for p in poses]), np.stack([p.quat for p in poses]),
-                           np.ones(4, bool))  # fmt: skip
+    batch_ee = EndEffector(np.stack([p.position for p in poses]), np.stack([p.quat for p in poses]), np.ones(4, bool))
     batch = trace_batch(depths, moving, batch_ee)
     for f in range(4):
         assert batch.distance_m[f] == pytest.approx(trace(depths[f], cameras[f], poses[f]).distance_m)

@@ -70,8 +70,11 @@ class Camera:
         if k[0, 0] <= 0 or k[1, 1] <= 0:
             raise fail("K", f"has focal lengths fx={k[0, 0]}, fy={k[1, 1]}", "focal lengths must be > 0 pixels")
         if np.any(np.abs(k[2] - [0.0, 0.0, 1.0]) > 1e-9) or abs(k[1, 0]) > 1e-9:
-            raise fail("K", "is not an upper-triangular intrinsic matrix with last row [0, 0, 1]",
-                       "pass [[fx, s, cx], [0, fy, cy], [0, 0, 1]]")  # fmt: skip
+            raise fail(
+                "K",
+                "is not an upper-triangular intrinsic matrix with last row [0, 0, 1]",
+                "pass [[fx, s, cx], [0, fy, cy], [0, 0, 1]]",
+            )
         pose = check_rigid(self.cam_from_world, "cam_from_world")
         if pose.ndim not in (2, 3):
             raise fail("cam_from_world", f"has shape {pose.shape}", "pass (4, 4) or (F, 4, 4)")
@@ -95,7 +98,9 @@ class Camera:
         Convention:
             ``world_from_cam`` maps camera-frame points (OpenCV axes) to world points, metres.
         """
-        return cls(np.asarray(K, dtype=np.float64), invert_rigid(check_rigid(world_from_cam, "world_from_cam")), width, height)
+        return cls(
+            np.asarray(K, dtype=np.float64), invert_rigid(check_rigid(world_from_cam, "world_from_cam")), width, height
+        )
 
     @classmethod
     def from_pose6(
@@ -140,7 +145,9 @@ class Camera:
         forward /= np.linalg.norm(forward)
         right /= np.linalg.norm(right)
         down = np.cross(forward, right)
-        return cls.from_world_from_cam(K, rigid_transform(np.stack([right, down, forward], axis=1), eye_w), width, height)
+        return cls.from_world_from_cam(
+            K, rigid_transform(np.stack([right, down, forward], axis=1), eye_w), width, height
+        )
 
     @property
     def num_frames(self) -> int | None:

@@ -47,19 +47,27 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"aimbot {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    render = commands.add_parser("render", help="draw the cue on one frame from files",
-                                 description="Draw a shooting line (fixed camera) or reticle (wrist camera) on one "
-                                 "RGB image, given aligned depth, the camera and the end-effector as JSON "
-                                 "(formats in docs/conventions.md).")  # fmt: skip
+    render = commands.add_parser(
+        "render",
+        help="draw the cue on one frame from files",
+        description="Draw a shooting line (fixed camera) or reticle (wrist camera) on one "
+        "RGB image, given aligned depth, the camera and the end-effector as JSON "
+        "(formats in docs/conventions.md).",
+    )
     render.add_argument("--rgb", required=True, help="RGB image (PNG/JPEG)")
-    render.add_argument("--depth", required=True, help="aligned depth: .npy in metres, or 16-bit PNG with --depth-scale")
+    render.add_argument(
+        "--depth", required=True, help="aligned depth: .npy in metres, or 16-bit PNG with --depth-scale"
+    )
     render.add_argument("--depth-scale", type=float, default=None, help="metres per depth unit (RealSense: 0.001)")
     render.add_argument("--camera", required=True, help='camera JSON: {"K", "width", "height", "cam_from_world"|...}')
     render.add_argument("--ee", required=True, help='end-effector JSON: {"position", "quat", "quat_order", "is_open"}')
     render.add_argument("--kind", choices=("fixed", "wrist"), default="fixed", help="shooting line or reticle")
     render.add_argument("--style", default="default", help=STYLE_HELP)
-    render.add_argument("--resize-camera", action="store_true",
-                        help="scale K when the image size differs from the camera's width/height")  # fmt: skip
+    render.add_argument(
+        "--resize-camera",
+        action="store_true",
+        help="scale K when the image size differs from the camera's width/height",
+    )
     render.add_argument("--out", required=True, help="output PNG")
     render.set_defaults(func=_render)
 

@@ -38,8 +38,11 @@ def depth_view(
         raise fail(name, f"has dtype {array.dtype}", "pass float32/float64 metres or integer depth with depth_scale")
     if depth_scale is None:
         if kind != "f":
-            raise fail(name, f"has integer dtype {array.dtype} but no depth_scale was given",
-                       "pass depth_scale= in metres per unit (RealSense: 0.001) or convert to metres")  # fmt: skip
+            raise fail(
+                name,
+                f"has integer dtype {array.dtype} but no depth_scale was given",
+                "pass depth_scale= in metres per unit (RealSense: 0.001) or convert to metres",
+            )
         return array, 1.0
     if not np.isfinite(depth_scale) or depth_scale <= 0:
         raise fail("depth_scale", f"is {depth_scale}", "pass metres per depth unit, > 0 (RealSense: 0.001)")
@@ -57,8 +60,11 @@ def metric_depth(depth: ArrayLike, depth_scale: float | None = None) -> NDArray[
     if array.ndim >= 3 and array.shape[-1] == 1:
         array = array[..., 0]
     if array.dtype.kind in "iu" and depth_scale is None:
-        raise fail("depth", f"has integer dtype {array.dtype} but no depth_scale was given",
-                   "pass depth_scale= in metres per unit (RealSense: 0.001)")  # fmt: skip
+        raise fail(
+            "depth",
+            f"has integer dtype {array.dtype} but no depth_scale was given",
+            "pass depth_scale= in metres per unit (RealSense: 0.001)",
+        )
     metres = array.astype(np.float32) * np.float32(1.0 if depth_scale is None else depth_scale)
     metres[~(metres > 0) | ~np.isfinite(metres)] = np.nan
     return metres

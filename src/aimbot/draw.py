@@ -111,9 +111,7 @@ def draw_disc(image: np.ndarray, center_uv: ArrayLike, radius_px: float, color: 
     blend_segment(image, x, y, x, y, radius_px, _color_array(color))
 
 
-def draw_circle(
-    image: np.ndarray, center_uv: ArrayLike, radius_px: float, width_px: float, color: ArrayLike
-) -> None:
+def draw_circle(image: np.ndarray, center_uv: ArrayLike, radius_px: float, width_px: float, color: ArrayLike) -> None:
     """Draw an anti-aliased circle outline into ``image`` (in place). Conventions as :func:`draw_line`."""
     x, y = np.asarray(center_uv, float)
     blend_ring(image, x, y, radius_px, width_px / 2, _color_array(color))

@@ -50,13 +50,17 @@ class EndEffector:
         position = as_float_array(self.position, "position", (3,))
         quat_xyzw = normalize_quat(self.quat, self.quat_order, "quat")
         if position.ndim > 2 or quat_xyzw.shape[:-1] != position.shape[:-1]:
-            raise fail("quat", f"has shape {np.shape(self.quat)} for position {position.shape}",
-                       "pass (3,) and (4,) for one frame, or (F, 3) and (F, 4) for F frames")  # fmt: skip
+            raise fail(
+                "quat",
+                f"has shape {np.shape(self.quat)} for position {position.shape}",
+                "pass (3,) and (4,) for one frame, or (F, 3) and (F, 4) for F frames",
+            )
         batch = position.shape[:-1]
         is_open = np.asarray(self.is_open)
         if is_open.dtype.kind not in "bui" or is_open.shape != batch:
-            raise fail("is_open", f"is {self.is_open!r}",
-                       f"pass a bool (open=True) per frame, shape {batch or 'scalar'}")  # fmt: skip
+            raise fail(
+                "is_open", f"is {self.is_open!r}", f"pass a bool (open=True) per frame, shape {batch or 'scalar'}"
+            )
         width = self.gripper_width_m
         if width is not None:
             width_array = as_float_array(width, "gripper_width_m", ())
@@ -140,5 +144,6 @@ class EndEffector:
         if self.position.ndim == 1:
             return self
         width = None if self.gripper_width_m is None else float(np.asarray(self.gripper_width_m)[index])
-        return EndEffector(self.position[index], self.quat[index], bool(np.asarray(self.is_open)[index]),
-                           self.quat_order, width)  # fmt: skip
+        return EndEffector(
+            self.position[index], self.quat[index], bool(np.asarray(self.is_open)[index]), self.quat_order, width
+        )

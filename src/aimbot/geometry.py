@@ -77,12 +77,18 @@ def quat_to_matrix(quat: ArrayLike, order: str = "xyzw") -> FloatArray:
     x, y, z, w = np.moveaxis(normalize_quat(quat, order), -1, 0)
     matrix = np.stack(
         [
-            1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
-            2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
-            2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y),
+            1 - 2 * (y * y + z * z),
+            2 * (x * y - z * w),
+            2 * (x * z + y * w),
+            2 * (x * y + z * w),
+            1 - 2 * (x * x + z * z),
+            2 * (y * z - x * w),
+            2 * (x * z - y * w),
+            2 * (y * z + x * w),
+            1 - 2 * (x * x + y * y),
         ],
         axis=-1,
-    )  # fmt: skip
+    )
     return matrix.reshape(*matrix.shape[:-1], 3, 3)
 
 
@@ -153,8 +159,9 @@ def euler_to_matrix(angles: ArrayLike, axes: str = "xyz", degrees: bool = False)
         ``"xyz"``.
     """
     if len(axes) != 3 or not (axes.islower() or axes.isupper()) or set(axes.lower()) - set("xyz"):
-        raise fail("axes", f"is {axes!r}", 'use three of x/y/z, lower-case extrinsic ("xyz") or '
-                   'upper-case intrinsic ("XYZ")')  # fmt: skip
+        raise fail(
+            "axes", f"is {axes!r}", 'use three of x/y/z, lower-case extrinsic ("xyz") or upper-case intrinsic ("XYZ")'
+        )
     a = as_float_array(angles, "angles", (3,))
     if degrees:
         a = np.deg2rad(a)
@@ -209,8 +216,11 @@ def check_rigid(transform: ArrayLike, name: str) -> FloatArray:
     r = t[..., :3, :3]
     should_be_identity = np.swapaxes(r, -1, -2) @ r
     if np.any(np.abs(should_be_identity - np.eye(3)) > RIGID_TOLERANCE) or np.any(np.linalg.det(r) < 0):
-        raise fail(name, "is not a rigid transform (its 3x3 block is not a rotation)",
-                   "pass a 4x4 [R t; 0 0 0 1] with orthonormal R, det(R)=+1, translation in metres")  # fmt: skip
+        raise fail(
+            name,
+            "is not a rigid transform (its 3x3 block is not a rotation)",
+            "pass a 4x4 [R t; 0 0 0 1] with orthonormal R, det(R)=+1, translation in metres",
+        )
     if np.any(np.abs(t[..., 3, :] - np.array([0.0, 0.0, 0.0, 1.0])) > RIGID_TOLERANCE):
         raise fail(name, "has a last row other than [0, 0, 0, 1]", "pass a rigid 4x4 transform")
     return t

@@ -81,12 +81,15 @@ def end_effector_from_dict(data: str | Path | Mapping[str, Any]) -> EndEffector:
         raise fail("ee", 'lacks "position"', 'give "position": [x, y, z] in metres (world frame)')
     position = d["position"]
     if kind == "quat":
-        return EndEffector(np.asarray(position, float), np.asarray(d["quat"], float), is_open,
-                           d.get("quat_order", "xyzw"), width)  # fmt: skip
+        return EndEffector(
+            np.asarray(position, float), np.asarray(d["quat"], float), is_open, d.get("quat_order", "xyzw"), width
+        )
     if kind == "rotation":
         return EndEffector.from_rotation_matrix(position, d["rotation"], is_open, width)
     if kind == "euler":
-        return EndEffector.from_euler(position, d["euler"], is_open, d.get("axes", "xyz"), bool(d.get("degrees")), width)
+        return EndEffector.from_euler(
+            position, d["euler"], is_open, d.get("axes", "xyz"), bool(d.get("degrees")), width
+        )
     return EndEffector.from_axis_angle(position, d["axis_angle"], is_open, width)
 
 
@@ -120,8 +123,11 @@ def load_depth(path: str | Path, depth_scale: float | None = None) -> tuple[np.n
         if depth.dtype.kind not in "iu":
             raise fail("depth", f"{p} decodes to {depth.dtype}", "save depth as a 16-bit PNG or a .npy")
     if depth.dtype.kind in "iu" and depth_scale is None:
-        raise fail("depth_scale", f"is needed for integer depth in {p}",
-                   "pass --depth-scale in metres per unit (RealSense: 0.001)")  # fmt: skip
+        raise fail(
+            "depth_scale",
+            f"is needed for integer depth in {p}",
+            "pass --depth-scale in metres per unit (RealSense: 0.001)",
+        )
     return depth, depth_scale
 
 

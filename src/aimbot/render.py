@@ -28,8 +28,26 @@ Image = NDArray[np.uint8]
 
 # Layout of the float64 settings vector the kernels read, one per style and image size (see _settings).
 # A flat array rather than a NamedTuple: numba types an array argument in a fraction of the time.
-(STEP, TOLERANCE, EPSILON, SLACK, HOLES_BLOCK, LINE_HALF_WIDTH, DOT_RADIUS, RETICLE_HALF_WIDTH, CENTER_RADIUS,
- MIN_LENGTH, MAX_LENGTH, MAX_DISTANCE, FIXED_LENGTH, BULLSEYE, ROLL, AXIS_X, AXIS_Y, AXIS_Z) = range(18)  # fmt: skip
+(
+    STEP,
+    TOLERANCE,
+    EPSILON,
+    SLACK,
+    HOLES_BLOCK,
+    LINE_HALF_WIDTH,
+    DOT_RADIUS,
+    RETICLE_HALF_WIDTH,
+    CENTER_RADIUS,
+    MIN_LENGTH,
+    MAX_LENGTH,
+    MAX_DISTANCE,
+    FIXED_LENGTH,
+    BULLSEYE,
+    ROLL,
+    AXIS_X,
+    AXIS_Y,
+    AXIS_Z,
+) = range(18)
 NUM_SETTINGS = 18
 
 
@@ -41,8 +59,9 @@ def _ray_uv(k, rot, trans, origin, direction, distance):
 
 
 @numba.njit(cache=True, nogil=True)
-def _draw_line_cue(image, k, rot, trans, origin, direction, step, visible, count, su, sv, closed,
-                   line_color, dot_color, p):  # fmt: skip
+def _draw_line_cue(
+    image, k, rot, trans, origin, direction, step, visible, count, su, sv, closed, line_color, dot_color, p
+):
     """Green line over the longest visible span (open) or purple through every span (closed), then the dot.
 
     Point -1 is the end-effector origin (visible: the caller checked), point i lies (i + 1) * step along.
@@ -59,19 +78,32 @@ def _draw_line_cue(image, k, rot, trans, origin, direction, step, visible, count
             run_last = i - 1
             in_run = False
             if closed:
-                _draw_span(image, k, rot, trans, origin, direction, step, run_first, run_last, su, sv,
-                           line_color, p[LINE_HALF_WIDTH])  # fmt: skip
+                _draw_span(
+                    image,
+                    k,
+                    rot,
+                    trans,
+                    origin,
+                    direction,
+                    step,
+                    run_first,
+                    run_last,
+                    su,
+                    sv,
+                    line_color,
+                    p[LINE_HALF_WIDTH],
+                )
             elif run_last - run_first > best_last - best_first:
                 best_first, best_last = run_first, run_last
     if not closed:
-        _draw_span(image, k, rot, trans, origin, direction, step, best_first, best_last, su, sv,
-                   line_color, p[LINE_HALF_WIDTH])  # fmt: skip
+        _draw_span(
+            image, k, rot, trans, origin, direction, step, best_first, best_last, su, sv, line_color, p[LINE_HALF_WIDTH]
+        )
     blend_segment(image, su, sv, su, sv, p[DOT_RADIUS], dot_color, 1.0)
 
 
 @numba.njit(cache=True, nogil=True)
-def _draw_span(image, k, rot, trans, origin, direction, step, first, last, su, sv, color,
-               half_width):  # fmt: skip
+def _draw_span(image, k, rot, trans, origin, direction, step, first, last, su, sv, color, half_width):
     if first == -1:
         u0, v0 = su, sv
     else:
@@ -84,8 +116,9 @@ def _draw_span(image, k, rot, trans, origin, direction, step, first, last, su, s
 
 
 @numba.njit(cache=True, nogil=True)
-def _draw_reticle_cue(image, k, rot, trans, origin, direction, x_axis, step, last_visible, su, sv,
-                      arm_color, center_color, p):  # fmt: skip
+def _draw_reticle_cue(
+    image, k, rot, trans, origin, direction, x_axis, step, last_visible, su, sv, arm_color, center_color, p
+):
     """Crosshair (or bullseye) at the last visible ray point, arms longer the nearer the surface."""
     if last_visible >= 0:
         distance = (last_visible + 1) * step
@@ -115,33 +148,107 @@ def _draw_reticle_cue(image, k, rot, trans, origin, direction, x_axis, step, las
 
 
 @numba.njit(cache=True, nogil=True)
-def _cue_frame(kind, image, depth, scale, k, rot, trans, origin, ee_rotation, p, closed, primary, secondary,
-               visible, start):  # fmt: skip
+def _cue_frame(
+    kind, image, depth, scale, k, rot, trans, origin, ee_rotation, p, closed, primary, secondary, visible, start
+):
     """March one ray and, if the end-effector origin is visible, draw the cue; returns the march result."""
     direction = ee_rotation[:, 0] * p[AXIS_X] + ee_rotation[:, 1] * p[AXIS_Y] + ee_rotation[:, 2] * p[AXIS_Z]
-    count, last, start_visible = march_ray(depth, scale, k, rot, trans, origin, direction, p[STEP],
-                                           int(p[TOLERANCE]), p[EPSILON], p[SLACK], p[HOLES_BLOCK] > 0,
-                                           visible, start)  # fmt: skip
+    count, last, start_visible = march_ray(
+        depth,
+        scale,
+        k,
+        rot,
+        trans,
+        origin,
+        direction,
+        p[STEP],
+        int(p[TOLERANCE]),
+        p[EPSILON],
+        p[SLACK],
+        p[HOLES_BLOCK] > 0,
+        visible,
+        start,
+    )
     if start_visible:
         if kind == LINE:
-            _draw_line_cue(image, k, rot, trans, origin, direction, p[STEP], visible, count, start[0], start[1],
-                           closed, primary, secondary, p)  # fmt: skip
+            _draw_line_cue(
+                image,
+                k,
+                rot,
+                trans,
+                origin,
+                direction,
+                p[STEP],
+                visible,
+                count,
+                start[0],
+                start[1],
+                closed,
+                primary,
+                secondary,
+                p,
+            )
         else:
-            _draw_reticle_cue(image, k, rot, trans, origin, direction, ee_rotation[:, 0].copy(), p[STEP], last,
-                              start[0], start[1], primary, secondary, p)  # fmt: skip
+            _draw_reticle_cue(
+                image,
+                k,
+                rot,
+                trans,
+                origin,
+                direction,
+                ee_rotation[:, 0].copy(),
+                p[STEP],
+                last,
+                start[0],
+                start[1],
+                primary,
+                secondary,
+                p,
+            )
     return count, last, start_visible
 
 
 @numba.njit(cache=True, nogil=True)
-def _cue_frames(kind, images, depth, scale, k, rot, trans, origins, ee_rotations, p, closed, primary, secondary,
-                visible, start, counts, last, start_visible):  # fmt: skip
+def _cue_frames(
+    kind,
+    images,
+    depth,
+    scale,
+    k,
+    rot,
+    trans,
+    origins,
+    ee_rotations,
+    p,
+    closed,
+    primary,
+    secondary,
+    visible,
+    start,
+    counts,
+    last,
+    start_visible,
+):
     moving = rot.shape[0] > 1
     for f in range(images.shape[0]):
         c = f if moving else 0
         counts[f], last[f], start_visible[f] = _cue_frame(
-            kind, images[f], depth[f], scale, k, rot[c], trans[c], origins[f], ee_rotations[f], p, closed[f],
-            primary[f], secondary[f], visible[f], start[f],
-        )  # fmt: skip
+            kind,
+            images[f],
+            depth[f],
+            scale,
+            k,
+            rot[c],
+            trans[c],
+            origins[f],
+            ee_rotations[f],
+            p,
+            closed[f],
+            primary[f],
+            secondary[f],
+            visible[f],
+            start[f],
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -164,12 +271,25 @@ def _settings(style: Style, height: int, width: int) -> _Settings:
     t = style.trace
     vector = np.zeros(NUM_SETTINGS)
     vector[[STEP, TOLERANCE, EPSILON, SLACK, HOLES_BLOCK]] = (
-        t.step_m, t.tolerance, t.depth_epsilon_m, t.ee_occlusion_slack_m, t.holes == "block"
+        t.step_m,
+        t.tolerance,
+        t.depth_epsilon_m,
+        t.ee_occlusion_slack_m,
+        t.holes == "block",
     )
     vector[[LINE_HALF_WIDTH, DOT_RADIUS, RETICLE_HALF_WIDTH, CENTER_RADIUS, MIN_LENGTH, MAX_LENGTH]] = (
-        np.array([style.line_width_px / 2, style.dot_radius_px, style.reticle_width_px / 2,
-                  style.reticle_center_radius_px, style.reticle_min_length_px, style.reticle_max_length_px]) * s
-    )  # fmt: skip
+        np.array(
+            [
+                style.line_width_px / 2,
+                style.dot_radius_px,
+                style.reticle_width_px / 2,
+                style.reticle_center_radius_px,
+                style.reticle_min_length_px,
+                style.reticle_max_length_px,
+            ]
+        )
+        * s
+    )
     vector[MAX_DISTANCE] = style.max_surface_distance_m
     vector[FIXED_LENGTH] = -1.0 if style.fixed_length_px is None else style.fixed_length_px * s
     vector[BULLSEYE] = style.reticle_shape == "bullseye"
@@ -180,8 +300,13 @@ def _settings(style: Style, height: int, width: int) -> _Settings:
     def rows(*colors: Color) -> np.ndarray:
         return np.array([c.as_rgb() for c in colors], dtype=np.float64)
 
-    settings = _Settings(vector, t.max_steps, rows(style.line_closed, style.line_open),
-                         rows(style.dot_closed, style.dot_open), rows(style.reticle_color, holding))  # fmt: skip
+    settings = _Settings(
+        vector,
+        t.max_steps,
+        rows(style.line_closed, style.line_open),
+        rows(style.dot_closed, style.dot_open),
+        rows(style.reticle_color, holding),
+    )
     style.kernel_cache[(height, width)] = settings
     return settings
 
@@ -191,8 +316,11 @@ def grasped(ee: EndEffector, style: Style) -> NDArray[np.bool_]:
     if style.grasp is None:
         return np.zeros(ee.num_frames or 1, dtype=bool)
     if ee.gripper_width_m is None:
-        raise fail("ee.gripper_width_m", "is None but the style senses grasps",
-                   "pass the finger opening in metres (robosuite: sum of robot0_gripper_qpos magnitudes)")  # fmt: skip
+        raise fail(
+            "ee.gripper_width_m",
+            "is None but the style senses grasps",
+            "pass the finger opening in metres (robosuite: sum of robot0_gripper_qpos magnitudes)",
+        )
     width = np.atleast_1d(np.asarray(ee.gripper_width_m, dtype=float))
     return ~np.atleast_1d(ee.is_open) & (width > style.grasp.min_width_m)
 
@@ -232,7 +360,11 @@ def check_rgb(rgb: ArrayLike, name: str = "rgb", batched: bool = False) -> Image
         shape = "(F, H, W, 3)" if batched else "(H, W, 3)"
         raise fail(name, f"has shape {image.shape}", f"pass RGB of shape {shape}")
     if image.dtype != np.uint8:
-        raise fail(name, f"has dtype {image.dtype}", "pass uint8 RGB (use (x * 255).round().astype(np.uint8) for [0, 1] floats)")
+        raise fail(
+            name,
+            f"has dtype {image.dtype}",
+            "pass uint8 RGB (use (x * 255).round().astype(np.uint8) for [0, 1] floats)",
+        )
     return image
 
 
@@ -240,8 +372,11 @@ def _check_frames(images: Image, depth: np.ndarray, camera: Camera, ee: EndEffec
     check_depth_size(depth, camera)
     frames, height, width = images.shape[:3]
     if (height, width) != (camera.height, camera.width):
-        raise fail("rgb", f"is {width}x{height} (WxH) but the camera images {camera.width}x{camera.height}",
-                   "pass the image the camera took, or use camera.resized(w, h)")  # fmt: skip
+        raise fail(
+            "rgb",
+            f"is {width}x{height} (WxH) but the camera images {camera.width}x{camera.height}",
+            "pass the image the camera took, or use camera.resized(w, h)",
+        )
     if not images.flags.writeable:
         raise fail("rgb", "is read-only", "pass a writable array to the in-place variant (or use the copying one)")
     if not batched:
@@ -266,9 +401,14 @@ def _colors(kind: ViewKind, settings: _Settings, ee: EndEffector, style: Style) 
 
 
 def _render_one(
-    kind: ViewKind, rgb: Image, depth: ArrayLike, camera: Camera, ee: EndEffector, style: Style,
+    kind: ViewKind,
+    rgb: Image,
+    depth: ArrayLike,
+    camera: Camera,
+    ee: EndEffector,
+    style: Style,
     depth_scale: float | None,
-) -> Trace:  # fmt: skip
+) -> Trace:
     """Draw one view's cue into ``rgb`` in place (the single-frame path, kept lean: it is per observation)."""
     image = check_rgb(rgb)
     depth_array, scale = depth_view(depth, depth_scale)
@@ -283,18 +423,43 @@ def _render_one(
     visible = np.zeros(settings.max_steps, dtype=np.bool_)
     start = np.empty(3)
     count, last, start_visible = _cue_frame(
-        LINE if kind == "fixed" else RETICLE, image, depth_array, scale, camera.K, camera.rotations[0],
-        camera.translations[0], ee.position, ee.rotation, settings.vector, not ee.is_open, primary, secondary,
-        visible, start,
-    )  # fmt: skip
-    return Trace.from_march(start, start_visible, visible[:count], last, camera, ee.position,
-                            ee.rotation @ settings.vector[AXIS_X : AXIS_Z + 1], style.trace.step_m)  # fmt: skip
+        LINE if kind == "fixed" else RETICLE,
+        image,
+        depth_array,
+        scale,
+        camera.K,
+        camera.rotations[0],
+        camera.translations[0],
+        ee.position,
+        ee.rotation,
+        settings.vector,
+        not ee.is_open,
+        primary,
+        secondary,
+        visible,
+        start,
+    )
+    return Trace.from_march(
+        start,
+        start_visible,
+        visible[:count],
+        last,
+        camera,
+        ee.position,
+        ee.rotation @ settings.vector[AXIS_X : AXIS_Z + 1],
+        style.trace.step_m,
+    )
 
 
 def _render_frames(
-    kind: ViewKind, images: Image, depth: ArrayLike, camera: Camera, ee: EndEffector, style: Style,
+    kind: ViewKind,
+    images: Image,
+    depth: ArrayLike,
+    camera: Camera,
+    ee: EndEffector,
+    style: Style,
     depth_scale: float | None,
-) -> None:  # fmt: skip
+) -> None:
     """Draw the cues of ``F`` frames into ``images`` ``(F, H, W, 3)`` in place."""
     depth_array, scale = depth_view(depth, depth_scale, batched=True)
     _check_frames(images, depth_array, camera, ee, batched=True)
@@ -307,16 +472,37 @@ def _render_frames(
     counts = np.empty(frames, dtype=np.int32)
     last = np.empty(frames, dtype=np.int32)
     start_visible = np.empty(frames, dtype=np.bool_)
-    _cue_frames(LINE if kind == "fixed" else RETICLE, images, depth_array, scale, camera.K, camera.rotations,
-                camera.translations, np.ascontiguousarray(ee.position), np.ascontiguousarray(ee.rotation),
-                settings.vector, ~np.asarray(ee.is_open), primary, secondary, visible, start, counts, last,
-                start_visible)  # fmt: skip
+    _cue_frames(
+        LINE if kind == "fixed" else RETICLE,
+        images,
+        depth_array,
+        scale,
+        camera.K,
+        camera.rotations,
+        camera.translations,
+        np.ascontiguousarray(ee.position),
+        np.ascontiguousarray(ee.rotation),
+        settings.vector,
+        ~np.asarray(ee.is_open),
+        primary,
+        secondary,
+        visible,
+        start,
+        counts,
+        last,
+        start_visible,
+    )
 
 
 def shooting_line_inplace(
-    rgb: Image, depth: ArrayLike, camera: Camera, ee: EndEffector, style: Style = DEFAULT_STYLE,
-    *, depth_scale: float | None = None,
-) -> Trace:  # fmt: skip
+    rgb: Image,
+    depth: ArrayLike,
+    camera: Camera,
+    ee: EndEffector,
+    style: Style = DEFAULT_STYLE,
+    *,
+    depth_scale: float | None = None,
+) -> Trace:
     """Draw the shooting line of a fixed (global) camera into ``rgb`` itself; returns the :class:`Trace`.
 
     Convention:
@@ -328,9 +514,14 @@ def shooting_line_inplace(
 
 
 def reticle_inplace(
-    rgb: Image, depth: ArrayLike, camera: Camera, ee: EndEffector, style: Style = DEFAULT_STYLE,
-    *, depth_scale: float | None = None,
-) -> Trace:  # fmt: skip
+    rgb: Image,
+    depth: ArrayLike,
+    camera: Camera,
+    ee: EndEffector,
+    style: Style = DEFAULT_STYLE,
+    *,
+    depth_scale: float | None = None,
+) -> Trace:
     """Draw the scope reticle of a wrist camera into ``rgb`` itself; returns the :class:`Trace`.
 
     Convention:
@@ -340,9 +531,14 @@ def reticle_inplace(
 
 
 def shooting_line(
-    rgb: ArrayLike, depth: ArrayLike, camera: Camera, ee: EndEffector, style: Style = DEFAULT_STYLE,
-    *, depth_scale: float | None = None,
-) -> Image:  # fmt: skip
+    rgb: ArrayLike,
+    depth: ArrayLike,
+    camera: Camera,
+    ee: EndEffector,
+    style: Style = DEFAULT_STYLE,
+    *,
+    depth_scale: float | None = None,
+) -> Image:
     """A copy of ``rgb`` with the shooting line of a fixed camera; ``rgb`` is left untouched.
 
     Open gripper: a line over the longest visible span of the ray (green), red dot at the end-effector.
@@ -358,9 +554,14 @@ def shooting_line(
 
 
 def reticle(
-    rgb: ArrayLike, depth: ArrayLike, camera: Camera, ee: EndEffector, style: Style = DEFAULT_STYLE,
-    *, depth_scale: float | None = None,
-) -> Image:  # fmt: skip
+    rgb: ArrayLike,
+    depth: ArrayLike,
+    camera: Camera,
+    ee: EndEffector,
+    style: Style = DEFAULT_STYLE,
+    *,
+    depth_scale: float | None = None,
+) -> Image:
     """A copy of ``rgb`` with the scope reticle of a wrist camera; ``rgb`` is left untouched.
 
     The crosshair sits at the last visible point of the pointing ray (at the end-effector pixel when

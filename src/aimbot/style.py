@@ -150,8 +150,15 @@ class Style:
     """Compiled-kernel settings per image size, filled by aimbot.render (derived data, not style)."""
 
     def __post_init__(self) -> None:
-        sizes = ("line_width_px", "dot_radius_px", "reticle_width_px", "reticle_center_radius_px",
-                 "reticle_min_length_px", "reticle_max_length_px", "max_surface_distance_m")  # fmt: skip
+        sizes = (
+            "line_width_px",
+            "dot_radius_px",
+            "reticle_width_px",
+            "reticle_center_radius_px",
+            "reticle_min_length_px",
+            "reticle_max_length_px",
+            "max_surface_distance_m",
+        )
         for name in sizes:
             if not getattr(self, name) > 0:
                 raise fail(f"Style.{name}", f"is {getattr(self, name)}", "pass a size > 0")
@@ -192,14 +199,20 @@ DEFAULT_STYLE = Style()
 PRESETS: dict[str, Style] = {
     "default": DEFAULT_STYLE,
     "plain_color": replace(
-        DEFAULT_STYLE, name="plain_color", line_open=GRAY, line_closed=GRAY, dot_open=GRAY,
-        dot_closed=GRAY, reticle_color=GRAY,
-    ),  # fmt: skip
+        DEFAULT_STYLE,
+        name="plain_color",
+        line_open=GRAY,
+        line_closed=GRAY,
+        dot_open=GRAY,
+        dot_closed=GRAY,
+        reticle_color=GRAY,
+    ),
     "grasp_sense": replace(DEFAULT_STYLE, name="grasp_sense", grasp=GraspSense()),
     "fixed_length": replace(
-        DEFAULT_STYLE, name="fixed_length",
+        DEFAULT_STYLE,
+        name="fixed_length",
         fixed_length_px=(DEFAULT_STYLE.reticle_min_length_px + DEFAULT_STYLE.reticle_max_length_px) / 2,
-    ),  # fmt: skip
+    ),
     "small_scale": DEFAULT_STYLE.scaled(0.5, name="small_scale"),
     "bullseye": replace(DEFAULT_STYLE, name="bullseye", reticle_shape="bullseye"),
     "random": replace(DEFAULT_STYLE, name="random", jitter=Jitter()),

@@ -16,8 +16,9 @@ from aimbot.end_effector import EndEffector
 from aimbot.geometry import FloatArray, rigid_transform
 
 # The wrist camera sits 12 cm behind and 5 cm beside the gripper origin, looking along +z of the gripper.
-EE_FROM_WRIST_CAM = rigid_transform(np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]),
-                                    np.array([0.05, 0.0, -0.12]))  # fmt: skip
+EE_FROM_WRIST_CAM = rigid_transform(
+    np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]), np.array([0.05, 0.0, -0.12])
+)
 
 
 @dataclass(frozen=True)
@@ -35,8 +36,10 @@ class Scene:
         """
         u, v = np.meshgrid(np.arange(camera.width, dtype=float), np.arange(camera.height, dtype=float))
         k = camera.K
-        rays_cam = np.stack([(u - k[0, 2] - k[0, 1] * (v - k[1, 2]) / k[1, 1]) / k[0, 0],
-                             (v - k[1, 2]) / k[1, 1], np.ones_like(u)], axis=-1)  # fmt: skip
+        rays_cam = np.stack(
+            [(u - k[0, 2] - k[0, 1] * (v - k[1, 2]) / k[1, 1]) / k[0, 0], (v - k[1, 2]) / k[1, 1], np.ones_like(u)],
+            axis=-1,
+        )
         world_from_cam = camera.world_from_cam
         origin = world_from_cam[:3, 3]
         rays = rays_cam @ world_from_cam[:3, :3].T  # z-component of rays_cam is 1: t is z-depth
@@ -67,15 +70,21 @@ def fixed_camera(width: int = 256, height: int = 256) -> Camera:
 
 def wrist_camera(ee: EndEffector, width: int = 256, height: int = 256) -> Camera:
     """The wrist camera of ``ee``: ``world_from_cam = world_from_ee @ EE_FROM_WRIST_CAM``, 70 deg fovy."""
-    return Camera.from_world_from_cam(intrinsics_from_fov(70.0, width, height), ee.world_from_ee @ EE_FROM_WRIST_CAM,
-                                      width, height)  # fmt: skip
+    return Camera.from_world_from_cam(
+        intrinsics_from_fov(70.0, width, height), ee.world_from_ee @ EE_FROM_WRIST_CAM, width, height
+    )
 
 
-def gripper_pose(position: tuple[float, float, float] = (0.06, -0.12, 0.22), tilt_deg: float = 35.0,
-                 is_open: bool = True, gripper_width_m: float = 0.08) -> EndEffector:  # fmt: skip
+def gripper_pose(
+    position: tuple[float, float, float] = (0.06, -0.12, 0.22),
+    tilt_deg: float = 35.0,
+    is_open: bool = True,
+    gripper_width_m: float = 0.08,
+) -> EndEffector:
     """A gripper pointing down and tilted ``tilt_deg`` towards +y (the box), at ``position`` (metres)."""
-    return EndEffector.from_euler(position, (180.0 + tilt_deg, 0.0, 0.0), is_open, axes="xyz", degrees=True,
-                                  gripper_width_m=gripper_width_m)  # fmt: skip
+    return EndEffector.from_euler(
+        position, (180.0 + tilt_deg, 0.0, 0.0), is_open, axes="xyz", degrees=True, gripper_width_m=gripper_width_m
+    )
 
 
 def ray_points(ee: EndEffector, distances: FloatArray) -> FloatArray:

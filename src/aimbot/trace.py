@@ -175,9 +175,21 @@ def march_rays(
     for f in range(origins.shape[0]):
         c = f if moving else 0
         count, last, start_visible = march_ray(
-            depth[f], scale, k, rot[c], trans[c], origins[f], directions[f], step, tolerance, epsilon,
-            slack, holes_block, visible_out[f], start_out[f],
-        )  # fmt: skip
+            depth[f],
+            scale,
+            k,
+            rot[c],
+            trans[c],
+            origins[f],
+            directions[f],
+            step,
+            tolerance,
+            epsilon,
+            slack,
+            holes_block,
+            visible_out[f],
+            start_out[f],
+        )
         counts_out[f] = count
         last_out[f] = last
         start_visible_out[f] = start_visible
@@ -213,9 +225,16 @@ class Trace:
 
     @classmethod
     def from_march(
-        cls, start: FloatArray, start_visible: bool, visible: NDArray[np.bool_], last_visible: int,
-        camera: Camera, origin: FloatArray, direction: FloatArray, step_m: float,
-    ) -> Trace:  # fmt: skip
+        cls,
+        start: FloatArray,
+        start_visible: bool,
+        visible: NDArray[np.bool_],
+        last_visible: int,
+        camera: Camera,
+        origin: FloatArray,
+        direction: FloatArray,
+        step_m: float,
+    ) -> Trace:
         """Wrap the outputs of :func:`march_ray` (``start = (u, v, z)`` of the origin)."""
         start_uv = None if start[2] <= 0 else start[:2]
         return cls(start_uv, bool(start_visible), visible, int(last_visible), camera, origin, direction, step_m)
@@ -275,9 +294,11 @@ def camera_arrays(camera: Camera) -> tuple[FloatArray, FloatArray, FloatArray]:
 def check_depth_size(depth: np.ndarray, camera: Camera, name: str = "depth") -> None:
     """Raise unless the depth's trailing ``(H, W)`` equals the camera's image size."""
     if depth.shape[-2:] != (camera.height, camera.width):
-        raise fail(name, f"is {depth.shape[-1]}x{depth.shape[-2]} (WxH) but the camera images "
-                   f"{camera.width}x{camera.height}",
-                   "pass depth aligned to the image, or use camera.resized(w, h) for a resized image")  # fmt: skip
+        raise fail(
+            name,
+            f"is {depth.shape[-1]}x{depth.shape[-2]} (WxH) but the camera images {camera.width}x{camera.height}",
+            "pass depth aligned to the image, or use camera.resized(w, h) for a resized image",
+        )
 
 
 DEFAULT_TRACE_CONFIG = TraceConfig()
@@ -326,9 +347,21 @@ def trace(
     visible = np.zeros(cfg.max_steps, dtype=np.bool_)
     start = np.empty(3)
     count, last, start_visible = march_ray(
-        depth_array, scale, k, rot[0], trans[0], ee.position, direction, cfg.step_m, cfg.tolerance,
-        cfg.depth_epsilon_m, cfg.ee_occlusion_slack_m, cfg.holes == "block", visible, start,
-    )  # fmt: skip
+        depth_array,
+        scale,
+        k,
+        rot[0],
+        trans[0],
+        ee.position,
+        direction,
+        cfg.step_m,
+        cfg.tolerance,
+        cfg.depth_epsilon_m,
+        cfg.ee_occlusion_slack_m,
+        cfg.holes == "block",
+        visible,
+        start,
+    )
     return Trace.from_march(start, start_visible, visible[:count], last, camera, ee.position, direction, cfg.step_m)
 
 
@@ -370,10 +403,24 @@ def trace_batch(
     last = np.empty(frames, dtype=np.int32)
     start_visible = np.empty(frames, dtype=np.bool_)
     march_rays(
-        depth_array, scale, k, rot, trans, origins, directions, cfg.step_m, cfg.tolerance,
-        cfg.depth_epsilon_m, cfg.ee_occlusion_slack_m, cfg.holes == "block", visible, start, counts,
-        last, start_visible,
-    )  # fmt: skip
+        depth_array,
+        scale,
+        k,
+        rot,
+        trans,
+        origins,
+        directions,
+        cfg.step_m,
+        cfg.tolerance,
+        cfg.depth_epsilon_m,
+        cfg.ee_occlusion_slack_m,
+        cfg.holes == "block",
+        visible,
+        start,
+        counts,
+        last,
+        start_visible,
+    )
     has_stop = last >= 0
     distance = np.where(has_stop, (last + 1) * cfg.step_m, np.nan)
     stop_points = origins + np.where(has_stop, distance, 0.0)[:, None] * directions

@@ -99,9 +99,7 @@ class Episode:
 
     def check_lengths(self, where: str = "episode") -> None:
         """Raise :class:`DatasetError` naming the key whose frame count differs from the others."""
-        lengths = {
-            key: int(np.shape(value)[0]) if np.ndim(value) else -1 for key, value in self.columns.items()
-        }
+        lengths = {key: int(np.shape(value)[0]) if np.ndim(value) else -1 for key, value in self.columns.items()}
         if not lengths:
             return
         counts: dict[int, int] = {}

@@ -210,28 +210,20 @@ class Hdf5Reader:
                 present = self._scan(demo)
                 for key in self._features:
                     if key not in present:
-                        raise dataset_error(
-                            where, index, key, "missing in this demo (present in the first demo)"
-                        )
+                        raise dataset_error(where, index, key, "missing in this demo (present in the first demo)")
                 for key in present:
                     try:
                         columns[key] = demo[key][()]
                     except (OSError, RuntimeError, ValueError) as e:
-                        raise dataset_error(
-                            where, index, key, f"cannot be read ({e}); the file is truncated"
-                        ) from e
+                        raise dataset_error(where, index, key, f"cannot be read ({e}); the file is truncated") from e
         except OSError as e:
             raise dataset_error(where, index, None, f"cannot be read ({e})") from e
-        episode = Episode(
-            index=index, columns=columns, task=attrs.pop("task", None) or self._task(), attrs=attrs
-        )
+        episode = Episode(index=index, columns=columns, task=attrs.pop("task", None) or self._task(), attrs=attrs)
         episode.check_lengths(where)
         n = attrs.get("num_samples")
         if isinstance(n, int) and columns and episode.length != n:
             key = next(iter(columns))
-            raise dataset_error(
-                where, index, key, f"has {episode.length} frames but num_samples says {n}; truncated"
-            )
+            raise dataset_error(where, index, key, f"has {episode.length} frames but num_samples says {n}; truncated")
         return episode
 
 
@@ -351,9 +343,7 @@ class Hdf5Writer:
         """
         import h5py
 
-        parts = sorted(
-            (i, p) for p in self.parts.glob("demo_*.hdf5") if (i := _demo_index(p.stem)) is not None
-        )
+        parts = sorted((i, p) for p in self.parts.glob("demo_*.hdf5") if (i := _demo_index(p.stem)) is not None)
         from_parts = {i for i, _ in parts}
         with replaced_atomically(self.path) as tmp, h5py.File(tmp, "w") as out:
             data = out.create_group("data")

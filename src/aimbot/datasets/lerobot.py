@@ -103,9 +103,7 @@ def is_depth_feature(feature: Mapping[str, Any]) -> bool:
     """LeRobot's depth marker: ``info.is_depth_map`` or the legacy ``video.is_depth_map``."""
     info = feature.get("info") or {}
     video_info = feature.get("video_info") or {}
-    return bool(
-        info.get("is_depth_map") or info.get("video.is_depth_map") or video_info.get("video.is_depth_map")
-    )
+    return bool(info.get("is_depth_map") or info.get("video.is_depth_map") or video_info.get("video.is_depth_map"))
 
 
 def feature_info(feature: Mapping[str, Any]) -> FeatureInfo:
@@ -138,9 +136,7 @@ def _encode_still(image: np.ndarray, depth: bool) -> bytes:
 
     buf = io.BytesIO()
     if depth:
-        Image.fromarray(np.ascontiguousarray(image, dtype=np.float32)).save(
-            buf, format="TIFF", compression="raw"
-        )
+        Image.fromarray(np.ascontiguousarray(image, dtype=np.float32)).save(buf, format="TIFF", compression="raw")
     else:
         Image.fromarray(np.ascontiguousarray(image)).save(buf, format="PNG", compress_level=1)
     return buf.getvalue()
@@ -153,11 +149,7 @@ def _column_to_numpy(column: Any, shape: tuple[int, ...]) -> np.ndarray:
 
     arr = column.combine_chunks() if isinstance(column, pa.ChunkedArray) else column
     n = len(arr)
-    while (
-        pa.types.is_list(arr.type)
-        or pa.types.is_fixed_size_list(arr.type)
-        or pa.types.is_large_list(arr.type)
-    ):
+    while pa.types.is_list(arr.type) or pa.types.is_fixed_size_list(arr.type) or pa.types.is_large_list(arr.type):
         arr = pc.list_flatten(arr)
     values = arr.to_numpy(zero_copy_only=False)
     per_frame = tuple(s for s in shape) if shape not in ((), (1,)) else ()
@@ -402,9 +394,7 @@ class LeRobotReader:
                     try:
                         frames.append(_decode_still(blob, depth))  # type: ignore[arg-type]
                     except Exception as e:
-                        raise dataset_error(
-                            where, index, key, f"frame {t}: image cannot be decoded ({e})"
-                        ) from e
+                        raise dataset_error(where, index, key, f"frame {t}: image cannot be decoded ({e})") from e
                 columns[key] = np.stack(frames) if frames else np.zeros((0, *feat.shape), np.uint8)
             elif lr_dtype == "string":
                 columns[key] = np.asarray(col.to_pylist(), dtype=object)
@@ -412,9 +402,7 @@ class LeRobotReader:
                 try:
                     columns[key] = _column_to_numpy(col, feat.shape)
                 except ValueError as e:
-                    raise dataset_error(
-                        where, index, key, f"values do not have shape {feat.shape} ({e})"
-                    ) from e
+                    raise dataset_error(where, index, key, f"values do not have shape {feat.shape} ({e})") from e
         expected = int(row.get("length", table.num_rows))
         if table.num_rows != expected:
             raise dataset_error(
@@ -442,8 +430,7 @@ class LeRobotReader:
     ) -> np.ndarray:
         feat = self._features[key]
         template = str(
-            self.info.get("video_path")
-            or (V21_VIDEO_PATH if self.version.startswith("v2") else V30_VIDEO_PATH)
+            self.info.get("video_path") or (V21_VIDEO_PATH if self.version.startswith("v2") else V30_VIDEO_PATH)
         )
         start = end = None
         if self.version.startswith("v2"):
@@ -558,9 +545,7 @@ def to_openpi_libero(episode: Episode, *, rotate_180: bool = True) -> Episode:
     for key in ("obs/ee_states", "obs/gripper_states", "actions"):
         if key not in lib:
             raise dataset_error(where, episode.index, key, "missing; needed for openpi's LIBERO features")
-    cols["state"] = np.concatenate([lib["obs/ee_states"], lib["obs/gripper_states"]], axis=1).astype(
-        np.float32
-    )
+    cols["state"] = np.concatenate([lib["obs/ee_states"], lib["obs/gripper_states"]], axis=1).astype(np.float32)
     cols["actions"] = lib["actions"].astype(np.float32)
     return Episode(index=episode.index, columns=cols, task=episode.task, attrs=dict(episode.attrs))
 
@@ -585,6 +570,9 @@ class LeRobotWriter:
             ``task_index`` values directly.
         depth_keys: columns to store as depth features (default: float columns ``(T, H, W)`` whose
             name contains ``depth``).
+        frame_offsets: global frame index of each episode's first frame, when known up front
+            (e.g. the source's lengths, in episode order), so v2.1 workers write final ``index``
+            values and ``finalize`` rewrites nothing; wrong or missing entries are fixed there.
 
     Episode columns: uint8 ``(T, H, W, 3)`` become image/video features; depth columns depth
     features; other arrays numeric features (names are kept, so non-image data are copied
@@ -599,12 +587,14 @@ class LeRobotWriter:
         *,
         tasks: Sequence[str] = (),
         depth_keys: Sequence[str] | None = None,
+        frame_offsets: Mapping[int, int] | None = None,
     ) -> None:
         if fmt.version not in ("v2.1", "v3.0"):
             raise ValueError(f"fmt.version: {fmt.version!r} is not 'v2.1' or 'v3.0'")
         self.root = Path(root)
         self.fmt = fmt
         self.tasks = list(tasks)
+        self.frame_offsets = dict(frame_offsets or {})
         self.depth_keys = None if depth_keys is None else set(depth_keys)
         self.records = self.root / "meta/.episodes"
 
@@ -696,9 +686,7 @@ class LeRobotWriter:
                 stats[key] = frame_stats(value, kind)
             if feat["dtype"] == "video":
                 if self.fmt.version == "v2.1":
-                    path = self.root / V21_VIDEO_PATH.format(
-                        episode_chunk=chunk, video_key=key, episode_index=index
-                    )
+                    path = self.root / V21_VIDEO_PATH.format(episode_chunk=chunk, video_key=key, episode_index=index)
                 else:
                     path = self._staging(index) / f"{key}.mp4"
                 with replaced_atomically(path) as tmp:
@@ -729,11 +717,12 @@ class LeRobotWriter:
                     arr = pa.ListArray.from_arrays(np.arange(0, len(arr) + 1, size, dtype=np.int32), arr)
                 arrays[key] = arr
         task_index = self.tasks.index(episode.task) if episode.task in self.tasks else -1
+        offset = int(self.frame_offsets.get(index, 0))
         std = {
             "timestamp": np.arange(n, dtype=np.float32) / np.float32(fps),
             "frame_index": np.arange(n, dtype=np.int64),
             "episode_index": np.full(n, index, dtype=np.int64),
-            "index": np.arange(n, dtype=np.int64),  # global offset added by finalize
+            "index": np.arange(offset, offset + n, dtype=np.int64),  # checked by finalize
             "task_index": np.full(n, task_index, dtype=np.int64),
         }
         for key, value in std.items():
@@ -756,7 +745,7 @@ class LeRobotWriter:
             "task": episode.task,
             "features": features,
             "stats": _stats_json(stats),
-            "index_offset": 0,
+            "index_offset": offset,
             "task_index": task_index,
         }
         _write_text(self._record(index), json.dumps(record))
@@ -783,9 +772,7 @@ class LeRobotWriter:
                     )
             missing = set(features) - set(r["features"])
             if missing:
-                raise dataset_error(
-                    str(self.root), r["episode_index"], sorted(missing)[0], "missing in this episode"
-                )
+                raise dataset_error(str(self.root), r["episode_index"], sorted(missing)[0], "missing in this episode")
         return features
 
     def _task_indices(self, recs: list[dict[str, Any]]) -> list[str]:
@@ -794,6 +781,14 @@ class LeRobotWriter:
             if r["task"] is not None and r["task"] not in tasks:
                 tasks.append(r["task"])
         return tasks
+
+    @staticmethod
+    def _set_frame_indices(record: dict[str, Any], offset: int, task_index: int) -> None:
+        """Record the final ``index`` offset and ``task_index`` and their statistics."""
+        n = record["length"]
+        record["index_offset"], record["task_index"] = offset, task_index
+        record["stats"]["index"] = _stats_json({"i": frame_stats(np.arange(offset, offset + n), "numeric")})["i"]
+        record["stats"]["task_index"] = _stats_json({"t": frame_stats(np.full(n, task_index), "numeric")})["t"]
 
     @staticmethod
     def _fix_columns(table: Any, offset: int, task_index: int) -> Any:
@@ -873,15 +868,13 @@ class LeRobotWriter:
             i = r["episode_index"]
             task_index = tasks.index(r["task"]) if r["task"] is not None else 0
             if r["index_offset"] != offset or r["task_index"] != task_index:
-                path = self.root / V21_DATA_PATH.format(
-                    episode_chunk=i // self.fmt.chunks_size, episode_index=i
-                )
+                path = self.root / V21_DATA_PATH.format(episode_chunk=i // self.fmt.chunks_size, episode_index=i)
                 table = pq.read_table(path)
                 fixed = self._fix_columns(table, offset, task_index)
                 if fixed is not None:
                     with replaced_atomically(path) as tmp:
                         pq.write_table(fixed, tmp)
-                r["index_offset"], r["task_index"] = offset, task_index
+                self._set_frame_indices(r, offset, task_index)
                 _write_text(self._record(i), json.dumps(r))
             offset += r["length"]
         lines = [
@@ -901,9 +894,7 @@ class LeRobotWriter:
         )
         _write_text(
             self.root / "meta/episodes_stats.jsonl",
-            "".join(
-                json.dumps({"episode_index": r["episode_index"], "stats": r["stats"]}) + "\n" for r in recs
-            ),
+            "".join(json.dumps({"episode_index": r["episode_index"], "stats": r["stats"]}) + "\n" for r in recs),
         )
         info = self._info(features, len(recs), offset, len(tasks), extra)
         _write_text(self.root / "meta/info.json", json.dumps(info, indent=4))
@@ -915,9 +906,7 @@ class LeRobotWriter:
         import pyarrow.parquet as pq
 
         episodes_path = self.root / V30_EPISODES_PATH.format(chunk_index=0, file_index=0)
-        old_rows: list[dict[str, Any]] = (
-            pq.read_table(episodes_path).to_pylist() if episodes_path.is_file() else []
-        )
+        old_rows: list[dict[str, Any]] = pq.read_table(episodes_path).to_pylist() if episodes_path.is_file() else []
         staged = [r for r in recs if (self._staging(r["episode_index"]) / "data.parquet").is_file()]
         staged_ids = {r["episode_index"] for r in staged}
         rows = [row for row in old_rows if row["episode_index"] not in staged_ids]
@@ -966,6 +955,8 @@ class LeRobotWriter:
                 task_index = tasks.index(r["task"]) if r["task"] is not None else 0
                 table = pq.read_table(self._staging(i) / "data.parquet")
                 tables.append(self._fix_columns(table, offset, task_index) or table)
+                self._set_frame_indices(r, offset, task_index)
+                _write_text(self._record(i), json.dumps(r))
                 new_rows[i] = {
                     "episode_index": i,
                     "tasks": [r["task"]] if r["task"] is not None else [],
@@ -990,9 +981,7 @@ class LeRobotWriter:
             for group in groups([p.stat().st_size for p in parts], self.fmt.video_file_mb):
                 chunk_index, file_index = chunk_file(next_video[key])
                 next_video[key] += 1
-                out = self.root / V30_VIDEO_PATH.format(
-                    video_key=key, chunk_index=chunk_index, file_index=file_index
-                )
+                out = self.root / V30_VIDEO_PATH.format(video_key=key, chunk_index=chunk_index, file_index=file_index)
                 with replaced_atomically(out) as tmp:
                     starts = concat_videos([parts[j] for j in group], tmp)
                 for j, start in zip(group, starts, strict=True):

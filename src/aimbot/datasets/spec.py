@@ -183,9 +183,7 @@ def _depth_scale(entry: Mapping[str, Any], where: str) -> float | None:
     unit = entry.get("depth_unit", "m")
     scales = {"m": None, "mm": 0.001}
     if unit not in scales:
-        raise SpecError(
-            f"{where}.depth_unit: {unit!r} is not 'm' or 'mm'; or give depth_scale (metres per unit)"
-        )
+        raise SpecError(f"{where}.depth_unit: {unit!r} is not 'm' or 'mm'; or give depth_scale (metres per unit)")
     return scales[unit]
 
 
@@ -204,8 +202,7 @@ def parse_spec(data: Mapping[str, Any], *, source: str = "<spec>", base: Path | 
         poses = [k for k in ("cam_from_world", "world_from_cam", "ee_from_cam") if k in entry]
         if len(poses) != 1:
             raise SpecError(
-                f"{w}: give exactly one of cam_from_world, world_from_cam, ee_from_cam "
-                f"(got {poses or 'none'})"
+                f"{w}: give exactly one of cam_from_world, world_from_cam, ee_from_cam (got {poses or 'none'})"
             )
         cams[name] = CameraSpec(
             name=name,
@@ -229,9 +226,7 @@ def parse_spec(data: Mapping[str, Any], *, source: str = "<spec>", base: Path | 
                 raise SpecError(f"{w}.{req} is missing (or give pose = a (T, 4, 4) world_from_ee column)")
         conv = str(ee.get("rotation_convention", "quat_xyzw"))
         if conv not in ROTATIONS and not re.fullmatch(r"euler_([xyz]{3}|[XYZ]{3})", conv):
-            raise SpecError(
-                f"{w}.rotation_convention: {conv!r} is not one of {', '.join(ROTATIONS)} or euler_<axes>"
-            )
+            raise SpecError(f"{w}.rotation_convention: {conv!r} is not one of {', '.join(ROTATIONS)} or euler_<axes>")
         ee_spec = EndEffectorSpec(
             position=_static(ee["position"], f"{w}.position", base),
             rotation=_static(ee["rotation"], f"{w}.rotation", base),
@@ -305,9 +300,7 @@ def ref_shape(
     return (np.shape(rows) + tuple(shape[1:])), True
 
 
-def resolve(
-    ref: Ref, episode: Episode, metadata: Mapping[str, Any] | None = None, *, what: str = ""
-) -> np.ndarray:
+def resolve(ref: Ref, episode: Episode, metadata: Mapping[str, Any] | None = None, *, what: str = "") -> np.ndarray:
     """Value of a reference for an episode: per-frame ``(T, ...)`` or static.
 
     Raises:
@@ -321,9 +314,7 @@ def resolve(
             return np.asarray(episode.attrs[name], dtype=np.float64)
         if metadata is not None and name in metadata:
             return np.asarray(metadata[name], dtype=np.float64)
-        raise dataset_error(
-            what or "spec", episode.index, ref, "attribute not found in the episode or the dataset"
-        )
+        raise dataset_error(what or "spec", episode.index, ref, "attribute not found in the episode or the dataset")
     key, index = _split(ref)
     if key not in episode.columns:
         raise dataset_error(what or "spec", episode.index, key, "column missing from the episode")
@@ -378,9 +369,7 @@ def _expect(
         errors.append(f"{where}: {label!r} has per-frame shape {shape}, expected {want}")
 
 
-def check_spec(
-    spec: Spec, features: Mapping[str, FeatureInfo], metadata: Mapping[str, Any] | None = None
-) -> list[str]:
+def check_spec(spec: Spec, features: Mapping[str, FeatureInfo], metadata: Mapping[str, Any] | None = None) -> list[str]:
     """Check a spec against a dataset's features; returns the problems (empty when it fits).
 
     Each message names the spec entry and the key, and says what is missing or which shape /
@@ -393,15 +382,8 @@ def check_spec(
         hw: tuple[int, ...] | None = None
         if rgb is None:
             errors.append(f"{w}.rgb: key {cam.rgb!r} not found in the dataset")
-        elif (
-            rgb.kind not in ("image", "video")
-            or len(rgb.shape) != 3
-            or rgb.shape[2] != 3
-            or rgb.dtype != "uint8"
-        ):
-            errors.append(
-                f"{w}.rgb: {cam.rgb!r} is {rgb.kind} {rgb.dtype} {rgb.shape}, expected uint8 RGB (H, W, 3)"
-            )
+        elif rgb.kind not in ("image", "video") or len(rgb.shape) != 3 or rgb.shape[2] != 3 or rgb.dtype != "uint8":
+            errors.append(f"{w}.rgb: {cam.rgb!r} is {rgb.kind} {rgb.dtype} {rgb.shape}, expected uint8 RGB (H, W, 3)")
         else:
             hw = rgb.shape[:2]
         depth = features.get(cam.depth)
@@ -411,8 +393,7 @@ def check_spec(
             dshape = depth.shape[:2] if len(depth.shape) == 3 and depth.shape[2] == 1 else depth.shape
             if len(dshape) != 2:
                 errors.append(
-                    f"{w}.depth: {cam.depth!r} has per-frame shape {depth.shape}, "
-                    "expected (H, W) or (H, W, 1)"
+                    f"{w}.depth: {cam.depth!r} has per-frame shape {depth.shape}, expected (H, W) or (H, W, 1)"
                 )
             elif hw is not None and tuple(dshape) != tuple(hw):
                 errors.append(
@@ -420,9 +401,7 @@ def check_spec(
                     "depth must be pixel-aligned with the RGB image"
                 )
             if np.dtype(depth.dtype).kind in "ui" and cam.depth_scale is None:
-                errors.append(
-                    f'{w}.depth: {cam.depth!r} is {depth.dtype}; set depth_unit = "mm" or depth_scale'
-                )
+                errors.append(f'{w}.depth: {cam.depth!r} is {depth.dtype}; set depth_unit = "mm" or depth_scale')
         _expect(errors, f"{w}.K", cam.K, features, metadata, ((3, 3), (9,)))
         for pose in ("cam_from_world", "world_from_cam", "ee_from_cam"):
             _expect(errors, f"{w}.{pose}", getattr(cam, pose), features, metadata, ((4, 4), (16,)))
@@ -447,9 +426,7 @@ def check_spec(
     return errors
 
 
-def validate_spec(
-    spec: Spec, features: Mapping[str, FeatureInfo], metadata: Mapping[str, Any] | None = None
-) -> None:
+def validate_spec(spec: Spec, features: Mapping[str, FeatureInfo], metadata: Mapping[str, Any] | None = None) -> None:
     """Raise :class:`SpecError` listing every problem :func:`check_spec` finds."""
     errors = check_spec(spec, features, metadata)
     if errors:
@@ -481,9 +458,7 @@ class CameraInputs:
     orientation: str
 
 
-def _per_frame(
-    value: np.ndarray, shape: tuple[int, ...], n: int, where: str, episode: int, key: str
-) -> np.ndarray:
+def _per_frame(value: np.ndarray, shape: tuple[int, ...], n: int, where: str, episode: int, key: str) -> np.ndarray:
     """Broadcast a static value or check a per-frame one; returns ``(n, *shape)`` float64."""
     v = np.asarray(value, dtype=np.float64)
     size = int(np.prod(shape))
@@ -512,9 +487,7 @@ def end_effector_poses(spec: Spec, episode: Episode, metadata: Mapping[str, Any]
     n, where, i = episode.length, spec.source, episode.index
     ee = spec.end_effector
     if ee.pose is not None:
-        pose = _per_frame(
-            resolve(ee.pose, episode, metadata, what=where), (4, 4), n, where, i, _label(ee.pose)
-        )
+        pose = _per_frame(resolve(ee.pose, episode, metadata, what=where), (4, 4), n, where, i, _label(ee.pose))
         position, rotation = pose[:, :3, 3], pose[:, :3, :3]
     else:
         assert ee.position is not None and ee.rotation is not None
@@ -651,9 +624,7 @@ def frame_inputs(
     views = {}
     for name, c in cams.items():
         cfw = c.camera.cam_from_world
-        camera = (
-            c.camera if cfw.ndim == 2 else aimbot.Camera(c.camera.K, cfw[t], c.camera.width, c.camera.height)
-        )
+        camera = c.camera if cfw.ndim == 2 else aimbot.Camera(c.camera.K, cfw[t], c.camera.width, c.camera.height)
         views[name] = aimbot.View(c.rgb[t], c.depth[t], camera, kind=c.kind, depth_scale=c.depth_scale)
     width = None if ee.gripper_width_m is None else float(np.asarray(ee.gripper_width_m)[t])
     frame_ee = aimbot.EndEffector(

@@ -168,9 +168,7 @@ def _check_frames(frames: np.ndarray, ndim: int, what: str) -> None:
     if frames.ndim != ndim or frames.shape[0] == 0:
         raise ValueError(f"{what}: expected a non-empty array with {ndim} axes, got shape {frames.shape}")
     if frames.shape[1] % 2 or frames.shape[2] % 2:
-        raise ValueError(
-            f"{what}: height and width must be even for 4:2:0/HEVC video, got {frames.shape[1:3]}"
-        )
+        raise ValueError(f"{what}: height and width must be even for 4:2:0/HEVC video, got {frames.shape[1:3]}")
 
 
 def encode_rgb(path: str | Path, frames: np.ndarray, fps: float, codec: VideoCodec = VideoCodec()) -> None:

@@ -34,7 +34,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from aimbot.camera import Camera
 from aimbot.errors import InputError, fail
-from aimbot.geometry import check_rigid, euler_to_matrix, quat_to_matrix, rigid_transform
+from aimbot.geometry import check_rigid, euler_to_matrix, invert_rigid, quat_to_matrix, rigid_transform
 
 FIXED_POSE_KEYS = ("world_from_cam", "base_from_cam")
 WRIST_POSE_KEY = "ee_from_cam"
@@ -158,7 +158,7 @@ class WristCamera:
             ``world_from_cam = world_from_ee @ ee_from_cam``; metres; OpenCV camera axes.
         """
         pose = check_rigid(world_from_ee, "world_from_ee")
-        return Camera.from_world_from_cam(self.K, pose @ self.ee_from_cam, self.width, self.height)
+        return Camera(self.K, invert_rigid(pose @ self.ee_from_cam), self.width, self.height)
 
 
 @dataclass(frozen=True, eq=False)
