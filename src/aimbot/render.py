@@ -153,6 +153,8 @@ def _cue_frame(
 ):
     """March one ray and, if the end-effector origin is visible, draw the cue; returns the march result."""
     direction = ee_rotation[:, 0] * p[AXIS_X] + ee_rotation[:, 1] * p[AXIS_Y] + ee_rotation[:, 2] * p[AXIS_Z]
+    if start.shape[0] >= 6:  # the single-view path reads the world direction back from here
+        start[3:6] = direction
     count, last, start_visible = march_ray(
         depth,
         scale,
@@ -420,8 +422,8 @@ def _render_one(
     else:
         holding = style.grasp is not None and bool(grasped(ee, style)[0])
         primary, secondary = settings.arms[int(holding)], settings.dot[int(ee.is_open)]
-    visible = np.zeros(settings.max_steps, dtype=np.bool_)
-    start = np.empty(3)
+    visible = np.empty(settings.max_steps, dtype=np.bool_)  # the kernel writes the first `count` entries
+    start = np.empty(6)  # (u, v, z) of the origin, then the pointing direction
     count, last, start_visible = _cue_frame(
         LINE if kind == "fixed" else RETICLE,
         image,
@@ -446,7 +448,7 @@ def _render_one(
         last,
         camera,
         ee.position,
-        ee.rotation @ settings.vector[AXIS_X : AXIS_Z + 1],
+        start[3:6],
         style.trace.step_m,
     )
 
