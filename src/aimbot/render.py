@@ -19,7 +19,7 @@ from aimbot.end_effector import EndEffector
 from aimbot.errors import InputError, fail
 from aimbot.geometry import axis_angle_to_matrix
 from aimbot.style import DEFAULT_STYLE, Color, Style
-from aimbot.trace import Trace, _project, check_depth_size, march_ray
+from aimbot.trace import Trace, _project, check_depth_size, check_frame_counts, march_buffers, march_ray
 
 ViewKind = Literal["fixed", "wrist"]
 LINE, RETICLE = 0, 1
@@ -387,10 +387,7 @@ def _check_frames(images: Image, depth: np.ndarray, camera: Camera, ee: EndEffec
         return
     if depth.shape[0] != frames:
         raise fail("depth", f"holds {depth.shape[0]} frames for {frames} images", "pass one depth per image")
-    if ee.num_frames != frames:
-        raise fail("ee", f"holds {ee.num_frames} frames for {frames} images", "pass one pose per image")
-    if camera.num_frames not in (None, frames):
-        raise fail("camera", f"has {camera.num_frames} poses for {frames} frames", "pass one pose or one per frame")
+    check_frame_counts(frames, camera, ee)
 
 
 def _colors(kind: ViewKind, settings: _Settings, ee: EndEffector, style: Style) -> tuple[np.ndarray, np.ndarray]:
@@ -469,11 +466,6 @@ def _render_frames(
     settings = _settings(style, images.shape[1], images.shape[2])
     frames = images.shape[0]
     primary, secondary = _colors(kind, settings, ee, style)
-    visible = np.zeros((frames, settings.max_steps), dtype=np.bool_)
-    start = np.empty((frames, 3))
-    counts = np.empty(frames, dtype=np.int32)
-    last = np.empty(frames, dtype=np.int32)
-    start_visible = np.empty(frames, dtype=np.bool_)
     _cue_frames(
         LINE if kind == "fixed" else RETICLE,
         images,
@@ -488,11 +480,7 @@ def _render_frames(
         ~np.asarray(ee.is_open),
         primary,
         secondary,
-        visible,
-        start,
-        counts,
-        last,
-        start_visible,
+        *march_buffers(frames, settings.max_steps),
     )
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
 from functools import cached_property
-from typing import Any, Literal
+from typing import Any, Literal, NamedTuple
 
 import numba
 import numpy as np
@@ -286,11 +286,6 @@ def pointing_directions(ee: EndEffector, config: TraceConfig) -> FloatArray:
     return ee.rotation @ np.asarray(config.pointing_axis)
 
 
-def camera_arrays(camera: Camera) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """``K (3, 3)``, rotations ``(C, 3, 3)`` and translations ``(C, 3)`` of ``cam_from_world`` for kernels."""
-    return camera.K, camera.rotations, camera.translations
-
-
 def check_depth_size(depth: np.ndarray, camera: Camera, name: str = "depth") -> None:
     """Raise unless the depth's trailing ``(H, W)`` equals the camera's image size."""
     if depth.shape[-2:] != (camera.height, camera.width):
@@ -307,6 +302,56 @@ DEFAULT_TRACE_CONFIG = TraceConfig()
 def _config(config: TraceConfig | None, overrides: dict[str, Any]) -> TraceConfig:
     base = config if config is not None else DEFAULT_TRACE_CONFIG
     return TraceConfig(**{**asdict(base), **overrides}) if overrides else base
+
+
+class MarchBuffers(NamedTuple):
+    """Outputs of the compiled march over ``F`` frames (see :func:`march_ray`)."""
+
+    visible: NDArray[np.bool_]  # (F, max_steps), False past each frame's count
+    start: FloatArray  # (F, 3): (u, v, z) of the end-effector origin
+    counts: NDArray[np.int32]  # (F,) marched points
+    last: NDArray[np.int32]  # (F,) index of the last visible point, -1 when none
+    start_visible: NDArray[np.bool_]  # (F,)
+
+
+def march_buffers(frames: int, max_steps: int) -> MarchBuffers:
+    """Allocate the output arrays of a march over ``frames`` frames of at most ``max_steps`` points."""
+    return MarchBuffers(
+        np.zeros((frames, max_steps), dtype=np.bool_),
+        np.empty((frames, 3)),
+        np.empty(frames, dtype=np.int32),
+        np.empty(frames, dtype=np.int32),
+        np.empty(frames, dtype=np.bool_),
+    )
+
+
+def check_frame_counts(frames: int, camera: Camera, ee: EndEffector) -> None:
+    """Raise unless ``ee`` holds ``frames`` poses and ``camera`` has one pose or ``frames`` poses."""
+    if ee.num_frames != frames:
+        raise fail("ee", f"holds {ee.num_frames} frames for {frames} images", "pass one pose per frame")
+    if camera.num_frames not in (None, frames):
+        raise fail("camera", f"has {camera.num_frames} poses for {frames} frames", "pass one pose or one per frame")
+
+
+def _march(depth: np.ndarray, scale: float, camera: Camera, ee: EndEffector, cfg: TraceConfig) -> MarchBuffers:
+    """March ``F`` frames: ``depth`` ``(F, H, W)``, ``ee`` with ``F`` poses (or one pose when ``F == 1``)."""
+    out = march_buffers(depth.shape[0], cfg.max_steps)
+    march_rays(
+        depth,
+        scale,
+        camera.K,
+        camera.rotations,
+        camera.translations,
+        np.ascontiguousarray(ee.position.reshape(-1, 3)),
+        np.ascontiguousarray(pointing_directions(ee, cfg).reshape(-1, 3)),
+        cfg.step_m,
+        cfg.tolerance,
+        cfg.depth_epsilon_m,
+        cfg.ee_occlusion_slack_m,
+        cfg.holes == "block",
+        *out,
+    )
+    return out
 
 
 def trace(
@@ -342,27 +387,12 @@ def trace(
         raise fail("camera/ee", "carry a frame axis", "use trace_batch for several frames")
     depth_array, scale = depth_view(depth, depth_scale)
     check_depth_size(depth_array, camera)
-    k, rot, trans = camera_arrays(camera)
+    out = _march(depth_array[None], scale, camera, ee, cfg)
+    visible = out.visible[0, : out.counts[0]]
     direction = pointing_directions(ee, cfg)
-    visible = np.zeros(cfg.max_steps, dtype=np.bool_)
-    start = np.empty(3)
-    count, last, start_visible = march_ray(
-        depth_array,
-        scale,
-        k,
-        rot[0],
-        trans[0],
-        ee.position,
-        direction,
-        cfg.step_m,
-        cfg.tolerance,
-        cfg.depth_epsilon_m,
-        cfg.ee_occlusion_slack_m,
-        cfg.holes == "block",
-        visible,
-        start,
+    return Trace.from_march(
+        out.start[0], out.start_visible[0], visible, out.last[0], camera, ee.position, direction, cfg.step_m
     )
-    return Trace.from_march(start, start_visible, visible[:count], last, camera, ee.position, direction, cfg.step_m)
 
 
 def trace_batch(
@@ -390,42 +420,14 @@ def trace_batch(
     depth_array, scale = depth_view(depth, depth_scale, batched=True)
     check_depth_size(depth_array, camera)
     frames = depth_array.shape[0]
-    if ee.num_frames != frames:
-        raise fail("ee", f"holds {ee.num_frames} frames for {frames} depth images", "pass one pose per frame")
-    if camera.num_frames not in (None, frames):
-        raise fail("camera", f"has {camera.num_frames} poses for {frames} frames", "pass one pose or one per frame")
-    k, rot, trans = camera_arrays(camera)
-    directions = np.ascontiguousarray(pointing_directions(ee, cfg))
-    origins = np.ascontiguousarray(ee.position)
-    visible = np.zeros((frames, cfg.max_steps), dtype=np.bool_)
-    start = np.empty((frames, 3))
-    counts = np.empty(frames, dtype=np.int32)
-    last = np.empty(frames, dtype=np.int32)
-    start_visible = np.empty(frames, dtype=np.bool_)
-    march_rays(
-        depth_array,
-        scale,
-        k,
-        rot,
-        trans,
-        origins,
-        directions,
-        cfg.step_m,
-        cfg.tolerance,
-        cfg.depth_epsilon_m,
-        cfg.ee_occlusion_slack_m,
-        cfg.holes == "block",
-        visible,
-        start,
-        counts,
-        last,
-        start_visible,
-    )
-    has_stop = last >= 0
-    distance = np.where(has_stop, (last + 1) * cfg.step_m, np.nan)
-    stop_points = origins + np.where(has_stop, distance, 0.0)[:, None] * directions
+    check_frame_counts(frames, camera, ee)
+    out = _march(depth_array, scale, camera, ee, cfg)
+    directions = pointing_directions(ee, cfg)
+    has_stop = out.last >= 0
+    distance = np.where(has_stop, (out.last + 1) * cfg.step_m, np.nan)
+    stop_points = ee.position + np.where(has_stop, distance, 0.0)[:, None] * directions
     stop_uv, _ = camera.project(stop_points[:, None, :]) if camera.num_frames else camera.project(stop_points)
     stop_uv = stop_uv.reshape(frames, 2)
     stop_uv[~has_stop] = np.nan
-    start_uv = np.where(start[:, 2:3] > 0, start[:, :2], np.nan)
-    return TraceBatch(start_uv, start_visible, counts, visible, stop_uv, distance)
+    start_uv = np.where(out.start[:, 2:3] > 0, out.start[:, :2], np.nan)
+    return TraceBatch(start_uv, out.start_visible, out.counts, out.visible, stop_uv, distance)
