@@ -4,12 +4,17 @@ import sys
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 from aimbot import synthetic
 
 ROOT = Path(__file__).resolve().parents[1]
 # The paper transcription in benchmarks/ is the reference for the compiled march.
 sys.path.insert(0, str(ROOT / "benchmarks"))
+
+# The first call of a compiled kernel may compile it (a fresh clone has no numba cache): no per-example deadline.
+settings.register_profile("aimbot", deadline=None)
+settings.load_profile("aimbot")
 
 WIDTH, HEIGHT = 320, 240
 

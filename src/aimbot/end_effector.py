@@ -13,6 +13,7 @@ from aimbot.geometry import (
     as_float_array,
     axis_angle_to_matrix,
     check_rigid,
+    check_rotation,
     euler_to_matrix,
     matrix_to_quat,
     normalize_quat,
@@ -86,8 +87,7 @@ class EndEffector:
         gripper_width_m: float | ArrayLike | None = None,
     ) -> EndEffector:
         """Build from a position ``(*, 3)`` and the rotation ``(*, 3, 3)`` of ``world_from_ee``."""
-        r = as_float_array(rotation, "rotation", (3, 3))
-        check_rigid(rigid_transform(r, np.zeros(r.shape[:-2] + (3,))), "rotation")
+        r = check_rotation(rotation, "rotation")
         return cls(np.asarray(position), matrix_to_quat(r), is_open, "xyzw", gripper_width_m)  # type: ignore[arg-type]
 
     @classmethod
@@ -99,7 +99,7 @@ class EndEffector:
     ) -> EndEffector:
         """Build from a rigid ``(*, 4, 4)`` ``world_from_ee`` transform (metres)."""
         t = check_rigid(world_from_ee, "world_from_ee")
-        return cls.from_rotation_matrix(t[..., :3, 3], t[..., :3, :3], is_open, gripper_width_m)
+        return cls(t[..., :3, 3], matrix_to_quat(t[..., :3, :3]), is_open, "xyzw", gripper_width_m)  # type: ignore[arg-type]
 
     @classmethod
     def from_euler(

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from typing import Literal
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -101,41 +102,35 @@ def matrix_to_quat(rotation: ArrayLike, order: str = "xyzw") -> FloatArray:
     if order not in QUAT_ORDERS:
         raise fail("order", f"is {order!r}", 'use "xyzw" or "wxyz"')
     m = as_float_array(rotation, "rotation", (3, 3))
-    # Shepperd's method: pick the largest of four candidate denominators for numerical stability.
-    trace = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
-    candidates = np.stack([trace, m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]], axis=-1)
-    best = np.argmax(candidates, axis=-1)
-    largest = np.take_along_axis(candidates, best[..., None], -1)[..., 0]
-    s = np.sqrt(np.maximum(1.0 + 2.0 * largest - trace, 1e-300))
-    r = m
-    w = np.empty(m.shape[:-2])
-    x = np.empty_like(w)
-    y = np.empty_like(w)
-    z = np.empty_like(w)
-    sel = best == 0
-    w[sel] = s[sel] / 2
-    x[sel] = (r[sel, 2, 1] - r[sel, 1, 2]) / (2 * s[sel])
-    y[sel] = (r[sel, 0, 2] - r[sel, 2, 0]) / (2 * s[sel])
-    z[sel] = (r[sel, 1, 0] - r[sel, 0, 1]) / (2 * s[sel])
-    sel = best == 1
-    x[sel] = s[sel] / 2
-    w[sel] = (r[sel, 2, 1] - r[sel, 1, 2]) / (2 * s[sel])
-    y[sel] = (r[sel, 0, 1] + r[sel, 1, 0]) / (2 * s[sel])
-    z[sel] = (r[sel, 0, 2] + r[sel, 2, 0]) / (2 * s[sel])
-    sel = best == 2
-    y[sel] = s[sel] / 2
-    w[sel] = (r[sel, 0, 2] - r[sel, 2, 0]) / (2 * s[sel])
-    x[sel] = (r[sel, 0, 1] + r[sel, 1, 0]) / (2 * s[sel])
-    z[sel] = (r[sel, 1, 2] + r[sel, 2, 1]) / (2 * s[sel])
-    sel = best == 3
-    z[sel] = s[sel] / 2
-    w[sel] = (r[sel, 1, 0] - r[sel, 0, 1]) / (2 * s[sel])
-    x[sel] = (r[sel, 0, 2] + r[sel, 2, 0]) / (2 * s[sel])
-    y[sel] = (r[sel, 1, 2] + r[sel, 2, 1]) / (2 * s[sel])
-    q = np.stack([x, y, z, w], axis=-1)
-    q *= np.where(q[..., 3:] < 0, -1.0, 1.0)
-    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    q = _matrices_to_quats(np.ascontiguousarray(m.reshape(-1, 3, 3))).reshape(m.shape[:-2] + (4,))
     return q if order == "xyzw" else q[..., [3, 0, 1, 2]]
+
+
+@numba.njit(cache=True, nogil=True)
+def _matrices_to_quats(m: np.ndarray) -> np.ndarray:
+    """Shepperd's method on ``(N, 3, 3)``: xyzw quaternions with ``w >= 0``.
+
+    Each candidate is the quaternion times 4 times one of its components; the candidate of the largest
+    component is the numerically stable one.
+    """
+    out = np.empty((m.shape[0], 4))
+    for n in range(m.shape[0]):
+        r = m[n]
+        candidates = np.array(
+            [
+                [1 + r[0, 0] - r[1, 1] - r[2, 2], r[0, 1] + r[1, 0], r[0, 2] + r[2, 0], r[2, 1] - r[1, 2]],
+                [r[0, 1] + r[1, 0], 1 - r[0, 0] + r[1, 1] - r[2, 2], r[1, 2] + r[2, 1], r[0, 2] - r[2, 0]],
+                [r[0, 2] + r[2, 0], r[1, 2] + r[2, 1], 1 - r[0, 0] - r[1, 1] + r[2, 2], r[1, 0] - r[0, 1]],
+                [r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1], 1 + r[0, 0] + r[1, 1] + r[2, 2]],
+            ]
+        )
+        best = 0
+        for k in range(1, 4):
+            if candidates[k, k] > candidates[best, best]:
+                best = k
+        q = candidates[best] / np.sqrt(np.sum(candidates[best] ** 2))
+        out[n] = -q if q[3] < 0 else q
+    return out
 
 
 def _elementary(axis: str, angle: FloatArray) -> FloatArray:
@@ -205,6 +200,25 @@ def rigid_transform(rotation: ArrayLike, translation: ArrayLike) -> FloatArray:
     return out
 
 
+def _are_rotations(r: FloatArray) -> bool:
+    should_be_identity = np.swapaxes(r, -1, -2) @ r
+    return bool(np.all(np.abs(should_be_identity - np.eye(3)) <= RIGID_TOLERANCE) and np.all(np.linalg.det(r) > 0))
+
+
+def check_rotation(rotation: ArrayLike, name: str) -> FloatArray:
+    """Validate rotation matrices ``(*, 3, 3)``: orthonormal with determinant +1.
+
+    Raises:
+        InputError: naming ``name`` when the matrix is not a rotation (scaled, reflected, sheared).
+    """
+    r = as_float_array(rotation, name, (3, 3))
+    if not _are_rotations(r):
+        raise fail(
+            name, "is not a rotation (not orthonormal with determinant +1)", "pass an orthonormal R with det(R) = +1"
+        )
+    return r
+
+
 def check_rigid(transform: ArrayLike, name: str) -> FloatArray:
     """Validate ``(*, 4, 4)`` rigid transforms (orthonormal rotation, det +1, last row 0 0 0 1).
 
@@ -213,9 +227,7 @@ def check_rigid(transform: ArrayLike, name: str) -> FloatArray:
         matrix, a scaled matrix or a transposed one).
     """
     t = as_float_array(transform, name, (4, 4))
-    r = t[..., :3, :3]
-    should_be_identity = np.swapaxes(r, -1, -2) @ r
-    if np.any(np.abs(should_be_identity - np.eye(3)) > RIGID_TOLERANCE) or np.any(np.linalg.det(r) < 0):
+    if not _are_rotations(t[..., :3, :3]):
         raise fail(
             name,
             "is not a rigid transform (its 3x3 block is not a rotation)",
