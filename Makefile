@@ -19,8 +19,10 @@ system-deps:
 install-sim: system-deps
 	$(PIP) install -q -e ".[sim]"
 
+# openpi-client's metadata pins numpy<2; its code runs on the numpy we have, so it comes without its pins.
 install: system-deps
-	$(PIP) install -q -e ".[all,dev]"
+	$(PIP) install -q -e ".[all,realsense,dev]"
+	$(PIP) install -q --no-deps "openpi-client==0.1.2"
 
 demo: install-sim
 	aimbot demo
