@@ -23,6 +23,7 @@ install-sim: system-deps
 install: system-deps
 	$(PIP) install -q -e ".[all,realsense,dev]"
 	$(PIP) install -q --no-deps "openpi-client==0.1.2"
+	$(PIP) install -q "datasets==3.6.0" "pandas<2.3"  # Hugging Face's reader, the independent check of LeRobot output
 
 demo: install-sim
 	aimbot demo

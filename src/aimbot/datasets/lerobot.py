@@ -809,8 +809,11 @@ class LeRobotWriter:
         )
 
     def _info(
-        self, features: dict[str, Any], n_episodes: int, n_frames: int, n_tasks: int, extra: dict[str, Any]
+        self, features: dict[str, Any], recs: list[dict[str, Any]], n_tasks: int, extra: dict[str, Any]
     ) -> dict[str, Any]:
+        n_episodes = len(recs)
+        n_frames = sum(r["length"] for r in recs)
+        last_chunk = max(r["episode_index"] for r in recs) // self.fmt.chunks_size
         n_videos = sum(1 for f in features.values() if f["dtype"] == "video")
         info: dict[str, Any] = {
             "codebase_version": self.fmt.version,
@@ -822,7 +825,7 @@ class LeRobotWriter:
         if self.fmt.version == "v2.1":
             info |= {
                 "total_videos": n_videos * n_episodes,
-                "total_chunks": (max(1, n_episodes) - 1) // self.fmt.chunks_size + 1,
+                "total_chunks": last_chunk + 1,
                 "chunks_size": self.fmt.chunks_size,
                 "fps": self.fmt.fps,
                 "splits": {"train": f"0:{n_episodes}"},
@@ -896,7 +899,7 @@ class LeRobotWriter:
             self.root / "meta/episodes_stats.jsonl",
             "".join(json.dumps({"episode_index": r["episode_index"], "stats": r["stats"]}) + "\n" for r in recs),
         )
-        info = self._info(features, len(recs), offset, len(tasks), extra)
+        info = self._info(features, recs, len(tasks), extra)
         _write_text(self.root / "meta/info.json", json.dumps(info, indent=4))
 
     def _finalize_v30(
@@ -1014,10 +1017,9 @@ class LeRobotWriter:
             )
         stats = aggregate_stats([r["stats"] for r in recs])
         _write_text(self.root / "meta/stats.json", json.dumps(_stats_json(stats), indent=4))
-        n_frames = sum(r["length"] for r in recs)
         _write_text(
             self.root / "meta/info.json",
-            json.dumps(self._info(features, len(recs), n_frames, len(tasks), extra), indent=4),
+            json.dumps(self._info(features, recs, len(tasks), extra), indent=4),
         )
         for i in staged_ids:
             shutil.rmtree(self._staging(i), ignore_errors=True)

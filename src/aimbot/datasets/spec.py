@@ -32,7 +32,8 @@ A spec is a small TOML file::
     reduce = "difference"                # first | mean | sum | difference (v[0] - v[1])
     open_when = "above"                  # "above" or "below" the threshold means open
     threshold = 0.02
-    width = "obs/gripper_width"          # optional finger opening, with width_scale (m per unit)
+    width = "obs/robot0_gripper_qpos"    # optional finger opening (metres after width_scale and
+    width_reduce = "difference"          # width_reduce; robosuite Panda: q[0] - q[1])
 
 References (``K``, ``cam_from_world``, ``world_from_cam``, ``ee_from_cam``, ``position`` ...):
 
@@ -117,6 +118,7 @@ class GripperSpec:
     reduce: str = "first"
     width: Ref | None = None
     width_scale: float = 1.0
+    width_reduce: str = "first"
 
 
 @dataclass(frozen=True, eq=False)
@@ -244,6 +246,7 @@ def parse_spec(data: Mapping[str, Any], *, source: str = "<spec>", base: Path | 
         reduce=_choice(g.get("reduce", "first"), REDUCTIONS, f"{w}.reduce"),
         width=_static(g["width"], f"{w}.width", base) if "width" in g else None,
         width_scale=float(g.get("width_scale", 1.0)),
+        width_reduce=_choice(g.get("width_reduce", "first"), REDUCTIONS, f"{w}.width_reduce"),
     )
     extra = {k: v for k, v in data.items() if k not in ("cameras", "end_effector", "gripper")}
     return Spec(cameras=cams, end_effector=ee_spec, gripper=grip, source=source, extra=extra)
@@ -414,15 +417,16 @@ def check_spec(spec: Spec, features: Mapping[str, FeatureInfo], metadata: Mappin
         sizes = {"quat_xyzw": ((4,),), "quat_wxyz": ((4,),), "axis_angle": ((3,),), "matrix": ((3, 3), (9,))}
         _expect(errors, "end_effector.rotation", ee.rotation, features, metadata, sizes.get(conv, ((3,),)))
     g = spec.gripper
-    found = ref_shape(g.key, features, metadata)
-    if found is None:
-        errors.append(f"gripper.key: key {g.key!r} not found in the dataset")
-    else:
+    for entry, ref, how in (("key", g.key, g.reduce), ("width", g.width, g.width_reduce)):
+        if ref is None:
+            continue
+        found = ref_shape(ref, features, metadata)
+        if found is None:
+            errors.append(f"gripper.{entry}: key {ref!r} not found in the dataset")
+            continue
         n = int(np.prod(found[0])) if found[0] else 1
-        if g.reduce == "difference" and n != 2:
-            errors.append(f"gripper.key: {g.key!r} has {n} values per frame; reduce = 'difference' needs 2")
-    if g.width is not None:
-        _expect(errors, "gripper.width", g.width, features, metadata, ((), (1,)))
+        if how == "difference" and n != 2:
+            errors.append(f"gripper.{entry}: {ref!r} has {n} values per frame; reduce 'difference' needs 2")
     return errors
 
 
@@ -471,6 +475,24 @@ def _per_frame(value: np.ndarray, shape: tuple[int, ...], n: int, where: str, ep
     )
 
 
+def _reduce(value: np.ndarray, how: str, n: int, where: str, episode: int, key: str) -> np.ndarray:
+    """Per-frame values ``(n, k)`` -> one number per frame: ``first``, ``mean``, ``sum`` or
+    ``difference`` (``v[0] - v[1]``, e.g. a parallel gripper's finger positions -> opening)."""
+    values = np.asarray(value, dtype=np.float64)
+    if values.ndim == 0 or values.shape[0] != n:
+        raise dataset_error(where, episode, key, f"has shape {values.shape}; expected one value (or more) per frame")
+    values = values.reshape(n, -1)
+    if how == "first":
+        return values[:, 0]
+    if how == "mean":
+        return values.mean(axis=1)
+    if how == "sum":
+        return values.sum(axis=1)
+    if values.shape[1] != 2:
+        raise dataset_error(where, episode, key, f"has {values.shape[1]} values per frame; 'difference' needs 2")
+    return values[:, 0] - values[:, 1]
+
+
 def _label(ref: Ref) -> str:
     return ref if isinstance(ref, str) else "inline value"
 
@@ -507,24 +529,12 @@ def end_effector_poses(spec: Spec, episode: Episode, metadata: Mapping[str, Any]
                 _per_frame(raw, (3,), n, where, i, label), axes=conv[6:], degrees=ee.degrees
             )
     g = spec.gripper
-    values = np.asarray(resolve(g.key, episode, metadata, what=where), dtype=np.float64).reshape(n, -1)
-    if g.reduce == "first":
-        x = values[:, 0]
-    elif g.reduce == "mean":
-        x = values.mean(axis=1)
-    elif g.reduce == "sum":
-        x = values.sum(axis=1)
-    else:
-        if values.shape[1] != 2:
-            raise dataset_error(
-                where, i, _label(g.key), f"has {values.shape[1]} values per frame; 'difference' needs 2"
-            )
-        x = values[:, 0] - values[:, 1]
+    x = _reduce(resolve(g.key, episode, metadata, what=where), g.reduce, n, where, i, _label(g.key))
     is_open = x > g.threshold if g.open_when == "above" else x < g.threshold
     width = None
     if g.width is not None:
         raw_w = resolve(g.width, episode, metadata, what=where)
-        width = np.abs(_per_frame(raw_w, (1,), n, where, i, _label(g.width))[:, 0]) * g.width_scale
+        width = np.abs(_reduce(raw_w, g.width_reduce, n, where, i, _label(g.width))) * g.width_scale
     return aimbot.EndEffector.from_rotation_matrix(position, rotation, is_open, gripper_width_m=width)
 
 

@@ -111,9 +111,7 @@ def intrinsics_from_spec(spec: Any, where: str) -> tuple[NDArray[np.float64], in
         raise fail(where, f"is {type(spec).__name__}", 'give a dict with "K" or "fx", "fy", "cx", "cy"')
     for key in ("width", "height"):
         if key not in spec:
-            raise fail(
-                f"{where}.{key}", "is missing", "give the image size in pixels the intrinsics belong to"
-            )
+            raise fail(f"{where}.{key}", "is missing", "give the image size in pixels the intrinsics belong to")
     width, height = int(spec["width"]), int(spec["height"])
     if "K" in spec:
         K = np.asarray(spec["K"], dtype=np.float64)
@@ -125,9 +123,7 @@ def intrinsics_from_spec(spec: Any, where: str) -> tuple[NDArray[np.float64], in
     missing = [key for key in ("fx", "fy", cx_key, cy_key) if key not in spec]
     if missing:
         raise fail(f"{where}", f"lacks {missing}", 'give "K" or "fx", "fy", "cx", "cy" in pixels')
-    K = np.array(
-        [[spec["fx"], 0.0, spec[cx_key]], [0.0, spec["fy"], spec[cy_key]], [0.0, 0.0, 1.0]], dtype=float
-    )
+    K = np.array([[spec["fx"], 0.0, spec[cx_key]], [0.0, spec["fy"], spec[cy_key]], [0.0, 0.0, 1.0]], dtype=float)
     return K, width, height
 
 
@@ -222,9 +218,7 @@ def calibration_from_dict(data: Mapping[str, Any], source: str = "calibration") 
         source: the file name, used in error messages.
     """
     if not isinstance(data, Mapping) or "cameras" not in data or not isinstance(data["cameras"], Mapping):
-        raise fail(
-            source, 'has no "cameras" mapping', 'give {"cameras": {"<name>": {...}}} (see docs/robot.md)'
-        )
+        raise fail(source, 'has no "cameras" mapping', 'give {"cameras": {"<name>": {...}}} (see docs/robot.md)')
     world_from_base = (
         pose_from_spec(data["world_from_base"], f"{source}: world_from_base")
         if "world_from_base" in data
@@ -235,9 +229,7 @@ def calibration_from_dict(data: Mapping[str, Any], source: str = "calibration") 
     for name, spec in data["cameras"].items():
         where = f"{source}: cameras.{name}"
         if not isinstance(spec, Mapping) or "intrinsics" not in spec:
-            raise fail(
-                where, 'has no "intrinsics"', 'give "intrinsics": {"fx", "fy", "cx", "cy", "width", "height"}'
-            )
+            raise fail(where, 'has no "intrinsics"', 'give "intrinsics": {"fx", "fy", "cx", "cy", "width", "height"}')
         K, width, height = intrinsics_from_spec(spec["intrinsics"], f"{where}.intrinsics")
         pose_keys = [key for key in (*FIXED_POSE_KEYS, WRIST_POSE_KEY) if key in spec]
         if len(pose_keys) != 1:
@@ -267,9 +259,7 @@ def load_calibration(path: str | Path) -> Calibration:
     """
     path = Path(path)
     if not path.is_file():
-        raise fail(
-            "calibration", f"file {str(path)!r} does not exist", "pass the path of a .json or .yaml file"
-        )
+        raise fail("calibration", f"file {str(path)!r} does not exist", "pass the path of a .json or .yaml file")
     text = path.read_text()
     if path.suffix.lower() in (".yaml", ".yml"):
         try:

@@ -27,21 +27,13 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
         ),
     )
     parser.add_argument("image", help="the camera frame (PNG/JPEG), at the calibrated resolution")
-    parser.add_argument(
-        "--calibration", required=True, help="calibration file (.json or .yaml), see docs/robot.md"
-    )
+    parser.add_argument("--calibration", required=True, help="calibration file (.json or .yaml), see docs/robot.md")
     parser.add_argument("--camera", required=True, help="camera name in the calibration file")
     pose = parser.add_mutually_exclusive_group(required=True)
-    pose.add_argument(
-        "--ee-pose", nargs="+", type=float, metavar="X", help="end-effector pose: 16, 7 or 6 numbers"
-    )
+    pose.add_argument("--ee-pose", nargs="+", type=float, metavar="X", help="end-effector pose: 16, 7 or 6 numbers")
     pose.add_argument("--joints", nargs=7, type=float, metavar="Q", help="7 Panda joint angles (radians)")
-    parser.add_argument(
-        "--quat-order", choices=("xyzw", "wxyz"), default="xyzw", help="order of a 7-number pose"
-    )
-    parser.add_argument(
-        "--euler-axes", default="xyz", help="Euler axes of a 6-number pose (lower-case extrinsic)"
-    )
+    parser.add_argument("--quat-order", choices=("xyzw", "wxyz"), default="xyzw", help="order of a 7-number pose")
+    parser.add_argument("--euler-axes", default="xyz", help="Euler axes of a 6-number pose (lower-case extrinsic)")
     parser.add_argument("--degrees", action="store_true", help="Euler angles of --ee-pose are in degrees")
     parser.add_argument(
         "--ee-frame", choices=("base", "world"), default="base",
@@ -112,8 +104,6 @@ def check_calibration_command(args: argparse.Namespace) -> int:
     overlay = calibration_overlay(rgb, camera, world_from_ee, config)
     Image.fromarray(overlay).save(args.out)
     uv, z = camera.project(world_from_ee[None, :3, 3])
-    where = (
-        "behind the camera" if not np.all(np.isfinite(uv)) else f"at pixel ({uv[0, 0]:.1f}, {uv[0, 1]:.1f})"
-    )
+    where = "behind the camera" if not np.all(np.isfinite(uv)) else f"at pixel ({uv[0, 0]:.1f}, {uv[0, 1]:.1f})"
     print(f"wrote {args.out}: end-effector {where}, {float(z[0]):.3f} m in front of camera {args.camera!r}")
     return 0

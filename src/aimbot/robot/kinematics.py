@@ -124,9 +124,7 @@ def panda_forward_kinematics(
     q = np.asarray(joints, dtype=np.float64)
     single = q.ndim == 1
     if q.ndim not in (1, 2) or q.shape[-1] != 7:
-        raise fail(
-            "joints", f"shape {q.shape} is not (7,) or (B, 7)", "pass the 7 Panda joint angles in radians"
-        )
+        raise fail("joints", f"shape {q.shape} is not (7,) or (B, 7)", "pass the 7 Panda joint angles in radians")
     if not np.all(np.isfinite(q)):
         raise fail("joints", "contains NaN or inf", "pass finite joint angles in radians")
     q = q.reshape(-1, 7)

@@ -93,9 +93,7 @@ DROID_SLOTS: tuple[ImageSlot, ...] = (
 )
 
 
-def _end_effector(
-    world_from_ee: np.ndarray, gripper: Any, closed_above: float, max_width_m: float
-) -> EndEffector:
+def _end_effector(world_from_ee: np.ndarray, gripper: Any, closed_above: float, max_width_m: float) -> EndEffector:
     """An :class:`aimbot.EndEffector` from a rigid pose (built here, so not re-validated) and a DROID
     gripper reading ``g`` in ``[0, 1]`` (1 = closed): open below ``closed_above``, width
     ``(1 - g) * max_width_m``."""

@@ -113,9 +113,7 @@ def calibration_overlay(
                 draw_circle(image, hit_uv[0], 3 * cfg.line_width_px, 1.5, YELLOW.as_rgb())
     for column, axis_color in zip(range(3), (RED, LIGHT_GREEN, BLUE), strict=True):
         tip = origin + cfg.axis_length_m * rotation[:, column]
-        _draw_polyline_world(
-            image, camera, np.linspace(origin, tip, 11), cfg.line_width_px, axis_color.as_rgb()
-        )
+        _draw_polyline_world(image, camera, np.linspace(origin, tip, 11), cfg.line_width_px, axis_color.as_rgb())
     origin_uv, _ = camera.project(origin[None])
     if np.all(np.isfinite(origin_uv)):
         draw_disc(image, origin_uv[0], cfg.line_width_px * 1.5, YELLOW.as_rgb())

@@ -37,9 +37,7 @@ class WebsocketPolicyClient:
             uri += f":{port}"
         headers = {"Authorization": f"Api-Key {api_key}"} if api_key else None
         self._ws = self._stack.enter_context(
-            connect(
-                uri, compression=None, max_size=None, additional_headers=headers, open_timeout=open_timeout_s
-            )
+            connect(uri, compression=None, max_size=None, additional_headers=headers, open_timeout=open_timeout_s)
         )
         greeting = self._ws.recv()
         if isinstance(greeting, str):

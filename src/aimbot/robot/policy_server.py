@@ -115,9 +115,7 @@ class FakePolicyServer:
                 return
             except Exception:
                 connection.send(traceback.format_exc())
-                connection.close(
-                    code=1011, reason="Internal server error. Traceback included in previous frame."
-                )
+                connection.close(code=1011, reason="Internal server error. Traceback included in previous frame.")
                 return
 
     def start(self) -> FakePolicyServer:
@@ -127,9 +125,7 @@ class FakePolicyServer:
         if self._server is not None:
             return self
         self._server = serve(self._handle, "127.0.0.1", self._requested_port, compression=None, max_size=None)
-        self._thread = threading.Thread(
-            target=self._server.serve_forever, name="aimbot-fake-policy", daemon=True
-        )
+        self._thread = threading.Thread(target=self._server.serve_forever, name="aimbot-fake-policy", daemon=True)
         self._thread.start()
         return self
 

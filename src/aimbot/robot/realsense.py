@@ -82,9 +82,7 @@ def _import_realsense() -> Any:
     try:
         import pyrealsense2 as rs
     except ImportError:
-        raise fail(
-            "pyrealsense2", "is not installed", "pip install 'aimbot[realsense]' (or pyrealsense2)"
-        ) from None
+        raise fail("pyrealsense2", "is not installed", "pip install 'aimbot[realsense]' (or pyrealsense2)") from None
     return rs
 
 
@@ -160,9 +158,7 @@ class RealSenseCapture:
     Use as a context manager (``with RealSenseCapture(cfg) as cam: frame = cam.read()``) or iterate.
     """
 
-    def __init__(
-        self, config: RealSenseConfig = RealSenseConfig(), *, pipeline: Any = None, aligner: Any = None
-    ):
+    def __init__(self, config: RealSenseConfig = RealSenseConfig(), *, pipeline: Any = None, aligner: Any = None):
         self.config = config
         self._pipeline = pipeline
         self._aligner = aligner

@@ -1,0 +1,125 @@
+"""PyAV video I/O: RGB (libx264/yuv420p) and 12-bit log-quantised depth (HEVC gray12le)."""
+
+import numpy as np
+import pytest
+
+av = pytest.importorskip("av", reason="PyAV is needed for video I/O (pip install aimbot[datasets])")
+
+from aimbot.datasets.episode import DatasetError  # noqa: E402
+from aimbot.datasets.video import (  # noqa: E402
+    DEPTH_QMAX,
+    DepthQuantization,
+    VideoCodec,
+    concat_videos,
+    decode_depth,
+    decode_rgb,
+    encode_depth,
+    encode_rgb,
+)
+
+T, H, W = 6, 32, 48
+
+
+def smooth_frames(n=T, seed=0):
+    """Low-frequency colour ramps that survive 4:2:0 subsampling, different per frame."""
+    yy, xx = np.mgrid[0:H, 0:W]
+    frames = np.empty((n, H, W, 3), np.uint8)
+    for t in range(n):
+        frames[t, ..., 0] = (xx * 4 + t * 20 + seed * 7) % 256
+        frames[t, ..., 1] = (yy * 5 + t * 10) % 256
+        frames[t, ..., 2] = 128
+    return frames
+
+
+def test_rgb_roundtrip_read_back_with_pyav(tmp_path):
+    frames = smooth_frames()
+    path = tmp_path / "rgb.mp4"
+    encode_rgb(path, frames, fps=10, codec=VideoCodec(crf=10, gop=2))
+    with av.open(str(path)) as c:
+        stream = c.streams.video[0]
+        assert stream.codec_context.name == "h264"
+        assert stream.codec_context.pix_fmt == "yuv420p"
+        decoded = [f for f in c.decode(stream)]
+        times = [float(f.time) for f in decoded]
+        direct = np.stack([f.to_ndarray(format="rgb24") for f in decoded])
+    assert direct.shape == frames.shape
+    np.testing.assert_allclose(times, np.arange(T) / 10, atol=1e-3)
+    assert np.abs(direct.astype(int) - frames).mean() < 3
+    np.testing.assert_array_equal(decode_rgb(path), direct)
+
+
+def test_depth_quantisation_matches_lerobot_formula():
+    q = DepthQuantization()
+    d = np.array([0.01, 0.5, 1.0, 10.0, 20.0, np.nan, -1.0])
+    lo, hi = np.log(0.01 + 3.5), np.log(10.0 + 3.5)
+    expected = np.clip(np.rint((np.log(np.clip(d, 0.01, None) + 3.5) - lo) / (hi - lo) * DEPTH_QMAX), 0, DEPTH_QMAX)
+    expected[5:] = 0  # holes -> lowest code
+    np.testing.assert_array_equal(q.quantize(d), expected.astype(np.uint16))
+    back = q.dequantize(q.quantize(d[1:4]))
+    step = (np.exp(hi) - np.exp(lo)) / DEPTH_QMAX * 2
+    assert np.all(np.abs(back - d[1:4]) < step)
+    # code 0 (holes and depth_min) decodes as aimbot's "no reading", or as depth_min on request
+    np.testing.assert_array_equal(q.dequantize(q.quantize(d[[0, 5, 6]])), [0.0, 0.0, 0.0])
+    np.testing.assert_allclose(q.dequantize(np.array([0]), zero_is_hole=False), [0.01], rtol=1e-6)
+    linear = DepthQuantization(depth_min=0.0, depth_max=4.095, use_log=False)
+    np.testing.assert_array_equal(linear.quantize(np.array([1.0, 2.0])), [1000, 2000])
+
+
+def test_depth_video_is_lossless_12bit_hevc(tmp_path):
+    rng = np.random.default_rng(1)
+    depth = rng.uniform(0.2, 3.0, (T, H, W)).astype(np.float32)
+    quant = DepthQuantization(depth_min=0.1, depth_max=4.0)
+    path = tmp_path / "depth.mp4"
+    encode_depth(path, depth, fps=10, quant=quant)
+    with av.open(str(path)) as c:
+        stream = c.streams.video[0]
+        assert stream.codec_context.name == "hevc"
+        assert stream.codec_context.pix_fmt == "gray12le"
+        codes = np.stack([f.to_ndarray() for f in c.decode(stream)])
+    np.testing.assert_array_equal(codes, quant.quantize(depth))  # lossless codes
+    metres = decode_depth(path, quant)
+    assert metres.dtype == np.float32 and metres.shape == depth.shape
+    assert np.abs(metres - depth).max() < 2e-3
+
+
+def test_concat_and_range_decode(tmp_path):
+    lengths = [3, 5, 2]
+    parts, originals = [], []
+    for i, n in enumerate(lengths):
+        frames = smooth_frames(n, seed=i)
+        p = tmp_path / f"part{i}.mp4"
+        encode_rgb(p, frames, fps=10, codec=VideoCodec(crf=0))
+        parts.append(p)
+        originals.append(frames)
+    out = tmp_path / "all.mp4"
+    starts = concat_videos(parts, out)
+    np.testing.assert_allclose(starts, [0.0, 0.3, 0.8], atol=1e-6)
+    with av.open(str(out)) as c:
+        assert sum(1 for _ in c.decode(video=0)) == sum(lengths)
+    for start, n, frames in zip(starts, lengths, originals, strict=True):
+        got = decode_rgb(out, start_s=start, end_s=start + n / 10)
+        assert got.shape[0] == n
+        assert np.abs(got.astype(int) - frames).mean() < 3
+
+
+def test_undecodable_and_missing_video_name_episode_and_key(tmp_path):
+    bad = tmp_path / "bad.mp4"
+    bad.write_bytes(b"\x00\x00\x00\x18ftypmp42" + b"garbage" * 100)
+    with pytest.raises(DatasetError, match=r"episode 4, key 'image'.*cannot be"):
+        decode_rgb(bad, where="ds", episode=4, key="image")
+    with pytest.raises(DatasetError, match=r"episode 2, key 'depth'.*missing"):
+        decode_depth(tmp_path / "nope.mp4", where="ds", episode=2, key="depth")
+
+
+def test_truncated_video_is_reported(tmp_path):
+    path = tmp_path / "rgb.mp4"
+    encode_rgb(path, smooth_frames(), fps=10)
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 3])
+    with pytest.raises(DatasetError, match=r"episode 0, key 'cam'"):
+        decode_rgb(path, where="ds", episode=0, key="cam")
+
+
+def test_odd_sizes_are_rejected(tmp_path):
+    with pytest.raises(ValueError, match="even"):
+        encode_rgb(tmp_path / "x.mp4", np.zeros((2, 31, 48, 3), np.uint8), fps=10)
