@@ -183,3 +183,13 @@ def test_bad_config_is_rejected():
         TraceConfig(holes="ignore")  # type: ignore[arg-type]
     with pytest.raises(InputError, match="pointing_axis"):
         TraceConfig(pointing_axis=(0.0, 0.0, 0.0))
+
+
+def test_occlusion_slack_of_the_end_effector_depends_on_the_view_kind():
+    camera = top_down_camera(1.0)
+    depth = np.full((H, W), 1.0, np.float32)
+    ee = pointing_down([0.0, 0.0, 0.3])  # 0.7 m from the camera
+    depth[:, :] = 0.7 - 0.045  # something 4.5 cm in front of the origin, e.g. the palm
+    assert not trace(depth, camera, ee).start_visible  # fixed views: 3 cm slack
+    assert trace(depth, camera, ee, kind="wrist").start_visible  # wrist views: 6 cm slack
+    assert not trace(depth, camera, ee, kind="wrist", wrist_ee_occlusion_slack_m=0.02).start_visible

@@ -6,7 +6,6 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from typing import Literal
 
 import numba
 import numpy as np
@@ -19,9 +18,8 @@ from aimbot.end_effector import EndEffector
 from aimbot.errors import InputError, fail
 from aimbot.geometry import axis_angle_to_matrix
 from aimbot.style import DEFAULT_STYLE, Color, Style
-from aimbot.trace import Trace, _project, check_depth_size, check_frame_counts, march_buffers, march_ray
+from aimbot.trace import Trace, ViewKind, _project, check_depth_size, check_frame_counts, march_buffers, march_ray
 
-ViewKind = Literal["fixed", "wrist"]
 LINE, RETICLE = 0, 1
 Image = NDArray[np.uint8]
 
@@ -33,6 +31,7 @@ Image = NDArray[np.uint8]
     TOLERANCE,
     EPSILON,
     SLACK,
+    WRIST_SLACK,
     HOLES_BLOCK,
     LINE_HALF_WIDTH,
     DOT_RADIUS,
@@ -47,8 +46,8 @@ Image = NDArray[np.uint8]
     AXIS_X,
     AXIS_Y,
     AXIS_Z,
-) = range(18)
-NUM_SETTINGS = 18
+) = range(19)
+NUM_SETTINGS = 19
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -166,7 +165,7 @@ def _cue_frame(
         p[STEP],
         int(p[TOLERANCE]),
         p[EPSILON],
-        p[SLACK],
+        p[SLACK] if kind == LINE else p[WRIST_SLACK],
         p[HOLES_BLOCK] > 0,
         visible,
         start,
@@ -272,11 +271,12 @@ def _settings(style: Style, height: int, width: int) -> _Settings:
     s = style.scale_for(height, width)
     t = style.trace
     vector = np.zeros(NUM_SETTINGS)
-    vector[[STEP, TOLERANCE, EPSILON, SLACK, HOLES_BLOCK]] = (
+    vector[[STEP, TOLERANCE, EPSILON, SLACK, WRIST_SLACK, HOLES_BLOCK]] = (
         t.step_m,
         t.tolerance,
         t.depth_epsilon_m,
-        t.ee_occlusion_slack_m,
+        t.slack_m("fixed"),
+        t.slack_m("wrist"),
         t.holes == "block",
     )
     vector[[LINE_HALF_WIDTH, DOT_RADIUS, RETICLE_HALF_WIDTH, CENTER_RADIUS, MIN_LENGTH, MAX_LENGTH]] = (

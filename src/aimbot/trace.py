@@ -23,6 +23,7 @@ from aimbot.errors import fail
 from aimbot.geometry import FloatArray, as_float_array
 
 HolePolicy = Literal["pass", "block"]
+ViewKind = Literal["fixed", "wrist"]
 
 
 @dataclass(frozen=True)
@@ -34,9 +35,11 @@ class TraceConfig:
         tolerance: number of invisible points after which the march ends (the paper's N).
         max_distance_m: longest march, metres (2 m in the paper).
         depth_epsilon_m: a point is visible when ``z + depth_epsilon_m < depth`` (the paper's epsilon).
-        ee_occlusion_slack_m: the end-effector origin itself counts as visible when it lies at most
-            this far behind the observed surface: the gripper's own fingers, a few centimetres from the
-            origin, would otherwise hide it and suppress the cue.
+        ee_occlusion_slack_m: on fixed views, the end-effector origin itself counts as visible when it
+            lies at most this far behind the observed surface: the gripper's own fingers, a few
+            centimetres from the origin, would otherwise hide it and suppress the cue.
+        wrist_ee_occlusion_slack_m: the same on wrist views, where the palm sits in front of the origin
+            (robosuite's Panda wrist camera sees the grip site about 4 cm behind the palm's edge).
         holes: how a ray point over a depth hole (non-finite or ``<= 0``) counts: ``"pass"`` treats
             the hole as free space (visible), ``"block"`` as an occluder (invisible).
         pointing_axis: the gripper's pointing direction in the end-effector frame (normalised).
@@ -47,6 +50,7 @@ class TraceConfig:
     max_distance_m: float = 2.0
     depth_epsilon_m: float = 0.005
     ee_occlusion_slack_m: float = 0.03
+    wrist_ee_occlusion_slack_m: float = 0.06
     holes: HolePolicy = "pass"
     pointing_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
 
@@ -57,8 +61,9 @@ class TraceConfig:
             raise fail("tolerance", f"is {self.tolerance!r}", "pass a whole number of points >= 0")
         if not self.max_distance_m >= self.step_m:
             raise fail("max_distance_m", f"is {self.max_distance_m}", "pass metres >= step_m")
-        if not (np.isfinite(self.depth_epsilon_m) and np.isfinite(self.ee_occlusion_slack_m)):
-            raise fail("depth_epsilon_m", "is not finite", "pass metres")
+        for name in ("depth_epsilon_m", "ee_occlusion_slack_m", "wrist_ee_occlusion_slack_m"):
+            if not np.isfinite(getattr(self, name)):
+                raise fail(name, "is not finite", "pass metres")
         if self.holes not in ("pass", "block"):
             raise fail("holes", f"is {self.holes!r}", 'use "pass" (holes are free space) or "block"')
         axis = as_float_array(self.pointing_axis, "pointing_axis", (3,))
@@ -66,6 +71,10 @@ class TraceConfig:
         if axis.shape != (3,) or norm < 1e-9:
             raise fail("pointing_axis", f"is {self.pointing_axis}", "pass a non-zero 3-vector, e.g. (0, 0, 1)")
         object.__setattr__(self, "pointing_axis", tuple(float(a) / norm for a in axis))
+
+    def slack_m(self, kind: ViewKind) -> float:
+        """The end-effector occlusion slack of a ``"fixed"`` or ``"wrist"`` view, metres."""
+        return self.wrist_ee_occlusion_slack_m if kind == "wrist" else self.ee_occlusion_slack_m
 
     @property
     def max_steps(self) -> int:
@@ -333,7 +342,9 @@ def check_frame_counts(frames: int, camera: Camera, ee: EndEffector) -> None:
         raise fail("camera", f"has {camera.num_frames} poses for {frames} frames", "pass one pose or one per frame")
 
 
-def _march(depth: np.ndarray, scale: float, camera: Camera, ee: EndEffector, cfg: TraceConfig) -> MarchBuffers:
+def _march(
+    depth: np.ndarray, scale: float, camera: Camera, ee: EndEffector, cfg: TraceConfig, kind: ViewKind
+) -> MarchBuffers:
     """March ``F`` frames: ``depth`` ``(F, H, W)``, ``ee`` with ``F`` poses (or one pose when ``F == 1``)."""
     out = march_buffers(depth.shape[0], cfg.max_steps)
     march_rays(
@@ -347,7 +358,7 @@ def _march(depth: np.ndarray, scale: float, camera: Camera, ee: EndEffector, cfg
         cfg.step_m,
         cfg.tolerance,
         cfg.depth_epsilon_m,
-        cfg.ee_occlusion_slack_m,
+        cfg.slack_m(kind),
         cfg.holes == "block",
         *out,
     )
@@ -359,6 +370,7 @@ def trace(
     camera: Camera,
     ee: EndEffector,
     *,
+    kind: ViewKind = "fixed",
     depth_scale: float | None = None,
     config: TraceConfig | None = None,
     **overrides: Any,
@@ -374,10 +386,11 @@ def trace(
         depth: ``(H, W)`` or ``(H, W, 1)`` depth image.
         camera: a single-pose camera imaging ``W x H``.
         ee: a single-frame end-effector.
+        kind: ``"fixed"`` or ``"wrist"`` view: picks the end-effector occlusion slack.
         depth_scale: metres per unit of integer depth.
         config: march settings; keyword overrides (``step_m=``, ``tolerance=``, ``max_distance_m=``,
-            ``depth_epsilon_m=``, ``ee_occlusion_slack_m=``, ``holes=``, ``pointing_axis=``) replace
-            its fields.
+            ``depth_epsilon_m=``, ``ee_occlusion_slack_m=``, ``wrist_ee_occlusion_slack_m=``, ``holes=``,
+            ``pointing_axis=``) replace its fields.
 
     Returns:
         The :class:`Trace`.
@@ -387,7 +400,7 @@ def trace(
         raise fail("camera/ee", "carry a frame axis", "use trace_batch for several frames")
     depth_array, scale = depth_view(depth, depth_scale)
     check_depth_size(depth_array, camera)
-    out = _march(depth_array[None], scale, camera, ee, cfg)
+    out = _march(depth_array[None], scale, camera, ee, cfg, kind)
     visible = out.visible[0, : out.counts[0]]
     direction = pointing_directions(ee, cfg)
     return Trace.from_march(
@@ -400,6 +413,7 @@ def trace_batch(
     camera: Camera,
     ee: EndEffector,
     *,
+    kind: ViewKind = "fixed",
     depth_scale: float | None = None,
     config: TraceConfig | None = None,
     **overrides: Any,
@@ -421,7 +435,7 @@ def trace_batch(
     check_depth_size(depth_array, camera)
     frames = depth_array.shape[0]
     check_frame_counts(frames, camera, ee)
-    out = _march(depth_array, scale, camera, ee, cfg)
+    out = _march(depth_array, scale, camera, ee, cfg, kind)
     directions = pointing_directions(ee, cfg)
     has_stop = out.last >= 0
     distance = np.where(has_stop, (out.last + 1) * cfg.step_m, np.nan)

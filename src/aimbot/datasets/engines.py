@@ -109,9 +109,21 @@ def _run_processes(fn: Callable[[Any], Any], tasks: list[Any], workers: int) -> 
                 if error is None:
                     yield future.result()
                 else:  # the worker process died (killed, out of memory) or pickling failed
-                    yield Outcome(futures[future], error=error, traceback=repr(error))
+                    yield Outcome(futures[future], error=_explain_pool_error(error), traceback=repr(error))
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _explain_pool_error(error: BaseException) -> BaseException:
+    """Add the usual cause to a dead worker pool's error (spawned workers re-import ``__main__``)."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    if isinstance(error, BrokenProcessPool):
+        return BrokenProcessPool(
+            f"{error} A worker process died: out of memory, killed, or the calling script lacks an "
+            "`if __name__ == '__main__':` guard (workers > 1 start with 'spawn' and re-import the script)"
+        )
+    return error
 
 
 def _ray_runtime_env() -> dict[str, Any]:
@@ -123,9 +135,7 @@ def _ray_runtime_env() -> dict[str, Any]:
     return {"env_vars": {"PYTHONPATH": os.pathsep.join(dict.fromkeys(paths))}}
 
 
-def _run_ray(
-    fn: Callable[[Any], Any], tasks: list[Any], workers: int, ray_address: str | None
-) -> Iterator[Outcome]:
+def _run_ray(fn: Callable[[Any], Any], tasks: list[Any], workers: int, ray_address: str | None) -> Iterator[Outcome]:
     try:
         import ray
     except ImportError as error:

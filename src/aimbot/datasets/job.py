@@ -134,9 +134,7 @@ class AugmentReport:
 # --------------------------------------------------------------------------- per episode
 
 
-def output_columns(
-    episode: Episode, spec: Any, augmented: Mapping[str, np.ndarray] | None, keep_raw: bool
-) -> Episode:
+def output_columns(episode: Episode, spec: Any, augmented: Mapping[str, np.ndarray] | None, keep_raw: bool) -> Episode:
     """The episode with the spec's RGB columns replaced by ``augmented`` (by column key).
 
     ``augmented=None`` keeps the raw images (what the output would hold without AimBot, used to
@@ -180,6 +178,24 @@ def augment_columns(
     return out
 
 
+_WARM_STYLES: set[int] = set()
+
+
+def _warm_up(style: Any) -> None:
+    """Compile (or load from numba's cache) the core's kernels in this process, once per style object,
+    so that ``EpisodeResult.render_s`` measures drawing, not start-up."""
+    import aimbot
+
+    if id(style) in _WARM_STYLES:
+        return
+    camera = aimbot.Camera(np.array([[8.0, 0, 3.5], [0, 8.0, 3.5], [0, 0, 1]]), np.eye(4), 8, 8)
+    ee = aimbot.EndEffector(np.array([[0.0, 0.0, 0.5]]), np.array([[0.0, 0.0, 0.0, 1.0]]), np.array([True]),
+                            gripper_width_m=np.array([0.08]))  # fmt: skip
+    for kind in ("fixed", "wrist"):
+        aimbot.render_batch(np.zeros((1, 8, 8, 3), np.uint8), np.ones((1, 8, 8), np.float32), camera, ee, kind, style)
+    _WARM_STYLES.add(id(style))
+
+
 def augment_episode(task: AugmentTask) -> EpisodeResult:
     """Read, augment and write one episode (the unit of work of every engine).
 
@@ -187,6 +203,7 @@ def augment_episode(task: AugmentTask) -> EpisodeResult:
         DatasetError: naming the episode and key (corrupt input, spec mismatch).
     """
     start = time.perf_counter()
+    _warm_up(task.style)
     episode = task.reader.read_episode(task.index)
     episode.check_lengths(f"{task.spec.source} (episode {task.index})")
     raw = {camera.rgb: episode.columns.get(camera.rgb) for camera in task.spec.cameras.values()}
@@ -196,9 +213,7 @@ def augment_episode(task: AugmentTask) -> EpisodeResult:
     changed = {}
     for name, camera in task.spec.cameras.items():
         before = raw[camera.rgb]
-        changed[name] = (
-            float(np.any(augmented[camera.rgb] != before, axis=-1).mean()) if before is not None else 0.0
-        )
+        changed[name] = float(np.any(augmented[camera.rgb] != before, axis=-1).mean()) if before is not None else 0.0
     out = task.layout(output_columns(episode, task.spec, augmented, task.keep_raw))
     task.writer.write_episode(out)
     delay = float(os.environ.get(DELAY_ENV, "0") or 0)
@@ -210,12 +225,20 @@ def augment_episode(task: AugmentTask) -> EpisodeResult:
 # --------------------------------------------------------------------------- the job
 
 
+def _spec_record(spec: Any) -> dict[str, Any]:
+    return {name: {"rgb": cam.rgb, "depth": cam.depth, "kind": cam.kind} for name, cam in spec.cameras.items()}
+
+
 def style_metadata(style: Any) -> dict[str, Any]:
-    """JSON-able record of a style: its name and every parameter (nested dataclasses as dicts)."""
+    """JSON-able record of a style: its name and every parameter (nested dataclasses as dicts).
+
+    Fields excluded from comparison (``compare=False``, e.g. the style's render cache) are not
+    parameters and are left out.
+    """
 
     def plain(value: Any) -> Any:
         if dataclasses.is_dataclass(value) and not isinstance(value, type):
-            return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+            return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value) if f.compare}
         if isinstance(value, tuple | list):
             return [plain(v) for v in value]
         if isinstance(value, np.generic):
@@ -225,6 +248,46 @@ def style_metadata(style: Any) -> dict[str, Any]:
     return {"name": getattr(style, "name", None), "parameters": plain(style)}
 
 
+def job_manifest_path(writer: Any) -> Path | None:
+    """Where a job records what it writes (style, spec, layout) so that a resumed run can check it:
+    ``<root>/meta/.aimbot_job.json`` (LeRobot) or ``.<name>.aimbot_job.json`` beside ``path`` (HDF5)."""
+    root, path = getattr(writer, "root", None), getattr(writer, "path", None)
+    if root is not None:
+        return Path(root) / "meta" / ".aimbot_job.json"
+    if path is not None:
+        return Path(path).with_name(f".{Path(path).name}.aimbot_job.json")
+    return None
+
+
+def check_job_manifest(writer: Any, manifest: dict[str, Any]) -> None:
+    """Record ``manifest`` for this output, or check it against the one of an earlier (killed) run.
+
+    Raises:
+        AugmentError: the output was started with another style, spec, layout or ``keep_raw``;
+            resuming would mix two augmentations in one dataset.
+    """
+    import json
+
+    from aimbot.datasets.episode import replaced_atomically
+
+    path = job_manifest_path(writer)
+    if path is None:
+        return
+    text = json.dumps(manifest, sort_keys=True, default=str)
+    if path.is_file():
+        old = json.loads(path.read_text())
+        new = json.loads(text)
+        differ = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+        if differ:
+            raise AugmentError(
+                f"{path.parent}: this output was started with other settings ({', '.join(differ)} differ: "
+                f"{ {k: old.get(k) for k in differ} }); resuming would mix them; write to a new output or delete it"
+            )
+        return
+    with replaced_atomically(path) as tmp:
+        tmp.write_text(text)
+
+
 def remove_stale_temporaries(writer: Any) -> list[Path]:
     """Delete temporary files a killed run left in the writer's output; return what was removed.
 
@@ -232,18 +295,16 @@ def remove_stale_temporaries(writer: Any) -> list[Path]:
     (HDF5) for names made by :func:`aimbot.datasets.episode.replaced_atomically`.
     """
     removed: list[Path] = []
-    folders = [
-        Path(p) for p in (getattr(writer, "root", None), getattr(writer, "parts", None)) if p is not None
-    ]
+    folders = [Path(p) for p in (getattr(writer, "root", None), getattr(writer, "parts", None)) if p is not None]
     for folder in folders:
         if folder.is_dir():
             for path in folder.rglob(".*"):
                 if path.is_file() and is_temporary(path):
                     path.unlink()
                     removed.append(path)
-    path = getattr(writer, "path", None)
-    if path is not None and Path(path).parent.is_dir():
-        for candidate in Path(path).parent.glob(f".{Path(path).stem}.*"):
+    output = getattr(writer, "path", None)
+    if output is not None and Path(output).parent.is_dir():
+        for candidate in Path(output).parent.glob(f".{Path(output).stem}.*"):
             if candidate.is_file() and is_temporary(candidate):
                 candidate.unlink()
                 removed.append(candidate)
@@ -327,6 +388,8 @@ def augment_dataset(
     if limit is not None:
         indices = indices[: max(0, int(limit))]
     remove_stale_temporaries(writer)
+    check_job_manifest(writer, {"style": style_metadata(style), "spec_cameras": _spec_record(spec),
+                                "keep_raw": keep_raw, "layout": getattr(layout, "__name__", repr(layout))})  # fmt: skip
     finished = writer.finished_episodes()
     todo = [i for i in indices if i not in finished]
     tasks = [AugmentTask(reader, writer, spec, style, i, keep_raw, layout, metadata) for i in todo]
@@ -361,9 +424,7 @@ def augment_dataset(
         "version": aimbot.__version__,
         "style": style_metadata(style),
         "spec": spec.source,
-        "cameras": {
-            name: {"rgb": cam.rgb, "depth": cam.depth, "kind": cam.kind} for name, cam in spec.cameras.items()
-        },
+        "cameras": _spec_record(spec),
         "keep_raw": keep_raw,
         "raw_suffix": RAW_SUFFIX if keep_raw else None,
         "source_format": metadata.get("format"),
@@ -372,13 +433,9 @@ def augment_dataset(
     writer.finalize({"aimbot": record})
     verified = None
     if verify:
-        target = (
-            output if output is not None else getattr(writer, "root", None) or getattr(writer, "path", None)
-        )
+        target = output if output is not None else getattr(writer, "root", None) or getattr(writer, "path", None)
         if target is None:
-            raise AugmentError(
-                "verify: the writer has no root/path; pass output= to verify the written dataset"
-            )
+            raise AugmentError("verify: the writer has no root/path; pass output= to verify the written dataset")
         changed: dict[int, set[str]] = {}
 
         def expected() -> Iterator[tuple[int, dict[str, np.ndarray]]]:
@@ -386,11 +443,9 @@ def augment_dataset(
                 changed[index] = keys
                 yield index, columns
 
-        verified = verify_dataset(target, expected(), changed)
+        verified = verify_dataset(Path(target), expected(), changed)
     cams = list(spec.cameras)
-    mean_changed = {
-        c: float(np.mean([r.changed_pixels[c] for r in results])) if results else 0.0 for c in cams
-    }
+    mean_changed = {c: float(np.mean([r.changed_pixels[c] for r in results])) if results else 0.0 for c in cams}
     return AugmentReport(
         written=tuple(sorted(r.index for r in results)),
         skipped=tuple(i for i in indices if i in finished),
@@ -451,22 +506,22 @@ def open_sink(
 
         version = "v2.1" if sink_format == "lerobot-v21" else "v3.0"
         if layout == "openpi-libero":
-            fmt = dataclasses.replace(
-                OPENPI_LIBERO_FORMAT, version=version, fps=fps, images=images or "image"
-            )
+            fmt = dataclasses.replace(OPENPI_LIBERO_FORMAT, version=version, fps=fps, images=images or "image")  # type: ignore[arg-type]
             function: Layout = to_openpi_libero
         else:
             fmt = LeRobotFormat(version=version, fps=fps, images=images or "video")  # type: ignore[arg-type]
             function = same_layout
-        return LeRobotWriter(path, fmt, tasks=list(source_metadata.get("tasks") or ())), function
+        return LeRobotWriter(Path(path), fmt, tasks=list(source_metadata.get("tasks") or ())), function
     if layout != "same":
         raise fail("layout", f"{layout!r} needs a LeRobot format", "use --format lerobot-v21 or lerobot-v30")
     from aimbot.datasets.hdf5 import Hdf5Writer, to_libero_layout
 
     carried: dict[str, Any] = {}
     if source_metadata.get("format") == "hdf5":  # env_args, problem_info, ... of robomimic/LIBERO files
-        carried = {k: v for k, v in source_metadata.items()
-                   if k not in ("format", "fps", "tasks", "total", "aimbot") and isinstance(v, str | int | float | dict | list)}  # fmt: skip
+        skip = ("format", "fps", "tasks", "total", "aimbot")
+        carried = {
+            k: v for k, v in source_metadata.items() if k not in skip and isinstance(v, str | int | float | dict | list)
+        }
     if sink_format == "libero-hdf5":
-        return Hdf5Writer(path, layout="libero", data_attrs=carried), to_libero_layout
-    return Hdf5Writer(path, layout="robomimic", data_attrs=carried), same_layout
+        return Hdf5Writer(Path(path), layout="libero", data_attrs=carried), to_libero_layout
+    return Hdf5Writer(Path(path), layout="robomimic", data_attrs=carried), same_layout

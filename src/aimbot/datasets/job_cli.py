@@ -56,9 +56,7 @@ def _regenerate(args: argparse.Namespace) -> int:
 
     try:
         width, height = parse_size(args.size)
-        config = RegenerateConfig(
-            cameras=parse_cameras(args.cameras), width=width, height=height, mode=args.mode
-        )
+        config = RegenerateConfig(cameras=parse_cameras(args.cameras), width=width, height=height, mode=args.mode)
         report = regenerate_dataset(args.source, args.destination, config, workers=args.workers,
                                     engine=args.engine, ray_address=args.ray_address, limit=args.limit,
                                     progress=not args.quiet)  # fmt: skip
@@ -77,8 +75,9 @@ def _engine_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     parser.add_argument("--engine", choices=("local", "ray"), default="local",
                         help="local processes (default) or Ray tasks")  # fmt: skip
-    parser.add_argument("--ray-address", default=None,
-                        help="Ray cluster to join (e.g. auto, ray://head:10001); default: start a local Ray")  # fmt: skip
+    parser.add_argument(
+        "--ray-address", default=None, help="Ray cluster to join (auto, ray://head:10001); default: a local Ray"
+    )
     parser.add_argument("--limit", type=int, default=None, help="only the first K episodes (a dry run)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -94,20 +93,20 @@ def add_commands(subparsers: Any) -> None:
     )
     augment.add_argument("source", help="robomimic/LIBERO .hdf5 file or LeRobot dataset directory")
     augment.add_argument("destination", help="output: LeRobot directory or .hdf5 file")
-    augment.add_argument(
-        "--spec", required=True, help="TOML spec mapping the source's keys (see aimbot inspect)"
-    )
+    augment.add_argument("--spec", required=True, help="TOML spec mapping the source's keys (see aimbot inspect)")
     augment.add_argument("--style", default="default", help=STYLE_HELP)
     augment.add_argument("--format", choices=("lerobot-v21", "lerobot-v30", "libero-hdf5", "hdf5"),
                          default="lerobot-v21", help="sink format (default lerobot-v21)")  # fmt: skip
     augment.add_argument("--layout", choices=("same", "openpi-libero"), default="same",
                          help="same: keep the source's keys; openpi-libero: openpi's LIBERO features "
                          "image, wrist_image, state, actions (LeRobot sinks)")  # fmt: skip
-    augment.add_argument("--images", choices=("video", "image"), default=None,
-                         help="LeRobot image storage: mp4 video or PNG (default: video; PNG for openpi-libero)")  # fmt: skip
     augment.add_argument(
-        "--keep-raw", action="store_true", help="also keep the unaugmented images as <key>_raw"
+        "--images",
+        choices=("video", "image"),
+        default=None,
+        help="LeRobot image storage: mp4 video or PNG (default: video; PNG for openpi-libero)",
     )
+    augment.add_argument("--keep-raw", action="store_true", help="also keep the unaugmented images as <key>_raw")
     augment.add_argument("--no-verify", action="store_true", help="skip the final verification")
     _engine_arguments(augment)
     augment.set_defaults(func=_augment)
@@ -121,12 +120,8 @@ def add_commands(subparsers: Any) -> None:
     )
     regenerate.add_argument("source", help="robomimic/LIBERO/robosuite .hdf5 with states, actions, env args")
     regenerate.add_argument("destination", help="output .hdf5 file")
-    regenerate.add_argument(
-        "--cameras", default="agentview,robot0_eye_in_hand", help="comma-separated camera names"
-    )
-    regenerate.add_argument(
-        "--size", default="256", help="render size: N (square) or WIDTHxHEIGHT (default 256)"
-    )
+    regenerate.add_argument("--cameras", default="agentview,robot0_eye_in_hand", help="comma-separated camera names")
+    regenerate.add_argument("--size", default="256", help="render size: N (square) or WIDTHxHEIGHT (default 256)")
     regenerate.add_argument("--mode", choices=("states", "actions"), default="states",
                             help="states: replay stored states (exact); actions: OpenVLA-style action replay "
                             "(10 wait steps, no-ops dropped, failed replays dropped)")  # fmt: skip

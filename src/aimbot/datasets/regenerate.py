@@ -232,15 +232,21 @@ def _inner(env: Any) -> Any:
     return env.env if not hasattr(env, "reset_from_xml_string") and hasattr(env, "env") else env
 
 
-def _load_demo(env: Any, episode: Episode) -> None:
-    """Load the demo's model XML (``model_file``) and its first state, as robosuite's playback does."""
+def _load_demo(env: Any, episode: Episode, libero: bool) -> None:
+    """Load the demo's first state: robosuite's playback (the demo's ``model_file`` XML, then the
+    state) or, for LIBERO, OpenVLA's ``env.reset()`` + ``env.set_init_state(states[0])``."""
+    first = np.asarray(episode.columns["states"][0])
+    if libero:
+        env.reset()
+        env.set_init_state(first)
+        return
     robo = _inner(env)
     robo.reset()
     model_file = episode.attrs.get("model_file")
     if isinstance(model_file, str) and model_file:
         robo.reset_from_xml_string(robo.edit_model_xml(model_file))
         robo.sim.reset()
-    robo.sim.set_state_from_flattened(np.asarray(episode.columns["states"][0]))
+    robo.sim.set_state_from_flattened(first)
     robo.sim.forward()
 
 
@@ -390,7 +396,7 @@ def regenerate_episode(task: RegenerateTask) -> RegenerateResult:
             raise dataset_error(task.source, task.index, key, "missing or empty; cannot replay the demo")
     env = _cached_env(spec, task.config)
     _check_camera_names(env, task.config, task.source)
-    _load_demo(env, episode)
+    _load_demo(env, episode, libero=spec.bddl_file is not None)
     noops = 0
     if task.config.mode == "states":
         columns: dict[str, np.ndarray] | None = _regenerate_states(env, episode, task.config)
@@ -482,9 +488,7 @@ def regenerate_dataset(
     return report
 
 
-def _output_attrs(
-    metadata: dict[str, Any], spec: EnvSpec, config: RegenerateConfig, source: str
-) -> dict[str, Any]:
+def _output_attrs(metadata: dict[str, Any], spec: EnvSpec, config: RegenerateConfig, source: str) -> dict[str, Any]:
     attrs = {k: v for k, v in metadata.items() if k not in ("format", "fps", "tasks", "total")}
     attrs["env_args"] = spec.env_args
     attrs["macros_image_convention"] = "opengl"
@@ -611,6 +615,8 @@ def regenerated_spec(config: RegenerateConfig) -> str:
     ``robot0_eef_pos`` / ``robot0_eef_quat`` (xyzw). The gripper is open when the commanded gripper
     action (the last action dimension; robosuite: -1 open, +1 close) is below 0: the finger width
     cannot tell "closed on the cube" from "half open" (Panda: 0.042 m at reset, ~0.04 m on the cube).
+    The finger opening (``gripper_width_m``, for the ``grasp_sense`` style) is twice the left finger's
+    travel ``robot0_gripper_qpos[0]`` (robosuite's two fingers move symmetrically).
 
     Args:
         config: the regeneration settings (cameras).
@@ -641,6 +647,9 @@ def regenerated_spec(config: RegenerateConfig) -> str:
         'key = "actions[-1]"',
         'open_when = "below"',
         "threshold = 0.0",
+        "# finger opening for the grasp_sense style: twice the left finger's travel (symmetric fingers)",
+        'width = "obs/robot0_gripper_qpos[0]"',
+        "width_scale = 2.0",
         "",
     ]
     return "\n".join(lines)

@@ -62,7 +62,7 @@ def read_hdf5(path: str | Path) -> Iterator[tuple[int, dict[str, StoredColumn]]]
         for index, name in names:
             columns: dict[str, StoredColumn] = {}
 
-            def visit(key: str, obj: Any, columns: dict[str, StoredColumn] = columns) -> None:
+            def visit(key: str, obj: Any, columns: dict[str, StoredColumn] = columns, name: str = name) -> None:
                 if isinstance(obj, h5py.Dataset) and obj.ndim >= 1:
                     columns[key] = StoredColumn(obj[()], True, f"{path}:data/{name}/{key}")
 
@@ -126,11 +126,7 @@ def _arrow_to_numpy(column: Any, shape: list[int]) -> np.ndarray:
 
     array = column.combine_chunks() if isinstance(column, pa.ChunkedArray) else column
     n = len(array)
-    while (
-        pa.types.is_list(array.type)
-        or pa.types.is_large_list(array.type)
-        or pa.types.is_fixed_size_list(array.type)
-    ):
+    while pa.types.is_list(array.type) or pa.types.is_large_list(array.type) or pa.types.is_fixed_size_list(array.type):
         array = pc.list_flatten(array)
     values = array.to_numpy(zero_copy_only=False)
     per_frame = tuple(shape) if list(shape) not in ([], [1]) else ()
@@ -143,9 +139,7 @@ def _decode_stills(column: Any, path: str) -> np.ndarray:
     frames = []
     for item in column.to_pylist():
         with Image.open(io.BytesIO(item["bytes"])) as image:
-            frames.append(
-                np.asarray(image) if image.mode in ("F", "I;16", "I") else np.asarray(image.convert("RGB"))
-            )
+            frames.append(np.asarray(image) if image.mode in ("F", "I;16", "I") else np.asarray(image.convert("RGB")))
     return np.stack(frames)
 
 
@@ -201,9 +195,7 @@ def _read_v21(root: Path, info: dict[str, Any]) -> Iterator[tuple[int, dict[str,
         columns = _parquet_columns(pq.read_table(path), features, str(path))
         for key, feature in features.items():
             if feature["dtype"] == "video":
-                video = root / info["video_path"].format(
-                    episode_chunk=chunk, video_key=key, episode_index=index
-                )
+                video = root / info["video_path"].format(episode_chunk=chunk, video_key=key, episode_index=index)
                 columns[key] = StoredColumn(decode_video(video), False, str(video))
         yield index, columns
 
@@ -221,14 +213,12 @@ def _read_v30(root: Path, info: dict[str, Any]) -> Iterator[tuple[int, dict[str,
         index = int(row["episode_index"])
         where = (int(row["data/chunk_index"]), int(row["data/file_index"]))
         if where not in tables:
-            tables[where] = pq.read_table(
-                root / info["data_path"].format(chunk_index=where[0], file_index=where[1])
-            )
+            tables[where] = pq.read_table(root / info["data_path"].format(chunk_index=where[0], file_index=where[1]))
         table = tables[where]
         mask = np.asarray(table["episode_index"].to_numpy()) == index
         rows_of_episode = table.filter(mask)
-        path = str(root / info["data_path"].format(chunk_index=where[0], file_index=where[1]))
-        columns = _parquet_columns(rows_of_episode, features, path)
+        data_file = str(root / info["data_path"].format(chunk_index=where[0], file_index=where[1]))
+        columns = _parquet_columns(rows_of_episode, features, data_file)
         for key, feature in features.items():
             if feature["dtype"] != "video":
                 continue
@@ -351,9 +341,7 @@ def verify_dataset(
                 if not column.lossless:
                     videos += 1
                 if column.values.ndim >= 3 and _frame_shape(column.values) != _frame_shape(values):
-                    problems.append(
-                        f"{where}: frames of shape {column.values.shape[1:]}, expected {values.shape[1:]}"
-                    )
+                    problems.append(f"{where}: frames of shape {column.values.shape[1:]}, expected {values.shape[1:]}")
                     continue
                 if column.lossless and key not in changed_keys:
                     exact += 1
@@ -370,9 +358,7 @@ def verify_dataset(
         problems.append(str(error))
     extra = sorted(set(stored_by_index) - set(expected_indices))
     if extra:
-        problems.append(
-            f"episodes {extra}: in the output but not expected (stale output from another source?)"
-        )
+        problems.append(f"episodes {extra}: in the output but not expected (stale output from another source?)")
     report = VerifyReport(episodes, frames, exact, videos, tuple(problems))
     if problems:
         listed = "\n  ".join(problems[:50]) + ("\n  ..." if len(problems) > 50 else "")

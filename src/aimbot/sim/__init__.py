@@ -1,7 +1,8 @@
 """AimBot on simulator observations: robosuite and LIBERO (MuJoCo).
 
-Install with ``pip install aimbot[sim]``. Importing this package needs numpy only; MuJoCo, robosuite,
-gymnasium and PyAV are imported by the functions that use them. Set ``MUJOCO_GL`` (or call
+Install with ``pip install aimbot[sim]``. Importing this package needs numpy only; MuJoCo, robosuite and
+PyAV are imported by the functions that use them, gymnasium on first access of the wrapper and
+evaluation names (their modules load lazily). Set ``MUJOCO_GL`` (or call
 :func:`configure_headless_gl`) before the first ``import mujoco`` / ``robosuite`` on a headless machine.
 
 Main entry points:
@@ -17,7 +18,7 @@ from __future__ import annotations
 from typing import Any
 
 from aimbot.sim.camera import OPENCV_FROM_OPENGL, camera_from_sim, metric_depth, model_and_data, near_far
-from aimbot.sim.gl import GLUnavailableError, configure_headless_gl
+from aimbot.sim.gl import GLUnavailableError, configure_headless_gl, fix_robosuite_render_contexts
 from aimbot.sim.obs import (
     DEFAULT_OPEN_RULE,
     WidthOpenRule,
@@ -57,6 +58,7 @@ __all__ = [
     "configure_headless_gl",
     "default_views",
     "ee_from_obs",
+    "fix_robosuite_render_contexts",
     "from_top_down",
     "gripper_width_from_qpos",
     "metric_depth",

@@ -83,9 +83,9 @@ def metric_depth(sim: Any, depth_buffer: np.ndarray) -> np.ndarray:
     """Metric z-depth ``(H, W)`` (or ``(F, H, W)``) float32 metres from MuJoCo's normalised depth buffer.
 
     ``depth_buffer`` is what ``sim.render(..., depth=True)`` or robosuite's ``<camera>_depth`` observation
-    holds: ``(H, W)`` or ``(H, W, 1)`` values in ``[0, 1]`` (a leading frame axis is kept). Values slightly outside ``[0, 1]`` (EGL
-    drivers produce them; robosuite's own ``get_real_depth_map`` asserts on them) are clipped; non-finite
-    values become NaN (a hole). The orientation of the array is kept as given.
+    holds: ``(H, W)`` or ``(H, W, 1)`` values in ``[0, 1]`` (a leading frame axis is kept). Values
+    slightly outside ``[0, 1]`` (EGL drivers produce them; robosuite's own ``get_real_depth_map`` asserts
+    on them) are clipped; non-finite values become NaN (a hole). The array's orientation is kept as given.
 
     Convention:
         Standard OpenGL perspective depth: ``z = near / (1 - d (1 - near / far))`` with ``near``/``far``
@@ -101,7 +101,7 @@ def metric_depth(sim: Any, depth_buffer: np.ndarray) -> np.ndarray:
             "pass MuJoCo's float depth buffer, (H, W) or (H, W, 1) in [0, 1] (render with depth=True)",
         )
     near, far = near_far(sim)
-    d = np.clip(buffer.astype(np.float32, copy=False), 0.0, 1.0)
-    depth = np.float32(near) / (np.float32(1.0) - d * np.float32(1.0 - near / far))
+    d = np.clip(buffer.astype(np.float64), 0.0, 1.0)  # float64: 1 - d is tiny far away
+    depth = (near / (1.0 - d * (1.0 - near / far))).astype(np.float32)
     depth[~np.isfinite(buffer)] = np.nan
-    return depth.astype(np.float32, copy=False)
+    return depth

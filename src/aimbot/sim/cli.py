@@ -7,7 +7,7 @@ import sys
 
 # Kept in sync with aimbot.sim.demo.DEFAULT_STEPS (checked by tests/sim/test_cli.py); duplicated here so
 # that building the parser imports nothing heavy.
-DEFAULT_STEPS = 90
+DEFAULT_STEPS = 100
 GL_ERROR_WORDS = ("opengl", "egl", "osmesa", "glfw", "mujoco_gl", "display", "gl context", "pyopengl")
 
 
@@ -20,7 +20,7 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
             "Run a robosuite scene (Panda; default Lift), drive a scripted approach-grasp-lift, draw "
             "AimBot's shooting line on the fixed camera and the reticle on the wrist camera every step, "
             f"and write an mp4 plus a raw-vs-augmented contact sheet. The default {DEFAULT_STEPS} steps "
-            "at 256x256 take about 1.5 minutes with software rendering (OSMesa) on 2 cores."
+            "at 256x256 take 35-90 s with software rendering (OSMesa) on 2 cores."
         ),
     )
     demo.add_argument("--task", default="Lift", help="robosuite environment (Lift, Stack, PickPlaceCan, ...)")
@@ -59,7 +59,7 @@ def run_demo_command(args: argparse.Namespace) -> int:
             raise
         print(f"aimbot demo: {explain_render_failure(error)}", file=sys.stderr)
         return 3
-    lifted = "object lifted" if result.success else "object not lifted"
-    print(f"aimbot demo: {result.steps} steps in {result.seconds:.0f} s ({lifted}); "
+    outcome = "success" if result.success else "not solved: the script only grasps and lifts"
+    print(f"aimbot demo: {result.steps} steps in {result.seconds:.0f} s ({args.task}: {outcome}); "
           f"wrote {result.video} and {result.sheet}")  # fmt: skip
     return 0

@@ -16,8 +16,9 @@ import numpy as np
 
 from aimbot.errors import fail
 
-# 256x256, two cameras with depth: ~0.9 s per step with OSMesa on 2 cores, so 90 steps take ~1.5 min.
-DEFAULT_STEPS = 90
+# 256x256, two cameras with depth, OSMesa on 2 cores: 0.3-0.9 s per step, so 100 steps take 35-90 s; the
+# scripted grasp lifts the cube by step ~60 and holds it.
+DEFAULT_STEPS = 100
 DEFAULT_CAMERAS = ("agentview", "robot0_eye_in_hand")
 # OSC_POSE maps an action of 1 to 0.05 m / 0.5 rad per step (robosuite's default Panda controller).
 OSC_MAX_TRANSLATION_M = 0.05
@@ -54,7 +55,8 @@ class DemoConfig:
 
 @dataclass(frozen=True)
 class DemoResult:
-    """Files written by :func:`run_demo`, steps run, whether the object ended lifted, wall seconds."""
+    """Files written by :func:`run_demo`, steps run, whether the task's own success check passed at the end
+    (Lift: the cube is lifted; the script does not stack or place), wall seconds."""
 
     video: Path
     sheet: Path
@@ -128,13 +130,28 @@ class ScriptedGrasp:
         return np.concatenate([translation, rotation, [-1.0 if self.gripper_open else 1.0]])
 
 
+@dataclass(frozen=True)
+class OpenAs:
+    """Open rule of a scripted run: the gripper state the script last commanded."""
+
+    is_open: bool
+
+    def __call__(self, obs: Mapping[str, Any]) -> bool:
+        """``is_open``, whatever ``obs`` says."""
+        return self.is_open
+
+
 def make_env(task: str, cameras: Sequence[str], width: int, height: int, seed: int) -> Any:
     """A robosuite ``task`` env with a Panda, OSC_POSE, and ``cameras`` rendering RGB + depth."""
     import robosuite
 
+    from aimbot.sim.gl import fix_robosuite_render_contexts
+
+    fix_robosuite_render_contexts()
+
     if task not in robosuite.ALL_ENVIRONMENTS:
         raise fail("--task", f"is {task!r}", f"pick one of {sorted(robosuite.ALL_ENVIRONMENTS)}")
-    np.random.seed(seed)
+    np.random.seed(seed)  # noqa: NPY002 - robosuite draws its object placements from numpy's global RNG
     return robosuite.make(
         task,
         robots="Panda",
@@ -152,7 +169,7 @@ def make_env(task: str, cameras: Sequence[str], width: int, height: int, seed: i
 
 
 def contact_sheet(raw: Sequence[Sequence[np.ndarray]], augmented: Sequence[Sequence[np.ndarray]],
-                  labels: Sequence[str]) -> np.ndarray:  # fmt: skip
+                  labels: Sequence[str], cameras: Sequence[str]) -> np.ndarray:  # fmt: skip
     """Grid image: one row per time step, ``raw[i][c] | augmented[i][c]`` per camera ``c``, labelled.
 
     Convention:
@@ -175,9 +192,9 @@ def contact_sheet(raw: Sequence[Sequence[np.ndarray]], augmented: Sequence[Seque
     header = Image.new("RGB", (grid.shape[1], 16), (0, 0, 0))
     draw = ImageDraw.Draw(header)
     cell_w = raw[0][0].shape[1] + 4
-    for c in range(len(raw[0])):
-        draw.text(((2 * c) * cell_w + 4, 2), "raw", fill=(255, 255, 255))
-        draw.text(((2 * c + 1) * cell_w + 4, 2), "AimBot", fill=(255, 255, 255))
+    for c, camera in enumerate(cameras):
+        draw.text(((2 * c) * cell_w + 4, 2), f"{camera} raw", fill=(255, 255, 255))
+        draw.text(((2 * c + 1) * cell_w + 4, 2), f"{camera} AimBot", fill=(255, 255, 255))
     return np.concatenate([np.asarray(header), grid], axis=0)
 
 
@@ -212,9 +229,8 @@ def run_demo(config: DemoConfig, progress: bool = True) -> DemoResult:
         obs = env.reset()
         with VideoWriter(video_path, fps=20) as writer:
             for t in tqdm(range(config.steps + 1), desc=f"aimbot demo {config.task}", disable=not progress):
-                is_open = controller.gripper_open
                 augmented = augment_obs(env, obs, views, style, orientation=orientation,
-                                        open_rule=lambda _obs, is_open=is_open: is_open)  # fmt: skip
+                                        open_rule=OpenAs(controller.gripper_open))  # fmt: skip
                 raw = [np.ascontiguousarray(orientation.to_top_down(obs[f"{c}_image"])) for c in config.cameras]
                 aug = [np.ascontiguousarray(orientation.to_top_down(augmented[f"{c}_image"])) for c in config.cameras]
                 writer.write(tile([raw, aug]))
@@ -228,5 +244,5 @@ def run_demo(config: DemoConfig, progress: bool = True) -> DemoResult:
         success = bool(env._check_success())
     finally:
         env.close()
-    write_png(sheet_path, contact_sheet(sheet_raw, sheet_aug, labels))
+    write_png(sheet_path, contact_sheet(sheet_raw, sheet_aug, labels, config.cameras))
     return DemoResult(video_path, sheet_path, config.steps, success, time.perf_counter() - start)

@@ -10,6 +10,7 @@ import ctypes.util
 import os
 import sys
 from collections.abc import Callable, MutableMapping
+from typing import Any
 
 INSTALL_HINT = (
     "MuJoCo cannot render offscreen: install a headless OpenGL library, e.g. as root "
@@ -59,3 +60,37 @@ def explain_render_failure(error: BaseException) -> str:
     """A message for an exception raised while creating a MuJoCo render context, with the install hint."""
     backend = os.environ.get("MUJOCO_GL", "<unset>")
     return f"offscreen rendering failed with MUJOCO_GL={backend} ({type(error).__name__}: {error}). {INSTALL_HINT}"
+
+
+def fix_robosuite_render_contexts() -> None:
+    """Make every robosuite render context bind its own OpenGL context before rendering and before freeing.
+
+    robosuite 1.5's ``MjRenderContext`` renders into whatever OpenGL context is current, and its
+    ``__del__`` frees MuJoCo's GL objects (framebuffers, textures: ``mjr_freeContext`` deletes them *by
+    id*) in whatever context is current. A hard ``env.reset()`` replaces the sim; the old render context
+    lingers in a reference cycle until the garbage collector runs, and then deletes the *new* context's
+    framebuffer: every later image and depth map is garbage (silently). This patch (idempotent, this
+    process only, robosuite's files untouched) binds the owning context first in both places.
+    """
+    from robosuite.utils import binding_utils
+
+    cls = binding_utils.MjRenderContext
+    if getattr(cls, "_aimbot_binds_own_context", False):
+        return
+    original_render = cls.render
+    original_del = cls.__del__
+
+    def render(self: Any, *args: Any, **kwargs: Any) -> Any:
+        self.gl_ctx.make_current()
+        return original_render(self, *args, **kwargs)
+
+    def __del__(self: Any) -> None:
+        try:
+            self.gl_ctx.make_current()
+        except Exception:  # noqa: BLE001 - a context that cannot be bound is freed as robosuite would
+            pass
+        original_del(self)
+
+    cls.render = render
+    cls.__del__ = __del__
+    cls._aimbot_binds_own_context = True

@@ -161,7 +161,7 @@ def resize_with_pad(image: np.ndarray, size: int) -> np.ndarray:
         return np.asarray(image)
     scale = size / max(height, width)
     new_w, new_h = max(1, round(width * scale)), max(1, round(height * scale))
-    resized = np.asarray(Image.fromarray(np.ascontiguousarray(image)).resize((new_w, new_h), Image.BILINEAR))
+    resized = np.asarray(Image.fromarray(np.ascontiguousarray(image)).resize((new_w, new_h), Image.Resampling.BILINEAR))
     out = np.zeros((size, size, 3), np.uint8)
     top, left = (size - new_h) // 2, (size - new_w) // 2
     out[top : top + new_h, left : left + new_w] = resized
@@ -221,8 +221,6 @@ def libero_tasks(
     if suite not in LIBERO_MAX_STEPS:
         raise fail("suite", f"is {suite!r}", f"pick one of {list(LIBERO_SUITES)}")
     try:
-        import os
-
         from libero.libero import benchmark, get_libero_path
         from libero.libero.envs import OffScreenRenderEnv
     except ImportError as error:
@@ -232,9 +230,12 @@ def libero_tasks(
     tasks = []
     for task_id in ids:
         task = task_suite.get_task(task_id)
-        bddl = os.path.join(get_libero_path("bddl_files"), task.problem_folder, task.bddl_file)
+        bddl = str(Path(get_libero_path("bddl_files")) / task.problem_folder / task.bddl_file)
 
         def make_env(bddl: str = bddl) -> Any:
+            from aimbot.sim.gl import fix_robosuite_render_contexts
+
+            fix_robosuite_render_contexts()
             return OffScreenRenderEnv(
                 bddl_file_name=bddl, camera_heights=resolution, camera_widths=resolution, camera_depths=True
             )
@@ -263,6 +264,10 @@ class RobosuiteLiberoEnv:
     def __init__(self, env_name: str = "Lift", resolution: int = 256, horizon: int = 10_000, **kwargs: Any) -> None:
         import robosuite
 
+        from aimbot.sim.gl import fix_robosuite_render_contexts
+
+        fix_robosuite_render_contexts()
+
         self.env = robosuite.make(
             env_name,
             robots="Panda",
@@ -285,7 +290,7 @@ class RobosuiteLiberoEnv:
 
     def seed(self, seed: int) -> None:
         """Seed numpy's global generator (robosuite draws its placements from it)."""
-        np.random.seed(seed)
+        np.random.seed(seed)  # noqa: NPY002 - robosuite draws from numpy's global RNG
 
     def reset(self) -> dict[str, Any]:
         """Reset the scene; returns the observation dict."""
@@ -335,9 +340,7 @@ def robosuite_tasks(
             probe.reset()
             states.append(probe.get_sim_state())
         probe.close()
-        tasks.append(
-            EvalTask("robosuite", task_id, name, words.get(name, name), make_env, states, max_steps)
-        )
+        tasks.append(EvalTask("robosuite", task_id, name, words.get(name, name), make_env, states, max_steps))
     return tasks
 
 
@@ -429,7 +432,7 @@ def evaluate(
     if config.num_trials_per_task < 1 or config.replan_steps < 1 or config.num_steps_wait < 0:
         raise fail("config", f"is {config}", "num_trials_per_task and replan_steps must be >= 1, wait >= 0")
     out_dir = Path(config.out_dir)
-    per_task = []
+    per_task: list[dict[str, Any]] = []
     total = sum(min(config.num_trials_per_task, len(t.initial_states)) for t in tasks)
     bar = tqdm(total=total, desc="episodes", disable=not progress)
     for task in tasks:
@@ -469,11 +472,7 @@ def evaluate(
         "episodes": episodes_total,
         "successes": sum(t["successes"] for t in per_task),
         "success_rate": sum(t["successes"] for t in per_task) / episodes_total if episodes_total else 0.0,
-        "config": {
-            k: v
-            for k, v in asdict(config).items()
-            if k not in ("augment_config", "out_dir")
-        },
+        "config": {k: v for k, v in asdict(config).items() if k not in ("augment_config", "out_dir")},
     }
     (out_dir / "summary.json").parent.mkdir(parents=True, exist_ok=True)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))

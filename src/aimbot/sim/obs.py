@@ -13,10 +13,6 @@ from aimbot.sim.camera import camera_from_sim, metric_depth
 from aimbot.sim.orientation import Orientation
 
 WRIST_CAMERA_MARKERS = ("eye_in_hand", "wrist")
-# robosuite's Panda grip site lies at the silhouette edge of the hand seen from robot0_eye_in_hand, about
-# 4 cm behind the palm surface there, so the core's default slack (3 cm) hides the reticle in most frames.
-# A camera fixed to the hand always sees the fingertips' region the same way, so wrist views get this slack.
-WRIST_EE_OCCLUSION_SLACK_M = 0.06
 
 
 @dataclass(frozen=True)
@@ -185,11 +181,15 @@ def views_from_obs(
     sim = sim_of(env)
     views = {}
     for name, kind in cameras.items():
+        if kind not in ("fixed", "wrist"):
+            raise fail(f"cameras[{name!r}]", f"is {kind!r}", 'use "fixed" (shooting line) or "wrist" (reticle)')
         hint = f"create the env with camera_names including {name!r} and camera_depths=True"
         rgb = orientation.to_top_down(obs_key(obs, f"{name}_image", hint))
         depth = metric_depth(sim, orientation.to_top_down(obs_key(obs, f"{name}_depth", hint)))
         height, width = rgb.shape[:2]
-        views[name] = View(rgb, depth, camera_from_sim(sim, name, width, height), kind=kind)
+        views[name] = View(
+            rgb, depth, camera_from_sim(sim, name, width, height), kind="wrist" if kind == "wrist" else "fixed"
+        )
     return views
 
 
@@ -229,25 +229,11 @@ def augment_obs(
     orientation = resolve_orientation(orientation)
     aim_views = views_from_obs(env, obs, views, orientation)
     end_effector = ee if ee is not None else ee_from_obs(obs, prefix=prefix, open_rule=open_rule)
-    base = resolve_style(style)
+    result = aimbot.augment(aim_views, end_effector, style=resolve_style(style), strict=strict)
     out = dict(obs)
-    for kind in ("fixed", "wrist"):
-        group = {name: view for name, view in aim_views.items() if view.kind == kind}
-        if group:
-            result = aimbot.augment(group, end_effector, style=sim_style(base, kind), strict=strict)
-            for name, image in result.images.items():
-                out[f"{name}_image"] = np.ascontiguousarray(orientation.from_top_down(image))
+    for name, image in result.images.items():
+        out[f"{name}_image"] = np.ascontiguousarray(orientation.from_top_down(image))
     return out
-
-
-def sim_style(style: Any, kind: str) -> Any:
-    """``style`` as used on a simulator view of ``kind``: wrist views get an end-effector occlusion slack of
-    at least :data:`WRIST_EE_OCCLUSION_SLACK_M` (the palm hides the grip site from the wrist camera)."""
-    from dataclasses import replace
-
-    if kind != "wrist" or style.trace.ee_occlusion_slack_m >= WRIST_EE_OCCLUSION_SLACK_M:
-        return style
-    return replace(style, trace=replace(style.trace, ee_occlusion_slack_m=WRIST_EE_OCCLUSION_SLACK_M))
 
 
 def resolve_style(style: Any) -> Any:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -22,7 +23,7 @@ def tile(rows: Sequence[Sequence[np.ndarray]], gap: int = 0) -> np.ndarray:
         if not row:
             raise fail(f"rows[{r}]", "is empty", "pass at least one image per row")
         height = row[0].shape[0]
-        cells = []
+        cells: list[np.ndarray] = []
         for c, image in enumerate(row):
             if image.ndim != 3 or image.shape[0] != height or image.shape[2] != 3 or image.dtype != np.uint8:
                 raise fail(f"rows[{r}][{c}]", f"has shape {image.shape} and dtype {image.dtype}",
@@ -52,7 +53,7 @@ class VideoWriter:
 
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._container = av.open(str(self.path), mode="w")
+        self._container: Any = av.open(str(self.path), mode="w")
         self._stream = self._container.add_stream("libx264", rate=int(round(fps)))
         self._stream.pix_fmt = "yuv420p"
         self._stream.options = {"crf": str(crf)}

@@ -6,6 +6,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+import gymnasium
 import numpy as np
 
 from aimbot.errors import fail
@@ -49,6 +50,7 @@ class _Augmenter:
     last_gripper_action: float | None = field(default=None)
 
     def __post_init__(self) -> None:
+        _fix_render_contexts()
         self.style = resolve_style(self.config.style)
         rule = self.config.open_rule
         if isinstance(rule, str) and rule != ACTION_OPEN_RULE:
@@ -80,6 +82,17 @@ class _Augmenter:
         )
 
 
+def _fix_render_contexts() -> None:
+    """Apply :func:`aimbot.sim.gl.fix_robosuite_render_contexts` when robosuite is importable (wrong images
+    after hard resets would put the cues in wrong places silently)."""
+    try:
+        from aimbot.sim.gl import fix_robosuite_render_contexts
+
+        fix_robosuite_render_contexts()
+    except ImportError:
+        pass
+
+
 def _observable_fallback(env: Any, obs: Mapping[str, Any], needed: list[str]) -> dict[str, Any]:
     """``obs`` plus the current values of robosuite observables in ``needed`` that ``obs`` lacks (robosuite's
     GymWrapper keeps only its ``keys``)."""
@@ -98,13 +111,7 @@ def _observable_fallback(env: Any, obs: Mapping[str, Any], needed: list[str]) ->
     return full
 
 
-def _gymnasium_base() -> type:
-    import gymnasium
-
-    return gymnasium.ObservationWrapper
-
-
-class AimBotObservationWrapper(_gymnasium_base()):  # type: ignore[misc]
+class AimBotObservationWrapper(gymnasium.ObservationWrapper):
     """gymnasium ``ObservationWrapper`` around robosuite's ``GymWrapper(..., flatten_obs=False)``.
 
     ``reset``/``step`` return the wrapped env's observation dict with the chosen ``<camera>_image`` arrays
@@ -120,7 +127,9 @@ class AimBotObservationWrapper(_gymnasium_base()):  # type: ignore[misc]
 
     def _needed_keys(self, obs: Mapping[str, Any]) -> list[str]:
         cfg = self.augmenter.config
-        names = cfg.views.keys() if cfg.views is not None else [k[: -len("_image")] for k in obs if k.endswith("_image")]
+        names = (
+            cfg.views.keys() if cfg.views is not None else [k[: -len("_image")] for k in obs if k.endswith("_image")]
+        )
         keys = [f"{cfg.prefix}eef_pos", f"{cfg.prefix}eef_quat", f"{cfg.prefix}gripper_qpos"]
         return keys + [f"{n}_depth" for n in names]
 

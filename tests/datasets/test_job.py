@@ -1,0 +1,181 @@
+"""The augmentation job: corrupt inputs name the episode and key and keep finished work; limit;
+LeRobot sources (depth from 12-bit HEVC video); the spec is checked before any work."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+h5py = pytest.importorskip("h5py", reason="h5py is needed for HDF5 datasets (pip install aimbot[datasets])")
+pytest.importorskip("pyarrow", reason="pyarrow is needed for LeRobot datasets (pip install aimbot[datasets])")
+pytest.importorskip("av", reason="PyAV is needed for LeRobot videos (pip install aimbot[datasets])")
+
+from aimbot.datasets.hdf5 import Hdf5Reader  # noqa: E402
+from aimbot.datasets.job import AugmentError, augment_dataset, open_sink, style_metadata  # noqa: E402
+from aimbot.datasets.lerobot import LeRobotReader  # noqa: E402
+from aimbot.datasets.spec import SpecError  # noqa: E402
+from aimbot.errors import InputError  # noqa: E402
+
+from .conftest import EPISODES, STEPS  # noqa: E402
+
+
+def hdf5_job(source: Path, spec: Path, out: Path, **kwargs):
+    reader = Hdf5Reader(source)
+    writer, layout = open_sink(out, "hdf5", reader.metadata)
+    return writer, augment_dataset(reader, writer, spec, "default", layout=layout, progress=False, **kwargs)
+
+
+def test_missing_key_names_episode_and_key_and_keeps_written_episodes(regenerated, regenerated_copy, tmp_path) -> None:
+    source, spec = regenerated_copy
+    with h5py.File(source, "r+") as f:
+        del f["data/demo_2/obs/agentview_depth"]
+    out = tmp_path / "out.hdf5"
+    with pytest.raises(AugmentError, match=r"episode 2.*'obs/agentview_depth'.*missing") as info:
+        hdf5_job(source, spec, out)
+    assert "episodes [1] are written and kept" in str(info.value)
+    reader = Hdf5Reader(source)
+    writer, _ = open_sink(out, "hdf5", reader.metadata)
+    assert writer.finished_episodes() == {1}
+    assert not out.exists()  # not finalized: an incomplete output never looks finished
+    # The input is fixed: the re-run keeps episode 1 and does the rest.
+    _, report = hdf5_job(regenerated[0], spec, out)
+    assert report.skipped == (1,) and report.written == (2, 3)
+    assert report.verified.episodes == EPISODES
+
+
+def test_mismatched_lengths_name_the_key(regenerated_copy, tmp_path) -> None:
+    source, spec = regenerated_copy
+    with h5py.File(source, "r+") as f:
+        demo = f["data/demo_3"]
+        pos = demo["obs/robot0_eef_pos"][()]
+        del demo["obs/robot0_eef_pos"]
+        demo["obs/robot0_eef_pos"] = pos[:30]
+    with pytest.raises(AugmentError, match=r"episode 3.*'obs/robot0_eef_pos'.*30 frames"):
+        hdf5_job(source, spec, tmp_path / "out.hdf5", workers=2)
+
+
+def test_truncated_episode_names_num_samples(regenerated_copy, tmp_path) -> None:
+    source, spec = regenerated_copy
+    with h5py.File(source, "r+") as f:
+        demo = f["data/demo_1"]
+        for key in list(demo.keys()):
+            if isinstance(demo[key], h5py.Dataset):
+                value = demo[key][()]
+                del demo[key]
+                demo[key] = value[:-5]
+        obs = demo["obs"]
+        for key in list(obs.keys()):
+            value = obs[key][()]
+            del obs[key]
+            obs[key] = value[:-5]
+    with pytest.raises(AugmentError, match=r"episode 1.*num_samples"):
+        hdf5_job(source, spec, tmp_path / "out.hdf5")
+
+
+def test_spec_that_does_not_fit_fails_before_any_work(regenerated, tmp_path) -> None:
+    source, spec = regenerated
+    bad = tmp_path / "bad.toml"
+    bad.write_text(spec.read_text().replace("obs/agentview_K", "obs/no_such_K"))
+    out = tmp_path / "out.hdf5"
+    with pytest.raises(SpecError, match="no_such_K"):
+        hdf5_job(source, bad, out)
+    assert not out.exists() and not out.with_name(out.name + ".parts").exists()
+
+
+def test_cli_reports_errors_with_exit_code_2(regenerated, tmp_path, cli) -> None:
+    source, spec = regenerated
+    bad = tmp_path / "bad.toml"
+    bad.write_text(spec.read_text().replace('"obs/robot0_eef_pos"', '"obs/eef_position"'))
+    done = cli.run("augment", str(source), str(tmp_path / "out"), "--spec", str(bad), "--quiet")
+    assert done.returncode == 2
+    assert "end_effector.position: key 'obs/eef_position' not found" in done.stderr
+
+
+def test_limit_is_a_verified_dry_run_and_metadata_records_the_style(regenerated, tmp_path) -> None:
+    import aimbot
+
+    source, spec = regenerated
+    out = tmp_path / "dry.hdf5"
+    _, report = hdf5_job(source, spec, out, limit=1)
+    assert report.written == (1,) and report.verified.episodes == 1 and report.frames == STEPS
+    with h5py.File(out) as f:
+        assert sorted(f["data"]) == ["demo_1"]
+        record = json.loads(f["data"].attrs["aimbot"])
+    assert record["style"] == json.loads(json.dumps(style_metadata(aimbot.Style.preset("default"))))
+    assert record["cameras"]["robot0_eye_in_hand"]["kind"] == "wrist" and record["keep_raw"] is False
+
+
+def test_resuming_with_another_style_is_refused(regenerated, tmp_path) -> None:
+    source, spec = regenerated
+    out = tmp_path / "out.hdf5"
+    reader = Hdf5Reader(source)
+    writer, layout = open_sink(out, "hdf5", reader.metadata)
+    augment_dataset(reader, writer, spec, "default", layout=layout, progress=False, limit=1)
+    with pytest.raises(AugmentError, match=r"other settings \(style differ"):
+        augment_dataset(reader, writer, spec, "bullseye", layout=layout, progress=False)
+    report = augment_dataset(reader, writer, spec, "default", layout=layout, progress=False)
+    assert report.skipped == (1,) and report.written == (2, 3)
+
+
+def test_unknown_sink_names_the_argument(regenerated) -> None:
+    reader = Hdf5Reader(regenerated[0])
+    with pytest.raises(InputError, match="format"):
+        open_sink("x", "tfrecord", reader.metadata)
+    with pytest.raises(InputError, match="layout"):
+        open_sink("x.hdf5", "libero-hdf5", reader.metadata, layout="openpi-libero")
+
+
+@pytest.fixture(scope="module")
+def lerobot_source(regenerated, tmp_path_factory) -> Path:
+    """The regenerated demos as a LeRobot v2.1 dataset: RGB in mp4, depth in 12-bit HEVC, cameras in columns."""
+    from aimbot.datasets.episode import Episode
+
+    source, _ = regenerated
+    reader = Hdf5Reader(source)
+    root = tmp_path_factory.mktemp("lerobot") / "lift_v21"
+    writer, _ = open_sink(root, "lerobot-v21", reader.metadata)
+    for index in reader.episode_indices():
+        episode = reader.read_episode(index)
+        writer.write_episode(Episode(index, episode.columns, task="lift the cube"))
+    writer.finalize({})
+    return root
+
+
+def test_lerobot_source_with_depth_video(lerobot_source, regenerated, tmp_path) -> None:
+    _, spec = regenerated
+    reader = LeRobotReader(lerobot_source)
+    out = tmp_path / "from_lerobot"
+    writer, layout = open_sink(out, "lerobot-v30", reader.metadata)
+    report = augment_dataset(reader, writer, spec, "default", layout=layout, progress=False)
+    assert report.written == tuple(range(1, EPISODES + 1)) and report.verified.decoded_videos > 0
+    assert report.changed_pixels["agentview"] > 0 and report.changed_pixels["robot0_eye_in_hand"] > 0
+    info = json.loads((out / "meta/info.json").read_text())
+    assert info["codebase_version"] == "v3.0" and info["total_frames"] == EPISODES * STEPS
+
+
+def test_undecodable_video_names_episode_and_key(lerobot_source, regenerated, tmp_path) -> None:
+    _, spec = regenerated
+    broken = tmp_path / "broken"
+    shutil.copytree(lerobot_source, broken)
+    video = broken / "videos/chunk-000/obs/agentview_image/episode_000002.mp4"
+    assert video.is_file()
+    video.write_bytes(video.read_bytes()[:200])  # cut off after the header
+    reader = LeRobotReader(broken)
+    out = tmp_path / "out"
+    writer, layout = open_sink(out, "lerobot-v21", reader.metadata)
+    with pytest.raises(AugmentError, match=r"episode 2.*obs/agentview_image"):
+        augment_dataset(reader, writer, spec, "default", layout=layout, progress=False)
+    assert writer.finished_episodes() == {1}
+    assert (out / "data/chunk-000/episode_000001.parquet").is_file()
+
+
+def test_changed_pixels_are_reported_per_camera(regenerated, tmp_path) -> None:
+    _, report = hdf5_job(*regenerated, tmp_path / "o.hdf5", verify=False)
+    assert report.verified is None
+    assert 0 < report.changed_pixels["agentview"] < 0.2
+    assert 0 < report.changed_pixels["robot0_eye_in_hand"] < 0.2
+    assert 0 < report.aimbot_share < 1 and np.isfinite(report.frames_per_s)

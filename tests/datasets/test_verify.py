@@ -1,0 +1,111 @@
+"""The final verification fails loudly on tampered outputs, naming the episode and key."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+h5py = pytest.importorskip("h5py", reason="h5py is needed for HDF5 datasets (pip install aimbot[datasets])")
+pq = pytest.importorskip(
+    "pyarrow.parquet", reason="pyarrow is needed for LeRobot datasets (pip install aimbot[datasets])"
+)
+pytest.importorskip("av", reason="PyAV is needed for LeRobot videos (pip install aimbot[datasets])")
+
+from aimbot.datasets.hdf5 import Hdf5Reader  # noqa: E402
+from aimbot.datasets.job import augment_dataset, expected_episodes, open_sink  # noqa: E402
+from aimbot.datasets.spec import load_spec  # noqa: E402
+from aimbot.datasets.verify import VerificationError, decode_video, read_output, verify_dataset  # noqa: E402
+
+
+def check(output: Path, source: Path, spec: Path, layout, keep_raw: bool = False):
+    reader = Hdf5Reader(source)
+    changed: dict[int, set[str]] = {}
+
+    def expected():
+        for index, columns, keys in expected_episodes(
+            reader, load_spec(spec), reader.episode_indices(), keep_raw, layout
+        ):
+            changed[index] = keys
+            yield index, columns
+
+    return verify_dataset(output, expected(), changed)
+
+
+@pytest.fixture(scope="module")
+def written(regenerated, tmp_path_factory):
+    """Augmented outputs to tamper with: robomimic HDF5 and LeRobot v2.1 with mp4 videos."""
+    source, spec = regenerated
+    reader = Hdf5Reader(source)
+    outputs = {}
+    for name, fmt in (("out.hdf5", "hdf5"), ("v21", "lerobot-v21")):
+        out = tmp_path_factory.mktemp("written") / name
+        writer, layout = open_sink(out, fmt, reader.metadata)
+        augment_dataset(reader, writer, spec, "default", layout=layout, progress=False)
+        outputs[fmt] = (out, layout)
+    return outputs
+
+
+def test_untampered_outputs_pass(written, regenerated) -> None:
+    out, layout = written["hdf5"]
+    report = check(out, *regenerated, layout)
+    assert report.episodes == 3 and report.frames == 120 and report.exact_columns > 60
+    out, layout = written["lerobot-v21"]
+    report = check(out, *regenerated, layout)
+    assert report.decoded_videos == 3 * 4  # two RGB and two depth videos per episode
+
+
+def test_changed_untouched_column_is_named(written, regenerated, tmp_path) -> None:
+    out, layout = written["hdf5"]
+    copy = tmp_path / out.name
+    shutil.copy(out, copy)
+    with h5py.File(copy, "r+") as f:
+        f["data/demo_2/actions"][3, 0] += 1e-6
+    with pytest.raises(VerificationError, match=r"episode 2, key 'actions': differs from the source"):
+        check(copy, *regenerated, layout)
+
+
+def test_missing_episode_and_frames_are_named(written, regenerated, tmp_path) -> None:
+    out, layout = written["hdf5"]
+    copy = tmp_path / out.name
+    shutil.copy(out, copy)
+    with h5py.File(copy, "r+") as f:
+        del f["data/demo_3"]
+        states = f["data/demo_1/states"][()]
+        del f["data/demo_1/states"]
+        f["data/demo_1/states"] = states[:-1]
+    with pytest.raises(VerificationError) as info:
+        check(copy, *regenerated, layout)
+    message = str(info.value)
+    assert "episode 3: missing in the output" in message
+    assert "episode 1, key 'states': 39 frames" in message
+
+
+def test_undecodable_or_short_video_is_named(written, regenerated, tmp_path) -> None:
+    out, layout = written["lerobot-v21"]
+    copy = tmp_path / "v21"
+    shutil.copytree(out, copy)
+    video = copy / "videos/chunk-000/obs/agentview_image/episode_000002.mp4"
+    video.write_bytes(b"not an mp4 at all")
+    with pytest.raises(VerificationError, match=r"episode_000002.mp4.*cannot be decoded"):
+        check(copy, *regenerated, layout)
+    shutil.copy(
+        out / "videos/chunk-000/obs/agentview_image/episode_000001.mp4", video
+    )  # 40 frames of the wrong episode
+    table = pq.read_table(copy / "data/chunk-000/episode_000003.parquet")
+    pq.write_table(table.slice(0, 35), copy / "data/chunk-000/episode_000003.parquet")
+    with pytest.raises(VerificationError) as info:
+        check(copy, *regenerated, layout)
+    assert "episode 3, key 'actions': 35 frames" in str(info.value)
+
+
+def test_independent_reader_matches_the_files(written) -> None:
+    out, _ = written["lerobot-v21"]
+    episodes = dict(read_output(out))
+    assert sorted(episodes) == [1, 2, 3]
+    agent = episodes[1]["obs/agentview_image"]
+    assert agent.values.shape == (40, 80, 64, 3) and not agent.lossless
+    depth = decode_video(out / "videos/chunk-000/obs/agentview_depth/episode_000001.mp4")
+    assert depth.shape == (40, 80, 64) and depth.dtype == np.uint16 and depth.max() < 4096

@@ -1,0 +1,72 @@
+"""The ``demo`` subcommand: registration, defaults, headless-GL selection and its error messages."""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+
+import pytest
+
+from aimbot.sim import cli
+from aimbot.sim.gl import INSTALL_HINT, GLUnavailableError, configure_headless_gl
+
+
+def parser() -> argparse.ArgumentParser:
+    root = argparse.ArgumentParser(prog="aimbot")
+    cli.add_commands(root.add_subparsers(dest="command"))
+    return root
+
+
+def test_demo_is_registered_with_defaults() -> None:
+    from aimbot.sim.demo import DEFAULT_STEPS, DemoConfig
+
+    args = parser().parse_args(["demo"])
+    assert args.func is cli.run_demo_command
+    assert (args.task, args.style, args.width, args.height, args.out) == ("Lift", "default", 256, 256, "aimbot_demo")
+    assert args.steps == cli.DEFAULT_STEPS == DEFAULT_STEPS == DemoConfig().steps
+    args = parser().parse_args(["demo", "--task", "Stack", "--style", "bullseye", "--width", "128", "--steps", "5"])
+    assert (args.task, args.style, args.width, args.steps) == ("Stack", "bullseye", 128, 5)
+
+
+def test_cli_module_imports_only_the_standard_library() -> None:
+    code = (
+        "import sys, importlib.util; spec = importlib.util.spec_from_file_location('c', sys.argv[1]);"
+        "m = importlib.util.module_from_spec(spec); spec.loader.exec_module(m);"
+        "bad = [n for n in ('numpy', 'aimbot', 'mujoco', 'robosuite') if n in sys.modules]; print(bad)"
+    )
+    out = subprocess.run([sys.executable, "-c", code, cli.__file__], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+def test_headless_gl_choice() -> None:
+    found = {"OSMesa": "libOSMesa.so.8", "EGL": "libEGL.so.1"}
+    env: dict[str, str] = {}
+    assert configure_headless_gl(env, found.get, "linux") == "osmesa"
+    assert env == {"MUJOCO_GL": "osmesa", "PYOPENGL_PLATFORM": "osmesa"}
+    env = {}
+    assert configure_headless_gl(env, {"EGL": "libEGL.so.1"}.get, "linux") == "egl"
+    env = {"MUJOCO_GL": "egl"}
+    assert configure_headless_gl(env, found.get, "linux") == "egl"  # an explicit choice is kept
+    env = {"DISPLAY": ":0"}
+    assert configure_headless_gl(env, found.get, "linux") is None and "MUJOCO_GL" not in env
+    with pytest.raises(GLUnavailableError, match="apt-get install libosmesa6.*apt-get install libegl1"):
+        configure_headless_gl({}, lambda name: None, "linux")
+
+
+def test_demo_without_gl_prints_what_to_install(monkeypatch: pytest.MonkeyPatch, capsys) -> None:
+    import aimbot.sim.gl as gl
+
+    def no_gl(*args: object, **kwargs: object) -> None:
+        raise GLUnavailableError(INSTALL_HINT)
+
+    monkeypatch.setattr(gl, "configure_headless_gl", no_gl)
+    assert cli.run_demo_command(parser().parse_args(["demo"])) == 3
+    assert "apt-get install libosmesa6" in capsys.readouterr().err
+
+
+def test_demo_bad_task_is_an_input_error(capsys, tmp_path) -> None:
+    pytest.importorskip("robosuite", reason="robosuite (aimbot[sim]) is not installed")
+    args = parser().parse_args(["demo", "--task", "NoSuchTask", "--out", str(tmp_path), "--no-progress"])
+    assert cli.run_demo_command(args) == 2
+    assert "--task" in capsys.readouterr().err

@@ -1,0 +1,123 @@
+"""Observation dicts: end-effector, open rules, metric depth, cameras from raw MuJoCo structs, errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import aimbot
+import aimbot.sim as sim
+from aimbot.errors import InputError
+
+OBS = {
+    "robot0_eef_pos": np.array([0.1, -0.2, 1.0]),
+    "robot0_eef_quat": np.array([1.0, 0.0, 0.0, 0.0]),  # xyzw: 180 degrees about x, gripper +z points down
+    "robot0_gripper_qpos": np.array([0.039, -0.039]),
+}
+
+
+def test_ee_from_obs_reads_robosuite_keys() -> None:
+    ee = sim.ee_from_obs(OBS)
+    np.testing.assert_allclose(ee.position, OBS["robot0_eef_pos"])
+    np.testing.assert_allclose(ee.rotation @ [0, 0, 1], [0, 0, -1], atol=1e-12)
+    assert ee.is_open is True
+    assert ee.gripper_width_m == pytest.approx(0.078)
+
+
+def test_open_rules() -> None:
+    assert sim.ee_from_obs(OBS, open_rule=0.08).is_open is False
+    assert sim.ee_from_obs(OBS, open_rule=sim.WidthOpenRule(0.05)).is_open is True
+    assert sim.ee_from_obs(OBS, open_rule=lambda obs: False).is_open is False
+    with pytest.raises(InputError, match="open_rule"):
+        sim.ee_from_obs(OBS, open_rule="wide")  # type: ignore[arg-type]
+
+
+def test_ee_from_obs_batched_frames() -> None:
+    frames = 4
+    obs = {k: np.repeat(v[None], frames, axis=0) for k, v in OBS.items()}
+    obs["robot0_gripper_qpos"] = np.array([[0.04, -0.04], [0.01, -0.01], [0.03, -0.035], [0.0, 0.0]])
+    ee = sim.ee_from_obs(obs)
+    assert ee.position.shape == (frames, 3)
+    np.testing.assert_array_equal(ee.is_open, [True, False, True, False])
+    np.testing.assert_allclose(ee.gripper_width_m, [0.08, 0.02, 0.065, 0.0])
+
+
+def test_missing_key_names_it_and_the_fix() -> None:
+    obs = dict(OBS)
+    del obs["robot0_gripper_qpos"]
+    with pytest.raises(InputError, match=r"robot0_gripper_qpos.*prefix"):
+        sim.ee_from_obs(obs)
+
+
+def test_default_views_pick_cameras_with_depth() -> None:
+    obs = {
+        "agentview_image": 0,
+        "agentview_depth": 0,
+        "robot0_eye_in_hand_image": 0,
+        "robot0_eye_in_hand_depth": 0,
+        "sideview_image": 0,  # no depth: cannot be augmented
+    }
+    assert sim.default_views(obs) == {"agentview": "fixed", "robot0_eye_in_hand": "wrist"}
+
+
+class FakeStat:
+    extent = 2.0
+
+
+class FakeMap:
+    znear = 0.01
+    zfar = 50.0
+
+
+class FakeVis:
+    map = FakeMap()
+
+
+class FakeModel:
+    stat = FakeStat()
+    vis = FakeVis()
+    cam_fovy = np.array([45.0])
+
+
+class FakeData:
+    cam_xmat = np.eye(3).reshape(1, 9)
+    cam_xpos = np.zeros((1, 3))
+
+
+def test_metric_depth_conversion_clips_and_keeps_holes() -> None:
+    near, far = 0.02, 100.0
+    z = np.array([[0.5, 1.0], [3.0, 99.0]], dtype=np.float64)
+    buffer = (1 - near / z) / (1 - near / far)  # inverse of the OpenGL perspective depth
+    buffer = np.concatenate([buffer, [[1.0 + 1e-6, np.nan]]]).astype(np.float32)[..., None]
+    depth = sim.metric_depth((FakeModel(), FakeData()), buffer)
+    assert depth.dtype == np.float32 and depth.shape == (3, 2)
+    np.testing.assert_allclose(depth[:2], z, rtol=2e-4)
+    assert depth[2, 0] == pytest.approx(far, rel=1e-4)  # values just above 1 (EGL) clip to far
+    assert np.isnan(depth[2, 1])
+    with pytest.raises(InputError, match="depth_buffer"):
+        sim.metric_depth((FakeModel(), FakeData()), np.zeros((4, 4), dtype=np.uint16))
+
+
+def test_sim_argument_errors() -> None:
+    with pytest.raises(InputError, match="sim"):
+        sim.camera_from_sim(object(), "agentview", 8, 8)
+
+
+def test_camera_from_raw_mujoco_pair_converts_axes() -> None:
+    mujoco = pytest.importorskip("mujoco", reason="mujoco (aimbot[sim]) is not installed")
+    xml = """<mujoco><worldbody>
+      <camera name="cam" pos="0 0 1" xyaxes="1 0 0 0 1 0" fovy="60"/>
+      <geom type="sphere" size="0.01" pos="0.1 0.05 0"/>
+    </worldbody></mujoco>"""
+    model = mujoco.MjModel.from_xml_string(xml)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    camera = sim.camera_from_sim((model, data), "cam", 80, 64)
+    # The MuJoCo camera looks along its -z (down at the origin); +y of the picture is world +y (up in it).
+    np.testing.assert_allclose(camera.K, aimbot.intrinsics_from_fov(60.0, 80, 64))
+    uv, z = camera.project(np.array([[0.1, 0.05, 0.0]]))
+    f = camera.K[0, 0]
+    np.testing.assert_allclose(z, [1.0])
+    np.testing.assert_allclose(uv[0], [(80 - 1) / 2 + f * 0.1, (64 - 1) / 2 - f * 0.05])
+    with pytest.raises(InputError, match="camera_name.*cam"):
+        sim.camera_from_sim((model, data), "nope", 80, 64)
