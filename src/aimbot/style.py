@@ -144,12 +144,11 @@ class Style:
     grasp: GraspSense | None = None
     jitter: Jitter | None = None
     trace: TraceConfig = field(default_factory=TraceConfig)
-    kernel_cache: dict[tuple[int, int], object] = field(
-        default_factory=dict, init=False, repr=False, compare=False, hash=False
-    )
-    """Compiled-kernel settings per image size, filled by aimbot.render (derived data, not style)."""
 
     def __post_init__(self) -> None:
+        # Compiled-kernel settings per image size, filled by aimbot.render: derived data, so an attribute
+        # rather than a field (not compared, hashed, serialised or copied by dataclasses.replace).
+        object.__setattr__(self, "_kernel_cache", {})
         sizes = (
             "line_width_px",
             "dot_radius_px",
@@ -166,6 +165,12 @@ class Style:
             raise fail("Style.reticle_max_length_px", "is below reticle_min_length_px", "swap them")
         if self.reticle_shape not in ("crosshair", "bullseye"):
             raise fail("Style.reticle_shape", f"is {self.reticle_shape!r}", 'use "crosshair" or "bullseye"')
+
+    @property
+    def kernel_cache(self) -> dict[tuple[int, int], object]:
+        """Compiled-kernel settings of this style per ``(height, width)``, filled by :mod:`aimbot.render`."""
+        cache: dict[tuple[int, int], object] = self.__dict__["_kernel_cache"]
+        return cache
 
     def scale_for(self, height: int, width: int) -> float:
         """Factor applied to pixel sizes for a ``height x width`` image."""

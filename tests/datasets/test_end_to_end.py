@@ -103,7 +103,7 @@ def test_lerobot_v21_openpi_sink(regenerated, tmp_path: Path) -> None:
     assert info["total_frames"] == EPISODES * STEPS
     assert {"image", "wrist_image", "state", "actions"} <= set(info["features"])
     assert info["features"]["image"]["shape"] == [HEIGHT, WIDTH, 3]
-    record = info["aimbot"].get("aimbot", info["aimbot"])  # LeRobotWriter nests extra_metadata under "aimbot"
+    record = info["aimbot"]
     assert record["style"]["name"] == "default"
     # Image statistics describe the written (augmented) images, not the raw ones.
     stats = [json.loads(line)["stats"] for line in (out / "meta/episodes_stats.jsonl").read_text().splitlines()]

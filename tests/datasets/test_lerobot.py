@@ -59,7 +59,7 @@ def write(root, fmt, order=(2, 0, 1), tasks=()):
     w = LeRobotWriter(root, fmt, tasks=tasks)
     for i in order:
         w.write_episode(make_episode(i))
-    w.finalize({"style": {"name": "default"}, "version": "0.1.0"})
+    w.finalize({"aimbot": {"style": {"name": "default"}, "version": "0.1.0"}})
     return w
 
 

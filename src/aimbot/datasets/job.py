@@ -230,15 +230,11 @@ def _spec_record(spec: Any) -> dict[str, Any]:
 
 
 def style_metadata(style: Any) -> dict[str, Any]:
-    """JSON-able record of a style: its name and every parameter (nested dataclasses as dicts).
-
-    Fields excluded from comparison (``compare=False``, e.g. the style's render cache) are not
-    parameters and are left out.
-    """
+    """JSON-able record of a style: its name and every parameter (nested dataclasses as dicts)."""
 
     def plain(value: Any) -> Any:
         if dataclasses.is_dataclass(value) and not isinstance(value, type):
-            return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value) if f.compare}
+            return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
         if isinstance(value, tuple | list):
             return [plain(v) for v in value]
         if isinstance(value, np.generic):

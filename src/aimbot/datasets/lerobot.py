@@ -559,7 +559,7 @@ class LeRobotWriter:
     features, statistics) that marks the episode finished. :meth:`finalize` (in one process) writes
     ``meta/``: task indices in order of first appearance, global frame ``index`` offsets (rewriting
     an episode's ``index``/``task_index`` columns where a worker could not know them), aggregated
-    statistics, ``extra_metadata`` under ``info.json``'s ``"aimbot"`` key; v3.0 additionally packs
+    statistics, ``extra_metadata`` as top-level ``info.json`` keys; v3.0 additionally packs
     the staged episodes into multi-episode parquet and mp4 files (videos concatenated without
     re-encoding).
 
@@ -843,15 +843,17 @@ class LeRobotWriter:
                 "video_path": V30_VIDEO_PATH if n_videos else None,
             }
         info["features"] = features
-        if extra:
-            info["aimbot"] = extra
-        return info
+        reserved = sorted(set(extra) & set(info))
+        if reserved:
+            raise DatasetError(f"extra_metadata: keys {reserved} are LeRobot's own info.json keys; rename them")
+        return info | extra
 
     def finalize(self, extra_metadata: dict[str, Any]) -> None:
         """Write ``meta/`` for all finished episodes (and, v3.0, pack the staged episodes).
 
-        ``extra_metadata`` (JSON-able) is stored under ``info.json``'s ``"aimbot"`` key, e.g. the
-        style and parameters used. Idempotent: running it again after a kill completes the job.
+        ``extra_metadata`` (JSON-able) entries are stored verbatim as top-level ``info.json`` keys, as
+        :class:`Hdf5Writer` stores them as ``data`` attributes (the job writes ``{"aimbot": {style, ...}}``).
+        Idempotent: running it again after a kill completes the job.
         """
         recs = self._load_records()
         features = self._merged_features(recs)
