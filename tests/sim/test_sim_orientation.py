@@ -49,14 +49,23 @@ def test_bad_orientation_names_the_argument() -> None:
 def lift_above_cube():
     """Lift at 80x64, the cube moved right under the gripper (home pose, pointing down)."""
     pytest.importorskip("robosuite", reason="robosuite (aimbot[sim]) is not installed")
-    from simkit import make_env
+    import mujoco
+    from simkit import PANDA_OPEN_QPOS, make_env
 
     env = make_env("Lift")
     env.reset()
+    # robosuite's reset adds initialization noise from an RNG the seed does not fix: pin the home pose exactly.
+    robot = env.robots[0]
+    model, data = env.sim.model._model, env.sim.data._data
+    data.qpos[robot._ref_joint_pos_indexes] = robot.init_qpos
+    data.qpos[robot._ref_gripper_joint_pos_indexes["right"]] = PANDA_OPEN_QPOS
+    mujoco.mj_forward(model, data)
     ee_pos = np.array(env.sim.data.site_xpos[env.robots[0].eef_site_id["right"]])
     cube_joint = env.cube.joints[0]
     qpos = np.array(env.sim.data.get_joint_qpos(cube_joint))
     qpos[:2] = ee_pos[:2]
+    # Reset draws the cube's yaw at random; a fixed 45 degrees keeps the scene (and the ray's stop) the same.
+    qpos[3:7] = (np.cos(np.pi / 8), 0.0, 0.0, np.sin(np.pi / 8))  # MuJoCo free joint: wxyz
     env.sim.data.set_joint_qpos(cube_joint, qpos)
     env.sim.forward()
     obs = dict(env._get_observations(force_update=True))
