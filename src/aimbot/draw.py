@@ -21,6 +21,48 @@ def _blend_pixel(image: np.ndarray, v: int, u: int, color: np.ndarray, alpha: fl
         image[v, u, c] = np.uint8(old + (color[c] - old) * alpha + 0.5)
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _disc_row_span(cx: float, cy: float, radius: float, v: float) -> tuple[float, float]:
+    h = radius * radius - (v - cy) * (v - cy)
+    if h < 0.0:
+        return np.inf, -np.inf
+    s = np.sqrt(h)
+    return cx - s, cx + s
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _capsule_row_span(x0: float, y0: float, x1: float, y1: float, radius: float, v: float) -> tuple[float, float]:
+    """Columns ``[lo, hi]`` of row ``v`` within ``radius`` of the segment (empty when ``lo > hi``).
+
+    The capsule is convex, so its row is one interval: the hull of the rows of the two end discs and of
+    the band around the segment (``|cross| <= radius * length`` and ``0 <= dot <= length^2``).
+    """
+    lo, hi = _disc_row_span(x0, y0, radius, v)
+    lo1, hi1 = _disc_row_span(x1, y1, radius, v)
+    lo, hi = min(lo, lo1), max(hi, hi1)
+    dx, dy = x1 - x0, y1 - y0
+    length2 = dx * dx + dy * dy
+    if length2 == 0.0:
+        return lo, hi
+    reach = radius * np.sqrt(length2)
+    cross_offset = -(v - y0) * dx  # cross((u, v) - p0, d) = (u - x0) dy + cross_offset
+    dot_offset = (v - y0) * dy  # dot((u, v) - p0, d) = (u - x0) dx + dot_offset
+    band_lo, band_hi = -np.inf, np.inf
+    if dy != 0.0:
+        p, q = (-reach - cross_offset) / dy, (reach - cross_offset) / dy
+        band_lo, band_hi = x0 + min(p, q), x0 + max(p, q)
+    elif abs(cross_offset) > reach:
+        return lo, hi
+    if dx != 0.0:
+        p, q = -dot_offset / dx, (length2 - dot_offset) / dx
+        band_lo, band_hi = max(band_lo, x0 + min(p, q)), min(band_hi, x0 + max(p, q))
+    elif not 0.0 <= dot_offset <= length2:
+        return lo, hi
+    if band_lo <= band_hi:
+        lo, hi = min(lo, band_lo), max(hi, band_hi)
+    return lo, hi
+
+
 @numba.njit(cache=True, nogil=True)
 def blend_segment(
     image: np.ndarray,
@@ -36,35 +78,26 @@ def blend_segment(
     if not (np.isfinite(x0) and np.isfinite(y0) and np.isfinite(x1) and np.isfinite(y1)):
         return
     height, width = image.shape[0], image.shape[1]
-    reach = half_width + 1.0
-    outer2 = (half_width + 0.5) ** 2
+    outer = half_width + 0.5  # coverage reaches zero at this distance
+    outer2 = outer * outer
+    inner2 = max(outer - 1.0, 0.0) ** 2  # full coverage within this squared distance
     dx, dy = x1 - x0, y1 - y0
     length2 = dx * dx + dy * dy
-    v_min = max(0, int(np.floor(min(y0, y1) - reach)))
-    v_max = min(height - 1, int(np.ceil(max(y0, y1) + reach)))
+    inverse_length2 = 0.0 if length2 == 0.0 else 1.0 / length2
+    v_min = max(0, int(np.ceil(min(y0, y1) - outer)))
+    v_max = min(height - 1, int(np.floor(max(y0, y1) + outer)))
     for v in range(v_min, v_max + 1):
-        # The part of the segment within `reach` rows of this row bounds the columns to visit.
-        if dy == 0.0:
-            xa, xb = min(x0, x1), max(x0, x1)
-        else:
-            ta = (v - reach - y0) / dy
-            tb = (v + reach - y0) / dy
-            t_lo, t_hi = max(0.0, min(ta, tb)), min(1.0, max(ta, tb))
-            if t_lo > t_hi:
-                continue
-            xa, xb = x0 + t_lo * dx, x0 + t_hi * dx
-            if xa > xb:
-                xa, xb = xb, xa
-        u_min = max(0, int(np.floor(xa - reach)))
-        u_max = min(width - 1, int(np.ceil(xb + reach)))
-        for u in range(u_min, u_max + 1):
-            t = 0.0 if length2 == 0.0 else ((u - x0) * dx + (v - y0) * dy) / length2
-            t = min(1.0, max(0.0, t))
+        lo, hi = _capsule_row_span(x0, y0, x1, y1, outer, v)
+        if lo > hi:
+            continue
+        for u in range(max(0, int(np.ceil(lo))), min(width - 1, int(np.floor(hi))) + 1):
+            t = min(1.0, max(0.0, ((u - x0) * dx + (v - y0) * dy) * inverse_length2))
             ex, ey = u - (x0 + t * dx), v - (y0 + t * dy)
             distance2 = ex * ex + ey * ey
-            if distance2 < outer2:
-                coverage = half_width + 0.5 - np.sqrt(distance2)
-                _blend_pixel(image, v, u, color, min(coverage, 1.0) * opacity)
+            if distance2 <= inner2:
+                _blend_pixel(image, v, u, color, opacity)
+            elif distance2 < outer2:
+                _blend_pixel(image, v, u, color, (outer - np.sqrt(distance2)) * opacity)
 
 
 @numba.njit(cache=True, nogil=True)

@@ -52,8 +52,7 @@ NUM_SETTINGS = 19
 
 @numba.njit(cache=True, nogil=True, inline="always")
 def _ray_uv(k, rot, trans, origin, direction, distance):
-    point = origin + distance * direction
-    u, v, _ = _project(k, rot, trans, point)
+    u, v, _ = _project(k, rot, trans, origin, direction, distance)
     return u, v
 
 
@@ -261,6 +260,14 @@ class _Settings:
     line: np.ndarray  # (2, 3): closed, open
     dot: np.ndarray  # (2, 3): closed, open
     arms: np.ndarray  # (2, 3): not holding, holding (grasp sense)
+    line_rows: tuple[np.ndarray, np.ndarray] = field(init=False)  # the rows above, for the single-view path
+    dot_rows: tuple[np.ndarray, np.ndarray] = field(init=False)
+    arms_rows: tuple[np.ndarray, np.ndarray] = field(init=False)
+
+    def __post_init__(self) -> None:
+        for name in ("line", "dot", "arms"):
+            rows = getattr(self, name)
+            object.__setattr__(self, f"{name}_rows", (rows[0], rows[1]))
 
 
 def _settings(style: Style, height: int, width: int) -> _Settings:
@@ -372,7 +379,7 @@ def check_rgb(rgb: ArrayLike, name: str = "rgb", batched: bool = False) -> Image
 
 def _check_frames(images: Image, depth: np.ndarray, camera: Camera, ee: EndEffector, batched: bool) -> None:
     check_depth_size(depth, camera)
-    frames, height, width = images.shape[:3]
+    height, width = images.shape[-3:-1]
     if (height, width) != (camera.height, camera.width):
         raise fail(
             "rgb",
@@ -385,6 +392,7 @@ def _check_frames(images: Image, depth: np.ndarray, camera: Camera, ee: EndEffec
         if camera.num_frames is not None or ee.num_frames is not None:
             raise fail("camera/ee", "carry a frame axis", "use render_batch for several frames")
         return
+    frames = images.shape[0]
     if depth.shape[0] != frames:
         raise fail("depth", f"holds {depth.shape[0]} frames for {frames} images", "pass one depth per image")
     check_frame_counts(frames, camera, ee)
@@ -411,14 +419,14 @@ def _render_one(
     """Draw one view's cue into ``rgb`` in place (the single-frame path, kept lean: it is per observation)."""
     image = check_rgb(rgb)
     depth_array, scale = depth_view(depth, depth_scale)
-    _check_frames(image[None], depth_array, camera, ee, batched=False)
+    _check_frames(image, depth_array, camera, ee, batched=False)
     ee = jittered(ee, style)
     settings = _settings(style, image.shape[0], image.shape[1])
+    secondary = settings.dot_rows[ee.is_open]
     if kind == "fixed":
-        primary, secondary = settings.line[int(ee.is_open)], settings.dot[int(ee.is_open)]
+        primary = settings.line_rows[ee.is_open]
     else:
-        holding = style.grasp is not None and bool(grasped(ee, style)[0])
-        primary, secondary = settings.arms[int(holding)], settings.dot[int(ee.is_open)]
+        primary = settings.arms_rows[style.grasp is not None and bool(grasped(ee, style)[0])]
     visible = np.empty(settings.max_steps, dtype=np.bool_)  # the kernel writes the first `count` entries
     start = np.empty(6)  # (u, v, z) of the origin, then the pointing direction
     count, last, start_visible = _cue_frame(

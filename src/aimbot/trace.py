@@ -83,10 +83,16 @@ class TraceConfig:
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _project(k: np.ndarray, rot: np.ndarray, trans: np.ndarray, p: np.ndarray) -> tuple[float, float, float]:
-    x = rot[0, 0] * p[0] + rot[0, 1] * p[1] + rot[0, 2] * p[2] + trans[0]
-    y = rot[1, 0] * p[0] + rot[1, 1] * p[1] + rot[1, 2] * p[2] + trans[1]
-    z = rot[2, 0] * p[0] + rot[2, 1] * p[1] + rot[2, 2] * p[2] + trans[2]
+def _project(
+    k: np.ndarray, rot: np.ndarray, trans: np.ndarray, origin: np.ndarray, direction: np.ndarray, distance: float
+) -> tuple[float, float, float]:
+    """``(u, v, z)`` of the world point ``origin + distance * direction`` (NaN pixel behind the camera)."""
+    px = origin[0] + distance * direction[0]
+    py = origin[1] + distance * direction[1]
+    pz = origin[2] + distance * direction[2]
+    x = rot[0, 0] * px + rot[0, 1] * py + rot[0, 2] * pz + trans[0]
+    y = rot[1, 0] * px + rot[1, 1] * py + rot[1, 2] * pz + trans[1]
+    z = rot[2, 0] * px + rot[2, 1] * py + rot[2, 2] * pz + trans[2]
     if z <= 0.0:
         return np.nan, np.nan, z
     return k[0, 0] * x / z + k[0, 1] * y / z + k[0, 2], k[1, 1] * y / z + k[1, 2], z
@@ -131,21 +137,16 @@ def march_ray(
     visible one (-1 if none; point ``i`` lies ``(i + 1) * step`` from the origin), and whether the
     origin is visible.
     """
-    su, sv, sz = _project(k, rot, trans, origin)
+    su, sv, sz = _project(k, rot, trans, origin, direction, 0.0)
     start_out[0] = su
     start_out[1] = sv
     start_out[2] = sz
     start_visible = _is_visible(depth, scale, su, sv, sz, epsilon - slack, holes_block)
-    point = np.empty(3)
     invisible = 0
     count = 0
     last_visible = -1
     for i in range(visible_out.shape[0]):
-        distance = (i + 1) * step
-        point[0] = origin[0] + distance * direction[0]
-        point[1] = origin[1] + distance * direction[1]
-        point[2] = origin[2] + distance * direction[2]
-        u, v, z = _project(k, rot, trans, point)
+        u, v, z = _project(k, rot, trans, origin, direction, (i + 1) * step)
         visible = _is_visible(depth, scale, u, v, z, epsilon, holes_block)
         # Transcribed from FindStopPoint: count invisible points until the tolerance, then stop.
         if invisible < tolerance and not visible:
