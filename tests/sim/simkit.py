@@ -18,29 +18,10 @@ PANDA_OPEN_QPOS = (0.04, -0.04)
 
 
 def make_env(task: str, width: int = WIDTH, height: int = HEIGHT, cameras: tuple[str, ...] = CAMERAS, **kw: Any) -> Any:
-    """A robosuite ``task`` env with a Panda and ``cameras`` rendering RGB + depth at ``width`` x ``height``
-    (render contexts fixed by ``aimbot.sim.fix_robosuite_render_contexts``)."""
-    import robosuite
+    """:func:`aimbot.sim.make_env` at the tests' small non-square size, seeded."""
+    from aimbot.sim.envs import make_env as make_sim_env
 
-    from aimbot.sim.gl import fix_robosuite_render_contexts
-
-    fix_robosuite_render_contexts()
-    np.random.seed(0)  # noqa: NPY002 - robosuite draws from numpy's global RNG
-    return robosuite.make(
-        task,
-        robots="Panda",
-        has_renderer=False,
-        has_offscreen_renderer=True,
-        use_camera_obs=True,
-        camera_names=list(cameras),
-        camera_heights=height,
-        camera_widths=width,
-        camera_depths=True,
-        control_freq=20,
-        horizon=10_000,
-        ignore_done=True,
-        **kw,
-    )
+    return make_sim_env(task, cameras, width, height, seed=0, **kw)
 
 
 def set_random_arm_pose(env: Any, rng: np.random.Generator, spread_rad: float = 0.5) -> dict[str, Any]:

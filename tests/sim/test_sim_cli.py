@@ -69,4 +69,4 @@ def test_demo_bad_task_is_an_input_error(capsys, tmp_path) -> None:
     pytest.importorskip("robosuite", reason="robosuite (aimbot[sim]) is not installed")
     args = parser().parse_args(["demo", "--task", "NoSuchTask", "--out", str(tmp_path), "--no-progress"])
     assert cli.run_demo_command(args) == 2
-    assert "--task" in capsys.readouterr().err
+    assert "task: is 'NoSuchTask'" in capsys.readouterr().err

@@ -6,6 +6,7 @@ evaluation names (their modules load lazily). Set ``MUJOCO_GL`` (or call
 :func:`configure_headless_gl`) before the first ``import mujoco`` / ``robosuite`` on a headless machine.
 
 Main entry points:
+    make_env                            -- a robosuite scene rendering RGB + depth
     camera_from_sim, metric_depth       -- aimbot.Camera and metric depth from a live sim
     Orientation, to_top_down, from_top_down -- robosuite's bottom-up images and 180-degree rotations
     ee_from_obs, views_from_obs, augment_obs -- observation dicts in, cues drawn
@@ -18,6 +19,7 @@ from __future__ import annotations
 from typing import Any
 
 from aimbot.sim.camera import OPENCV_FROM_OPENGL, camera_from_sim, metric_depth, model_and_data, near_far
+from aimbot.sim.envs import make_env
 from aimbot.sim.gl import GLUnavailableError, configure_headless_gl, fix_robosuite_render_contexts
 from aimbot.sim.obs import (
     DEFAULT_OPEN_RULE,
@@ -61,6 +63,7 @@ __all__ = [
     "fix_robosuite_render_contexts",
     "from_top_down",
     "gripper_width_from_qpos",
+    "make_env",
     "metric_depth",
     "model_and_data",
     "near_far",

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from aimbot.errors import fail
+from aimbot.sim.envs import make_env
 
 # 256x256, two cameras with depth, OSMesa on 2 cores: 0.3-0.9 s per step, so 100 steps take 35-90 s; the
 # scripted grasp lifts the cube by step ~60 and holds it.
@@ -141,33 +142,6 @@ class OpenAs:
         return self.is_open
 
 
-def make_env(task: str, cameras: Sequence[str], width: int, height: int, seed: int) -> Any:
-    """A robosuite ``task`` env with a Panda, OSC_POSE, and ``cameras`` rendering RGB + depth."""
-    import robosuite
-
-    from aimbot.sim.gl import fix_robosuite_render_contexts
-
-    fix_robosuite_render_contexts()
-
-    if task not in robosuite.ALL_ENVIRONMENTS:
-        raise fail("--task", f"is {task!r}", f"pick one of {sorted(robosuite.ALL_ENVIRONMENTS)}")
-    np.random.seed(seed)  # noqa: NPY002 - robosuite draws its object placements from numpy's global RNG
-    return robosuite.make(
-        task,
-        robots="Panda",
-        has_renderer=False,
-        has_offscreen_renderer=True,
-        use_camera_obs=True,
-        camera_names=list(cameras),
-        camera_heights=height,
-        camera_widths=width,
-        camera_depths=True,
-        control_freq=20,
-        horizon=10_000,
-        ignore_done=True,
-    )
-
-
 def contact_sheet(raw: Sequence[Sequence[np.ndarray]], augmented: Sequence[Sequence[np.ndarray]],
                   labels: Sequence[str], cameras: Sequence[str]) -> np.ndarray:  # fmt: skip
     """Grid image: one row per time step, ``raw[i][c] | augmented[i][c]`` per camera ``c``, labelled.
@@ -216,7 +190,7 @@ def run_demo(config: DemoConfig, progress: bool = True) -> DemoResult:
     out.mkdir(parents=True, exist_ok=True)
     stem = f"{config.task.lower()}_{config.style}"
     video_path, sheet_path = out / f"{stem}.mp4", out / f"{stem}_sheet.png"
-    env = make_env(config.task, config.cameras, config.width, config.height, config.seed)
+    env = make_env(config.task, config.cameras, config.width, config.height, seed=config.seed)
     orientation = robosuite_orientation()
     views = {config.cameras[0]: "fixed", config.cameras[1]: "wrist"}
     controller = ScriptedGrasp()

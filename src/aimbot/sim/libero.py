@@ -262,26 +262,9 @@ class RobosuiteLiberoEnv:
     """
 
     def __init__(self, env_name: str = "Lift", resolution: int = 256, horizon: int = 10_000, **kwargs: Any) -> None:
-        import robosuite
+        from aimbot.sim.envs import make_env
 
-        from aimbot.sim.gl import fix_robosuite_render_contexts
-
-        fix_robosuite_render_contexts()
-
-        self.env = robosuite.make(
-            env_name,
-            robots="Panda",
-            has_renderer=False,
-            has_offscreen_renderer=True,
-            use_camera_obs=True,
-            camera_names=list(LIBERO_CAMERAS),
-            camera_heights=resolution,
-            camera_widths=resolution,
-            camera_depths=True,
-            horizon=horizon,
-            ignore_done=True,
-            **kwargs,
-        )
+        self.env = make_env(env_name, list(LIBERO_CAMERAS), resolution, resolution, horizon=horizon, **kwargs)
 
     @property
     def sim(self) -> Any:

@@ -1,0 +1,55 @@
+"""Creating robosuite scenes that render what AimBot needs (RGB + depth), with the render-context fix."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from aimbot.errors import fail
+
+DEFAULT_CAMERAS = ("agentview", "robot0_eye_in_hand")
+
+
+def make_env(
+    task: str = "Lift",
+    cameras: Sequence[str] = DEFAULT_CAMERAS,
+    width: int = 256,
+    height: int = 256,
+    *,
+    seed: int | None = None,
+    **kwargs: Any,
+) -> Any:
+    """A robosuite ``task`` with a Panda whose ``cameras`` render RGB and depth at ``width`` x ``height``.
+
+    Offscreen only, 20 Hz control, a horizon of 10,000 steps and ``ignore_done``; ``kwargs`` override
+    these or pass more of ``robosuite.make``'s arguments. Applies
+    :func:`aimbot.sim.fix_robosuite_render_contexts` first.
+
+    Args:
+        seed: seeds numpy's global generator, which robosuite draws its object placements from.
+    """
+    import robosuite
+
+    from aimbot.sim.gl import fix_robosuite_render_contexts
+
+    if task not in robosuite.ALL_ENVIRONMENTS:
+        raise fail("task", f"is {task!r}", f"pick one of {sorted(robosuite.ALL_ENVIRONMENTS)}")
+    fix_robosuite_render_contexts()
+    if seed is not None:
+        np.random.seed(seed)  # noqa: NPY002 - robosuite draws from numpy's global RNG
+    options: dict[str, Any] = {
+        "robots": "Panda",
+        "has_renderer": False,
+        "has_offscreen_renderer": True,
+        "use_camera_obs": True,
+        "camera_names": list(cameras),
+        "camera_heights": height,
+        "camera_widths": width,
+        "camera_depths": True,
+        "control_freq": 20,
+        "horizon": 10_000,
+        "ignore_done": True,
+    }
+    return robosuite.make(task, **(options | kwargs))
