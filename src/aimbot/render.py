@@ -168,6 +168,7 @@ def _cue_frame(
         p[HOLES_BLOCK] > 0,
         visible,
         start,
+        True,
     )
     if start_visible:
         if kind == LINE:
@@ -257,6 +258,7 @@ class _Settings:
 
     vector: np.ndarray  # (NUM_SETTINGS,) float64, read by the kernels
     max_steps: int
+    step_m: float
     line: np.ndarray  # (2, 3): closed, open
     dot: np.ndarray  # (2, 3): closed, open
     arms: np.ndarray  # (2, 3): not holding, holding (grasp sense)
@@ -312,6 +314,7 @@ def _settings(style: Style, height: int, width: int) -> _Settings:
     settings = _Settings(
         vector,
         t.max_steps,
+        t.step_m,
         rows(style.line_closed, style.line_open),
         rows(style.dot_closed, style.dot_open),
         rows(style.reticle_color, holding),
@@ -420,7 +423,8 @@ def _render_one(
     image = check_rgb(rgb)
     depth_array, scale = depth_view(depth, depth_scale)
     _check_frames(image, depth_array, camera, ee, batched=False)
-    ee = jittered(ee, style)
+    if style.jitter is not None:
+        ee = jittered(ee, style)
     settings = _settings(style, image.shape[0], image.shape[1])
     secondary = settings.dot_rows[ee.is_open]
     if kind == "fixed":
@@ -446,16 +450,8 @@ def _render_one(
         visible,
         start,
     )
-    return Trace.from_march(
-        start,
-        start_visible,
-        visible[:count],
-        last,
-        camera,
-        ee.position,
-        start[3:6],
-        style.trace.step_m,
-    )
+    start_uv = None if start[2] <= 0 else start[:2]
+    return Trace(start_uv, start_visible, visible[:count], last, camera, ee.position, start[3:6], settings.step_m)
 
 
 def _render_frames(

@@ -130,8 +130,11 @@ def march_ray(
     holes_block: bool,
     visible_out: np.ndarray,
     start_out: np.ndarray,
+    stop_if_hidden: bool = False,
 ) -> tuple[int, int, bool]:
     """March one ray; fills ``visible_out[:count]`` and ``start_out = (u, v, z)`` of the origin.
+
+    With ``stop_if_hidden`` nothing is marched when the origin is hidden (the renderers draw nothing then).
 
     Returns ``(count, last_visible, start_visible)``: number of marched points, index of the last
     visible one (-1 if none; point ``i`` lies ``(i + 1) * step`` from the origin), and whether the
@@ -142,6 +145,8 @@ def march_ray(
     start_out[1] = sv
     start_out[2] = sz
     start_visible = _is_visible(depth, scale, su, sv, sz, epsilon - slack, holes_block)
+    if stop_if_hidden and not start_visible:
+        return 0, -1, False
     invisible = 0
     count = 0
     last_visible = -1
