@@ -109,10 +109,15 @@ def test_lerobot_v21_openpi_sink(regenerated, tmp_path: Path) -> None:
     stats = [json.loads(line)["stats"] for line in (out / "meta/episodes_stats.jsonl").read_text().splitlines()]
     assert all(st["image"]["mean"] != st["image_raw"]["mean"] for st in stats)
     expected, src = cue_expected(source, spec), source_columns(source)
+    # LeRobot numbers episodes from 0 (robomimic demos from 1); a source without language gets its env name.
+    tasks = [json.loads(line) for line in (out / "meta/tasks.jsonl").read_text().splitlines()]
+    assert tasks == [{"task_index": 0, "task": "Lift"}]
     for i in range(1, EPISODES + 1):
-        table = pq.read_table(out / f"data/chunk-000/episode_{i:06d}.parquet")
+        table = pq.read_table(out / f"data/chunk-000/episode_{i - 1:06d}.parquet")
         assert table.num_rows == STEPS
-        assert table["episode_index"].to_pylist() == [i] * STEPS
+        assert table["episode_index"].to_pylist() == [i - 1] * STEPS
+        assert table["task_index"].to_pylist() == [0] * STEPS
+        assert table["index"].to_pylist() == list(range((i - 1) * STEPS, i * STEPS))
         actions = np.stack(table["actions"].to_numpy(zero_copy_only=False))
         np.testing.assert_array_equal(actions, src[i]["actions"].astype(np.float32))
         assert np.stack(table["state"].to_numpy(zero_copy_only=False)).shape == (STEPS, 8)
@@ -134,13 +139,14 @@ def test_lerobot_v30_video_sink_with_depth(regenerated, tmp_path: Path) -> None:
     assert info["features"]["obs/agentview_depth"]["info"]["video.pix_fmt"] == "gray12le"
     rows = pq.read_table(next((out / "meta/episodes").rglob("*.parquet"))).to_pylist()
     assert [r["length"] for r in rows] == [STEPS] * EPISODES
+    assert [r["episode_index"] for r in rows] == list(range(EPISODES))  # source demos 1..N
     data = pq.read_table(next((out / "data").rglob("*.parquet")))
     expected, src = cue_expected(source, spec), source_columns(source)
     spec_obj, style = load_spec(spec), aimbot.Style.preset("default")
     exact = {i: augment_columns(reader.read_episode(i), spec_obj, style, reader.metadata) for i in src}
     for row in rows:
-        i = row["episode_index"]
-        mine = data.filter(pa.compute.equal(data["episode_index"], i))
+        mine = data.filter(pa.compute.equal(data["episode_index"], row["episode_index"]))
+        i = row["episode_index"] + 1  # the source demo
         np.testing.assert_array_equal(np.stack(mine["actions"].to_numpy(zero_copy_only=False)), src[i]["actions"])
         for key in (AGENT, WRIST):
 

@@ -138,9 +138,9 @@ def lerobot_source(regenerated, tmp_path_factory) -> Path:
     reader = Hdf5Reader(source)
     root = tmp_path_factory.mktemp("lerobot") / "lift_v21"
     writer, _ = open_sink(root, "lerobot-v21", reader.metadata)
-    for index in reader.episode_indices():
+    for position, index in enumerate(reader.episode_indices()):  # LeRobot numbers episodes from 0
         episode = reader.read_episode(index)
-        writer.write_episode(Episode(index, episode.columns, task="lift the cube"))
+        writer.write_episode(Episode(position, episode.columns, task="lift the cube"))
     writer.finalize({})
     return root
 
@@ -151,7 +151,7 @@ def test_lerobot_source_with_depth_video(lerobot_source, regenerated, tmp_path) 
     out = tmp_path / "from_lerobot"
     writer, layout = open_sink(out, "lerobot-v30", reader.metadata)
     report = augment_dataset(reader, writer, spec, "default", layout=layout, progress=False)
-    assert report.written == tuple(range(1, EPISODES + 1)) and report.verified.decoded_videos > 0
+    assert report.written == tuple(range(EPISODES)) and report.verified.decoded_videos > 0
     assert report.changed_pixels["agentview"] > 0 and report.changed_pixels["robot0_eye_in_hand"] > 0
     info = json.loads((out / "meta/info.json").read_text())
     assert info["codebase_version"] == "v3.0" and info["total_frames"] == EPISODES * STEPS
@@ -161,16 +161,16 @@ def test_undecodable_video_names_episode_and_key(lerobot_source, regenerated, tm
     _, spec = regenerated
     broken = tmp_path / "broken"
     shutil.copytree(lerobot_source, broken)
-    video = broken / "videos/chunk-000/obs/agentview_image/episode_000002.mp4"
+    video = broken / "videos/chunk-000/obs/agentview_image/episode_000001.mp4"  # the second of episodes 0..2
     assert video.is_file()
     video.write_bytes(video.read_bytes()[:200])  # cut off after the header
     reader = LeRobotReader(broken)
     out = tmp_path / "out"
     writer, layout = open_sink(out, "lerobot-v21", reader.metadata)
-    with pytest.raises(AugmentError, match=r"episode 2.*obs/agentview_image"):
+    with pytest.raises(AugmentError, match=r"episode 1.*obs/agentview_image"):
         augment_dataset(reader, writer, spec, "default", layout=layout, progress=False)
-    assert writer.finished_episodes() == {1}
-    assert (out / "data/chunk-000/episode_000001.parquet").is_file()
+    assert writer.finished_episodes() == {0}
+    assert (out / "data/chunk-000/episode_000000.parquet").is_file()
 
 
 def test_changed_pixels_are_reported_per_camera(regenerated, tmp_path) -> None:

@@ -15,7 +15,7 @@ pq = pytest.importorskip(
 pytest.importorskip("av", reason="PyAV is needed for LeRobot videos (pip install aimbot[datasets])")
 
 from aimbot.datasets.hdf5 import Hdf5Reader  # noqa: E402
-from aimbot.datasets.job import augment_dataset, expected_episodes, open_sink  # noqa: E402
+from aimbot.datasets.job import augment_dataset, expected_episodes, open_sink, output_numbering  # noqa: E402
 from aimbot.datasets.spec import load_spec  # noqa: E402
 from aimbot.datasets.verify import VerificationError, decode_video, read_output, verify_dataset  # noqa: E402
 
@@ -23,11 +23,12 @@ from aimbot.datasets.verify import VerificationError, decode_video, read_output,
 def check(output: Path, source: Path, spec: Path, layout, keep_raw: bool = False):
     reader = Hdf5Reader(source)
     changed: dict[int, set[str]] = {}
+    indices = reader.episode_indices()
+    # As the job numbers them: LeRobot outputs from 0, HDF5 outputs keep the source's demo numbers.
+    numbering = output_numbering(indices) if output.suffix != ".hdf5" else None
 
     def expected():
-        for index, columns, keys in expected_episodes(
-            reader, load_spec(spec), reader.episode_indices(), keep_raw, layout
-        ):
+        for index, columns, keys in expected_episodes(reader, load_spec(spec), indices, keep_raw, layout, numbering):
             changed[index] = keys
             yield index, columns
 
@@ -87,25 +88,25 @@ def test_undecodable_or_short_video_is_named(written, regenerated, tmp_path) -> 
     out, layout = written["lerobot-v21"]
     copy = tmp_path / "v21"
     shutil.copytree(out, copy)
-    video = copy / "videos/chunk-000/obs/agentview_image/episode_000002.mp4"
+    video = copy / "videos/chunk-000/obs/agentview_image/episode_000001.mp4"
     video.write_bytes(b"not an mp4 at all")
-    with pytest.raises(VerificationError, match=r"episode_000002.mp4.*cannot be decoded"):
+    with pytest.raises(VerificationError, match=r"episode_000001.mp4.*cannot be decoded"):
         check(copy, *regenerated, layout)
     shutil.copy(
-        out / "videos/chunk-000/obs/agentview_image/episode_000001.mp4", video
+        out / "videos/chunk-000/obs/agentview_image/episode_000000.mp4", video
     )  # 40 frames of the wrong episode
-    table = pq.read_table(copy / "data/chunk-000/episode_000003.parquet")
-    pq.write_table(table.slice(0, 35), copy / "data/chunk-000/episode_000003.parquet")
+    table = pq.read_table(copy / "data/chunk-000/episode_000002.parquet")
+    pq.write_table(table.slice(0, 35), copy / "data/chunk-000/episode_000002.parquet")
     with pytest.raises(VerificationError) as info:
         check(copy, *regenerated, layout)
-    assert "episode 3, key 'actions': 35 frames" in str(info.value)
+    assert "episode 2, key 'actions': 35 frames" in str(info.value)
 
 
 def test_independent_reader_matches_the_files(written) -> None:
     out, _ = written["lerobot-v21"]
     episodes = dict(read_output(out))
-    assert sorted(episodes) == [1, 2, 3]
-    agent = episodes[1]["obs/agentview_image"]
+    assert sorted(episodes) == [0, 1, 2]  # LeRobot numbers the source's demos 1..3 from 0
+    agent = episodes[0]["obs/agentview_image"]
     assert agent.values.shape == (40, 80, 64, 3) and not agent.lossless
-    depth = decode_video(out / "videos/chunk-000/obs/agentview_depth/episode_000001.mp4")
+    depth = decode_video(out / "videos/chunk-000/obs/agentview_depth/episode_000000.mp4")
     assert depth.shape == (40, 80, 64) and depth.dtype == np.uint16 and depth.max() < 4096

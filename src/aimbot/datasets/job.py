@@ -64,10 +64,12 @@ class AugmentTask:
         reader, writer: the source and sink (each worker uses its own unpickled copy).
         spec: the dataset spec (:class:`aimbot.datasets.spec.Spec`).
         style: the :class:`aimbot.Style`.
-        index: the episode index.
+        index: the episode index in the source.
         keep_raw: also write the unaugmented images as ``<key>_raw``.
         layout: maps the augmented episode to the sink's columns (module-level function).
         metadata: the reader's dataset-level metadata (``attr:`` references of the spec).
+        output_index: the episode index in the output (outputs are numbered 0..N-1, as LeRobot requires).
+        default_task: the task (language instruction) written for episodes whose source has none.
     """
 
     reader: Any
@@ -78,6 +80,8 @@ class AugmentTask:
     keep_raw: bool
     layout: Layout
     metadata: Mapping[str, Any] = field(default_factory=dict)
+    output_index: int | None = None
+    default_task: str | None = None
 
 
 @dataclass(frozen=True)
@@ -196,6 +200,35 @@ def _warm_up(style: Any) -> None:
     _WARM_STYLES.add(id(style))
 
 
+def numbered(episode: Episode, task: AugmentTask) -> Episode:
+    """``episode`` under its output index, with the default task when the source gave none."""
+    index = task.index if task.output_index is None else task.output_index
+    return dataclasses.replace(
+        episode, index=index, task=episode.task if episode.task is not None else task.default_task
+    )
+
+
+def output_numbering(indices: list[int]) -> dict[int, int]:
+    """Source episode index -> output index: the position among the source's episodes (0..N-1).
+
+    LeRobot needs episodes numbered from 0 without gaps; robomimic files number demos from 1. The
+    numbering depends only on the source's episode list, so a resumed run maps every episode the same way.
+    """
+    return {source: position for position, source in enumerate(indices)}
+
+
+def writer_numbers_from_zero(writer: Any) -> bool:
+    """Whether ``writer``'s format needs episodes numbered 0..N-1 (``numbers_episodes_from_zero``)."""
+    return bool(getattr(writer, "numbers_episodes_from_zero", False))
+
+
+def default_task(metadata: Mapping[str, Any]) -> str | None:
+    """The task to write for episodes without one: the source's environment name (robomimic ``env_args``)."""
+    env_args = metadata.get("env_args")
+    name = env_args.get("env_name") if isinstance(env_args, Mapping) else None
+    return str(name) if name else None
+
+
 def augment_episode(task: AugmentTask) -> EpisodeResult:
     """Read, augment and write one episode (the unit of work of every engine).
 
@@ -214,7 +247,7 @@ def augment_episode(task: AugmentTask) -> EpisodeResult:
     for name, camera in task.spec.cameras.items():
         before = raw[camera.rgb]
         changed[name] = float(np.any(augmented[camera.rgb] != before, axis=-1).mean()) if before is not None else 0.0
-    out = task.layout(output_columns(episode, task.spec, augmented, task.keep_raw))
+    out = numbered(task.layout(output_columns(episode, task.spec, augmented, task.keep_raw)), task)
     task.writer.write_episode(out)
     delay = float(os.environ.get(DELAY_ENV, "0") or 0)
     if delay > 0:
@@ -308,12 +341,19 @@ def remove_stale_temporaries(writer: Any) -> list[Path]:
 
 
 def expected_episodes(
-    reader: DatasetReader, spec: Any, indices: list[int], keep_raw: bool, layout: Layout
+    reader: DatasetReader,
+    spec: Any,
+    indices: list[int],
+    keep_raw: bool,
+    layout: Layout,
+    numbering: Mapping[int, int] | None = None,
 ) -> Iterator[tuple[int, dict[str, np.ndarray], set[str]]]:
-    """Per episode: the output columns as they would be without augmentation, and the output keys
-    the augmentation changes (found by mapping a marked copy of the images through ``layout``)."""
+    """Per episode (by output index): the output columns as they would be without augmentation, and
+    the output keys the augmentation changes (found by mapping a marked copy of the images through
+    ``layout``)."""
     from aimbot.datasets.lerobot import FRAME_COLUMNS
 
+    numbering = numbering or {}
     for index in indices:
         episode = reader.read_episode(index)
         plain = layout(output_columns(episode, spec, None, keep_raw)).columns
@@ -322,7 +362,7 @@ def expected_episodes(
         changed = {key for key, value in marked.items() if key not in plain or value is not plain[key]
                    and not np.array_equal(value, plain[key])}  # fmt: skip
         columns = {key: value for key, value in plain.items() if key not in FRAME_COLUMNS}
-        yield index, columns, changed
+        yield numbering.get(index, index), columns, changed
 
 
 def augment_dataset(
@@ -381,14 +421,20 @@ def augment_dataset(
     metadata = reader.metadata
     validate_spec(spec, reader.features(), metadata)
     indices = reader.episode_indices()
+    # LeRobot numbers episodes 0..N-1; HDF5 sinks keep the source's demo numbers.
+    numbering = output_numbering(indices) if writer_numbers_from_zero(writer) else {i: i for i in indices}
     if limit is not None:
         indices = indices[: max(0, int(limit))]
+    task_text = default_task(metadata)
     remove_stale_temporaries(writer)
     check_job_manifest(writer, {"style": style_metadata(style), "spec_cameras": _spec_record(spec),
                                 "keep_raw": keep_raw, "layout": getattr(layout, "__name__", repr(layout))})  # fmt: skip
-    finished = writer.finished_episodes()
+    finished_outputs = writer.finished_episodes()
+    finished = {i for i in indices if numbering[i] in finished_outputs}
     todo = [i for i in indices if i not in finished]
-    tasks = [AugmentTask(reader, writer, spec, style, i, keep_raw, layout, metadata) for i in todo]
+    tasks = [
+        AugmentTask(reader, writer, spec, style, i, keep_raw, layout, metadata, numbering[i], task_text) for i in todo
+    ]
     results: list[EpisodeResult] = []
     failure = None
     start = time.perf_counter()
@@ -435,7 +481,7 @@ def augment_dataset(
         changed: dict[int, set[str]] = {}
 
         def expected() -> Iterator[tuple[int, dict[str, np.ndarray]]]:
-            for index, columns, keys in expected_episodes(reader, spec, indices, keep_raw, layout):
+            for index, columns, keys in expected_episodes(reader, spec, indices, keep_raw, layout, numbering):
                 changed[index] = keys
                 yield index, columns
 

@@ -580,6 +580,9 @@ class LeRobotWriter:
     (re)generated.
     """
 
+    #: LeRobot (and openpi's loader) expect ``episode_index`` 0..N-1 without gaps.
+    numbers_episodes_from_zero = True
+
     def __init__(
         self,
         root: str | Path,
