@@ -22,45 +22,13 @@ def _blend_pixel(image: np.ndarray, v: int, u: int, color: np.ndarray, alpha: fl
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _disc_row_span(cx: float, cy: float, radius: float, v: float) -> tuple[float, float]:
-    h = radius * radius - (v - cy) * (v - cy)
+def _disc_row_span(cx: float, cy: float, radius2: float, v: float, lo: float, hi: float) -> tuple[float, float]:
+    """``[lo, hi]`` widened by the columns of row ``v`` within ``sqrt(radius2)`` of ``(cx, cy)``."""
+    h = radius2 - (v - cy) * (v - cy)
     if h < 0.0:
-        return np.inf, -np.inf
+        return lo, hi
     s = np.sqrt(h)
-    return cx - s, cx + s
-
-
-@numba.njit(cache=True, nogil=True, inline="always")
-def _capsule_row_span(x0: float, y0: float, x1: float, y1: float, radius: float, v: float) -> tuple[float, float]:
-    """Columns ``[lo, hi]`` of row ``v`` within ``radius`` of the segment (empty when ``lo > hi``).
-
-    The capsule is convex, so its row is one interval: the hull of the rows of the two end discs and of
-    the band around the segment (``|cross| <= radius * length`` and ``0 <= dot <= length^2``).
-    """
-    lo, hi = _disc_row_span(x0, y0, radius, v)
-    lo1, hi1 = _disc_row_span(x1, y1, radius, v)
-    lo, hi = min(lo, lo1), max(hi, hi1)
-    dx, dy = x1 - x0, y1 - y0
-    length2 = dx * dx + dy * dy
-    if length2 == 0.0:
-        return lo, hi
-    reach = radius * np.sqrt(length2)
-    cross_offset = -(v - y0) * dx  # cross((u, v) - p0, d) = (u - x0) dy + cross_offset
-    dot_offset = (v - y0) * dy  # dot((u, v) - p0, d) = (u - x0) dx + dot_offset
-    band_lo, band_hi = -np.inf, np.inf
-    if dy != 0.0:
-        p, q = (-reach - cross_offset) / dy, (reach - cross_offset) / dy
-        band_lo, band_hi = x0 + min(p, q), x0 + max(p, q)
-    elif abs(cross_offset) > reach:
-        return lo, hi
-    if dx != 0.0:
-        p, q = -dot_offset / dx, (length2 - dot_offset) / dx
-        band_lo, band_hi = max(band_lo, x0 + min(p, q)), min(band_hi, x0 + max(p, q))
-    elif not 0.0 <= dot_offset <= length2:
-        return lo, hi
-    if band_lo <= band_hi:
-        lo, hi = min(lo, band_lo), max(hi, band_hi)
-    return lo, hi
+    return min(lo, cx - s), max(hi, cx + s)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -74,7 +42,11 @@ def blend_segment(
     color: np.ndarray,
     opacity: float = 1.0,
 ) -> None:
-    """Blend a capsule (a segment with round caps) of ``half_width`` pixels; a point gives a disc."""
+    """Blend a capsule (a segment with round caps) of ``half_width`` pixels; a point gives a disc.
+
+    Each row of the capsule is one interval (it is convex): the hull of the rows of the two end discs and
+    of the band beside the segment (``|cross| <= outer * length`` and ``0 <= dot <= length^2``).
+    """
     if not (np.isfinite(x0) and np.isfinite(y0) and np.isfinite(x1) and np.isfinite(y1)):
         return
     height, width = image.shape[0], image.shape[1]
@@ -84,10 +56,32 @@ def blend_segment(
     dx, dy = x1 - x0, y1 - y0
     length2 = dx * dx + dy * dy
     inverse_length2 = 0.0 if length2 == 0.0 else 1.0 / length2
+    reach = outer * np.sqrt(length2)
+    # Per-row band limits as multiplications (no division in the row loop).
+    inverse_dx = 0.0 if dx == 0.0 else 1.0 / dx
+    inverse_dy = 0.0 if dy == 0.0 else 1.0 / dy
     v_min = max(0, int(np.ceil(min(y0, y1) - outer)))
     v_max = min(height - 1, int(np.floor(max(y0, y1) + outer)))
     for v in range(v_min, v_max + 1):
-        lo, hi = _capsule_row_span(x0, y0, x1, y1, outer, v)
+        lo, hi = _disc_row_span(x0, y0, outer2, v, np.inf, -np.inf)
+        lo, hi = _disc_row_span(x1, y1, outer2, v, lo, hi)
+        if length2 > 0.0:
+            band_lo, band_hi = -np.inf, np.inf
+            cross_offset = -(v - y0) * dx  # cross((u, v) - p0, d) = (u - x0) dy + cross_offset
+            dot_offset = (v - y0) * dy  # dot((u, v) - p0, d) = (u - x0) dx + dot_offset
+            inside = True
+            if dy != 0.0:
+                p, q = (-reach - cross_offset) * inverse_dy, (reach - cross_offset) * inverse_dy
+                band_lo, band_hi = x0 + min(p, q), x0 + max(p, q)
+            elif abs(cross_offset) > reach:
+                inside = False
+            if dx != 0.0:
+                p, q = -dot_offset * inverse_dx, (length2 - dot_offset) * inverse_dx
+                band_lo, band_hi = max(band_lo, x0 + min(p, q)), min(band_hi, x0 + max(p, q))
+            elif not 0.0 <= dot_offset <= length2:
+                inside = False
+            if inside and band_lo <= band_hi:
+                lo, hi = min(lo, band_lo), max(hi, band_hi)
         if lo > hi:
             continue
         for u in range(max(0, int(np.ceil(lo))), min(width - 1, int(np.floor(hi))) + 1):
