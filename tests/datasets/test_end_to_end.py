@@ -222,3 +222,13 @@ def test_cli_job_killed_after_the_first_episode_resumes_to_the_same_result(regen
             assert pq.read_table(out / path).equals(pq.read_table(reference / path)), path
         else:
             assert (out / path).read_bytes() == (reference / path).read_bytes(), path
+
+
+def test_task_for_sources_without_language(regenerated, tmp_path: Path) -> None:
+    source, spec = regenerated
+    reader = Hdf5Reader(source)
+    out = tmp_path / "with_task"
+    writer, layout = open_sink(out, "lerobot-v21", reader.metadata, layout="openpi-libero")
+    augment_dataset(reader, writer, spec, "default", layout=layout, progress=False, limit=1, task="lift the red cube")
+    tasks = [json.loads(line) for line in (out / "meta/tasks.jsonl").read_text().splitlines()]
+    assert tasks == [{"task_index": 0, "task": "lift the red cube"}]

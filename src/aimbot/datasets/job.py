@@ -381,6 +381,7 @@ def augment_dataset(
     verify: bool = True,
     output: str | os.PathLike[str] | None = None,
     extra_metadata: Mapping[str, Any] | None = None,
+    task: str | None = None,
 ) -> AugmentReport:
     """Augment every episode of ``reader`` into ``writer``; resumable, verified.
 
@@ -400,6 +401,8 @@ def augment_dataset(
         verify: read the output back independently after finalizing and check it.
         output: the output path for verification (default: the writer's ``root`` or ``path``).
         extra_metadata: more entries for the ``"aimbot"`` metadata record.
+        task: language instruction for episodes whose source has none (default: the source's
+            environment name, e.g. ``"Lift"``); episodes with their own instruction keep it.
 
     Returns:
         An :class:`AugmentReport`.
@@ -425,7 +428,7 @@ def augment_dataset(
     numbering = output_numbering(indices) if writer_numbers_from_zero(writer) else {i: i for i in indices}
     if limit is not None:
         indices = indices[: max(0, int(limit))]
-    task_text = default_task(metadata)
+    task_text = task if task is not None else default_task(metadata)
     remove_stale_temporaries(writer)
     check_job_manifest(writer, {"style": style_metadata(style), "spec_cameras": _spec_record(spec),
                                 "keep_raw": keep_raw, "layout": getattr(layout, "__name__", repr(layout))})  # fmt: skip

@@ -23,7 +23,7 @@ def _augment(args: argparse.Namespace) -> int:
             reader, writer, args.spec, args.style,
             workers=args.workers, engine=args.engine, ray_address=args.ray_address, limit=args.limit,
             keep_raw=args.keep_raw, layout=layout, progress=not args.quiet, verify=not args.no_verify,
-            output=args.destination,
+            output=args.destination, task=args.task,
         )  # fmt: skip
     except (DatasetError, InputError) as error:
         print(f"aimbot augment: {error}", file=sys.stderr)
@@ -107,6 +107,8 @@ def add_commands(subparsers: Any) -> None:
         help="LeRobot image storage: mp4 video or PNG (default: video; PNG for openpi-libero)",
     )
     augment.add_argument("--keep-raw", action="store_true", help="also keep the unaugmented images as <key>_raw")
+    augment.add_argument("--task", default=None,
+                         help="language instruction for episodes without one (default: the env name)")  # fmt: skip
     augment.add_argument("--no-verify", action="store_true", help="skip the final verification")
     _engine_arguments(augment)
     augment.set_defaults(func=_augment)
