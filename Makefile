@@ -29,11 +29,11 @@ demo: install-sim
 	aimbot demo
 
 lint:
-	ruff check src tests benchmarks scripts
-	ruff format --check src tests benchmarks scripts
+	$(PYTHON) -m ruff check src tests benchmarks scripts
+	$(PYTHON) -m ruff format --check src tests benchmarks scripts
 
 typecheck:
-	mypy
+	$(PYTHON) -m mypy
 
 # What CI runs: lint, type check, and every test except those marked slow.
 test: install lint typecheck
