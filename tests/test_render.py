@@ -280,3 +280,16 @@ def test_reticle_turns_with_the_gripper_roll_when_asked():
     assert changed(upright, rgb)[v, u + arm] and not changed(upright, rgb)[v + arm, u + arm]
     assert changed(turned, rgb)[v + arm, u + arm] or changed(turned, rgb)[v - arm, u + arm]
     assert not changed(turned, rgb)[v, u + arm]
+
+
+def test_style_resolve_returns_the_shared_presets():
+    from aimbot import Style
+
+    assert Style.resolve(None) is DEFAULT_STYLE
+    assert Style.resolve("bullseye") is PRESETS["bullseye"]
+    custom = Style(line_width_px=3.0)
+    assert Style.resolve(custom) is custom
+    with pytest.raises(InputError, match="style: is 'nope'"):
+        Style.resolve("nope")
+    with pytest.raises(InputError, match="style: is a int"):
+        Style.resolve(3)  # type: ignore[arg-type]

@@ -192,6 +192,20 @@ class Style:
         )
 
     @staticmethod
+    def resolve(style: Style | str | None) -> Style:
+        """``style`` itself, the preset of that name, or :data:`DEFAULT_STYLE` for None.
+
+        Returning the shared preset objects (not new ones) keeps their compiled-kernel settings cached.
+        """
+        if style is None:
+            return DEFAULT_STYLE
+        if isinstance(style, str):
+            return Style.preset(style)
+        if not isinstance(style, Style):
+            raise fail("style", f"is a {type(style).__name__}", f"pass an aimbot.Style or one of {', '.join(PRESETS)}")
+        return style
+
+    @staticmethod
     def preset(name: str) -> Style:
         """One of :data:`PRESETS` by name."""
         if name not in PRESETS:

@@ -419,8 +419,7 @@ def augment_dataset(
 
     if not isinstance(spec, Spec):
         spec = load_spec(spec)
-    if style is None or isinstance(style, str):
-        style = aimbot.Style.preset(style or "default")
+    style = aimbot.Style.resolve(style)
     metadata = reader.metadata
     validate_spec(spec, reader.features(), metadata)
     indices = reader.episode_indices()

@@ -176,15 +176,16 @@ def run_demo(config: DemoConfig, progress: bool = True) -> DemoResult:
     """Run the scripted episode, augment both cameras every step, write the mp4 and the contact sheet."""
     from tqdm import tqdm
 
-    from aimbot.sim.obs import augment_obs, resolve_style
+    from aimbot.sim.obs import augment_obs
     from aimbot.sim.orientation import robosuite_orientation
     from aimbot.sim.video import VideoWriter, tile, write_png
+    from aimbot.style import Style
 
     if config.steps < 1:
         raise fail("--steps", f"is {config.steps}", "pass at least 1")
     if config.width < 8 or config.height < 8:
         raise fail("--width/--height", f"is {config.width}x{config.height}", "pass at least 8x8 pixels")
-    style = resolve_style(config.style)
+    style = Style.resolve(config.style)
     start = time.perf_counter()
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -229,19 +229,8 @@ def augment_obs(
     orientation = resolve_orientation(orientation)
     aim_views = views_from_obs(env, obs, views, orientation)
     end_effector = ee if ee is not None else ee_from_obs(obs, prefix=prefix, open_rule=open_rule)
-    result = aimbot.augment(aim_views, end_effector, style=resolve_style(style), strict=strict)
+    result = aimbot.augment(aim_views, end_effector, style=aimbot.Style.resolve(style), strict=strict)
     out = dict(obs)
     for name, image in result.images.items():
         out[f"{name}_image"] = np.ascontiguousarray(orientation.from_top_down(image))
     return out
-
-
-def resolve_style(style: Any) -> Any:
-    """An :class:`aimbot.Style` from a Style, a preset name (``aimbot.PRESETS``) or None (default style)."""
-    import aimbot
-
-    if style is None:
-        return aimbot.Style()
-    if isinstance(style, str):
-        return aimbot.Style.preset(style)
-    return style

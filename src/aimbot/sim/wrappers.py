@@ -10,8 +10,9 @@ import gymnasium
 import numpy as np
 
 from aimbot.errors import fail
-from aimbot.sim.obs import DEFAULT_OPEN_RULE, OpenRule, augment_obs, ee_from_obs, resolve_style
+from aimbot.sim.obs import DEFAULT_OPEN_RULE, OpenRule, augment_obs, ee_from_obs
 from aimbot.sim.orientation import Orientation
+from aimbot.style import Style
 
 # robosuite/LIBERO gripper action: -1 opens, +1 closes (last action dimension).
 ACTION_OPEN_RULE = "action"
@@ -51,7 +52,7 @@ class _Augmenter:
 
     def __post_init__(self) -> None:
         _fix_render_contexts()
-        self.style = resolve_style(self.config.style)
+        self.style = Style.resolve(self.config.style)
         rule = self.config.open_rule
         if isinstance(rule, str) and rule != ACTION_OPEN_RULE:
             raise fail("open_rule", f"is {rule!r}", f'pass "{ACTION_OPEN_RULE}", metres, or a callable')
