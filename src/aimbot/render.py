@@ -450,8 +450,9 @@ def _render_one(
         visible,
         start,
     )
-    start_uv = None if start[2] <= 0 else start[:2]
-    return Trace(start_uv, start_visible, visible[:count], last, camera, ee.position, start[3:6], settings.step_m)
+    return Trace.from_march(
+        start, start_visible, visible[:count], last, camera, ee.position, start[3:6], settings.step_m
+    )
 
 
 def _render_frames(
