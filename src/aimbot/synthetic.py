@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 
 from aimbot.camera import Camera, intrinsics_from_fov
 from aimbot.end_effector import EndEffector
-from aimbot.geometry import FloatArray, rigid_transform
+from aimbot.geometry import rigid_transform
 
 # The wrist camera sits 12 cm behind and 5 cm beside the gripper origin, looking along +z of the gripper.
 EE_FROM_WRIST_CAM = rigid_transform(
@@ -85,8 +85,3 @@ def gripper_pose(
     return EndEffector.from_euler(
         position, (180.0 + tilt_deg, 0.0, 0.0), is_open, axes="xyz", degrees=True, gripper_width_m=gripper_width_m
     )
-
-
-def ray_points(ee: EndEffector, distances: FloatArray) -> FloatArray:
-    """World points ``(N, 3)`` at ``distances`` (metres) along the gripper's +z axis."""
-    return ee.position + np.asarray(distances)[:, None] * ee.rotation[:, 2]
