@@ -4,7 +4,7 @@ PIP := PIP_ROOT_USER_ACTION=ignore PIP_DISABLE_PIP_VERSION_CHECK=1 $(PYTHON) -m 
 export MUJOCO_GL ?= osmesa
 export PYOPENGL_PLATFORM ?= $(MUJOCO_GL)
 
-.PHONY: demo test test-all lint typecheck install install-sim system-deps bench golden
+.PHONY: demo test test-all lint typecheck install install-sim system-deps bench golden clean-kernels
 
 # Debian packages: OSMesa for MuJoCo's headless rendering. Installed as root when missing.
 system-deps:
@@ -49,5 +49,10 @@ bench: install
 	$(PYTHON) benchmarks/bench_robot_step.py
 	$(PYTHON) benchmarks/bench_dataset_pipeline.py
 
-golden:
+# numba's on-disk cache checks only a kernel's own file: a kernel that inlines an edited helper from another
+# module (render.py from draw.py, say) would run stale code. Clear it after editing kernels.
+clean-kernels:
+	find src -name '*.nbi' -delete -o -name '*.nbc' -delete
+
+golden: clean-kernels
 	$(PYTHON) scripts/make_golden.py

@@ -114,13 +114,7 @@ def main() -> None:
         np.array([p.is_open for p in batch_poses]),
     )
     depths = np.broadcast_to(fixed_depth, (args.batch, size, size))
-    aimbot.trace_batch(
-        depths[:10],
-        fixed,
-        ee.frame_slice(slice(0, 10))
-        if hasattr(ee, "frame_slice")
-        else aimbot.EndEffector(ee.position[:10], ee.quat[:10], ee.is_open[:10]),
-    )
+    aimbot.trace_batch(depths[:10], fixed, aimbot.EndEffector(ee.position[:10], ee.quat[:10], ee.is_open[:10]))
     start = time.perf_counter()
     batch = aimbot.trace_batch(depths, fixed, ee)
     seconds = time.perf_counter() - start

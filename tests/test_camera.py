@@ -27,6 +27,25 @@ def test_pose6_matches_droid_convention():
     np.testing.assert_allclose(degrees.cam_from_world, camera.cam_from_world, atol=1e-9)
 
 
+@given(
+    st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3),
+    st.lists(st.floats(-0.4, 0.4), min_size=3, max_size=3),
+)
+def test_projection_matrix_projects_like_the_camera(euler, point):
+    """Camera.projection (what the kernels read) is K [R | t]: its last row gives the camera-frame z."""
+    world_from_cam = rigid_transform(Rotation.from_euler("xyz", euler).as_matrix(), [0.1, -0.2, 0.3])
+    camera = Camera.from_world_from_cam(K, world_from_cam, 320, 240)
+    uv, z = camera.project(np.array([point]))
+    homogeneous = camera.projection @ np.r_[point, 1.0]
+    np.testing.assert_allclose(homogeneous[2], z[0], atol=1e-12)
+    if z[0] > 1e-3:
+        np.testing.assert_allclose(homogeneous[:2] / homogeneous[2], uv[0], rtol=1e-9, atol=1e-7)
+    assert camera.shape == (240, 320) and camera.num_frames is None
+    moving = Camera(K, np.stack([camera.cam_from_world] * 3), 320, 240)
+    assert moving.projection.shape == (3, 3, 4) and moving.num_frames == 3
+    np.testing.assert_allclose(moving.projection[1], camera.projection)
+
+
 @given(st.integers(16, 1024), st.integers(16, 1024))
 def test_resized_keeps_the_ray_through_each_pixel_centre_relation(width, height):
     camera = Camera.look_at(K, (0.0, -1.0, 1.0), (0.0, 0.0, 0.0), 320, 240)

@@ -53,6 +53,12 @@ class Camera:
             or ``(F, 4, 4)`` for a camera that moves over ``F`` frames (a wrist camera, batch calls).
         width: image width in pixels (number of columns).
         height: image height in pixels (number of rows).
+        world_from_cam: the inverse pose, ``(4, 4)`` or ``(F, 4, 4)`` (derived).
+        projection: ``K @ cam_from_world[..., :3, :]``, ``(3, 4)`` or ``(F, 3, 4)``, world points to
+            homogeneous pixels; its last row gives the camera-frame depth z, as K's last row is
+            ``[0, 0, 1]`` (derived).
+        num_frames: ``F`` for a moving camera, ``None`` for a single pose (derived).
+        shape: ``(height, width)``, the leading shape of its images (derived).
     """
 
     K: FloatArray
@@ -60,8 +66,9 @@ class Camera:
     width: int
     height: int
     world_from_cam: FloatArray = field(init=False, repr=False)
-    rotations: FloatArray = field(init=False, repr=False)
-    translations: FloatArray = field(init=False, repr=False)
+    projection: FloatArray = field(init=False, repr=False)
+    num_frames: int | None = field(init=False, repr=False)
+    shape: tuple[int, int] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         k = as_float_array(self.K, "K", (3, 3))
@@ -85,11 +92,11 @@ class Camera:
         object.__setattr__(self, "K", _frozen(k))
         object.__setattr__(self, "cam_from_world", _frozen(pose))
         object.__setattr__(self, "world_from_cam", _frozen(invert_rigid(pose)))
-        # Contiguous (C, 3, 3) rotations and (C, 3) translations of cam_from_world, C = 1 or F, for kernels.
-        object.__setattr__(self, "rotations", _frozen(pose.reshape(-1, 4, 4)[:, :3, :3]))
-        object.__setattr__(self, "translations", _frozen(pose.reshape(-1, 4, 4)[:, :3, 3]))
+        object.__setattr__(self, "projection", _frozen(k @ pose[..., :3, :]))
+        object.__setattr__(self, "num_frames", None if pose.ndim == 2 else pose.shape[0])
         object.__setattr__(self, "width", int(self.width))
         object.__setattr__(self, "height", int(self.height))
+        object.__setattr__(self, "shape", (self.height, self.width))
 
     @classmethod
     def from_world_from_cam(cls, K: ArrayLike, world_from_cam: ArrayLike, width: int, height: int) -> Camera:
@@ -148,11 +155,6 @@ class Camera:
         return cls.from_world_from_cam(
             K, rigid_transform(np.stack([right, down, forward], axis=1), eye_w), width, height
         )
-
-    @property
-    def num_frames(self) -> int | None:
-        """Number of frames of a moving camera, ``None`` for a single pose."""
-        return None if self.cam_from_world.ndim == 2 else self.cam_from_world.shape[0]
 
     def frame(self, index: int) -> Camera:
         """The single-pose camera of frame ``index`` (itself when the camera has a single pose)."""

@@ -34,7 +34,7 @@ def depth_view(
         shape = "(F, H, W)" if batched else "(H, W)"
         raise fail(name, f"has shape {array.shape}", f"pass a depth image of shape {shape} (or with a trailing 1)")
     kind = array.dtype.kind
-    if kind not in "fiu" or array.dtype == np.float16:
+    if kind not in "fiu" or (kind == "f" and array.dtype.itemsize < 4):  # no float16
         raise fail(name, f"has dtype {array.dtype}", "pass float32/float64 metres or integer depth with depth_scale")
     if depth_scale is None:
         if kind != "f":

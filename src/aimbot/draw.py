@@ -3,25 +3,42 @@
 Convention:
     Images ``(H, W, 3)`` uint8, drawn in place; coordinates ``(u, v)`` in pixels with pixel centres at
     integer coordinates. Coverage of a pixel is ``clip(half_width + 0.5 - distance, 0, 1)``, the
-    distance taken from the pixel centre to the shape. Shapes are clipped to the image: pixels outside
+    distance taken from the pixel centre to the shape, applied in steps of 1/256. Colours are 3 values
+    in the image's channel order, rounded to integers. Shapes are clipped to the image: pixels outside
     are never touched and geometry is never moved onto the border.
 """
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 from numpy.typing import ArrayLike
 
-
-@numba.njit(cache=True, nogil=True, inline="always")
-def _blend_pixel(image: np.ndarray, v: int, u: int, color: np.ndarray, alpha: float) -> None:
-    for c in range(3):
-        old = image[v, u, c]
-        image[v, u, c] = np.uint8(old + (color[c] - old) * alpha + 0.5)
+from aimbot.kernels import kernel
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@kernel(inline=True)
+def _integer_rgb(color: np.ndarray) -> tuple[np.int32, np.int32, np.int32]:
+    return np.int32(color[0] + 0.5), np.int32(color[1] + 0.5), np.int32(color[2] + 0.5)
+
+
+@kernel(inline=True)
+def _blend_pixel(row: np.ndarray, u: int, red: np.int32, green: np.int32, blue: np.int32, alpha: float) -> None:
+    """Blend pixel ``u`` of an image row towards an integer colour by ``alpha`` in [0, 1].
+
+    Fixed point (weights 0..256, rounded): a third faster than float blending, and alpha 1 gives the
+    colour exactly. Weights round at odd multiples of 1/512, away from the simple fractions (1/2, 1/4)
+    that symmetric geometry produces, so rounding noise in coordinates rarely changes a pixel.
+    """
+    weight = np.int32(alpha * 256.0 + 0.5)
+    old = np.int32(row[u, 0])
+    row[u, 0] = np.uint8(old + (((red - old) * weight + 128) >> 8))
+    old = np.int32(row[u, 1])
+    row[u, 1] = np.uint8(old + (((green - old) * weight + 128) >> 8))
+    old = np.int32(row[u, 2])
+    row[u, 2] = np.uint8(old + (((blue - old) * weight + 128) >> 8))
+
+
+@kernel(inline=True)
 def _disc_row_span(cx: float, cy: float, radius2: float, v: float, lo: float, hi: float) -> tuple[float, float]:
     """``[lo, hi]`` widened by the columns of row ``v`` within ``sqrt(radius2)`` of ``(cx, cy)``."""
     h = radius2 - (v - cy) * (v - cy)
@@ -31,7 +48,7 @@ def _disc_row_span(cx: float, cy: float, radius2: float, v: float, lo: float, hi
     return min(lo, cx - s), max(hi, cx + s)
 
 
-@numba.njit(cache=True, nogil=True)
+@kernel
 def blend_segment(
     image: np.ndarray,
     x0: float,
@@ -45,18 +62,23 @@ def blend_segment(
     """Blend a capsule (a segment with round caps) of ``half_width`` pixels; a point gives a disc.
 
     Each row of the capsule is one interval (it is convex): the hull of the rows of the two end discs and
-    of the band beside the segment (``|cross| <= outer * length`` and ``0 <= dot <= length^2``).
+    of the band beside the segment (``|cross| <= outer * length`` and ``0 <= dot <= length^2``). Along a
+    row the dot and cross products with the segment grow linearly, so beside the segment the distance
+    is ``|cross| / length`` without a square root; only the round caps need one.
     """
     if not (np.isfinite(x0) and np.isfinite(y0) and np.isfinite(x1) and np.isfinite(y1)):
         return
     height, width = image.shape[0], image.shape[1]
     outer = half_width + 0.5  # coverage reaches zero at this distance
     outer2 = outer * outer
-    inner2 = max(outer - 1.0, 0.0) ** 2  # full coverage within this squared distance
+    inner2 = (outer - 1.0) ** 2 if outer >= 1.0 else -1.0  # full coverage within this squared distance
+    red, green, blue = _integer_rgb(color)  # scalars: an array here would cost reference counting per pixel
+    opaque = opacity >= 1.0
     dx, dy = x1 - x0, y1 - y0
     length2 = dx * dx + dy * dy
-    inverse_length2 = 0.0 if length2 == 0.0 else 1.0 / length2
-    reach = outer * np.sqrt(length2)
+    length = np.sqrt(length2)
+    inverse_length = 0.0 if length2 == 0.0 else 1.0 / length
+    reach = outer * length
     # Per-row band limits as multiplications (no division in the row loop).
     inverse_dx = 0.0 if dx == 0.0 else 1.0 / dx
     inverse_dy = 0.0 if dy == 0.0 else 1.0 / dy
@@ -65,10 +87,10 @@ def blend_segment(
     for v in range(v_min, v_max + 1):
         lo, hi = _disc_row_span(x0, y0, outer2, v, np.inf, -np.inf)
         lo, hi = _disc_row_span(x1, y1, outer2, v, lo, hi)
+        cross_offset = -(v - y0) * dx  # cross((u, v) - p0, d) = (u - x0) dy + cross_offset
+        dot_offset = (v - y0) * dy  # dot((u, v) - p0, d) = (u - x0) dx + dot_offset
         if length2 > 0.0:
             band_lo, band_hi = -np.inf, np.inf
-            cross_offset = -(v - y0) * dx  # cross((u, v) - p0, d) = (u - x0) dy + cross_offset
-            dot_offset = (v - y0) * dy  # dot((u, v) - p0, d) = (u - x0) dx + dot_offset
             inside = True
             if dy != 0.0:
                 p, q = (-reach - cross_offset) * inverse_dy, (reach - cross_offset) * inverse_dy
@@ -84,17 +106,27 @@ def blend_segment(
                 lo, hi = min(lo, band_lo), max(hi, band_hi)
         if lo > hi:
             continue
-        for u in range(max(0, int(np.ceil(lo))), min(width - 1, int(np.floor(hi))) + 1):
-            t = min(1.0, max(0.0, ((u - x0) * dx + (v - y0) * dy) * inverse_length2))
-            ex, ey = u - (x0 + t * dx), v - (y0 + t * dy)
-            distance2 = ex * ex + ey * ey
-            if distance2 <= inner2:
-                _blend_pixel(image, v, u, color, opacity)
-            elif distance2 < outer2:
-                _blend_pixel(image, v, u, color, (outer - np.sqrt(distance2)) * opacity)
+        u_first = max(0, int(np.ceil(lo)))
+        row = image[v]
+        dot = (u_first - x0) * dx + dot_offset
+        cross = (u_first - x0) * dy + cross_offset
+        for u in range(u_first, min(width - 1, int(np.floor(hi))) + 1):
+            if length2 > 0.0 and 0.0 <= dot <= length2:
+                distance = abs(cross) * inverse_length
+                coverage = outer - distance
+            else:
+                ex, ey = (u - x0, v - y0) if dot <= 0.0 else (u - x1, v - y1)
+                distance2 = ex * ex + ey * ey
+                coverage = 1.0 if distance2 <= inner2 else outer - np.sqrt(distance2)
+            if coverage >= 1.0 and opaque:  # the common case inside the shape: skip the blend
+                row[u, 0], row[u, 1], row[u, 2] = red, green, blue
+            elif coverage > 0.0:
+                _blend_pixel(row, u, red, green, blue, min(coverage, 1.0) * opacity)
+            dot += dx
+            cross += dy
 
 
-@numba.njit(cache=True, nogil=True)
+@kernel
 def blend_ring(
     image: np.ndarray,
     cx: float,
@@ -108,13 +140,15 @@ def blend_ring(
     if not (np.isfinite(cx) and np.isfinite(cy) and np.isfinite(radius)):
         return
     height, width = image.shape[0], image.shape[1]
+    red, green, blue = _integer_rgb(color)
     reach = radius + half_width + 1.0
     for v in range(max(0, int(np.floor(cy - reach))), min(height - 1, int(np.ceil(cy + reach))) + 1):
+        row = image[v]
         for u in range(max(0, int(np.floor(cx - reach))), min(width - 1, int(np.ceil(cx + reach))) + 1):
             distance = np.sqrt((u - cx) ** 2 + (v - cy) ** 2)
             coverage = half_width + 0.5 - abs(distance - radius)
             if coverage > 0.0:
-                _blend_pixel(image, v, u, color, min(coverage, 1.0) * opacity)
+                _blend_pixel(row, u, red, green, blue, min(coverage, 1.0) * opacity)
 
 
 def _color_array(color: ArrayLike) -> np.ndarray:

@@ -38,6 +38,7 @@ class EndEffector:
         quat_order: ``"xyzw"`` or ``"wxyz"``.
         gripper_width_m: finger opening in metres (scalar or ``(F,)``), needed by the grasp-sense style.
         rotation: ``(3, 3)`` or ``(F, 3, 3)`` rotation of ``world_from_ee`` (derived).
+        num_frames: ``F`` for a batch, ``None`` for a single pose (derived).
     """
 
     position: FloatArray
@@ -46,6 +47,7 @@ class EndEffector:
     quat_order: str = "xyzw"
     gripper_width_m: float | np.ndarray | None = None
     rotation: FloatArray = field(init=False, repr=False)
+    num_frames: int | None = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         position = as_float_array(self.position, "position", (3,))
@@ -77,6 +79,7 @@ class EndEffector:
         rotation = quat_to_matrix(quat_xyzw)
         rotation.setflags(write=False)
         object.__setattr__(self, "rotation", rotation)
+        object.__setattr__(self, "num_frames", batch[0] if batch else None)
 
     @classmethod
     def from_rotation_matrix(
@@ -128,11 +131,6 @@ class EndEffector:
     ) -> EndEffector:
         """Build from a position ``(*, 3)`` and an axis-angle vector ``(*, 3)`` (radians) of ``world_from_ee``."""
         return cls.from_rotation_matrix(position, axis_angle_to_matrix(rotvec), is_open, gripper_width_m)
-
-    @property
-    def num_frames(self) -> int | None:
-        """Number of frames of a batch, ``None`` for a single pose."""
-        return None if self.position.ndim == 1 else self.position.shape[0]
 
     @property
     def world_from_ee(self) -> FloatArray:

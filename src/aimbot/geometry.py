@@ -8,11 +8,11 @@ from __future__ import annotations
 
 from typing import Literal
 
-import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from aimbot.errors import fail
+from aimbot.kernels import kernel
 
 QuatOrder = Literal["xyzw", "wxyz"]
 QUAT_ORDERS: tuple[str, ...] = ("xyzw", "wxyz")
@@ -106,7 +106,7 @@ def matrix_to_quat(rotation: ArrayLike, order: str = "xyzw") -> FloatArray:
     return q if order == "xyzw" else q[..., [3, 0, 1, 2]]
 
 
-@numba.njit(cache=True, nogil=True)
+@kernel
 def _matrices_to_quats(m: np.ndarray) -> np.ndarray:
     """Shepperd's method on ``(N, 3, 3)``: xyzw quaternions with ``w >= 0``.
 

@@ -7,7 +7,6 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 
-import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -17,8 +16,9 @@ from aimbot.draw import blend_ring, blend_segment
 from aimbot.end_effector import EndEffector
 from aimbot.errors import InputError, fail
 from aimbot.geometry import axis_angle_to_matrix
-from aimbot.style import DEFAULT_STYLE, Color, Style
-from aimbot.trace import Trace, ViewKind, _project, check_depth_size, check_frame_counts, march_buffers, march_ray
+from aimbot.kernels import kernel
+from aimbot.style import DEFAULT_STYLE, Style
+from aimbot.trace import Trace, ViewKind, _project, check_depth_size, check_frame_counts, march_ray
 
 LINE, RETICLE = 0, 1
 Image = NDArray[np.uint8]
@@ -47,23 +47,33 @@ Image = NDArray[np.uint8]
     AXIS_Y,
     AXIS_Z,
 ) = range(19)
-NUM_SETTINGS = 19
+# Colours, 3 values each in the image's channel order: two rows per entry, picked by a 0/1 state.
+LINE_RGB = AXIS_Z + 1  # closed, open
+DOT_RGB = LINE_RGB + 6  # closed, open
+ARMS_RGB = DOT_RGB + 6  # not holding, holding (grasp sense)
+NUM_SETTINGS = ARMS_RGB + 6
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
-def _ray_uv(k, rot, trans, origin, direction, distance):
-    u, v, _ = _project(k, rot, trans, origin, direction, distance)
+@kernel(inline=True)
+def _rgb(p, first, row):
+    """The colour of state ``row`` (0 or 1) of the colour entry at ``first`` of the settings vector."""
+    start = first + 3 * row
+    return p[start : start + 3]
+
+
+@kernel(inline=True)
+def _ray_uv(projection, origin, direction, distance):
+    u, v, _ = _project(projection, origin, direction, distance)
     return u, v
 
 
-@numba.njit(cache=True, nogil=True)
-def _draw_line_cue(
-    image, k, rot, trans, origin, direction, step, visible, count, su, sv, closed, line_color, dot_color, p
-):
+@kernel
+def _draw_line_cue(image, projection, origin, direction, visible, count, su, sv, is_open, p):
     """Green line over the longest visible span (open) or purple through every span (closed), then the dot.
 
     Point -1 is the end-effector origin (visible: the caller checked), point i lies (i + 1) * step along.
     """
+    line_color = _rgb(p, LINE_RGB, is_open)
     best_first, best_last = -1, -1
     run_first = -1
     in_run = True
@@ -75,52 +85,35 @@ def _draw_line_cue(
         elif not visible_i and in_run:
             run_last = i - 1
             in_run = False
-            if closed:
-                _draw_span(
-                    image,
-                    k,
-                    rot,
-                    trans,
-                    origin,
-                    direction,
-                    step,
-                    run_first,
-                    run_last,
-                    su,
-                    sv,
-                    line_color,
-                    p[LINE_HALF_WIDTH],
-                )
+            if not is_open:
+                _draw_span(image, projection, origin, direction, run_first, run_last, su, sv, line_color, p)
             elif run_last - run_first > best_last - best_first:
                 best_first, best_last = run_first, run_last
-    if not closed:
-        _draw_span(
-            image, k, rot, trans, origin, direction, step, best_first, best_last, su, sv, line_color, p[LINE_HALF_WIDTH]
-        )
-    blend_segment(image, su, sv, su, sv, p[DOT_RADIUS], dot_color, 1.0)
+    if is_open:
+        _draw_span(image, projection, origin, direction, best_first, best_last, su, sv, line_color, p)
+    blend_segment(image, su, sv, su, sv, p[DOT_RADIUS], _rgb(p, DOT_RGB, is_open), 1.0)
 
 
-@numba.njit(cache=True, nogil=True)
-def _draw_span(image, k, rot, trans, origin, direction, step, first, last, su, sv, color, half_width):
+@kernel
+def _draw_span(image, projection, origin, direction, first, last, su, sv, color, p):
+    step = p[STEP]
     if first == -1:
         u0, v0 = su, sv
     else:
-        u0, v0 = _ray_uv(k, rot, trans, origin, direction, (first + 1) * step)
+        u0, v0 = _ray_uv(projection, origin, direction, (first + 1) * step)
     if last == -1:
         u1, v1 = su, sv
     else:
-        u1, v1 = _ray_uv(k, rot, trans, origin, direction, (last + 1) * step)
-    blend_segment(image, u0, v0, u1, v1, half_width, color, 1.0)
+        u1, v1 = _ray_uv(projection, origin, direction, (last + 1) * step)
+    blend_segment(image, u0, v0, u1, v1, p[LINE_HALF_WIDTH], color, 1.0)
 
 
-@numba.njit(cache=True, nogil=True)
-def _draw_reticle_cue(
-    image, k, rot, trans, origin, direction, x_axis, step, last_visible, su, sv, arm_color, center_color, p
-):
+@kernel
+def _draw_reticle_cue(image, projection, origin, direction, x_axis, last_visible, su, sv, is_open, holding, p):
     """Crosshair (or bullseye) at the last visible ray point, arms longer the nearer the surface."""
     if last_visible >= 0:
-        distance = (last_visible + 1) * step
-        cu, cv = _ray_uv(k, rot, trans, origin, direction, distance)
+        distance = (last_visible + 1) * p[STEP]
+        cu, cv = _ray_uv(projection, origin, direction, distance)
     else:
         distance = np.inf
         cu, cv = su, sv
@@ -132,9 +125,10 @@ def _draw_reticle_cue(
     angle = 0.0
     if p[ROLL] > 0:
         centre = origin + (0.0 if last_visible < 0 else distance) * direction
-        tip_u, tip_v = _ray_uv(k, rot, trans, centre, x_axis, 0.01)
+        tip_u, tip_v = _ray_uv(projection, centre, x_axis, 0.01)
         if np.isfinite(tip_u) and np.isfinite(tip_v) and (tip_u != cu or tip_v != cv):
             angle = np.arctan2(tip_v - cv, tip_u - cu)
+    arm_color = _rgb(p, ARMS_RGB, holding)
     if p[BULLSEYE] > 0:
         blend_ring(image, cu, cv, length, p[RETICLE_HALF_WIDTH], arm_color, 1.0)
         blend_ring(image, cu, cv, length / 2, p[RETICLE_HALF_WIDTH], arm_color, 1.0)
@@ -142,23 +136,22 @@ def _draw_reticle_cue(
         du, dv = length * np.cos(angle), length * np.sin(angle)
         blend_segment(image, cu - du, cv - dv, cu + du, cv + dv, p[RETICLE_HALF_WIDTH], arm_color, 1.0)
         blend_segment(image, cu + dv, cv - du, cu - dv, cv + du, p[RETICLE_HALF_WIDTH], arm_color, 1.0)
-    blend_segment(image, cu, cv, cu, cv, p[CENTER_RADIUS], center_color, 1.0)
+    blend_segment(image, cu, cv, cu, cv, p[CENTER_RADIUS], _rgb(p, DOT_RGB, is_open), 1.0)
 
 
-@numba.njit(cache=True, nogil=True)
-def _cue_frame(
-    kind, image, depth, scale, k, rot, trans, origin, ee_rotation, p, closed, primary, secondary, visible, start
-):
-    """March one ray and, if the end-effector origin is visible, draw the cue; returns the march result."""
-    direction = ee_rotation[:, 0] * p[AXIS_X] + ee_rotation[:, 1] * p[AXIS_Y] + ee_rotation[:, 2] * p[AXIS_Z]
-    if start.shape[0] >= 6:  # the single-view path reads the world direction back from here
-        start[3:6] = direction
+@kernel
+def _cue_frame(kind, image, depth, scale, projection, origin, ee_rotation, p, is_open, holding, visible, ray):
+    """March one ray and, if the end-effector origin is visible, draw the cue; returns the march result.
+
+    Writes ``visible[:count]`` and ``ray``: ``(u, v, z)`` of the origin, then the world pointing direction.
+    """
+    direction = ray[3:6]
+    for i in range(3):
+        direction[i] = ee_rotation[i, 0] * p[AXIS_X] + ee_rotation[i, 1] * p[AXIS_Y] + ee_rotation[i, 2] * p[AXIS_Z]
     count, last, start_visible = march_ray(
         depth,
         scale,
-        k,
-        rot,
-        trans,
+        projection,
         origin,
         direction,
         p[STEP],
@@ -167,117 +160,58 @@ def _cue_frame(
         p[SLACK] if kind == LINE else p[WRIST_SLACK],
         p[HOLES_BLOCK] > 0,
         visible,
-        start,
+        ray,
         True,
     )
     if start_visible:
         if kind == LINE:
-            _draw_line_cue(
-                image,
-                k,
-                rot,
-                trans,
-                origin,
-                direction,
-                p[STEP],
-                visible,
-                count,
-                start[0],
-                start[1],
-                closed,
-                primary,
-                secondary,
-                p,
-            )
+            _draw_line_cue(image, projection, origin, direction, visible, count, ray[0], ray[1], int(is_open), p)
         else:
+            x_axis = ee_rotation[:, 0].copy()
             _draw_reticle_cue(
-                image,
-                k,
-                rot,
-                trans,
-                origin,
-                direction,
-                ee_rotation[:, 0].copy(),
-                p[STEP],
-                last,
-                start[0],
-                start[1],
-                primary,
-                secondary,
-                p,
+                image, projection, origin, direction, x_axis, last, ray[0], ray[1], int(is_open), int(holding), p
             )
     return count, last, start_visible
 
 
-@numba.njit(cache=True, nogil=True)
-def _cue_frames(
-    kind,
-    images,
-    depth,
-    scale,
-    k,
-    rot,
-    trans,
-    origins,
-    ee_rotations,
-    p,
-    closed,
-    primary,
-    secondary,
-    visible,
-    start,
-    counts,
-    last,
-    start_visible,
-):
-    moving = rot.shape[0] > 1
+@kernel
+def _cue_frames(kind, images, depth, scale, projections, origins, ee_rotations, p, is_open, holding, max_steps):
+    """:func:`_cue_frame` over ``F`` frames; ``projections`` ``(C, 3, 4)``, C = 1 (static camera) or ``F``."""
+    moving = projections.shape[0] > 1
+    visible = np.empty(max_steps, dtype=np.bool_)
+    ray = np.empty(6)
     for f in range(images.shape[0]):
-        c = f if moving else 0
-        counts[f], last[f], start_visible[f] = _cue_frame(
+        _cue_frame(
             kind,
             images[f],
             depth[f],
             scale,
-            k,
-            rot[c],
-            trans[c],
+            projections[f if moving else 0],
             origins[f],
             ee_rotations[f],
             p,
-            closed[f],
-            primary[f],
-            secondary[f],
-            visible[f],
-            start[f],
+            is_open[f],
+            holding[f],
+            visible,
+            ray,
         )
 
 
 @dataclass(frozen=True, eq=False)
 class _Settings:
-    """What the kernels need from a style at one image size; colour rows indexed by a 0/1 state."""
+    """What the kernels need from a style at one image size."""
 
     vector: np.ndarray  # (NUM_SETTINGS,) float64, read by the kernels
     max_steps: int
     step_m: float
-    line: np.ndarray  # (2, 3): closed, open
-    dot: np.ndarray  # (2, 3): closed, open
-    arms: np.ndarray  # (2, 3): not holding, holding (grasp sense)
-    line_rows: tuple[np.ndarray, np.ndarray] = field(init=False)  # the rows above, for the single-view path
-    dot_rows: tuple[np.ndarray, np.ndarray] = field(init=False)
-    arms_rows: tuple[np.ndarray, np.ndarray] = field(init=False)
-
-    def __post_init__(self) -> None:
-        for name in ("line", "dot", "arms"):
-            rows = getattr(self, name)
-            object.__setattr__(self, f"{name}_rows", (rows[0], rows[1]))
 
 
-def _settings(style: Style, height: int, width: int) -> _Settings:
-    """The kernel settings of ``style`` at ``height x width``, cached on the style (it is per call)."""
-    cached = style.kernel_cache.get((height, width))
+def _settings(style: Style, shape: tuple[int, int]) -> _Settings:
+    """The kernel settings of ``style`` for images of ``shape`` (H, W), cached on the style (it is per call)."""
+    cached = style.kernel_cache.get(shape)
     if cached is not None:
         return cached  # type: ignore[return-value]
-    s = style.scale_for(height, width)
+    s = style.scale_for(*shape)
     t = style.trace
     vector = np.zeros(NUM_SETTINGS)
     vector[[STEP, TOLERANCE, EPSILON, SLACK, WRIST_SLACK, HOLES_BLOCK]] = (
@@ -307,19 +241,14 @@ def _settings(style: Style, height: int, width: int) -> _Settings:
     vector[ROLL] = style.rotate_with_roll
     vector[[AXIS_X, AXIS_Y, AXIS_Z]] = t.pointing_axis
     holding = style.reticle_color if style.grasp is None else style.grasp.color
-
-    def rows(*colors: Color) -> np.ndarray:
-        return np.array([c.as_rgb() for c in colors], dtype=np.float64)
-
-    settings = _Settings(
-        vector,
-        t.max_steps,
-        t.step_m,
-        rows(style.line_closed, style.line_open),
-        rows(style.dot_closed, style.dot_open),
-        rows(style.reticle_color, holding),
-    )
-    style.kernel_cache[(height, width)] = settings
+    for first, rows in (
+        (LINE_RGB, (style.line_closed, style.line_open)),
+        (DOT_RGB, (style.dot_closed, style.dot_open)),
+        (ARMS_RGB, (style.reticle_color, holding)),
+    ):
+        vector[first : first + 6] = np.concatenate([color.as_rgb() for color in rows])
+    settings = _Settings(vector, t.max_steps, t.step_m)
+    style.kernel_cache[shape] = settings
     return settings
 
 
@@ -364,6 +293,9 @@ def jittered(ee: EndEffector, style: Style) -> EndEffector:
     )
 
 
+_UINT8 = np.dtype(np.uint8)
+
+
 def check_rgb(rgb: ArrayLike, name: str = "rgb", batched: bool = False) -> Image:
     """Validate an RGB image ``(H, W, 3)`` uint8 (``(F, H, W, 3)`` when ``batched``); returns it, no copy."""
     image = np.asarray(rgb)
@@ -371,7 +303,7 @@ def check_rgb(rgb: ArrayLike, name: str = "rgb", batched: bool = False) -> Image
     if image.ndim != want or image.shape[-1] != 3:
         shape = "(F, H, W, 3)" if batched else "(H, W, 3)"
         raise fail(name, f"has shape {image.shape}", f"pass RGB of shape {shape}")
-    if image.dtype != np.uint8:
+    if image.dtype is not _UINT8 and image.dtype != _UINT8:  # the identity test is the cheap common case
         raise fail(
             name,
             f"has dtype {image.dtype}",
@@ -382,8 +314,8 @@ def check_rgb(rgb: ArrayLike, name: str = "rgb", batched: bool = False) -> Image
 
 def _check_frames(images: Image, depth: np.ndarray, camera: Camera, ee: EndEffector, batched: bool) -> None:
     check_depth_size(depth, camera)
-    height, width = images.shape[-3:-1]
-    if (height, width) != (camera.height, camera.width):
+    if images.shape[-3:-1] != camera.shape:
+        height, width = images.shape[-3:-1]
         raise fail(
             "rgb",
             f"is {width}x{height} (WxH) but the camera images {camera.width}x{camera.height}",
@@ -401,15 +333,6 @@ def _check_frames(images: Image, depth: np.ndarray, camera: Camera, ee: EndEffec
     check_frame_counts(frames, camera, ee)
 
 
-def _colors(kind: ViewKind, settings: _Settings, ee: EndEffector, style: Style) -> tuple[np.ndarray, np.ndarray]:
-    """Primary and secondary colours, ``(3,)`` or ``(F, 3)``: line and dot, or reticle arms and centre."""
-    is_open = np.asarray(ee.is_open, dtype=np.intp)
-    if kind == "fixed":
-        return settings.line[is_open], settings.dot[is_open]
-    holding = np.asarray(grasped(ee, style), dtype=np.intp) if style.grasp is not None else np.zeros_like(is_open)
-    return settings.arms[holding.reshape(is_open.shape)], settings.dot[is_open]
-
-
 def _render_one(
     kind: ViewKind,
     rgb: Image,
@@ -425,34 +348,25 @@ def _render_one(
     _check_frames(image, depth_array, camera, ee, batched=False)
     if style.jitter is not None:
         ee = jittered(ee, style)
-    settings = _settings(style, image.shape[0], image.shape[1])
-    secondary = settings.dot_rows[ee.is_open]
-    if kind == "fixed":
-        primary = settings.line_rows[ee.is_open]
-    else:
-        primary = settings.arms_rows[style.grasp is not None and bool(grasped(ee, style)[0])]
+    settings = _settings(style, camera.shape)
+    holding = style.grasp is not None and bool(grasped(ee, style)[0])
     visible = np.empty(settings.max_steps, dtype=np.bool_)  # the kernel writes the first `count` entries
-    start = np.empty(6)  # (u, v, z) of the origin, then the pointing direction
+    ray = np.empty(6)
     count, last, start_visible = _cue_frame(
         LINE if kind == "fixed" else RETICLE,
         image,
         depth_array,
         scale,
-        camera.K,
-        camera.rotations[0],
-        camera.translations[0],
+        camera.projection,
         ee.position,
         ee.rotation,
         settings.vector,
-        not ee.is_open,
-        primary,
-        secondary,
+        ee.is_open,
+        holding,
         visible,
-        start,
+        ray,
     )
-    return Trace.from_march(
-        start, start_visible, visible[:count], last, camera, ee.position, start[3:6], settings.step_m
-    )
+    return Trace(ray, start_visible, visible[:count], last, camera, ee.position, settings.step_m)
 
 
 def _render_frames(
@@ -468,24 +382,21 @@ def _render_frames(
     depth_array, scale = depth_view(depth, depth_scale, batched=True)
     _check_frames(images, depth_array, camera, ee, batched=True)
     ee = jittered(ee, style)
-    settings = _settings(style, images.shape[1], images.shape[2])
-    frames = images.shape[0]
-    primary, secondary = _colors(kind, settings, ee, style)
+    settings = _settings(style, camera.shape)
+    is_open = np.asarray(ee.is_open, dtype=np.bool_)
+    holding = grasped(ee, style) if kind == "wrist" else np.zeros_like(is_open)
     _cue_frames(
         LINE if kind == "fixed" else RETICLE,
         images,
         depth_array,
         scale,
-        camera.K,
-        camera.rotations,
-        camera.translations,
+        camera.projection.reshape(-1, 3, 4),
         np.ascontiguousarray(ee.position),
         np.ascontiguousarray(ee.rotation),
         settings.vector,
-        ~np.asarray(ee.is_open),
-        primary,
-        secondary,
-        *march_buffers(frames, settings.max_steps),
+        is_open,
+        holding,
+        settings.max_steps,
     )
 
 

@@ -12,7 +12,6 @@ from dataclasses import asdict, dataclass, field
 from functools import cached_property
 from typing import Any, Literal, NamedTuple
 
-import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -21,6 +20,7 @@ from aimbot.depth import depth_view
 from aimbot.end_effector import EndEffector
 from aimbot.errors import fail
 from aimbot.geometry import FloatArray, as_float_array
+from aimbot.kernels import kernel
 
 HolePolicy = Literal["pass", "block"]
 ViewKind = Literal["fixed", "wrist"]
@@ -82,23 +82,41 @@ class TraceConfig:
         return int(np.floor(self.max_distance_m / self.step_m + 1e-9))
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
-def _project(
-    k: np.ndarray, rot: np.ndarray, trans: np.ndarray, origin: np.ndarray, direction: np.ndarray, distance: float
-) -> tuple[float, float, float]:
-    """``(u, v, z)`` of the world point ``origin + distance * direction`` (NaN pixel behind the camera)."""
-    px = origin[0] + distance * direction[0]
-    py = origin[1] + distance * direction[1]
-    pz = origin[2] + distance * direction[2]
-    x = rot[0, 0] * px + rot[0, 1] * py + rot[0, 2] * pz + trans[0]
-    y = rot[1, 0] * px + rot[1, 1] * py + rot[1, 2] * pz + trans[1]
-    z = rot[2, 0] * px + rot[2, 1] * py + rot[2, 2] * pz + trans[2]
+@kernel(inline=True)
+def _homogeneous(projection: np.ndarray, point: np.ndarray, w: float) -> tuple[float, float, float]:
+    """``projection @ (point, w)``: homogeneous pixel of a point (``w = 1``) or of a direction (``w = 0``)."""
+    return (
+        projection[0, 0] * point[0] + projection[0, 1] * point[1] + projection[0, 2] * point[2] + projection[0, 3] * w,
+        projection[1, 0] * point[0] + projection[1, 1] * point[1] + projection[1, 2] * point[2] + projection[1, 3] * w,
+        projection[2, 0] * point[0] + projection[2, 1] * point[1] + projection[2, 2] * point[2] + projection[2, 3] * w,
+    )
+
+
+@kernel(inline=True)
+def _ray_pixel(origin_h: tuple, direction_h: tuple, distance: float) -> tuple[float, float, float]:
+    """``(u, v, z)`` at ``distance`` along a ray given by its homogeneous origin and direction (see
+    :func:`_homogeneous`): the projection is linear, so a march adds instead of multiplying matrices."""
+    x = origin_h[0] + distance * direction_h[0]
+    y = origin_h[1] + distance * direction_h[1]
+    z = origin_h[2] + distance * direction_h[2]
     if z <= 0.0:
         return np.nan, np.nan, z
-    return k[0, 0] * x / z + k[0, 1] * y / z + k[0, 2], k[1, 1] * y / z + k[1, 2], z
+    inverse_z = 1.0 / z
+    return x * inverse_z, y * inverse_z, z
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@kernel(inline=True)
+def _project(
+    projection: np.ndarray, origin: np.ndarray, direction: np.ndarray, distance: float
+) -> tuple[float, float, float]:
+    """``(u, v, z)`` of the world point ``origin + distance * direction`` (NaN pixel behind the camera).
+
+    ``projection`` is :attr:`Camera.projection` ``(3, 4)``; its last row yields the camera-frame z.
+    """
+    return _ray_pixel(_homogeneous(projection, origin, 1.0), _homogeneous(projection, direction, 0.0), distance)
+
+
+@kernel(inline=True)
 def _is_visible(
     depth: np.ndarray, scale: float, u: float, v: float, z: float, epsilon: float, holes_block: bool
 ) -> bool:
@@ -114,13 +132,11 @@ def _is_visible(
     return z + epsilon < observed
 
 
-@numba.njit(cache=True, nogil=True)
+@kernel
 def march_ray(
     depth: np.ndarray,
     scale: float,
-    k: np.ndarray,
-    rot: np.ndarray,
-    trans: np.ndarray,
+    projection: np.ndarray,
     origin: np.ndarray,
     direction: np.ndarray,
     step: float,
@@ -140,7 +156,9 @@ def march_ray(
     visible one (-1 if none; point ``i`` lies ``(i + 1) * step`` from the origin), and whether the
     origin is visible.
     """
-    su, sv, sz = _project(k, rot, trans, origin, direction, 0.0)
+    origin_h = _homogeneous(projection, origin, 1.0)
+    direction_h = _homogeneous(projection, direction, 0.0)
+    su, sv, sz = _ray_pixel(origin_h, direction_h, 0.0)
     start_out[0] = su
     start_out[1] = sv
     start_out[2] = sz
@@ -151,7 +169,7 @@ def march_ray(
     count = 0
     last_visible = -1
     for i in range(visible_out.shape[0]):
-        u, v, z = _project(k, rot, trans, origin, direction, (i + 1) * step)
+        u, v, z = _ray_pixel(origin_h, direction_h, (i + 1) * step)
         visible = _is_visible(depth, scale, u, v, z, epsilon, holes_block)
         # Transcribed from FindStopPoint: count invisible points until the tolerance, then stop.
         if invisible < tolerance and not visible:
@@ -165,13 +183,11 @@ def march_ray(
     return count, last_visible, start_visible
 
 
-@numba.njit(cache=True, nogil=True)
+@kernel
 def march_rays(
     depth: np.ndarray,
     scale: float,
-    k: np.ndarray,
-    rot: np.ndarray,
-    trans: np.ndarray,
+    projections: np.ndarray,
     origins: np.ndarray,
     directions: np.ndarray,
     step: float,
@@ -185,16 +201,13 @@ def march_rays(
     last_out: np.ndarray,
     start_visible_out: np.ndarray,
 ) -> None:
-    """:func:`march_ray` over ``F`` frames; ``rot``/``trans`` have 1 (static camera) or ``F`` entries."""
-    moving = rot.shape[0] > 1
+    """:func:`march_ray` over ``F`` frames; ``projections`` ``(C, 3, 4)``, C = 1 (static camera) or ``F``."""
+    moving = projections.shape[0] > 1
     for f in range(origins.shape[0]):
-        c = f if moving else 0
         count, last, start_visible = march_ray(
             depth[f],
             scale,
-            k,
-            rot[c],
-            trans[c],
+            projections[f if moving else 0],
             origins[f],
             directions[f],
             step,
@@ -219,40 +232,40 @@ class Trace:
         ``(i + 1) * step_m`` from the end-effector origin along the pointing axis.
 
     Attributes:
-        start_uv: ``(2,)`` pixel of the end-effector origin, ``None`` when it is behind the camera.
+        ray: ``(6,)`` the origin's pixel and camera-frame depth ``(u, v, z)``, then the world pointing
+            direction (unit vector), as the compiled march writes them.
         start_visible: the origin is inside the image and not occluded (CheckVisibility).
         visible: ``(N,)`` visibility of each marched point.
         last_visible: index of the last visible point, -1 when none.
-        distance_m: distance from the origin to that point along the ray, ``None`` when none.
+        camera: the camera the ray was marched in.
+        origin: ``(3,)`` the end-effector origin in world coordinates.
+        step_m: the march step.
+
+    Derived (read-only properties):
+        start_uv: ``(2,)`` pixel of the end-effector origin, ``None`` when it is behind the camera.
+        direction: ``(3,)`` world pointing direction.
+        distance_m: distance from the origin to the last visible point along the ray, ``None`` when none.
         stop_uv: ``(2,)`` pixel of the last visible point, ``None`` when no point is visible.
         points_world: ``(N, 3)`` marched points in world coordinates (metres).
         points_uv: ``(N, 2)`` their pixels (NaN behind the camera).
     """
 
-    start_uv: FloatArray | None
+    # Built once per rendered view: plain stored fields, everything else derived on access.
+    ray: FloatArray = field(repr=False)
     start_visible: bool
     visible: NDArray[np.bool_]
     last_visible: int
     camera: Camera = field(repr=False)
     origin: FloatArray = field(repr=False)
-    direction: FloatArray = field(repr=False)
     step_m: float = field(repr=False)
 
-    @classmethod
-    def from_march(
-        cls,
-        start: FloatArray,
-        start_visible: bool,
-        visible: NDArray[np.bool_],
-        last_visible: int,
-        camera: Camera,
-        origin: FloatArray,
-        direction: FloatArray,
-        step_m: float,
-    ) -> Trace:
-        """Wrap the outputs of :func:`march_ray` (``start = (u, v, z)`` of the origin)."""
-        start_uv = None if start[2] <= 0 else start[:2]
-        return cls(start_uv, bool(start_visible), visible, int(last_visible), camera, origin, direction, step_m)
+    @property
+    def start_uv(self) -> FloatArray | None:
+        return None if self.ray[2] <= 0 else self.ray[:2]
+
+    @property
+    def direction(self) -> FloatArray:
+        return self.ray[3:6]
 
     @property
     def distance_m(self) -> float | None:
@@ -303,7 +316,7 @@ def pointing_directions(ee: EndEffector, config: TraceConfig) -> FloatArray:
 
 def check_depth_size(depth: np.ndarray, camera: Camera, name: str = "depth") -> None:
     """Raise unless the depth's trailing ``(H, W)`` equals the camera's image size."""
-    if depth.shape[-2:] != (camera.height, camera.width):
+    if depth.shape[-2:] != camera.shape:
         raise fail(
             name,
             f"is {depth.shape[-1]}x{depth.shape[-2]} (WxH) but the camera images {camera.width}x{camera.height}",
@@ -356,9 +369,7 @@ def _march(
     march_rays(
         depth,
         scale,
-        camera.K,
-        camera.rotations,
-        camera.translations,
+        camera.projection.reshape(-1, 3, 4),
         np.ascontiguousarray(ee.position.reshape(-1, 3)),
         np.ascontiguousarray(pointing_directions(ee, cfg).reshape(-1, 3)),
         cfg.step_m,
@@ -407,11 +418,9 @@ def trace(
     depth_array, scale = depth_view(depth, depth_scale)
     check_depth_size(depth_array, camera)
     out = _march(depth_array[None], scale, camera, ee, cfg, kind)
+    ray = np.concatenate([out.start[0], pointing_directions(ee, cfg)])
     visible = out.visible[0, : out.counts[0]]
-    direction = pointing_directions(ee, cfg)
-    return Trace.from_march(
-        out.start[0], out.start_visible[0], visible, out.last[0], camera, ee.position, direction, cfg.step_m
-    )
+    return Trace(ray, bool(out.start_visible[0]), visible, int(out.last[0]), camera, ee.position, cfg.step_m)
 
 
 def trace_batch(

@@ -24,7 +24,7 @@ def test_step_matches_core_calls_and_reads_uint16(cell):
     out = augment_robot_frame(calibration, rgb, depth_u16, ee)
     assert set(out.images) == set(calibration.names) and not out.errors
     for name in calibration.names:
-        camera = calibration.camera(name, cell.world_from_ee)
+        camera = calibration.camera(name, ee.world_from_ee)  # the pose the step function uses
         draw = shooting_line if calibration.kind(name) == "fixed" else reticle
         expected = draw(rgb[name], depth_u16[name], camera, ee, depth_scale=0.001)
         np.testing.assert_array_equal(out.images[name], expected)
