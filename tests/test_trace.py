@@ -42,6 +42,22 @@ def test_plane_at_known_depth_gives_known_stop_distance(ee_height):
     np.testing.assert_allclose(result.stop_uv, top_down_camera(1.0).project(stop_world[None])[0][0], atol=1e-9)
 
 
+@pytest.mark.parametrize("offset_m", [-1e-12, 0.0, 1e-12])
+def test_ray_on_a_pixel_boundary_reads_the_pixel_after_it(offset_m):
+    """cx = 79.5 lies between columns 79 and 80: a ray down the optical axis reads column 80, whatever the
+    rounding noise of the projection (here a picometre of end-effector position, ~1e-10 px)."""
+    camera = top_down_camera(1.0)
+    depth = np.full((H, W), 1.0, np.float32)
+    depth[:, 80:] = 0.7  # a box top 0.2 m below the end-effector, right of the boundary only
+    for axis in range(2):
+        position = np.array([0.0, 0.0, 0.5])
+        position[axis] += offset_m
+        result = trace(depth, camera, pointing_down(position))
+        assert result.start_uv[0] == pytest.approx(79.5, abs=1e-8)
+        # Points at camera depth 0.5 + (i + 1) 5 mm stay visible while z + 5 mm < 0.7 m.
+        assert result.distance_m == pytest.approx(0.19)
+
+
 def test_march_ends_after_tolerance_invisible_points():
     camera = top_down_camera(1.0)
     depth = np.full((H, W), 1.0, np.float32)

@@ -61,6 +61,28 @@ def blend_segment(
 ) -> None:
     """Blend a capsule (a segment with round caps) of ``half_width`` pixels; a point gives a disc.
 
+    A steep segment is drawn column by column (through the transposed view of the image): a thin line
+    then has a few long runs instead of one short run per row, about half the time for a vertical line.
+    """
+    if abs(y1 - y0) > abs(x1 - x0):
+        _blend_capsule_rows(image.transpose(1, 0, 2), y0, x0, y1, x1, half_width, color, opacity)
+    else:
+        _blend_capsule_rows(image, x0, y0, x1, y1, half_width, color, opacity)
+
+
+@kernel
+def _blend_capsule_rows(
+    image: np.ndarray,
+    x0: float,
+    y0: float,
+    x1: float,
+    y1: float,
+    half_width: float,
+    color: np.ndarray,
+    opacity: float,
+) -> None:
+    """:func:`blend_segment` scanning rows.
+
     Each row of the capsule is one interval (it is convex): the hull of the rows of the two end discs and
     of the band beside the segment (``|cross| <= outer * length`` and ``0 <= dot <= length^2``). Along a
     row the dot and cross products with the segment grow linearly, so beside the segment the distance

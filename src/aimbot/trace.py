@@ -23,6 +23,12 @@ from aimbot.geometry import FloatArray, as_float_array
 from aimbot.kernels import kernel
 
 HolePolicy = Literal["pass", "block"]
+
+# A point on the boundary between two pixels reads the pixel after it, and so does a point up to this
+# many pixels before the boundary: then floating-point noise in the projection never decides which
+# pixel a ray reads. A wrist camera looking along the gripper's axis puts the ray on its principal
+# point, cx = (W - 1) / 2, which is such a boundary for every even width.
+PIXEL_SNAP = 1e-9
 ViewKind = Literal["fixed", "wrist"]
 
 
@@ -124,15 +130,16 @@ def _is_visible(
     if not z > 0.0:
         return False
     height, width = depth.shape
-    if not (-0.5 <= u < width - 0.5 and -0.5 <= v < height - 0.5):
+    lo = -0.5 - PIXEL_SNAP
+    if not (lo <= u < width + lo and lo <= v < height + lo):
         return False
-    observed = depth[int(np.floor(v + 0.5)), int(np.floor(u + 0.5))] * scale
+    observed = depth[int(np.floor(v + 0.5 + PIXEL_SNAP)), int(np.floor(u + 0.5 + PIXEL_SNAP))] * scale
     if not (observed > 0.0 and observed < np.inf):
         return not holes_block
     return z + epsilon < observed
 
 
-@kernel
+@kernel(inline=True)  # a call boundary would cost reference counting of six array arguments, ~0.1 us a view
 def march_ray(
     depth: np.ndarray,
     scale: float,
