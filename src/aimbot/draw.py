@@ -71,17 +71,8 @@ def blend_segment(
 
 
 @kernel
-def _blend_capsule_rows(
-    image: np.ndarray,
-    x0: float,
-    y0: float,
-    x1: float,
-    y1: float,
-    half_width: float,
-    color: np.ndarray,
-    opacity: float,
-) -> None:
-    """:func:`blend_segment` scanning rows.
+def _blend_capsule_rows(image, x0, y0, x1, y1, half_width, color, opacity):
+    """:func:`blend_segment` (same arguments) scanning rows.
 
     Each row of the capsule is one interval (it is convex): the hull of the rows of the two end discs and
     of the band beside the segment (``|cross| <= outer * length`` and ``0 <= dot <= length^2``). Along a
