@@ -23,13 +23,13 @@ from aimbot.geometry import FloatArray, as_float_array
 from aimbot.kernels import kernel
 
 HolePolicy = Literal["pass", "block"]
+ViewKind = Literal["fixed", "wrist"]
 
 # A point on the boundary between two pixels reads the pixel after it, and so does a point up to this
 # many pixels before the boundary: then floating-point noise in the projection never decides which
 # pixel a ray reads. A wrist camera looking along the gripper's axis puts the ray on its principal
 # point, cx = (W - 1) / 2, which is such a boundary for every even width.
 PIXEL_SNAP = 1e-9
-ViewKind = Literal["fixed", "wrist"]
 
 
 @dataclass(frozen=True)
