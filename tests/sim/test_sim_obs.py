@@ -121,3 +121,16 @@ def test_camera_from_raw_mujoco_pair_converts_axes() -> None:
     np.testing.assert_allclose(uv[0], [(80 - 1) / 2 + f * 0.1, (64 - 1) / 2 - f * 0.05])
     with pytest.raises(InputError, match="camera_name.*cam"):
         sim.camera_from_sim((model, data), "nope", 80, 64)
+
+
+def test_make_env_seed_makes_the_scene_reproducible() -> None:
+    """robosuite 1.5 draws Lift's cube size from its own generator, unseeded unless make_env passes the seed."""
+    pytest.importorskip("robosuite", reason="robosuite (aimbot[sim]) is not installed")
+    from simkit import make_env
+
+    sizes = []
+    for _ in range(2):
+        env = make_env("Lift")
+        sizes.append(np.array(env.sim.model.geom_size[env.sim.model.geom_name2id(env.cube.visual_geoms[0])]))
+        env.close()
+    np.testing.assert_array_equal(sizes[0], sizes[1])

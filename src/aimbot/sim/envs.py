@@ -28,7 +28,9 @@ def make_env(
     :func:`aimbot.sim.fix_robosuite_render_contexts` first.
 
     Args:
-        seed: seeds numpy's global generator, which robosuite draws its object placements from.
+        seed: makes the scene reproducible: robosuite's own generator (object sizes, placements; without
+            a seed it draws fresh entropy, so Lift's cube changes size from one env to the next) and
+            numpy's global generator, which older robosuite code draws from.
     """
     import robosuite
 
@@ -52,4 +54,6 @@ def make_env(
         "horizon": 10_000,
         "ignore_done": True,
     }
+    if seed is not None:
+        options["seed"] = seed
     return robosuite.make(task, **(options | kwargs))
