@@ -18,7 +18,16 @@ from aimbot.errors import InputError, fail
 from aimbot.geometry import axis_angle_to_matrix
 from aimbot.kernels import kernel
 from aimbot.style import DEFAULT_STYLE, Style
-from aimbot.trace import Trace, ViewKind, _project, check_depth_size, check_frame_counts, march_ray
+from aimbot.trace import (
+    Trace,
+    ViewKind,
+    _project,
+    check_depth_size,
+    check_frame_counts,
+    check_single_frame,
+    check_view_kind,
+    march_ray,
+)
 
 LINE, RETICLE = 0, 1
 Image = NDArray[np.uint8]
@@ -324,8 +333,7 @@ def _check_frames(images: Image, depth: np.ndarray, camera: Camera, ee: EndEffec
     if not images.flags.writeable:
         raise fail("rgb", "is read-only", "pass a writable array to the in-place variant (or use the copying one)")
     if not batched:
-        if camera.num_frames is not None or ee.num_frames is not None:
-            raise fail("camera/ee", "carry a frame axis", "use render_batch for several frames")
+        check_single_frame(camera, ee, "render_batch")
         return
     frames = images.shape[0]
     if depth.shape[0] != frames:
@@ -507,8 +515,7 @@ def render_batch(
     Returns:
         The augmented images ``(F, H, W, 3)`` (``rgb`` itself when ``inplace``).
     """
-    if kind not in ("fixed", "wrist"):
-        raise fail("kind", f"is {kind!r}", 'use "fixed" (shooting line) or "wrist" (reticle)')
+    check_view_kind(kind)
     images = check_rgb(rgb, batched=True)
     out = images if inplace else images.copy()
     _render_frames(kind, out, depth, camera, ee, style, depth_scale)
@@ -534,8 +541,7 @@ class View:
     depth_scale: float | None = None
 
     def __post_init__(self) -> None:
-        if self.kind not in ("fixed", "wrist"):
-            raise fail("View.kind", f"is {self.kind!r}", 'use "fixed" (shooting line) or "wrist" (reticle)')
+        check_view_kind(self.kind, "View.kind")
 
 
 @dataclass(frozen=True, eq=False)

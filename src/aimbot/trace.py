@@ -360,6 +360,19 @@ def march_buffers(frames: int, max_steps: int) -> MarchBuffers:
     )
 
 
+def check_view_kind(kind: object, name: str = "kind") -> ViewKind:
+    """``kind`` itself if it is ``"fixed"`` or ``"wrist"``; raises naming ``name`` otherwise."""
+    if kind == "fixed" or kind == "wrist":
+        return kind
+    raise fail(name, f"is {kind!r}", 'use "fixed" (shooting line) or "wrist" (reticle)')
+
+
+def check_single_frame(camera: Camera, ee: EndEffector, batch_function: str) -> None:
+    """Raise unless ``camera`` has one pose and ``ee`` one frame (the batch form takes several)."""
+    if camera.num_frames is not None or ee.num_frames is not None:
+        raise fail("camera/ee", "carry a frame axis", f"use {batch_function} for several frames")
+
+
 def check_frame_counts(frames: int, camera: Camera, ee: EndEffector) -> None:
     """Raise unless ``ee`` holds ``frames`` poses and ``camera`` has one pose or ``frames`` poses."""
     if ee.num_frames != frames:
@@ -369,16 +382,23 @@ def check_frame_counts(frames: int, camera: Camera, ee: EndEffector) -> None:
 
 
 def _march(
-    depth: np.ndarray, scale: float, camera: Camera, ee: EndEffector, cfg: TraceConfig, kind: ViewKind
+    depth: np.ndarray,
+    scale: float,
+    camera: Camera,
+    ee: EndEffector,
+    directions: FloatArray,
+    cfg: TraceConfig,
+    kind: ViewKind,
 ) -> MarchBuffers:
-    """March ``F`` frames: ``depth`` ``(F, H, W)``, ``ee`` with ``F`` poses (or one pose when ``F == 1``)."""
+    """March ``F`` frames: ``depth`` ``(F, H, W)``, ``ee`` with ``F`` poses (or one pose when ``F == 1``)
+    and their world pointing ``directions`` ``(F, 3)`` (or ``(3,)``)."""
     out = march_buffers(depth.shape[0], cfg.max_steps)
     march_rays(
         depth,
         scale,
         camera.projection.reshape(-1, 3, 4),
         np.ascontiguousarray(ee.position.reshape(-1, 3)),
-        np.ascontiguousarray(pointing_directions(ee, cfg).reshape(-1, 3)),
+        np.ascontiguousarray(directions.reshape(-1, 3)),
         cfg.step_m,
         cfg.tolerance,
         cfg.depth_epsilon_m,
@@ -420,12 +440,12 @@ def trace(
         The :class:`Trace`.
     """
     cfg = _config(config, overrides)
-    if camera.num_frames is not None or ee.num_frames is not None:
-        raise fail("camera/ee", "carry a frame axis", "use trace_batch for several frames")
+    check_single_frame(camera, ee, "trace_batch")
     depth_array, scale = depth_view(depth, depth_scale)
     check_depth_size(depth_array, camera)
-    out = _march(depth_array[None], scale, camera, ee, cfg, kind)
-    ray = np.concatenate([out.start[0], pointing_directions(ee, cfg)])
+    direction = pointing_directions(ee, cfg)
+    out = _march(depth_array[None], scale, camera, ee, direction, cfg, kind)
+    ray = np.concatenate([out.start[0], direction])
     visible = out.visible[0, : out.counts[0]]
     return Trace(ray, bool(out.start_visible[0]), visible, int(out.last[0]), camera, ee.position, cfg.step_m)
 
@@ -457,8 +477,8 @@ def trace_batch(
     check_depth_size(depth_array, camera)
     frames = depth_array.shape[0]
     check_frame_counts(frames, camera, ee)
-    out = _march(depth_array, scale, camera, ee, cfg, kind)
     directions = pointing_directions(ee, cfg)
+    out = _march(depth_array, scale, camera, ee, directions, cfg, kind)
     has_stop = out.last >= 0
     distance = np.where(has_stop, (out.last + 1) * cfg.step_m, np.nan)
     stop_points = ee.position + np.where(has_stop, distance, 0.0)[:, None] * directions

@@ -497,6 +497,14 @@ def _label(ref: Ref) -> str:
     return ref if isinstance(ref, str) else "inline value"
 
 
+def _resolve_per_frame(
+    ref: Ref, shape: tuple[int, ...], episode: Episode, metadata: Mapping[str, Any] | None, where: str
+) -> np.ndarray:
+    """:func:`resolve` then :func:`_per_frame`: ``(T, *shape)`` float64, errors naming the reference."""
+    value = resolve(ref, episode, metadata, what=where)
+    return _per_frame(value, shape, episode.length, where, episode.index, _label(ref))
+
+
 def end_effector_poses(spec: Spec, episode: Episode, metadata: Mapping[str, Any] | None = None) -> Any:
     """The episode's end-effector states as a batched :class:`aimbot.EndEffector` (``T`` frames).
 
@@ -509,13 +517,11 @@ def end_effector_poses(spec: Spec, episode: Episode, metadata: Mapping[str, Any]
     n, where, i = episode.length, spec.source, episode.index
     ee = spec.end_effector
     if ee.pose is not None:
-        pose = _per_frame(resolve(ee.pose, episode, metadata, what=where), (4, 4), n, where, i, _label(ee.pose))
+        pose = _resolve_per_frame(ee.pose, (4, 4), episode, metadata, where)
         position, rotation = pose[:, :3, 3], pose[:, :3, :3]
     else:
         assert ee.position is not None and ee.rotation is not None
-        position = _per_frame(
-            resolve(ee.position, episode, metadata, what=where), (3,), n, where, i, _label(ee.position)
-        )
+        position = _resolve_per_frame(ee.position, (3,), episode, metadata, where)
         raw = resolve(ee.rotation, episode, metadata, what=where)
         conv, label = ee.rotation_convention, _label(ee.rotation)
         if conv.startswith("quat_"):
@@ -551,7 +557,7 @@ def episode_inputs(
     """
     import aimbot
 
-    n, where, i = episode.length, spec.source, episode.index
+    where, i = spec.source, episode.index
     ee = end_effector_poses(spec, episode, metadata)
     cams: dict[str, CameraInputs] = {}
     for name, cam in spec.cameras.items():
@@ -568,40 +574,19 @@ def episode_inputs(
                 cam.depth,
                 f"has shape {depth.shape}, expected {rgb.shape[:3]} (pixel-aligned with {cam.rgb!r})",
             )
-        k_all = _per_frame(resolve(cam.K, episode, metadata, what=where), (3, 3), n, where, i, _label(cam.K))
+        k_all = _resolve_per_frame(cam.K, (3, 3), episode, metadata, where)
         if not np.allclose(k_all, k_all[0]):
             raise dataset_error(
                 where, i, _label(cam.K), "intrinsics change within the episode; aimbot needs one K per camera"
             )
         if cam.cam_from_world is not None:
-            cam_from_world = _per_frame(
-                resolve(cam.cam_from_world, episode, metadata, what=where),
-                (4, 4),
-                n,
-                where,
-                i,
-                _label(cam.cam_from_world),
-            )
+            cam_from_world = _resolve_per_frame(cam.cam_from_world, (4, 4), episode, metadata, where)
         elif cam.world_from_cam is not None:
-            world_from_cam = _per_frame(
-                resolve(cam.world_from_cam, episode, metadata, what=where),
-                (4, 4),
-                n,
-                where,
-                i,
-                _label(cam.world_from_cam),
-            )
+            world_from_cam = _resolve_per_frame(cam.world_from_cam, (4, 4), episode, metadata, where)
             cam_from_world = aimbot.invert_rigid(world_from_cam)
         else:
             assert cam.ee_from_cam is not None
-            ee_from_cam = _per_frame(
-                resolve(cam.ee_from_cam, episode, metadata, what=where),
-                (4, 4),
-                n,
-                where,
-                i,
-                _label(cam.ee_from_cam),
-            )
+            ee_from_cam = _resolve_per_frame(cam.ee_from_cam, (4, 4), episode, metadata, where)
             cam_from_world = aimbot.invert_rigid(ee.world_from_ee @ ee_from_cam)
         static = bool(np.allclose(cam_from_world, cam_from_world[0]))
         camera = aimbot.Camera(

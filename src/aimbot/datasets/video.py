@@ -236,6 +236,23 @@ def _decode(
     key: str | None,
     start_s: float | None,
     end_s: float | None,
+) -> np.ndarray:
+    """The frames in ``[start_s, end_s)`` stacked, ``(T, H, W, ...)`` in pixel format ``fmt``; raises
+    :class:`DatasetError` when the file is missing, undecodable or has no frame in the range."""
+    frames = list(_decode_frames(path, fmt, where, episode, key, start_s, end_s))
+    if not frames:
+        raise dataset_error(where, episode, key, f"video {path} has no frames in the requested range")
+    return np.stack(frames)
+
+
+def _decode_frames(
+    path: Path,
+    fmt: str,
+    where: str,
+    episode: int | None,
+    key: str | None,
+    start_s: float | None,
+    end_s: float | None,
 ) -> Iterator[np.ndarray]:
     import av
 
@@ -282,10 +299,7 @@ def decode_rgb(
     (LeRobot v3.0's ``from_timestamp``/``to_timestamp``). Raises :class:`DatasetError` naming
     ``where``, ``episode`` and ``key`` if the file is missing, undecodable or yields no frame.
     """
-    frames = list(_decode(Path(path), "rgb24", where, episode, key, start_s, end_s))
-    if not frames:
-        raise dataset_error(where, episode, key, f"video {path} has no frames in the requested range")
-    return np.stack(frames)
+    return _decode(Path(path), "rgb24", where, episode, key, start_s, end_s)
 
 
 def decode_depth(
@@ -299,10 +313,7 @@ def decode_depth(
     key: str | None = None,
 ) -> np.ndarray:
     """Decode a 12-bit depth video to ``(T, H, W)`` float32 metres (see :func:`decode_rgb`)."""
-    codes = list(_decode(Path(path), "gray12le", where, episode, key, start_s, end_s))
-    if not codes:
-        raise dataset_error(where, episode, key, f"video {path} has no frames in the requested range")
-    return quant.dequantize(np.stack(codes))
+    return quant.dequantize(_decode(Path(path), "gray12le", where, episode, key, start_s, end_s))
 
 
 def concat_videos(parts: list[Path], out: Path) -> list[float]:

@@ -172,6 +172,7 @@ def views_from_obs(
         orientation: layout of the observation images.
     """
     from aimbot import View
+    from aimbot.trace import check_view_kind
 
     orientation = resolve_orientation(orientation)
     cameras = default_views(obs) if cameras is None else cameras
@@ -180,16 +181,13 @@ def views_from_obs(
                    "create the env with camera_depths=True or pass cameras={name: 'fixed'|'wrist'}")  # fmt: skip
     sim = sim_of(env)
     views = {}
-    for name, kind in cameras.items():
-        if kind not in ("fixed", "wrist"):
-            raise fail(f"cameras[{name!r}]", f"is {kind!r}", 'use "fixed" (shooting line) or "wrist" (reticle)')
+    for name, requested in cameras.items():
+        kind = check_view_kind(requested, f"cameras[{name!r}]")
         hint = f"create the env with camera_names including {name!r} and camera_depths=True"
         rgb = orientation.to_top_down(obs_key(obs, f"{name}_image", hint))
         depth = metric_depth(sim, orientation.to_top_down(obs_key(obs, f"{name}_depth", hint)))
         height, width = rgb.shape[:2]
-        views[name] = View(
-            rgb, depth, camera_from_sim(sim, name, width, height), kind="wrist" if kind == "wrist" else "fixed"
-        )
+        views[name] = View(rgb, depth, camera_from_sim(sim, name, width, height), kind=kind)
     return views
 
 
