@@ -192,6 +192,16 @@ def test_bad_depth_is_rejected(depth, message):
         trace(depth, top_down_camera(), pointing_down([0, 0, 0.3]))
 
 
+def test_unknown_view_kind_is_rejected():
+    """A misspelt kind would otherwise march with the fixed view's occlusion slack, silently."""
+    depth = np.ones((H, W), np.float32)
+    with pytest.raises(InputError, match="kind: is 'wirst'"):
+        trace(depth, top_down_camera(), pointing_down([0, 0, 0.3]), kind="wirst")  # type: ignore[arg-type]
+    with pytest.raises(InputError, match="kind: is 'wirst'"):
+        ee = EndEffector([[0, 0, 0.3]], [[1.0, 0, 0, 0]], [True])
+        trace_batch(depth[None], top_down_camera(), ee, kind="wirst")  # type: ignore[arg-type]
+
+
 def test_bad_config_is_rejected():
     with pytest.raises(InputError, match="step_m"):
         TraceConfig(step_m=0)

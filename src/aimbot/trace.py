@@ -440,6 +440,7 @@ def trace(
         The :class:`Trace`.
     """
     cfg = _config(config, overrides)
+    check_view_kind(kind)
     check_single_frame(camera, ee, "trace_batch")
     depth_array, scale = depth_view(depth, depth_scale)
     check_depth_size(depth_array, camera)
@@ -473,6 +474,7 @@ def trace_batch(
         A :class:`TraceBatch` of arrays with leading axis ``F``.
     """
     cfg = _config(config, overrides)
+    check_view_kind(kind)
     depth_array, scale = depth_view(depth, depth_scale, batched=True)
     check_depth_size(depth_array, camera)
     frames = depth_array.shape[0]
