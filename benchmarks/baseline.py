@@ -113,7 +113,7 @@ def render_on_wrist_camera(
     step=0.005,
     tolerance=10,
     epsilon=0.005,
-    slack=0.03,
+    slack=0.06,  # aimbot's wrist_ee_occlusion_slack_m
     max_distance=0.4,
     min_length=8.0,
     max_length=30.0,
