@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -350,12 +350,26 @@ def _render_one(
     style: Style,
     depth_scale: float | None,
 ) -> Trace:
-    """Draw one view's cue into ``rgb`` in place (the single-frame path, kept lean: it is per observation)."""
+    """Draw one view's cue into ``rgb`` in place, the end-effector misaligned first by ``style.jitter``."""
+    if style.jitter is not None:
+        ee = jittered(ee, style)
+    return _draw_one(kind, rgb, depth, camera, ee, style, depth_scale)
+
+
+def _draw_one(
+    kind: ViewKind,
+    rgb: Image,
+    depth: ArrayLike,
+    camera: Camera,
+    ee: EndEffector,
+    style: Style,
+    depth_scale: float | None,
+) -> Trace:
+    """Draw one view's cue for ``ee`` as given (``style.jitter`` is not applied here) into ``rgb`` in
+    place: the single-frame path, kept lean since it runs per observation."""
     image = check_rgb(rgb)
     depth_array, scale = depth_view(depth, depth_scale)
     _check_frames(image, depth_array, camera, ee, batched=False)
-    if style.jitter is not None:
-        ee = jittered(ee, style)
     settings = _settings(style, camera.shape)
     holding = style.grasp is not None and bool(grasped(ee, style)[0])
     visible = np.empty(settings.max_steps, dtype=np.bool_)  # the kernel writes the first `count` entries
@@ -578,12 +592,11 @@ def augment(
     images: dict[str, Image] = {}
     traces: dict[str, Trace | None] = {}
     errors: dict[str, str] = {}
-    drawn_ee = jittered(ee, style)
-    plain = replace(style, jitter=None)
+    drawn_ee = jittered(ee, style)  # once per frame: every view sees the same misaligned pose
     for name, view in views.items():
         try:
             out = check_rgb(view.rgb, name=f"views[{name!r}].rgb").copy()
-            traces[name] = _render_one(view.kind, out, view.depth, view.camera, drawn_ee, plain, view.depth_scale)
+            traces[name] = _draw_one(view.kind, out, view.depth, view.camera, drawn_ee, style, view.depth_scale)
             images[name] = out
         except InputError as error:
             if strict:
