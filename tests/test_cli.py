@@ -37,21 +37,15 @@ def run_cli(*args):
     return subprocess.run([sys.executable, "-m", "aimbot.cli", *args], capture_output=True, text=True, timeout=120)
 
 
+def render_args(folder, depth="depth.npy", camera="camera.json"):
+    """``aimbot render`` on the files of ``frame_files``, writing out.png."""
+    files = {"--rgb": "rgb.png", "--depth": depth, "--camera": camera, "--ee": "ee.json", "--out": "out.png"}
+    return ["render", *(item for flag, name in files.items() for item in (flag, str(folder / name)))]
+
+
 def test_render_writes_the_augmented_png(frame_files):
     folder, rgb, depth, camera, ee = frame_files
-    result = run_cli(
-        "render",
-        "--rgb",
-        str(folder / "rgb.png"),
-        "--depth",
-        str(folder / "depth.npy"),
-        "--camera",
-        str(folder / "camera.json"),
-        "--ee",
-        str(folder / "ee.json"),
-        "--out",
-        str(folder / "out.png"),
-    )
+    result = run_cli(*render_args(folder))
     assert result.returncode == 0, result.stderr
     assert "wrote" in result.stdout
     written = np.asarray(Image.open(folder / "out.png"))
@@ -60,19 +54,7 @@ def test_render_writes_the_augmented_png(frame_files):
 
 def test_render_16_bit_png_needs_a_scale(frame_files):
     folder, *_ = frame_files
-    args = [
-        "render",
-        "--rgb",
-        str(folder / "rgb.png"),
-        "--depth",
-        str(folder / "depth.png"),
-        "--camera",
-        str(folder / "camera.json"),
-        "--ee",
-        str(folder / "ee.json"),
-        "--out",
-        str(folder / "out.png"),
-    ]
+    args = render_args(folder, depth="depth.png")
     result = run_cli(*args)
     assert result.returncode == 2 and "depth_scale" in result.stderr and "Traceback" not in result.stderr
     assert run_cli(*args, "--depth-scale", "0.001", "--kind", "wrist", "--style", "bullseye").returncode == 0
@@ -81,19 +63,7 @@ def test_render_16_bit_png_needs_a_scale(frame_files):
 def test_render_reports_a_bad_file_clearly(frame_files):
     folder, *_ = frame_files
     (folder / "bad.json").write_text(json.dumps({"K": np.eye(3).tolist(), "width": 200, "height": 150}))
-    result = run_cli(
-        "render",
-        "--rgb",
-        str(folder / "rgb.png"),
-        "--depth",
-        str(folder / "depth.npy"),
-        "--camera",
-        str(folder / "bad.json"),
-        "--ee",
-        str(folder / "ee.json"),
-        "--out",
-        str(folder / "out.png"),
-    )
+    result = run_cli(*render_args(folder, camera="bad.json"))
     assert result.returncode == 2
     assert "camera: gives poses none; give exactly one of cam_from_world, world_from_cam, pose6" in result.stderr
 
