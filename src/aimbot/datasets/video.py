@@ -19,7 +19,7 @@ needed; :func:`encode_depth` raises a :class:`DatasetError` if the local build l
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -239,21 +239,6 @@ def _decode(
 ) -> np.ndarray:
     """The frames in ``[start_s, end_s)`` stacked, ``(T, H, W, ...)`` in pixel format ``fmt``; raises
     :class:`DatasetError` when the file is missing, undecodable or has no frame in the range."""
-    frames = list(_decode_frames(path, fmt, where, episode, key, start_s, end_s))
-    if not frames:
-        raise dataset_error(where, episode, key, f"video {path} has no frames in the requested range")
-    return np.stack(frames)
-
-
-def _decode_frames(
-    path: Path,
-    fmt: str,
-    where: str,
-    episode: int | None,
-    key: str | None,
-    start_s: float | None,
-    end_s: float | None,
-) -> Iterator[np.ndarray]:
     import av
 
     if not path.exists():
@@ -271,17 +256,21 @@ def _decode_frames(
             # Seek to the keyframe at or before start_s, then skip frames before it.
             container.seek(int(start_s / time_base), stream=stream, backward=True, any_frame=False)
         half = 0.5 / float(stream.average_rate or 30)
+        frames = []
         for frame in container.decode(stream):
             t = float(frame.time) if frame.time is not None else 0.0
             if start_s is not None and t < start_s - half:
                 continue
             if end_s is not None and t >= end_s - half:
                 break
-            yield frame.to_ndarray(format=fmt)
+            frames.append(frame.to_ndarray(format=fmt))
     except av.error.FFmpegError as e:
         raise dataset_error(where, episode, key, f"video {path} cannot be decoded ({e})") from e
     finally:
         container.close()
+    if not frames:
+        raise dataset_error(where, episode, key, f"video {path} has no frames in the requested range")
+    return np.stack(frames)
 
 
 def decode_rgb(
