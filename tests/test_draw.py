@@ -1,7 +1,7 @@
 """Drawing primitives against a direct evaluation of their coverage rule at every pixel."""
 
 import numpy as np
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from aimbot import draw_circle, draw_disc, draw_line
@@ -35,6 +35,7 @@ def check(image: np.ndarray, background: np.ndarray, distance: np.ndarray, half_
 
 
 @given(coordinates, coordinates, coordinates, coordinates, st.floats(0.2, 5.0), st.integers(0, 2**32 - 1))
+@example(0.0, 0.0, 0.0, 3.0836926821820486e-162, 1.0, 0)  # its squared length is a subnormal number
 def test_line_coverage_is_the_distance_to_the_segment(x0, y0, x1, y1, width_px, seed):
     background = np.random.default_rng(seed).integers(0, 256, (40, 48, 3), dtype=np.uint8)
     image = background.copy()

@@ -89,7 +89,7 @@ def _blend_capsule_rows(image, x0, y0, x1, y1, half_width, color, opacity):
     opaque = opacity >= 1.0
     dx, dy = x1 - x0, y1 - y0
     length2 = dx * dx + dy * dy
-    length = np.sqrt(length2)
+    length = np.hypot(dx, dy)  # not sqrt(length2): that squares tiny segments into imprecise subnormals
     inverse_length = 0.0 if length2 == 0.0 else 1.0 / length
     reach = outer * length
     # Per-row band limits as multiplications (no division in the row loop).
