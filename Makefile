@@ -1,58 +1,79 @@
 # Two entry points for a fresh machine (see README): `make demo` and `make test`.
+# Everything installs into a project venv (.venv), never into the system Python: Debian and Ubuntu refuse
+# `pip install` there (PEP 668), and a venv keeps `aimbot` on the path of this checkout, not whatever is on PATH.
 PYTHON ?= python3
-PIP := PIP_ROOT_USER_ACTION=ignore PIP_DISABLE_PIP_VERSION_CHECK=1 $(PYTHON) -m pip
+VENV ?= .venv
+PY := $(VENV)/bin/python
+PIP := PIP_ROOT_USER_ACTION=ignore PIP_DISABLE_PIP_VERSION_CHECK=1 $(PY) -m pip
 export MUJOCO_GL ?= osmesa
 export PYOPENGL_PLATFORM ?= $(MUJOCO_GL)
 
-.PHONY: demo test test-all lint typecheck install install-sim system-deps bench golden clean-kernels
+.PHONY: demo test test-all lint typecheck install install-sim system-deps venv bench golden clean-kernels
 
-# Debian packages: OSMesa for MuJoCo's headless rendering. Installed as root when missing.
+# Debian packages: OSMesa for MuJoCo's headless rendering, venv support for the project venv. Installed as root
+# when missing.
 system-deps:
-	@if ! ldconfig -p | grep -q libOSMesa; then \
+	@missing=""; \
+	ldconfig -p | grep -q libOSMesa || missing="$$missing libosmesa6"; \
+	$(PYTHON) -c "import ensurepip, venv" 2>/dev/null || missing="$$missing python3-venv"; \
+	if [ -n "$$missing" ]; then \
 		if [ "$$(id -u)" = 0 ]; then \
-			apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libosmesa6 >/dev/null; \
+			echo "installing Debian packages:$$missing"; \
+			apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing >/dev/null; \
 		else \
-			echo "MuJoCo needs OSMesa for headless rendering: run 'sudo apt-get install libosmesa6'" >&2; exit 1; \
+			echo "missing Debian packages:$$missing; run 'sudo apt-get install$$missing'" >&2; exit 1; \
 		fi; \
 	fi
 
-install-sim: system-deps
+$(PY): | system-deps
+	$(PYTHON) -m venv $(VENV)
+	$(PIP) install -q --upgrade pip
+
+venv: $(PY)
+
+# Stamps: a second `make demo` / `make test` reinstalls only when pyproject.toml changed.
+$(VENV)/.installed-sim: pyproject.toml | $(PY)
 	$(PIP) install -q -e ".[sim]"
+	touch $@
 
 # openpi-client's metadata pins numpy<2; its code runs on the numpy we have, so it comes without its pins.
-install: system-deps
+$(VENV)/.installed-all: pyproject.toml | $(PY)
 	$(PIP) install -q -e ".[all,realsense,dev]"
 	$(PIP) install -q --no-deps "openpi-client==0.1.2"
 	$(PIP) install -q "datasets==3.6.0" "pandas<2.3"  # Hugging Face's reader, the independent check of LeRobot output
+	touch $@ $(VENV)/.installed-sim
+
+install-sim: system-deps $(VENV)/.installed-sim
+install: system-deps $(VENV)/.installed-all
 
 demo: install-sim
-	aimbot demo
+	$(VENV)/bin/aimbot demo
 
-lint:
-	$(PYTHON) -m ruff check src tests benchmarks scripts
-	$(PYTHON) -m ruff format --check src tests benchmarks scripts
+lint: install
+	$(PY) -m ruff check src tests benchmarks scripts
+	$(PY) -m ruff format --check src tests benchmarks scripts
 
-typecheck:
-	$(PYTHON) -m mypy
+typecheck: install
+	$(PY) -m mypy
 
 # What CI runs: lint, type check, and every test except those marked slow.
 test: install lint typecheck
-	$(PYTHON) -m pytest -m "not slow" -q
+	$(PY) -m pytest -m "not slow" -q
 
 # Everything, the long simulator sweeps included.
 test-all: install lint typecheck
-	$(PYTHON) -m pytest -q
+	$(PY) -m pytest -q
 
 bench: install
-	$(PYTHON) benchmarks/bench_core.py
-	$(PYTHON) benchmarks/bench_sim_wrapper.py
-	$(PYTHON) benchmarks/bench_robot_step.py
-	$(PYTHON) benchmarks/bench_dataset_pipeline.py
+	$(PY) benchmarks/bench_core.py
+	$(PY) benchmarks/bench_sim_wrapper.py
+	$(PY) benchmarks/bench_robot_step.py
+	$(PY) benchmarks/bench_dataset_pipeline.py
 
 # numba's on-disk cache checks only a kernel's own file: a kernel that inlines an edited helper from another
 # module (render.py from draw.py, say) would run stale code. Clear it after editing kernels.
 clean-kernels:
 	find src -name '*.nbi' -delete -o -name '*.nbc' -delete
 
-golden: clean-kernels
-	$(PYTHON) scripts/make_golden.py
+golden: clean-kernels install
+	$(PY) scripts/make_golden.py
