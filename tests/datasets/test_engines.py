@@ -1,8 +1,16 @@
-"""Engines: local inline, local processes (spawn) and Ray run the same function per task."""
+"""Engines: local inline, local processes (spawn) and Ray run the same function per task; worker
+processes neither inherit the caller's held locks nor outlive a killed caller."""
 
 from __future__ import annotations
 
 import os
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+from pathlib import Path
 
 import pytest
 
@@ -43,8 +51,116 @@ def test_closing_the_iterator_cancels_the_remaining_tasks() -> None:
 def test_bad_engine_arguments_name_the_argument() -> None:
     with pytest.raises(InputError, match="engine"):
         run_tasks(square_or_fail, [1], engine="spark")
-    with pytest.raises(InputError, match="workers"):
-        run_tasks(square_or_fail, [1], workers=0)
+    for workers in (0, -2, 1.5, True):
+        with pytest.raises(InputError, match=r"^workers: .*; pass a positive number"):
+            run_tasks(square_or_fail, [1], workers=workers)  # type: ignore[arg-type]
+    with pytest.raises(InputError, match=r"^ray_address: .*engine"):
+        run_tasks(square_or_fail, [1], ray_address="auto")
+
+
+#: Held by a thread of the test's process while workers run, as PyAV's threads hold their locks.
+_HELD_BY_A_THREAD = threading.Lock()
+
+
+def take_the_held_lock(_task: int) -> bool:
+    """Whether this worker can take :data:`_HELD_BY_A_THREAD` (a forked worker inherits it locked)."""
+    acquired = _HELD_BY_A_THREAD.acquire(timeout=5)
+    if acquired:
+        _HELD_BY_A_THREAD.release()
+    return acquired
+
+
+def test_workers_do_not_inherit_locks_held_by_the_callers_threads() -> None:
+    """The hang of issue 9: a pool forked while another thread held a lock (PyAV's frame cleanup)
+    deadlocked in the children; workers must start from a fresh interpreter."""
+    holding, release = threading.Event(), threading.Event()
+
+    def hold() -> None:
+        with _HELD_BY_A_THREAD:
+            holding.set()
+            release.wait()
+
+    holder = threading.Thread(target=hold)
+    holder.start()
+    holding.wait()
+    try:
+        outcomes = list(run_tasks(take_the_held_lock, [0, 1], engine="local", workers=2))
+    finally:
+        release.set()
+        holder.join()
+    assert [o.error for o in outcomes] == [None, None]
+    assert [o.result for o in outcomes] == [True, True]
+
+
+_KILLED_PARENT = """
+import os, sys, threading, time
+from aimbot.datasets.engines import run_tasks
+
+def nap(path):
+    with open(path + ".tmp", "w") as f:
+        f.write(str(os.getpid()))
+    os.replace(path + ".tmp", path)
+    time.sleep(120)
+
+def run():
+    for _ in run_tasks(nap, [os.path.join(sys.argv[1], f"worker{i}") for i in range(2)], workers=2):
+        pass
+
+if __name__ == "__main__":
+    if sys.argv[2] == "main":
+        run()
+    else:  # no parent-death signal from another thread: the workers' watchdog must do it
+        thread = threading.Thread(target=run)
+        thread.start()
+        thread.join()
+"""
+
+
+def running(pid: int) -> bool:
+    """Whether process ``pid`` exists and is not a zombie (a dead orphan not yet reaped)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except FileNotFoundError:
+        return False
+    except OSError:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        return True
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+@pytest.mark.parametrize("pool_thread", ["main", "other"])
+def test_workers_die_when_their_parent_is_killed(tmp_path: Path, pool_thread: str) -> None:
+    script = tmp_path / "parent.py"
+    script.write_text(textwrap.dedent(_KILLED_PARENT))
+    import aimbot
+
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(Path(aimbot.__file__).parents[1]),
+                                                        os.environ.get("PYTHONPATH", "")]))  # fmt: skip
+    parent = subprocess.Popen([sys.executable, str(script), str(tmp_path), pool_thread], env=env,
+                              start_new_session=True)  # fmt: skip
+    try:
+        files = [tmp_path / f"worker{i}" for i in range(2)]
+        deadline = time.monotonic() + 120
+        while not all(f.exists() for f in files):
+            assert parent.poll() is None, "the parent ended early"
+            assert time.monotonic() < deadline, "the workers never started"
+            time.sleep(0.05)
+        workers = [int(f.read_text()) for f in files]
+        assert all(running(pid) for pid in workers)
+        os.kill(parent.pid, signal.SIGKILL)  # the parent only, as `kill -9 PID` does
+        parent.wait(timeout=30)
+        deadline = time.monotonic() + 15
+        while any(running(pid) for pid in workers) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not [pid for pid in workers if running(pid)], "workers outlived their killed parent"
+    finally:
+        try:
+            os.killpg(parent.pid, signal.SIGKILL)  # whatever is left of the process group
+        except ProcessLookupError:
+            pass
 
 
 def test_ray_engine_on_a_local_instance() -> None:

@@ -1,13 +1,13 @@
 """robomimic / LIBERO HDF5 reader and writer, checked with h5py directly."""
 
 import json
-import multiprocessing
 
 import numpy as np
 import pytest
 
 h5py = pytest.importorskip("h5py", reason="h5py is needed for HDF5 datasets (pip install aimbot[datasets])")
 
+from aimbot.datasets.engines import run_tasks  # noqa: E402
 from aimbot.datasets.episode import DatasetError, Episode  # noqa: E402
 from aimbot.datasets.hdf5 import Hdf5Reader, Hdf5Writer, to_libero_layout  # noqa: E402
 
@@ -119,9 +119,10 @@ def _write_in_process(args):
 
 def test_writer_parallel_processes_then_finalize(tmp_path):
     out = tmp_path / "out.hdf5"
-    ctx = multiprocessing.get_context("fork")
-    with ctx.Pool(2) as pool:
-        pool.map(_write_in_process, [(out, 0, 4), (out, 1, 3), (out, 2, 5)])
+    # Through the job's own worker pool (spawned processes): a fork-based pool here hung the suite
+    # once PyAV's threads had run in this process (issue 9).
+    outcomes = list(run_tasks(_write_in_process, [(out, 0, 4), (out, 1, 3), (out, 2, 5)], workers=2))
+    assert [o.error for o in outcomes] == [None, None, None]
     w = Hdf5Writer(out, data_attrs={"env_args": ENV_ARGS})
     assert w.finished_episodes() == {0, 1, 2}
     assert not out.exists()

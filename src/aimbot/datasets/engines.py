@@ -9,8 +9,10 @@ interrupted task leaves no half-written episode.
 
 - ``"local"``: ``workers == 1`` runs the tasks in this process, one after the other (no pickling,
   easiest to debug); ``workers > 1`` uses a :class:`concurrent.futures.ProcessPoolExecutor` with the
-  ``spawn`` start method (safe with threads, numba and MuJoCo contexts in the parent). Functions and
-  tasks must be picklable.
+  ``spawn`` start method (safe with threads, numba and MuJoCo contexts in the parent: a forked child
+  would inherit locks held by the parent's threads, such as PyAV's, and hang on them). Functions and
+  tasks must be picklable. Workers die with the process that started them, ``kill -9`` included
+  (see :func:`_die_with_parent`).
 - ``"ray"``: each task is a Ray task (``ray.remote(fn)``, one CPU each, no retries). With
   ``ray_address=None`` a local Ray instance is started with ``workers`` CPUs and shut down at the
   end; with an address (``"auto"``, ``"ray://host:10001"``) the job joins that cluster, whose nodes
@@ -20,6 +22,9 @@ interrupted task leaves no half-written episode.
 from __future__ import annotations
 
 import os
+import sys
+import threading
+import time
 import traceback
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
@@ -66,20 +71,36 @@ def run_tasks(
     Returns:
         An iterator of outcomes in completion order; close it to cancel the remaining tasks.
     """
-    if engine not in ENGINES:
-        from aimbot.errors import fail
-
-        raise fail("engine", f"unknown engine {engine!r}", f"use one of {', '.join(ENGINES)}")
-    if workers < 1:
-        from aimbot.errors import fail
-
-        raise fail("workers", f"must be >= 1, got {workers}", "pass a positive number of workers")
+    check_engine_arguments(engine, workers, ray_address)
     task_list = list(tasks)
     if engine == "ray":
         return _run_ray(fn, task_list, workers, ray_address)
     if workers == 1:
         return _run_inline(fn, task_list)
     return _run_processes(fn, task_list, workers)
+
+
+def check_engine_arguments(engine: str, workers: int, ray_address: str | None = None) -> None:
+    """Check the arguments of :func:`run_tasks` before a job does any work.
+
+    Raises:
+        aimbot.InputError: naming ``engine``, ``workers`` or ``ray_address`` (an unknown engine, a
+            worker count that is not a positive integer, an address without ``engine="ray"``, or
+            ``engine="ray"`` without Ray installed).
+    """
+    import importlib.util
+    import numbers
+
+    from aimbot.errors import fail
+
+    if engine not in ENGINES:
+        raise fail("engine", f"unknown engine {engine!r}", f"use one of {', '.join(ENGINES)}")
+    if isinstance(workers, bool) or not isinstance(workers, numbers.Integral) or workers < 1:
+        raise fail("workers", f"must be an integer >= 1, got {workers!r}", "pass a positive number of workers")
+    if ray_address is not None and engine != "ray":
+        raise fail("ray_address", f"is {ray_address!r} but the engine is {engine!r}", "add engine 'ray' or drop the address")
+    if engine == "ray" and importlib.util.find_spec("ray") is None:
+        raise fail("engine", "'ray' needs Ray, which is not installed", "pip install 'aimbot[ray]' or use engine 'local'")
 
 
 def _call(fn: Callable[[Any], Any], task: Any) -> Outcome:
@@ -98,7 +119,15 @@ def _run_processes(fn: Callable[[Any], Any], tasks: list[Any], workers: int) -> 
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+    # Workers start in this thread (submit spawns them), so the kernel's parent-death signal, which
+    # follows the thread that started a process, is only safe to use from the main thread.
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    pool = ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=_die_with_parent,
+        initargs=(os.getpid(), in_main_thread),
+    )
     futures: dict[Future[Outcome], Any] = {pool.submit(_call, fn, task): task for task in tasks}
     pending = set(futures)
     try:
@@ -112,6 +141,47 @@ def _run_processes(fn: Callable[[Any], Any], tasks: list[Any], workers: int) -> 
                     yield Outcome(futures[future], error=_explain_pool_error(error), traceback=repr(error))
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
+
+
+#: Seconds between a worker's checks that the process that started it is still alive.
+PARENT_POLL_S = 0.25
+
+
+def _die_with_parent(parent_pid: int, use_kernel_signal: bool) -> None:
+    """Worker initializer: end this worker as soon as the process that started it dies.
+
+    A parent killed with ``kill -9`` never tells its pool to stop, and the pool's task queue stays
+    open in the sibling workers, so without this the workers finish their tasks and wait forever.
+    On Linux the kernel sends this worker SIGKILL when its parent dies (``PR_SET_PDEATHSIG``; only
+    when the pool was started from the parent's main thread, since the signal follows the thread
+    that started the worker, not the process). Everywhere, a daemon thread checks every
+    :data:`PARENT_POLL_S` seconds that the parent pid is unchanged (an orphan is re-parented).
+    """
+    if use_kernel_signal and sys.platform.startswith("linux"):
+        _set_parent_death_signal()
+    if os.getppid() != parent_pid:  # the parent died before the signal was armed
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            if os.getppid() != parent_pid:
+                os._exit(1)
+            time.sleep(PARENT_POLL_S)
+
+    threading.Thread(target=watch, name="aimbot-parent-watchdog", daemon=True).start()
+
+
+def _set_parent_death_signal() -> None:
+    """Ask Linux to SIGKILL this process when its parent dies (``prctl(PR_SET_PDEATHSIG, SIGKILL)``)."""
+    import ctypes
+    import signal
+
+    pr_set_pdeathsig = 1
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(pr_set_pdeathsig, int(signal.SIGKILL), 0, 0, 0)
+    except (OSError, AttributeError):
+        pass  # the watchdog thread still ends this worker
 
 
 def _explain_pool_error(error: BaseException) -> BaseException:
