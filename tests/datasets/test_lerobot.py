@@ -171,6 +171,7 @@ def test_openpi_libero_features_inline_png(tmp_path):
 def test_v30_many_episodes_per_file(tmp_path):
     fmt = LeRobotFormat(version="v3.0", fps=10, codec=VideoCodec(crf=5))
     write(tmp_path, fmt)
+    assert not (tmp_path / ".staging").exists()
     info = json.loads((tmp_path / "meta/info.json").read_text())
     assert info["codebase_version"] == "v3.0" and info["total_frames"] == 12
     assert info["data_path"] == "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
@@ -221,7 +222,7 @@ def test_v30_resume_appends_new_files(tmp_path):
     w.finalize({})
     episodes = pq.read_table(tmp_path / "meta/episodes/chunk-000/file-000.parquet").to_pylist()
     assert [(e["episode_index"], e["data/file_index"]) for e in episodes] == [(0, 0), (1, 1), (2, 1)]
-    assert not (tmp_path / ".staging").exists() or not any((tmp_path / ".staging").iterdir())
+    assert not (tmp_path / ".staging").exists()  # the finished dataset keeps no empty staging folder
     r = LeRobotReader(tmp_path)
     assert r.episode_indices() == [0, 1, 2]
     np.testing.assert_array_equal(r.read_episode(2).columns["index"], np.arange(8, 12))

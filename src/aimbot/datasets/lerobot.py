@@ -1028,3 +1028,7 @@ class LeRobotWriter:
         )
         for i in staged_ids:
             shutil.rmtree(self._staging(i), ignore_errors=True)
+        try:
+            (self.root / ".staging").rmdir()  # the packed dataset keeps no trace of its staging
+        except OSError:
+            pass  # absent, or still holding an episode another (running) job staged
