@@ -69,6 +69,35 @@ def regenerated_copy(regenerated: tuple[Path, Path], tmp_path: Path) -> tuple[Pa
     return dst, spec_copy
 
 
+def running(pid: int) -> bool:
+    """Whether process ``pid`` exists and is not a zombie (a dead orphan not yet reaped)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except FileNotFoundError:
+        return False
+    except OSError:  # no /proc: ask the kernel (a zombie counts as running here)
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        return True
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+def children(pid: int) -> list[int]:
+    """The running child processes of ``pid``, from ``/proc`` (Linux)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid and fields[0] != "Z":
+                found.append(int(entry.name))
+    return found
+
+
 class Cli:
     """Runs ``aimbot ARGS`` as ``python -m aimbot.cli`` in a subprocess, with this checkout importable."""
 

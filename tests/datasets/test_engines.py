@@ -17,6 +17,8 @@ import pytest
 from aimbot.datasets.engines import run_tasks
 from aimbot.errors import InputError
 
+from .conftest import running
+
 
 def square_or_fail(x: int) -> tuple[int, int]:
     """Module-level (picklable) task: (x*x, worker pid); fails on negative input."""
@@ -114,21 +116,6 @@ if __name__ == "__main__":
         thread.start()
         thread.join()
 """
-
-
-def running(pid: int) -> bool:
-    """Whether process ``pid`` exists and is not a zombie (a dead orphan not yet reaped)."""
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except FileNotFoundError:
-        return False
-    except OSError:
-        try:
-            os.kill(pid, 0)
-        except ProcessLookupError:
-            return False
-        return True
-    return stat.rsplit(")", 1)[1].split()[0] != "Z"
 
 
 @pytest.mark.parametrize("pool_thread", ["main", "other"])

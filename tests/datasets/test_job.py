@@ -10,12 +10,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from aimbot.cli import main as aimbot_main
+
 h5py = pytest.importorskip("h5py", reason="h5py is needed for HDF5 datasets (pip install aimbot[datasets])")
 pytest.importorskip("pyarrow", reason="pyarrow is needed for LeRobot datasets (pip install aimbot[datasets])")
 pytest.importorskip("av", reason="PyAV is needed for LeRobot videos (pip install aimbot[datasets])")
 
 from aimbot.datasets.hdf5 import Hdf5Reader  # noqa: E402
-from aimbot.datasets.job import AugmentError, augment_dataset, open_sink, style_metadata  # noqa: E402
+from aimbot.datasets.job import (  # noqa: E402
+    DELAY_ENV,
+    AugmentError,
+    augment_dataset,
+    job_manifest_path,
+    open_sink,
+    style_metadata,
+)
 from aimbot.datasets.lerobot import LeRobotReader  # noqa: E402
 from aimbot.datasets.spec import SpecError  # noqa: E402
 from aimbot.errors import InputError  # noqa: E402
@@ -115,8 +124,10 @@ def test_resuming_with_another_style_is_refused(regenerated, tmp_path) -> None:
     reader = Hdf5Reader(source)
     writer, layout = open_sink(out, "hdf5", reader.metadata)
     augment_dataset(reader, writer, spec, "default", layout=layout, progress=False, limit=1)
-    with pytest.raises(AugmentError, match=r"other settings \(style differ"):
+    with pytest.raises(AugmentError, match=r"^destination: .*other settings \(style 'default' then, 'bullseye' now\)"
+                       r".*; write to a new output") as refused:  # fmt: skip
         augment_dataset(reader, writer, spec, "bullseye", layout=layout, progress=False)
+    assert "parameters" not in str(refused.value) and len(str(refused.value)) < 400  # names, not the style dict
     report = augment_dataset(reader, writer, spec, "default", layout=layout, progress=False)
     assert report.skipped == (1,) and report.written == (2, 3)
 
@@ -179,3 +190,77 @@ def test_changed_pixels_are_reported_per_camera(regenerated, tmp_path) -> None:
     assert 0 < report.changed_pixels["agentview"] < 0.2
     assert 0 < report.changed_pixels["robot0_eye_in_hand"] < 0.2
     assert 0 < report.aimbot_share < 1 and np.isfinite(report.frames_per_s)
+
+
+BAD_AUGMENT_ARGUMENTS = [
+    (["--format", "hdf5"], "x6", "destination", "no .hdf5 suffix"),
+    (["--format", "libero-hdf5"], "x6.parts", "destination", "no .hdf5 suffix"),
+    (["--format", "lerobot-v30"], "out.hdf5", "destination", "LeRobot formats write a directory"),
+    (["--workers", "0"], "out", "workers", "integer >= 1, got 0"),
+    (["--workers", "-3"], "out", "workers", "integer >= 1, got -3"),
+    (["--limit", "0"], "out", "limit", "integer >= 1, got 0"),
+    (["--ray-address", "auto"], "out", "ray_address", "engine is 'local'"),
+    (["--format", "hdf5", "--images", "video"], "out.hdf5", "images", "LeRobot formats"),
+    (["--style", "no_such_style"], "out", "style", "'no_such_style'"),
+    (["--format", "hdf5"], "a_file/out.hdf5", "destination", "is a file"),
+    (["--format", "hdf5"], "x" * 300 + ".hdf5", "destination", "longer than 255 bytes"),
+]
+
+
+@pytest.mark.parametrize(("extra", "destination", "argument", "problem"), BAD_AUGMENT_ARGUMENTS)
+def test_augment_checks_every_argument_before_any_work(
+    regenerated, tmp_path, capsys, extra, destination, argument, problem
+) -> None:
+    source, spec = regenerated
+    (tmp_path / "a_file").write_text("not a folder")
+    before = sorted(tmp_path.rglob("*"))
+    out = tmp_path / destination
+    code = aimbot_main(["augment", str(source), str(out), "--spec", str(spec), "--quiet", *extra])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.startswith(f"aimbot augment: error: {argument}: ") and problem in err, err
+    assert "; " in err and err.count("\n") == 1  # problem; fix - on one line
+    assert sorted(tmp_path.rglob("*")) == before  # nothing written, no job record
+
+
+def test_a_rejected_run_leaves_no_record_that_blocks_the_corrected_one(regenerated, tmp_path, cli) -> None:
+    source, spec = regenerated
+    out = tmp_path / "out"
+    args = ["augment", str(source), str(out), "--spec", str(spec), "--quiet", "--limit", "1", "--no-verify"]
+    rejected = cli.run(*args, "--workers", "0")
+    assert rejected.returncode == 2 and "Traceback" not in rejected.stderr
+    assert rejected.stderr.startswith("aimbot augment: error: workers: ")
+    assert not out.exists()
+    corrected = cli.run(*args, "--style", "bullseye")  # another style than the rejected run's default
+    assert corrected.returncode == 0, corrected.stderr
+
+
+def test_a_run_that_wrote_nothing_leaves_nothing(regenerated, regenerated_copy, tmp_path) -> None:
+    source, spec = regenerated_copy
+    with h5py.File(source, "r+") as f:
+        f["data/demo_1"].attrs["num_samples"] = STEPS + 5  # the first episode fails: no episode is written
+    out = tmp_path / "out"
+    writer, layout = open_sink(out, "lerobot-v21", Hdf5Reader(source).metadata)
+    with pytest.raises(AugmentError, match=r"(?s)episode 1.*num_samples.*\(no episode was written, nothing is kept"):
+        augment_dataset(Hdf5Reader(source), writer, spec, "default", layout=layout, progress=False, limit=1)
+    assert not out.exists() and not job_manifest_path(writer).exists()
+    # so the next run may use other settings: nothing was started
+    report = augment_dataset(Hdf5Reader(regenerated[0]), writer, spec, "bullseye", layout=layout,
+                             progress=False, limit=1, verify=False)  # fmt: skip
+    assert report.written == (1,)
+
+
+def test_failure_with_two_workers_lists_every_written_episode(regenerated_copy, tmp_path, monkeypatch) -> None:
+    """Episodes running beside the failed one are written while the pool shuts down; the message
+    names what is on disk (it said ``episodes []`` while 1 and 3 were written)."""
+    source, spec = regenerated_copy
+    with h5py.File(source, "r+") as f:
+        del f["data/demo_2/obs/agentview_depth"]
+    monkeypatch.setenv(DELAY_ENV, "3")  # the good episodes report after the failure (spawned workers inherit it)
+    out = tmp_path / "out.hdf5"
+    with pytest.raises(AugmentError, match=r"episode 2.*missing") as info:
+        hdf5_job(source, spec, out, workers=2)
+    reader = Hdf5Reader(source)
+    written = open_sink(out, "hdf5", reader.metadata)[0].finished_episodes()
+    assert 1 in written and 2 not in written
+    assert f"episodes {sorted(written)} are written and kept" in str(info.value)

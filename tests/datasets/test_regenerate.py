@@ -156,3 +156,30 @@ def test_errors_name_the_key(recorded_demos: Path, tmp_path: Path) -> None:
     with pytest.raises(InputError, match="--size"):
         parse_size("big")
     assert parse_size("64x80") == (64, 80) and parse_size("256") == (256, 256)
+
+
+@pytest.mark.parametrize(
+    ("extra", "destination", "argument", "problem"),
+    [
+        ([], "out", "destination", "no .hdf5 suffix"),
+        ([], "recorded", "destination", "is the source dataset"),
+        (["--workers", "0"], "out.hdf5", "workers", "integer >= 1, got 0"),
+        (["--limit", "-1"], "out.hdf5", "limit", "integer >= 1, got -1"),
+        (["--ray-address", "auto"], "out.hdf5", "ray_address", "engine is 'local'"),
+        (["--size", "big"], "out.hdf5", "--size", "'big'"),
+    ],
+)
+def test_regenerate_checks_every_argument_before_any_work(
+    recorded_demos: Path, tmp_path: Path, capsys, extra, destination, argument, problem
+) -> None:
+    from aimbot.cli import main
+
+    source = tmp_path / "recorded.hdf5"
+    shutil.copy(recorded_demos, source)
+    out = source if destination == "recorded" else tmp_path / destination
+    before = {p: p.stat().st_mtime_ns for p in tmp_path.rglob("*")}
+    code = main(["regenerate", str(source), str(out), "--cameras", "agentview", "--size", "16", "--quiet", *extra])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.startswith(f"aimbot regenerate: error: {argument}: ") and problem in err and "; " in err, err
+    assert {p: p.stat().st_mtime_ns for p in tmp_path.rglob("*")} == before  # nothing written or touched

@@ -98,9 +98,13 @@ def check_engine_arguments(engine: str, workers: int, ray_address: str | None = 
     if isinstance(workers, bool) or not isinstance(workers, numbers.Integral) or workers < 1:
         raise fail("workers", f"must be an integer >= 1, got {workers!r}", "pass a positive number of workers")
     if ray_address is not None and engine != "ray":
-        raise fail("ray_address", f"is {ray_address!r} but the engine is {engine!r}", "add engine 'ray' or drop the address")
+        raise fail(
+            "ray_address", f"is {ray_address!r} but the engine is {engine!r}", "add engine 'ray' or drop the address"
+        )
     if engine == "ray" and importlib.util.find_spec("ray") is None:
-        raise fail("engine", "'ray' needs Ray, which is not installed", "pip install 'aimbot[ray]' or use engine 'local'")
+        raise fail(
+            "engine", "'ray' needs Ray, which is not installed", "pip install 'aimbot[ray]' or use engine 'local'"
+        )
 
 
 def _call(fn: Callable[[Any], Any], task: Any) -> Outcome:

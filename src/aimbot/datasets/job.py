@@ -21,6 +21,9 @@ stay and are skipped by the next run. Finally ``writer.finalize`` writes the dat
 with the style and its parameters under ``"aimbot"``, and :func:`aimbot.datasets.verify.verify_dataset`
 reads the output back independently and fails loudly on any mismatch.
 
+Every argument (engine, workers, limit, style, spec, and in :func:`open_sink` the format, layout and
+the output path) is checked before anything is written, so a rejected run leaves nothing behind.
+
 One job per output at a time (stale temporary files are removed at the start).
 """
 
@@ -288,8 +291,12 @@ def job_manifest_path(writer: Any) -> Path | None:
     return None
 
 
-def check_job_manifest(writer: Any, manifest: dict[str, Any]) -> None:
+def check_job_manifest(writer: Any, manifest: dict[str, Any]) -> bool:
     """Record ``manifest`` for this output, or check it against the one of an earlier (killed) run.
+
+    Returns:
+        True when this call wrote the record (a new output), False when it matched an earlier one
+        or the writer has no place for it.
 
     Raises:
         AugmentError: the output was started with another style, spec, layout or ``keep_raw``;
@@ -301,20 +308,132 @@ def check_job_manifest(writer: Any, manifest: dict[str, Any]) -> None:
 
     path = job_manifest_path(writer)
     if path is None:
-        return
+        return False
     text = json.dumps(manifest, sort_keys=True, default=str)
     if path.is_file():
         old = json.loads(path.read_text())
         new = json.loads(text)
         differ = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
         if differ:
+            output = getattr(writer, "root", None) or getattr(writer, "path", None)
+            changes = ", ".join(f"{key} {_setting(old.get(key))} then, {_setting(new.get(key))} now" for key in differ)
             raise AugmentError(
-                f"{path.parent}: this output was started with other settings ({', '.join(differ)} differ: "
-                f"{ {k: old.get(k) for k in differ} }); resuming would mix them; write to a new output or delete it"
+                f"destination: {output} was started with other settings ({changes}) and resuming would mix "
+                f"them in one dataset; write to a new output, or delete {output} (and {path.name}) to start over"
             )
-        return
+        return False
     with replaced_atomically(path) as tmp:
         tmp.write_text(text)
+    return True
+
+
+def _setting(value: Any) -> str:
+    """A short description of one job-manifest entry: a style by its name, cameras by theirs."""
+    if isinstance(value, dict) and "parameters" in value:  # a style record
+        return repr(value.get("name")) if value.get("name") else "a custom style"
+    if isinstance(value, dict):
+        return "cameras " + ", ".join(f"{k} ({v.get('kind')})" if isinstance(v, dict) else k for k, v in value.items())
+    return repr(value)
+
+
+def forget_empty_run(writer: Any, created: list[Path]) -> None:
+    """Remove what a run that wrote no episode left: the job record and the folders it created.
+
+    ``created`` lists the folders that did not exist before the run, deepest first; only empty
+    ones are removed. Does nothing when the output holds a finished episode (it is resumable).
+    """
+    if writer.finished_episodes():
+        return
+    manifest = job_manifest_path(writer)
+    if manifest is not None and manifest.is_file():
+        manifest.unlink()
+    for folder in created:
+        try:
+            folder.rmdir()
+        except OSError:
+            pass  # not empty or already gone
+
+
+def _new_folders(writer: Any) -> list[Path]:
+    """The writer's output folders that do not exist yet, deepest first (see :func:`forget_empty_run`)."""
+    candidates: list[Path] = []
+    manifest = job_manifest_path(writer)
+    for path in (getattr(writer, "records", None), manifest.parent if manifest else None,
+                 getattr(writer, "parts", None), getattr(writer, "root", None)):  # fmt: skip
+        if path is None:
+            continue
+        for folder in (Path(path), *Path(path).parents):
+            if folder.exists():
+                break
+            candidates.append(folder)
+    return sorted(set(candidates), key=lambda p: len(p.parts), reverse=True)
+
+
+def check_limit(limit: int | None) -> None:
+    """Check a ``limit`` argument (None, or a positive number of episodes).
+
+    Raises:
+        aimbot.InputError: naming ``limit``.
+    """
+    import numbers
+
+    from aimbot.errors import fail
+
+    if limit is None:
+        return
+    if isinstance(limit, bool) or not isinstance(limit, numbers.Integral) or limit < 1:
+        raise fail(
+            "limit",
+            f"must be an integer >= 1, got {limit!r}",
+            "pass the number of episodes to process, or none for all",
+        )
+
+
+#: File suffixes of HDF5 outputs (what :func:`aimbot.datasets.inspect.open_dataset` reads back).
+HDF5_SUFFIXES: tuple[str, ...] = (".hdf5", ".h5")
+
+
+def check_output_path(path: str | os.PathLike[str], kind: str, *, source: str | os.PathLike[str] | None = None) -> None:
+    """Check that ``path`` can take an output of ``kind`` before anything is written.
+
+    Args:
+        path: the output path.
+        kind: ``"hdf5"`` (one ``.hdf5``/``.h5`` file) or ``"directory"`` (a LeRobot dataset).
+        source: the input dataset; the output may not be it.
+
+    Raises:
+        aimbot.InputError: naming ``destination``: a wrong suffix for the format, a directory
+            where a file goes (or the reverse), the source itself, a parent that is a file or not
+            writable, or a name longer than the file system allows.
+    """
+    from aimbot.errors import fail
+
+    out = Path(path)
+    for part in out.parts:
+        if len(os.fsencode(part)) > 255:
+            raise fail("destination", f"the name {part[:40]}... is longer than 255 bytes", "use a shorter name")
+    if source is not None and Path(source).resolve() == out.resolve():
+        raise fail("destination", f"{out} is the source dataset", "write to a new output")
+    if kind == "hdf5":
+        if out.suffix.lower() not in HDF5_SUFFIXES:
+            fix = f"name it {out.with_name(out.name + '.hdf5')}, or pick a LeRobot --format for a directory"
+            raise fail("destination", f"{out} has no .hdf5 suffix, but this format writes one HDF5 file", fix)
+        if out.is_dir():
+            raise fail("destination", f"{out} is a directory, but this format writes one HDF5 file", "name a file")
+    elif kind == "directory":
+        if out.suffix.lower() in HDF5_SUFFIXES:
+            fix = "use --format hdf5 or libero-hdf5 for an HDF5 file, or name a directory"
+            raise fail("destination", f"{out} is an HDF5 file name, but LeRobot formats write a directory", fix)
+        if out.exists() and not out.is_dir():
+            raise fail("destination", f"{out} is a file, but LeRobot formats write a directory", "name a directory")
+    else:
+        raise ValueError(f"kind: {kind!r} is not 'hdf5' or 'directory'")
+    existing = next(p for p in (out.absolute(), *out.absolute().parents) if p.exists() or p == p.parent)
+    if existing != out.absolute() and not existing.is_dir():
+        raise fail("destination", f"{existing} is a file, so {out} cannot be made under it", "pick another path")
+    folder = existing if existing.is_dir() else existing.parent
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise fail("destination", f"{folder} is not writable", "pick a folder you can write to")
 
 
 def remove_stale_temporaries(writer: Any) -> list[Path]:
@@ -408,15 +527,21 @@ def augment_dataset(
         An :class:`AugmentReport`.
 
     Raises:
-        AugmentError: an episode failed (named with its key); finished episodes are kept.
+        aimbot.InputError: an argument is invalid (named; ``engine``, ``workers``, ``ray_address``,
+            ``limit``, ``style``), checked before anything is written.
+        AugmentError: an episode failed (named with its key); finished episodes are kept, and a run
+            that wrote no episode removes its job record, so it leaves nothing behind.
         aimbot.datasets.spec.SpecError: the spec does not fit the dataset (checked before any work).
         aimbot.datasets.verify.VerificationError: the written output does not match the source.
     """
     import aimbot
-    from aimbot.datasets.engines import progress_bar, run_tasks
+    from aimbot.datasets.engines import check_engine_arguments, progress_bar, run_tasks
     from aimbot.datasets.spec import Spec, load_spec, validate_spec
     from aimbot.datasets.verify import verify_dataset
 
+    # Every argument is checked before anything is written, so a rejected run leaves nothing behind.
+    check_engine_arguments(engine, workers, ray_address)
+    check_limit(limit)
     if not isinstance(spec, Spec):
         spec = load_spec(spec)
     style = aimbot.Style.resolve(style)
@@ -426,9 +551,10 @@ def augment_dataset(
     # LeRobot numbers episodes 0..N-1; HDF5 sinks keep the source's demo numbers.
     numbering = output_numbering(indices) if writer_numbers_from_zero(writer) else {i: i for i in indices}
     if limit is not None:
-        indices = indices[: max(0, int(limit))]
+        indices = indices[:limit]
     task_text = task if task is not None else default_task(metadata)
     remove_stale_temporaries(writer)
+    created = _new_folders(writer)
     check_job_manifest(writer, {"style": style_metadata(style), "spec_cameras": _spec_record(spec),
                                 "keep_raw": keep_raw, "layout": getattr(layout, "__name__", repr(layout))})  # fmt: skip
     finished_outputs = writer.finished_episodes()
@@ -440,30 +566,40 @@ def augment_dataset(
     results: list[EpisodeResult] = []
     failure = None
     start = time.perf_counter()
-    outcomes = run_tasks(augment_episode, tasks, engine=engine, workers=workers, ray_address=ray_address)
-    with progress_bar(len(tasks), progress, "augment") as bar:
-        frames = 0
-        try:
-            for outcome in outcomes:
-                if outcome.error is not None:
-                    failure = outcome
-                    break
-                results.append(outcome.result)
-                frames += outcome.result.frames
-                bar.update(1)
-                elapsed = time.perf_counter() - start
-                bar.set_postfix_str(f"{frames / elapsed:.1f} frames/s" if elapsed > 0 else "")
-        finally:
-            outcomes.close()  # type: ignore[attr-defined]
+    try:
+        outcomes = run_tasks(augment_episode, tasks, engine=engine, workers=workers, ray_address=ray_address)
+        with progress_bar(len(tasks), progress, "augment") as bar:
+            frames = 0
+            try:
+                for outcome in outcomes:
+                    if outcome.error is not None:
+                        failure = outcome
+                        break
+                    results.append(outcome.result)
+                    frames += outcome.result.frames
+                    bar.update(1)
+                    elapsed = time.perf_counter() - start
+                    bar.set_postfix_str(f"{frames / elapsed:.1f} frames/s" if elapsed > 0 else "")
+            finally:
+                outcomes.close()  # type: ignore[attr-defined]
+    except BaseException:
+        forget_empty_run(writer, created)
+        raise
     seconds = time.perf_counter() - start
     if failure is not None:
+        forget_empty_run(writer, created)
         error = failure.error
         detail = str(error) if isinstance(error, ValueError) else f"{error!r}\n{failure.traceback}"
-        done = sorted({r.index for r in results} | (finished & set(indices)))
-        raise AugmentError(
-            f"episode {failure.task.index} failed: {detail}\n(episodes {done} are written and kept; "
-            "fix the input and run again to resume)"
-        ) from error
+        # What is on disk, not what this loop saw: episodes running beside the failed one finish
+        # (and are written) while the pool shuts down, after the loop has stopped listening.
+        written_outputs = writer.finished_episodes()
+        done = sorted(i for i in indices if numbering[i] in written_outputs)
+        kept = (
+            f"episodes {done} are written and kept; fix the input and run again to resume"
+            if done
+            else "no episode was written, nothing is kept; fix the input and run again"
+        )
+        raise AugmentError(f"episode {failure.task.index} failed: {detail}\n({kept})") from error
     record = {
         "version": aimbot.__version__,
         "style": style_metadata(style),
@@ -517,6 +653,7 @@ def open_sink(
     *,
     layout: str = "same",
     images: str | None = None,
+    source: str | os.PathLike[str] | None = None,
 ) -> tuple[DatasetWriter, Layout]:
     """The writer and layout function for a sink named as on the command line.
 
@@ -529,9 +666,12 @@ def open_sink(
             features ``image``, ``wrist_image``, ``state``, ``actions``; LeRobot sinks only).
         images: LeRobot image storage, ``"video"`` or ``"image"`` (PNG); default ``"video"``, and
             ``"image"`` for ``openpi-libero`` (what openpi's LIBERO conversion writes).
+        source: the input dataset's path; the output may not be it.
 
     Raises:
-        aimbot.InputError: an unknown format or layout, or a layout the format cannot take.
+        aimbot.InputError: an unknown format or layout, a layout or ``images`` the format cannot
+            take, or a ``path`` that cannot take the format (see :func:`check_output_path`); all
+            before anything is written.
     """
     from aimbot.errors import fail
 
@@ -539,6 +679,13 @@ def open_sink(
         raise fail("format", f"is {sink_format!r}", f"use one of {', '.join(SINK_FORMATS)}")
     if layout not in LAYOUTS:
         raise fail("layout", f"is {layout!r}", f"use one of {', '.join(LAYOUTS)}")
+    if images not in (None, "video", "image"):
+        raise fail("images", f"is {images!r}", "use video or image")
+    if images is not None and not sink_format.startswith("lerobot"):
+        raise fail(
+            "images", f"is for LeRobot formats, not {sink_format}", "drop --images (HDF5 stores frames as arrays)"
+        )
+    check_output_path(path, "directory" if sink_format.startswith("lerobot") else "hdf5", source=source)
     fps = float(source_metadata.get("fps") or 10.0)
     if sink_format.startswith("lerobot"):
         from aimbot.datasets.lerobot import (

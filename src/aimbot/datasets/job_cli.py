@@ -9,6 +9,17 @@ from typing import Any
 STYLE_HELP = "style preset: default, plain_color, grasp_sense, fixed_length, small_scale, bullseye, random"
 
 
+def _error(command: str, error: BaseException) -> int:
+    """Print ``aimbot COMMAND: error: ...`` for ``error`` and return exit code 2."""
+    if isinstance(error, OSError):  # the file system refused: a full disk, no permission
+        where = error.filename if error.filename is not None else "output"
+        message = f"{where}: {error.strerror or error}; check the path, its permissions and the free disk space"
+    else:
+        message = str(error)
+    print(f"aimbot {command}: error: {message}", file=sys.stderr)
+    return 2
+
+
 def _augment(args: argparse.Namespace) -> int:
     from aimbot.datasets.episode import DatasetError
     from aimbot.datasets.inspect import open_dataset
@@ -18,16 +29,15 @@ def _augment(args: argparse.Namespace) -> int:
     try:
         reader = open_dataset(args.source)
         writer, layout = open_sink(args.destination, args.format, reader.metadata, layout=args.layout,
-                                   images=args.images)  # fmt: skip
+                                   images=args.images, source=args.source)  # fmt: skip
         report = augment_dataset(
             reader, writer, args.spec, args.style,
             workers=args.workers, engine=args.engine, ray_address=args.ray_address, limit=args.limit,
             keep_raw=args.keep_raw, layout=layout, progress=not args.quiet, verify=not args.no_verify,
             output=args.destination, task=args.task,
         )  # fmt: skip
-    except (DatasetError, InputError) as error:
-        print(f"aimbot augment: {error}", file=sys.stderr)
-        return 2
+    except (DatasetError, InputError, OSError) as error:
+        return _error("augment", error)
     verified = report.verified
     print(
         f"wrote {len(report.written)} episodes ({report.frames} frames, {report.frames_per_s:.1f} frames/s, "
@@ -60,9 +70,8 @@ def _regenerate(args: argparse.Namespace) -> int:
         report = regenerate_dataset(args.source, args.destination, config, workers=args.workers,
                                     engine=args.engine, ray_address=args.ray_address, limit=args.limit,
                                     progress=not args.quiet)  # fmt: skip
-    except (DatasetError, InputError) as error:
-        print(f"aimbot regenerate: {error}", file=sys.stderr)
-        return 2
+    except (DatasetError, InputError, OSError) as error:
+        return _error("regenerate", error)
     print(
         f"regenerated {len(report.written)} demos ({report.frames} frames), skipped {len(report.skipped)} "
         f"finished, dropped {len(report.failed_replays)} failed replays {list(report.failed_replays)}, "

@@ -439,15 +439,19 @@ def regenerate_dataset(
         progress: show a tqdm progress bar.
 
     Raises:
+        aimbot.InputError: an argument is invalid (named; checked before any work).
         DatasetError: naming the demo and key of the first demo that could not be regenerated
             (demos written before it are kept and skipped by the next run).
     """
-    from aimbot.datasets.engines import progress_bar, run_tasks
+    from aimbot.datasets.engines import check_engine_arguments, progress_bar, run_tasks
     from aimbot.datasets.hdf5 import Hdf5Reader, Hdf5Writer
+    from aimbot.datasets.job import check_limit, check_output_path
 
     src, dst = str(source), str(destination)
-    if Path(src).resolve() == Path(dst).resolve():
-        raise DatasetError(f"{dst}: the destination is the source; write to a new file")
+    # Every argument is checked before anything is written.
+    check_engine_arguments(engine, workers, ray_address)
+    check_limit(limit)
+    check_output_path(dst, "hdf5", source=src)
     reader = Hdf5Reader(src)
     spec = env_spec_from_metadata(reader.metadata, src)
     data_attrs = _output_attrs(reader.metadata, spec, config, src)
