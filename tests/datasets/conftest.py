@@ -9,8 +9,12 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -96,6 +100,30 @@ def children(pid: int) -> list[int]:
             if int(fields[1]) == pid and fields[0] != "Z":
                 found.append(int(entry.name))
     return found
+
+
+def check_kill_9_ends(parent: subprocess.Popen[str], pids: list[int], within_s: float = 15.0) -> None:
+    """SIGKILL ``parent`` alone (as ``kill -9 PID`` does, not its process group) and check that the
+    processes ``pids`` end within ``within_s`` seconds."""
+    os.kill(parent.pid, signal.SIGKILL)
+    parent.wait(timeout=30)
+    deadline = time.monotonic() + within_s
+    while any(running(pid) for pid in pids) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not [pid for pid in pids if running(pid)], f"processes outlived their killed parent {parent.pid}"
+
+
+@contextmanager
+def killed_at_exit(process: subprocess.Popen[str]) -> Iterator[subprocess.Popen[str]]:
+    """Yield ``process`` (started with ``start_new_session=True``); SIGKILL what is left of its process
+    group at the end, so a failing test leaves no process behind."""
+    try:
+        yield process
+    finally:
+        try:
+            os.killpg(process.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
 
 
 class Cli:

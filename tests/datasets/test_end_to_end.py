@@ -26,7 +26,7 @@ from aimbot.datasets.hdf5 import Hdf5Reader  # noqa: E402
 from aimbot.datasets.job import augment_columns, augment_dataset, open_sink  # noqa: E402
 from aimbot.datasets.spec import episode_inputs, load_spec  # noqa: E402
 
-from .conftest import EPISODES, HEIGHT, STEPS, WIDTH, children, running  # noqa: E402
+from .conftest import EPISODES, HEIGHT, STEPS, WIDTH, check_kill_9_ends, children, killed_at_exit  # noqa: E402
 
 AGENT, WRIST = "obs/agentview_image", "obs/robot0_eye_in_hand_image"
 
@@ -230,7 +230,7 @@ def test_cli_workers_die_with_the_cli_on_kill_9(regenerated, tmp_path: Path, cli
     out = tmp_path / "out.hdf5"
     job = cli.start("augment", str(source), str(out), "--spec", str(spec), "--format", "hdf5", "--workers", "2",
                     "--quiet", AIMBOT_AUGMENT_EPISODE_DELAY_S="60")  # fmt: skip
-    try:
+    with killed_at_exit(job):
         parts = out.with_name(out.name + ".parts")
         deadline = time.monotonic() + 240
         while not (parts.is_dir() and any(parts.glob("demo_*.hdf5"))):
@@ -239,17 +239,7 @@ def test_cli_workers_die_with_the_cli_on_kill_9(regenerated, tmp_path: Path, cli
             time.sleep(0.05)
         workers = children(job.pid)  # two workers and multiprocessing's resource tracker
         assert len(workers) >= 2
-        os.kill(job.pid, signal.SIGKILL)  # the CLI only, as `kill -9 PID` does; not its process group
-        job.wait(timeout=30)
-        deadline = time.monotonic() + 15
-        while any(running(pid) for pid in workers) and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert not [pid for pid in workers if running(pid)], "processes outlived the killed CLI"
-    finally:
-        try:
-            os.killpg(job.pid, signal.SIGKILL)  # whatever is left of the process group
-        except ProcessLookupError:
-            pass
+        check_kill_9_ends(job, workers)
 
 
 def test_task_for_sources_without_language(regenerated, tmp_path: Path) -> None:

@@ -4,7 +4,6 @@ processes neither inherit the caller's held locks nor outlive a killed caller.""
 from __future__ import annotations
 
 import os
-import signal
 import subprocess
 import sys
 import textwrap
@@ -17,7 +16,7 @@ import pytest
 from aimbot.datasets.engines import run_tasks
 from aimbot.errors import InputError
 
-from .conftest import running
+from .conftest import check_kill_9_ends, killed_at_exit, running
 
 
 def square_or_fail(x: int) -> tuple[int, int]:
@@ -127,8 +126,8 @@ def test_workers_die_when_their_parent_is_killed(tmp_path: Path, pool_thread: st
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(Path(aimbot.__file__).parents[1]),
                                                         os.environ.get("PYTHONPATH", "")]))  # fmt: skip
     parent = subprocess.Popen([sys.executable, str(script), str(tmp_path), pool_thread], env=env,
-                              start_new_session=True)  # fmt: skip
-    try:
+                              start_new_session=True, text=True)  # fmt: skip
+    with killed_at_exit(parent):
         files = [tmp_path / f"worker{i}" for i in range(2)]
         deadline = time.monotonic() + 120
         while not all(f.exists() for f in files):
@@ -137,17 +136,7 @@ def test_workers_die_when_their_parent_is_killed(tmp_path: Path, pool_thread: st
             time.sleep(0.05)
         workers = [int(f.read_text()) for f in files]
         assert all(running(pid) for pid in workers)
-        os.kill(parent.pid, signal.SIGKILL)  # the parent only, as `kill -9 PID` does
-        parent.wait(timeout=30)
-        deadline = time.monotonic() + 15
-        while any(running(pid) for pid in workers) and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert not [pid for pid in workers if running(pid)], "workers outlived their killed parent"
-    finally:
-        try:
-            os.killpg(parent.pid, signal.SIGKILL)  # whatever is left of the process group
-        except ProcessLookupError:
-            pass
+        check_kill_9_ends(parent, workers)
 
 
 def test_ray_engine_on_a_local_instance() -> None:

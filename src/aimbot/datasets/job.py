@@ -291,12 +291,8 @@ def job_manifest_path(writer: Any) -> Path | None:
     return None
 
 
-def check_job_manifest(writer: Any, manifest: dict[str, Any]) -> bool:
+def check_job_manifest(writer: Any, manifest: dict[str, Any]) -> None:
     """Record ``manifest`` for this output, or check it against the one of an earlier (killed) run.
-
-    Returns:
-        True when this call wrote the record (a new output), False when it matched an earlier one
-        or the writer has no place for it.
 
     Raises:
         AugmentError: the output was started with another style, spec, layout or ``keep_raw``;
@@ -308,7 +304,7 @@ def check_job_manifest(writer: Any, manifest: dict[str, Any]) -> bool:
 
     path = job_manifest_path(writer)
     if path is None:
-        return False
+        return
     text = json.dumps(manifest, sort_keys=True, default=str)
     if path.is_file():
         old = json.loads(path.read_text())
@@ -321,10 +317,9 @@ def check_job_manifest(writer: Any, manifest: dict[str, Any]) -> bool:
                 f"destination: {output} was started with other settings ({changes}) and resuming would mix "
                 f"them in one dataset; write to a new output, or delete {output} (and {path.name}) to start over"
             )
-        return False
+        return
     with replaced_atomically(path) as tmp:
         tmp.write_text(text)
-    return True
 
 
 def _setting(value: Any) -> str:
@@ -416,10 +411,10 @@ def check_output_path(path: str | os.PathLike[str], kind: str, *, source: str | 
         raise fail("destination", f"{out} is the source dataset", "write to a new output")
     if kind == "hdf5":
         if out.suffix.lower() not in HDF5_SUFFIXES:
-            fix = f"name it {out.with_name(out.name + '.hdf5')}, or pick a LeRobot --format for a directory"
-            raise fail("destination", f"{out} has no .hdf5 suffix, but this format writes one HDF5 file", fix)
+            fix = f"name it {out.with_name(out.name + '.hdf5')}"
+            raise fail("destination", f"{out} has no .hdf5 suffix, but the output is one HDF5 file", fix)
         if out.is_dir():
-            raise fail("destination", f"{out} is a directory, but this format writes one HDF5 file", "name a file")
+            raise fail("destination", f"{out} is a directory, but the output is one HDF5 file", "name a file")
     elif kind == "directory":
         if out.suffix.lower() in HDF5_SUFFIXES:
             fix = "use --format hdf5 or libero-hdf5 for an HDF5 file, or name a directory"
