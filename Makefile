@@ -37,8 +37,10 @@ $(VENV)/.installed-sim: pyproject.toml | $(PY)
 	touch $@
 
 # openpi-client's metadata pins numpy<2; its code runs on the numpy we have, so it comes without its pins.
+# torch==2.13.0 first: that exact pin takes the CPU wheel; the extra's range alone could pull a CUDA build.
 $(VENV)/.installed-all: pyproject.toml | $(PY)
-	$(PIP) install -q -e ".[all,realsense,dev]"
+	$(PIP) install -q "torch==2.13.0"
+	$(PIP) install -q -e ".[all,realsense,dev,torch]"
 	$(PIP) install -q --no-deps "openpi-client==0.1.2"
 	$(PIP) install -q "datasets==3.6.0" "pandas<2.3"  # Hugging Face's reader, the independent check of LeRobot output
 	touch $@ $(VENV)/.installed-sim

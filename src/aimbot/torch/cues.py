@@ -1,0 +1,325 @@
+"""Shooting lines and scope reticles for a batch of views on one device (the tensor twin of aimbot.render).
+
+The rules are the core's (RenderOnFixedCamera / RenderOnWristCamera of the paper's Appendix A.1, as
+:mod:`aimbot.render` implements them): march, then, when the end-effector origin is visible, draw the
+line over the longest visible span (open gripper) or every span (closed) and the end-effector dot on fixed
+views, the reticle at the last visible point on wrist views. The core is the reference: the tests hold
+this module to its traces and pixels, and to the golden images in tests/golden/.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+import torch
+
+from aimbot.errors import fail
+from aimbot.style import Style
+from aimbot.torch.jitter import jittered, sample_keys
+from aimbot.torch.march import RayMarch, march, metric_depth, projection_matrices, ray_pixels
+from aimbot.torch.raster import Canvas, draw_capsules, draw_rings
+from aimbot.trace import DEFAULT_TRACE_CONFIG, TraceConfig, ViewKind, check_view_kind
+
+
+def channels_last_of(images: torch.Tensor, channels_last: bool | None = None, name: str = "images") -> bool:
+    """Whether ``images`` ``(B, H, W, 3)`` (True) or ``(B, 3, H, W)`` (False) hold channels last.
+
+    ``None`` infers it from the shape: the axis of size 3 (``(B, 3, H, 3)`` is ambiguous: pass it).
+    """
+    if images.ndim != 4:
+        raise fail(name, f"has shape {tuple(images.shape)}", "pass a batch (B, H, W, 3) or (B, 3, H, W)")
+    last, first = images.shape[3] == 3, images.shape[1] == 3
+    if channels_last is None:
+        if last == first:
+            raise fail(name, f"has shape {tuple(images.shape)}", "pass channels_last=True (B, H, W, 3) or False")
+        return last
+    if not (last if channels_last else first):
+        layout = "(B, H, W, 3)" if channels_last else "(B, 3, H, W)"
+        raise fail(name, f"has shape {tuple(images.shape)}", f"pass {layout} images for channels_last={channels_last}")
+    return channels_last
+
+
+def _batched(value: Any, name: str, tail: tuple[int, ...], batch: int, like: torch.Tensor) -> torch.Tensor:
+    """``value`` as a ``(batch, *tail)`` tensor of ``like``'s dtype and device (one shared value broadcast)."""
+    # NumPy input is copied: small matrices, and a read-only array (a Camera's) cannot be shared.
+    tensor = value if isinstance(value, torch.Tensor) else torch.from_numpy(np.array(value, dtype=np.float64))
+    tensor = tensor.to(device=like.device, dtype=like.dtype)
+    if tensor.shape == tail:
+        tensor = tensor.expand(batch, *tail)
+    if tuple(tensor.shape) != (batch, *tail):
+        shape = ", ".join(map(str, tail))
+        raise fail(name, f"has shape {tuple(tensor.shape)} for {batch} views", f"pass ({shape}) or ({batch}, {shape})")
+    return tensor
+
+
+def _flags(value: Any, name: str, batch: int, device: torch.device) -> torch.Tensor:
+    tensor = value.to(device) if isinstance(value, torch.Tensor) else torch.from_numpy(np.array(value)).to(device)
+    if tensor.ndim == 0:
+        tensor = tensor.expand(batch)
+    if tuple(tensor.shape) != (batch,) or tensor.is_floating_point() or tensor.is_complex():
+        raise fail(name, f"is {tuple(tensor.shape)} {tensor.dtype}", f"pass ({batch},) bools (or one bool)")
+    return tensor.bool()
+
+
+@lru_cache(maxsize=64)
+def _colors(style: Style, device: torch.device, dtype: torch.dtype) -> dict[str, torch.Tensor]:
+    """The style's colours as ``(2, 3)`` tensors (row 0: closed / not holding, row 1: open / holding), 0..255."""
+    holding = style.reticle_color if style.grasp is None else style.grasp.color
+    pairs = {
+        "line": (style.line_closed, style.line_open),
+        "dot": (style.dot_closed, style.dot_open),
+        "arms": (style.reticle_color, holding),
+    }
+    return {key: torch.tensor([c.as_rgb() for c in pair], dtype=dtype, device=device) for key, pair in pairs.items()}
+
+
+def _pick(colors: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
+    """``(B, 3)``: row 1 of ``colors`` where ``state``, row 0 elsewhere."""
+    return torch.where(state[:, None], colors[1], colors[0])
+
+
+def _point(uv: torch.Tensor) -> torch.Tensor:
+    """``(B, 4)`` zero-length segments (discs) at ``uv`` ``(B, 2)``."""
+    return torch.cat([uv, uv], dim=1)
+
+
+def _draw_shooting_line(
+    canvas: Canvas, ray: RayMarch, is_open: torch.Tensor, style: Style, scale: float, tolerance: int
+) -> None:
+    """Line over the longest visible span (open) or every span (closed) where the origin is visible, then the dot.
+
+    Spans are runs of visible points among ``[origin, point 0, point 1, ...]``: index ``j`` is point ``j - 1``,
+    ``j = 0`` the origin (visible where anything is drawn). A march sees at most ``tolerance`` invisible
+    points, so a ray has at most ``tolerance + 1`` spans.
+    """
+    batch = len(ray)
+    device = ray.visible.device
+    drawn = ray.start_visible
+    visible = torch.cat([torch.ones_like(ray.visible[:, :1]), ray.visible], dim=1)  # (B, N + 1)
+    nothing = torch.zeros_like(visible[:, :1])
+    starts = visible & ~torch.cat([nothing, visible[:, :-1]], dim=1)
+    ends = visible & ~torch.cat([visible[:, 1:], nothing], dim=1)
+    slots = tolerance + 1
+    run = starts.long().cumsum(1) - 1
+    index = torch.arange(visible.shape[1], device=device).expand(batch, -1)
+    spare = torch.full((batch, slots + 1), 0, dtype=torch.long, device=device)
+    first = spare.scatter(1, torch.where(starts, run, slots), index)[:, :slots]
+    last = spare.scatter(1, torch.where(ends, run, slots), index)[:, :slots]
+    slot = torch.arange(slots, device=device)
+    exists = slot < starts.sum(1, keepdim=True)
+    best = torch.where(exists, last - first, -1).argmax(1, keepdim=True)  # the first of the longest
+    first = torch.where(is_open[:, None], first.gather(1, best), first)
+    last = torch.where(is_open[:, None], last.gather(1, best), last)
+    active = torch.where(is_open[:, None], slot == 0, exists) & drawn[:, None]
+    used = max(1, int(active.sum(1).max())) if batch else 1  # spans drawn by the busiest view
+    first, last, active = first[:, :used], last[:, :used], active[:, :used]
+    uv = torch.cat([ray.start_uv[:, None], ray.points_uv], dim=1)  # (B, N + 1, 2)
+    begin = uv.gather(1, first[..., None].expand(-1, -1, 2))
+    end = uv.gather(1, last[..., None].expand(-1, -1, 2))
+    final = (active.sum(1) - 1).clamp(min=0)[:, None, None].expand(-1, 1, 2)
+    hull = torch.cat([begin[:, 0], end.gather(1, final)[:, 0]], dim=1)
+    colors = _colors(style, device, ray.points_uv.dtype)
+    half_width = style.line_width_px / 2 * scale
+    draw_capsules(
+        canvas,
+        hull,
+        [torch.cat([begin[:, k], end[:, k]], dim=1) for k in range(used)],
+        [active[:, k] for k in range(used)],
+        half_width,
+        _pick(colors["line"], is_open),
+        max(canvas.height, canvas.width) + 2,
+    )
+    _draw_dot(canvas, ray.start_uv, drawn, style.dot_radius_px * scale, _pick(colors["dot"], is_open))
+
+
+def _draw_dot(canvas: Canvas, uv: torch.Tensor, active: torch.Tensor, radius: float, color: torch.Tensor) -> None:
+    point = _point(uv)
+    major = math.floor(2 * (radius + 0.5 + 1e-3)) + 2
+    draw_capsules(canvas, point, [point], [active], radius, color, major)
+
+
+def _draw_reticle(
+    canvas: Canvas,
+    ray: RayMarch,
+    projection: torch.Tensor,
+    origin: torch.Tensor,
+    direction: torch.Tensor,
+    x_axis: torch.Tensor,
+    is_open: torch.Tensor,
+    holding: torch.Tensor,
+    style: Style,
+    scale: float,
+) -> None:
+    """Crosshair (or bullseye) at the last visible ray point, arms longer the nearer the surface, then the dot."""
+    has_stop = ray.last_visible >= 0
+    distance = torch.where(has_stop, (ray.last_visible + 1).to(origin.dtype) * ray.step_m, torch.inf)
+    centre = torch.where(has_stop[:, None], ray.stop_uv, ray.start_uv)
+    min_length, max_length = style.reticle_min_length_px * scale, style.reticle_max_length_px * scale
+    if style.fixed_length_px is not None:
+        longest = style.fixed_length_px * scale
+        length = torch.full_like(distance, longest)
+    else:
+        longest = max_length
+        nearness = ((style.max_surface_distance_m - distance) / style.max_surface_distance_m).clamp(min=0.0)
+        length = min_length + nearness * (max_length - min_length)
+    angle = torch.zeros_like(distance)
+    if style.rotate_with_roll:
+        point = origin + torch.where(has_stop, distance, 0.0)[:, None] * direction
+        tip_u, tip_v, _ = ray_pixels(
+            projection, point, x_axis, torch.full((1,), 0.01, dtype=origin.dtype, device=origin.device)
+        )
+        tip = torch.cat([tip_u, tip_v], dim=1)
+        turns = torch.isfinite(tip).all(1) & (tip != centre).any(1)
+        angle = torch.where(turns, torch.atan2(tip[:, 1] - centre[:, 1], tip[:, 0] - centre[:, 0]), 0.0)
+    colors = _colors(style, origin.device, origin.dtype)
+    arms = _pick(colors["arms"], holding)
+    half_width = style.reticle_width_px / 2 * scale
+    drawn = ray.start_visible
+    if style.reticle_shape == "bullseye":
+        draw_rings(canvas, centre, [length, length / 2], drawn, half_width, arms, longest)
+    else:
+        du, dv = length * torch.cos(angle), length * torch.sin(angle)
+        cu, cv = centre.unbind(1)
+        major = math.floor(2 * longest + 2 * (half_width + 0.5 + 1e-3)) + 2
+        for segment in (
+            torch.stack([cu - du, cv - dv, cu + du, cv + dv], dim=1),
+            torch.stack([cu + dv, cv - du, cu - dv, cv + du], dim=1),
+        ):
+            draw_capsules(canvas, segment, [segment], [drawn], half_width, arms, major)
+    _draw_dot(canvas, centre, drawn, style.reticle_center_radius_px * scale, _pick(colors["dot"], is_open))
+
+
+def _pose_inputs(
+    depth: torch.Tensor, K: Any, cam_from_world: Any, world_from_ee: Any, dtype: torch.dtype
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    batch = depth.shape[0]
+    like = torch.empty(0, dtype=dtype, device=depth.device)
+    return (
+        _batched(K, "K", (3, 3), batch, like),
+        _batched(cam_from_world, "cam_from_world", (4, 4), batch, like),
+        _batched(world_from_ee, "world_from_ee", (4, 4), batch, like),
+    )
+
+
+def trace(
+    depth: torch.Tensor,
+    K: Any,
+    cam_from_world: Any,
+    world_from_ee: Any,
+    kind: ViewKind = "fixed",
+    config: TraceConfig | None = None,
+    *,
+    depth_scale: float | None = None,
+    dtype: torch.dtype = torch.float32,
+) -> RayMarch:
+    """March the pointing rays of ``B`` views, each through its own depth image and camera.
+
+    Convention:
+        ``depth`` ``(B, H, W)`` (or with a singleton channel) metric z-depth, metres (integer with
+        ``depth_scale``); ``K`` ``(B, 3, 3)`` or ``(3, 3)``; ``cam_from_world`` and ``world_from_ee``
+        ``(B, 4, 4)`` (or one ``(4, 4)`` shared by all views), rigid, metres; OpenCV camera axes; pixel
+        centres at integers. The ray runs along ``config.pointing_axis`` of the end-effector frame.
+
+    Args:
+        kind: ``"fixed"`` or ``"wrist"``: picks the end-effector occlusion slack.
+        config: march settings (default :class:`aimbot.TraceConfig`).
+        dtype: compute precision; float32 matches the core's float64 traces within a small fraction of a
+            pixel, float64 to rounding.
+
+    Returns:
+        A :class:`RayMarch` of tensors on ``depth``'s device.
+    """
+    check_view_kind(kind)
+    cfg = config if config is not None else DEFAULT_TRACE_CONFIG
+    depth_m = metric_depth(depth, depth_scale, dtype)
+    K, cam_from_world, world_from_ee = _pose_inputs(depth_m, K, cam_from_world, world_from_ee, dtype)
+    axis = torch.tensor(cfg.pointing_axis, dtype=dtype, device=depth_m.device)
+    direction = world_from_ee[:, :3, :3] @ axis
+    return march(depth_m, projection_matrices(K, cam_from_world), world_from_ee[:, :3, 3], direction, cfg, kind)
+
+
+def render(
+    images: torch.Tensor,
+    depth: torch.Tensor,
+    K: Any,
+    cam_from_world: Any,
+    world_from_ee: Any,
+    is_open: Any,
+    kind: ViewKind = "fixed",
+    style: Style | str | None = None,
+    *,
+    gripper_width_m: Any = None,
+    depth_scale: float | None = None,
+    jitter_keys: torch.Tensor | None = None,
+    channels_last: bool | None = None,
+    dtype: torch.dtype = torch.float32,
+) -> torch.Tensor:
+    """Cues on ``B`` views of one kind in one batch of tensor operations; returns new images.
+
+    Shooting lines on ``"fixed"`` views, reticles on ``"wrist"`` views, by the rules of
+    :func:`aimbot.render_batch`; a view whose end-effector origin is hidden comes back unchanged.
+
+    Convention:
+        ``images`` ``(B, H, W, 3)`` or ``(B, 3, H, W)``, RGB, uint8 (0..255) or float (``[0, 1]``);
+        ``depth`` ``(B, H, W)`` (or with a singleton channel) metric z-depth aligned to the images,
+        metres (integer with ``depth_scale``); ``K`` ``(B, 3, 3)``; ``cam_from_world`` and
+        ``world_from_ee`` ``(B, 4, 4)`` rigid, metres (one ``(3, 3)`` / ``(4, 4)`` is shared by all
+        views); ``is_open`` ``(B,)`` bools. OpenCV camera axes; pixel centres at integers.
+
+    Args:
+        kind: ``"fixed"`` (shooting line) or ``"wrist"`` (reticle).
+        style: a :class:`aimbot.Style`, a preset name, or None for the default.
+        gripper_width_m: ``(B,)`` finger opening, metres; needed by a grasp-sensing style.
+        depth_scale: metres per unit of integer depth.
+        jitter_keys: ``(B,)`` per-sample keys of the ``"random"`` control's noise
+            (:func:`aimbot.torch.sample_keys`); by default the keys of the poses ``world_from_ee``. Pass
+            the same keys for every camera of a sample: they then see the same misaligned pose.
+        channels_last: the image layout, inferred from the shape when None.
+        dtype: compute precision of the geometry (the images keep their own dtype).
+
+    Returns:
+        The images with cues, a new tensor of the input's shape, dtype and device.
+    """
+    check_view_kind(kind)
+    style = Style.resolve(style)
+    last = channels_last_of(images, channels_last)
+    batch = images.shape[0]
+    height, width = (images.shape[1], images.shape[2]) if last else (images.shape[2], images.shape[3])
+    depth_m = metric_depth(depth.to(images.device), depth_scale, dtype)
+    if tuple(depth_m.shape) != (batch, height, width):
+        raise fail(
+            "depth",
+            f"is {tuple(depth_m.shape)} for images of {batch} views of {width}x{height} (WxH)",
+            "pass one depth image per view, aligned to it",
+        )
+    K, cam_from_world, pose = _pose_inputs(depth_m, K, cam_from_world, world_from_ee, dtype)
+    is_open = _flags(is_open, "is_open", batch, images.device)
+    holding = torch.zeros_like(is_open)
+    if style.grasp is not None and kind == "wrist":
+        if gripper_width_m is None:
+            raise fail(
+                "gripper_width_m",
+                "is None but the style senses grasps",
+                "pass the finger opening in metres (robosuite: sum of robot0_gripper_qpos magnitudes)",
+            )
+        width_m = _batched(gripper_width_m, "gripper_width_m", (), batch, depth_m)
+        holding = ~is_open & (width_m > style.grasp.min_width_m)
+    if style.jitter is not None:
+        keys = jitter_keys if jitter_keys is not None else sample_keys(pose[:, :3, :])
+        pose = jittered(pose, style.jitter, keys.to(images.device).expand(batch))
+    axis = torch.tensor(style.trace.pointing_axis, dtype=dtype, device=images.device)
+    direction = pose[:, :3, :3] @ axis
+    origin = pose[:, :3, 3]
+    projection = projection_matrices(K, cam_from_world)
+    ray = march(depth_m, projection, origin, direction, style.trace, kind)
+    canvas = Canvas(images, last)
+    scale = style.scale_for(height, width)
+    if kind == "fixed":
+        _draw_shooting_line(canvas, ray, is_open, style, scale, style.trace.tolerance)
+    else:
+        x_axis = pose[:, :3, 0]
+        _draw_reticle(canvas, ray, projection, origin, direction, x_axis, is_open, holding, style, scale)
+    return canvas.images

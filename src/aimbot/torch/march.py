@@ -1,0 +1,196 @@
+"""The pointing-ray march of :mod:`aimbot.trace` (the paper's FindStopPoint) for a batch of views at once.
+
+Every view's ray is marched over all ``TraceConfig.max_steps`` points in one set of tensor operations;
+the early stop of the compiled march becomes a mask: point ``i`` counts when fewer than ``tolerance``
+invisible points precede it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from aimbot.errors import fail
+from aimbot.trace import PIXEL_SNAP, TraceConfig, ViewKind, check_view_kind
+
+
+def pixel_snap(dtype: torch.dtype, height: int, width: int) -> float:
+    """How far before a pixel boundary a point already reads the pixel after it, pixels.
+
+    The core's 1e-9 px (see :data:`aimbot.trace.PIXEL_SNAP`) is below float32's resolution at image
+    coordinates; the snap grows to a few units in the last place of the largest coordinate, so that
+    rounding noise never picks the pixel in either precision.
+    """
+    return max(PIXEL_SNAP, 64 * torch.finfo(dtype).eps * max(height, width))
+
+
+@dataclass(frozen=True, eq=False)
+class RayMarch:
+    """Pointing rays of ``B`` views, each seen by its own camera (tensors on one device).
+
+    Convention:
+        Pixels ``(u, v)`` with centres at integer coordinates; metres. Ray point ``i`` lies
+        ``(i + 1) * step_m`` from the end-effector origin along the world pointing direction.
+
+    Attributes:
+        start: ``(B, 3)`` pixel and camera-frame depth ``(u, v, z)`` of the end-effector origin
+            (``u, v`` NaN behind the camera).
+        start_visible: ``(B,)`` the origin is inside the image and not occluded (CheckVisibility
+            with the view kind's occlusion slack).
+        points_uv: ``(B, N, 2)`` pixels of the ray points (NaN behind the camera), N = ``max_steps``.
+        visible: ``(B, N)`` visibility of each marched point; False past ``num_points``.
+        num_points: ``(B,)`` number of marched points.
+        last_visible: ``(B,)`` index of the last visible point, -1 when none.
+        step_m: the march step, metres.
+
+    Derived: ``start_uv`` ``(B, 2)`` (NaN behind the camera), ``stop_uv`` ``(B, 2)`` pixel of the last
+    visible point (NaN when none), ``distance_m`` ``(B,)`` origin-to-stop distance (NaN when none).
+    """
+
+    start: torch.Tensor
+    start_visible: torch.Tensor
+    points_uv: torch.Tensor
+    visible: torch.Tensor
+    num_points: torch.Tensor
+    last_visible: torch.Tensor
+    step_m: float
+
+    def __len__(self) -> int:
+        return self.start.shape[0]
+
+    @property
+    def start_uv(self) -> torch.Tensor:
+        return self.start[:, :2]
+
+    @property
+    def stop_uv(self) -> torch.Tensor:
+        index = self.last_visible.clamp(min=0)[:, None, None].expand(-1, 1, 2)
+        uv = self.points_uv.gather(1, index)[:, 0]
+        return torch.where(self.last_visible[:, None] >= 0, uv, torch.nan)
+
+    @property
+    def distance_m(self) -> torch.Tensor:
+        distance = (self.last_visible + 1).to(self.points_uv.dtype) * self.step_m
+        return torch.where(self.last_visible >= 0, distance, torch.nan)
+
+
+def projection_matrices(K: torch.Tensor, cam_from_world: torch.Tensor) -> torch.Tensor:
+    """``K @ cam_from_world[..., :3, :]``: ``(B, 3, 4)`` world points to homogeneous pixels.
+
+    Convention:
+        ``K`` ``(B, 3, 3)`` intrinsics with last row ``[0, 0, 1]`` (so the last row of the result
+        gives the camera-frame z); ``cam_from_world`` ``(B, 4, 4)`` rigid, OpenCV camera axes, metres.
+    """
+    return K @ cam_from_world[..., :3, :]
+
+
+def ray_pixels(projection: torch.Tensor, origin: torch.Tensor, direction: torch.Tensor, distance: torch.Tensor):
+    """``(u, v, z)`` ``(B, N)`` each of ``origin + distance * direction``; NaN pixels behind the camera.
+
+    ``distance`` ``(N,)`` or ``(B, N)``; the projection is linear, so the march adds multiples of the
+    projected direction to the projected origin instead of projecting every point.
+    """
+    origin_h = projection[:, :, :3] @ origin[:, :, None] + projection[:, :, 3:]  # (B, 3, 1)
+    direction_h = projection[:, :, :3] @ direction[:, :, None]
+    homogeneous = origin_h + direction_h * distance.reshape(-1, 1, distance.shape[-1])  # (B, 3, N)
+    z = homogeneous[:, 2]
+    in_front = z > 0
+    inverse_z = torch.where(in_front, 1.0 / z, torch.nan)
+    return homogeneous[:, 0] * inverse_z, homogeneous[:, 1] * inverse_z, z
+
+
+def _visible(
+    depth: torch.Tensor,
+    u: torch.Tensor,
+    v: torch.Tensor,
+    z: torch.Tensor,
+    epsilon: float,
+    holes_block: bool,
+    snap: float,
+) -> torch.Tensor:
+    """CheckVisibility of ``(B, N)`` points: in front of the camera, inside the image, nearer than the depth."""
+    height, width = depth.shape[-2:]
+    lo = -0.5 - snap
+    inside = (z > 0) & (u >= lo) & (u < width + lo) & (v >= lo) & (v < height + lo)
+    rows = torch.floor(v + (0.5 + snap)).nan_to_num_(0.0).clamp_(0, height - 1).long()
+    cols = torch.floor(u + (0.5 + snap)).nan_to_num_(0.0).clamp_(0, width - 1).long()
+    observed = depth.reshape(depth.shape[0], -1).gather(1, rows * width + cols)
+    hole = ~((observed > 0) & (observed < torch.inf))
+    nearer = z + epsilon < observed
+    return inside & torch.where(hole, not holes_block, nearer)
+
+
+def march(
+    depth: torch.Tensor,
+    projection: torch.Tensor,
+    origin: torch.Tensor,
+    direction: torch.Tensor,
+    config: TraceConfig,
+    kind: ViewKind,
+) -> RayMarch:
+    """March ``B`` rays, each through its own depth image, with the rules of :func:`aimbot.trace.march_ray`.
+
+    Convention:
+        ``depth`` ``(B, H, W)`` metric z-depth in metres (holes: non-finite or ``<= 0``);
+        ``projection`` ``(B, 3, 4)`` (:func:`projection_matrices`); ``origin`` ``(B, 3)`` and unit
+        ``direction`` ``(B, 3)`` in world coordinates, metres. All in the compute dtype, on one device.
+
+    Args:
+        config: step, tolerance, epsilon, slacks and hole policy of the march.
+        kind: ``"fixed"`` or ``"wrist"``: picks the end-effector occlusion slack.
+    """
+    check_view_kind(kind)
+    snap = pixel_snap(depth.dtype, *depth.shape[-2:])
+    holes_block = config.holes == "block"
+    zero = torch.zeros(1, dtype=depth.dtype, device=depth.device)
+    su, sv, sz = ray_pixels(projection, origin, direction, zero)
+    start_visible = _visible(depth, su, sv, sz, config.depth_epsilon_m - config.slack_m(kind), holes_block, snap)[:, 0]
+    distances = torch.arange(1, config.max_steps + 1, dtype=depth.dtype, device=depth.device) * config.step_m
+    u, v, z = ray_pixels(projection, origin, direction, distances)
+    visible = _visible(depth, u, v, z, config.depth_epsilon_m, holes_block, snap)
+    # FindStopPoint ends the march at the first point preceded by `tolerance` invisible points.
+    invisible = (~visible).to(torch.int32)
+    marched = (invisible.cumsum(1) - invisible) < config.tolerance
+    visible &= marched
+    index = torch.arange(config.max_steps, device=depth.device)
+    last_visible = torch.where(visible, index, -1).amax(1)
+    return RayMarch(
+        start=torch.stack([su[:, 0], sv[:, 0], sz[:, 0]], dim=1),
+        start_visible=start_visible,
+        points_uv=torch.stack([u, v], dim=2),
+        visible=visible,
+        num_points=marched.sum(1),
+        last_visible=last_visible,
+        step_m=config.step_m,
+    )
+
+
+def metric_depth(
+    depth: torch.Tensor, depth_scale: float | None, dtype: torch.dtype, name: str = "depth"
+) -> torch.Tensor:
+    """``(B, H, W)`` depth in metres in ``dtype``, from ``(B, H, W)``, ``(B, 1, H, W)`` or ``(B, H, W, 1)``.
+
+    Convention:
+        Float depth is metres unless ``depth_scale`` is given; integer depth (uint16 millimetres, say)
+        needs ``depth_scale`` in metres per unit (RealSense: 0.001). Non-finite or ``<= 0``: holes.
+    """
+    if depth.ndim == 4 and depth.shape[1] == 1:
+        depth = depth[:, 0]
+    elif depth.ndim == 4 and depth.shape[3] == 1:
+        depth = depth[..., 0]
+    if depth.ndim != 3:
+        raise fail(name, f"has shape {tuple(depth.shape)}", "pass (B, H, W), (B, 1, H, W) or (B, H, W, 1) depth")
+    if depth.dtype == torch.bool or depth.is_complex():
+        raise fail(name, f"has dtype {depth.dtype}", "pass float metres or integer depth with depth_scale")
+    if depth_scale is None:
+        if not depth.is_floating_point():
+            raise fail(
+                name,
+                f"has integer dtype {depth.dtype} but no depth_scale was given",
+                "pass depth_scale= in metres per unit (RealSense: 0.001) or convert to metres",
+            )
+        return depth.to(dtype)
+    if not depth_scale > 0 or depth_scale == float("inf"):
+        raise fail("depth_scale", f"is {depth_scale}", "pass metres per depth unit, > 0 (RealSense: 0.001)")
+    return depth.to(dtype) * depth_scale

@@ -1,0 +1,319 @@
+"""A data-loader transform that draws the cues on the fly from stored depth and camera features.
+
+:class:`DrawCues` is a frozen dataclass: picklable (DataLoader worker processes), hashable, and a
+plain callable on a dict of tensors, the way LeRobot (``LeRobotDataset(..., image_transforms=...)``
+takes images only, so apply it to the sample: wrap the dataset or the collate function), openpi and
+torchvision-v2 pipelines pass samples around. It takes one sample or a collated batch (any leading axes:
+``(B,)``, or ``(B, T)`` for stacked time steps) on any device, e.g. on the GPU right after collation.
+
+    from aimbot.torch import CameraFeatures, DrawCues, EndEffectorFeatures
+    draw = DrawCues(
+        cameras=(
+            CameraFeatures("observation.images.agentview", "observation.images.agentview_depth",
+                           K="observation.agentview.K", cam_from_world="observation.agentview.cam_from_world"),
+            CameraFeatures("observation.images.wrist", "observation.images.wrist_depth", kind="wrist",
+                           K="observation.wrist.K", ee_from_cam="observation.wrist.ee_from_cam"),
+        ),
+        ee=EndEffectorFeatures(position="observation.state[0:3]", rotation="observation.state[3:6]",
+                               rotation_format="axis_angle", is_open="observation.state[6:8]",
+                               open_threshold=0.06, gripper_width_m="observation.state[6:8]"),
+        style="default",
+        drop_depth=True,
+    )
+    sample = draw(sample)          # or draw(batch), e.g. batch moved to the GPU first
+
+Feature references are keys of the sample, optionally followed by a slice of its last axis:
+``"observation.state[0:3]"``, ``"observation.state[7]"``. Camera matrices may instead be given as
+constants (nested sequences) for cameras that never move.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+import torch
+
+from aimbot.errors import fail
+from aimbot.style import Style
+from aimbot.torch.cues import render
+from aimbot.torch.geometry import axis_angle_to_matrix, invert_rigid, quat_to_matrix, rigid_transform
+from aimbot.torch.jitter import sample_keys
+from aimbot.trace import ViewKind, check_view_kind
+
+RotationFormat = Literal["quat_xyzw", "quat_wxyz", "axis_angle", "matrix"]
+_REFERENCE = re.compile(r"^(?P<key>.+?)(\[(?P<start>-?\d*)(?P<colon>:)?(?P<stop>-?\d*)\])?$")
+Matrix = tuple[tuple[float, ...], ...]
+FeatureOrMatrix = str | Matrix | None
+
+
+def _matrix_or_key(value: Any, name: str, shape: tuple[int, int]) -> FeatureOrMatrix:
+    """A feature reference as is, or a constant matrix as nested tuples (hashable, picklable)."""
+    if value is None or isinstance(value, str):
+        return value
+    array = np.asarray(value, dtype=np.float64)
+    if array.shape != shape:
+        raise fail(name, f"has shape {array.shape}", f"pass a feature key or a constant {shape} matrix")
+    return tuple(tuple(float(x) for x in row) for row in array)
+
+
+def select(sample: Mapping[str, Any], reference: str, leading: tuple[int, ...]) -> torch.Tensor:
+    """The values of ``reference`` (``"key"``, ``"key[i]"`` or ``"key[a:b]"``) as ``(*leading, D)``.
+
+    The slice applies to the feature's last axis; a scalar per frame becomes ``D = 1``.
+    """
+    match = _REFERENCE.match(reference)
+    if match is None or match["key"] not in sample:
+        key = reference if match is None else match["key"]
+        raise fail(reference, f"names no feature of the sample (key {key!r})", f"use one of {', '.join(sample)}")
+    value = sample[match["key"]]
+    tensor = value if isinstance(value, torch.Tensor) else torch.as_tensor(np.asarray(value))
+    if tuple(tensor.shape[: len(leading)]) != leading:
+        raise fail(reference, f"has shape {tuple(tensor.shape)}", f"pass one value per image, leading axes {leading}")
+    tensor = tensor.reshape(*leading, -1)
+    if match["start"] is None and match["colon"] is None:
+        return tensor
+    start = int(match["start"]) if match["start"] else None
+    if match["colon"] is None:
+        if start is None:
+            raise fail(reference, "has an empty index", 'write "key[i]" or "key[a:b]"')
+        return tensor[..., start : (start + 1) or None]
+    stop = int(match["stop"]) if match["stop"] else None
+    return tensor[..., start:stop]
+
+
+@dataclass(frozen=True)
+class CameraFeatures:
+    """Where one camera's image, depth and geometry live in a sample.
+
+    Convention:
+        ``K`` ``(3, 3)`` (or its 9 values row-major) in pixels of the stored image; ``cam_from_world``
+        ``(4, 4)`` (or 16 values) rigid, metres, OpenCV axes; for a camera on the wrist, ``ee_from_cam``
+        instead: the camera's pose in the end-effector frame, so ``cam_from_world =
+        inverse(world_from_ee @ ee_from_cam)`` with the true (not misaligned) pose. Depth: metric
+        z-depth (metres, or integer units times ``depth_scale``), ``(H, W)``, ``(1, H, W)`` or ``(H, W, 1)``.
+
+    Attributes:
+        image: key of the RGB image, ``(3, H, W)`` float in ``[0, 1]`` (LeRobot) or ``(H, W, 3)`` /
+            ``(3, H, W)`` uint8.
+        depth: key of the depth image aligned to it.
+        kind: ``"fixed"`` (shooting line) or ``"wrist"`` (reticle).
+        K: feature reference, or the constant matrix of a camera that never changes.
+        cam_from_world: feature reference or constant; exactly one of it and ``ee_from_cam``.
+        ee_from_cam: feature reference or constant.
+        depth_scale: metres per unit of integer depth (and a factor on float depth when given).
+    """
+
+    image: str
+    depth: str
+    kind: ViewKind = "fixed"
+    K: FeatureOrMatrix = None
+    cam_from_world: FeatureOrMatrix = None
+    ee_from_cam: FeatureOrMatrix = None
+    depth_scale: float | None = None
+
+    def __post_init__(self) -> None:
+        check_view_kind(self.kind, "CameraFeatures.kind")
+        if self.K is None:
+            raise fail("CameraFeatures.K", "is missing", "pass the key of the intrinsics feature or the 3x3 matrix")
+        object.__setattr__(self, "K", _matrix_or_key(self.K, "CameraFeatures.K", (3, 3)))
+        for name in ("cam_from_world", "ee_from_cam"):
+            object.__setattr__(self, name, _matrix_or_key(getattr(self, name), f"CameraFeatures.{name}", (4, 4)))
+        if (self.cam_from_world is None) == (self.ee_from_cam is None):
+            raise fail(
+                "CameraFeatures",
+                f"{self.image}: gives {'both' if self.cam_from_world is not None else 'neither'} of "
+                "cam_from_world and ee_from_cam",
+                "give cam_from_world for a camera fixed in the world, ee_from_cam for one on the wrist",
+            )
+
+
+@dataclass(frozen=True)
+class EndEffectorFeatures:
+    """Where the end-effector pose and the gripper state live in a sample.
+
+    Convention:
+        ``position`` is the gripper-frame origin in world coordinates, metres; ``rotation`` that of
+        ``world_from_ee`` as a quaternion (``"quat_xyzw"``: robosuite/SciPy, ``"quat_wxyz"``: MuJoCo),
+        an axis-angle vector (radians) or a row-major ``(3, 3)`` matrix; or ``world_from_ee`` as one
+        ``(4, 4)`` feature instead of both. Gripper: the selected values reduce to one number per frame
+        (the value itself, or for several columns, e.g. two finger joints, the sum of their magnitudes);
+        the gripper is open where that number is above ``open_threshold`` (below, with
+        ``open_if="below"``, for commands like LIBERO's -1 open / +1 close).
+
+    Attributes:
+        position, rotation: feature references, e.g. ``"observation.state[0:3]"``.
+        rotation_format: how ``rotation`` is stored.
+        world_from_ee: feature reference of the whole pose (then position and rotation are unused).
+        is_open: feature reference of the gripper state.
+        open_threshold, open_if: the open rule.
+        gripper_width_m: feature reference of the finger opening, metres (grasp-sensing styles).
+        jitter_key: feature reference of an integer mixed into the "random" control's per-sample
+            noise (e.g. ``"index"``); by default the noise depends on the seed and the pose alone, as
+            in the core.
+    """
+
+    position: str | None = "observation.state[0:3]"
+    rotation: str | None = "observation.state[3:7]"
+    rotation_format: RotationFormat = "quat_xyzw"
+    world_from_ee: str | None = None
+    is_open: str = "observation.state[7]"
+    open_threshold: float = 0.5
+    open_if: Literal["above", "below"] = "above"
+    gripper_width_m: str | None = None
+    jitter_key: str | None = None
+
+    def __post_init__(self) -> None:
+        formats = ("quat_xyzw", "quat_wxyz", "axis_angle", "matrix")
+        if self.rotation_format not in formats:
+            raise fail("EndEffectorFeatures.rotation_format", f"is {self.rotation_format!r}", f"use one of {formats}")
+        if self.open_if not in ("above", "below"):
+            raise fail("EndEffectorFeatures.open_if", f"is {self.open_if!r}", 'use "above" or "below"')
+        if self.world_from_ee is None and (self.position is None or self.rotation is None):
+            raise fail("EndEffectorFeatures", "has no pose", "give position and rotation, or world_from_ee")
+
+    def read(self, sample: Mapping[str, Any], leading: tuple[int, ...], dtype: torch.dtype, device: torch.device):
+        """``(world_from_ee (N, 4, 4), raw pose values (N, D), is_open (N,), width (N,) or None, key (N,) or None)``
+        of the ``N = prod(leading)`` frames of a sample or batch."""
+
+        def values(reference: str) -> torch.Tensor:
+            selected = select(sample, reference, leading)
+            return selected.reshape(-1, selected.shape[-1])
+
+        if self.world_from_ee is not None:
+            raw = values(self.world_from_ee).to(device)
+            if raw.shape[-1] != 16:
+                raise fail(self.world_from_ee, f"holds {raw.shape[-1]} values per frame", "store 4x4 = 16 values")
+            pose = raw.to(dtype).reshape(-1, 4, 4)
+        else:
+            assert self.position is not None and self.rotation is not None
+            position, rotation = values(self.position).to(device), values(self.rotation).to(device)
+            size = {"quat_xyzw": 4, "quat_wxyz": 4, "axis_angle": 3, "matrix": 9}[self.rotation_format]
+            if position.shape[-1] != 3 or rotation.shape[-1] != size:
+                raise fail(
+                    f"{self.position} / {self.rotation}",
+                    f"hold {position.shape[-1]} / {rotation.shape[-1]} values per frame",
+                    f"select 3 position values and {size} for {self.rotation_format}",
+                )
+            rotation_d = rotation.to(dtype)
+            if self.rotation_format == "axis_angle":
+                matrix = axis_angle_to_matrix(rotation_d)
+            elif self.rotation_format == "matrix":
+                matrix = rotation_d.reshape(-1, 3, 3)
+            else:
+                matrix = quat_to_matrix(rotation_d, self.rotation_format[5:])
+            pose = rigid_transform(matrix, position.to(dtype))
+            raw = torch.cat([position, rotation], dim=-1)
+        gripper = _reduce(values(self.is_open).to(device=device, dtype=dtype))
+        is_open = gripper > self.open_threshold if self.open_if == "above" else gripper < self.open_threshold
+        width = None if self.gripper_width_m is None else _reduce(values(self.gripper_width_m).to(device, dtype))
+        key = None if self.jitter_key is None else values(self.jitter_key)[:, 0].to(device)
+        return pose, raw, is_open, width, key
+
+
+def _reduce(values: torch.Tensor) -> torch.Tensor:
+    """One number per frame: a single column itself, several columns the sum of their magnitudes."""
+    return values[:, 0] if values.shape[1] == 1 else values.abs().sum(1)
+
+
+@dataclass(frozen=True)
+class DrawCues:
+    """Draw AimBot cues onto the camera images of a sample or a collated batch (returns a new dict).
+
+    Attributes:
+        cameras: the cameras to draw on (:class:`CameraFeatures`).
+        ee: where the end-effector pose and gripper state are (:class:`EndEffectorFeatures`).
+        style: a :class:`aimbot.Style` or a preset name (``aimbot.PRESETS``); for the random control,
+            change the jitter seed (``dataclasses.replace``) to draw new misalignments, e.g. per epoch.
+        drop_depth: leave the cameras' depth features out of the returned sample.
+        dtype: compute precision of the geometry.
+    """
+
+    cameras: tuple[CameraFeatures, ...]
+    ee: EndEffectorFeatures = field(default_factory=EndEffectorFeatures)
+    style: Style | str = "default"
+    drop_depth: bool = False
+    dtype: torch.dtype = torch.float32
+
+    def __post_init__(self) -> None:
+        cameras = tuple(self.cameras) if isinstance(self.cameras, Sequence) else (self.cameras,)
+        if not cameras or not all(isinstance(c, CameraFeatures) for c in cameras):
+            raise fail("DrawCues.cameras", f"is {self.cameras!r}", "pass a tuple of CameraFeatures")
+        object.__setattr__(self, "cameras", cameras)
+        object.__setattr__(self, "style", Style.resolve(self.style))
+
+    def __call__(self, sample: Mapping[str, Any]) -> dict[str, Any]:
+        """The sample with cues drawn on every camera's image (same shapes, dtypes and devices)."""
+        out = dict(sample)
+        first = _image(sample, self.cameras[0].image)
+        leading = tuple(first.shape[:-3])
+        device = first.device
+        pose, raw, is_open, width, extra = self.ee.read(sample, leading, self.dtype, device)
+        style: Style = self.style  # type: ignore[assignment]
+        keys = sample_keys(raw, extra) if style.jitter is not None else None
+        for camera in self.cameras:
+            image = _image(sample, camera.image)
+            if tuple(image.shape[:-3]) != leading:
+                raise fail(
+                    camera.image, f"has shape {tuple(image.shape)}", f"pass leading axes {leading} as the others"
+                )
+            views = image.reshape(-1, *image.shape[-3:])
+            depth = _value(sample, camera.depth).to(device)
+            depth = depth.reshape(views.shape[0], *depth.shape[len(leading) :])
+            K = self._matrix(sample, camera.K, leading, (3, 3), device)
+            if camera.cam_from_world is not None:
+                cam_from_world = self._matrix(sample, camera.cam_from_world, leading, (4, 4), device)
+            else:
+                ee_from_cam = self._matrix(sample, camera.ee_from_cam, leading, (4, 4), device)
+                cam_from_world = invert_rigid(pose @ ee_from_cam)
+            drawn = render(
+                views,
+                depth,
+                K,
+                cam_from_world,
+                pose,
+                is_open,
+                camera.kind,
+                style,
+                gripper_width_m=width,
+                depth_scale=camera.depth_scale,
+                jitter_keys=keys,
+                dtype=self.dtype,
+            )
+            out[camera.image] = drawn.reshape(image.shape)
+            if self.drop_depth:
+                out.pop(camera.depth, None)
+        return out
+
+    def _matrix(
+        self,
+        sample: Mapping[str, Any],
+        value: FeatureOrMatrix,
+        leading: tuple[int, ...],
+        shape: tuple[int, int],
+        device: torch.device,
+    ) -> torch.Tensor:
+        """``(N, *shape)`` from a feature reference, or ``shape`` from a constant (broadcast by the engine)."""
+        if isinstance(value, str):
+            values = select(sample, value, leading)
+            if values.shape[-1] != shape[0] * shape[1]:
+                raise fail(value, f"holds {values.shape[-1]} values per frame", f"store {shape[0]}x{shape[1]} values")
+            return values.reshape(-1, *shape).to(device=device, dtype=self.dtype)
+        return torch.tensor(value, dtype=self.dtype, device=device)
+
+
+def _value(sample: Mapping[str, Any], key: str) -> torch.Tensor:
+    if key not in sample:
+        raise fail(key, "is no feature of the sample", f"use one of {', '.join(sample)}")
+    value = sample[key]
+    return value if isinstance(value, torch.Tensor) else torch.as_tensor(np.asarray(value))
+
+
+def _image(sample: Mapping[str, Any], key: str) -> torch.Tensor:
+    image = _value(sample, key)
+    if image.ndim < 3:
+        raise fail(key, f"has shape {tuple(image.shape)}", "pass (3, H, W) or (H, W, 3) images (batched: leading axes)")
+    return image

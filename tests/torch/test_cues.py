@@ -1,0 +1,259 @@
+"""The batched tensor engine against the numba core: same pixels for every preset, both view kinds."""
+
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch", reason="needs the torch extra: pip install 'aimbot[torch]'")
+
+import aimbot  # noqa: E402
+from aimbot import PRESETS, Camera, EndEffector, InputError, synthetic  # noqa: E402
+from aimbot.render import jittered  # noqa: E402
+from aimbot.torch import render  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "scripts"))
+from make_golden import GOLDEN, GOLDEN_SIZE  # noqa: E402
+
+DEVICES = ["cpu", pytest.param("cuda", marks=pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA GPU"))]
+WIDTH, HEIGHT = 160, 120
+FRAMES = 24
+
+
+def random_poses(count, seed=0):
+    rng = np.random.default_rng(seed)
+    poses = []
+    for _ in range(count):
+        position = tuple(rng.uniform([-0.05, -0.2, 0.12], [0.15, 0.05, 0.35]))
+        poses.append(
+            synthetic.gripper_pose(
+                position, tilt_deg=float(rng.uniform(-40, 40)), is_open=bool(rng.integers(2)), gripper_width_m=0.04
+            )
+        )
+    return EndEffector(
+        np.stack([p.position for p in poses]),
+        np.stack([p.quat for p in poses]),
+        np.array([p.is_open for p in poses]),
+        gripper_width_m=np.full(count, 0.04),
+    )
+
+
+@pytest.fixture(scope="module")
+def batch():
+    """FRAMES random poses; the fixed camera's views and each pose's own wrist view."""
+    scene = synthetic.Scene()
+    ee = random_poses(FRAMES)
+    fixed = synthetic.fixed_camera(WIDTH, HEIGHT)
+    fixed_rgb, fixed_depth = scene.render(fixed)
+    wrists = [synthetic.wrist_camera(ee.frame(i), WIDTH, HEIGHT) for i in range(FRAMES)]
+    wrist_views = [scene.render(camera) for camera in wrists]
+    wrist = Camera(wrists[0].K, np.stack([c.cam_from_world for c in wrists]), WIDTH, HEIGHT)
+    return {
+        "ee": ee,
+        "fixed": (
+            np.broadcast_to(fixed_rgb, (FRAMES, HEIGHT, WIDTH, 3)).copy(),
+            np.stack([fixed_depth] * FRAMES),
+            fixed,
+        ),
+        "wrist": (np.stack([v[0] for v in wrist_views]), np.stack([v[1] for v in wrist_views]), wrist),
+    }
+
+
+def torch_render(rgb, depth, camera, ee, kind, style, device="cpu", **kwargs):
+    cam_from_world = camera.cam_from_world
+    return render(
+        torch.from_numpy(rgb).to(device),
+        torch.from_numpy(depth).to(device),
+        camera.K,
+        cam_from_world,
+        ee.world_from_ee,
+        ee.is_open,
+        kind,
+        style,
+        gripper_width_m=ee.gripper_width_m,
+        **kwargs,
+    ).cpu()
+
+
+def pixel_difference(actual, expected):
+    return np.abs(np.asarray(actual).astype(int) - np.asarray(expected).astype(int)).max(axis=-1)
+
+
+@pytest.mark.parametrize("kind", ["fixed", "wrist"])
+@pytest.mark.parametrize("name", [name for name, style in PRESETS.items() if style.jitter is None])
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
+def test_every_preset_draws_the_pixels_of_the_core(batch, kind, name, dtype):
+    rgb, depth, camera = batch[kind]
+    ee = batch["ee"]
+    expected = aimbot.render_batch(rgb, depth, camera, ee, kind, PRESETS[name])
+    actual = torch_render(rgb, depth, camera, ee, kind, PRESETS[name], dtype=dtype).numpy()
+    assert (expected != rgb).any(axis=-1).any(axis=(1, 2)).sum() >= FRAMES // 3  # most frames have a cue
+    difference = pixel_difference(actual, expected)
+    if dtype == torch.float64:
+        assert difference.max() == 0
+    else:  # float32 coordinates move an anti-aliasing weight across a rounding step now and then
+        assert difference.max() <= 2 and (difference > 0).mean() < 1e-4
+
+
+@pytest.mark.parametrize("kind", ["fixed", "wrist"])
+def test_the_random_preset_draws_the_core_pixels_for_the_same_misaligned_pose(batch, kind):
+    rgb, depth, camera = batch[kind]
+    ee = jittered(batch["ee"], PRESETS["random"])
+    unjittered = replace(PRESETS["random"], jitter=None)
+    expected = aimbot.render_batch(rgb, depth, camera, ee, kind, unjittered)
+    actual = torch_render(rgb, depth, camera, ee, kind, unjittered, dtype=torch.float64)
+    assert pixel_difference(actual, expected).max() == 0
+
+
+@pytest.mark.parametrize("kind", ["fixed", "wrist"])
+def test_the_random_preset_is_seeded_per_sample(batch, kind):
+    rgb, depth, camera = batch[kind]
+    ee = batch["ee"]
+    jitter = torch_render(rgb, depth, camera, ee, kind, "random")
+    again = torch_render(rgb, depth, camera, ee, kind, "random")
+    plain = torch_render(rgb, depth, camera, ee, kind, "default")
+    assert torch.equal(jitter, again)
+    assert (pixel_difference(jitter, plain) > 0).any(axis=(1, 2)).mean() > 0.5
+    # A sample's cue does not depend on the batch it comes in.
+    one = EndEffector(ee.position[3:4], ee.quat[3:4], ee.is_open[3:4])
+    one_camera = Camera(camera.K, camera.cam_from_world[3:4], WIDTH, HEIGHT) if kind == "wrist" else camera
+    alone = torch_render(rgb[3:4], depth[3:4], one_camera, one, kind, "random")
+    assert torch.equal(alone[0], jitter[3])
+
+
+def test_float_channels_first_images_get_the_same_cues(batch):
+    rgb, depth, camera = batch["fixed"]
+    ee = batch["ee"]
+    expected = aimbot.render_batch(rgb, depth, camera, ee, "fixed")
+    chw = torch.from_numpy(rgb).permute(0, 3, 1, 2).float() / 255
+    out = render(chw, torch.from_numpy(depth), camera.K, camera.cam_from_world, ee.world_from_ee, ee.is_open, "fixed")
+    assert out.shape == chw.shape and out.dtype == torch.float32
+    hwc = (out.permute(0, 2, 3, 1) * 255).round().to(torch.uint8).numpy()
+    difference = pixel_difference(hwc, expected)
+    assert difference.max() <= 1 and (difference > 0).mean() < 1e-3
+
+
+def test_channels_first_uint8_images_get_the_same_cues(batch):
+    rgb, depth, camera = batch["wrist"]
+    ee = batch["ee"]
+    expected = aimbot.render_batch(rgb, depth, camera, ee, "wrist")
+    chw = torch.from_numpy(rgb).permute(0, 3, 1, 2).contiguous()
+    out = render(
+        chw,
+        torch.from_numpy(depth),
+        camera.K,
+        camera.cam_from_world,
+        ee.world_from_ee,
+        ee.is_open,
+        "wrist",
+        dtype=torch.float64,
+    )
+    assert torch.equal(out.permute(0, 2, 3, 1), torch.from_numpy(expected))
+
+
+def test_inputs_are_left_untouched_and_hidden_views_unchanged(batch):
+    rgb, depth, camera = batch["fixed"]
+    ee = batch["ee"]
+    images = torch.from_numpy(rgb.copy())
+    out = render(images, torch.from_numpy(depth), camera.K, camera.cam_from_world, ee.world_from_ee, ee.is_open)
+    assert torch.equal(images, torch.from_numpy(rgb))
+    hidden = ~aimbot.trace_batch(depth, camera, ee).start_visible
+    assert hidden.any()
+    assert torch.equal(out[torch.from_numpy(hidden)], images[torch.from_numpy(hidden)])
+
+
+def test_open_draws_the_longest_span_closed_draws_every_span():
+    """A thin occluder cuts the ray in two spans; the same scene as tests/test_render.py."""
+    k = aimbot.intrinsics_from_fov(60.0, WIDTH, HEIGHT)
+    camera = Camera.look_at(k, (0.0, 0.0, 1.0), (0.0, 0.0, 0.0), WIDTH, HEIGHT, up=(0.0, 1.0, 0.0))
+    ee = EndEffector.from_euler([[-0.15, 0.0, 0.3]] * 2, [[0.0, 95.0, 0.0]] * 2, np.array([True, False]), degrees=True)
+    depth = np.full((HEIGHT, WIDTH), 1.0, np.float32)
+    start_u = int(aimbot.trace(depth, camera, ee.frame(0)).start_uv[0])
+    depth[:, start_u + 12 : start_u + 15] = 0.5
+    rgb = np.full((2, HEIGHT, WIDTH, 3), 255, np.uint8)
+    depths = np.stack([depth, depth])
+    expected = aimbot.render_batch(rgb, depths, camera, ee, "fixed")
+    assert not np.array_equal(expected[0], expected[1])
+    actual = torch_render(rgb, depths, camera, ee, "fixed", None, dtype=torch.float64)
+    assert pixel_difference(actual, expected).max() == 0
+
+
+def test_the_reticle_turns_with_the_roll_as_the_core_draws_it(batch):
+    rgb, depth, camera = batch["wrist"]
+    ee = batch["ee"]
+    rolled = EndEffector.from_rotation_matrix(
+        ee.position, ee.rotation @ aimbot.euler_to_matrix([0.0, 0.0, 30.0], degrees=True), ee.is_open
+    )
+    style = replace(aimbot.DEFAULT_STYLE, rotate_with_roll=True)
+    expected = aimbot.render_batch(rgb, depth, camera, rolled, "wrist", style)
+    assert not np.array_equal(expected, aimbot.render_batch(rgb, depth, camera, rolled, "wrist"))
+    actual = torch_render(rgb, depth, camera, rolled, "wrist", style, dtype=torch.float64)
+    assert pixel_difference(actual, expected).max() == 0
+
+
+@pytest.mark.parametrize("name", list(PRESETS))
+def test_every_preset_matches_the_core_golden_image(name):
+    """The panels of scripts/make_golden.py, drawn by the tensor engine (random: the core's misaligned pose)."""
+    width, height = GOLDEN_SIZE
+    scene = synthetic.Scene()
+    style = PRESETS[name]
+    fixed = synthetic.fixed_camera(width, height)
+    fixed_rgb, fixed_depth = scene.render(fixed)
+    rows = []
+    for is_open, width_m in ((True, 0.08), (False, 0.04)):
+        true_ee = synthetic.gripper_pose(is_open=is_open, gripper_width_m=width_m)
+        wrist = synthetic.wrist_camera(true_ee, width, height)
+        wrist_rgb, wrist_depth = scene.render(wrist)
+        ee = jittered(true_ee, style)
+        drawn_style = replace(style, jitter=None)
+        one = EndEffector(ee.position[None], ee.quat[None], np.array([is_open]), gripper_width_m=np.array([width_m]))
+        views = [
+            torch_render(fixed_rgb[None], fixed_depth[None], fixed, one, "fixed", drawn_style)[0],
+            torch_render(wrist_rgb[None], wrist_depth[None], wrist, one, "wrist", drawn_style)[0],
+        ]
+        rows.append(np.concatenate(views, axis=1))
+    actual = np.concatenate(rows, axis=0)
+    from PIL import Image
+
+    expected = np.asarray(Image.open(GOLDEN / f"{name}.png").convert("RGB"))
+    difference = pixel_difference(actual, expected)
+    assert difference.max() <= 2 and (difference > 0).mean() < 0.001, f"{name}: {(difference > 0).sum()} pixels differ"
+
+
+@pytest.mark.parametrize("device", DEVICES)
+def test_the_device_of_the_images_is_the_device_of_the_work(batch, device):
+    rgb, depth, camera = batch["fixed"]
+    ee = batch["ee"]
+    expected = torch_render(rgb, depth, camera, ee, "fixed", "default")
+    images = torch.from_numpy(rgb).to(device)
+    out = render(
+        images,
+        torch.from_numpy(depth).to(device),
+        camera.K,
+        camera.cam_from_world,
+        ee.world_from_ee,
+        ee.is_open,
+        "fixed",
+    )
+    assert out.device == images.device
+    assert (pixel_difference(out.cpu(), expected) > 0).mean() < 1e-4
+
+
+def test_bad_inputs_name_the_argument(batch):
+    rgb, depth, camera = batch["fixed"]
+    ee = batch["ee"]
+    images, depths = torch.from_numpy(rgb), torch.from_numpy(depth)
+    args = (camera.K, camera.cam_from_world, ee.world_from_ee, ee.is_open)
+    with pytest.raises(InputError, match="depth"):
+        render(images, depths[:3], *args)
+    with pytest.raises(InputError, match="images"):
+        render(images[0], depths, *args)
+    with pytest.raises(InputError, match="world_from_ee"):
+        render(images, depths, camera.K, camera.cam_from_world, ee.world_from_ee[:3], ee.is_open)
+    with pytest.raises(InputError, match="depth_scale"):
+        render(images, (depths * 1000).to(torch.int32), *args)
+    with pytest.raises(InputError, match="gripper_width_m"):
+        render(images, depths, *args, kind="wrist", style="grasp_sense")
