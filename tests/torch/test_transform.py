@@ -1,0 +1,154 @@
+"""DrawCues on samples and collated batches: the engine's pixels, picklable, in DataLoader worker processes."""
+
+import pickle
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch", reason="needs the torch extra: pip install 'aimbot[torch]'")
+
+from aimbot import InputError  # noqa: E402
+from aimbot.torch import CameraFeatures, DrawCues, EndEffectorFeatures, quat_to_matrix, render  # noqa: E402
+from aimbot.torch.synthetic import FRONT, WRIST, SyntheticFrames  # noqa: E402
+from aimbot.torch.transform import select  # noqa: E402
+
+DATASET = SyntheticFrames(length=8, width=96, height=72)
+
+
+def collate(samples):
+    return torch.utils.data.default_collate(samples)
+
+
+def direct_render(sample, key, style="default"):
+    """What the engine draws for one camera of a collated batch, from the features by hand."""
+    state = sample["observation.state"]
+    pose = torch.eye(4).repeat(len(state), 1, 1)
+    pose[:, :3, :3] = quat_to_matrix(state[:, 3:7])
+    pose[:, :3, 3] = state[:, :3]
+    if key == FRONT:
+        cam_from_world = sample["observation.front.cam_from_world"]
+    else:
+        cam_from_world = torch.linalg.inv(pose @ sample["observation.wrist.ee_from_cam"])
+    kind = "fixed" if key == FRONT else "wrist"
+    k = sample[key.replace("images.", "") + ".K"]
+    return render(
+        sample[key],
+        sample[key + "_depth"],
+        k,
+        cam_from_world,
+        pose,
+        state[:, 7] > 0.06,
+        kind,
+        style,
+        gripper_width_m=state[:, 7],
+    )
+
+
+@pytest.mark.parametrize("style", ["default", "grasp_sense", "bullseye", "random"])
+def test_a_batch_gets_the_engine_cues_and_loses_its_depth(style):
+    batch = collate([DATASET[i] for i in range(len(DATASET))])
+    out = DATASET.draw_cues(style)(batch)
+    assert FRONT + "_depth" not in out and WRIST + "_depth" not in out and FRONT + "_depth" in batch
+    for key in (FRONT, WRIST):
+        assert out[key].shape == batch[key].shape and out[key].dtype == batch[key].dtype
+        changed = (out[key] != batch[key]).flatten(1).any(1)
+        assert changed.sum() >= len(DATASET) // 3
+        if style != "random":
+            assert (out[key] - direct_render(batch, key, style)).abs().max() < 2 / 255
+
+
+def test_a_sample_gets_the_cues_of_its_row_in_a_batch():
+    draw = DATASET.draw_cues("random", drop_depth=False)
+    batch = draw(collate([DATASET[i] for i in range(len(DATASET))]))
+    for i in (0, 5):
+        alone = draw(DATASET[i])
+        assert alone[FRONT].shape == DATASET[i][FRONT].shape
+        assert FRONT + "_depth" in alone
+        for key in (FRONT, WRIST):
+            assert torch.equal(alone[key], batch[key][i])
+
+
+def test_time_steps_stacked_per_sample_are_drawn_each():
+    batch = collate([DATASET[i] for i in range(6)])
+    stacked = {key: value.reshape(3, 2, *value.shape[1:]) for key, value in batch.items()}
+    draw = DATASET.draw_cues()
+    out = draw(stacked)
+    flat = draw(batch)
+    assert torch.equal(out[WRIST].reshape(flat[WRIST].shape), flat[WRIST])
+
+
+def test_the_transform_pickles_and_runs_in_spawned_dataloader_workers():
+    draw = DATASET.draw_cues("random")
+    assert pickle.loads(pickle.dumps(draw)) == draw
+    loader = torch.utils.data.DataLoader(
+        Drawn(DATASET, draw), batch_size=4, num_workers=2, multiprocessing_context="spawn"
+    )
+    drawn = torch.cat([batch[WRIST] for batch in loader])
+    expected = draw(collate([DATASET[i] for i in range(len(DATASET))]))[WRIST]
+    assert torch.equal(drawn, expected)
+
+
+class Drawn(torch.utils.data.Dataset):
+    """A dataset whose samples pass through a transform (how a transform rides along into workers)."""
+
+    def __init__(self, dataset, transform):
+        self.dataset, self.transform = dataset, transform
+
+    def __len__(self):
+        return len(self.dataset)
+
+    def __getitem__(self, index):
+        return self.transform(self.dataset[index])
+
+
+@pytest.mark.parametrize(
+    "device",
+    ["cpu", pytest.param("cuda", marks=pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA GPU"))],
+)
+def test_a_collated_batch_is_drawn_on_its_device(device):
+    batch = collate([DATASET[i] for i in range(len(DATASET))])
+    on_device = {key: value.to(device) for key, value in batch.items()}
+    out = DATASET.draw_cues()(on_device)
+    assert out[FRONT].device.type == device
+    assert (out[FRONT].cpu() - DATASET.draw_cues()(batch)[FRONT]).abs().max() < 2 / 255
+
+
+def test_constant_cameras_and_other_pose_formats_read_the_same_geometry():
+    batch = collate([DATASET[i] for i in range(len(DATASET))])
+    draw = DATASET.draw_cues()
+    front_k = batch["observation.front.K"][0].numpy()
+    constant = replace(draw, cameras=(replace(draw.cameras[0], K=front_k), draw.cameras[1]))
+    assert isinstance(constant.cameras[0].K, tuple)
+    state = batch["observation.state"]
+    pose = torch.eye(4).repeat(len(state), 1, 1)
+    pose[:, :3, :3] = quat_to_matrix(state[:, 3:7])
+    pose[:, :3, 3] = state[:, :3]
+    wxyz = dict(batch, **{"pose": pose.flatten(1), "observation.state": state[:, [0, 1, 2, 6, 3, 4, 5, 7]]})
+    by_matrix = replace(draw, ee=replace(draw.ee, world_from_ee="pose"))
+    by_wxyz = replace(draw, ee=replace(draw.ee, rotation_format="quat_wxyz"))
+    expected = draw(batch)
+    for variant, sample in ((constant, batch), (by_matrix, wxyz), (by_wxyz, wxyz)):
+        out = variant(sample)
+        for key in (FRONT, WRIST):
+            assert (out[key] - expected[key]).abs().max() < 2 / 255
+
+
+def test_feature_references_select_columns():
+    sample = {"state": torch.arange(10.0).reshape(2, 5)}
+    assert select(sample, "state", (2,)).shape == (2, 5)
+    assert select(sample, "state[1:3]", (2,)).tolist() == [[1.0, 2.0], [6.0, 7.0]]
+    assert select(sample, "state[-1]", (2,)).tolist() == [[4.0], [9.0]]
+    with pytest.raises(InputError, match="names no feature"):
+        select(sample, "action[0]", (2,))
+
+
+def test_misconfigured_features_are_rejected():
+    with pytest.raises(InputError, match="cam_from_world and ee_from_cam"):
+        CameraFeatures("image", "depth", K=np.eye(3))
+    with pytest.raises(InputError, match="K"):
+        CameraFeatures("image", "depth", K=np.eye(4), cam_from_world=np.eye(4))
+    with pytest.raises(InputError, match="rotation_format"):
+        EndEffectorFeatures(rotation_format="euler")
+    with pytest.raises(InputError, match="cameras"):
+        DrawCues(cameras=())
