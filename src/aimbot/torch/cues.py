@@ -123,6 +123,9 @@ def _draw_shooting_line(
     hull = torch.cat([begin[:, 0], end.gather(1, final)[:, 0]], dim=1)
     colors = _colors(style, device, ray.points_uv.dtype)
     half_width = style.line_width_px / 2 * scale
+    # The window spans the longest drawn line of the batch (not the image): most lines are short.
+    extent = torch.where(active[:, 0], (hull[:, 2:] - hull[:, :2]).abs().amax(1), 0.0)
+    longest = min(float(extent.max()) if batch else 0.0, max(canvas.height, canvas.width))
     draw_capsules(
         canvas,
         hull,
@@ -130,7 +133,7 @@ def _draw_shooting_line(
         [active[:, k] for k in range(used)],
         half_width,
         _pick(colors["line"], is_open),
-        max(canvas.height, canvas.width) + 2,
+        math.floor(longest + 2 * (half_width + 0.5 + 1e-3)) + 2,
     )
     _draw_dot(canvas, ray.start_uv, drawn, style.dot_radius_px * scale, _pick(colors["dot"], is_open))
 

@@ -15,6 +15,9 @@ from aimbot.errors import fail
 from aimbot.trace import PIXEL_SNAP, TraceConfig, ViewKind, check_view_kind
 
 
+CHUNK_POINTS = 64  # ray points of the first chunk of a march; each further chunk doubles
+
+
 def pixel_snap(dtype: torch.dtype, height: int, width: int) -> float:
     """How far before a pixel boundary a point already reads the pixel after it, pixels.
 
@@ -38,7 +41,8 @@ class RayMarch:
             (``u, v`` NaN behind the camera).
         start_visible: ``(B,)`` the origin is inside the image and not occluded (CheckVisibility
             with the view kind's occlusion slack).
-        points_uv: ``(B, N, 2)`` pixels of the ray points (NaN behind the camera), N = ``max_steps``.
+        points_uv: ``(B, N, 2)`` pixels of the ray points (NaN behind the camera), for the ``N`` points
+            (at most ``TraceConfig.max_steps``) that the longest march of the batch reached.
         visible: ``(B, N)`` visibility of each marched point; False past ``num_points``.
         num_points: ``(B,)`` number of marched points.
         last_visible: ``(B,)`` index of the last visible point, -1 when none.
@@ -143,17 +147,29 @@ def march(
     check_view_kind(kind)
     snap = pixel_snap(depth.dtype, *depth.shape[-2:])
     holes_block = config.holes == "block"
+    batch = depth.shape[0]
     zero = torch.zeros(1, dtype=depth.dtype, device=depth.device)
     su, sv, sz = ray_pixels(projection, origin, direction, zero)
     start_visible = _visible(depth, su, sv, sz, config.depth_epsilon_m - config.slack_m(kind), holes_block, snap)[:, 0]
-    distances = torch.arange(1, config.max_steps + 1, dtype=depth.dtype, device=depth.device) * config.step_m
-    u, v, z = ray_pixels(projection, origin, direction, distances)
-    visible = _visible(depth, u, v, z, config.depth_epsilon_m, holes_block, snap)
-    # FindStopPoint ends the march at the first point preceded by `tolerance` invisible points.
-    invisible = (~visible).to(torch.int32)
-    marched = (invisible.cumsum(1) - invisible) < config.tolerance
-    visible &= marched
-    index = torch.arange(config.max_steps, device=depth.device)
+    # FindStopPoint ends a march at the first point preceded by `tolerance` invisible points. Points are
+    # marched in growing chunks until every ray has ended: most rays end within a hundred points of 400.
+    invisible_so_far = torch.zeros(batch, dtype=torch.int32, device=depth.device)
+    chunks: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]] = []
+    first, size = 0, CHUNK_POINTS
+    while first < config.max_steps:
+        count = min(size, config.max_steps - first)
+        index = torch.arange(first, first + count, dtype=depth.dtype, device=depth.device)
+        u, v, z = ray_pixels(projection, origin, direction, (index + 1) * config.step_m)
+        visible = _visible(depth, u, v, z, config.depth_epsilon_m, holes_block, snap)
+        invisible = (~visible).to(torch.int32)
+        marched = (invisible_so_far[:, None] + invisible.cumsum(1) - invisible) < config.tolerance
+        chunks.append((u, v, visible & marched, marched))
+        invisible_so_far += invisible.sum(1, dtype=torch.int32)
+        first, size = first + count, 2 * size
+        if first < config.max_steps and not bool((invisible_so_far < config.tolerance).any()):
+            break
+    u, v, visible, marched = (torch.cat(parts, dim=1) for parts in zip(*chunks, strict=True))
+    index = torch.arange(visible.shape[1], device=depth.device)
     last_visible = torch.where(visible, index, -1).amax(1)
     return RayMarch(
         start=torch.stack([su[:, 0], sv[:, 0], sz[:, 0]], dim=1),

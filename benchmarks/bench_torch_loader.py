@@ -1,0 +1,129 @@
+"""The DrawCues transform's share of a data-loader step, video decoding included, on CPU.
+
+Builds, in a temporary folder, the episode a LeRobot dataset would hold: the synthetic scene's front and
+wrist cameras as mp4 videos (libx264, keyframe every 2 frames, as LeRobot encodes for random access)
+and their depth as 12-bit lossless HEVC (LeRobot v3.0's depth-video convention, all keyframes), plus the camera and
+end-effector features. A map-style dataset then decodes each sample as LeRobot does (open the file,
+seek to the keyframe before the timestamp, decode up to the frame: aimbot.datasets.video), and a
+shuffling DataLoader collates batches. Measured in one run, on one core:
+
+1. a loader step without cues: decode + collate of one batch;
+2. the transform on that collated batch (the CPU-after-collation placement);
+3. the transform applied per sample inside the dataset (the worker placement): its share of the step.
+
+Target: the transform <= 5% of a step.
+
+    python benchmarks/bench_torch_loader.py [--size 256] [--frames 120] [--batch 32] [--steps 4]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from aimbot.datasets.video import VideoCodec, decode_depth, decode_rgb, encode_depth, encode_rgb  # noqa: E402
+from aimbot.torch import DrawCues  # noqa: E402
+from aimbot.torch.synthetic import FRONT, WRIST, SyntheticFrames  # noqa: E402
+
+FPS = 20.0
+TARGET = 0.05
+
+
+class DecodedFrames(torch.utils.data.Dataset):
+    """Samples decoded from the episode's videos, with the features of :class:`SyntheticFrames`."""
+
+    def __init__(self, folder: Path, features: dict[str, torch.Tensor], transform: DrawCues | None = None):
+        self.folder, self.features, self.transform = folder, features, transform
+
+    def __len__(self) -> int:
+        return len(self.features["index"])
+
+    def __getitem__(self, index: int) -> dict[str, torch.Tensor]:
+        start, end = index / FPS, (index + 1) / FPS
+        sample = {key: value[index] for key, value in self.features.items()}
+        for key in (FRONT, WRIST):
+            rgb = decode_rgb(self.folder / f"{key}.mp4", start_s=start, end_s=end)[0]
+            sample[key] = torch.from_numpy(rgb).permute(2, 0, 1).float() / 255
+            depth = decode_depth(self.folder / f"{key}_depth.mp4", start_s=start, end_s=end)[0]
+            sample[key + "_depth"] = torch.from_numpy(depth)[None]
+        return sample if self.transform is None else self.transform(sample)
+
+
+def write_episode(folder: Path, size: int, frames: int) -> dict[str, torch.Tensor]:
+    """Encode the synthetic episode's videos into ``folder``; returns the non-video features, stacked."""
+    source = SyntheticFrames(length=frames, width=size, height=size)
+    samples = [source[i] for i in range(frames)]
+    for key in (FRONT, WRIST):
+        rgb = np.stack([(s[key].permute(1, 2, 0) * 255).round().byte().numpy() for s in samples])
+        encode_rgb(folder / f"{key}.mp4", rgb, FPS, VideoCodec(gop=2))
+        depth = np.stack([s[key + "_depth"][0].numpy() for s in samples])
+        # Every depth frame a keyframe: aimbot.datasets.video's seek misses frames of HEVC with longer GOPs.
+        encode_depth(folder / f"{key}_depth.mp4", np.where(np.isfinite(depth), depth, 0.0), FPS, gop=1)
+    videos = {FRONT, WRIST, FRONT + "_depth", WRIST + "_depth"}
+    return {key: torch.stack([s[key] for s in samples]) for key in samples[0] if key not in videos}
+
+
+def timed_steps(loader, steps: int, transform: DrawCues | None = None) -> tuple[float, float]:
+    """Mean seconds per step of loading a batch, and of the transform on it (0 without one)."""
+    load = draw = 0.0
+    batches = iter(loader)
+    next(batches)  # warm-up: first decode, first transform
+    for _ in range(steps):
+        start = time.perf_counter()
+        batch = next(batches)
+        loaded = time.perf_counter()
+        if transform is not None:
+            transform(batch)
+        load += loaded - start
+        draw += time.perf_counter() - loaded
+    return load / steps, draw / steps
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--size", type=int, default=256)
+    parser.add_argument("--frames", type=int, default=120)
+    parser.add_argument("--batch", type=int, default=32)
+    parser.add_argument("--steps", type=int, default=3)
+    parser.add_argument("--style", default="default")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    draw = SyntheticFrames.draw_cues(args.style, drop_depth=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        features = write_episode(folder, args.size, args.frames)
+        print(
+            f"DrawCues share of a loader step: {args.size}x{args.size}, 2 cameras (fixed + wrist) with depth, "
+            f"batch {args.batch}, style {args.style}, PyAV decoding, one core"
+        )
+
+        def loader(transform: DrawCues | None = None):
+            dataset = DecodedFrames(folder, features, transform)
+            generator = torch.Generator().manual_seed(0)
+            return torch.utils.data.DataLoader(dataset, batch_size=args.batch, shuffle=True, generator=generator)
+
+        load, cues = timed_steps(loader(), args.steps, draw)
+        share = cues / (load + cues)
+        print(f"  loader step (decode 4 frames/sample + collate): {load * 1e3:8.1f} ms/batch")
+        print(
+            f"  DrawCues on the collated batch:                 {cues * 1e3:8.1f} ms/batch = {share:5.1%} of the step "
+            f"(target <= {TARGET:.0%}: {'ok' if share <= TARGET else 'BELOW TARGET'})"
+        )
+        per_sample, _ = timed_steps(loader(draw), args.steps)
+        share = max(per_sample - load, 0.0) / per_sample
+        print(
+            f"  DrawCues per sample in the dataset:             {per_sample * 1e3:8.1f} ms/batch, "
+            f"{share:5.1%} of the step (target <= {TARGET:.0%}: {'ok' if share <= TARGET else 'BELOW TARGET'})"
+        )
+
+
+if __name__ == "__main__":
+    main()
