@@ -30,7 +30,9 @@ def main() -> None:
             "the GPU benchmark measured nothing"
         )
         sys.exit(0)
-    print(f"aimbot.torch GPU benchmark: {args.size}x{args.size} on {torch.cuda.get_device_name()}, numba core on one core")
+    print(
+        f"aimbot.torch GPU benchmark: {args.size}x{args.size} on {torch.cuda.get_device_name()}, numba core on one core"
+    )
     compare(args.size, args.batches, "cuda", args.styles, target=TARGET)
 
 

@@ -7,9 +7,10 @@ end-effector features. A map-style dataset then decodes each sample as LeRobot d
 seek to the keyframe before the timestamp, decode up to the frame: aimbot.datasets.video), and a
 shuffling DataLoader collates batches. Measured in one run, on one core:
 
-1. a loader step without cues: decode + collate of one batch;
-2. the transform on that collated batch (the CPU-after-collation placement);
-3. the transform applied per sample inside the dataset (the worker placement): its share of the step.
+1. a loader step without cues: decode + collate of one batch, then the transform on that collated batch
+   (the CPU-after-collation placement), drawing into copies and in place;
+2. loader steps with the transform applied per sample inside the dataset (the worker placement), against
+   the step without cues.
 
 Target: the transform <= 5% of a step.
 
@@ -22,6 +23,7 @@ import argparse
 import os
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
@@ -97,6 +99,7 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     draw = SyntheticFrames.draw_cues(args.style, drop_depth=True)
+    in_place = replace(draw, inplace=True)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         features = write_episode(folder, args.size, args.frames)
@@ -110,19 +113,21 @@ def main() -> None:
             generator = torch.Generator().manual_seed(0)
             return torch.utils.data.DataLoader(dataset, batch_size=args.batch, shuffle=True, generator=generator)
 
-        load, cues = timed_steps(loader(), args.steps, draw)
-        share = cues / (load + cues)
-        print(f"  loader step (decode 4 frames/sample + collate): {load * 1e3:8.1f} ms/batch")
-        print(
-            f"  DrawCues on the collated batch:                 {cues * 1e3:8.1f} ms/batch = {share:5.1%} of the step "
-            f"(target <= {TARGET:.0%}: {'ok' if share <= TARGET else 'BELOW TARGET'})"
-        )
-        per_sample, _ = timed_steps(loader(draw), args.steps)
-        share = max(per_sample - load, 0.0) / per_sample
-        print(
-            f"  DrawCues per sample in the dataset:             {per_sample * 1e3:8.1f} ms/batch, "
-            f"{share:5.1%} of the step (target <= {TARGET:.0%}: {'ok' if share <= TARGET else 'BELOW TARGET'})"
-        )
+        print("  loader step without cues (decode 4 frames/sample + collate), then DrawCues:")
+        for placement, transform in (("on the collated batch", draw), ("in place on the collated batch", in_place)):
+            load, cues = timed_steps(loader(), args.steps, transform)
+            share = cues / (load + cues)
+            print(
+                f"  {placement:32s}: step {load * 1e3:7.1f} ms + cues {cues * 1e3:7.1f} ms = {share:5.1%} of the "
+                f"step (target <= {TARGET:.0%}: {'ok' if share <= TARGET else 'BELOW TARGET'})"
+            )
+        for placement, transform in (("per sample in the dataset", draw), ("in place per sample", in_place)):
+            with_cues, _ = timed_steps(loader(transform), args.steps)
+            share = max(with_cues - load, 0.0) / with_cues
+            print(
+                f"  {placement:32s}: step {with_cues * 1e3:7.1f} ms, cues {share:5.1%} of it against the last "
+                f"step without (target <= {TARGET:.0%}: {'ok' if share <= TARGET else 'BELOW TARGET'})"
+            )
 
 
 if __name__ == "__main__":

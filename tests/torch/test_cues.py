@@ -257,3 +257,33 @@ def test_bad_inputs_name_the_argument(batch):
         render(images, (depths * 1000).to(torch.int32), *args)
     with pytest.raises(InputError, match="gripper_width_m"):
         render(images, depths, *args, kind="wrist", style="grasp_sense")
+
+
+@pytest.mark.parametrize("kind", ["fixed", "wrist"])
+def test_drawing_in_place_draws_the_same_pixels_into_the_images_themselves(batch, kind):
+    rgb, depth, camera = batch[kind]
+    ee = batch["ee"]
+    expected = torch_render(rgb, depth, camera, ee, kind, "default")
+    images = torch.from_numpy(rgb.copy())
+    out = render(
+        images,
+        torch.from_numpy(depth),
+        camera.K,
+        camera.cam_from_world,
+        ee.world_from_ee,
+        ee.is_open,
+        kind,
+        inplace=True,
+    )
+    assert out is images and torch.equal(images, expected)
+    with pytest.raises(InputError, match="contiguous"):
+        render(
+            images.permute(0, 2, 1, 3),
+            torch.from_numpy(depth).transpose(1, 2),
+            camera.K,
+            camera.cam_from_world,
+            ee.world_from_ee,
+            ee.is_open,
+            kind,
+            inplace=True,
+        )

@@ -48,7 +48,9 @@ def test_start_and_stop_match_the_core(kind, dtype, holes):
     assert np.array_equal(ray.start_visible.numpy(), expected.start_visible)
     assert np.array_equal(ray.num_points.numpy(), expected.num_points)
     marched = ray.visible.shape[1]  # the longest march of the batch
-    assert np.array_equal(ray.visible.numpy(), expected.visible[:, :marched]) and not expected.visible[:, marched:].any()
+    assert (
+        np.array_equal(ray.visible.numpy(), expected.visible[:, :marched]) and not expected.visible[:, marched:].any()
+    )
     assert np.array_equal(np.isnan(ray.stop_uv.numpy()), np.isnan(expected.stop_uv))
     assert np.isfinite(expected.stop_uv).all(1).sum() > FRAMES // 3
     tolerance = 1e-9 if dtype == torch.float64 else 1e-3  # pixels (the brief's bound is 0.5 px)

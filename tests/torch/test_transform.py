@@ -152,3 +152,11 @@ def test_misconfigured_features_are_rejected():
         EndEffectorFeatures(rotation_format="euler")
     with pytest.raises(InputError, match="cameras"):
         DrawCues(cameras=())
+
+
+def test_drawing_in_place_reuses_the_batch_tensors():
+    batch = collate([DATASET[i] for i in range(len(DATASET))])
+    expected = DATASET.draw_cues()(batch)
+    front = batch[FRONT]
+    out = replace(DATASET.draw_cues(), inplace=True)(batch)
+    assert out[FRONT].data_ptr() == front.data_ptr() and torch.equal(front, expected[FRONT])

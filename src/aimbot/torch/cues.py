@@ -259,6 +259,7 @@ def render(
     jitter_keys: torch.Tensor | None = None,
     channels_last: bool | None = None,
     dtype: torch.dtype = torch.float32,
+    inplace: bool = False,
 ) -> torch.Tensor:
     """Cues on ``B`` views of one kind in one batch of tensor operations; returns new images.
 
@@ -282,9 +283,12 @@ def render(
             the same keys for every camera of a sample: they then see the same misaligned pose.
         channels_last: the image layout, inferred from the shape when None.
         dtype: compute precision of the geometry (the images keep their own dtype).
+        inplace: draw into ``images`` itself (contiguous) instead of a copy: spares copying every image,
+            e.g. of a batch the collate function has just made.
 
     Returns:
-        The images with cues, a new tensor of the input's shape, dtype and device.
+        The images with cues: a new tensor of the input's shape, dtype and device (``images`` itself
+        when ``inplace``).
     """
     check_view_kind(kind)
     style = Style.resolve(style)
@@ -318,7 +322,9 @@ def render(
     origin = pose[:, :3, 3]
     projection = projection_matrices(K, cam_from_world)
     ray = march(depth_m, projection, origin, direction, style.trace, kind)
-    canvas = Canvas(images, last)
+    if inplace and not images.is_contiguous():
+        raise fail("images", "is not contiguous", "pass images.contiguous() to draw in place, or inplace=False")
+    canvas = Canvas(images, last, inplace)
     scale = style.scale_for(height, width)
     if kind == "fixed":
         _draw_shooting_line(canvas, ray, is_open, style, scale, style.trace.tolerance)

@@ -14,7 +14,6 @@ import torch
 from aimbot.errors import fail
 from aimbot.trace import PIXEL_SNAP, TraceConfig, ViewKind, check_view_kind
 
-
 CHUNK_POINTS = 64  # ray points of the first chunk of a march; each further chunk doubles
 
 

@@ -20,21 +20,26 @@ import torch
 
 
 class Canvas:
-    """A writable copy of ``B`` images, addressed by flat index, with one spare element at the end.
+    """``B`` images to draw into, addressed by flat index: a copy with one spare element at the end, or
+    the images themselves (``inplace``).
 
-    Pixels outside an image (or of inactive shapes) are sent to the spare element, so gathers and
-    scatters never need a mask (nor a device-to-host synchronisation to build one).
+    On a copy, pixels outside an image (or of inactive shapes) are sent to the spare element, so gathers
+    and scatters never need a mask (nor a device-to-host synchronisation to build one). In place, the
+    pixels to draw are picked out by mask instead, which spares copying every image.
     """
 
-    def __init__(self, images: torch.Tensor, channels_last: bool) -> None:
+    def __init__(self, images: torch.Tensor, channels_last: bool, inplace: bool = False) -> None:
         self.shape = images.shape
         self.dtype = images.dtype
         self.is_float = images.is_floating_point()
-        flat = torch.empty(images.numel() + 1, dtype=images.dtype, device=images.device)
-        self.images = flat[:-1].view(images.shape)
-        self.images.copy_(images)
-        self.flat = flat
-        self.spare = images.numel()
+        self.spare: int | None
+        if inplace:
+            self.images, self.flat, self.spare = images, images.view(-1), None
+        else:
+            self.flat = torch.empty(images.numel() + 1, dtype=images.dtype, device=images.device)
+            self.images = self.flat[:-1].view(images.shape)
+            self.images.copy_(images)
+            self.spare = images.numel()
         batch_stride, *rest = self.images.stride()
         self.strides = (
             (batch_stride, rest[0], rest[1], rest[2]) if channels_last else (batch_stride, *rest[1:], rest[0])
@@ -42,27 +47,38 @@ class Canvas:
         self.height, self.width = (self.shape[1], self.shape[2]) if channels_last else (self.shape[2], self.shape[3])
         self.channel_offsets = torch.arange(3, device=images.device) * self.strides[3]
 
-    def pixel_index(self, rows: torch.Tensor, cols: torch.Tensor, keep: torch.Tensor) -> torch.Tensor:
-        """``(B, P, 3)`` flat indices of pixels ``(rows, cols)`` ``(B, P)``; the spare element where not ``keep``."""
+    def blend(
+        self,
+        rows: torch.Tensor,
+        cols: torch.Tensor,
+        keep: torch.Tensor,
+        coverages: list[torch.Tensor],
+        colors: list[torch.Tensor],
+    ) -> None:
+        """Blend pixels ``(rows, cols)`` ``(B, P)`` (integers) where ``keep``, by each coverage ``(B, P)``
+        towards its colour ``(B, 3)`` (0..255), in order."""
         batch = torch.arange(rows.shape[0], device=rows.device)[:, None] * self.strides[0]
         base = batch + rows * self.strides[1] + cols * self.strides[2]
-        return torch.where(keep[..., None], base[..., None] + self.channel_offsets, self.spare)
-
-    def blend(self, index: torch.Tensor, coverages: list[torch.Tensor], colors: list[torch.Tensor]) -> None:
-        """Blend the pixels at ``index`` ``(B, P, 3)`` by each coverage ``(B, P)`` towards its colour ``(B, 3)``
-        (0..255), in order."""
+        if self.spare is None:
+            picked = keep.nonzero(as_tuple=True)
+            index = base[picked][:, None] + self.channel_offsets
+            coverages = [coverage[picked] for coverage in coverages]
+            colors = [color[picked[0]] for color in colors]
+        else:
+            index = torch.where(keep[..., None], base[..., None] + self.channel_offsets, self.spare)
+            colors = [color[:, None, :] for color in colors]
         old = self.flat[index]
         if self.is_float:
             value = old.to(torch.promote_types(self.dtype, torch.float32))
             for coverage, color in zip(coverages, colors, strict=True):
                 weight = torch.floor(coverage.clamp(0.0, 1.0) * 256.0 + 0.5) / 256.0
-                value = value + (color[:, None, :] / 255.0 - value) * weight[..., None]
+                value = value + (color / 255.0 - value) * weight[..., None]
             self.flat[index] = value.to(self.dtype)
             return
         level = old.to(torch.int32)
         for coverage, color in zip(coverages, colors, strict=True):
             weight = torch.floor(coverage.clamp(0.0, 1.0) * 256.0 + 0.5).to(torch.int32)
-            rgb = torch.floor(color + 0.5).to(torch.int32)[:, None, :]
+            rgb = torch.floor(color + 0.5).to(torch.int32)
             level = level + (((rgb - level) * weight[..., None] + 128) >> 8)
         self.flat[index] = level.to(self.dtype)
 
@@ -142,7 +158,7 @@ def draw_capsules(
         coverage = capsule_coverage(cols, rows, torch.where(finite[:, None], segment, 0.0), half_width)
         coverages.append(torch.where((on & finite)[:, None], coverage, 0.0))
     keep = inside & (torch.stack(coverages).amax(0) > 0)
-    canvas.blend(canvas.pixel_index(rows.long(), cols.long(), keep), coverages, [color] * len(coverages))
+    canvas.blend(rows.long(), cols.long(), keep, coverages, [color] * len(coverages))
 
 
 def draw_rings(
@@ -170,4 +186,4 @@ def draw_rings(
         for r in radii
     ]
     keep = inside & (torch.stack(coverages).amax(0) > 0)
-    canvas.blend(canvas.pixel_index(rows.long(), cols.long(), keep), coverages, [color] * len(coverages))
+    canvas.blend(rows.long(), cols.long(), keep, coverages, [color] * len(coverages))

@@ -229,6 +229,9 @@ class DrawCues:
         style: a :class:`aimbot.Style` or a preset name (``aimbot.PRESETS``); for the random control,
             change the jitter seed (``dataclasses.replace``) to draw new misalignments, e.g. per epoch.
         drop_depth: leave the cameras' depth features out of the returned sample.
+        inplace: draw into the sample's own image tensors instead of copies (saves copying every image:
+            use it where the sample or batch is fresh, as a dataset's ``__getitem__`` or a collate function
+            makes it, and nothing else holds it).
         dtype: compute precision of the geometry.
     """
 
@@ -236,6 +239,7 @@ class DrawCues:
     ee: EndEffectorFeatures = field(default_factory=EndEffectorFeatures)
     style: Style | str = "default"
     drop_depth: bool = False
+    inplace: bool = False
     dtype: torch.dtype = torch.float32
 
     def __post_init__(self) -> None:
@@ -282,6 +286,7 @@ class DrawCues:
                 depth_scale=camera.depth_scale,
                 jitter_keys=keys,
                 dtype=self.dtype,
+                inplace=self.inplace and image.is_contiguous(),
             )
             out[camera.image] = drawn.reshape(image.shape)
             if self.drop_depth:
