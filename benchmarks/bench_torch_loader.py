@@ -14,7 +14,7 @@ shuffling DataLoader collates batches. Measured in one run, on one core:
 
 Target: the transform <= 5% of a step.
 
-    python benchmarks/bench_torch_loader.py [--size 256] [--frames 120] [--batch 32] [--steps 4]
+    python benchmarks/bench_torch_loader.py [--size 256] [--frames 256] [--batch 32] [--steps 5]
 """
 
 from __future__ import annotations
@@ -74,8 +74,11 @@ def write_episode(folder: Path, size: int, frames: int) -> dict[str, torch.Tenso
 
 
 def timed_steps(loader, steps: int, transform: DrawCues | None = None) -> tuple[float, float]:
-    """Mean seconds per step of loading a batch, and of the transform on it (0 without one)."""
-    load = draw = 0.0
+    """Median seconds per step of loading a batch, and of the transform on it (0 without one).
+
+    Medians, not means: on a shared machine a step now and then waits for the CPU, whatever it runs.
+    """
+    load, draw = [], []
     batches = iter(loader)
     next(batches)  # warm-up: first decode, first transform
     for _ in range(steps):
@@ -84,17 +87,17 @@ def timed_steps(loader, steps: int, transform: DrawCues | None = None) -> tuple[
         loaded = time.perf_counter()
         if transform is not None:
             transform(batch)
-        load += loaded - start
-        draw += time.perf_counter() - loaded
-    return load / steps, draw / steps
+        load.append(loaded - start)
+        draw.append(time.perf_counter() - loaded)
+    return float(np.median(load)), float(np.median(draw))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--size", type=int, default=256)
-    parser.add_argument("--frames", type=int, default=120)
+    parser.add_argument("--frames", type=int, default=256)
     parser.add_argument("--batch", type=int, default=32)
-    parser.add_argument("--steps", type=int, default=3)
+    parser.add_argument("--steps", type=int, default=5)
     parser.add_argument("--style", default="default")
     args = parser.parse_args()
     torch.set_num_threads(1)

@@ -100,14 +100,17 @@ def _segment_window(segment: torch.Tensor, reach: float, major: int, height: int
     b_lo, b_hi = torch.where(forward, b0, b1), torch.where(forward, b1, b0)
     span = a_hi - a_lo
     slope = torch.where(span > 0, (b_hi - b_lo) / torch.where(span > 0, span, 1.0), 0.0)
-    across = math.floor(2 * math.sqrt(2) * reach) + 2  # slope <= 1 after choosing the major axis
+    # Integers within [centre - half - margin, centre + half], half <= sqrt(2) reach (slope <= 1 after
+    # choosing the major axis).
+    margin = 1e-3
+    across = math.floor(2 * math.sqrt(2) * reach + margin) + 1
     t0 = torch.ceil(a_lo - reach).clamp(min=0)
     t = t0[:, None] + torch.arange(major, device=segment.device, dtype=segment.dtype)  # (B, major)
     centre = b_lo[:, None] + slope[:, None] * (
         torch.minimum(torch.maximum(t, a_lo[:, None]), a_hi[:, None]) - a_lo[:, None]
     )
     half = reach * torch.sqrt(1 + slope * slope)
-    s0 = torch.ceil(centre - half[:, None] - 1e-3)
+    s0 = torch.ceil(centre - half[:, None] - margin)
     s = s0[..., None] + torch.arange(across, device=segment.device, dtype=segment.dtype)  # (B, major, across)
     t = t[..., None].expand_as(s)
     rows = torch.where(steep[:, None, None], t, s).reshape(s.shape[0], -1)
