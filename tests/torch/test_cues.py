@@ -265,25 +265,8 @@ def test_drawing_in_place_draws_the_same_pixels_into_the_images_themselves(batch
     ee = batch["ee"]
     expected = torch_render(rgb, depth, camera, ee, kind, "default")
     images = torch.from_numpy(rgb.copy())
-    out = render(
-        images,
-        torch.from_numpy(depth),
-        camera.K,
-        camera.cam_from_world,
-        ee.world_from_ee,
-        ee.is_open,
-        kind,
-        inplace=True,
-    )
+    geometry = (camera.K, camera.cam_from_world, ee.world_from_ee, ee.is_open, kind)
+    out = render(images, torch.from_numpy(depth), *geometry, inplace=True)
     assert out is images and torch.equal(images, expected)
     with pytest.raises(InputError, match="contiguous"):
-        render(
-            images.permute(0, 2, 1, 3),
-            torch.from_numpy(depth).transpose(1, 2),
-            camera.K,
-            camera.cam_from_world,
-            ee.world_from_ee,
-            ee.is_open,
-            kind,
-            inplace=True,
-        )
+        render(images.permute(0, 2, 1, 3), torch.from_numpy(depth).transpose(1, 2), *geometry, inplace=True)
