@@ -73,11 +73,8 @@ def write_episode(folder: Path, size: int, frames: int) -> dict[str, torch.Tenso
     return {key: torch.stack([s[key] for s in samples]) for key in samples[0] if key not in videos}
 
 
-def timed_steps(loader, steps: int, transform: DrawCues | None = None) -> tuple[float, float]:
-    """Median seconds per step of loading a batch, and of the transform on it (0 without one).
-
-    Medians, not means: on a shared machine a step now and then waits for the CPU, whatever it runs.
-    """
+def timed_steps(loader, steps: int, transform: DrawCues | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Seconds of each of ``steps`` steps: loading a batch, and the transform on it (0 without one)."""
     load, draw = [], []
     batches = iter(loader)
     next(batches)  # warm-up: first decode, first transform
@@ -89,7 +86,11 @@ def timed_steps(loader, steps: int, transform: DrawCues | None = None) -> tuple[
             transform(batch)
         load.append(loaded - start)
         draw.append(time.perf_counter() - loaded)
-    return float(np.median(load)), float(np.median(draw))
+    return np.array(load), np.array(draw)
+
+
+def share(part: float, whole: float) -> str:
+    return f"{part / whole:5.1%} (target <= {TARGET:.0%}: {'ok' if part / whole <= TARGET else 'BELOW TARGET'})"
 
 
 def main() -> None:
@@ -116,21 +117,25 @@ def main() -> None:
             generator = torch.Generator().manual_seed(0)
             return torch.utils.data.DataLoader(dataset, batch_size=args.batch, shuffle=True, generator=generator)
 
-        print("  loader step without cues (decode 4 frames/sample + collate), then DrawCues:")
+        # Medians are what a step costs here; on a shared machine a step now and then waits for the CPU,
+        # so the fastest step of each kind is printed too (the cost when the process has its core).
+        print("  loader step without cues (decode 4 frames/sample + collate), then DrawCues; median | fastest:")
         for placement, transform in (("on the collated batch", draw), ("in place on the collated batch", in_place)):
             load, cues = timed_steps(loader(), args.steps, transform)
-            share = cues / (load + cues)
-            print(
-                f"  {placement:32s}: step {load * 1e3:7.1f} ms + cues {cues * 1e3:7.1f} ms = {share:5.1%} of the "
-                f"step (target <= {TARGET:.0%}: {'ok' if share <= TARGET else 'BELOW TARGET'})"
-            )
+            for name, pick in (("median", np.median), ("fastest", np.min)):
+                step, drawn = float(pick(load)), float(pick(cues))
+                print(
+                    f"  {placement:31s} {name:7s}: step {step * 1e3:7.1f} ms + cues {drawn * 1e3:6.1f} ms = "
+                    f"{share(drawn, step + drawn)}"
+                )
         for placement, transform in (("per sample in the dataset", draw), ("in place per sample", in_place)):
             with_cues, _ = timed_steps(loader(transform), args.steps)
-            share = max(with_cues - load, 0.0) / with_cues
-            print(
-                f"  {placement:32s}: step {with_cues * 1e3:7.1f} ms, cues {share:5.1%} of it against the last "
-                f"step without (target <= {TARGET:.0%}: {'ok' if share <= TARGET else 'BELOW TARGET'})"
-            )
+            for name, pick in (("median", np.median), ("fastest", np.min)):
+                step, plain = float(pick(with_cues)), float(pick(load))
+                print(
+                    f"  {placement:31s} {name:7s}: step {step * 1e3:7.1f} ms, cues "
+                    f"{share(max(step - plain, 0.0), step)} against the step without"
+                )
 
 
 if __name__ == "__main__":
