@@ -71,6 +71,9 @@ bench: install
 	$(PY) benchmarks/bench_sim_wrapper.py
 	$(PY) benchmarks/bench_robot_step.py
 	$(PY) benchmarks/bench_dataset_pipeline.py
+	$(PY) benchmarks/bench_torch.py
+	$(PY) benchmarks/bench_torch_loader.py
+	$(PY) benchmarks/bench_torch_gpu.py
 
 # numba's on-disk cache checks only a kernel's own file: a kernel that inlines an edited helper from another
 # module (render.py from draw.py, say) would run stale code. Clear it after editing kernels.
