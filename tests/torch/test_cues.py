@@ -242,6 +242,22 @@ def test_the_device_of_the_images_is_the_device_of_the_work(batch, device):
     assert (pixel_difference(out.cpu(), expected) > 0).mean() < 1e-4
 
 
+@pytest.mark.parametrize("kind", ["fixed", "wrist"])
+def test_an_empty_batch_comes_back_empty(batch, kind):
+    rgb, depth, camera = batch["fixed"]
+    ee = batch["ee"]
+    out = render(
+        torch.from_numpy(rgb[:0]),
+        torch.from_numpy(depth[:0]),
+        camera.K,
+        camera.cam_from_world,
+        ee.world_from_ee[:0],
+        ee.is_open[:0],
+        kind,
+    )
+    assert out.shape == (0, HEIGHT, WIDTH, 3)
+
+
 def test_bad_inputs_name_the_argument(batch):
     rgb, depth, camera = batch["fixed"]
     ee = batch["ee"]

@@ -322,6 +322,8 @@ def render(
     origin = pose[:, :3, 3]
     projection = projection_matrices(K, cam_from_world)
     ray = march(depth_m, projection, origin, direction, style.trace, kind)
+    if batch == 0:
+        return images if inplace else images.clone()
     if inplace and not images.is_contiguous():
         raise fail("images", "is not contiguous", "pass images.contiguous() to draw in place, or inplace=False")
     canvas = Canvas(images, last, inplace)

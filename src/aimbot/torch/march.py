@@ -118,7 +118,7 @@ def _visible(
     inside = (z > 0) & (u >= lo) & (u < width + lo) & (v >= lo) & (v < height + lo)
     rows = torch.floor(v + (0.5 + snap)).nan_to_num_(0.0).clamp_(0, height - 1).long()
     cols = torch.floor(u + (0.5 + snap)).nan_to_num_(0.0).clamp_(0, width - 1).long()
-    observed = depth.reshape(depth.shape[0], -1).gather(1, rows * width + cols)
+    observed = depth.reshape(depth.shape[0], height * width).gather(1, rows * width + cols)
     hole = ~((observed > 0) & (observed < torch.inf))
     nearer = z + epsilon < observed
     return inside & torch.where(hole, not holes_block, nearer)
