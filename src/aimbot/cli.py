@@ -13,17 +13,22 @@ STYLE_HELP = "style preset: default, plain_color, grasp_sense, fixed_length, sma
 
 
 def _render(args: argparse.Namespace) -> int:
-    from aimbot.io import camera_from_dict, end_effector_from_dict, load_depth, load_rgb, save_png
+    from aimbot.io import camera_from_dict, end_effector_from_dict, load_depth, load_rgb, output_file, save_png
+    from aimbot.kernels import announce_compilation
     from aimbot.render import reticle, shooting_line
     from aimbot.style import Style
 
+    output_file(args.out)  # checked before any work; written only once the cue is drawn
     rgb = load_rgb(args.rgb)
     depth, scale = load_depth(args.depth, args.depth_scale)
     camera = camera_from_dict(args.camera)
+    ee = end_effector_from_dict(args.ee)
+    style = Style.preset(args.style)
     if (camera.width, camera.height) != (rgb.shape[1], rgb.shape[0]):
         camera = camera.resized(rgb.shape[1], rgb.shape[0]) if args.resize_camera else camera
     draw = shooting_line if args.kind == "fixed" else reticle
-    out = draw(rgb, depth, camera, end_effector_from_dict(args.ee), Style.preset(args.style), depth_scale=scale)
+    announce_compilation()
+    out = draw(rgb, depth, camera, ee, style, depth_scale=scale)
     print(f"wrote {save_png(args.out, out)}")
     return 0
 
@@ -80,14 +85,30 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def report_error(command: str, error: BaseException) -> int:
+    """Print ``aimbot <command>: error: <argument>: <problem>; <fix>`` as one line on stderr; returns 2.
+
+    Every command reports bad input through this (the handlers of ``augment`` and ``regenerate`` too),
+    so the format and the exit code are the same everywhere.
+    """
+    message = " ".join(str(error).split())  # one line, whatever the message holds
+    print(f"aimbot {command}: error: {message}", file=sys.stderr)
+    return 2
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``aimbot`` command; returns the exit code."""
+    """Entry point of the ``aimbot`` command; returns the exit code.
+
+    Exit codes: 0 done, 2 bad input (one ``error:`` line naming the argument and the fix, no traceback),
+    130 interrupted; ``aimbot demo`` uses 3 when no offscreen OpenGL is available.
+    """
+    from aimbot.datasets.episode import DatasetError
+
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
-    except InputError as error:
-        print(f"aimbot {args.command}: error: {error}", file=sys.stderr)
-        return 2
+    except (InputError, DatasetError) as error:
+        return report_error(args.command, error)
     except KeyboardInterrupt:
         print(f"aimbot {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable
-from typing import Any, TypeVar
+from typing import Any, TextIO, TypeVar
 
 import numba
 
@@ -20,3 +21,47 @@ def kernel(function: F | None = None, *, inline: bool = False) -> Any:
     """
     decorate = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always" if inline else "never")
     return decorate if function is None else decorate(function)
+
+
+def compiled_on_disk(*dispatchers: Any) -> bool:
+    """Whether the next call of each kernel loads compiled code (from this process or numba's on-disk
+    cache) instead of compiling it, which takes 10-60 s on a first run.
+
+    Reads numba's cache index of each dispatcher (microseconds; the index is keyed on the source file's
+    timestamp, so an edited kernel reads as not compiled). A dispatcher without a cache, or a numba whose
+    internals differ, counts as compiled: the check only decides whether to print a notice.
+    """
+    for dispatcher in dispatchers:
+        if getattr(dispatcher, "overloads", None):
+            continue
+        load_index = getattr(getattr(getattr(dispatcher, "_cache", None), "_cache_file", None), "_load_index", None)
+        try:
+            if load_index is not None and not load_index():
+                return False
+        except Exception:  # noqa: BLE001 - a damaged or foreign index: numba recompiles, the notice is optional
+            continue
+    return True
+
+
+#: Printed once when a command is about to compile the kernels (a fresh install or an edited kernel).
+COMPILE_NOTICE = "aimbot: compiling the cue kernels once ({seconds} on a first run; cached on disk afterwards)..."
+
+
+def announce_compilation(batched: bool = False, stream: TextIO | None = None, seconds: str = "10-60 s") -> bool:
+    """Print :data:`COMPILE_NOTICE` to ``stream`` (default stderr) when the next cue call compiles.
+
+    Args:
+        batched: the call is :func:`aimbot.render_batch` (else a single-frame cue: ``shooting_line``,
+            ``reticle``, ``augment``).
+        stream: where to print.
+        seconds: the expected compile time, as stated.
+
+    Returns:
+        Whether the notice was printed.
+    """
+    from aimbot import render
+
+    if compiled_on_disk(render._cue_frames if batched else render._cue_frame):
+        return False
+    print(COMPILE_NOTICE.format(seconds=seconds), file=stream or sys.stderr, flush=True)
+    return True

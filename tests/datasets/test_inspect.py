@@ -1,14 +1,12 @@
 """``aimbot inspect``: feature listing and spec checking from the command line."""
 
-import argparse
-
 import numpy as np
 import pytest
 
 pytest.importorskip("h5py", reason="h5py is needed for HDF5 datasets (pip install aimbot[datasets])")
 pytest.importorskip("pyarrow", reason="pyarrow is needed for LeRobot datasets (pip install aimbot[datasets])")
 
-from aimbot.datasets import cli  # noqa: E402
+from aimbot.cli import main  # noqa: E402
 from aimbot.datasets.episode import DatasetError, Episode  # noqa: E402
 from aimbot.datasets.hdf5 import Hdf5Writer  # noqa: E402
 from aimbot.datasets.inspect import open_dataset  # noqa: E402
@@ -50,10 +48,8 @@ def episode(i, n):
 
 
 def run(argv):
-    parser = argparse.ArgumentParser(prog="aimbot")
-    cli.add_commands(parser.add_subparsers(dest="command"))
-    args = parser.parse_args(argv)
-    return args.func(args)
+    """``aimbot ARGV`` through the command's own entry point (its error handling included)."""
+    return main(argv)
 
 
 @pytest.fixture
@@ -80,8 +76,10 @@ def test_inspect_hdf5_lists_features_and_checks_spec(hdf5_dataset, tmp_path, cap
 def test_inspect_reports_spec_problems(hdf5_dataset, tmp_path, capsys):
     spec = tmp_path / "spec.toml"
     spec.write_text(SPEC.replace("obs/agentview_depth", "obs/agentview_dpth").replace('quat"', 'quat[0:3]"'))
-    assert run(["inspect", str(hdf5_dataset), "--spec", str(spec)]) == 1
-    out = capsys.readouterr().out
+    assert run(["inspect", str(hdf5_dataset), "--spec", str(spec)]) == 2
+    out, err = capsys.readouterr()
+    assert err.startswith("aimbot inspect: error: --spec: ") and "(2 problems, listed above;" in err
+    assert len(err.splitlines()) == 1
     assert "cameras.agentview.depth: key 'obs/agentview_dpth' not found" in out
     assert "end_effector.rotation: 'obs/robot0_eef_quat[0:3]' has per-frame shape (3,), expected (4,)" in out
 

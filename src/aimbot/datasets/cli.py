@@ -7,21 +7,20 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
-import sys
 from typing import Any
 
 
 def _inspect(args: argparse.Namespace) -> int:
-    from aimbot.datasets.episode import DatasetError
     from aimbot.datasets.inspect import inspect_dataset
+    from aimbot.errors import fail
 
-    try:
-        text, problems = inspect_dataset(args.dataset, args.spec)
-    except DatasetError as e:
-        print(f"aimbot inspect: {e}", file=sys.stderr)
-        return 2
+    text, problems = inspect_dataset(args.dataset, args.spec)
     print(text)
-    return 1 if problems else 0
+    if problems:
+        count = f"{len(problems)} problem{'s' if len(problems) > 1 else ''}, listed above"
+        raise fail("--spec", f"{args.spec} does not fit {args.dataset} ({count}; first: {problems[0]})",
+                   "fix the keys and shapes it names (the feature table above lists the dataset's)")  # fmt: skip
+    return 0
 
 
 def add_commands(subparsers: Any) -> None:
@@ -31,7 +30,8 @@ def add_commands(subparsers: Any) -> None:
         help="list a dataset's features and check a spec against them",
         description="List a dataset's features (name, kind, dtype, per-frame shape), its episodes and "
         "frames; with --spec, check that every key the spec names exists with the right shape. "
-        "Exit code 0: fine, 1: the spec does not fit, 2: the dataset cannot be read.",
+        "Exit code 0: fine, 2: the dataset cannot be read or the spec does not fit (one error line naming "
+        "the first problem; the report lists them all).",
     )
     p.add_argument("dataset", help="robomimic/LIBERO .hdf5 file or LeRobot dataset directory (v2.1 or v3.0)")
     p.add_argument("--spec", default=None, help="TOML spec mapping the dataset's keys to AimBot's inputs")

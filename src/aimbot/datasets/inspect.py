@@ -8,29 +8,39 @@ from typing import Any
 from aimbot.datasets.episode import DatasetError, DatasetReader
 
 
-def open_dataset(path: str | Path) -> Any:
+def open_dataset(path: str | Path, argument: str = "dataset") -> Any:
     """Reader for ``path``: a LeRobot directory (``meta/info.json``) or a robomimic/LIBERO HDF5 file.
 
     Returns a :class:`~aimbot.datasets.hdf5.Hdf5Reader` or
     :class:`~aimbot.datasets.lerobot.LeRobotReader` (both :class:`DatasetReader`).
 
     Raises:
-        DatasetError: the path does not exist or is neither format.
+        DatasetError: naming ``argument`` when the path does not exist or is neither format.
+        InputError: naming ``argument`` when a LeRobot ``meta/info.json`` is not a readable JSON object.
     """
+    from aimbot.io import hdf5_file, read_json_object
+
+    expected = "a robomimic/LIBERO .hdf5 file or a LeRobot dataset directory"
     path = Path(path)
     if path.is_dir():
-        if not (path / "meta" / "info.json").is_file():
-            raise DatasetError(f"{path}: a directory without meta/info.json is not a LeRobot dataset")
+        info = path / "meta" / "info.json"
+        if not info.exists():
+            raise DatasetError(f"{argument}: {path} is a directory without meta/info.json, not a LeRobot dataset; "
+                               f"pass {expected}")  # fmt: skip
+        features = read_json_object(info, argument, "LeRobot's meta/info.json (a JSON object)").get("features")
+        if not isinstance(features, dict):
+            raise DatasetError(f'{argument}: {info} has no "features" object; pass a LeRobot v2.1/v3.0 dataset')
         from aimbot.datasets.lerobot import LeRobotReader
 
         return LeRobotReader(path)
     if path.is_file():
         if path.suffix.lower() not in (".hdf5", ".h5", ".he5"):
-            raise DatasetError(f"{path}: unknown dataset file type; expected .hdf5 or a LeRobot directory")
+            raise DatasetError(f"{argument}: {path} has an unknown dataset file type {path.suffix or '(none)'!r}; "
+                               f"pass {expected}")  # fmt: skip
         from aimbot.datasets.hdf5 import Hdf5Reader
 
-        return Hdf5Reader(path)
-    raise DatasetError(f"{path}: no such file or directory")
+        return Hdf5Reader(hdf5_file(path, argument, expected))
+    raise DatasetError(f"{argument}: {path}: no such file or directory; pass {expected}")
 
 
 def describe(reader: DatasetReader) -> str:

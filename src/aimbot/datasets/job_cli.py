@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from typing import Any
 
 STYLE_HELP = "style preset: default, plain_color, grasp_sense, fixed_length, small_scale, bullseye, random"
@@ -13,12 +12,17 @@ def _augment(args: argparse.Namespace) -> int:
     from aimbot.datasets.episode import DatasetError
     from aimbot.datasets.inspect import open_dataset
     from aimbot.datasets.job import augment_dataset, open_sink
+    from aimbot.datasets.spec import load_spec
     from aimbot.errors import InputError
+    from aimbot.kernels import announce_compilation
 
     try:
-        reader = open_dataset(args.source)
+        reader = open_dataset(args.source, "source")
+        load_spec(args.spec)  # a missing or unreadable spec fails before the sink is created
         writer, layout = open_sink(args.destination, args.format, reader.metadata, layout=args.layout,
                                    images=args.images)  # fmt: skip
+        if not args.quiet:
+            announce_compilation(batched=True)
         report = augment_dataset(
             reader, writer, args.spec, args.style,
             workers=args.workers, engine=args.engine, ray_address=args.ray_address, limit=args.limit,
@@ -26,8 +30,9 @@ def _augment(args: argparse.Namespace) -> int:
             output=args.destination, task=args.task,
         )  # fmt: skip
     except (DatasetError, InputError) as error:
-        print(f"aimbot augment: {error}", file=sys.stderr)
-        return 2
+        from aimbot.cli import report_error
+
+        return report_error("augment", error)
     verified = report.verified
     print(
         f"wrote {len(report.written)} episodes ({report.frames} frames, {report.frames_per_s:.1f} frames/s, "
@@ -53,16 +58,22 @@ def _regenerate(args: argparse.Namespace) -> int:
         spec_path_for,
     )
     from aimbot.errors import InputError
+    from aimbot.io import hdf5_file, output_file
 
     try:
         width, height = parse_size(args.size)
-        config = RegenerateConfig(cameras=parse_cameras(args.cameras), width=width, height=height, mode=args.mode)
+        config = RegenerateConfig(cameras=parse_cameras(args.cameras), width=width, height=height, mode=args.mode,
+                                  quiet=args.quiet)  # fmt: skip
+        hdf5_file(args.source, "source")
+        output_file(args.destination, "destination", (".hdf5", ".h5"))
+        output_file(spec_path_for(args.destination), "destination", (".toml",))  # the spec written beside it
         report = regenerate_dataset(args.source, args.destination, config, workers=args.workers,
                                     engine=args.engine, ray_address=args.ray_address, limit=args.limit,
                                     progress=not args.quiet)  # fmt: skip
     except (DatasetError, InputError) as error:
-        print(f"aimbot regenerate: {error}", file=sys.stderr)
-        return 2
+        from aimbot.cli import report_error
+
+        return report_error("regenerate", error)
     print(
         f"regenerated {len(report.written)} demos ({report.frames} frames), skipped {len(report.skipped)} "
         f"finished, dropped {len(report.failed_replays)} failed replays {list(report.failed_replays)}, "
@@ -79,7 +90,7 @@ def _engine_arguments(parser: argparse.ArgumentParser) -> None:
         "--ray-address", default=None, help="Ray cluster to join (auto, ray://head:10001); default: a local Ray"
     )
     parser.add_argument("--limit", type=int, default=None, help="only the first K episodes (a dry run)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar (regenerate: no simulator warnings)")
 
 
 def add_commands(subparsers: Any) -> None:

@@ -34,6 +34,7 @@ Ray); a re-run skips demos already written (resumable).
 from __future__ import annotations
 
 import json
+import logging
 import os
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
@@ -76,8 +77,11 @@ class RegenerateConfig:
     Attributes:
         cameras: MuJoCo camera names, e.g. ``("agentview", "robot0_eye_in_hand")``.
         width, height: render size in pixels (OpenVLA's LIBERO: 256 x 256).
+            Both even: ``aimbot augment`` stores images as 4:2:0 video (LeRobot's default), which
+            halves the chroma resolution, so an odd size would only fail there.
         mode: ``"states"`` (replay stored states) or ``"actions"`` (OpenVLA-style action replay).
         noop_threshold: :func:`is_noop` threshold on the norm of the non-gripper action dimensions.
+        quiet: silence the simulator's console log (robosuite's warnings) in the workers.
     """
 
     cameras: tuple[str, ...] = ("agentview", "robot0_eye_in_hand")
@@ -85,6 +89,7 @@ class RegenerateConfig:
     height: int = 256
     mode: str = "states"
     noop_threshold: float = 1e-4
+    quiet: bool = False
 
     def __post_init__(self) -> None:
         from aimbot.errors import fail
@@ -93,8 +98,10 @@ class RegenerateConfig:
             raise fail("mode", f"is {self.mode!r}", "use 'states' or 'actions'")
         if not self.cameras:
             raise fail("cameras", "is empty", "name at least one camera, e.g. agentview")
-        if self.width < 1 or self.height < 1:
-            raise fail("size", f"is {self.width}x{self.height}", "use a positive width and height")
+        if self.width < 2 or self.height < 2 or self.width % 2 or self.height % 2:
+            even = f"{self.width + self.width % 2}x{self.height + self.height % 2}"
+            raise fail("--size", f"is {self.width}x{self.height}", f"use an even width and height (4:2:0 video "
+                       f"halves them for colour; aimbot augment would fail), e.g. {even}")  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -194,6 +201,8 @@ def _make_env(spec: EnvSpec, config: RegenerateConfig) -> Any:
     from aimbot.sim.gl import configure_headless_gl
 
     configure_headless_gl()
+    if config.quiet:
+        _silence_simulator_log()
     common = dict(
         has_renderer=False,
         has_offscreen_renderer=True,
@@ -225,6 +234,25 @@ def _make_env(spec: EnvSpec, config: RegenerateConfig) -> Any:
 
         kwargs["controller_configs"] = load_composite_controller_config(controller="BASIC")
     return robosuite.make(spec.env_name, **kwargs)
+
+
+def _below_error(record: logging.LogRecord) -> bool:
+    return record.levelno >= logging.ERROR
+
+
+def _silence_simulator_log() -> None:
+    """Drop robosuite's log records below ERROR and the simulator stack's Python warnings in this process.
+
+    robosuite logs through the ``robosuite_logs`` logger, whose level it sets when imported (missing
+    private macros, controller parts a Panda lacks, ...); a filter on that logger outlasts that setup.
+    """
+    import warnings
+
+    logger = logging.getLogger("robosuite_logs")
+    if _below_error not in logger.filters:
+        logger.addFilter(_below_error)
+    for module in ("robosuite", "libero", "mujoco", "gym", "gymnasium"):
+        warnings.filterwarnings("ignore", module=rf"{module}(\.|$)")
 
 
 def _inner(env: Any) -> Any:

@@ -254,13 +254,13 @@ def parse_spec(data: Mapping[str, Any], *, source: str = "<spec>", base: Path | 
 
 def load_spec(path: str | Path) -> Spec:
     """Read a TOML spec file (``file:`` references resolve relative to its folder)."""
+    from aimbot.io import read_text
+
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError as e:
-        raise SpecError(f"{path}: spec file not found") from e
+        data = tomllib.loads(read_text(path, "spec", "a TOML spec file (see aimbot inspect)"))
     except tomllib.TOMLDecodeError as e:
-        raise SpecError(f"{path}: invalid TOML ({e})") from e
+        raise SpecError(f"spec: {path} is not valid TOML ({e}); fix the file") from e
     return parse_spec(data, source=str(path), base=path.parent)
 
 
@@ -434,7 +434,8 @@ def validate_spec(spec: Spec, features: Mapping[str, FeatureInfo], metadata: Map
     """Raise :class:`SpecError` listing every problem :func:`check_spec` finds."""
     errors = check_spec(spec, features, metadata)
     if errors:
-        raise SpecError(f"{spec.source} does not fit the dataset:\n  " + "\n  ".join(errors))
+        raise SpecError(f"spec: {spec.source} does not fit the dataset ({'; '.join(errors)}); fix the keys and "
+                        "shapes it names (aimbot inspect DATASET lists the dataset's features)")  # fmt: skip
 
 
 # ----------------------------------------------------------------------------------------------

@@ -60,29 +60,31 @@ def pose_from_spec(spec: Any, where: str) -> NDArray[np.float64]:
         spec: the parsed JSON/YAML value.
         where: the key path, used in error messages (e.g. ``"cameras.left.world_from_cam"``).
     """
+    from aimbot.io import json_array, json_boolean, json_string, numbers_array
+
     try:
         if isinstance(spec, Mapping):
             keys = set(spec)
             if "matrix" in keys:
-                return check_rigid(np.asarray(spec["matrix"], dtype=np.float64), where)
+                return check_rigid(json_array(spec, "matrix", where), where)
             if "xyz" not in keys:
                 raise fail(where, f"has keys {sorted(keys)}",
                            'give "matrix", or "xyz" with "quat" + "quat_order" or with "euler"')  # fmt: skip
-            xyz = np.asarray(spec["xyz"], dtype=np.float64)
-            if xyz.shape != (3,):
-                raise fail(f"{where}.xyz", f"has shape {xyz.shape}", "give 3 numbers in metres")
+            xyz = json_array(spec, "xyz", where, (3,))
             if "quat" in keys:
                 if "quat_order" not in keys:
                     raise fail(f"{where}.quat_order", "is missing",
                                'say "xyzw" (ROS, SciPy, robosuite) or "wxyz" (MuJoCo)')  # fmt: skip
-                rotation = quat_to_matrix(spec["quat"], spec["quat_order"])
+                rotation = quat_to_matrix(
+                    json_array(spec, "quat", where), json_string(spec, "quat_order", where, "xyzw")
+                )
             elif "euler" in keys:
-                axes = spec.get("axes", "xyz")
-                rotation = euler_to_matrix(spec["euler"], axes, bool(spec.get("degrees", False)))
+                axes, degrees = json_string(spec, "axes", where, "xyz"), json_boolean(spec, "degrees", where, False)
+                rotation = euler_to_matrix(json_array(spec, "euler", where, (3,)), axes, degrees)
             else:
                 raise fail(where, "has xyz but no rotation", 'add "quat" + "quat_order" or "euler"')
             return rigid_transform(rotation, xyz)
-        array = np.asarray(spec, dtype=np.float64)
+        array = numbers_array(spec, where, "the pose", (4, 4), (6,))
     except InputError as error:
         if str(error).startswith(where):
             raise
@@ -109,21 +111,21 @@ def intrinsics_from_spec(spec: Any, where: str) -> tuple[NDArray[np.float64], in
     """
     if not isinstance(spec, Mapping):
         raise fail(where, f"is {type(spec).__name__}", 'give a dict with "K" or "fx", "fy", "cx", "cy"')
+    from aimbot.io import json_array, json_number, json_size
+
     for key in ("width", "height"):
         if key not in spec:
             raise fail(f"{where}.{key}", "is missing", "give the image size in pixels the intrinsics belong to")
-    width, height = int(spec["width"]), int(spec["height"])
+    width, height = json_size(spec, "width", where), json_size(spec, "height", where)
     if "K" in spec:
-        K = np.asarray(spec["K"], dtype=np.float64)
-        if K.shape != (3, 3):
-            raise fail(f"{where}.K", f"has shape {K.shape}", "give a 3x3 matrix")
-        return K, width, height
+        return json_array(spec, "K", where, (3, 3)), width, height
     cx_key = "cx" if "cx" in spec else "ppx"
     cy_key = "cy" if "cy" in spec else "ppy"
     missing = [key for key in ("fx", "fy", cx_key, cy_key) if key not in spec]
     if missing:
         raise fail(f"{where}", f"lacks {missing}", 'give "K" or "fx", "fy", "cx", "cy" in pixels')
-    K = np.array([[spec["fx"], 0.0, spec[cx_key]], [0.0, spec["fy"], spec[cy_key]], [0.0, 0.0, 1.0]], dtype=float)
+    fx, fy, cx, cy = (json_number(spec, key, where) for key in ("fx", "fy", cx_key, cy_key))
+    K = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
     return K, width, height
 
 
@@ -257,17 +259,21 @@ def load_calibration(path: str | Path) -> Calibration:
 
     The format is described in ``docs/robot.md`` and in :func:`calibration_from_dict`.
     """
+    from aimbot.io import read_text
+
     path = Path(path)
-    if not path.is_file():
-        raise fail("calibration", f"file {str(path)!r} does not exist", "pass the path of a .json or .yaml file")
-    text = path.read_text()
+    text = read_text(path, "calibration", "a .json or .yaml calibration file (see docs/robot.md)")
     if path.suffix.lower() in (".yaml", ".yml"):
         try:
             import yaml
         except ImportError:
             raise fail("calibration", f"{path.name} is YAML but PyYAML is not installed",
                        "pip install 'aimbot[robot]' (or pyyaml), or use JSON") from None  # fmt: skip
-        data = yaml.safe_load(text)
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as error:
+            problem = " ".join(str(error).split())
+            raise fail("calibration", f"{path.name} is not valid YAML ({problem})", "fix the file") from None
     else:
         try:
             data = json.loads(text)

@@ -6,6 +6,7 @@ Imports only the standard library at import time; the handler imports the rest.
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 HANDS = ("robosuite", "franka", "flange")
@@ -72,17 +73,18 @@ def check_calibration_command(args: argparse.Namespace) -> int:
     """Handler of ``aimbot check-calibration``; returns the exit code.
 
     Raises:
-        InputError: a bad calibration file, camera name, pose or image (``aimbot``'s main prints it
-        and exits with 2).
+        InputError: a bad calibration file, camera name, pose, image or output path (``aimbot``'s main
+        prints it and exits with 2; nothing is written). An end-effector outside the image is a warning.
     """
     import numpy as np
-    from PIL import Image
 
-    from aimbot.errors import InputError
+    from aimbot.io import load_rgb, output_file, save_png
     from aimbot.robot.calibration import load_calibration
     from aimbot.robot.kinematics import FLANGE, FRANKA_HAND_TCP, ROBOSUITE_GRIP_SITE, panda_forward_kinematics
     from aimbot.robot.overlay import OverlayConfig, calibration_overlay
 
+    output_file(args.out)  # checked before any work; written only once the overlay is drawn
+    rgb = load_rgb(args.image, "image")
     calibration = load_calibration(args.calibration)
     if args.joints is not None:
         hand = {"robosuite": ROBOSUITE_GRIP_SITE, "franka": FRANKA_HAND_TCP, "flange": FLANGE}[args.hand]
@@ -91,10 +93,6 @@ def check_calibration_command(args: argparse.Namespace) -> int:
         frame_from_ee = _pose_from_numbers(args.ee_pose, args.quat_order, args.euler_axes, args.degrees)
     world_from_ee = calibration.world_from_base @ frame_from_ee if args.ee_frame == "base" else frame_from_ee
     camera = calibration.camera(args.camera, world_from_ee)
-    try:
-        rgb = np.asarray(Image.open(args.image).convert("RGB"))
-    except OSError as error:
-        raise InputError(f"image: cannot read {args.image!r} ({error}); pass a PNG or JPEG frame") from None
     config = OverlayConfig(
         table_z=args.table_z,
         grid_spacing_m=args.grid_spacing,
@@ -102,8 +100,15 @@ def check_calibration_command(args: argparse.Namespace) -> int:
         axis_length_m=args.axis_length,
     )
     overlay = calibration_overlay(rgb, camera, world_from_ee, config)
-    Image.fromarray(overlay).save(args.out)
+    save_png(args.out, overlay)
     uv, z = camera.project(world_from_ee[None, :3, 3])
-    where = "behind the camera" if not np.all(np.isfinite(uv)) else f"at pixel ({uv[0, 0]:.1f}, {uv[0, 1]:.1f})"
+    seen = bool(np.all(np.isfinite(uv)))
+    where = f"at pixel ({uv[0, 0]:.1f}, {uv[0, 1]:.1f})" if seen else "behind the camera"
     print(f"wrote {args.out}: end-effector {where}, {float(z[0]):.3f} m in front of camera {args.camera!r}")
+    inside = seen and -0.5 <= uv[0, 0] <= camera.width - 0.5 and -0.5 <= uv[0, 1] <= camera.height - 0.5
+    if not inside:
+        print(f"aimbot check-calibration: warning: the end-effector is {where}, outside the {camera.width}x"
+              f"{camera.height} image of {args.camera!r}, so the overlay cannot show it; check the pose "
+              "(--ee-frame, units, quaternion order) or pick the camera that sees the gripper",
+              file=sys.stderr)  # fmt: skip
     return 0

@@ -42,8 +42,9 @@ def run_demo_command(args: argparse.Namespace) -> int:
     try:
         configure_headless_gl()
     except GLUnavailableError as error:
-        print(f"aimbot demo: {error}", file=sys.stderr)
+        print(f"aimbot demo: error: {error}", file=sys.stderr)
         return 3
+    from aimbot.cli import report_error
     from aimbot.errors import InputError
     from aimbot.sim.demo import DemoConfig, run_demo
 
@@ -52,12 +53,11 @@ def run_demo_command(args: argparse.Namespace) -> int:
     try:
         result = run_demo(config, progress=not args.no_progress)
     except InputError as error:
-        print(f"aimbot demo: {error}", file=sys.stderr)
-        return 2
+        return report_error("demo", error)
     except (ImportError, RuntimeError, OSError, AttributeError) as error:
         if not any(word in str(error).lower() for word in GL_ERROR_WORDS):
             raise
-        print(f"aimbot demo: {explain_render_failure(error)}", file=sys.stderr)
+        print(f"aimbot demo: error: {explain_render_failure(error)}", file=sys.stderr)
         return 3
     outcome = "success" if result.success else "not solved: the script only grasps and lifts"
     print(f"aimbot demo: {result.steps} steps in {result.seconds:.0f} s ({args.task}: {outcome}); "

@@ -176,6 +176,8 @@ def run_demo(config: DemoConfig, progress: bool = True) -> DemoResult:
     """Run the scripted episode, augment both cameras every step, write the mp4 and the contact sheet."""
     from tqdm import tqdm
 
+    from aimbot.io import output_file
+    from aimbot.kernels import announce_compilation
     from aimbot.sim.obs import augment_obs
     from aimbot.sim.orientation import robosuite_orientation
     from aimbot.sim.video import VideoWriter, tile, write_png
@@ -188,9 +190,11 @@ def run_demo(config: DemoConfig, progress: bool = True) -> DemoResult:
     style = Style.resolve(config.style)
     start = time.perf_counter()
     out = Path(config.out)
-    out.mkdir(parents=True, exist_ok=True)
     stem = f"{config.task.lower()}_{config.style}"
     video_path, sheet_path = out / f"{stem}.mp4", out / f"{stem}_sheet.png"
+    output_file(video_path, "--out", (".mp4",))  # a file, a path under a file, a too-long name: before any work
+    output_file(sheet_path, "--out")
+    out.mkdir(parents=True, exist_ok=True)
     env = make_env(config.task, config.cameras, config.width, config.height, seed=config.seed)
     orientation = robosuite_orientation()
     views = {config.cameras[0]: "fixed", config.cameras[1]: "wrist"}
@@ -200,10 +204,13 @@ def run_demo(config: DemoConfig, progress: bool = True) -> DemoResult:
     sheet_aug: list[list[np.ndarray]] = []
     labels: list[str] = []
     success = False
+    if progress:
+        announce_compilation()  # before the bar: the first frame may compile the kernels (10-60 s)
+    bar = tqdm(total=config.steps, desc=f"aimbot demo {config.task}", unit="step", disable=not progress)
     try:
         obs = env.reset()
         with VideoWriter(video_path, fps=20) as writer:
-            for t in tqdm(range(config.steps + 1), desc=f"aimbot demo {config.task}", disable=not progress):
+            for t in range(config.steps + 1):  # frames 0..steps: the first before any step, one after each
                 augmented = augment_obs(env, obs, views, style, orientation=orientation,
                                         open_rule=OpenAs(controller.gripper_open))  # fmt: skip
                 raw = [np.ascontiguousarray(orientation.to_top_down(obs[f"{c}_image"])) for c in config.cameras]
@@ -216,8 +223,10 @@ def run_demo(config: DemoConfig, progress: bool = True) -> DemoResult:
                 if t == config.steps:
                     break
                 obs, _, _, _ = env.step(controller(obs))
+                bar.update(1)
         success = bool(env._check_success())
     finally:
+        bar.close()
         env.close()
     write_png(sheet_path, contact_sheet(sheet_raw, sheet_aug, labels, config.cameras))
     return DemoResult(video_path, sheet_path, config.steps, success, time.perf_counter() - start)
