@@ -112,3 +112,44 @@ def test_load_depth_errors(tmp_path):
     np.save(tmp_path / "mm.npy", np.ones((4, 4), np.uint16))
     with pytest.raises(InputError, match="depth_scale"):
         load_depth(tmp_path / "mm.npy")
+
+
+def test_compile_notice_only_when_the_kernel_cache_is_cold(tmp_path, fixed_view, ee_open):
+    """Cold cache (an empty NUMBA_CACHE_DIR): the notice; after a compile saved to the cache: silence."""
+    import os
+
+    from aimbot.kernels import COMPILE_NOTICE, COMPILE_SECONDS
+
+    code = "import sys; from aimbot.kernels import announce_compilation as a; sys.exit(0 if a() else 1)"
+    cold = subprocess.run([sys.executable, "-c", code], env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)},
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert cold.returncode == 0 and cold.stderr == COMPILE_NOTICE.format(seconds=COMPILE_SECONDS) + "\n"
+    rgb, depth, camera = fixed_view
+    shooting_line(rgb, depth, camera, ee_open)  # compiles (and saves) or loads the single-frame kernel
+    warm = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert warm.returncode == 1 and warm.stderr == ""
+
+
+def test_render_prints_the_compile_notice_on_a_cold_cache(frame_files, monkeypatch, capsys):
+    import aimbot.kernels
+    from aimbot.cli import main
+
+    folder, *_ = frame_files
+    monkeypatch.setattr(aimbot.kernels, "compiled_on_disk", lambda *dispatchers: False)
+    assert main(render_args(folder)) == 0
+    assert capsys.readouterr().err.startswith("aimbot: compiling the cue kernels once (")
+
+
+def test_the_demo_runtime_is_stated_once():
+    """``aimbot demo --help``, the README and docs/sim.md give the same runtime (the one in aimbot.sim.cli)."""
+    from pathlib import Path
+
+    from aimbot.sim.cli import DEFAULT_RUNTIME
+
+    root = Path(__file__).resolve().parents[1]
+    for text in (
+        run_cli("demo", "--help").stdout,
+        (root / "README.md").read_text(),
+        (root / "docs/sim.md").read_text(),
+    ):
+        assert DEFAULT_RUNTIME in " ".join(text.split())

@@ -293,9 +293,9 @@ SCENARIOS: list[tuple[str, list[str], str]] = [
 
 def compile_notice() -> str:
     """The one line a command prints before compiling the kernels (a cold cache); not an error line."""
-    from aimbot.kernels import COMPILE_NOTICE
+    from aimbot.kernels import COMPILE_NOTICE, COMPILE_SECONDS
 
-    return COMPILE_NOTICE.format(seconds="10-60 s")
+    return COMPILE_NOTICE.format(seconds=COMPILE_SECONDS)
 
 
 def snapshot(root: Path) -> dict[str, tuple[int, int]]:
@@ -384,3 +384,38 @@ def test_the_entry_point_prints_one_line_and_exits_2(directories: Path) -> None:
     assert done.returncode == 2
     assert PROMISE.match(done.stderr.strip()) and "Traceback" not in done.stderr
     assert not (directories / "new").exists()
+
+
+def test_the_documented_check_calibration_example_sees_the_gripper(tmp_path: Path, monkeypatch, capsys) -> None:
+    """docs/robot.md's calibration file and command: the end-effector lands inside the 640x480 image."""
+    text = (Path(__file__).resolve().parents[1] / "docs" / "robot.md").read_text()
+    (tmp_path / "cell.json").write_text(text.split("```json\n", 1)[1].split("```", 1)[0])
+    command = text.split("aimbot check-calibration frame_left.png", 1)[1].split("```", 1)[0]
+    argv = ["check-calibration", "frame_left.png", *command.replace("\\\n", " ").split()]
+    Image.fromarray(np.zeros((480, 640, 3), np.uint8)).save(tmp_path / "frame_left.png")
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 0
+    captured = capsys.readouterr()
+    assert "end-effector at pixel" in captured.out and "warning" not in captured.err
+
+
+def test_a_failed_write_leaves_nothing_behind(tmp_path: Path) -> None:
+    """write_output removes its temporary file and the folders it made when the write fails midway."""
+    from aimbot.io import output_file, write_output
+
+    target = output_file(tmp_path / "a" / "b" / "out.png")
+    assert not (tmp_path / "a").exists()  # checking creates nothing
+
+    def half_write(temporary: Path) -> None:
+        temporary.write_bytes(b"\x89PNG half")
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        write_output(target, half_write)
+    assert list(tmp_path.iterdir()) == []
+    (tmp_path / "a").mkdir()  # a folder that was there before stays
+    with pytest.raises(KeyboardInterrupt):
+        write_output(target, half_write)
+    assert [p.name for p in tmp_path.rglob("*")] == ["a"]
+    write_output(target, lambda temporary: temporary.write_bytes(b"done"))
+    assert [p.name for p in (tmp_path / "a" / "b").iterdir()] == ["out.png"] and target.read_bytes() == b"done"

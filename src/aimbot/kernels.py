@@ -25,7 +25,7 @@ def kernel(function: F | None = None, *, inline: bool = False) -> Any:
 
 def compiled_on_disk(*dispatchers: Any) -> bool:
     """Whether the next call of each kernel loads compiled code (from this process or numba's on-disk
-    cache) instead of compiling it, which takes 10-60 s on a first run.
+    cache) instead of compiling it (see :data:`COMPILE_SECONDS`).
 
     Reads numba's cache index of each dispatcher (microseconds; the index is keyed on the source file's
     timestamp, so an edited kernel reads as not compiled). A dispatcher without a cache, or a numba whose
@@ -44,10 +44,12 @@ def compiled_on_disk(*dispatchers: Any) -> bool:
 
 
 #: Printed once when a command is about to compile the kernels (a fresh install or an edited kernel).
-COMPILE_NOTICE = "aimbot: compiling the cue kernels once ({seconds} on a first run; cached on disk afterwards)..."
+COMPILE_NOTICE = "aimbot: compiling the cue kernels once ({seconds}; cached on disk afterwards)..."
+#: Measured for one ``aimbot render`` with an empty cache: 17.6 s on 2 cores, 121 s with ~13 busy processes on them.
+COMPILE_SECONDS = "about 20 s on idle cores, minutes on a busy machine"
 
 
-def announce_compilation(batched: bool = False, stream: TextIO | None = None, seconds: str = "10-60 s") -> bool:
+def announce_compilation(batched: bool = False, stream: TextIO | None = None, seconds: str = COMPILE_SECONDS) -> bool:
     """Print :data:`COMPILE_NOTICE` to ``stream`` (default stderr) when the next cue call compiles.
 
     Args:

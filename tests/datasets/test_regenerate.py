@@ -129,6 +129,7 @@ def test_cli_regenerates_with_limit_and_resumes(recorded_demos: Path, tmp_path: 
     done = cli.run("regenerate", str(recorded_demos), str(out), "--cameras", "agentview", "--size", "40x32",
                    "--limit", "1", "--quiet")  # fmt: skip
     assert done.returncode == 0, done.stderr
+    assert "robosuite" not in done.stderr and "WARNING" not in done.stderr  # --quiet silences the simulator
     with h5py.File(out) as f:
         assert sorted(f["data"]) == ["demo_1"]
         assert f["data/demo_1/obs/agentview_image"].shape == (STEPS, 32, 40, 3)

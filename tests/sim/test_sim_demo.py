@@ -24,9 +24,15 @@ def read_frames(path: Path) -> list[np.ndarray]:
         return [frame.to_ndarray(format="rgb24") for frame in container.decode(video=0)]
 
 
-def test_short_demo_writes_video_and_contact_sheet(tmp_path: Path) -> None:
+def test_short_demo_writes_video_and_contact_sheet(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys) -> None:
+    import aimbot.kernels
+
+    monkeypatch.setattr(aimbot.kernels, "compiled_on_disk", lambda *dispatchers: False)  # as on a first run
     config = DemoConfig(width=64, height=48, steps=12, out=tmp_path, sheet_frames=3)
-    result = run_demo(config, progress=False)
+    result = run_demo(config, progress=True)
+    err = capsys.readouterr().err
+    assert err.startswith("aimbot: compiling the cue kernels once (")  # said before the bar starts
+    assert "12/12" in err and "/13" not in err  # the bar counts steps, not the 13 frames
     frames = read_frames(result.video)
     assert len(frames) == config.steps + 1
     # 2x2 grid: raw on top, augmented below; fixed camera left, wrist right.

@@ -8,6 +8,9 @@ import sys
 # Kept in sync with aimbot.sim.demo.DEFAULT_STEPS (checked by tests/sim/test_cli.py); duplicated here so
 # that building the parser imports nothing heavy.
 DEFAULT_STEPS = 100
+# The demo's runtime at the defaults (256x256, 100 steps), stated once: --help, README.md and docs/sim.md quote
+# it (tests/test_cli.py checks). Measured: 29 s on 2 idle cores; 116 s with ~10 other busy processes on them.
+DEFAULT_RUNTIME = "about 30 s on 2 idle cores with OSMesa software rendering, about 2 min on 2 busy ones"
 GL_ERROR_WORDS = ("opengl", "egl", "osmesa", "glfw", "mujoco_gl", "display", "gl context", "pyopengl")
 
 
@@ -20,7 +23,7 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
             "Run a robosuite scene (Panda; default Lift), drive a scripted approach-grasp-lift, draw "
             "AimBot's shooting line on the fixed camera and the reticle on the wrist camera every step, "
             f"and write an mp4 plus a raw-vs-augmented contact sheet. The default {DEFAULT_STEPS} steps "
-            "at 256x256 take 35-90 s with software rendering (OSMesa) on 2 cores."
+            f"at 256x256 take {DEFAULT_RUNTIME} (a first run also compiles the kernels once)."
         ),
     )
     demo.add_argument("--task", default="Lift", help="robosuite environment (Lift, Stack, PickPlaceCan, ...)")

@@ -17,8 +17,8 @@ import numpy as np
 from aimbot.errors import fail
 from aimbot.sim.envs import make_env
 
-# 256x256, two cameras with depth, OSMesa on 2 cores: 0.3-0.9 s per step, so 100 steps take 35-90 s; the
-# scripted grasp lifts the cube by step ~60 and holds it.
+# The runtime at the defaults is stated once, in aimbot.sim.cli.DEFAULT_RUNTIME; the scripted grasp lifts the
+# cube by step ~60 and holds it.
 DEFAULT_STEPS = 100
 DEFAULT_CAMERAS = ("agentview", "robot0_eye_in_hand")
 # OSC_POSE maps an action of 1 to 0.05 m / 0.5 rad per step (robosuite's default Panda controller).
@@ -205,7 +205,7 @@ def run_demo(config: DemoConfig, progress: bool = True) -> DemoResult:
     labels: list[str] = []
     success = False
     if progress:
-        announce_compilation()  # before the bar: the first frame may compile the kernels (10-60 s)
+        announce_compilation()  # before the bar, which would otherwise sit at 0 while the first frame compiles
     bar = tqdm(total=config.steps, desc=f"aimbot demo {config.task}", unit="step", disable=not progress)
     try:
         obs = env.reset()
