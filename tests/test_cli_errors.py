@@ -25,26 +25,11 @@ h5py = pytest.importorskip("h5py", reason="h5py is needed for HDF5 datasets (pip
 
 from aimbot.datasets.episode import Episode  # noqa: E402
 from aimbot.datasets.hdf5 import Hdf5Writer  # noqa: E402
+from aimbot.datasets.regenerate import RegenerateConfig, regenerated_spec  # noqa: E402
 
 W, H = 40, 30
 PROMISE = re.compile(r"^aimbot (?P<command>[\w-]+): error: (?P<argument>[^\s;]+): (?P<problem>.+); (?P<fix>.+)$")
 LONG = "x" * 300
-SPEC = """
-[cameras.agentview]
-rgb = "obs/agentview_image"
-depth = "obs/agentview_depth"
-K = [[20.0, 0.0, 19.5], [0.0, 20.0, 14.5], [0.0, 0.0, 1.0]]
-cam_from_world = "obs/agentview_cam_from_world"
-
-[end_effector]
-position = "obs/robot0_eef_pos"
-rotation = "obs/robot0_eef_quat"
-
-[gripper]
-key = "obs/robot0_gripper_qpos"
-reduce = "difference"
-threshold = 0.02
-"""
 
 
 def _write_json(path: Path, data: object) -> None:
@@ -140,6 +125,7 @@ def inputs(tmp_path_factory: pytest.TempPathFactory) -> Path:
         "actions": np.zeros((n, 7)),
         "obs/agentview_image": np.zeros((n, H, W, 3), np.uint8),
         "obs/agentview_depth": np.ones((n, H, W), np.float32),
+        "obs/agentview_K": np.broadcast_to(fixed_camera(W, H).K, (n, 3, 3)).copy(),
         "obs/agentview_cam_from_world": np.broadcast_to(np.eye(4), (n, 4, 4)).copy(),
         "obs/robot0_eef_pos": np.zeros((n, 3)),
         "obs/robot0_eef_quat": np.tile([0.0, 0.0, 0.0, 1.0], (n, 1)),
@@ -147,8 +133,9 @@ def inputs(tmp_path_factory: pytest.TempPathFactory) -> Path:
     }
     writer.write_episode(Episode(0, columns))
     writer.finalize({})
-    (root / "spec.toml").write_text(SPEC)
-    (root / "spec_mismatch.toml").write_text(SPEC.replace("obs/agentview_depth", "obs/agentview_dpth"))
+    spec = regenerated_spec(RegenerateConfig(("agentview",), W, H))  # the layout of an `aimbot regenerate` output
+    (root / "spec.toml").write_text(spec)
+    (root / "spec_mismatch.toml").write_text(spec.replace("obs/agentview_depth", "obs/agentview_dpth"))
     (root / "spec_invalid.toml").write_text("[cameras.agentview\n")
     (root / "text.hdf5").write_text("not HDF5\n")
     for name, info in (("info_list", "[1, 2]"), ("info_no_features", "{}"), ("info_invalid", "{")):
@@ -270,9 +257,9 @@ SCENARIOS: list[tuple[str, list[str], str]] = [
     ("calibration-out-under-file", check_calibration(out="rgb.png/overlay.png"), "which is a file"),
     ("calibration-out-too-long", check_calibration(out=f"new/{LONG}.png"), "bytes long"),
     # regenerate
-    ("regenerate-size-odd", regenerate("demo.hdf5", "new/regen.hdf5", "--size", "63"), "--size: is 63x63"),
+    ("regenerate-size-odd", regenerate("demo.hdf5", "new/regen.hdf5", "--size", "63"), "size: is 63x63"),
     ("regenerate-size-odd-height", regenerate("demo.hdf5", "new/regen.hdf5", "--size", "64x63"), "e.g. 64x64"),
-    ("regenerate-size-zero", regenerate("demo.hdf5", "new/regen.hdf5", "--size", "0"), "--size: is 0x0"),
+    ("regenerate-size-zero", regenerate("demo.hdf5", "new/regen.hdf5", "--size", "0"), "size: is 0x0"),
     ("regenerate-size-text", regenerate("demo.hdf5", "new/regen.hdf5", "--size", "big"), "--size: is 'big'"),
     ("regenerate-no-cameras", regenerate("demo.hdf5", "new/regen.hdf5", "--cameras", ","), "cameras: is empty"),
     ("regenerate-source-missing", regenerate(source="missing.hdf5"), "source: "),

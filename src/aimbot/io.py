@@ -492,8 +492,9 @@ def write_output(path: Path, write: Callable[[Path], None], argument: str = "out
 
 def save_png(path: str | os.PathLike[str], image: np.ndarray, argument: str = "out") -> Path:
     """Write an RGB ``(H, W, 3)`` uint8 image as PNG (checked by :func:`output_file`, written by
-    :func:`write_output`: parent folders created, nothing left on failure); returns the path."""
+    :func:`write_output`: parent folders created, nothing left on failure); returns ``path`` as given."""
     from PIL import Image
 
-    out = output_file(path, argument)
-    return write_output(out, lambda temporary: Image.fromarray(image).save(temporary, format="PNG"), argument)
+    write_output(output_file(path, argument), lambda temporary: Image.fromarray(image).save(temporary, format="PNG"),
+                 argument)  # fmt: skip
+    return Path(path)

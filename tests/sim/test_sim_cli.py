@@ -70,3 +70,14 @@ def test_demo_bad_task_is_an_input_error(capsys, tmp_path) -> None:
     args = parser().parse_args(["demo", "--task", "NoSuchTask", "--out", str(tmp_path), "--no-progress"])
     assert cli.run_demo_command(args) == 2
     assert "task: is 'NoSuchTask'" in capsys.readouterr().err
+
+
+def test_demo_out_is_checked_before_any_work(capsys, tmp_path) -> None:
+    pytest.importorskip("robosuite", reason="robosuite (aimbot[sim]) is not installed")
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    args = parser().parse_args(["demo", "--out", str(blocker / "demo"), "--no-progress"])
+    assert cli.run_demo_command(args) == 2
+    last = capsys.readouterr().err.splitlines()[-1]  # after robosuite's own import-time warnings
+    assert last.startswith("aimbot demo: error: --out: ") and "which is a file, not a folder" in last
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]

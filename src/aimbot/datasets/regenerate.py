@@ -100,7 +100,7 @@ class RegenerateConfig:
             raise fail("cameras", "is empty", "name at least one camera, e.g. agentview")
         if self.width < 2 or self.height < 2 or self.width % 2 or self.height % 2:
             even = f"{self.width + self.width % 2}x{self.height + self.height % 2}"
-            raise fail("--size", f"is {self.width}x{self.height}", f"use an even width and height (4:2:0 video "
+            raise fail("size", f"is {self.width}x{self.height}", f"use an even width and height (4:2:0 video "
                        f"halves them for colour; aimbot augment would fail), e.g. {even}")  # fmt: skip
 
 
