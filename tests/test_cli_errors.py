@@ -274,6 +274,11 @@ SCENARIOS: list[tuple[str, list[str], str]] = [
     ("augment-spec-binary", ["augment", "demo.hdf5", "new/out", "--spec", "rgb.png", "--quiet"], "is not a text file"),
     ("augment-spec-directory", ["augment", "demo.hdf5", "new/out", "--spec", "folder", "--quiet"], "is a directory"),
     ("augment-source-text", ["augment", "text.txt", "new/out", "--spec", "spec.toml", "--quiet"], "unknown dataset"),
+    (
+        "augment-spec-mismatch",
+        ["augment", "demo.hdf5", "new/out", "--spec", "spec_mismatch.toml", "--quiet"],
+        "does not fit the dataset (cameras.agentview.depth: key 'obs/agentview_dpth' not found",
+    ),  # fmt: skip
     ("augment-source-not-hdf5", ["augment", "text.hdf5", "new/out", "--spec", "spec.toml"], "is not an HDF5 file"),
 ]
 
