@@ -88,10 +88,16 @@ def build_parser() -> argparse.ArgumentParser:
 def report_error(command: str, error: BaseException) -> int:
     """Print ``aimbot <command>: error: <argument>: <problem>; <fix>`` as one line on stderr; returns 2.
 
-    Every command reports bad input through this (the handlers of ``augment`` and ``regenerate`` too),
-    so the format and the exit code are the same everywhere.
+    Every command reports bad input through this (the handlers of ``augment`` and ``regenerate`` too,
+    which also pass the file system's refusals, :class:`OSError`), so the format and the exit code are
+    the same everywhere.
     """
-    message = " ".join(str(error).split())  # one line, whatever the message holds
+    if isinstance(error, OSError):  # the file system refused: a full disk, no permission
+        where = error.filename if error.filename is not None else "output"
+        text = f"{where}: {error.strerror or error}; check the path, its permissions and the free disk space"
+    else:
+        text = str(error)
+    message = " ".join(text.split())  # one line, whatever the message holds
     print(f"aimbot {command}: error: {message}", file=sys.stderr)
     return 2
 

@@ -420,19 +420,17 @@ def _existing_ancestor(path: Path) -> Path:
     return Path(path.anchor or ".")
 
 
-def output_file(path: str | os.PathLike[str], argument: str = "out", suffixes: tuple[str, ...] = (".png",)) -> Path:
-    """``path`` as an absolute :class:`~pathlib.Path` after checking it can be written; creates nothing.
+def writable_location(path: str | os.PathLike[str], argument: str) -> Path:
+    """``path`` as an absolute :class:`~pathlib.Path` after checking a file or folder can be made there;
+    creates nothing.
 
-    Checked: the extension is one of ``suffixes``; the path is not a directory; no folder above it is a
-    file; every name fits the filesystem's limit; the nearest existing folder is writable.
+    Checked: no folder above it is a file; every name fits the filesystem's limit (and the whole path);
+    the nearest existing folder is writable.
 
     Raises:
         InputError: naming ``argument``, the problem and the fix.
     """
     p = Path(path).absolute()
-    if p.suffix.lower() not in suffixes:
-        wanted = " or ".join(suffixes)
-        raise fail(argument, f"{path} has the extension {p.suffix or '(none)'!r}", f"name a {wanted} file")
     ancestor = _existing_ancestor(p)
     if not ancestor.is_dir():
         raise fail(argument, f"{path} is under {ancestor}, which is a file, not a folder", "name a path in a folder")
@@ -444,12 +442,29 @@ def output_file(path: str | os.PathLike[str], argument: str = "out", suffixes: t
     path_max = _limit(ancestor, "PC_PATH_MAX", DEFAULT_PATH_MAX)
     if len(os.fsencode(p)) >= path_max:
         raise fail(argument, f"the path is {len(os.fsencode(p))} bytes long", f"use a path under {path_max} bytes")
+    if not os.access(ancestor, os.W_OK | os.X_OK) or (p.exists() and not os.access(p, os.W_OK)):
+        raise fail(argument, f"cannot write {path} (permission denied)", "name a path in a folder you can write")
+    return p
+
+
+def output_file(path: str | os.PathLike[str], argument: str = "out", suffixes: tuple[str, ...] = (".png",)) -> Path:
+    """``path`` as an absolute :class:`~pathlib.Path` after checking it can be written; creates nothing.
+
+    Checked: the extension is one of ``suffixes``; the path is not a directory; and
+    :func:`writable_location` (no file above it, names within the filesystem's limits, writable).
+
+    Raises:
+        InputError: naming ``argument``, the problem and the fix.
+    """
+    p = Path(path).absolute()
+    if p.suffix.lower() not in suffixes:
+        wanted = " or ".join(suffixes)
+        raise fail(argument, f"{path} has the extension {p.suffix or '(none)'!r}", f"name a {wanted} file")
+    writable_location(p, argument)
     if p.is_dir():
         raise fail(argument, f"{path} is a directory", f"name a file in it, e.g. {Path(path) / ('out' + suffixes[0])}")
     if p.exists() and not p.is_file():
         raise fail(argument, f"{path} exists and is not a regular file", "name a new file")
-    if not os.access(ancestor, os.W_OK | os.X_OK) or (p.exists() and not os.access(p, os.W_OK)):
-        raise fail(argument, f"cannot write {path} (permission denied)", "name a file in a folder you can write")
     return p
 
 

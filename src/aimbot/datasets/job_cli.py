@@ -20,7 +20,7 @@ def _augment(args: argparse.Namespace) -> int:
         reader = open_dataset(args.source, "source")
         load_spec(args.spec)  # a missing or unreadable spec fails before the sink is created
         writer, layout = open_sink(args.destination, args.format, reader.metadata, layout=args.layout,
-                                   images=args.images)  # fmt: skip
+                                   images=args.images, source=args.source)  # fmt: skip
         if not args.quiet:
             announce_compilation(batched=True)
         report = augment_dataset(
@@ -29,7 +29,7 @@ def _augment(args: argparse.Namespace) -> int:
             keep_raw=args.keep_raw, layout=layout, progress=not args.quiet, verify=not args.no_verify,
             output=args.destination, task=args.task,
         )  # fmt: skip
-    except (DatasetError, InputError) as error:
+    except (DatasetError, InputError, OSError) as error:
         from aimbot.cli import report_error
 
         return report_error("augment", error)
@@ -58,19 +58,15 @@ def _regenerate(args: argparse.Namespace) -> int:
         spec_path_for,
     )
     from aimbot.errors import InputError
-    from aimbot.io import hdf5_file, output_file
 
     try:
         width, height = parse_size(args.size)
         config = RegenerateConfig(cameras=parse_cameras(args.cameras), width=width, height=height, mode=args.mode,
                                   quiet=args.quiet)  # fmt: skip
-        hdf5_file(args.source, "source")
-        output_file(args.destination, "destination", (".hdf5", ".h5"))
-        output_file(spec_path_for(args.destination), "destination", (".toml",))  # the spec written beside it
         report = regenerate_dataset(args.source, args.destination, config, workers=args.workers,
                                     engine=args.engine, ray_address=args.ray_address, limit=args.limit,
                                     progress=not args.quiet)  # fmt: skip
-    except (DatasetError, InputError) as error:
+    except (DatasetError, InputError, OSError) as error:
         from aimbot.cli import report_error
 
         return report_error("regenerate", error)
