@@ -202,8 +202,8 @@ BAD_AUGMENT_ARGUMENTS = [
     (["--ray-address", "auto"], "out", "ray_address", "engine is 'local'"),
     (["--format", "hdf5", "--images", "video"], "out.hdf5", "images", "LeRobot formats"),
     (["--style", "no_such_style"], "out", "style", "'no_such_style'"),
-    (["--format", "hdf5"], "a_file/out.hdf5", "destination", "is a file"),
-    (["--format", "hdf5"], "x" * 300 + ".hdf5", "destination", "longer than 255 bytes"),
+    (["--format", "hdf5"], "a_file/out.hdf5", "destination", "which is a file, not a folder"),
+    (["--format", "hdf5"], "x" * 300 + ".hdf5", "destination", "is 305 bytes long"),
 ]
 
 

@@ -402,11 +402,10 @@ def check_output_path(path: str | os.PathLike[str], kind: str, *, source: str | 
             writable, or a name longer than the file system allows.
     """
     from aimbot.errors import fail
+    from aimbot.io import writable_location
 
     out = Path(path)
-    for part in out.parts:
-        if len(os.fsencode(part)) > 255:
-            raise fail("destination", f"the name {part[:40]}... is longer than 255 bytes", "use a shorter name")
+    writable_location(out, "destination")  # no file above it, names within the limits, writable
     if source is not None and Path(source).resolve() == out.resolve():
         raise fail("destination", f"{out} is the source dataset", "write to a new output")
     if kind == "hdf5":
@@ -423,12 +422,6 @@ def check_output_path(path: str | os.PathLike[str], kind: str, *, source: str | 
             raise fail("destination", f"{out} is a file, but LeRobot formats write a directory", "name a directory")
     else:
         raise ValueError(f"kind: {kind!r} is not 'hdf5' or 'directory'")
-    existing = next(p for p in (out.absolute(), *out.absolute().parents) if p.exists() or p == p.parent)
-    if existing != out.absolute() and not existing.is_dir():
-        raise fail("destination", f"{existing} is a file, so {out} cannot be made under it", "pick another path")
-    folder = existing if existing.is_dir() else existing.parent
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise fail("destination", f"{folder} is not writable", "pick a folder you can write to")
 
 
 def remove_stale_temporaries(writer: Any) -> list[Path]:
