@@ -80,13 +80,13 @@ def render_on_fixed_camera(
     step=0.005,
     tolerance=10,
     epsilon=0.005,
-    slack=0.03,
+    slack=0.05,  # aimbot's ee_occlusion_slack_m
     width_px=2.0,
     dot_radius=3.5,
 ):
     height, width = depth.shape
     u, v, z = wld2img(position, cam_from_world, K)
-    if not check_visibility(u, v, z, depth, height, width, epsilon - slack):
+    if not check_visibility(u, v, z, depth, height, width, -slack):
         return rgb.copy()
     _, points2d, visibility = find_stop_point(
         position, rotation, cam_from_world, K, depth, height, width, step, tolerance, epsilon
@@ -122,12 +122,12 @@ def render_on_wrist_camera(
 ):
     height, width = depth.shape
     u, v, z = wld2img(position, cam_from_world, K)
-    if not check_visibility(u, v, z, depth, height, width, epsilon - slack):
+    if not check_visibility(u, v, z, depth, height, width, -slack):
         return rgb.copy()
     _, points2d, visibility = find_stop_point(
         position, rotation, cam_from_world, K, depth, height, width, step, tolerance, epsilon
     )
-    center, distance = (u, v), math.inf
+    center, distance = (u, v), 0.0  # no visible point: the stop point is the end-effector itself
     for i in range(len(visibility) - 1, -1, -1):
         if visibility[i]:
             center, distance = points2d[i], (i + 1) * step

@@ -293,3 +293,76 @@ def test_style_resolve_returns_the_shared_presets():
         Style.resolve("nope")
     with pytest.raises(InputError, match="style: is a int"):
         Style.resolve(3)  # type: ignore[arg-type]
+
+
+# 320x256: the style's reference size, so strokes are their full 2 px and keep their colour.
+BIG_K, BIG_W, BIG_H = np.array([[400.0, 0.0, 159.5], [0.0, 400.0, 127.5], [0.0, 0.0, 1.0]]), 320, 256
+
+
+def top_down_camera() -> Camera:
+    """A camera 1 m above the table z = 0, looking straight down."""
+    return Camera.look_at(BIG_K, (0.0, 0.0, 1.0), (0.0, 0.0, 0.0), BIG_W, BIG_H, up=(0.0, 1.0, 0.0))
+
+
+def arm_length_px(out, rgb, centre, color=LIGHT_GREEN):
+    """Half the horizontal extent of the reticle's arms of ``color`` around ``centre`` (its centre row)."""
+    mask = np.all(np.abs(out.astype(int) - color.as_rgb()) <= 60, axis=-1) & changed(out, rgb)
+    ys, xs = np.nonzero(mask)
+    assert len(xs) > 0, "no reticle arms drawn"
+    assert abs(np.median(xs) - centre[0]) < 1.5 and abs(np.median(ys) - centre[1]) < 1.5
+    row = mask[int(round(centre[1]))]
+    return np.abs(np.flatnonzero(row) - centre[0]).max()
+
+
+def test_reticle_is_largest_at_contact():
+    """The table 9 mm under the gripper hides the first ray point: the stop point is the origin, at
+    distance 0, and the arms reach their "near" length, not their "far" one."""
+    camera = top_down_camera()
+    depth = np.full((BIG_H, BIG_W), 1.0, np.float32)
+    rgb = np.zeros((BIG_H, BIG_W, 3), np.uint8)
+    lengths = {}
+    for height in (0.009, 0.012, 0.2):
+        ee = EndEffector([0.02, 0.01, height], [1.0, 0.0, 0.0, 0.0], True)
+        result = trace(depth, camera, ee, kind="wrist")
+        lengths[height] = arm_length_px(reticle(rgb, depth, camera, ee), rgb, result.stop_uv)
+    contact, five_mm, far = lengths[0.009], lengths[0.012], lengths[0.2]
+    assert contact == pytest.approx(DEFAULT_STYLE.reticle_max_length_px, abs=1.0)
+    assert contact >= five_mm > far
+
+
+def held_object(camera, ee, in_front_m, half_px):
+    """Depth of the table 1 m under ``camera`` with a held object's face ``in_front_m`` in front of the
+    end-effector origin over ``half_px`` pixels around its pixel; returns the depth and that pixel."""
+    depth = np.full((BIG_H, BIG_W), 1.0, np.float32)
+    uv, z = camera.project(ee.position[None])
+    u, v = np.round(uv[0]).astype(int)
+    depth[v - half_px : v + half_px + 1, u - half_px : u + half_px + 1] = z[0] - in_front_m
+    return depth, uv[0]
+
+
+def test_reticle_while_holding_is_largest_at_the_end_effector():
+    style = PRESETS["grasp_sense"]
+    camera = top_down_camera()
+    ee = EndEffector([0.02, 0.01, 0.3], [1.0, 0.0, 0.0, 0.0], False, gripper_width_m=0.04)  # closed on a cube
+    depth, ee_uv = held_object(camera, ee, in_front_m=0.02, half_px=15)
+    rgb = np.zeros((BIG_H, BIG_W, 3), np.uint8)
+    out = reticle(rgb, depth, camera, ee, style)
+    length = arm_length_px(out, rgb, ee_uv, color=YELLOW)
+    assert length == pytest.approx(style.reticle_max_length_px, abs=1.0)
+    assert has_color(out, BLUE, 20)  # the closed gripper's centre dot
+
+
+@pytest.mark.parametrize("in_front_m", [0.025, 0.029, 0.035])
+def test_closed_line_is_drawn_while_holding_an_object(in_front_m):
+    """The end-effector inside a held object whose face is a few centimetres in front of it (the Lift
+    cube's face: 2.5-3 cm in robosuite's agentview): blue dot at the end-effector, purple line beyond."""
+    camera = top_down_camera()
+    ee = EndEffector.from_euler([0.0, 0.0, 0.3], [0.0, 95.0, 0.0], False, degrees=True)  # along +x, a bit down
+    depth, ee_uv = held_object(camera, ee, in_front_m, half_px=12)
+    rgb = np.zeros((BIG_H, BIG_W, 3), np.uint8)
+    out = shooting_line(rgb, depth, camera, ee)
+    assert trace(depth, camera, ee).start_visible
+    assert has_color(out, BLUE, 20)
+    row = int(round(ee_uv[1]))
+    beyond = out[row - 2 : row + 3, int(ee_uv[0]) + 20 : int(ee_uv[0]) + 60].reshape(-1, 1, 3)
+    assert has_color(beyond, PURPLE, 20)

@@ -158,6 +158,7 @@ def test_batch_equals_single_frames(fixed_view):
         assert batch.num_points[f] == len(single.visible)
         assert batch.visible[f, : batch.num_points[f]].tolist() == single.visible.tolist()
         assert bool(batch.start_visible[f]) == single.start_visible
+        assert bool(batch.surface_at_origin[f]) == single.surface_at_origin
         if single.distance_m is None:
             assert np.isnan(batch.distance_m[f]) and np.isnan(batch.stop_uv[f]).all()
         else:
@@ -215,7 +216,88 @@ def test_occlusion_slack_of_the_end_effector_depends_on_the_view_kind():
     camera = top_down_camera(1.0)
     depth = np.full((H, W), 1.0, np.float32)
     ee = pointing_down([0.0, 0.0, 0.3])  # 0.7 m from the camera
-    depth[:, :] = 0.7 - 0.045  # something 4.5 cm in front of the origin, e.g. the palm
-    assert not trace(depth, camera, ee).start_visible  # fixed views: 3 cm slack
+    depth[:, :] = 0.7 - 0.055  # something 5.5 cm in front of the origin, e.g. the palm
+    assert not trace(depth, camera, ee).start_visible  # fixed views: 5 cm slack
     assert trace(depth, camera, ee, kind="wrist").start_visible  # wrist views: 6 cm slack
     assert not trace(depth, camera, ee, kind="wrist", wrist_ee_occlusion_slack_m=0.02).start_visible
+
+
+@pytest.mark.parametrize("kind", ["fixed", "wrist"])
+@pytest.mark.parametrize("slack_m", [0.01, 0.03, 0.05, 0.06])
+def test_origin_counts_as_visible_exactly_up_to_the_slack_behind_the_surface(kind, slack_m):
+    """The slack is the whole distance behind the observed surface, not the slack less depth_epsilon_m."""
+    camera = top_down_camera(1.0)
+    ee = pointing_down([0.0, 0.0, 0.3])  # 0.7 m from the camera
+    overrides = {"ee_occlusion_slack_m" if kind == "fixed" else "wrist_ee_occlusion_slack_m": slack_m}
+    for behind_m, expect in ((slack_m - 5e-4, True), (slack_m + 5e-4, False)):
+        depth = np.full((H, W), 0.7 - behind_m)  # float64: the 0.5 mm margin is not lost to rounding
+        assert trace(depth, camera, ee, kind=kind, **overrides).start_visible is expect, behind_m
+
+
+@pytest.mark.parametrize("kind", ["fixed", "wrist"])
+def test_surface_within_a_step_of_the_origin_is_at_distance_zero(kind):
+    """Contact: the table 9 mm below the gripper hides the first ray point (5 mm + epsilon 5 mm). The stop
+    point is the origin itself, at distance 0, flagged as a surface at the origin."""
+    camera = top_down_camera(1.0)
+    depth = np.full((H, W), 1.0, np.float32)
+    result = trace(depth, camera, pointing_down([0.02, 0.01, 0.009]), kind=kind)
+    assert result.start_visible and result.last_visible == -1
+    assert result.distance_m == 0.0
+    assert result.surface_at_origin
+    np.testing.assert_allclose(result.stop_uv, result.start_uv)
+    # One step further away the first point is visible: a positive distance, no flag.
+    apart = trace(depth, camera, pointing_down([0.02, 0.01, 0.012]), kind=kind)
+    assert apart.distance_m == pytest.approx(0.005) and not apart.surface_at_origin
+
+
+def held_object_depth(camera: Camera, ee: EndEffector, in_front_m: float, half_px: int = 12) -> np.ndarray:
+    """The table 1 m under the camera with a held object around the end-effector's pixel whose visible
+    face lies ``in_front_m`` in front of the origin (the Lift cube's: 2.5-3 cm in robosuite's agentview)."""
+    depth = np.full((H, W), 1.0, np.float32)
+    u, v = np.round(camera.project(ee.position[None])[0][0]).astype(int)
+    origin_z = camera.project(ee.position[None])[1][0]
+    depth[v - half_px : v + half_px + 1, u - half_px : u + half_px + 1] = origin_z - in_front_m
+    return depth
+
+
+@pytest.mark.parametrize("in_front_m", [0.025, 0.029, 0.04])
+def test_end_effector_inside_a_held_object(in_front_m):
+    camera = top_down_camera(1.0)
+    ee = pointing_down([0.02, 0.01, 0.3])  # pointing along the optical axis: the ray stays inside the object
+    result = trace(held_object_depth(camera, ee, in_front_m), camera, ee, kind="fixed")
+    assert result.start_visible  # the object's face is within the fixed views' slack
+    assert result.distance_m == 0.0 and result.surface_at_origin
+    wrist = trace(held_object_depth(camera, ee, in_front_m), camera, ee, kind="wrist")
+    assert wrist.start_visible and wrist.distance_m == 0.0 and wrist.surface_at_origin
+
+
+def test_ray_leaving_the_image_at_the_origin_is_not_a_surface():
+    """An origin on the image border pointing out of it: the stop point is the origin (distance 0) but no
+    surface was seen there."""
+    camera = top_down_camera(1.0)
+    depth = np.full((H, W), 1.0, np.float32)
+    edge_x = (W - 1 - 79.5 + 0.3) / 200.0 * 0.7  # the origin's pixel is 0.3 px inside the right border
+    ee = EndEffector.from_euler([edge_x, 0.0, 0.3], [0.0, 90.0, 0.0], True, degrees=True)  # along +x
+    result = trace(depth, camera, ee)
+    assert result.start_visible and result.last_visible == -1
+    assert result.distance_m == 0.0 and not result.surface_at_origin
+
+
+def test_hidden_origin_with_no_visible_point_has_no_distance():
+    camera = top_down_camera(1.0)
+    depth = np.full((H, W), 0.5, np.float32)  # a wall 20 cm in front of the origin hides everything
+    result = trace(depth, camera, pointing_down([0.0, 0.0, 0.3]))
+    assert not result.start_visible and result.last_visible == -1
+    assert result.distance_m is None and result.stop_uv is None and not result.surface_at_origin
+
+
+def test_batch_reports_contact_like_single_frames():
+    camera = top_down_camera(1.0)
+    depth = np.full((H, W), 1.0, np.float32)
+    depths = np.stack([depth, depth, np.full((H, W), 0.5, np.float32)])  # the last origin hidden by a wall
+    positions = np.array([[0.02, 0.01, 0.009], [0.02, 0.01, 0.3], [0.0, 0.0, 0.3]])  # contact, free, hidden
+    ee = EndEffector(positions, np.tile([1.0, 0.0, 0.0, 0.0], (3, 1)), np.ones(3, bool))
+    batch = trace_batch(depths, camera, ee)
+    assert batch.distance_m[0] == 0.0 and batch.surface_at_origin.tolist() == [True, False, False]
+    np.testing.assert_allclose(batch.stop_uv[0], batch.start_uv[0])
+    assert batch.distance_m[1] > 0 and np.isnan(batch.distance_m[2]) and np.isnan(batch.stop_uv[2]).all()

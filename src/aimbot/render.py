@@ -119,12 +119,15 @@ def _draw_span(image, projection, origin, direction, first, last, su, sv, color,
 
 @kernel
 def _draw_reticle_cue(image, projection, origin, direction, x_axis, last_visible, su, sv, is_open, holding, p):
-    """Crosshair (or bullseye) at the last visible ray point, arms longer the nearer the surface."""
+    """Crosshair (or bullseye) at the last visible ray point, arms longer the nearer the surface.
+
+    With no visible ray point the stop point is the (visible) origin, at distance 0: the gripper touches a
+    surface or holds an object, and the arms are longest (the paper's centre falls back to the origin).
+    """
+    distance = (last_visible + 1) * p[STEP]  # 0 when last_visible is -1
     if last_visible >= 0:
-        distance = (last_visible + 1) * p[STEP]
         cu, cv = _ray_uv(projection, origin, direction, distance)
     else:
-        distance = np.inf
         cu, cv = su, sv
     if p[FIXED_LENGTH] > 0.0:
         length = p[FIXED_LENGTH]
@@ -133,7 +136,7 @@ def _draw_reticle_cue(image, projection, origin, direction, x_axis, last_visible
         length = p[MIN_LENGTH] + scaling * (p[MAX_LENGTH] - p[MIN_LENGTH])
     angle = 0.0
     if p[ROLL] > 0:
-        centre = origin + (0.0 if last_visible < 0 else distance) * direction
+        centre = origin + distance * direction
         tip_u, tip_v = _ray_uv(projection, centre, x_axis, 0.01)
         if np.isfinite(tip_u) and np.isfinite(tip_v) and (tip_u != cu or tip_v != cv):
             angle = np.arctan2(tip_v - cv, tip_u - cu)
@@ -492,9 +495,11 @@ def reticle(
 ) -> Image:
     """A copy of ``rgb`` with the scope reticle of a wrist camera; ``rgb`` is left untouched.
 
-    The crosshair sits at the last visible point of the pointing ray (at the end-effector pixel when
-    none); its arms run from ``reticle_min_length_px`` (surface at or beyond ``max_surface_distance_m``)
-    to ``reticle_max_length_px`` (surface at 0 m), interpolated linearly in the distance.
+    The crosshair sits at the last visible point of the pointing ray; its arms run from
+    ``reticle_min_length_px`` (surface at or beyond ``max_surface_distance_m``) to
+    ``reticle_max_length_px`` (surface at 0 m), interpolated linearly in the distance. When no ray
+    point is visible (contact, or the end-effector inside a held object) it sits at the end-effector
+    pixel with the longest arms: the stop point is the origin, at distance 0.
 
     Convention:
         As :func:`shooting_line`; ``camera`` is the wrist camera's pose at this frame.

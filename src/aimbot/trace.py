@@ -32,6 +32,14 @@ ViewKind = Literal["fixed", "wrist"]
 PIXEL_SNAP = 1e-9
 
 
+def inside_image(uv: FloatArray, width: int, height: int) -> NDArray[np.bool_]:
+    """Whether pixels ``uv`` ``(*, 2)`` lie inside a ``width x height`` image by CheckVisibility's rule
+    (:func:`_is_visible`, with :data:`PIXEL_SNAP`); NaN pixels (behind the camera) do not."""
+    lo = -0.5 - PIXEL_SNAP
+    u, v = uv[..., 0], uv[..., 1]
+    return (lo <= u) & (u < width + lo) & (lo <= v) & (v < height + lo)
+
+
 @dataclass(frozen=True)
 class TraceConfig:
     """How the pointing ray is marched.
@@ -42,8 +50,9 @@ class TraceConfig:
         max_distance_m: longest march, metres (2 m in the paper).
         depth_epsilon_m: a point is visible when ``z + depth_epsilon_m < depth`` (the paper's epsilon).
         ee_occlusion_slack_m: on fixed views, the end-effector origin itself counts as visible when it
-            lies at most this far behind the observed surface: the gripper's own fingers, a few
-            centimetres from the origin, would otherwise hide it and suppress the cue.
+            lies less than this far behind the observed surface (``z - slack < depth``): the gripper's own
+            fingers and a held object, a few centimetres in front of the origin, would otherwise hide it
+            and suppress the cue (a held Lift cube's face is 2.5-3 cm in front of robosuite's grip site).
         wrist_ee_occlusion_slack_m: the same on wrist views, where the palm sits in front of the origin
             (robosuite's Panda wrist camera sees the grip site about 4 cm behind the palm's edge).
         holes: how a ray point over a depth hole (non-finite or ``<= 0``) counts: ``"pass"`` treats
@@ -55,7 +64,7 @@ class TraceConfig:
     tolerance: int = 10
     max_distance_m: float = 2.0
     depth_epsilon_m: float = 0.005
-    ee_occlusion_slack_m: float = 0.03
+    ee_occlusion_slack_m: float = 0.05
     wrist_ee_occlusion_slack_m: float = 0.06
     holes: HolePolicy = "pass"
     pointing_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
@@ -169,7 +178,8 @@ def march_ray(
     start_out[0] = su
     start_out[1] = sv
     start_out[2] = sz
-    start_visible = _is_visible(depth, scale, su, sv, sz, epsilon - slack, holes_block)
+    # The origin's own test: the slack replaces the depth epsilon, so it is the whole margin behind the surface.
+    start_visible = _is_visible(depth, scale, su, sv, sz, -slack, holes_block)
     if stop_if_hidden and not start_visible:
         return 0, -1, False
     invisible = 0
@@ -251,8 +261,14 @@ class Trace:
     Derived (read-only properties):
         start_uv: ``(2,)`` pixel of the end-effector origin, ``None`` when it is behind the camera.
         direction: ``(3,)`` world pointing direction.
-        distance_m: distance from the origin to the last visible point along the ray, ``None`` when none.
-        stop_uv: ``(2,)`` pixel of the last visible point, ``None`` when no point is visible.
+        distance_m: distance from the origin to the stop point, the last visible point of the ray, the
+            origin included: ``0.0`` when the origin is visible but no marched point is (see
+            ``surface_at_origin``), ``None`` when nothing is visible at all.
+        stop_uv: ``(2,)`` pixel of the stop point (``start_uv`` at distance 0), ``None`` when none.
+        surface_at_origin: the stop point is the origin because a surface hides the first ray point
+            (``step_m`` along): the gripper touches a surface (it lies within about ``step_m +
+            depth_epsilon_m``) or its origin is inside or behind one, e.g. a held object. False when
+            the first point is outside the image or behind the camera instead.
         points_world: ``(N, 3)`` marched points in world coordinates (metres).
         points_uv: ``(N, 2)`` their pixels (NaN behind the camera).
     """
@@ -276,11 +292,21 @@ class Trace:
 
     @property
     def distance_m(self) -> float | None:
-        return None if self.last_visible < 0 else (self.last_visible + 1) * self.step_m
+        if self.last_visible >= 0:
+            return (self.last_visible + 1) * self.step_m
+        return 0.0 if self.start_visible else None
 
     @property
     def stop_uv(self) -> FloatArray | None:
-        return None if self.last_visible < 0 else self.points_uv[self.last_visible]
+        if self.last_visible >= 0:
+            return self.points_uv[self.last_visible]
+        return self.start_uv if self.start_visible else None
+
+    @property
+    def surface_at_origin(self) -> bool:
+        if not self.start_visible or self.last_visible >= 0 or len(self.visible) == 0:
+            return False
+        return bool(inside_image(self.points_uv[0], self.camera.width, self.camera.height))
 
     @cached_property
     def points_world(self) -> FloatArray:
@@ -301,8 +327,10 @@ class TraceBatch:
         start_visible: ``(F,)`` bools.
         num_points: ``(F,)`` number of marched points per frame.
         visible: ``(F, max_steps)`` visibility; entries past ``num_points`` are False.
-        stop_uv: ``(F, 2)`` pixel of the last visible point (NaN when none).
-        distance_m: ``(F,)`` origin-to-stop distance along the ray (NaN when none), metres.
+        stop_uv: ``(F, 2)`` pixel of the stop point (NaN when none), as :attr:`Trace.stop_uv`.
+        distance_m: ``(F,)`` origin-to-stop distance along the ray (0 when the stop point is the
+            origin, NaN when nothing is visible), metres, as :attr:`Trace.distance_m`.
+        surface_at_origin: ``(F,)`` bools, as :attr:`Trace.surface_at_origin`.
     """
 
     start_uv: FloatArray
@@ -311,6 +339,7 @@ class TraceBatch:
     visible: NDArray[np.bool_]
     stop_uv: FloatArray
     distance_m: FloatArray
+    surface_at_origin: NDArray[np.bool_]
 
     def __len__(self) -> int:
         return len(self.num_points)
@@ -482,10 +511,15 @@ def trace_batch(
     directions = pointing_directions(ee, cfg)
     out = _march(depth_array, scale, camera, ee, directions, cfg, kind)
     has_stop = out.last >= 0
-    distance = np.where(has_stop, (out.last + 1) * cfg.step_m, np.nan)
+    at_origin = ~has_stop & out.start_visible
+    distance = np.where(has_stop, (out.last + 1) * cfg.step_m, np.where(at_origin, 0.0, np.nan))
     stop_points = ee.position + np.where(has_stop, distance, 0.0)[:, None] * directions
-    stop_uv, _ = camera.project(stop_points[:, None, :]) if camera.num_frames else camera.project(stop_points)
-    stop_uv = stop_uv.reshape(frames, 2)
-    stop_uv[~has_stop] = np.nan
+    first_points = ee.position + cfg.step_m * directions
+    # (F, 2, 3) points: projected by one pose, or each frame's pair by its own pose (a moving camera).
+    uv, _ = camera.project(np.stack([stop_points, first_points], axis=1))
+    stop_uv = uv[:, 0]
     start_uv = np.where(out.start[:, 2:3] > 0, out.start[:, :2], np.nan)
-    return TraceBatch(start_uv, out.start_visible, out.counts, out.visible, stop_uv, distance)
+    stop_uv[~has_stop] = np.nan
+    stop_uv[at_origin] = start_uv[at_origin]
+    surface = at_origin & (out.counts > 0) & inside_image(uv[:, 1], camera.width, camera.height)
+    return TraceBatch(start_uv, out.start_visible, out.counts, out.visible, stop_uv, distance, surface)
