@@ -517,7 +517,7 @@ def trace_batch(
     first_points = ee.position + cfg.step_m * directions
     # (F, 2, 3) points: projected by one pose, or each frame's pair by its own pose (a moving camera).
     uv, _ = camera.project(np.stack([stop_points, first_points], axis=1))
-    stop_uv = uv[:, 0]
+    stop_uv = uv[:, 0].copy()
     start_uv = np.where(out.start[:, 2:3] > 0, out.start[:, :2], np.nan)
     stop_uv[~has_stop] = np.nan
     stop_uv[at_origin] = start_uv[at_origin]
