@@ -286,3 +286,30 @@ def test_drawing_in_place_draws_the_same_pixels_into_the_images_themselves(batch
     assert out is images and torch.equal(images, expected)
     with pytest.raises(InputError, match="contiguous"):
         render(images.permute(0, 2, 1, 3), torch.from_numpy(depth).transpose(1, 2), *geometry, inplace=True)
+
+
+@pytest.mark.parametrize("kind", ["fixed", "wrist"])
+def test_contact_and_holding_draw_the_pixels_of_the_core(kind):
+    """The core's rules at contact and while holding: the origin's own slack test (``z - slack < depth``)
+    and, with no visible ray point, a reticle at the origin with the longest arms (distance 0)."""
+    camera = Camera.look_at(
+        np.array([[300.0, 0, 160], [0, 300.0, 120], [0, 0, 1]]), (0, 0, 1), (0, 0, 0), 320, 240, up=(0, 1, 0)
+    )
+    rows = []
+    for height, in_front in [(0.009, None), (0.012, None), (0.3, 0.02), (0.3, 0.029), (0.3, 0.045), (0.3, 0.055)]:
+        depth = np.full((240, 320), 1.0, np.float32)
+        ee = EndEffector.from_euler([0.02, 0.01, height], [0.0, 180.0 if in_front is None else 95.0, 0.0], False)
+        if in_front is not None:  # a held object's face this far in front of the end-effector origin
+            uv, z = camera.project(ee.position[None])
+            u, v = np.round(uv[0]).astype(int)
+            depth[v - 12 : v + 13, u - 12 : u + 13] = z[0] - in_front
+        rows.append((depth, ee))
+    depth = np.stack([d for d, _ in rows])
+    ee = EndEffector(
+        np.stack([e.position for _, e in rows]), np.stack([e.quat for _, e in rows]), np.zeros(len(rows), bool)
+    )
+    rgb = np.zeros((len(rows), 240, 320, 3), np.uint8)
+    expected = aimbot.render_batch(rgb, depth, camera, ee, kind)
+    actual = torch_render(rgb, depth, camera, ee, kind, aimbot.DEFAULT_STYLE, dtype=torch.float64).numpy()
+    assert (expected != rgb).any(axis=-1).any(axis=(1, 2)).sum() >= 4
+    assert pixel_difference(actual, expected).max() == 0

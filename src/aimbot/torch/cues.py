@@ -158,7 +158,8 @@ def _draw_reticle(
 ) -> None:
     """Crosshair (or bullseye) at the last visible ray point, arms longer the nearer the surface, then the dot."""
     has_stop = ray.last_visible >= 0
-    distance = torch.where(has_stop, (ray.last_visible + 1).to(origin.dtype) * ray.step_m, torch.inf)
+    # 0 with no visible ray point: the stop point is the origin (contact, or a held object), longest arms.
+    distance = (ray.last_visible + 1).to(origin.dtype) * ray.step_m
     centre = torch.where(has_stop[:, None], ray.stop_uv, ray.start_uv)
     min_length, max_length = style.reticle_min_length_px * scale, style.reticle_max_length_px * scale
     if style.fixed_length_px is not None:

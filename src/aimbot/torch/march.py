@@ -149,7 +149,8 @@ def march(
     batch = depth.shape[0]
     zero = torch.zeros(1, dtype=depth.dtype, device=depth.device)
     su, sv, sz = ray_pixels(projection, origin, direction, zero)
-    start_visible = _visible(depth, su, sv, sz, config.depth_epsilon_m - config.slack_m(kind), holes_block, snap)[:, 0]
+    # The origin's own test, as the core's: the slack replaces the depth epsilon (visible while z - slack < depth).
+    start_visible = _visible(depth, su, sv, sz, -config.slack_m(kind), holes_block, snap)[:, 0]
     # FindStopPoint ends a march at the first point preceded by `tolerance` invisible points. Points are
     # marched in growing chunks until every ray has ended: most rays end within a hundred points of 400.
     invisible_so_far = torch.zeros(batch, dtype=torch.int32, device=depth.device)
