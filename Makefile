@@ -8,13 +8,15 @@ PIP := PIP_ROOT_USER_ACTION=ignore PIP_DISABLE_PIP_VERSION_CHECK=1 $(PY) -m pip
 export MUJOCO_GL ?= osmesa
 export PYOPENGL_PLATFORM ?= $(MUJOCO_GL)
 
-.PHONY: demo test test-all lint typecheck install install-sim system-deps venv bench golden clean-kernels
+.PHONY: demo test test-all lint typecheck install install-sim system-deps venv bench golden clean-kernels \
+	lerobot-venvs .venv-lerobot-v30 .venv-lerobot-v21
 
-# Debian packages: OSMesa for MuJoCo's headless rendering, venv support for the project venv. Installed as root
-# when missing.
+# Debian packages: OSMesa for MuJoCo's headless rendering, venv support for the project venv, FFmpeg's libraries
+# for torchcodec (LeRobot's video decoder, in the LeRobot venvs). Installed as root when missing.
 system-deps:
 	@missing=""; \
 	ldconfig -p | grep -q libOSMesa || missing="$$missing libosmesa6"; \
+	ldconfig -p | grep -q libavdevice || missing="$$missing ffmpeg"; \
 	$(PYTHON) -c "import ensurepip, venv" 2>/dev/null || missing="$$missing python3-venv"; \
 	if [ -n "$$missing" ]; then \
 		if [ "$$(id -u)" = 0 ]; then \
@@ -43,8 +45,22 @@ $(VENV)/.installed-all: pyproject.toml | $(PY)
 	$(PIP) install -q "datasets==3.6.0" "pandas<2.3"  # Hugging Face's reader, the independent check of LeRobot output
 	touch $@ $(VENV)/.installed-sim
 
+# LeRobot itself, one venv per version, to read the project's LeRobot outputs with LeRobot's own LeRobotDataset
+# (tests/datasets/test_lerobot_own_reader.py): 0.4.x reads v3.0, 0.3.x reads v2.1 (what openpi loads). They pin
+# torch < 2.11 and their own datasets/pandas/av, so they stay out of $(VENV). The pins are in requirements/;
+# a stamp makes a rerun instant. First build: a few GB of CUDA torch wheels from PyPI (they run on CPU), shared
+# through pip's cache by the second venv.
+.venv-lerobot-%/.installed: requirements/lerobot-%.txt | system-deps
+	test -x .venv-lerobot-$*/bin/python || $(PYTHON) -m venv .venv-lerobot-$*
+	PIP_ROOT_USER_ACTION=ignore PIP_DISABLE_PIP_VERSION_CHECK=1 .venv-lerobot-$*/bin/python -m pip install -q -r $<
+	touch $@
+
+.venv-lerobot-v30: .venv-lerobot-v30/.installed
+.venv-lerobot-v21: .venv-lerobot-v21/.installed
+lerobot-venvs: .venv-lerobot-v30 .venv-lerobot-v21
+
 install-sim: system-deps $(VENV)/.installed-sim
-install: system-deps $(VENV)/.installed-all
+install: system-deps $(VENV)/.installed-all lerobot-venvs
 
 demo: install-sim
 	$(VENV)/bin/aimbot demo

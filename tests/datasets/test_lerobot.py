@@ -149,7 +149,7 @@ def test_openpi_libero_features_inline_png(tmp_path):
     w.write_episode(ep)
     w.finalize({})
     info = json.loads((tmp_path / "meta/info.json").read_text())
-    assert info["robot_type"] == "panda" and info["fps"] == 10 and info["video_path"] is None
+    assert info["robot_type"] == "panda" and info["fps"] == 20 and info["video_path"] is None
     assert info["features"]["image"] == {
         "dtype": "image",
         "shape": [H, W, 3],

@@ -273,6 +273,37 @@ def aggregate_stats(stats: Sequence[Mapping[str, Mapping[str, Any]]]) -> dict[st
     return out
 
 
+def tasks_table(tasks: Sequence[str]) -> Any:
+    """v3.0 ``meta/tasks.parquet`` as LeRobot reads it: the task strings are the pandas index.
+
+    LeRobot (0.4.x) loads the file with ``pandas.read_parquet`` and takes a frame's task as
+    ``tasks.iloc[task_index].name``, the index label; with plain ``task_index, task`` columns that
+    label is the row number, so every frame's task would come back as its index. The ``pandas``
+    schema metadata marks column ``task`` as the index (named, so plain pyarrow readers see a
+    ``task`` column too); ``task_index`` is the one data column.
+    """
+    import pyarrow as pa
+
+    pandas_meta = {
+        "index_columns": ["task"],
+        "column_indexes": [
+            {"name": None, "field_name": None, "pandas_type": "unicode", "numpy_type": "object",
+             "metadata": {"encoding": "UTF-8"}},
+        ],
+        "columns": [
+            {"name": "task_index", "field_name": "task_index", "pandas_type": "int64", "numpy_type": "int64",
+             "metadata": None},
+            {"name": "task", "field_name": "task", "pandas_type": "unicode", "numpy_type": "object",
+             "metadata": None},
+        ],
+        "attributes": {},
+        "creator": {"library": "pyarrow", "version": pa.__version__},
+        "pandas_version": "2.2.3",
+    }  # fmt: skip
+    table = pa.table({"task_index": pa.array(range(len(tasks)), pa.int64()), "task": pa.array(tasks, pa.string())})
+    return table.replace_schema_metadata({"pandas": json.dumps(pandas_meta)})
+
+
 def _stats_json(stats: Mapping[str, Mapping[str, Any]]) -> dict[str, dict[str, Any]]:
     return {k: {n: np.asarray(v).tolist() for n, v in s.items()} for k, s in stats.items()}
 
@@ -480,7 +511,7 @@ class LeRobotFormat:
 
     Attributes:
         version: ``"v2.1"`` or ``"v3.0"``.
-        fps: frames per second (openpi's LIBERO: 10).
+        fps: frames per second: the rate the data were recorded at (LIBERO: 20, its control rate).
         images: ``"video"`` (mp4, libx264/yuv420p) or ``"image"`` (inline PNG in the parquet, what
             openpi's ``convert_libero_data_to_lerobot.py`` produces).
         depth: ``"video"`` (12-bit HEVC gray12le) or ``"image"`` (inline float32 TIFF, metres).
@@ -505,10 +536,14 @@ class LeRobotFormat:
     video_file_mb: float = 200.0
 
 
-#: openpi's LIBERO features (examples/libero/convert_libero_data_to_lerobot.py).
+#: openpi's LIBERO features (examples/libero/convert_libero_data_to_lerobot.py), at LIBERO's true rate.
+#: openpi's conversion labels its LIBERO data ``fps`` 10 although LIBERO records at its 20 Hz control rate;
+#: openpi asks LeRobot for action chunks as ``t / fps`` offsets with timestamps ``frame / fps``, so the
+#: samples are the same consecutive frames at either label, and 20 keeps time-based uses (playback,
+#: replay at the control rate, mixing datasets by time) right. ``aimbot augment`` writes the source's rate.
 OPENPI_LIBERO_FORMAT = LeRobotFormat(
     version="v2.1",
-    fps=10,
+    fps=20.0,
     images="image",
     robot_type="panda",
     names={
@@ -1011,15 +1046,7 @@ class LeRobotWriter:
         with replaced_atomically(episodes_path) as tmp:
             pq.write_table(pa.Table.from_pylist(rows), tmp)
         with replaced_atomically(self.root / "meta/tasks.parquet") as tmp:
-            pq.write_table(
-                pa.table(
-                    {
-                        "task_index": pa.array(range(len(tasks)), pa.int64()),
-                        "task": pa.array(tasks, pa.string()),
-                    }
-                ),
-                tmp,
-            )
+            pq.write_table(tasks_table(tasks), tmp)
         stats = aggregate_stats([r["stats"] for r in recs])
         _write_text(self.root / "meta/stats.json", json.dumps(_stats_json(stats), indent=4))
         _write_text(

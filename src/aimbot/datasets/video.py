@@ -222,7 +222,9 @@ def encode_depth(
         depth_m.shape[1],
         "libx265",
         "gray12le",
-        {"x265-params": "lossless=1:log-level=error"},
+        # The codes span 0..4095: flagged full range, so decoders that convert to RGB (torchcodec, and so
+        # LeRobot's LeRobotDataset) give code / 4095 instead of stretching "limited" 256..3760 and clipping.
+        {"x265-params": "lossless=1:log-level=error:range=full"},
         gop,
         "gray12le",
     )
