@@ -47,12 +47,21 @@ $(VENV)/.installed-all: pyproject.toml | $(PY)
 
 # LeRobot itself, one venv per version, to read the project's LeRobot outputs with LeRobot's own LeRobotDataset
 # (tests/datasets/test_lerobot_own_reader.py): 0.4.x reads v3.0, 0.3.x reads v2.1 (what openpi loads). They pin
-# torch < 2.11 and their own datasets/pandas/av, so they stay out of $(VENV). The pins are in requirements/;
-# a stamp makes a rerun instant. First build: a few GB of CUDA torch wheels from PyPI (they run on CPU), shared
-# through pip's cache by the second venv.
-.venv-lerobot-%/.installed: requirements/lerobot-%.txt | system-deps
+# torch < 2.11 and their own datasets/pandas/av, so they stay out of $(VENV). Pins: requirements/lerobot-*.txt.
+# The torch stack (PyPI's CUDA wheels, a few GB; they run on CPU) is installed once, in .venv-lerobot-torch,
+# which both LeRobot venvs see through a .pth file. Stamps make a rerun instant.
+LEROBOT_PIP = PIP_ROOT_USER_ACTION=ignore PIP_DISABLE_PIP_VERSION_CHECK=1 $(1)/bin/python -m pip install -q
+
+.venv-lerobot-torch/.installed: requirements/lerobot-torch.txt | system-deps
+	test -x .venv-lerobot-torch/bin/python || $(PYTHON) -m venv .venv-lerobot-torch
+	$(call LEROBOT_PIP,.venv-lerobot-torch) -r $<
+	touch $@
+
+.venv-lerobot-%/.installed: requirements/lerobot-%.txt requirements/lerobot-torch.txt .venv-lerobot-torch/.installed
 	test -x .venv-lerobot-$*/bin/python || $(PYTHON) -m venv .venv-lerobot-$*
-	PIP_ROOT_USER_ACTION=ignore PIP_DISABLE_PIP_VERSION_CHECK=1 .venv-lerobot-$*/bin/python -m pip install -q -r $<
+	.venv-lerobot-torch/bin/python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])" \
+		> "$$(.venv-lerobot-$*/bin/python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])")/lerobot-torch.pth"
+	$(call LEROBOT_PIP,.venv-lerobot-$*) -r $<
 	touch $@
 
 .venv-lerobot-v30: .venv-lerobot-v30/.installed
