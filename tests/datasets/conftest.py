@@ -100,3 +100,18 @@ class Cli:
 def cli() -> Cli:
     """The ``aimbot`` command in a subprocess."""
     return Cli()
+
+
+@pytest.fixture(scope="session")
+def augmented_v30(regenerated: tuple[Path, Path], tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The regenerated demos augmented to LeRobot v3.0 with ``keep_raw`` (default style, ``same`` layout):
+    a "drawable" dataset (depth, cameras, EE, raw RGB and the spec of its own columns)."""
+    from aimbot.datasets.hdf5 import Hdf5Reader
+    from aimbot.datasets.job import augment_dataset, open_sink
+
+    source, spec = regenerated
+    reader = Hdf5Reader(source)
+    out = tmp_path_factory.mktemp("augmented") / "v30"
+    writer, layout = open_sink(out, "lerobot-v30", reader.metadata)
+    augment_dataset(reader, writer, spec, "default", keep_raw=True, layout=layout, progress=False)
+    return out

@@ -127,12 +127,10 @@ def test_lerobot_v21_openpi_sink(regenerated, tmp_path: Path) -> None:
             np.testing.assert_array_equal(changed_frames(png_frames(table[name]), raw), expected[i][key])
 
 
-def test_lerobot_v30_video_sink_with_depth(regenerated, tmp_path: Path) -> None:
+def test_lerobot_v30_video_sink_with_depth(regenerated, augmented_v30: Path) -> None:
     source, spec = regenerated
     reader = Hdf5Reader(source)
-    out = tmp_path / "v30"
-    writer, layout = open_sink(out, "lerobot-v30", reader.metadata)
-    augment_dataset(reader, writer, spec, "default", keep_raw=True, layout=layout, progress=False)
+    out = augmented_v30
     info = json.loads((out / "meta/info.json").read_text())
     assert info["codebase_version"] == "v3.0"
     assert info["features"][AGENT]["dtype"] == "video"

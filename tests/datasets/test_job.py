@@ -17,7 +17,7 @@ pytest.importorskip("av", reason="PyAV is needed for LeRobot videos (pip install
 from aimbot.datasets.hdf5 import Hdf5Reader  # noqa: E402
 from aimbot.datasets.job import AugmentError, augment_dataset, open_sink, style_metadata  # noqa: E402
 from aimbot.datasets.lerobot import LeRobotReader  # noqa: E402
-from aimbot.datasets.spec import SpecError  # noqa: E402
+from aimbot.datasets.spec import SpecError, parse_spec  # noqa: E402
 from aimbot.errors import InputError  # noqa: E402
 
 from .conftest import EPISODES, STEPS  # noqa: E402
@@ -107,6 +107,10 @@ def test_limit_is_a_verified_dry_run_and_metadata_records_the_style(regenerated,
         record = json.loads(f["data"].attrs["aimbot"])
     assert record["style"] == json.loads(json.dumps(style_metadata(aimbot.Style.preset("default"))))
     assert record["cameras"]["robot0_eye_in_hand"]["kind"] == "wrist" and record["keep_raw"] is False
+    # the HDF5 output is drawable too: the spec of its own columns, RGB with cues (no keep_raw)
+    drawable = record["drawable"]
+    assert drawable["rgb_has_cues"] is True
+    assert parse_spec(drawable["spec"]).cameras["robot0_eye_in_hand"].rgb == "obs/robot0_eye_in_hand_image"
 
 
 def test_resuming_with_another_style_is_refused(regenerated, tmp_path) -> None:

@@ -85,34 +85,43 @@ def write_datasets(version: str, base: Path) -> dict[str, tuple[Path, list[Episo
     return cases
 
 
+def lerobot_dump(version: str, roots: list[Path], base: Path) -> list[tuple[dict, Any]]:
+    """Load ``roots`` with LeRobot ``version`` (one process, offline); per root its meta.json and frames.npz.
+
+    Skips, naming the make target, when that LeRobot venv is not built (``make install`` builds it)."""
+    venv = REPO / VENVS[version]
+    if not (venv / ".installed").is_file():
+        pytest.skip(f"LeRobot's own reader for {version} is not installed: run `make {VENVS[version]}`")
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV", "PYTHONHOME")}
+    env |= {"HF_HUB_OFFLINE": "1", "HF_DATASETS_OFFLINE": "1", "HF_HOME": str(base / "hf-home")}
+    outs = [root.with_name(root.name + "-dump") for root in roots]
+    pairs = [str(x) for root, out in zip(roots, outs, strict=True) for x in (root, out)]
+    cmd = [str(venv / "bin/python"), str(DUMP), *pairs, "--delta", f"actions={HORIZON}"]
+    run = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=900)
+    assert run.returncode == 0, f"LeRobot {version} could not load {roots}:\n{run.stderr[-4000:]}"
+    loaded = []
+    for out in outs:
+        meta = json.loads((out / "meta.json").read_text())
+        assert meta["lerobot_version"].startswith(LEROBOT[version]), meta["lerobot_version"]
+        assert meta["codebase_version"] == version
+        loaded.append((meta, np.load(out / "frames.npz")))
+    return loaded
+
+
 @pytest.fixture(scope="module")
 def lerobot_loads(tmp_path_factory: pytest.TempPathFactory) -> Any:
     """``load(version)`` -> {case: (meta, frames, root, episodes, fps, video)}, one LeRobot process per version."""
     cache: dict[str, dict[str, tuple[dict, Any, Path, list[Episode], float, bool]]] = {}
 
     def load(version: str) -> dict[str, tuple[dict, Any, Path, list[Episode], float, bool]]:
-        if version in cache:
-            return cache[version]
-        venv = REPO / VENVS[version]
-        if not (venv / ".installed").is_file():
-            pytest.skip(f"LeRobot's own reader for {version} is not installed: run `make {VENVS[version]}`")
-        base = tmp_path_factory.mktemp(f"lerobot-{version}")
-        cases = write_datasets(version, base)
-        env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV", "PYTHONHOME")}
-        env |= {"HF_HUB_OFFLINE": "1", "HF_DATASETS_OFFLINE": "1", "HF_HOME": str(base / "hf-home")}
-        pairs = [str(x) for root, *_ in cases.values() for x in (root, root.with_name(root.name + "-dump"))]
-        cmd = [str(venv / "bin/python"), str(DUMP), *pairs, "--delta", f"actions={HORIZON}"]
-        run = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=900)
-        assert run.returncode == 0, f"LeRobot {version} could not load the datasets:\n{run.stderr[-4000:]}"
-        loaded = {}
-        for name, (root, episodes, fps, video) in cases.items():
-            out = root.with_name(root.name + "-dump")
-            meta = json.loads((out / "meta.json").read_text())
-            assert meta["lerobot_version"].startswith(LEROBOT[version]), meta["lerobot_version"]
-            assert meta["codebase_version"] == version
-            loaded[name] = (meta, np.load(out / "frames.npz"), root, episodes, fps, video)
-        cache[version] = loaded
-        return loaded
+        if version not in cache:
+            if not (REPO / VENVS[version] / ".installed").is_file():
+                lerobot_dump(version, [], REPO)  # skips, naming the make target
+            base = tmp_path_factory.mktemp(f"lerobot-{version}")
+            cases = write_datasets(version, base)
+            dumps = lerobot_dump(version, [root for root, *_ in cases.values()], base)
+            cache[version] = {name: (*dump, *case) for (name, case), dump in zip(cases.items(), dumps, strict=True)}
+        return cache[version]
 
     return load
 
@@ -265,3 +274,48 @@ def test_docs_state_the_rate_the_openpi_layout_writes():
     )
     assert "fps 10" not in row and "the source's rate" in row, row
     assert f"{OPENPI_LIBERO_FORMAT.fps:g} Hz" in row, row
+
+
+def test_drawable_output_loads_in_lerobot_and_gives_back_every_input(regenerated, augmented_v30, tmp_path):
+    """``aimbot augment --format lerobot-v30 --keep-raw`` on a regenerated dataset: a "drawable" output. Its
+    ``info.json`` spec finds, in the output's own features, the same cameras (K, cam_from_world, layout),
+    depth, unaugmented RGB, EE pose and gripper as the source's spec in the source; LeRobot loads it."""
+    from aimbot.datasets.hdf5 import Hdf5Reader
+    from aimbot.datasets.spec import episode_inputs, load_spec, parse_spec
+
+    source, spec_path = regenerated
+    reader = Hdf5Reader(source)
+    out = augmented_v30
+    info = json.loads((out / "meta/info.json").read_text())
+    drawable = info["aimbot"]["drawable"]
+    assert drawable["rgb_has_cues"] is False
+    spec = parse_spec(drawable["spec"], source="info.json")
+    source_spec = load_spec(spec_path)
+    assert {c.rgb for c in spec.cameras.values()} == {c.rgb + "_raw" for c in source_spec.cameras.values()}
+    out_reader = LeRobotReader(out)
+    for out_index, src_index in enumerate(reader.episode_indices()):
+        want_cams, want_ee = episode_inputs(source_spec, reader.read_episode(src_index), reader.metadata)
+        got_cams, got_ee = episode_inputs(spec, out_reader.read_episode(out_index))  # no source metadata
+        for name, want in want_cams.items():
+            got = got_cams[name]
+            assert (got.kind, got.orientation, got.depth_scale) == (want.kind, want.orientation, want.depth_scale)
+            np.testing.assert_array_equal(got.camera.K, want.camera.K)
+            np.testing.assert_array_equal(got.camera.cam_from_world, want.camera.cam_from_world)
+            # 12-bit log codes: within half a code step of the depth; code 0 (at or below depth_min) = no reading
+            q = DepthQuantization.from_info(info["features"][spec.cameras[name].depth]["info"])
+            lo, hi = np.log(q.depth_min + q.shift), np.log(q.depth_max + q.shift)
+            step = (want.depth + q.shift) * (hi - lo) / 4095
+            seen = (want.depth > q.depth_min) & (want.depth < q.depth_max)
+            assert np.all(np.abs(got.depth - want.depth)[seen] <= 0.51 * step[seen] + 1e-6), name
+            assert np.abs(got.rgb.astype(int) - want.rgb).mean() < 4  # H.264 of the raw frames
+        np.testing.assert_array_equal(got_ee.position, want_ee.position)
+        np.testing.assert_array_equal(got_ee.is_open, want_ee.is_open)
+    ((meta, frames),) = lerobot_dump("v3.0", [out], tmp_path)
+    n = sum(reader.episode_length(i) for i in reader.episode_indices())
+    assert meta["num_frames"] == n and meta["info"]["aimbot"]["drawable"] == drawable
+    for cam in spec.cameras.values():
+        assert meta["features"][cam.depth]["info"]["is_depth_map"] is True
+        assert frames[cam.depth].shape[0] == frames[cam.rgb].shape[0] == n
+    for key in {c.K for c in spec.cameras.values()} | {c.cam_from_world for c in spec.cameras.values()}:
+        if isinstance(key, str):
+            assert frames[key].shape[1:] in ((3, 3), (4, 4)), key

@@ -17,6 +17,7 @@ from aimbot.datasets.spec import (
     load_spec,
     parse_spec,
     reorient,
+    spec_document,
     validate_spec,
 )
 
@@ -195,6 +196,30 @@ def test_episode_inputs_reproduce_direct_core_call(setup):
     for t in range(T):
         expect = synthetic.wrist_camera(ees[t], W, H).cam_from_world
         np.testing.assert_allclose(wrist.camera.cam_from_world[t], expect, atol=1e-9)
+
+
+def test_spec_document_stands_alone_and_gives_the_same_inputs(setup):
+    """The document a drawable dataset stores: JSON, no file or attribute left to look up, same inputs."""
+    spec, episode, _, _ = setup
+    doc = json.loads(json.dumps(spec_document(spec, episode.attrs, rgb_keys={"obs/front_image": "obs/front_raw"})))
+    assert doc["cameras"]["wrist"]["K"] == np.asarray(episode.attrs["wrist_K"]).tolist()  # attr: inlined
+    assert isinstance(doc["cameras"]["front"]["K"], list)  # file: inlined
+    assert doc["cameras"]["front"]["orientation"] == "flip_vertical" and doc["cameras"]["front"]["depth_scale"] == 0.001
+    assert doc["cameras"]["front"]["rgb"] == "obs/front_raw"
+    stored = dict(episode.columns)
+    stored["obs/front_raw"] = stored["obs/front_image"]
+    again = parse_spec(doc, source="info.json")  # no base folder, no attributes
+    got_cams, got_ee = episode_inputs(again, Episode(episode.index, stored, episode.task))
+    want_cams, want_ee = episode_inputs(spec, episode, episode.attrs)
+    for name, want in want_cams.items():
+        got = got_cams[name]
+        assert (got.kind, got.orientation, got.depth_scale) == (want.kind, want.orientation, want.depth_scale)
+        for a, b in ((got.rgb, want.rgb), (got.depth, want.depth), (got.camera.K, want.camera.K)):
+            np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(got.camera.cam_from_world, want.camera.cam_from_world)
+    np.testing.assert_array_equal(got_ee.position, want_ee.position)
+    np.testing.assert_array_equal(got_ee.rotation, want_ee.rotation)
+    np.testing.assert_array_equal(got_ee.is_open, want_ee.is_open)
 
 
 def test_frame_inputs_match_episode_inputs(setup):

@@ -262,6 +262,16 @@ def _spec_record(spec: Any) -> dict[str, Any]:
     return {name: {"rgb": cam.rgb, "depth": cam.depth, "kind": cam.kind} for name, cam in spec.cameras.items()}
 
 
+def drawable_record(spec: Any, metadata: Mapping[str, Any], keep_raw: bool) -> dict[str, Any]:
+    """What the output needs to be drawn on again later (training-time cues): the spec of its own columns
+    (:func:`aimbot.datasets.spec.spec_document`; RGB = the unaugmented ``_raw`` copies with ``keep_raw``)
+    and whether those RGB columns already carry cues. Only for the ``same`` layout, which keeps the keys."""
+    from aimbot.datasets.spec import spec_document
+
+    raw = {cam.rgb: cam.rgb + RAW_SUFFIX for cam in spec.cameras.values()} if keep_raw else None
+    return {"spec": spec_document(spec, metadata, rgb_keys=raw), "rgb_has_cues": not keep_raw}
+
+
 def style_metadata(style: Any) -> dict[str, Any]:
     """JSON-able record of a style: its name and every parameter (nested dataclasses as dicts)."""
 
@@ -472,6 +482,7 @@ def augment_dataset(
         "keep_raw": keep_raw,
         "raw_suffix": RAW_SUFFIX if keep_raw else None,
         "source_format": metadata.get("format"),
+        "drawable": drawable_record(spec, metadata, keep_raw) if layout is same_layout else None,
         **dict(extra_metadata or {}),
     }
     writer.finalize({"aimbot": record})

@@ -252,6 +252,60 @@ def parse_spec(data: Mapping[str, Any], *, source: str = "<spec>", base: Path | 
     return Spec(cameras=cams, end_effector=ee_spec, gripper=grip, source=source, extra=extra)
 
 
+def spec_document(
+    spec: Spec, metadata: Mapping[str, Any] | None = None, *, rgb_keys: Mapping[str, str] | None = None
+) -> dict[str, Any]:
+    """The spec as a JSON-able document that :func:`parse_spec` reads back unchanged in meaning.
+
+    What a written dataset stores (``info.json["aimbot"]["drawable"]["spec"]`` for LeRobot, the
+    ``aimbot`` attribute for HDF5) so that the cues can be drawn later from its own columns: per
+    camera the RGB, depth, ``K`` and pose columns, ``kind``, ``orientation`` (the image layout) and
+    depth scale; the end-effector and gripper columns. Inline and ``file:`` values become inline
+    arrays; ``attr:`` references found in ``metadata`` (the source's attributes, which the output may
+    not carry) become inline arrays too; column references stay. ``rgb_keys`` maps a camera's RGB
+    column to another (the unaugmented ``<key>_raw`` copy of an augmented dataset).
+    """
+
+    def ref(value: Ref | None) -> Any:
+        if isinstance(value, np.ndarray):
+            return value.tolist()
+        if isinstance(value, str) and value.startswith("attr:") and metadata is not None and value[5:] in metadata:
+            return np.asarray(metadata[value[5:]], dtype=np.float64).tolist()
+        return value
+
+    cameras: dict[str, Any] = {}
+    for name, cam in spec.cameras.items():
+        entry: dict[str, Any] = {
+            "rgb": (rgb_keys or {}).get(cam.rgb, cam.rgb),
+            "depth": cam.depth,
+            "K": ref(cam.K),
+            "kind": cam.kind,
+            "orientation": cam.orientation,
+        }
+        if cam.depth_scale is not None:
+            entry["depth_scale"] = cam.depth_scale
+        for pose in ("cam_from_world", "world_from_cam", "ee_from_cam"):
+            if getattr(cam, pose) is not None:
+                entry[pose] = ref(getattr(cam, pose))
+        cameras[name] = entry
+    ee = spec.end_effector
+    if ee.pose is not None:
+        end_effector: dict[str, Any] = {"pose": ref(ee.pose)}
+    else:
+        end_effector = {
+            "position": ref(ee.position),
+            "rotation": ref(ee.rotation),
+            "rotation_convention": ee.rotation_convention,
+            "degrees": ee.degrees,
+        }
+    g = spec.gripper
+    gripper: dict[str, Any] = {"key": ref(g.key), "threshold": g.threshold, "open_when": g.open_when}
+    gripper |= {"reduce": g.reduce, "width_scale": g.width_scale, "width_reduce": g.width_reduce}
+    if g.width is not None:
+        gripper["width"] = ref(g.width)
+    return {"cameras": cameras, "end_effector": end_effector, "gripper": gripper}
+
+
 def load_spec(path: str | Path) -> Spec:
     """Read a TOML spec file (``file:`` references resolve relative to its folder)."""
     path = Path(path)
