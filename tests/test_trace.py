@@ -183,7 +183,7 @@ def test_batch_with_moving_camera(scene):
     [
         (np.ones((H, W, 2), np.float32), "depth: has shape"),
         (np.ones((H + 1, W), np.float32), "depth: is 160x121"),
-        (np.ones((H, W), np.float16), "dtype float16"),
+        (np.ones((H, W), np.complex64), "dtype complex64"),
         (np.ones((H, W), bool), "dtype bool"),
     ],
 )

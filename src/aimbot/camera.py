@@ -2,28 +2,102 @@
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from aimbot.errors import fail
+from aimbot.errors import InputError, fail, wrong_type
 from aimbot.geometry import (
+    RIGID_TOLERANCE,
     FloatArray,
     as_float_array,
     check_rigid,
     euler_to_matrix,
     invert_rigid,
+    owned_float_array,
     project_points,
     rigid_transform,
     transform_points,
 )
+from aimbot.kernels import kernel
+
+# What _camera_arrays finds wrong, by its return code.
+(_K_NOT_FINITE, _FOCAL, _NOT_INTRINSIC, _POSE_NOT_FINITE, _NOT_ROTATION, _LAST_ROW) = range(1, 7)
 
 
-def _frozen(array: FloatArray) -> FloatArray:
-    array = np.array(array, dtype=np.float64)
-    array.setflags(write=False)
-    return array
+def _camera_error(problem: int, k: FloatArray) -> InputError:
+    if problem == _K_NOT_FINITE:
+        return fail("K", "contains NaN or infinity", "pass finite values")
+    if problem == _FOCAL:
+        return fail("K", f"has focal lengths fx={k[0, 0]}, fy={k[1, 1]}", "focal lengths must be > 0 pixels")
+    if problem == _NOT_INTRINSIC:
+        return fail(
+            "K",
+            "is not an upper-triangular intrinsic matrix with last row [0, 0, 1]",
+            "pass [[fx, s, cx], [0, fy, cy], [0, 0, 1]]",
+        )
+    if problem == _POSE_NOT_FINITE:
+        return fail("cam_from_world", "contains NaN or infinity", "pass finite values")
+    if problem == _NOT_ROTATION:
+        return fail(
+            "cam_from_world",
+            "is not a rigid transform (its 3x3 block is not a rotation)",
+            "pass a 4x4 [R t; 0 0 0 1] with orthonormal R, det(R)=+1, translation in metres",
+        )
+    return fail("cam_from_world", "has a last row other than [0, 0, 0, 1]", "pass a rigid 4x4 transform")
+
+
+@kernel
+def _camera_arrays(k: np.ndarray, poses: np.ndarray, tolerance: float) -> tuple[int, np.ndarray, np.ndarray]:
+    """Check ``K`` ``(3, 3)`` and rigid ``poses`` ``(N, 4, 4)`` as :class:`Camera` documents them; derive
+    ``world_from_cam`` ``(N, 4, 4)`` and ``projection = K @ poses[:, :3]`` ``(N, 3, 4)``.
+
+    Returns a problem code (0: none, else one of ``_K_NOT_FINITE`` ...) and the derived arrays. The rigidity
+    test is :func:`aimbot.geometry.check_rigid`'s: ``|R^T R - I| <= tolerance`` entrywise, ``det R > 0``,
+    last row within ``tolerance`` of ``[0, 0, 0, 1]``.
+    """
+    inverse = np.zeros(poses.shape)
+    projection = np.empty((poses.shape[0], 3, 4))
+    if not np.all(np.isfinite(k)):
+        return _K_NOT_FINITE, inverse, projection
+    if not (k[0, 0] > 0 and k[1, 1] > 0):
+        return _FOCAL, inverse, projection
+    if abs(k[2, 0]) > 1e-9 or abs(k[2, 1]) > 1e-9 or abs(k[2, 2] - 1.0) > 1e-9 or abs(k[1, 0]) > 1e-9:
+        return _NOT_INTRINSIC, inverse, projection
+    if not np.all(np.isfinite(poses)):
+        return _POSE_NOT_FINITE, inverse, projection
+    for n in range(poses.shape[0]):
+        t = poses[n]
+        for i in range(3):
+            for j in range(3):
+                dot = t[0, i] * t[0, j] + t[1, i] * t[1, j] + t[2, i] * t[2, j]
+                if not abs(dot - (1.0 if i == j else 0.0)) <= tolerance:
+                    return _NOT_ROTATION, inverse, projection
+        det = (
+            t[0, 0] * (t[1, 1] * t[2, 2] - t[1, 2] * t[2, 1])
+            - t[0, 1] * (t[1, 0] * t[2, 2] - t[1, 2] * t[2, 0])
+            + t[0, 2] * (t[1, 0] * t[2, 1] - t[1, 1] * t[2, 0])
+        )
+        if not det > 0:
+            return _NOT_ROTATION, inverse, projection
+        if (
+            abs(t[3, 0]) > tolerance
+            or abs(t[3, 1]) > tolerance
+            or abs(t[3, 2]) > tolerance
+            or abs(t[3, 3] - 1) > tolerance
+        ):
+            return _LAST_ROW, inverse, projection
+        for i in range(3):
+            for j in range(3):
+                inverse[n, i, j] = t[j, i]
+            inverse[n, i, 3] = -(t[0, i] * t[0, 3] + t[1, i] * t[1, 3] + t[2, i] * t[2, 3])
+        inverse[n, 3, 3] = 1.0
+        for i in range(3):
+            for j in range(4):
+                projection[n, i, j] = k[i, 0] * t[0, j] + k[i, 1] * t[1, j] + k[i, 2] * t[2, j]
+    return 0, inverse, projection
 
 
 def intrinsics_from_fov(fovy_deg: float, width: int, height: int) -> FloatArray:
@@ -71,28 +145,31 @@ class Camera:
     shape: tuple[int, int] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        k = as_float_array(self.K, "K", (3, 3))
+        # Runs for every frame of a moving (wrist) camera: the checks and derived arrays are one compiled
+        # call (a few microseconds) instead of some thirty small NumPy operations.
+        k = owned_float_array(self.K, "K")
         if k.shape != (3, 3):
             raise fail("K", f"has shape {k.shape}", "pass one 3x3 intrinsic matrix")
-        if k[0, 0] <= 0 or k[1, 1] <= 0:
-            raise fail("K", f"has focal lengths fx={k[0, 0]}, fy={k[1, 1]}", "focal lengths must be > 0 pixels")
-        if np.any(np.abs(k[2] - [0.0, 0.0, 1.0]) > 1e-9) or abs(k[1, 0]) > 1e-9:
-            raise fail(
-                "K",
-                "is not an upper-triangular intrinsic matrix with last row [0, 0, 1]",
-                "pass [[fx, s, cx], [0, fy, cy], [0, 0, 1]]",
-            )
-        pose = check_rigid(self.cam_from_world, "cam_from_world")
-        if pose.ndim not in (2, 3):
+        pose = owned_float_array(self.cam_from_world, "cam_from_world")
+        if pose.ndim not in (2, 3) or pose.shape[-2:] != (4, 4):
             raise fail("cam_from_world", f"has shape {pose.shape}", "pass (4, 4) or (F, 4, 4)")
         for name in ("width", "height"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value <= 0:
+            if type(value) is not int and (isinstance(value, bool) or not isinstance(value, numbers.Integral)):
+                raise wrong_type(name, value, "a positive integer number of pixels")
+            if value <= 0:
                 raise fail(name, f"is {value!r}", "pass a positive integer number of pixels")
-        object.__setattr__(self, "K", _frozen(k))
-        object.__setattr__(self, "cam_from_world", _frozen(pose))
-        object.__setattr__(self, "world_from_cam", _frozen(invert_rigid(pose)))
-        object.__setattr__(self, "projection", _frozen(k @ pose[..., :3, :]))
+        problem, world_from_cam, projection = _camera_arrays(k, pose.reshape(-1, 4, 4), RIGID_TOLERANCE)
+        if problem:
+            raise _camera_error(problem, k)
+        for name, array in (
+            ("K", k),
+            ("cam_from_world", pose),
+            ("world_from_cam", world_from_cam.reshape(pose.shape)),
+            ("projection", projection.reshape(pose.shape[:-2] + (3, 4))),
+        ):
+            array.flags.writeable = False
+            object.__setattr__(self, name, array)
         object.__setattr__(self, "num_frames", None if pose.ndim == 2 else pose.shape[0])
         object.__setattr__(self, "width", int(self.width))
         object.__setattr__(self, "height", int(self.height))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from aimbot.errors import fail
+from aimbot.errors import check_real, fail
 
 
 def depth_view(
@@ -34,8 +34,8 @@ def depth_view(
         shape = "(F, H, W)" if batched else "(H, W)"
         raise fail(name, f"has shape {array.shape}", f"pass a depth image of shape {shape} (or with a trailing 1)")
     kind = array.dtype.kind
-    if kind not in "fiu" or (kind == "f" and array.dtype.itemsize < 4):  # no float16
-        raise fail(name, f"has dtype {array.dtype}", "pass float32/float64 metres or integer depth with depth_scale")
+    if kind not in "fiu":
+        raise fail(name, f"has dtype {array.dtype}", "pass float metres or integer depth with depth_scale")
     if depth_scale is None:
         if kind != "f":
             raise fail(
@@ -44,9 +44,39 @@ def depth_view(
                 "pass depth_scale= in metres per unit (RealSense: 0.001) or convert to metres",
             )
         return array, 1.0
-    if not np.isfinite(depth_scale) or depth_scale <= 0:
-        raise fail("depth_scale", f"is {depth_scale}", "pass metres per depth unit, > 0 (RealSense: 0.001)")
-    return array, float(depth_scale)
+    scale = check_real(
+        depth_scale, "depth_scale", "pass metres per depth unit, > 0 (RealSense: 0.001)", minimum=0, above=True
+    )
+    return array, scale
+
+
+_KERNEL_DEPTH = np.dtype(np.float32)  # native byte order
+
+
+def kernel_depth(
+    depth: ArrayLike, depth_scale: float | None, name: str = "depth", batched: bool = False
+) -> tuple[NDArray[np.float32], float]:
+    """:func:`depth_view`, then the depth in the one layout the compiled kernels take.
+
+    That layout is C-contiguous, aligned, native-byte-order float32, flagged read-only: numba compiles
+    a copy of each kernel per argument type (dtype, byte order, layout and the read-only flag are all part
+    of it, 20-60 s each), and reads big-endian data as native without this. Float32 depth that is already
+    C-contiguous is not copied (a read-only view of it is); any other dtype or layout is converted, exactly
+    for float16 and integer depth up to 2**24 units. Float values beyond float32's range (3.4e38 m) read
+    as holes.
+
+    Returns:
+        The ``(H, W)`` (or ``(F, H, W)``) float32 depth and the scale to multiply it by to get metres.
+    """
+    array, scale = depth_view(depth, depth_scale, name, batched)
+    flags = array.flags
+    if array.dtype is not _KERNEL_DEPTH or not (flags.c_contiguous and flags.aligned):
+        with np.errstate(over="ignore"):
+            array = np.array(array, dtype=np.float32, order="C")
+    else:
+        array = array.view()
+    array.flags.writeable = False
+    return array, scale
 
 
 def metric_depth(depth: ArrayLike, depth_scale: float | None = None) -> NDArray[np.float32]:
@@ -59,12 +89,19 @@ def metric_depth(depth: ArrayLike, depth_scale: float | None = None) -> NDArray[
     array = np.asarray(depth)
     if array.ndim >= 3 and array.shape[-1] == 1:
         array = array[..., 0]
+    if array.dtype.kind not in "fiu" or array.ndim < 2:
+        raise fail(
+            "depth", f"has dtype {array.dtype} and shape {array.shape}", "pass depth images (*, H, W) of numbers"
+        )
+    if depth_scale is not None:
+        depth_scale = check_real(depth_scale, "depth_scale", "pass metres per depth unit, > 0", minimum=0, above=True)
     if array.dtype.kind in "iu" and depth_scale is None:
         raise fail(
             "depth",
             f"has integer dtype {array.dtype} but no depth_scale was given",
             "pass depth_scale= in metres per unit (RealSense: 0.001)",
         )
-    metres = array.astype(np.float32) * np.float32(1.0 if depth_scale is None else depth_scale)
-    metres[~(metres > 0) | ~np.isfinite(metres)] = np.nan
+    with np.errstate(over="ignore", invalid="ignore"):
+        metres = array.astype(np.float32) * np.float32(1.0 if depth_scale is None else depth_scale)
+        metres[~(metres > 0) | ~np.isfinite(metres)] = np.nan
     return metres

@@ -9,6 +9,7 @@ from numpy.typing import ArrayLike
 
 from aimbot.errors import fail
 from aimbot.geometry import (
+    QUAT_ORDERS,
     FloatArray,
     as_float_array,
     axis_angle_to_matrix,
@@ -16,10 +17,51 @@ from aimbot.geometry import (
     check_rotation,
     euler_to_matrix,
     matrix_to_quat,
-    normalize_quat,
-    quat_to_matrix,
+    owned_float_array,
     rigid_transform,
 )
+from aimbot.kernels import kernel
+
+
+def _gripper_states(is_open: object, batch: tuple[int, ...]) -> bool | np.ndarray:
+    """``is_open`` as a bool (one frame) or a new ``(F,)`` bool array; raises naming ``is_open``."""
+    states = np.asarray(is_open)
+    if states.dtype.kind not in "bui" or states.shape != batch:
+        raise fail("is_open", f"is {is_open!r}", f"pass a bool (open=True) per frame, shape {batch or 'scalar'}")
+    return bool(states) if not batch else states.astype(bool)
+
+
+@kernel
+def _unit_quats_and_rotations(positions: np.ndarray, quats: np.ndarray, wxyz: bool) -> tuple[int, np.ndarray]:
+    """Check ``positions`` ``(N, 3)`` and quaternions ``(N, 4)``; normalise the quaternions in place and
+    return the rotations ``(N, 3, 3)`` of ``world_from_ee``.
+
+    Returns a problem code (0: none, 1: position not finite, 2: quaternion not finite, 3: zero quaternion)
+    and the rotations. Normalisation divides by the largest component first (see
+    :func:`aimbot.geometry.unit_vectors`), so huge or tiny finite components normalise too.
+    """
+    rotations = np.empty((quats.shape[0], 3, 3))
+    if not np.all(np.isfinite(positions)):
+        return 1, rotations
+    if not np.all(np.isfinite(quats)):
+        return 2, rotations
+    for n in range(quats.shape[0]):
+        q = quats[n]
+        largest = max(abs(q[0]), abs(q[1]), abs(q[2]), abs(q[3]))
+        if largest == 0.0:
+            return 3, rotations
+        norm = np.sqrt((q[0] / largest) ** 2 + (q[1] / largest) ** 2 + (q[2] / largest) ** 2 + (q[3] / largest) ** 2)
+        for i in range(4):
+            q[i] = (q[i] / largest) / norm
+        if wxyz:
+            w, x, y, z = q[0], q[1], q[2], q[3]
+        else:
+            x, y, z, w = q[0], q[1], q[2], q[3]
+        r = rotations[n]
+        r[0, 0], r[0, 1], r[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)
+        r[1, 0], r[1, 1], r[1, 2] = 2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)
+        r[2, 0], r[2, 1], r[2, 2] = 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)
+    return 0, rotations
 
 
 @dataclass(frozen=True, eq=False)
@@ -50,35 +92,47 @@ class EndEffector:
     num_frames: int | None = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        position = as_float_array(self.position, "position", (3,))
-        quat_xyzw = normalize_quat(self.quat, self.quat_order, "quat")
-        if position.ndim > 2 or quat_xyzw.shape[:-1] != position.shape[:-1]:
+        # Runs once per frame in a robot loop or a dataset job: the checks and the rotation are one
+        # compiled call instead of some twenty small NumPy operations.
+        position = owned_float_array(self.position, "position")
+        if position.ndim not in (1, 2) or position.shape[-1] != 3:
+            raise fail("position", f"has shape {position.shape}", "pass an array of shape (3,) or (F, 3)")
+        if self.quat_order not in QUAT_ORDERS:
+            raise fail("quat_order", f"is {self.quat_order!r}", 'use "xyzw" (robosuite, SciPy) or "wxyz" (MuJoCo)')
+        quat = owned_float_array(self.quat, "quat")
+        if quat.shape[:-1] != position.shape[:-1] or quat.shape[-1:] != (4,):
             raise fail(
                 "quat",
-                f"has shape {np.shape(self.quat)} for position {position.shape}",
+                f"has shape {quat.shape} for position {position.shape}",
                 "pass (3,) and (4,) for one frame, or (F, 3) and (F, 4) for F frames",
             )
         batch = position.shape[:-1]
-        is_open = np.asarray(self.is_open)
-        if is_open.dtype.kind not in "bui" or is_open.shape != batch:
-            raise fail(
-                "is_open", f"is {self.is_open!r}", f"pass a bool (open=True) per frame, shape {batch or 'scalar'}"
+        problem, rotation = _unit_quats_and_rotations(
+            position.reshape(-1, 3), quat.reshape(-1, 4), self.quat_order == "wxyz"
+        )
+        if problem:
+            raise (
+                fail("position", "contains NaN or infinity", "pass finite values")
+                if problem == 1
+                else fail("quat", "contains NaN or infinity", "pass finite values")
+                if problem == 2
+                else fail("quat", "has zero norm", "pass a valid rotation quaternion")
             )
+        is_open = self.is_open
+        if not (type(is_open) is bool and not batch):
+            is_open = _gripper_states(is_open, batch)
         width = self.gripper_width_m
         if width is not None:
             width_array = as_float_array(width, "gripper_width_m", ())
             if width_array.shape != batch or np.any(width_array < 0):
                 raise fail("gripper_width_m", f"is {width!r}", f"pass metres >= 0, shape {batch or 'scalar'}")
             width = float(width_array) if not batch else width_array
-        quat = quat_xyzw if self.quat_order == "xyzw" else quat_xyzw[..., [3, 0, 1, 2]]
-        for name, value in (("position", position), ("quat", quat)):
-            value.setflags(write=False)
+        rotation = rotation.reshape(batch + (3, 3))
+        for name, value in (("position", position), ("quat", quat), ("rotation", rotation)):
+            value.flags.writeable = False
             object.__setattr__(self, name, value)
-        object.__setattr__(self, "is_open", bool(is_open) if not batch else is_open.astype(bool))
+        object.__setattr__(self, "is_open", is_open)
         object.__setattr__(self, "gripper_width_m", width)
-        rotation = quat_to_matrix(quat_xyzw)
-        rotation.setflags(write=False)
-        object.__setattr__(self, "rotation", rotation)
         object.__setattr__(self, "num_frames", batch[0] if batch else None)
 
     @classmethod

@@ -1,4 +1,11 @@
-"""Errors raised by aimbot."""
+"""Errors raised by aimbot, and the checks of single values that raise them."""
+
+from __future__ import annotations
+
+import math
+import numbers
+
+import numpy as np
 
 
 class InputError(ValueError):
@@ -12,3 +19,47 @@ class InputError(ValueError):
 def fail(argument: str, problem: str, fix: str) -> InputError:
     """Build an :class:`InputError` whose message names ``argument``, the problem and the fix."""
     return InputError(f"{argument}: {problem}; {fix}")
+
+
+class InputTypeError(InputError, TypeError):
+    """An argument has the wrong type (an :class:`InputError` that is also a ``TypeError``).
+
+    The message names the argument, the type given and the type wanted, e.g.
+    ``camera: is an EndEffector; pass an aimbot.Camera (are camera and ee swapped?)``.
+    """
+
+
+def wrong_type(argument: str, value: object, wanted: str) -> InputTypeError:
+    """Build an :class:`InputTypeError` for ``argument`` holding ``value`` where ``wanted`` is expected."""
+    return InputTypeError(f"{argument}: is a {type(value).__name__}; pass {wanted}")
+
+
+def check_instance(value: object, cls: type, argument: str, wanted: str) -> None:
+    """Raise :class:`InputTypeError` naming ``argument`` unless ``value`` is a ``cls``."""
+    if not isinstance(value, cls):
+        raise wrong_type(argument, value, wanted)
+
+
+def check_real(value: object, argument: str, fix: str, *, minimum: float | None = None, above: bool = False) -> float:
+    """``value`` as a finite ``float``; raises naming ``argument`` otherwise.
+
+    Accepts Python and NumPy numbers (not bools, not strings). With ``minimum``, the value must be
+    ``>= minimum`` (``> minimum`` when ``above``).
+    """
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise wrong_type(argument, value, f"a number; {fix}")
+    number = float(value)
+    low = minimum is not None and (number <= minimum if above else number < minimum)
+    if not math.isfinite(number) or low:
+        raise fail(argument, f"is {value!r}", fix)
+    return number
+
+
+def check_integer(value: object, argument: str, fix: str, *, minimum: int | None = None) -> int:
+    """``value`` as an ``int`` (Python or NumPy integer, not a bool), ``>= minimum``; raises naming ``argument``."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Integral):
+        raise wrong_type(argument, value, f"an integer; {fix}")
+    number = int(value)
+    if minimum is not None and number < minimum:
+        raise fail(argument, f"is {value!r}", fix)
+    return number

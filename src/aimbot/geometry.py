@@ -33,15 +33,45 @@ def as_float_array(value: ArrayLike, name: str, shape_tail: tuple[int, ...]) -> 
         InputError: wrong trailing shape, non-numeric dtype or non-finite entries.
     """
     try:
-        array = np.asarray(value, dtype=np.float64)
+        array = np.asarray(value)
     except (TypeError, ValueError) as error:
         raise fail(name, f"cannot be read as numbers ({error})", "pass a numeric array") from None
+    if array.dtype.kind not in "iuf":
+        raise fail(name, f"has dtype {array.dtype}", "pass real numbers (integers or floats)")
+    array = array.astype(np.float64, copy=False)
     if array.ndim < len(shape_tail) or array.shape[array.ndim - len(shape_tail) :] != shape_tail:
         wanted = "(*, " + ", ".join(map(str, shape_tail)) + ")"
         raise fail(name, f"has shape {array.shape}", f"pass an array of shape {wanted}")
     if not np.all(np.isfinite(array)):
         raise fail(name, "contains NaN or infinity", "pass finite values")
     return array
+
+
+def unit_vectors(vectors: FloatArray) -> FloatArray:
+    """``vectors`` ``(*, N)`` scaled to unit norm, for any finite non-zero vectors (zero ones give NaN).
+
+    Divides by the largest component first: the squared norm of huge (1e200) or tiny (1e-200)
+    components would overflow to infinity or underflow to zero.
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scaled = vectors / np.max(np.abs(vectors), axis=-1, keepdims=True)
+        return scaled / np.linalg.norm(scaled, axis=-1, keepdims=True)
+
+
+def owned_float_array(value: ArrayLike, name: str) -> FloatArray:
+    """A new C-contiguous float64 copy of real numbers ``value`` (never the caller's array).
+
+    Raises:
+        InputError: naming ``name`` when ``value`` holds other than integers or floats (strings, bools,
+            complex numbers, objects) or is ragged.
+    """
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError) as error:
+        raise fail(name, f"cannot be read as numbers ({error})", "pass a numeric array") from None
+    if array.dtype.kind not in "iuf":
+        raise fail(name, f"has dtype {array.dtype}", "pass real numbers (integers or floats)")
+    return np.array(array, dtype=np.float64, order="C")
 
 
 def normalize_quat(quat: ArrayLike, order: str = "xyzw", name: str = "quat") -> FloatArray:
@@ -62,10 +92,9 @@ def normalize_quat(quat: ArrayLike, order: str = "xyzw", name: str = "quat") -> 
     q = as_float_array(quat, name, (4,))
     if order == "wxyz":
         q = q[..., [1, 2, 3, 0]]
-    norm = np.linalg.norm(q, axis=-1, keepdims=True)
-    if np.any(norm < 1e-12):
+    if not np.all(np.any(q, axis=-1)):
         raise fail(name, "has zero norm", "pass a valid rotation quaternion")
-    return q / norm
+    return unit_vectors(q)
 
 
 def quat_to_matrix(quat: ArrayLike, order: str = "xyzw") -> FloatArray:

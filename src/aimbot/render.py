@@ -11,10 +11,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from aimbot.camera import Camera
-from aimbot.depth import depth_view
+from aimbot.depth import kernel_depth
 from aimbot.draw import blend_ring, blend_segment
 from aimbot.end_effector import EndEffector
-from aimbot.errors import InputError, fail
+from aimbot.errors import InputError, check_instance, check_real, fail
 from aimbot.geometry import axis_angle_to_matrix
 from aimbot.kernels import kernel
 from aimbot.style import DEFAULT_STYLE, Style
@@ -22,6 +22,7 @@ from aimbot.trace import (
     Trace,
     ViewKind,
     _project,
+    check_camera_and_ee,
     check_depth_size,
     check_frame_counts,
     check_single_frame,
@@ -347,10 +348,11 @@ def _render_one(
     depth: ArrayLike,
     camera: Camera,
     ee: EndEffector,
-    style: Style,
+    style: Style | str | None,
     depth_scale: float | None,
 ) -> Trace:
     """Draw one view's cue into ``rgb`` in place, the end-effector misaligned first by ``style.jitter``."""
+    style = Style.resolve(style)
     if style.jitter is not None:
         ee = jittered(ee, style)
     return _draw_one(kind, rgb, depth, camera, ee, style, depth_scale)
@@ -368,8 +370,14 @@ def _draw_one(
     """Draw one view's cue for ``ee`` as given (``style.jitter`` is not applied here) into ``rgb`` in
     place: the single-frame path, kept lean since it runs per observation."""
     image = check_rgb(rgb)
-    depth_array, scale = depth_view(depth, depth_scale)
+    check_camera_and_ee(camera, ee)
+    depth_array, scale = kernel_depth(depth, depth_scale)
     _check_frames(image, depth_array, camera, ee, batched=False)
+    if not image.flags.c_contiguous:  # the kernels take C-contiguous images: draw on a copy, write it back
+        contiguous = np.ascontiguousarray(image)
+        trace = _draw_one(kind, contiguous, depth, camera, ee, style, depth_scale)
+        image[...] = contiguous
+        return trace
     settings = _settings(style, camera.shape)
     holding = style.grasp is not None and bool(grasped(ee, style)[0])
     visible = np.empty(settings.max_steps, dtype=np.bool_)  # the kernel writes the first `count` entries
@@ -401,8 +409,14 @@ def _render_frames(
     depth_scale: float | None,
 ) -> None:
     """Draw the cues of ``F`` frames into ``images`` ``(F, H, W, 3)`` in place."""
-    depth_array, scale = depth_view(depth, depth_scale, batched=True)
+    check_camera_and_ee(camera, ee)
+    depth_array, scale = kernel_depth(depth, depth_scale, batched=True)
     _check_frames(images, depth_array, camera, ee, batched=True)
+    if not images.flags.c_contiguous:  # the kernels take C-contiguous images: draw on a copy, write it back
+        contiguous = np.ascontiguousarray(images)
+        _render_frames(kind, contiguous, depth, camera, ee, style, depth_scale)
+        images[...] = contiguous
+        return
     ee = jittered(ee, style)
     settings = _settings(style, camera.shape)
     is_open = np.asarray(ee.is_open, dtype=np.bool_)
@@ -427,7 +441,7 @@ def shooting_line_inplace(
     depth: ArrayLike,
     camera: Camera,
     ee: EndEffector,
-    style: Style = DEFAULT_STYLE,
+    style: Style | str | None = DEFAULT_STYLE,
     *,
     depth_scale: float | None = None,
 ) -> Trace:
@@ -446,7 +460,7 @@ def reticle_inplace(
     depth: ArrayLike,
     camera: Camera,
     ee: EndEffector,
-    style: Style = DEFAULT_STYLE,
+    style: Style | str | None = DEFAULT_STYLE,
     *,
     depth_scale: float | None = None,
 ) -> Trace:
@@ -463,7 +477,7 @@ def shooting_line(
     depth: ArrayLike,
     camera: Camera,
     ee: EndEffector,
-    style: Style = DEFAULT_STYLE,
+    style: Style | str | None = DEFAULT_STYLE,
     *,
     depth_scale: float | None = None,
 ) -> Image:
@@ -486,7 +500,7 @@ def reticle(
     depth: ArrayLike,
     camera: Camera,
     ee: EndEffector,
-    style: Style = DEFAULT_STYLE,
+    style: Style | str | None = DEFAULT_STYLE,
     *,
     depth_scale: float | None = None,
 ) -> Image:
@@ -510,7 +524,7 @@ def render_batch(
     camera: Camera,
     ee: EndEffector,
     kind: ViewKind,
-    style: Style = DEFAULT_STYLE,
+    style: Style | str | None = DEFAULT_STYLE,
     *,
     depth_scale: float | None = None,
     inplace: bool = False,
@@ -530,6 +544,8 @@ def render_batch(
         The augmented images ``(F, H, W, 3)`` (``rgb`` itself when ``inplace``).
     """
     check_view_kind(kind)
+    style = Style.resolve(style)
+    check_instance(inplace, bool | np.bool_, "inplace", "True or False")
     images = check_rgb(rgb, batched=True)
     out = images if inplace else images.copy()
     _render_frames(kind, out, depth, camera, ee, style, depth_scale)
@@ -556,6 +572,9 @@ class View:
 
     def __post_init__(self) -> None:
         check_view_kind(self.kind, "View.kind")
+        check_instance(self.camera, Camera, "View.camera", "an aimbot.Camera")
+        if self.depth_scale is not None:
+            check_real(self.depth_scale, "View.depth_scale", "pass metres per depth unit, > 0", minimum=0, above=True)
 
 
 @dataclass(frozen=True, eq=False)
@@ -574,7 +593,7 @@ class Augmented:
 
 
 def augment(
-    views: Mapping[str, View], ee: EndEffector, style: Style = DEFAULT_STYLE, *, strict: bool = True
+    views: Mapping[str, View], ee: EndEffector, style: Style | str | None = DEFAULT_STYLE, *, strict: bool = True
 ) -> Augmented:
     """Augment every view of one frame: shooting lines on fixed views, reticles on wrist views.
 
@@ -589,6 +608,11 @@ def augment(
             returned unchanged and its reason is put in ``errors`` so one bad frame does not stop a
             long dataset job.
     """
+    check_instance(views, Mapping, "views", "a mapping of view name -> aimbot.View")
+    check_instance(ee, EndEffector, "ee", "an aimbot.EndEffector")
+    style = Style.resolve(style)
+    for name, view in views.items():
+        check_instance(view, View, f"views[{name!r}]", "an aimbot.View")
     images: dict[str, Image] = {}
     traces: dict[str, Trace | None] = {}
     errors: dict[str, str] = {}
@@ -600,7 +624,7 @@ def augment(
             images[name] = out
         except InputError as error:
             if strict:
-                raise InputError(f"views[{name!r}]: {error}") from None
+                raise type(error)(f"views[{name!r}]: {error}") from None
             images[name] = np.asarray(view.rgb)
             traces[name] = None
             errors[name] = str(error)

@@ -5,7 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
-from aimbot.errors import fail
+import numpy as np
+
+from aimbot.errors import check_instance, check_integer, check_real, fail
 from aimbot.trace import TraceConfig
 
 
@@ -23,15 +25,17 @@ class Color:
 
     def __post_init__(self) -> None:
         for name in ("r", "g", "b"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or not 0 <= value <= 255:
+            value = check_integer(getattr(self, name), f"Color.{name}", "pass an integer in [0, 255]", minimum=0)
+            if value > 255:
                 raise fail(f"Color.{name}", f"is {value!r}", "pass an integer in [0, 255]")
+            object.__setattr__(self, name, value)
 
     @classmethod
     def from_hex(cls, text: str) -> Color:
         """Parse ``"#RRGGBB"`` (or ``"RRGGBB"``)."""
+        check_instance(text, str, "text", 'a string "#RRGGBB"')
         digits = text.lstrip("#")
-        if len(digits) != 6:
+        if len(digits) != 6 or any(c not in "0123456789abcdefABCDEF" for c in digits):
             raise fail("text", f"is {text!r}", 'pass "#RRGGBB"')
         return cls(int(digits[0:2], 16), int(digits[2:4], 16), int(digits[4:6], 16))
 
@@ -73,6 +77,11 @@ class GraspSense:
     min_width_m: float = 0.005
     color: Color = YELLOW
 
+    def __post_init__(self) -> None:
+        fix = "pass the finger opening in metres, >= 0"
+        object.__setattr__(self, "min_width_m", check_real(self.min_width_m, "GraspSense.min_width_m", fix, minimum=0))
+        check_instance(self.color, Color, "GraspSense.color", "an aimbot.Color")
+
 
 @dataclass(frozen=True)
 class Jitter:
@@ -91,6 +100,17 @@ class Jitter:
     position_std_m: float = 0.03
     rotation_std_deg: float = 15.0
     seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name, unit in (("position_std_m", "metres"), ("rotation_std_deg", "degrees")):
+            value = check_real(
+                getattr(self, name), f"Jitter.{name}", f"pass a standard deviation in {unit}, >= 0", minimum=0
+            )
+            object.__setattr__(self, name, value)
+        seed = check_integer(
+            self.seed, "Jitter.seed", "pass a seed >= 0 (NumPy's generators take no negative seeds)", minimum=0
+        )
+        object.__setattr__(self, "seed", seed)
 
 
 ReticleShape = Literal["crosshair", "bullseye"]
@@ -149,6 +169,9 @@ class Style:
         # Compiled-kernel settings per image size, filled by aimbot.render: derived data, so an attribute
         # rather than a field (not compared, hashed, serialised or copied by dataclasses.replace).
         object.__setattr__(self, "_kernel_cache", {})
+        check_instance(self.name, str, "Style.name", "a string")
+        for name in ("line_open", "line_closed", "dot_open", "dot_closed", "reticle_color"):
+            check_instance(getattr(self, name), Color, f"Style.{name}", "an aimbot.Color")
         sizes = (
             "line_width_px",
             "dot_radius_px",
@@ -159,12 +182,33 @@ class Style:
             "max_surface_distance_m",
         )
         for name in sizes:
-            if not getattr(self, name) > 0:
-                raise fail(f"Style.{name}", f"is {getattr(self, name)}", "pass a size > 0")
+            object.__setattr__(
+                self, name, check_real(getattr(self, name), f"Style.{name}", "pass a size > 0", minimum=0, above=True)
+            )
+        if self.fixed_length_px is not None:
+            fixed = check_real(
+                self.fixed_length_px,
+                "Style.fixed_length_px",
+                "pass an arm length in pixels > 0, or None",
+                minimum=0,
+                above=True,
+            )
+            object.__setattr__(self, "fixed_length_px", fixed)
+        reference = check_integer(
+            self.reference_size_px, "Style.reference_size_px", "pass min(H, W) in pixels, > 0", minimum=1
+        )
+        object.__setattr__(self, "reference_size_px", reference)
         if self.reticle_max_length_px < self.reticle_min_length_px:
             raise fail("Style.reticle_max_length_px", "is below reticle_min_length_px", "swap them")
-        if self.reticle_shape not in ("crosshair", "bullseye"):
+        if not isinstance(self.reticle_shape, str) or self.reticle_shape not in ("crosshair", "bullseye"):
             raise fail("Style.reticle_shape", f"is {self.reticle_shape!r}", 'use "crosshair" or "bullseye"')
+        check_instance(self.rotate_with_roll, bool | np.bool_, "Style.rotate_with_roll", "True or False")
+        object.__setattr__(self, "rotate_with_roll", bool(self.rotate_with_roll))
+        if self.grasp is not None:
+            check_instance(self.grasp, GraspSense, "Style.grasp", "an aimbot.GraspSense or None")
+        if self.jitter is not None:
+            check_instance(self.jitter, Jitter, "Style.jitter", "an aimbot.Jitter or None")
+        check_instance(self.trace, TraceConfig, "Style.trace", "an aimbot.TraceConfig")
 
     @property
     def kernel_cache(self) -> dict[tuple[int, int], object]:
@@ -178,6 +222,7 @@ class Style:
 
     def scaled(self, factor: float, name: str | None = None) -> Style:
         """All pixel sizes multiplied by ``factor`` (the "small scale" ablation uses 0.5)."""
+        factor = check_real(factor, "factor", "pass a scale factor > 0", minimum=0, above=True)
         fixed = None if self.fixed_length_px is None else self.fixed_length_px * factor
         return replace(
             self,
@@ -197,19 +242,20 @@ class Style:
 
         Returning the shared preset objects (not new ones) keeps their compiled-kernel settings cached.
         """
-        if style is None:
-            return DEFAULT_STYLE
+        if type(style) is Style:  # the common case first: this runs once per rendered view
+            return style
         if isinstance(style, str):
             return Style.preset(style)
-        if not isinstance(style, Style):
-            raise fail("style", f"is a {type(style).__name__}", f"pass an aimbot.Style or one of {', '.join(PRESETS)}")
-        return style
+        if style is None:
+            return DEFAULT_STYLE
+        check_instance(style, Style, "style", f"an aimbot.Style, a preset name ({', '.join(PRESETS)}) or None")
+        return style  # type: ignore[return-value]
 
     @staticmethod
     def preset(name: str) -> Style:
         """One of :data:`PRESETS` by name."""
         if name not in PRESETS:
-            raise fail("style", f"is {name!r}", f"use one of {', '.join(PRESETS)}")
+            raise fail("style", f"is {name!r}, not a preset name", f"use one of {', '.join(PRESETS)}")
         return PRESETS[name]
 
 

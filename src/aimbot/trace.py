@@ -16,10 +16,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from aimbot.camera import Camera
-from aimbot.depth import depth_view
+from aimbot.depth import kernel_depth
 from aimbot.end_effector import EndEffector
-from aimbot.errors import fail
-from aimbot.geometry import FloatArray, as_float_array
+from aimbot.errors import InputTypeError, check_instance, check_integer, check_real, fail, wrong_type
+from aimbot.geometry import FloatArray, as_float_array, unit_vectors
 from aimbot.kernels import kernel
 
 HolePolicy = Literal["pass", "block"]
@@ -30,6 +30,10 @@ ViewKind = Literal["fixed", "wrist"]
 # pixel a ray reads. A wrist camera looking along the gripper's axis puts the ray on its principal
 # point, cx = (W - 1) / 2, which is such a boundary for every even width.
 PIXEL_SNAP = 1e-9
+
+# Most points one ray may march: each view allocates one entry per point, and a 1 nm step over 2 m
+# (2e9 points) would exhaust memory; 10^5 points is a 20 micrometre step over 2 m.
+MAX_RAY_POINTS = 100_000
 
 
 @dataclass(frozen=True)
@@ -61,22 +65,26 @@ class TraceConfig:
     pointing_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
 
     def __post_init__(self) -> None:
-        if not self.step_m > 0:
-            raise fail("step_m", f"is {self.step_m}", "pass a step length in metres > 0")
-        if isinstance(self.tolerance, bool) or not isinstance(self.tolerance, int) or self.tolerance < 0:
-            raise fail("tolerance", f"is {self.tolerance!r}", "pass a whole number of points >= 0")
-        if not self.max_distance_m >= self.step_m:
-            raise fail("max_distance_m", f"is {self.max_distance_m}", "pass metres >= step_m")
+        step = check_real(self.step_m, "step_m", "pass a step length in metres > 0", minimum=0, above=True)
+        tolerance = check_integer(self.tolerance, "tolerance", "pass a whole number of points >= 0", minimum=0)
+        longest = check_real(self.max_distance_m, "max_distance_m", "pass metres >= step_m", minimum=step)
+        if longest / step > MAX_RAY_POINTS:
+            raise fail(
+                "step_m",
+                f"is {self.step_m}: {longest / step:.3g} points over max_distance_m={self.max_distance_m}",
+                f"pass step_m >= max_distance_m / {MAX_RAY_POINTS} (the march allocates one entry per point)",
+            )
+        values = {"step_m": step, "tolerance": tolerance, "max_distance_m": longest}
         for name in ("depth_epsilon_m", "ee_occlusion_slack_m", "wrist_ee_occlusion_slack_m"):
-            if not np.isfinite(getattr(self, name)):
-                raise fail(name, "is not finite", "pass metres")
-        if self.holes not in ("pass", "block"):
+            values[name] = check_real(getattr(self, name), name, "pass finite metres")
+        if not isinstance(self.holes, str) or self.holes not in ("pass", "block"):
             raise fail("holes", f"is {self.holes!r}", 'use "pass" (holes are free space) or "block"')
         axis = as_float_array(self.pointing_axis, "pointing_axis", (3,))
-        norm = float(np.linalg.norm(axis))
-        if axis.shape != (3,) or norm < 1e-9:
+        if axis.shape != (3,) or not np.any(axis):
             raise fail("pointing_axis", f"is {self.pointing_axis}", "pass a non-zero 3-vector, e.g. (0, 0, 1)")
-        object.__setattr__(self, "pointing_axis", tuple(float(a) / norm for a in axis))
+        for name, value in values.items():
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "pointing_axis", tuple(float(a) for a in unit_vectors(axis)))
 
     def slack_m(self, kind: ViewKind) -> float:
         """The end-effector occlusion slack of a ``"fixed"`` or ``"wrist"`` view, metres."""
@@ -335,7 +343,13 @@ DEFAULT_TRACE_CONFIG = TraceConfig()
 
 
 def _config(config: TraceConfig | None, overrides: dict[str, Any]) -> TraceConfig:
+    if config is not None:
+        check_instance(config, TraceConfig, "config", "an aimbot.TraceConfig or None")
     base = config if config is not None else DEFAULT_TRACE_CONFIG
+    fields = asdict(base)
+    for name in overrides:
+        if name not in fields:
+            raise InputTypeError(f"{name}: is not a TraceConfig field; pass one of {', '.join(fields)}")
     return TraceConfig(**{**asdict(base), **overrides}) if overrides else base
 
 
@@ -365,6 +379,16 @@ def check_view_kind(kind: object, name: str = "kind") -> ViewKind:
     if kind == "fixed" or kind == "wrist":
         return kind
     raise fail(name, f"is {kind!r}", 'use "fixed" (shooting line) or "wrist" (reticle)')
+
+
+def check_camera_and_ee(camera: object, ee: object) -> None:
+    """Raise :class:`aimbot.errors.InputTypeError` unless ``camera`` is a Camera and ``ee`` an EndEffector."""
+    if type(camera) is Camera and type(ee) is EndEffector:  # the common case, checked per view
+        return
+    if isinstance(camera, EndEffector) and isinstance(ee, Camera):
+        raise wrong_type("camera", camera, "an aimbot.Camera (camera and ee are swapped)")
+    check_instance(camera, Camera, "camera", "an aimbot.Camera")
+    check_instance(ee, EndEffector, "ee", "an aimbot.EndEffector")
 
 
 def check_single_frame(camera: Camera, ee: EndEffector, batch_function: str) -> None:
@@ -441,8 +465,9 @@ def trace(
     """
     cfg = _config(config, overrides)
     check_view_kind(kind)
+    check_camera_and_ee(camera, ee)
     check_single_frame(camera, ee, "trace_batch")
-    depth_array, scale = depth_view(depth, depth_scale)
+    depth_array, scale = kernel_depth(depth, depth_scale)
     check_depth_size(depth_array, camera)
     direction = pointing_directions(ee, cfg)
     out = _march(depth_array[None], scale, camera, ee, direction, cfg, kind)
@@ -475,7 +500,8 @@ def trace_batch(
     """
     cfg = _config(config, overrides)
     check_view_kind(kind)
-    depth_array, scale = depth_view(depth, depth_scale, batched=True)
+    check_camera_and_ee(camera, ee)
+    depth_array, scale = kernel_depth(depth, depth_scale, batched=True)
     check_depth_size(depth_array, camera)
     frames = depth_array.shape[0]
     check_frame_counts(frames, camera, ee)
