@@ -50,45 +50,47 @@ def _camera_error(problem: int, k: FloatArray) -> InputError:
 
 
 @kernel
-def _camera_arrays(k: np.ndarray, poses: np.ndarray, tolerance: float) -> tuple[int, np.ndarray, np.ndarray]:
-    """Check ``K`` ``(3, 3)`` and rigid ``poses`` ``(N, 4, 4)`` as :class:`Camera` documents them; derive
-    ``world_from_cam`` ``(N, 4, 4)`` and ``projection = K @ poses[:, :3]`` ``(N, 3, 4)``.
+def _camera_arrays(
+    k: np.ndarray, poses: np.ndarray, tolerance: float, inverse: np.ndarray, projection: np.ndarray
+) -> int:
+    """Check ``K`` ``(3, 3)`` and rigid ``poses`` ``(N, 4, 4)`` as :class:`Camera` documents them; write
+    ``world_from_cam`` into ``inverse`` ``(N, 4, 4)`` and ``K @ poses[:, :3]`` into ``projection`` ``(N, 3, 4)``.
 
-    Returns a problem code (0: none, else one of ``_K_NOT_FINITE`` ...) and the derived arrays. The rigidity
+    Returns a problem code (0: none, else one of ``_K_NOT_FINITE`` ...); the outputs are given, not
+    returned, as returning new arrays costs microseconds of boxing per call. The rigidity
     test is :func:`aimbot.geometry.check_rigid`'s: ``|R^T R - I| <= tolerance`` entrywise, ``det R > 0``,
     last row within ``tolerance`` of ``[0, 0, 0, 1]``.
     """
-    inverse = np.zeros(poses.shape)
-    projection = np.empty((poses.shape[0], 3, 4))
+    inverse[:] = 0.0
     if not np.all(np.isfinite(k)):
-        return _K_NOT_FINITE, inverse, projection
+        return _K_NOT_FINITE
     if not (k[0, 0] > 0 and k[1, 1] > 0):
-        return _FOCAL, inverse, projection
+        return _FOCAL
     if abs(k[2, 0]) > 1e-9 or abs(k[2, 1]) > 1e-9 or abs(k[2, 2] - 1.0) > 1e-9 or abs(k[1, 0]) > 1e-9:
-        return _NOT_INTRINSIC, inverse, projection
+        return _NOT_INTRINSIC
     if not np.all(np.isfinite(poses)):
-        return _POSE_NOT_FINITE, inverse, projection
+        return _POSE_NOT_FINITE
     for n in range(poses.shape[0]):
         t = poses[n]
         for i in range(3):
             for j in range(3):
                 dot = t[0, i] * t[0, j] + t[1, i] * t[1, j] + t[2, i] * t[2, j]
                 if not abs(dot - (1.0 if i == j else 0.0)) <= tolerance:
-                    return _NOT_ROTATION, inverse, projection
+                    return _NOT_ROTATION
         det = (
             t[0, 0] * (t[1, 1] * t[2, 2] - t[1, 2] * t[2, 1])
             - t[0, 1] * (t[1, 0] * t[2, 2] - t[1, 2] * t[2, 0])
             + t[0, 2] * (t[1, 0] * t[2, 1] - t[1, 1] * t[2, 0])
         )
         if not det > 0:
-            return _NOT_ROTATION, inverse, projection
+            return _NOT_ROTATION
         if (
             abs(t[3, 0]) > tolerance
             or abs(t[3, 1]) > tolerance
             or abs(t[3, 2]) > tolerance
             or abs(t[3, 3] - 1) > tolerance
         ):
-            return _LAST_ROW, inverse, projection
+            return _LAST_ROW
         for i in range(3):
             for j in range(3):
                 inverse[n, i, j] = t[j, i]
@@ -97,7 +99,7 @@ def _camera_arrays(k: np.ndarray, poses: np.ndarray, tolerance: float) -> tuple[
         for i in range(3):
             for j in range(4):
                 projection[n, i, j] = k[i, 0] * t[0, j] + k[i, 1] * t[1, j] + k[i, 2] * t[2, j]
-    return 0, inverse, projection
+    return 0
 
 
 def intrinsics_from_fov(fovy_deg: float, width: int, height: int) -> FloatArray:
@@ -159,21 +161,29 @@ class Camera:
                 raise wrong_type(name, value, "a positive integer number of pixels")
             if value <= 0:
                 raise fail(name, f"is {value!r}", "pass a positive integer number of pixels")
-        problem, world_from_cam, projection = _camera_arrays(k, pose.reshape(-1, 4, 4), RIGID_TOLERANCE)
+        poses = pose.reshape(-1, 4, 4)
+        world_from_cam = np.empty(poses.shape)
+        projection = np.empty((poses.shape[0], 3, 4))
+        problem = _camera_arrays(k, poses, RIGID_TOLERANCE, world_from_cam, projection)
         if problem:
             raise _camera_error(problem, k)
-        for name, array in (
-            ("K", k),
-            ("cam_from_world", pose),
-            ("world_from_cam", world_from_cam.reshape(pose.shape)),
-            ("projection", projection.reshape(pose.shape[:-2] + (3, 4))),
-        ):
-            array.flags.writeable = False
-            object.__setattr__(self, name, array)
-        object.__setattr__(self, "num_frames", None if pose.ndim == 2 else pose.shape[0])
-        object.__setattr__(self, "width", int(self.width))
-        object.__setattr__(self, "height", int(self.height))
-        object.__setattr__(self, "shape", (self.height, self.width))
+        if pose.ndim == 2:
+            world_from_cam, projection, num_frames = world_from_cam[0], projection[0], None
+        else:
+            num_frames = pose.shape[0]
+        for array in (k, pose, world_from_cam, projection):
+            array.setflags(write=False)
+        # One dict update rather than a frozen-dataclass __setattr__ per attribute (this runs per frame).
+        self.__dict__.update(
+            K=k,
+            cam_from_world=pose,
+            world_from_cam=world_from_cam,
+            projection=projection,
+            num_frames=num_frames,
+            width=int(self.width),
+            height=int(self.height),
+            shape=(int(self.height), int(self.width)),
+        )
 
     @classmethod
     def from_world_from_cam(cls, K: ArrayLike, world_from_cam: ArrayLike, width: int, height: int) -> Camera:

@@ -68,6 +68,12 @@ def kernel_depth(
     Returns:
         The ``(H, W)`` (or ``(F, H, W)``) float32 depth and the scale to multiply it by to get metres.
     """
+    if type(depth) is np.ndarray and depth.dtype is _KERNEL_DEPTH and depth_scale is None:
+        flags = depth.flags  # the common case first, per view: float32 metres, C-contiguous
+        if depth.ndim == (3 if batched else 2) and flags.c_contiguous and flags.aligned:
+            view = depth.view()
+            view.setflags(write=False)
+            return view, 1.0
     array, scale = depth_view(depth, depth_scale, name, batched)
     flags = array.flags
     if array.dtype is not _KERNEL_DEPTH or not (flags.c_contiguous and flags.aligned):

@@ -13,7 +13,12 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from aimbot.errors import check_instance, check_real, fail
+from aimbot.geometry import as_float_array
 from aimbot.kernels import kernel
+
+# Beyond this many pixels from the origin a segment is clipped to the image before it is drawn.
+FAR_PX = 1e7
 
 
 @kernel(inline=True)
@@ -64,10 +69,57 @@ def blend_segment(
     A steep segment is drawn column by column (through the transposed view of the image): a thin line
     then has a few long runs instead of one short run per row, about half the time for a vertical line.
     """
+    if max(abs(x0), abs(y0), abs(x1), abs(y1)) > FAR_PX:
+        # Keep only the part near the image: far coordinates would overflow the integer pixel ranges and
+        # lose all precision in the squared lengths. Nearer segments are drawn as given.
+        margin = half_width + 2.0
+        x0, y0, x1, y1 = _clip_segment(
+            x0, y0, x1, y1, -margin, image.shape[1] - 1 + margin, -margin, image.shape[0] - 1 + margin
+        )
     if abs(y1 - y0) > abs(x1 - x0):
         _blend_capsule_rows(image.transpose(1, 0, 2), y0, x0, y1, x1, half_width, color, opacity)
     else:
         _blend_capsule_rows(image, x0, y0, x1, y1, half_width, color, opacity)
+
+
+@kernel(inline=True)
+def _clip_segment(x0, y0, x1, y1, u_lo, u_hi, v_lo, v_hi):
+    """The part of segment ``(x0, y0)-(x1, y1)`` inside the box ``[u_lo, u_hi] x [v_lo, v_hi]``
+    (Liang-Barsky), or NaNs when none is.
+
+    A clipped end is put exactly on the box edge it crosses (its other coordinate from the slope): from
+    far coordinates, ``x0 + t * dx`` would be off along the line by the rounding of ``x0`` (thousands of
+    pixels at 1e19) and could end the segment inside the image.
+    """
+    dx, dy = x1 - x0, y1 - y0
+    t0, t1 = 0.0, 1.0
+    edge0, edge1 = -1, -1
+    edges = ((-dx, x0 - u_lo), (dx, u_hi - x0), (-dy, y0 - v_lo), (dy, v_hi - y0))
+    for edge in range(4):
+        p, q = edges[edge]
+        if p == 0.0:
+            if q < 0.0:
+                return np.nan, np.nan, np.nan, np.nan
+        else:
+            r = q / p
+            if p < 0.0 and r > t0:
+                t0, edge0 = r, edge
+            elif p > 0.0 and r < t1:
+                t1, edge1 = r, edge
+    if not t0 <= t1:
+        return np.nan, np.nan, np.nan, np.nan
+    bounds = (u_lo, u_hi, v_lo, v_hi)
+    ends = [x0, y0, x1, y1]
+    for end, edge in ((0, edge0), (1, edge1)):
+        if edge < 0:
+            continue
+        if edge < 2:  # a vertical edge u = bound
+            ends[2 * end] = bounds[edge]
+            ends[2 * end + 1] = y0 + (bounds[edge] - x0) * (dy / dx)
+        else:
+            ends[2 * end] = x0 + (bounds[edge] - y0) * (dx / dy)
+            ends[2 * end + 1] = bounds[edge]
+    return ends[0], ends[1], ends[2], ends[3]
 
 
 @kernel
@@ -95,8 +147,9 @@ def _blend_capsule_rows(image, x0, y0, x1, y1, half_width, color, opacity):
     # Per-row band limits as multiplications (no division in the row loop).
     inverse_dx = 0.0 if dx == 0.0 else 1.0 / dx
     inverse_dy = 0.0 if dy == 0.0 else 1.0 / dy
-    v_min = max(0, int(np.ceil(min(y0, y1) - outer)))
-    v_max = min(height - 1, int(np.floor(max(y0, y1) + outer)))
+    # Clamped as floats before the conversion: a float beyond the int64 range has no integer value.
+    v_min = int(max(0.0, np.ceil(min(y0, y1) - outer)))
+    v_max = int(min(height - 1.0, np.floor(max(y0, y1) + outer)))
     for v in range(v_min, v_max + 1):
         lo, hi = _disc_row_span(x0, y0, outer2, v, np.inf, -np.inf)
         lo, hi = _disc_row_span(x1, y1, outer2, v, lo, hi)
@@ -117,13 +170,13 @@ def _blend_capsule_rows(image, x0, y0, x1, y1, half_width, color, opacity):
                 inside = False
             if inside and band_lo <= band_hi:
                 lo, hi = min(lo, band_lo), max(hi, band_hi)
-        if lo > hi:
+        if not lo <= hi:
             continue
-        u_first = max(0, int(np.ceil(lo)))
+        u_first = int(max(0.0, np.ceil(lo)))
         row = image[v]
         dot = (u_first - x0) * dx + dot_offset
         cross = (u_first - x0) * dy + cross_offset
-        for u in range(u_first, min(width - 1, int(np.floor(hi))) + 1):
+        for u in range(u_first, int(min(width - 1.0, np.floor(hi))) + 1):
             if length2 > 0.0 and 0.0 <= dot <= length2:
                 distance = abs(cross) * inverse_length
                 coverage = outer - distance
@@ -155,9 +208,11 @@ def blend_ring(
     height, width = image.shape[0], image.shape[1]
     red, green, blue = _integer_rgb(color)
     reach = radius + half_width + 1.0
-    for v in range(max(0, int(np.floor(cy - reach))), min(height - 1, int(np.ceil(cy + reach))) + 1):
+    v_first, v_last = int(max(0.0, np.floor(cy - reach))), int(min(height - 1.0, np.ceil(cy + reach)))
+    u_first, u_last = int(max(0.0, np.floor(cx - reach))), int(min(width - 1.0, np.ceil(cx + reach)))
+    for v in range(v_first, v_last + 1):
         row = image[v]
-        for u in range(max(0, int(np.floor(cx - reach))), min(width - 1, int(np.ceil(cx + reach))) + 1):
+        for u in range(u_first, u_last + 1):
             distance = np.sqrt((u - cx) ** 2 + (v - cy) ** 2)
             coverage = half_width + 0.5 - abs(distance - radius)
             if coverage > 0.0:
@@ -165,27 +220,74 @@ def blend_ring(
 
 
 def _color_array(color: ArrayLike) -> np.ndarray:
-    return np.asarray(color, dtype=np.float64).reshape(3)
+    values = as_float_array(color, "color", (3,))
+    if values.shape != (3,) or np.any(values < 0) or np.any(values > 255):
+        raise fail("color", f"is {color!r}", "pass 3 values in [0, 255] in the image's channel order")
+    return values
+
+
+def _point(value: ArrayLike, name: str) -> tuple[float, float]:
+    point = as_float_array(value, name, (2,))
+    if point.shape != (2,):
+        raise fail(name, f"has shape {point.shape}", "pass one pixel (u, v)")
+    return float(point[0]), float(point[1])
+
+
+def _target(image: object) -> np.ndarray:
+    """``image`` itself when it is a writable ``(H, W, 3)`` uint8 array; raises naming ``image`` otherwise."""
+    check_instance(image, np.ndarray, "image", "a NumPy array (H, W, 3) uint8 to draw into")
+    assert isinstance(image, np.ndarray)
+    if image.ndim != 3 or image.shape[-1] != 3:
+        raise fail("image", f"has shape {image.shape}", "pass an RGB (or BGR) image of shape (H, W, 3)")
+    if image.dtype != np.uint8:
+        raise fail(
+            "image",
+            f"has dtype {image.dtype}",
+            "pass a uint8 image (convert floats with (x * 255).round().astype(np.uint8))",
+        )
+    if not image.flags.writeable:
+        raise fail("image", "is read-only", "pass a writable array (the primitives draw in place), e.g. image.copy()")
+    return image
+
+
+def _draw(kernel_function, image: object, *args: object) -> None:
+    """Run a drawing kernel on a checked ``image``, through a C-contiguous copy written back when it is
+    not C-contiguous itself (the kernels are compiled for one layout)."""
+    target = _target(image)
+    if target.flags.c_contiguous:
+        kernel_function(target, *args)
+        return
+    contiguous = np.ascontiguousarray(target)
+    kernel_function(contiguous, *args)
+    target[...] = contiguous
 
 
 def draw_line(image: np.ndarray, start_uv: ArrayLike, end_uv: ArrayLike, width_px: float, color: ArrayLike) -> None:
     """Draw an anti-aliased line of ``width_px`` from ``start_uv`` to ``end_uv`` into ``image`` (in place).
 
     Convention:
-        ``image`` ``(H, W, 3)`` uint8; ``(u, v)`` pixels, centres at integers; ``color`` 3 values in
-        the image's channel order.
+        ``image`` ``(H, W, 3)`` uint8, writable; ``(u, v)`` pixels, centres at integers; ``color`` 3 values
+        in ``[0, 255]`` in the image's channel order.
+
+    Raises:
+        InputError: naming the argument (an image that is not a writable ``(H, W, 3)`` uint8 array,
+            non-finite coordinates, a negative width, a colour outside ``[0, 255]``).
     """
-    (x0, y0), (x1, y1) = np.asarray(start_uv, float), np.asarray(end_uv, float)
-    blend_segment(image, x0, y0, x1, y1, width_px / 2, _color_array(color))
+    (x0, y0), (x1, y1) = _point(start_uv, "start_uv"), _point(end_uv, "end_uv")
+    width = check_real(width_px, "width_px", "pass a width in pixels >= 0", minimum=0)
+    _draw(blend_segment, image, x0, y0, x1, y1, width / 2, _color_array(color), 1.0)
 
 
 def draw_disc(image: np.ndarray, center_uv: ArrayLike, radius_px: float, color: ArrayLike) -> None:
-    """Draw an anti-aliased filled disc into ``image`` (in place). Conventions as :func:`draw_line`."""
-    x, y = np.asarray(center_uv, float)
-    blend_segment(image, x, y, x, y, radius_px, _color_array(color))
+    """Draw an anti-aliased filled disc into ``image`` (in place). Conventions and errors as :func:`draw_line`."""
+    x, y = _point(center_uv, "center_uv")
+    radius = check_real(radius_px, "radius_px", "pass a radius in pixels >= 0", minimum=0)
+    _draw(blend_segment, image, x, y, x, y, radius, _color_array(color), 1.0)
 
 
 def draw_circle(image: np.ndarray, center_uv: ArrayLike, radius_px: float, width_px: float, color: ArrayLike) -> None:
-    """Draw an anti-aliased circle outline into ``image`` (in place). Conventions as :func:`draw_line`."""
-    x, y = np.asarray(center_uv, float)
-    blend_ring(image, x, y, radius_px, width_px / 2, _color_array(color))
+    """Draw an anti-aliased circle outline into ``image`` (in place). Conventions and errors as :func:`draw_line`."""
+    x, y = _point(center_uv, "center_uv")
+    radius = check_real(radius_px, "radius_px", "pass a radius in pixels >= 0", minimum=0)
+    width = check_real(width_px, "width_px", "pass a width in pixels >= 0", minimum=0)
+    _draw(blend_ring, image, x, y, radius, width / 2, _color_array(color), 1.0)

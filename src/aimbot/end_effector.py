@@ -32,36 +32,43 @@ def _gripper_states(is_open: object, batch: tuple[int, ...]) -> bool | np.ndarra
 
 
 @kernel
-def _unit_quats_and_rotations(positions: np.ndarray, quats: np.ndarray, wxyz: bool) -> tuple[int, np.ndarray]:
-    """Check ``positions`` ``(N, 3)`` and quaternions ``(N, 4)``; normalise the quaternions in place and
-    return the rotations ``(N, 3, 3)`` of ``world_from_ee``.
+def _unit_quat_and_rotation(position: np.ndarray, q: np.ndarray, wxyz: bool, rotation: np.ndarray) -> int:
+    """Check ``position`` ``(3,)`` and quaternion ``q`` ``(4,)``; normalise ``q`` in place and write the
+    rotation ``(3, 3)`` of ``world_from_ee`` into ``rotation``.
 
-    Returns a problem code (0: none, 1: position not finite, 2: quaternion not finite, 3: zero quaternion)
-    and the rotations. Normalisation divides by the largest component first (see
-    :func:`aimbot.geometry.unit_vectors`), so huge or tiny finite components normalise too.
+    Returns a problem code: 0 none, 1 position not finite, 2 quaternion not finite, 3 zero quaternion.
+    Normalisation divides by the largest component first (see :func:`aimbot.geometry.unit_vectors`), so
+    huge or tiny finite components normalise too.
     """
-    rotations = np.empty((quats.shape[0], 3, 3))
-    if not np.all(np.isfinite(positions)):
-        return 1, rotations
-    if not np.all(np.isfinite(quats)):
-        return 2, rotations
+    if not (np.isfinite(position[0]) and np.isfinite(position[1]) and np.isfinite(position[2])):
+        return 1
+    if not np.all(np.isfinite(q)):
+        return 2
+    largest = max(abs(q[0]), abs(q[1]), abs(q[2]), abs(q[3]))
+    if largest == 0.0:
+        return 3
+    norm = np.sqrt((q[0] / largest) ** 2 + (q[1] / largest) ** 2 + (q[2] / largest) ** 2 + (q[3] / largest) ** 2)
+    for i in range(4):
+        q[i] = (q[i] / largest) / norm
+    if wxyz:
+        w, x, y, z = q[0], q[1], q[2], q[3]
+    else:
+        x, y, z, w = q[0], q[1], q[2], q[3]
+    r = rotation
+    r[0, 0], r[0, 1], r[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)
+    r[1, 0], r[1, 1], r[1, 2] = 2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)
+    r[2, 0], r[2, 1], r[2, 2] = 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)
+    return 0
+
+
+@kernel
+def _unit_quats_and_rotations(positions: np.ndarray, quats: np.ndarray, wxyz: bool, rotations: np.ndarray) -> int:
+    """:func:`_unit_quat_and_rotation` over ``F`` frames: ``(F, 3)``, ``(F, 4)``, rotations ``(F, 3, 3)``."""
     for n in range(quats.shape[0]):
-        q = quats[n]
-        largest = max(abs(q[0]), abs(q[1]), abs(q[2]), abs(q[3]))
-        if largest == 0.0:
-            return 3, rotations
-        norm = np.sqrt((q[0] / largest) ** 2 + (q[1] / largest) ** 2 + (q[2] / largest) ** 2 + (q[3] / largest) ** 2)
-        for i in range(4):
-            q[i] = (q[i] / largest) / norm
-        if wxyz:
-            w, x, y, z = q[0], q[1], q[2], q[3]
-        else:
-            x, y, z, w = q[0], q[1], q[2], q[3]
-        r = rotations[n]
-        r[0, 0], r[0, 1], r[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)
-        r[1, 0], r[1, 1], r[1, 2] = 2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)
-        r[2, 0], r[2, 1], r[2, 2] = 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)
-    return 0, rotations
+        problem = _unit_quat_and_rotation(positions[n], quats[n], wxyz, rotations[n])
+        if problem:
+            return problem
+    return 0
 
 
 @dataclass(frozen=True, eq=False)
@@ -107,8 +114,11 @@ class EndEffector:
                 "pass (3,) and (4,) for one frame, or (F, 3) and (F, 4) for F frames",
             )
         batch = position.shape[:-1]
-        problem, rotation = _unit_quats_and_rotations(
-            position.reshape(-1, 3), quat.reshape(-1, 4), self.quat_order == "wxyz"
+        rotation = np.empty(batch + (3, 3))
+        problem = (
+            _unit_quat_and_rotation(position, quat, self.quat_order == "wxyz", rotation)
+            if not batch
+            else _unit_quats_and_rotations(position, quat, self.quat_order == "wxyz", rotation)
         )
         if problem:
             raise (
@@ -127,13 +137,17 @@ class EndEffector:
             if width_array.shape != batch or np.any(width_array < 0):
                 raise fail("gripper_width_m", f"is {width!r}", f"pass metres >= 0, shape {batch or 'scalar'}")
             width = float(width_array) if not batch else width_array
-        rotation = rotation.reshape(batch + (3, 3))
-        for name, value in (("position", position), ("quat", quat), ("rotation", rotation)):
-            value.flags.writeable = False
-            object.__setattr__(self, name, value)
-        object.__setattr__(self, "is_open", is_open)
-        object.__setattr__(self, "gripper_width_m", width)
-        object.__setattr__(self, "num_frames", batch[0] if batch else None)
+        for array in (position, quat, rotation):
+            array.setflags(write=False)
+        # One dict update rather than a frozen-dataclass __setattr__ per attribute (this runs per frame).
+        self.__dict__.update(
+            position=position,
+            quat=quat,
+            rotation=rotation,
+            is_open=is_open,
+            gripper_width_m=width,
+            num_frames=batch[0] if batch else None,
+        )
 
     @classmethod
     def from_rotation_matrix(

@@ -19,6 +19,7 @@ QUAT_ORDERS: tuple[str, ...] = ("xyzw", "wxyz")
 RIGID_TOLERANCE = 1e-4
 
 FloatArray = NDArray[np.float64]
+_FLOAT64 = np.dtype(np.float64)  # native byte order
 
 
 def as_float_array(value: ArrayLike, name: str, shape_tail: tuple[int, ...]) -> FloatArray:
@@ -65,6 +66,8 @@ def owned_float_array(value: ArrayLike, name: str) -> FloatArray:
         InputError: naming ``name`` when ``value`` holds other than integers or floats (strings, bools,
             complex numbers, objects) or is ragged.
     """
+    if type(value) is np.ndarray and value.dtype is _FLOAT64:  # the common case, per frame: a plain copy
+        return value.copy()
     try:
         array = np.asarray(value)
     except (TypeError, ValueError) as error:

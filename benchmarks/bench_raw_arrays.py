@@ -1,0 +1,167 @@
+"""Per-view cost from raw arrays on real simulator frames, beside the paper transcription (benchmarks/baseline.py).
+
+What a user with raw arrays per frame pays: ``Camera(K, cam_from_world, W, H)``, ``EndEffector(position,
+quat, is_open)`` and the cue, every view, for a fixed camera (agentview: shooting line) and a moving wrist
+camera (robot0_eye_in_hand: reticle). Frames: robosuite Lift with a Panda at 256x256, recorded once at the
+start (RGB, metric depth, K, cam_from_world, end-effector position and quaternion, gripper state), the arm
+driven towards the cube and back with noise so rays hit the cube, the table and the gripper's own fingers.
+Each output image is consumed (one pixel read) before the next view; both sides are timed the same way:
+per frame the fastest of ``--repeats`` back-to-back calls, averaged over the frames (see bench_core.py).
+The baseline gets the rotation matrix precomputed (its quaternion conversion is not timed), which favours it.
+
+    python benchmarks/bench_raw_arrays.py [--frames 200] [--size 256]
+
+Target: aimbot >= 20x the baseline per view, construction included.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+TARGET = 20.0
+CAMERAS = {"agentview": "fixed", "robot0_eye_in_hand": "wrist"}
+
+
+def record(frames: int, size: int, seed: int = 0) -> list[dict]:
+    """``frames`` robosuite Lift steps as raw arrays: per camera RGB, depth, K, cam_from_world; EE pose."""
+    from aimbot.sim import camera_from_sim, ee_from_obs, make_env, metric_depth, sim_of
+    from aimbot.sim.obs import resolve_orientation
+
+    env = make_env("Lift", tuple(CAMERAS), size, size, seed=seed)
+    obs = env.reset()
+    sim = sim_of(env)
+    orientation = resolve_orientation(None)
+    rng = np.random.default_rng(seed)
+    out = []
+    for step in range(frames):
+        cube = np.asarray(obs["cube_pos"])
+        ee = np.asarray(obs["robot0_eef_pos"])
+        # Down to the cube and back up, gripper closing near it: rays hit the cube, table and fingers.
+        phase = (step // 50) % 2
+        target = cube + ([0, 0, 0.01] if phase == 0 else [0, 0, 0.25])
+        action = np.zeros(7)
+        action[:3] = np.clip(6.0 * (target - ee), -1, 1) + rng.normal(scale=0.2, size=3)
+        action[6] = 1.0 if np.linalg.norm(target - ee) < 0.03 or phase == 1 else -1.0
+        obs, *_ = env.step(action)
+        end_effector = ee_from_obs(obs)
+        frame = {
+            "position": np.array(obs["robot0_eef_pos"], dtype=np.float64),
+            "quat": np.array(obs["robot0_eef_quat"], dtype=np.float64),
+            "is_open": bool(end_effector.is_open),
+        }
+        for name in CAMERAS:
+            rgb = np.ascontiguousarray(orientation.to_top_down(obs[f"{name}_image"]))
+            depth = np.ascontiguousarray(metric_depth(sim, orientation.to_top_down(obs[f"{name}_depth"])))
+            camera = camera_from_sim(sim, name, size, size)
+            frame[name] = {"rgb": rgb, "depth": depth, "K": np.array(camera.K), "pose": np.array(camera.cam_from_world)}
+        out.append(frame)
+    env.close()
+    return out
+
+
+def per_view_seconds(fn, frames: list[dict], repeats: int) -> float:
+    """Mean over frames of each frame's fastest of ``repeats`` back-to-back calls."""
+    total = 0.0
+    for frame in frames:
+        best = float("inf")
+        for _ in range(repeats):
+            start = time.perf_counter()
+            fn(frame)
+            best = min(best, time.perf_counter() - start)
+        total += best
+    return total / len(frames)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--frames", type=int, default=200)
+    parser.add_argument("--size", type=int, default=256)
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args()
+    from aimbot.sim.gl import configure_headless_gl
+
+    configure_headless_gl()
+    import aimbot
+    from aimbot.geometry import quat_to_matrix
+    from baseline import render_on_fixed_camera, render_on_wrist_camera
+
+    start = time.perf_counter()
+    frames = record(args.frames, args.size)
+    recorded_s = time.perf_counter() - start
+    size = args.size
+    rotations = [quat_to_matrix(f["quat"]) for f in frames]
+    for frame, rotation in zip(frames, rotations, strict=True):
+        frame["rotation"] = rotation
+
+    def aimbot_view(name: str, draw):
+        def run(f: dict) -> int:
+            view = f[name]
+            camera = aimbot.Camera(view["K"], view["pose"], size, size)
+            ee = aimbot.EndEffector(f["position"], f["quat"], f["is_open"])
+            return int(draw(view["rgb"], view["depth"], camera, ee)[0, 0, 0])
+
+        return run
+
+    def baseline_view(name: str, draw):
+        def run(f: dict) -> int:
+            view = f[name]
+            image = draw(
+                view["rgb"], view["depth"], view["pose"], view["K"], f["position"], f["rotation"], f["is_open"]
+            )
+            return int(image[0, 0, 0])
+
+        return run
+
+    cases = {
+        "agentview (fixed)": (
+            baseline_view("agentview", render_on_fixed_camera),
+            aimbot_view("agentview", aimbot.shooting_line),
+        ),
+        "eye_in_hand (wrist)": (
+            baseline_view("robot0_eye_in_hand", render_on_wrist_camera),
+            aimbot_view("robot0_eye_in_hand", aimbot.reticle),
+        ),
+    }
+    shown = [
+        aimbot.trace(f[name]["depth"], aimbot.Camera(f[name]["K"], f[name]["pose"], size, size),
+                     aimbot.EndEffector(f["position"], f["quat"], f["is_open"]), kind=kind)
+        for f in frames for name, kind in CAMERAS.items()
+    ]  # fmt: skip
+    print(
+        f"aimbot from raw arrays: robosuite Lift (Panda) {size}x{size}, {len(frames)} frames recorded in "
+        f"{recorded_s:.0f} s; EE visible in {np.mean([t.start_visible for t in shown]):.0%} of views, "
+        f"{np.mean([len(t.visible) for t in shown]):.0f} ray points marched on average; one core"
+    )
+    for label, (baseline, ours) in cases.items():
+        for fn in (baseline, ours):
+            fn(frames[0])  # warm-up (numba compilation, PIL import)
+        baseline_s = per_view_seconds(baseline, frames, args.repeats)
+        ours_s = per_view_seconds(ours, frames, args.repeats)
+        ratio = baseline_s / ours_s
+        verdict = "ok" if ratio >= TARGET else "BELOW TARGET"
+        print(f"  {label:20s} baseline (paper transcription): {baseline_s * 1e6:8.1f} us/view")
+        print(
+            f"  {label:20s} aimbot, Camera + EndEffector + cue: {ours_s * 1e6:8.1f} us/view  {ratio:6.1f}x faster "
+            f"(target >= {TARGET:.0f}x: {verdict})"
+        )
+    # Where the time goes, per view (the same frames, timed alone).
+    f0 = frames
+    parts = {
+        "Camera(K, cam_from_world, W, H)": lambda f: aimbot.Camera(
+            f["robot0_eye_in_hand"]["K"], f["robot0_eye_in_hand"]["pose"], size, size
+        ),
+        "EndEffector(position, quat, is_open)": lambda f: aimbot.EndEffector(f["position"], f["quat"], f["is_open"]),
+    }
+    for label, fn in parts.items():
+        fn(f0[0])
+        print(f"    {label:38s}: {per_view_seconds(fn, f0, args.repeats) * 1e6:6.1f} us")
+
+
+if __name__ == "__main__":
+    main()
