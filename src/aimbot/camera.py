@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from aimbot.errors import InputError, fail, wrong_type
+from aimbot.errors import InputError, check_integer, check_real, fail, wrong_type
 from aimbot.geometry import (
     RIGID_TOLERANCE,
     FloatArray,
@@ -109,8 +109,11 @@ def intrinsics_from_fov(fovy_deg: float, width: int, height: int) -> FloatArray:
         Square pixels (``fx == fy``), pixel centres at integer coordinates, so the principal point is
         ``((W - 1) / 2, (H - 1) / 2)``. This is how MuJoCo cameras (``cam_fovy``) image the scene.
     """
-    if not 0 < fovy_deg < 180:
-        raise fail("fovy_deg", f"is {fovy_deg}", "pass the vertical field of view in degrees, in (0, 180)")
+    fix = "pass the vertical field of view in degrees, in (0, 180)"
+    if not 0 < check_real(fovy_deg, "fovy_deg", fix) < 180:
+        raise fail("fovy_deg", f"is {fovy_deg}", fix)
+    width = check_integer(width, "width", "pass a positive integer number of pixels", minimum=1)
+    height = check_integer(height, "height", "pass a positive integer number of pixels", minimum=1)
     f = 0.5 * height / np.tan(np.deg2rad(fovy_deg) / 2)
     return np.array([[f, 0.0, (width - 1) / 2], [0.0, f, (height - 1) / 2], [0.0, 0.0, 1.0]])
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from aimbot.errors import fail
+from aimbot.errors import check_choice, fail
 from aimbot.geometry import (
     QUAT_ORDERS,
     FloatArray,
@@ -25,7 +25,10 @@ from aimbot.kernels import kernel
 
 def _gripper_states(is_open: object, batch: tuple[int, ...]) -> bool | np.ndarray:
     """``is_open`` as a bool (one frame) or a new ``(F,)`` bool array; raises naming ``is_open``."""
-    states = np.asarray(is_open)
+    try:
+        states = np.asarray(is_open)
+    except ValueError:  # ragged
+        states = np.asarray(None)
     if states.dtype.kind not in "bui" or states.shape != batch:
         raise fail("is_open", f"is {is_open!r}", f"pass a bool (open=True) per frame, shape {batch or 'scalar'}")
     return bool(states) if not batch else states.astype(bool)
@@ -104,8 +107,7 @@ class EndEffector:
         position = owned_float_array(self.position, "position")
         if position.ndim not in (1, 2) or position.shape[-1] != 3:
             raise fail("position", f"has shape {position.shape}", "pass an array of shape (3,) or (F, 3)")
-        if self.quat_order not in QUAT_ORDERS:
-            raise fail("quat_order", f"is {self.quat_order!r}", 'use "xyzw" (robosuite, SciPy) or "wxyz" (MuJoCo)')
+        check_choice(self.quat_order, QUAT_ORDERS, "quat_order", 'use "xyzw" (robosuite, SciPy) or "wxyz" (MuJoCo)')
         quat = owned_float_array(self.quat, "quat")
         if quat.shape[:-1] != position.shape[:-1] or quat.shape[-1:] != (4,):
             raise fail(

@@ -63,3 +63,10 @@ def check_integer(value: object, argument: str, fix: str, *, minimum: int | None
     if minimum is not None and number < minimum:
         raise fail(argument, f"is {value!r}", fix)
     return number
+
+
+def check_choice(value: object, choices: tuple[str, ...], argument: str, fix: str) -> str:
+    """``value`` itself if it is one of the strings ``choices``; raises naming ``argument`` otherwise."""
+    if isinstance(value, str) and value in choices:
+        return value
+    raise fail(argument, f"is {value!r}", fix)

@@ -11,7 +11,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from aimbot.errors import fail
+from aimbot.errors import check_choice, check_instance, fail
 from aimbot.kernels import kernel
 
 QuatOrder = Literal["xyzw", "wxyz"]
@@ -90,8 +90,7 @@ def normalize_quat(quat: ArrayLike, order: str = "xyzw", name: str = "quat") -> 
     Raises:
         InputError: unknown order, wrong shape, non-finite or zero-norm quaternion.
     """
-    if order not in QUAT_ORDERS:
-        raise fail("quat_order", f"is {order!r}", 'use "xyzw" (robosuite, SciPy) or "wxyz" (MuJoCo)')
+    check_choice(order, QUAT_ORDERS, "quat_order", 'use "xyzw" (robosuite, SciPy) or "wxyz" (MuJoCo)')
     q = as_float_array(quat, name, (4,))
     if order == "wxyz":
         q = q[..., [1, 2, 3, 0]]
@@ -131,8 +130,7 @@ def matrix_to_quat(rotation: ArrayLike, order: str = "xyzw") -> FloatArray:
     Convention:
         ``order`` is the component order of the result, ``"xyzw"`` or ``"wxyz"``.
     """
-    if order not in QUAT_ORDERS:
-        raise fail("order", f"is {order!r}", 'use "xyzw" or "wxyz"')
+    check_choice(order, QUAT_ORDERS, "order", 'use "xyzw" or "wxyz"')
     m = as_float_array(rotation, "rotation", (3, 3))
     q = _matrices_to_quats(np.ascontiguousarray(m.reshape(-1, 3, 3))).reshape(m.shape[:-2] + (4,))
     return q if order == "xyzw" else q[..., [3, 0, 1, 2]]
@@ -185,11 +183,13 @@ def euler_to_matrix(angles: ArrayLike, axes: str = "xyz", degrees: bool = False)
         axes. Angles in radians unless ``degrees=True``. DROID stores ``world_from_cam`` as extrinsic
         ``"xyz"``.
     """
-    if len(axes) != 3 or not (axes.islower() or axes.isupper()) or set(axes.lower()) - set("xyz"):
+    valid = isinstance(axes, str) and len(axes) == 3 and (axes.islower() or axes.isupper())
+    if not valid or set(axes.lower()) - set("xyz"):
         raise fail(
             "axes", f"is {axes!r}", 'use three of x/y/z, lower-case extrinsic ("xyz") or upper-case intrinsic ("XYZ")'
         )
     a = as_float_array(angles, "angles", (3,))
+    check_instance(degrees, bool | np.bool_, "degrees", "True (degrees) or False (radians)")
     if degrees:
         a = np.deg2rad(a)
     mats = [_elementary(axis, a[..., i]) for i, axis in enumerate(axes.lower())]

@@ -354,6 +354,7 @@ def _render_one(
     """Draw one view's cue into ``rgb`` in place, the end-effector misaligned first by ``style.jitter``."""
     style = Style.resolve(style)
     if style.jitter is not None:
+        check_camera_and_ee(camera, ee)
         ee = jittered(ee, style)
     return _draw_one(kind, rgb, depth, camera, ee, style, depth_scale)
 

@@ -88,7 +88,7 @@ class TraceConfig:
 
     def slack_m(self, kind: ViewKind) -> float:
         """The end-effector occlusion slack of a ``"fixed"`` or ``"wrist"`` view, metres."""
-        return self.wrist_ee_occlusion_slack_m if kind == "wrist" else self.ee_occlusion_slack_m
+        return self.wrist_ee_occlusion_slack_m if check_view_kind(kind) == "wrist" else self.ee_occlusion_slack_m
 
     @property
     def max_steps(self) -> int:
@@ -376,8 +376,8 @@ def march_buffers(frames: int, max_steps: int) -> MarchBuffers:
 
 def check_view_kind(kind: object, name: str = "kind") -> ViewKind:
     """``kind`` itself if it is ``"fixed"`` or ``"wrist"``; raises naming ``name`` otherwise."""
-    if kind == "fixed" or kind == "wrist":
-        return kind
+    if isinstance(kind, str) and kind in ("fixed", "wrist"):
+        return kind  # type: ignore[return-value]
     raise fail(name, f"is {kind!r}", 'use "fixed" (shooting line) or "wrist" (reticle)')
 
 
