@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import types
 
 import numpy as np
 
@@ -34,7 +35,7 @@ def wrong_type(argument: str, value: object, wanted: str) -> InputTypeError:
     return InputTypeError(f"{argument}: is a {type(value).__name__}; pass {wanted}")
 
 
-def check_instance(value: object, cls: type, argument: str, wanted: str) -> None:
+def check_instance(value: object, cls: type | types.UnionType | tuple[type, ...], argument: str, wanted: str) -> None:
     """Raise :class:`InputTypeError` naming ``argument`` unless ``value`` is a ``cls``."""
     if not isinstance(value, cls):
         raise wrong_type(argument, value, wanted)

@@ -249,7 +249,7 @@ class Style:
         if style is None:
             return DEFAULT_STYLE
         check_instance(style, Style, "style", f"an aimbot.Style, a preset name ({', '.join(PRESETS)}) or None")
-        return style  # type: ignore[return-value]
+        return style
 
     @staticmethod
     def preset(name: str) -> Style:
