@@ -118,7 +118,7 @@ def intrinsics_from_fov(fovy_deg: float, width: int, height: int) -> FloatArray:
     return np.array([[f, 0.0, (width - 1) / 2], [0.0, f, (height - 1) / 2], [0.0, 0.0, 1.0]])
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, init=False)  # its own __init__: the generated one costs a microsecond more
 class Camera:
     """A pinhole camera looking at the world.
 
@@ -149,17 +149,16 @@ class Camera:
     num_frames: int | None = field(init=False, repr=False)
     shape: tuple[int, int] = field(init=False, repr=False)
 
-    def __post_init__(self) -> None:
+    def __init__(self, K: ArrayLike, cam_from_world: ArrayLike, width: int, height: int) -> None:
         # Runs for every frame of a moving (wrist) camera: the checks and derived arrays are one compiled
         # call (a few microseconds) instead of some thirty small NumPy operations.
-        k = owned_float_array(self.K, "K")
+        k = owned_float_array(K, "K")
         if k.shape != (3, 3):
             raise fail("K", f"has shape {k.shape}", "pass one 3x3 intrinsic matrix")
-        pose = owned_float_array(self.cam_from_world, "cam_from_world")
+        pose = owned_float_array(cam_from_world, "cam_from_world")
         if pose.ndim not in (2, 3) or pose.shape[-2:] != (4, 4):
             raise fail("cam_from_world", f"has shape {pose.shape}", "pass (4, 4) or (F, 4, 4)")
-        for name in ("width", "height"):
-            value = getattr(self, name)
+        for name, value in (("width", width), ("height", height)):
             if type(value) is not int and (isinstance(value, bool) or not isinstance(value, numbers.Integral)):
                 raise wrong_type(name, value, "a positive integer number of pixels")
             if value <= 0:
@@ -183,9 +182,9 @@ class Camera:
             world_from_cam=world_from_cam,
             projection=projection,
             num_frames=num_frames,
-            width=int(self.width),
-            height=int(self.height),
-            shape=(int(self.height), int(self.width)),
+            width=int(width),
+            height=int(height),
+            shape=(int(height), int(width)),
         )
 
     @classmethod

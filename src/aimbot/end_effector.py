@@ -74,7 +74,7 @@ def _unit_quats_and_rotations(positions: np.ndarray, quats: np.ndarray, wxyz: bo
     return 0
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, init=False)  # its own __init__: the generated one costs a microsecond more
 class EndEffector:
     """Pose of the gripper frame in the world and the gripper state, for one frame or ``F`` frames.
 
@@ -101,14 +101,21 @@ class EndEffector:
     rotation: FloatArray = field(init=False, repr=False)
     num_frames: int | None = field(init=False, repr=False)
 
-    def __post_init__(self) -> None:
+    def __init__(
+        self,
+        position: ArrayLike,
+        quat: ArrayLike,
+        is_open: bool | ArrayLike,
+        quat_order: str = "xyzw",
+        gripper_width_m: float | ArrayLike | None = None,
+    ) -> None:
         # Runs once per frame in a robot loop or a dataset job: the checks and the rotation are one
         # compiled call instead of some twenty small NumPy operations.
-        position = owned_float_array(self.position, "position")
+        position = owned_float_array(position, "position")
         if position.ndim not in (1, 2) or position.shape[-1] != 3:
             raise fail("position", f"has shape {position.shape}", "pass an array of shape (3,) or (F, 3)")
-        check_choice(self.quat_order, QUAT_ORDERS, "quat_order", 'use "xyzw" (robosuite, SciPy) or "wxyz" (MuJoCo)')
-        quat = owned_float_array(self.quat, "quat")
+        check_choice(quat_order, QUAT_ORDERS, "quat_order", 'use "xyzw" (robosuite, SciPy) or "wxyz" (MuJoCo)')
+        quat = owned_float_array(quat, "quat")
         if quat.shape[:-1] != position.shape[:-1] or quat.shape[-1:] != (4,):
             raise fail(
                 "quat",
@@ -118,9 +125,9 @@ class EndEffector:
         batch = position.shape[:-1]
         rotation = np.empty(batch + (3, 3))
         problem = (
-            _unit_quat_and_rotation(position, quat, self.quat_order == "wxyz", rotation)
+            _unit_quat_and_rotation(position, quat, quat_order == "wxyz", rotation)
             if not batch
-            else _unit_quats_and_rotations(position, quat, self.quat_order == "wxyz", rotation)
+            else _unit_quats_and_rotations(position, quat, quat_order == "wxyz", rotation)
         )
         if problem:
             raise (
@@ -130,10 +137,9 @@ class EndEffector:
                 if problem == 2
                 else fail("quat", "has zero norm", "pass a valid rotation quaternion")
             )
-        is_open = self.is_open
         if not (type(is_open) is bool and not batch):
             is_open = _gripper_states(is_open, batch)
-        width = self.gripper_width_m
+        width = gripper_width_m
         if width is not None:
             width_array = as_float_array(width, "gripper_width_m", ())
             if width_array.shape != batch or np.any(width_array < 0):
@@ -147,6 +153,7 @@ class EndEffector:
             quat=quat,
             rotation=rotation,
             is_open=is_open,
+            quat_order=quat_order,
             gripper_width_m=width,
             num_frames=batch[0] if batch else None,
         )
@@ -161,7 +168,7 @@ class EndEffector:
     ) -> EndEffector:
         """Build from a position ``(*, 3)`` and the rotation ``(*, 3, 3)`` of ``world_from_ee``."""
         r = check_rotation(rotation, "rotation")
-        return cls(np.asarray(position), matrix_to_quat(r), is_open, "xyzw", gripper_width_m)  # type: ignore[arg-type]
+        return cls(np.asarray(position), matrix_to_quat(r), is_open, "xyzw", gripper_width_m)
 
     @classmethod
     def from_matrix(
@@ -172,7 +179,7 @@ class EndEffector:
     ) -> EndEffector:
         """Build from a rigid ``(*, 4, 4)`` ``world_from_ee`` transform (metres)."""
         t = check_rigid(world_from_ee, "world_from_ee")
-        return cls(t[..., :3, 3], matrix_to_quat(t[..., :3, :3]), is_open, "xyzw", gripper_width_m)  # type: ignore[arg-type]
+        return cls(t[..., :3, 3], matrix_to_quat(t[..., :3, :3]), is_open, "xyzw", gripper_width_m)
 
     @classmethod
     def from_euler(
