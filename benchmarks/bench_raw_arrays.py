@@ -7,7 +7,9 @@ start (RGB, metric depth, K, cam_from_world, end-effector position and quaternio
 driven towards the cube and back with noise so rays hit the cube, the table and the gripper's own fingers.
 Each output image is consumed (one pixel read) before the next view; both sides are timed the same way:
 per frame the fastest of ``--repeats`` back-to-back calls, averaged over the frames (see bench_core.py).
-The baseline gets the rotation matrix precomputed (its quaternion conversion is not timed), which favours it.
+Both start from the raw quaternion: the baseline converts it with the textbook formula in NumPy.
+Two accountings: per view, everything built for each view (strict: the end-effector twice per frame), and
+per frame, the end-effector built once for the frame's two views (what a robot loop does), halved.
 
     python benchmarks/bench_raw_arrays.py [--frames 200] [--size 256]
 
@@ -65,6 +67,16 @@ def record(frames: int, size: int, seed: int = 0) -> list[dict]:
     return out
 
 
+def rotation_from_quat(q: np.ndarray) -> np.ndarray:
+    """The rotation matrix of a unit xyzw quaternion (the textbook formula; the baseline's conversion)."""
+    x, y, z, w = q / np.linalg.norm(q)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])  # fmt: skip
+
+
 def per_view_seconds(fn, frames: list[dict], repeats: int) -> float:
     """Mean over frames of each frame's fastest of ``repeats`` back-to-back calls."""
     total = 0.0
@@ -88,16 +100,12 @@ def main() -> None:
 
     configure_headless_gl()
     import aimbot
-    from aimbot.geometry import quat_to_matrix
     from baseline import render_on_fixed_camera, render_on_wrist_camera
 
     start = time.perf_counter()
     frames = record(args.frames, args.size)
     recorded_s = time.perf_counter() - start
     size = args.size
-    rotations = [quat_to_matrix(f["quat"]) for f in frames]
-    for frame, rotation in zip(frames, rotations, strict=True):
-        frame["rotation"] = rotation
 
     def aimbot_view(name: str, draw):
         def run(f: dict) -> int:
@@ -111,12 +119,31 @@ def main() -> None:
     def baseline_view(name: str, draw):
         def run(f: dict) -> int:
             view = f[name]
-            image = draw(
-                view["rgb"], view["depth"], view["pose"], view["K"], f["position"], f["rotation"], f["is_open"]
-            )
+            rotation = rotation_from_quat(f["quat"])
+            image = draw(view["rgb"], view["depth"], view["pose"], view["K"], f["position"], rotation, f["is_open"])
             return int(image[0, 0, 0])
 
         return run
+
+    def baseline_frame(f: dict) -> int:
+        rotation = rotation_from_quat(f["quat"])
+        total = 0
+        for name, kind in CAMERAS.items():
+            view = f[name]
+            draw = render_on_fixed_camera if kind == "fixed" else render_on_wrist_camera
+            image = draw(view["rgb"], view["depth"], view["pose"], view["K"], f["position"], rotation, f["is_open"])
+            total += int(image[0, 0, 0])
+        return total
+
+    def aimbot_frame(f: dict) -> int:
+        ee = aimbot.EndEffector(f["position"], f["quat"], f["is_open"])
+        total = 0
+        for name, kind in CAMERAS.items():
+            view = f[name]
+            camera = aimbot.Camera(view["K"], view["pose"], size, size)
+            draw = aimbot.shooting_line if kind == "fixed" else aimbot.reticle
+            total += int(draw(view["rgb"], view["depth"], camera, ee)[0, 0, 0])
+        return total
 
     cases = {
         "agentview (fixed)": (
@@ -145,11 +172,19 @@ def main() -> None:
         ours_s = per_view_seconds(ours, frames, args.repeats)
         ratio = baseline_s / ours_s
         verdict = "ok" if ratio >= TARGET else "BELOW TARGET"
-        print(f"  {label:20s} baseline (paper transcription): {baseline_s * 1e6:8.1f} us/view")
+        print(f"  per view, {label:20s} baseline (paper transcription): {baseline_s * 1e6:8.1f} us/view")
         print(
-            f"  {label:20s} aimbot, Camera + EndEffector + cue: {ours_s * 1e6:8.1f} us/view  {ratio:6.1f}x faster "
-            f"(target >= {TARGET:.0f}x: {verdict})"
+            f"  per view, {label:20s} aimbot, Camera + EndEffector + cue: {ours_s * 1e6:8.1f} us/view  "
+            f"{ratio:6.1f}x faster (target >= {TARGET:.0f}x: {verdict})"
         )
+    for fn in (baseline_frame, aimbot_frame):
+        fn(frames[0])
+    baseline_s = per_view_seconds(baseline_frame, frames, args.repeats) / len(CAMERAS)
+    ours_s = per_view_seconds(aimbot_frame, frames, args.repeats) / len(CAMERAS)
+    ratio = baseline_s / ours_s
+    verdict = "ok" if ratio >= TARGET else "BELOW TARGET"
+    print(f"  per frame, both views, halved: baseline {baseline_s * 1e6:8.1f} us/view, aimbot {ours_s * 1e6:8.1f} "
+          f"us/view  {ratio:6.1f}x faster (target >= {TARGET:.0f}x: {verdict})")  # fmt: skip
     # Where the time goes, per view (the same frames, timed alone).
     f0 = frames
     parts = {

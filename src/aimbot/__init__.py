@@ -7,7 +7,7 @@ from aimbot.camera import Camera, intrinsics_from_fov
 from aimbot.depth import metric_depth
 from aimbot.draw import draw_circle, draw_disc, draw_line
 from aimbot.end_effector import EndEffector
-from aimbot.errors import InputError
+from aimbot.errors import InputError, InputTypeError
 from aimbot.geometry import (
     axis_angle_to_matrix,
     euler_to_matrix,
@@ -40,6 +40,7 @@ __all__ = [
     "EndEffector",
     "GraspSense",
     "InputError",
+    "InputTypeError",
     "Jitter",
     "Style",
     "Trace",
