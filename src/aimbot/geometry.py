@@ -33,13 +33,7 @@ def as_float_array(value: ArrayLike, name: str, shape_tail: tuple[int, ...]) -> 
     Raises:
         InputError: wrong trailing shape, non-numeric dtype or non-finite entries.
     """
-    try:
-        array = np.asarray(value)
-    except (TypeError, ValueError) as error:
-        raise fail(name, f"cannot be read as numbers ({error})", "pass a numeric array") from None
-    if array.dtype.kind not in "iuf":
-        raise fail(name, f"has dtype {array.dtype}", "pass real numbers (integers or floats)")
-    array = array.astype(np.float64, copy=False)
+    array = _real_numbers(value, name).astype(np.float64, copy=False)
     if array.ndim < len(shape_tail) or array.shape[array.ndim - len(shape_tail) :] != shape_tail:
         wanted = "(*, " + ", ".join(map(str, shape_tail)) + ")"
         raise fail(name, f"has shape {array.shape}", f"pass an array of shape {wanted}")
@@ -68,13 +62,18 @@ def owned_float_array(value: ArrayLike, name: str) -> FloatArray:
     """
     if type(value) is np.ndarray and value.dtype is _FLOAT64:  # the common case, per frame: a plain copy
         return value.copy()
+    return np.array(_real_numbers(value, name), dtype=np.float64, order="C")
+
+
+def _real_numbers(value: ArrayLike, name: str) -> np.ndarray:
+    """``np.asarray(value)`` when it holds integers or floats; raises naming ``name`` otherwise."""
     try:
         array = np.asarray(value)
     except (TypeError, ValueError) as error:
         raise fail(name, f"cannot be read as numbers ({error})", "pass a numeric array") from None
     if array.dtype.kind not in "iuf":
         raise fail(name, f"has dtype {array.dtype}", "pass real numbers (integers or floats)")
-    return np.array(array, dtype=np.float64, order="C")
+    return array
 
 
 def normalize_quat(quat: ArrayLike, order: str = "xyzw", name: str = "quat") -> FloatArray:
