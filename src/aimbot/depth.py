@@ -58,12 +58,14 @@ def kernel_depth(
 ) -> tuple[NDArray[np.float32], float]:
     """:func:`depth_view`, then the depth in the one layout the compiled kernels take.
 
-    That layout is C-contiguous, aligned, native-byte-order float32, flagged read-only: numba compiles
-    a copy of each kernel per argument type (dtype, byte order, layout and the read-only flag are all part
-    of it, 20-60 s each), and reads big-endian data as native without this. Float32 depth that is already
-    C-contiguous is not copied (a read-only view of it is); any other dtype or layout is converted, exactly
-    for float16 and integer depth up to 2**24 units. Float values beyond float32's range (3.4e38 m) read
-    as holes.
+    That layout is aligned, native-byte-order float32, flagged read-only, and C-contiguous for one image:
+    numba compiles a copy of each kernel per argument type (dtype, byte order, layout and the read-only
+    flag are all part of it, 20-60 s each), and reads big-endian data as native without this. Native
+    float32 depth is not copied (a read-only view of it is) unless it is one non-contiguous image; any
+    other dtype is converted, exactly for float16 and integer depth up to 2**24 units. A non-contiguous
+    stack of native float32 images (a broadcast static depth, say) is read in place: copying it could
+    take gigabytes, so stacks have two compiled layouts. Float values beyond float32's range (3.4e38 m)
+    read as holes.
 
     Returns:
         The ``(H, W)`` (or ``(F, H, W)``) float32 depth and the scale to multiply it by to get metres.
@@ -76,10 +78,12 @@ def kernel_depth(
             return view, 1.0
     array, scale = depth_view(depth, depth_scale, name, batched)
     flags = array.flags
-    if array.dtype is not _KERNEL_DEPTH or not (flags.c_contiguous and flags.aligned):
+    if array.dtype is not _KERNEL_DEPTH or not flags.aligned:
         with np.errstate(over="ignore"):
             array = np.array(array, dtype=np.float32, order="C")
-    else:
+    elif not flags.c_contiguous and not batched:  # one image: a copy is cheaper than a second compiled layout
+        array = np.ascontiguousarray(array)
+    else:  # a stack is read where it lies, e.g. np.broadcast_to(depth, (F, H, W)) of a static scene
         array = array.view()
     array.flags.writeable = False
     return array, scale
