@@ -37,8 +37,10 @@ $(VENV)/.installed-sim: pyproject.toml | $(PY)
 	touch $@
 
 # openpi-client's metadata pins numpy<2; its code runs on the numpy we have, so it comes without its pins.
+# torch==2.13.0 first: that exact pin takes the CPU wheel; the extra's range alone could pull a CUDA build.
 $(VENV)/.installed-all: pyproject.toml | $(PY)
-	$(PIP) install -q -e ".[all,realsense,dev]"
+	$(PIP) install -q "torch==2.13.0"
+	$(PIP) install -q -e ".[all,realsense,dev,torch]"
 	$(PIP) install -q --no-deps "openpi-client==0.1.2"
 	$(PIP) install -q "datasets==3.6.0" "pandas<2.3"  # Hugging Face's reader, the independent check of LeRobot output
 	touch $@ $(VENV)/.installed-sim
@@ -69,6 +71,9 @@ bench: install
 	$(PY) benchmarks/bench_sim_wrapper.py
 	$(PY) benchmarks/bench_robot_step.py
 	$(PY) benchmarks/bench_dataset_pipeline.py
+	$(PY) benchmarks/bench_torch.py
+	$(PY) benchmarks/bench_torch_loader.py
+	$(PY) benchmarks/bench_torch_gpu.py
 
 # numba's on-disk cache checks only a kernel's own file: a kernel that inlines an edited helper from another
 # module (render.py from draw.py, say) would run stale code. Clear it after editing kernels.
