@@ -50,24 +50,36 @@ $(VENV)/.installed-all: pyproject.toml | $(PY)
 # LeRobot itself, one venv per version, to read the project's LeRobot outputs with LeRobot's own LeRobotDataset
 # (tests/datasets/test_lerobot_own_reader.py): 0.4.x reads v3.0, 0.3.x reads v2.1 (what openpi loads). They pin
 # torch < 2.11 and their own datasets/pandas/av, so they stay out of $(VENV). Pins: requirements/lerobot-*.txt.
-# The torch stack (PyPI's CUDA wheels, a few GB; they run on CPU) is installed once, in .venv-lerobot-torch,
-# which both LeRobot venvs see through a .pth file. Stamps make a rerun instant.
+# The torch stack (PyPI's CUDA wheels, a few GB; they run on CPU) is installed once, in the lerobot-torch venv,
+# which both LeRobot venvs see through a .pth file.
+# These tool venvs are large and fully pinned, so they are built once per set of pins in $(TOOL_VENVS), outside
+# the checkout (every clone on the machine shares them; a new pin gives a new folder), and linked into the
+# checkout as .venv-lerobot-v30 / .venv-lerobot-v21, where the tests look for them.
+TOOL_VENVS ?= $(HOME)/.cache/aimbot/venvs
+pins_of = $(shell cat $(1) | $(PYTHON) -c "import hashlib, sys; print(hashlib.sha256(sys.stdin.buffer.read()).hexdigest()[:12])")
+LEROBOT_TORCH_VENV := $(TOOL_VENVS)/lerobot-torch-$(call pins_of,requirements/lerobot-torch.txt)
+LEROBOT_V30_VENV := $(TOOL_VENVS)/lerobot-v30-$(call pins_of,requirements/lerobot-v30.txt requirements/lerobot-torch.txt)
+LEROBOT_V21_VENV := $(TOOL_VENVS)/lerobot-v21-$(call pins_of,requirements/lerobot-v21.txt requirements/lerobot-torch.txt)
 LEROBOT_PIP = PIP_ROOT_USER_ACTION=ignore PIP_DISABLE_PIP_VERSION_CHECK=1 $(1)/bin/python -m pip install -q
 
-.venv-lerobot-torch/.installed: requirements/lerobot-torch.txt | system-deps
-	test -x .venv-lerobot-torch/bin/python || $(PYTHON) -m venv .venv-lerobot-torch
-	$(call LEROBOT_PIP,.venv-lerobot-torch) -r $<
+# No prerequisite on the requirement files: their content is in the folder's name (a fresh clone's new mtimes
+# must not rebuild). A folder without its stamp is a build that was cut short: it is made again from scratch.
+$(LEROBOT_TORCH_VENV)/.installed: | system-deps
+	rm -rf $(@D) && $(PYTHON) -m venv $(@D)
+	$(call LEROBOT_PIP,$(@D)) -r requirements/lerobot-torch.txt
 	touch $@
 
-.venv-lerobot-%/.installed: requirements/lerobot-%.txt requirements/lerobot-torch.txt .venv-lerobot-torch/.installed
-	test -x .venv-lerobot-$*/bin/python || $(PYTHON) -m venv .venv-lerobot-$*
-	.venv-lerobot-torch/bin/python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])" \
-		> "$$(.venv-lerobot-$*/bin/python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])")/lerobot-torch.pth"
-	$(call LEROBOT_PIP,.venv-lerobot-$*) -r $<
+$(TOOL_VENVS)/lerobot-%/.installed: | $(LEROBOT_TORCH_VENV)/.installed
+	rm -rf $(@D) && $(PYTHON) -m venv $(@D)
+	$(LEROBOT_TORCH_VENV)/bin/python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])" \
+		> "$$($(@D)/bin/python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])")/lerobot-torch.pth"
+	$(call LEROBOT_PIP,$(@D)) -r requirements/lerobot-$(firstword $(subst -, ,$*)).txt
 	touch $@
 
-.venv-lerobot-v30: .venv-lerobot-v30/.installed
-.venv-lerobot-v21: .venv-lerobot-v21/.installed
+.venv-lerobot-v30: $(LEROBOT_V30_VENV)/.installed
+	ln -sfn $(LEROBOT_V30_VENV) $@
+.venv-lerobot-v21: $(LEROBOT_V21_VENV)/.installed
+	ln -sfn $(LEROBOT_V21_VENV) $@
 lerobot-venvs: .venv-lerobot-v30 .venv-lerobot-v21
 
 install-sim: system-deps $(VENV)/.installed-sim
