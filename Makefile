@@ -8,7 +8,16 @@ PIP := PIP_ROOT_USER_ACTION=ignore PIP_DISABLE_PIP_VERSION_CHECK=1 $(PY) -m pip
 export MUJOCO_GL ?= osmesa
 export PYOPENGL_PLATFORM ?= $(MUJOCO_GL)
 
-.PHONY: demo test test-all lint typecheck install install-sim system-deps venv bench golden clean-kernels
+# LIBERO pins robosuite 1.4.0, mujoco 2.3.7 and numpy 1.26.4, which clash with the `sim` extra (robosuite 1.5):
+# it gets its own venv, built from scratch by `make libero-venv` (the `libero` extra plus the test tools).
+LIBERO_VENV ?= .venv-libero
+LIBERO_PY := $(LIBERO_VENV)/bin/python
+LIBERO_PIP := PIP_ROOT_USER_ACTION=ignore PIP_DISABLE_PIP_VERSION_CHECK=1 $(LIBERO_PY) -m pip
+# Selected in the LIBERO venv: LIBERO's own tests and the robosuite tests that hold on robosuite 1.4 and 1.5.
+LIBERO_TESTS := tests/sim tests/datasets
+
+.PHONY: demo test test-all test-libero lint typecheck install install-sim install-libero libero-venv system-deps \
+	venv bench golden clean-kernels
 
 # Debian packages: OSMesa for MuJoCo's headless rendering, venv support for the project venv. Installed as root
 # when missing.
@@ -43,7 +52,16 @@ $(VENV)/.installed-all: pyproject.toml | $(PY)
 	$(PIP) install -q "datasets==3.6.0" "pandas<2.3"  # Hugging Face's reader, the independent check of LeRobot output
 	touch $@ $(VENV)/.installed-sim
 
+$(LIBERO_PY): | system-deps
+	$(PYTHON) -m venv $(LIBERO_VENV)
+	$(LIBERO_PIP) install -q --upgrade pip
+
+$(LIBERO_VENV)/.installed: pyproject.toml | $(LIBERO_PY)
+	$(LIBERO_PIP) install -q -e ".[libero,datasets]" "pytest>=8" "pytest-timeout>=2" "hypothesis>=6.100"
+	touch $@
+
 install-sim: system-deps $(VENV)/.installed-sim
+install-libero libero-venv: system-deps $(LIBERO_VENV)/.installed
 install: system-deps $(VENV)/.installed-all
 
 demo: install-sim
@@ -56,13 +74,20 @@ lint: install
 typecheck: install
 	$(PY) -m mypy
 
-# What CI runs: lint, type check, and every test except those marked slow.
+# What CI runs: lint, type check, every test except those marked slow on robosuite 1.5, then the LIBERO tests
+# and the version-agnostic robosuite tests on LIBERO's robosuite 1.4 (`test-libero`).
 test: install lint typecheck
-	$(PY) -m pytest -m "not slow" -q
+	$(PY) -m pytest -m "not slow and not libero" -q
+	$(MAKE) test-libero
+
+test-libero: install-libero
+	$(LIBERO_PY) -m pytest $(LIBERO_TESTS) -m "(libero or sim_both) and not slow" -q -p no:cacheprovider \
+		-W ignore::DeprecationWarning
 
 # Everything, the long simulator sweeps included.
-test-all: install lint typecheck
-	$(PY) -m pytest -q
+test-all: install lint typecheck install-libero
+	$(PY) -m pytest -m "not libero" -q
+	$(LIBERO_PY) -m pytest $(LIBERO_TESTS) -m "libero or sim_both" -q -p no:cacheprovider
 
 bench: install
 	$(PY) benchmarks/bench_core.py

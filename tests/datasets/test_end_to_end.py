@@ -71,12 +71,13 @@ def video_frames(path: Path, start: float | None = None, end: float | None = Non
 def test_libero_hdf5_sink(regenerated, tmp_path: Path) -> None:
     source, spec = regenerated
     reader = Hdf5Reader(source)
-    out = tmp_path / "libero.hdf5"
-    writer, layout = open_sink(out, "libero-hdf5", reader.metadata)
+    folder = tmp_path / "libero"
+    writer, layout = open_sink(folder, "libero-hdf5", reader.metadata, libero_image_size=None)  # test size
     report = augment_dataset(reader, writer, spec, "default", keep_raw=True, layout=layout, progress=False)
     assert report.written == tuple(range(1, EPISODES + 1)) and report.verified.episodes == EPISODES
     expected, src = cue_expected(source, spec), source_columns(source)
-    with h5py.File(out) as f:
+    assert sorted(p.name for p in folder.iterdir()) == ["Lift_demo.hdf5"]  # named after the task, as OpenVLA's
+    with h5py.File(folder / "Lift_demo.hdf5") as f:
         meta = json.loads(f["data"].attrs["aimbot"])
         assert meta["style"]["name"] == "default" and meta["style"]["parameters"]["line_width_px"] == 2.0
         assert json.loads(f["data"].attrs["env_args"])["env_name"] == "Lift"  # carried over for OpenVLA

@@ -11,6 +11,8 @@ from typing import Any
 
 import numpy as np
 
+from aimbot.sim import compat
+
 # Non-square and small so that a render of two cameras with depth takes ~0.1 s with OSMesa.
 WIDTH, HEIGHT = 80, 64
 CAMERAS = ("agentview", "robot0_eye_in_hand")
@@ -34,7 +36,7 @@ def set_random_arm_pose(env: Any, rng: np.random.Generator, spread_rad: float = 
     low, high = model.jnt_range[robot._ref_joint_indexes].T
     qpos = np.clip(robot.init_qpos + rng.uniform(-spread_rad, spread_rad, 7), low, high)
     data.qpos[robot._ref_joint_pos_indexes] = qpos
-    data.qpos[robot._ref_gripper_joint_pos_indexes["right"]] = PANDA_OPEN_QPOS
+    data.qpos[compat.gripper_joint_pos_indexes(robot)] = PANDA_OPEN_QPOS
     mujoco.mj_forward(model, data)
     return dict(env._get_observations(force_update=True))
 

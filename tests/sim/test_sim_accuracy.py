@@ -26,6 +26,11 @@ from simkit import (  # noqa: E402
 
 import aimbot  # noqa: E402
 import aimbot.sim as sim  # noqa: E402
+from aimbot.sim import compat  # noqa: E402
+
+# Holds on robosuite 1.4 (LIBERO's, in .venv-libero) and 1.5: runs in both environments.
+pytestmark = pytest.mark.sim_both
+
 
 TASKS = ("Lift", "Stack")
 FAST_POSES = 12
@@ -67,7 +72,7 @@ def check_ee_pixels(env, rng: np.random.Generator, poses: int) -> int:
     compared = 0
     for _ in range(poses):
         obs = set_random_arm_pose(env, rng)
-        grip_site = env.sim.data.site_xpos[env.robots[0].eef_site_id["right"]]
+        grip_site = env.sim.data.site_xpos[compat.eef_site_id(env.robots[0])]
         np.testing.assert_allclose(obs["robot0_eef_pos"], grip_site)
         for camera in ("agentview", "robot0_eye_in_hand"):
             cam = sim.camera_from_sim(env.sim, camera, WIDTH, HEIGHT)
@@ -164,18 +169,23 @@ def test_wrist_trace_distance_matches_mj_ray_sweep(env) -> None:
 
 def test_gripper_points_along_plus_z_of_both_eef_quats(env) -> None:
     """In robosuite 1.5 ``robot0_eef_quat`` is the hand body's and ``robot0_eef_quat_site`` the grip site's
-    orientation. Both +z axes coincide and point from the hand out between the two fingertips."""
+    orientation (1.4 has only the first). Both +z axes coincide and point from the hand out between the two
+    fingertips."""
     import mujoco
 
     rng = np.random.default_rng(4)
     model, data = env.sim.model._model, env.sim.data._data
-    hand = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, env.robots[0].robot_model.eef_name["right"])
-    tips = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"gripper0_right_finger_joint{i}_tip") for i in (1, 2)]
+    hand_name = compat.single_arm(env.robots[0].robot_model.eef_name)
+    hand = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, hand_name)
+    bodies = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, i) for i in range(model.nbody)]
+    # robosuite 1.5: gripper0_right_finger_joint1_tip; 1.4: gripper0_finger_joint1_tip
+    tips = [next(i for i, n in enumerate(bodies) if n and n.endswith(f"finger_joint{k}_tip")) for k in (1, 2)]
     for _ in range(5):
         obs = set_random_arm_pose(env, rng)
         body_z = sim.ee_from_obs(obs, quat_key="eef_quat").rotation[:, 2]
-        site_z = sim.ee_from_obs(obs, quat_key="eef_quat_site").rotation[:, 2]
-        assert body_z @ site_z > 1 - 1e-6
+        if "robot0_eef_quat_site" in obs:
+            site_z = sim.ee_from_obs(obs, quat_key="eef_quat_site").rotation[:, 2]
+            assert body_z @ site_z > 1 - 1e-6
         hand_pos = data.xpos[hand]
         to_site = np.asarray(obs["robot0_eef_pos"]) - hand_pos
         assert to_site @ body_z / np.linalg.norm(to_site) > 0.9999  # grip site straight ahead of the hand

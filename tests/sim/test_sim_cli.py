@@ -11,6 +11,9 @@ import pytest
 from aimbot.sim import cli
 from aimbot.sim.gl import INSTALL_HINT, GLUnavailableError, configure_headless_gl
 
+# Holds on robosuite 1.4 (LIBERO's, in .venv-libero) and 1.5: runs in both environments.
+pytestmark = pytest.mark.sim_both
+
 
 def parser() -> argparse.ArgumentParser:
     root = argparse.ArgumentParser(prog="aimbot")

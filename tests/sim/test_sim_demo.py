@@ -15,6 +15,9 @@ from PIL import Image  # noqa: E402
 
 from aimbot.sim.demo import DemoConfig, run_demo  # noqa: E402
 
+# Holds on robosuite 1.4 (LIBERO's, in .venv-libero) and 1.5: runs in both environments.
+pytestmark = pytest.mark.sim_both
+
 
 def read_frames(path: Path) -> list[np.ndarray]:
     with av.open(str(path)) as container:

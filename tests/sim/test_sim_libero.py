@@ -22,6 +22,10 @@ from aimbot.sim.libero import (  # noqa: E402
     robosuite_tasks,
 )
 
+# Holds on robosuite 1.4 (LIBERO's, in .venv-libero) and 1.5: runs in both environments.
+pytestmark = pytest.mark.sim_both
+
+
 RESOLUTION = 64
 
 
@@ -109,12 +113,9 @@ def test_as_policy_accepts_callables_and_objects() -> None:
     assert as_policy(RecordingPolicy(4))({}).shape == (4, 7)
 
 
+@pytest.mark.libero
 def test_libero_suite_runs_the_same_loop(tmp_path: Path) -> None:
-    pytest.importorskip("libero", reason="LIBERO is not installed (its scene assets are downloaded on first use)")
-    from libero.libero import get_libero_path
-
-    if not Path(get_libero_path("assets")).is_dir():
-        pytest.skip("LIBERO's scene assets are missing: LIBERO downloads them on first use (needs network)")
+    pytest.importorskip("libero", reason="LIBERO is not installed: run in .venv-libero (make test-libero)")
     tasks = libero_tasks("libero_spatial", task_ids=[0], resolution=128, max_steps=5)
     assert len(tasks[0].initial_states) >= 1
     config = EvalConfig(out_dir=tmp_path, num_trials_per_task=1)

@@ -9,6 +9,10 @@ import aimbot
 import aimbot.sim as sim
 from aimbot.errors import InputError
 
+# Holds on robosuite 1.4 (LIBERO's, in .venv-libero) and 1.5: runs in both environments.
+pytestmark = pytest.mark.sim_both
+
+
 OBS = {
     "robot0_eef_pos": np.array([0.1, -0.2, 1.0]),
     "robot0_eef_quat": np.array([1.0, 0.0, 0.0, 0.0]),  # xyzw: 180 degrees about x, gripper +z points down

@@ -7,7 +7,12 @@ import numpy as np
 import pytest
 
 from aimbot.errors import InputError
+from aimbot.sim import compat
 from aimbot.sim.orientation import Orientation, from_top_down, to_top_down
+
+# Holds on robosuite 1.4 (LIBERO's, in .venv-libero) and 1.5: runs in both environments.
+pytestmark = pytest.mark.sim_both
+
 
 ORIENTATIONS = [Orientation(c, r) for c in ("opengl", "opencv") for r in (False, True)]
 
@@ -58,9 +63,9 @@ def lift_above_cube():
     robot = env.robots[0]
     model, data = env.sim.model._model, env.sim.data._data
     data.qpos[robot._ref_joint_pos_indexes] = robot.init_qpos
-    data.qpos[robot._ref_gripper_joint_pos_indexes["right"]] = PANDA_OPEN_QPOS
+    data.qpos[compat.gripper_joint_pos_indexes(robot)] = PANDA_OPEN_QPOS
     mujoco.mj_forward(model, data)
-    ee_pos = np.array(env.sim.data.site_xpos[env.robots[0].eef_site_id["right"]])
+    ee_pos = np.array(env.sim.data.site_xpos[compat.eef_site_id(env.robots[0])])
     cube_joint = env.cube.joints[0]
     qpos = np.array(env.sim.data.get_joint_qpos(cube_joint))
     qpos[:2] = ee_pos[:2]

@@ -13,6 +13,10 @@ from aimbot.sim.video import VideoWriter, tile, write_png, write_video
 av = pytest.importorskip("av", reason="PyAV (aimbot[sim]) is not installed")
 
 
+# Holds on robosuite 1.4 (LIBERO's, in .venv-libero) and 1.5: runs in both environments.
+pytestmark = pytest.mark.sim_both
+
+
 def test_video_round_trip_with_odd_size(tmp_path: Path) -> None:
     rng = np.random.default_rng(0)
     frames = [np.full((33, 47, 3), 20 * i, np.uint8) for i in range(6)]

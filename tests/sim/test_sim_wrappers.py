@@ -62,6 +62,7 @@ def test_gym_wrapper_refuses_flattened_observations(robosuite_env) -> None:
         AimBotObservationWrapper(GymWrapper(robosuite_env, keys=list(IMAGES), flatten_obs=True))
 
 
+@pytest.mark.sim_both  # the GymWrapper tests need robosuite 1.5 (1.4's GymWrapper is built on the old gym)
 def test_libero_wrapper_keeps_keys_and_augments_every_observation() -> None:
     raw_env = RobosuiteLiberoEnv("Lift", resolution=64)
     env = LiberoAimBotEnv(raw_env, AugmentConfig(views={"agentview": "fixed", "robot0_eye_in_hand": "wrist"}))

@@ -257,8 +257,11 @@ def to_libero_layout(episode: Episode) -> Episode:
     come from the robomimic names in :data:`LIBERO_OBS_NAMES` (plus ``_raw`` copies, see
     ``keep_raw``); ``obs/ee_pos`` (T, 3), ``obs/ee_ori`` (T, 3, axis-angle) and
     ``obs/ee_states`` (T, 6) are derived from ``obs/robot0_eef_pos`` and ``obs/robot0_eef_quat``
-    (xyzw) when missing, as OpenVLA's ``regenerate_libero_dataset.py`` does. Columns already in LIBERO
-    naming and all other columns are kept. ``next_obs/*`` is dropped (LIBERO has none).
+    (xyzw) when missing, as OpenVLA's ``regenerate_libero_dataset.py`` does; so is ``robot_states``
+    (T, 9) = gripper qpos (2), eef position (3), eef quaternion xyzw (4), LIBERO's definition.
+    ``rewards`` and ``dones`` become LIBERO's: uint8, 0 except 1 at the last step (a demonstration
+    ends in success). Columns already in LIBERO naming and all other columns are kept.
+    ``next_obs/*`` is dropped (LIBERO has none).
     """
     cols: dict[str, np.ndarray] = {}
     for key, value in episode.columns.items():
@@ -271,7 +274,120 @@ def to_libero_layout(episode: Episode) -> Episode:
         ori = _quat_xyzw_to_axis_angle(quat).astype(pos.dtype)
         cols["obs/ee_pos"], cols["obs/ee_ori"] = pos, ori
         cols["obs/ee_states"] = np.concatenate([pos, ori], axis=1)
+    qpos = cols.get("obs/gripper_states")
+    if "robot_states" not in cols and qpos is not None and pos is not None and quat is not None:
+        cols["robot_states"] = np.concatenate([qpos, pos, quat], axis=1)
+    if cols:
+        last_step = np.zeros(episode.length, dtype=np.uint8)
+        last_step[-1:] = 1
+        cols["rewards"], cols["dones"] = last_step, last_step.copy()
     return Episode(index=episode.index, columns=cols, task=episode.task, attrs=dict(episode.attrs))
+
+
+#: Image size OpenVLA-OFT's LIBERO RLDS builders declare (``tfds.features.Image(shape=(256, 256, 3))``).
+OPENVLA_IMAGE_SIZE = (256, 256)
+#: The images those builders read.
+LIBERO_IMAGE_KEYS = ("obs/agentview_rgb", "obs/eye_in_hand_rgb")
+
+
+def libero_file_name(task: str) -> str:
+    """``<task>_demo.hdf5`` for a language instruction, as OpenVLA's regeneration names LIBERO files.
+
+    Convention:
+        Words joined by ``_`` (``"put the bowl on the plate"`` -> ``put_the_bowl_on_the_plate_demo.hdf5``);
+        the RLDS builders split the name on ``_`` to get the instruction back, so an instruction with
+        ``_`` or a word containing ``SCENE`` does not survive; ``/`` becomes ``-``.
+    """
+    words = str(task).replace("/", "-").split()
+    if not words:
+        raise DatasetError("libero-hdf5: an episode has an empty task; LIBERO files are named after the task")
+    return "_".join(words) + "_demo.hdf5"
+
+
+class LiberoHdf5Writer:
+    """OpenVLA-OFT's LIBERO HDF5: a folder with one ``<task>_demo.hdf5`` per task (LIBERO keys, 256x256).
+
+    OpenVLA's ``regenerate_libero_dataset.py`` writes ``<task>_demo.hdf5`` files; the RLDS builders
+    (``moojink/rlds_dataset_builder``) take the language instruction from that name alone, read
+    ``data/demo_i/{actions, obs/ee_states, obs/gripper_states, obs/joint_states, obs/agentview_rgb,
+    obs/eye_in_hand_rgb}``, rotate the images by 180 degrees and declare them 256x256. Each task's file is
+    an :class:`Hdf5Writer` with ``layout="libero"`` (:func:`to_libero_layout`: released dtypes,
+    ``robot_states``); demo indices are the episodes' own.
+
+    Args:
+        directory: output folder (created).
+        data_attrs: ``data`` attributes of every file (dicts as JSON).
+        compression: as :class:`Hdf5Writer`.
+        image_size: required ``(height, width)`` of the images in :data:`LIBERO_IMAGE_KEYS`; None accepts any.
+
+    Raises:
+        DatasetError: the folder is an ``.hdf5`` path, an episode has no task, or its images are not
+            ``image_size``.
+    """
+
+    def __init__(
+        self,
+        directory: str | Path,
+        *,
+        data_attrs: dict[str, Any] | None = None,
+        compression: str | None = None,
+        image_size: tuple[int, int] | None = OPENVLA_IMAGE_SIZE,
+    ) -> None:
+        self.directory = Path(directory)
+        if self.directory.suffix.lower() in (".hdf5", ".h5"):
+            raise DatasetError(
+                f"{self.directory}: libero-hdf5 writes a folder of <task>_demo.hdf5 files (OpenVLA's RLDS "
+                "builders read the instruction from the file name); pass a folder, e.g. out/libero_spatial"
+            )
+        self.data_attrs = dict(data_attrs or {})
+        self.compression = compression
+        self.image_size = image_size
+
+    @property
+    def path(self) -> Path:
+        """The output folder (what ``aimbot.datasets.verify.read_output`` reads; the job's manifest goes beside it)."""
+        return self.directory
+
+    def _writer(self, path: Path) -> Hdf5Writer:
+        return Hdf5Writer(path, layout="libero", data_attrs=self.data_attrs, compression=self.compression)
+
+    def _task_files(self) -> list[Path]:
+        names = {p.name.removesuffix(".parts") for p in self.directory.glob("*_demo.hdf5*")}
+        return sorted(self.directory / n for n in names if n.endswith("_demo.hdf5"))
+
+    def finished_episodes(self) -> set[int]:
+        """Episodes written to any task's file or part folder."""
+        done: set[int] = set()
+        for path in self._task_files():
+            done |= self._writer(path).finished_episodes()
+        return done
+
+    def write_episode(self, episode: Episode) -> None:
+        """Write ``episode`` into its task's file (a part file until :meth:`finalize`)."""
+        if episode.task is None:
+            raise dataset_error(str(self.directory), episode.index, None,
+                                "has no task; LIBERO files are named after the task (pass --task)")  # fmt: skip
+        libero = to_libero_layout(episode)
+        for key in LIBERO_IMAGE_KEYS:
+            value = libero.columns.get(key)
+            if self.image_size is not None and value is not None and tuple(value.shape[1:3]) != self.image_size:
+                height, width = self.image_size
+                raise dataset_error(
+                    str(self.directory), episode.index, key,
+                    f"is {value.shape[2]}x{value.shape[1]}; OpenVLA's LIBERO RLDS builders declare {width}x{height} "
+                    f"images: regenerate at --size {width} (OpenVLA's protocol)",
+                )  # fmt: skip
+        self.directory.mkdir(parents=True, exist_ok=True)
+        self._writer(self.directory / libero_file_name(episode.task)).write_episode(episode)
+
+    def finalize(self, extra_metadata: dict[str, Any]) -> None:
+        """Merge each task's parts into its ``<task>_demo.hdf5`` (``num_demos`` and ``total`` per file)."""
+        import h5py
+
+        for path in self._task_files():
+            self._writer(path).finalize(extra_metadata)
+            with h5py.File(path, "r+") as f:
+                f["data"].attrs["num_demos"] = len(f["data"])
 
 
 class Hdf5Writer:

@@ -517,18 +517,21 @@ def open_sink(
     *,
     layout: str = "same",
     images: str | None = None,
+    libero_image_size: tuple[int, int] | None = (256, 256),
 ) -> tuple[DatasetWriter, Layout]:
     """The writer and layout function for a sink named as on the command line.
 
     Args:
-        path: output directory (LeRobot) or ``.hdf5`` file.
-        sink_format: ``"lerobot-v21"``, ``"lerobot-v30"``, ``"libero-hdf5"`` (LIBERO keys, as
-            OpenVLA's RLDS builders read them) or ``"hdf5"`` (robomimic keys, unchanged).
+        path: output directory (LeRobot; libero-hdf5: a folder of ``<task>_demo.hdf5``) or ``.hdf5`` file.
+        sink_format: ``"lerobot-v21"``, ``"lerobot-v30"``, ``"libero-hdf5"`` (LIBERO keys, 256x256, one
+            file per task, as OpenVLA's RLDS builders read them) or ``"hdf5"`` (robomimic keys, unchanged).
         source_metadata: the reader's metadata (``fps``, ``tasks``, HDF5 attributes to carry over).
         layout: ``"same"`` (keep the source's keys) or ``"openpi-libero"`` (openpi's LIBERO
             features ``image``, ``wrist_image``, ``state``, ``actions``; LeRobot sinks only).
         images: LeRobot image storage, ``"video"`` or ``"image"`` (PNG); default ``"video"``, and
             ``"image"`` for ``openpi-libero`` (what openpi's LIBERO conversion writes).
+        libero_image_size: ``(height, width)`` the libero-hdf5 sink requires (OpenVLA's RLDS builders
+            declare 256x256); None accepts any size.
 
     Raises:
         aimbot.InputError: an unknown format or layout, or a layout the format cannot take.
@@ -558,7 +561,7 @@ def open_sink(
         return LeRobotWriter(Path(path), fmt, tasks=list(source_metadata.get("tasks") or ())), function
     if layout != "same":
         raise fail("layout", f"{layout!r} needs a LeRobot format", "use --format lerobot-v21 or lerobot-v30")
-    from aimbot.datasets.hdf5 import Hdf5Writer, to_libero_layout
+    from aimbot.datasets.hdf5 import Hdf5Writer, LiberoHdf5Writer, to_libero_layout
 
     carried: dict[str, Any] = {}
     if source_metadata.get("format") == "hdf5":  # env_args, problem_info, ... of robomimic/LIBERO files
@@ -567,5 +570,5 @@ def open_sink(
             k: v for k, v in source_metadata.items() if k not in skip and isinstance(v, str | int | float | dict | list)
         }
     if sink_format == "libero-hdf5":
-        return Hdf5Writer(Path(path), layout="libero", data_attrs=carried), to_libero_layout
+        return LiberoHdf5Writer(Path(path), data_attrs=carried, image_size=libero_image_size), to_libero_layout
     return Hdf5Writer(Path(path), layout="robomimic", data_attrs=carried), same_layout

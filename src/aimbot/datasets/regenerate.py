@@ -189,6 +189,20 @@ def env_spec_from_metadata(metadata: dict[str, Any], where: str) -> EnvSpec:
     return EnvSpec(name, kwargs, str(bddl) if bddl else None, dict(env_args))
 
 
+def source_env_spec(metadata: dict[str, Any], source: str) -> EnvSpec:
+    """:func:`env_spec_from_metadata` with a LIBERO file's task found on this machine
+    (:func:`aimbot.sim.libero_data.resolve_bddl`: released files record their authors' BDDL path)."""
+    spec = env_spec_from_metadata(metadata, source)
+    if spec.bddl_file is None and "bddl_file_content" not in metadata:
+        return spec
+    from aimbot.sim.libero_data import resolve_bddl
+
+    bddl = str(resolve_bddl(metadata, source))
+    env_args = {**spec.env_args, "bddl_file": bddl}
+    kwargs = {k: v for k, v in spec.kwargs.items() if k != "bddl_file_name"}
+    return EnvSpec(spec.env_name, kwargs, bddl, env_args)
+
+
 def _make_env(spec: EnvSpec, config: RegenerateConfig) -> Any:
     """A robosuite (or LIBERO) env that renders offscreen, without camera observations."""
     from aimbot.sim.gl import configure_headless_gl
@@ -202,70 +216,90 @@ def _make_env(spec: EnvSpec, config: RegenerateConfig) -> Any:
         hard_reset=False,
     )
     if spec.bddl_file is not None:
-        try:
-            from libero.libero.envs import OffScreenRenderEnv
-        except ImportError as error:
-            raise ImportError(
-                f"regenerating LIBERO demos ({spec.bddl_file}) needs LIBERO: "
-                "pip install git+https://github.com/Lifelong-Robot-Learning/LIBERO"
-            ) from error
+        from aimbot.sim.libero_data import installed_bddl_root
+
+        installed_bddl_root()  # raises InputError with the install command when LIBERO is missing
+        from libero.libero.envs import OffScreenRenderEnv
+
+        from aimbot.sim.gl import fix_robosuite_render_contexts
+
+        fix_robosuite_render_contexts()
+        # The recorder renders the cameras itself (with depth); LIBERO's camera observations would render
+        # them a second time every step.
         env = OffScreenRenderEnv(
             bddl_file_name=spec.bddl_file,
             camera_heights=config.height,
             camera_widths=config.width,
             camera_names=list(config.cameras),
+            use_camera_obs=False,
+            ignore_done=True,
+            hard_reset=False,  # set_init_state replaces the whole state; a hard reset rebuilds the model (seconds)
         )
         env.seed(0)  # OpenVLA: the seed affects object placement even with a fixed initial state
         return env
     import robosuite
 
+    from aimbot.sim.compat import osc_pose_controller_config
+
     kwargs = {**spec.kwargs, **common}
     if "controller_configs" not in kwargs:
-        from robosuite.controllers import load_composite_controller_config
-
-        kwargs["controller_configs"] = load_composite_controller_config(controller="BASIC")
+        kwargs["controller_configs"] = osc_pose_controller_config()
     return robosuite.make(spec.env_name, **kwargs)
 
 
-def _inner(env: Any) -> Any:
-    """The robosuite env inside a LIBERO wrapper (``env.env``) or ``env`` itself."""
-    return env.env if not hasattr(env, "reset_from_xml_string") and hasattr(env, "env") else env
+def _load_demo(env: Any, episode: Episode, libero: bool) -> dict[str, Any]:
+    """Load the demo's first state and return its observations: robosuite's playback (the demo's
+    ``model_file`` XML, then the state) or, for LIBERO, OpenVLA's ``env.reset()`` +
+    ``env.set_init_state(states[0])``."""
+    from aimbot.sim.compat import robosuite_env
 
-
-def _load_demo(env: Any, episode: Episode, libero: bool) -> None:
-    """Load the demo's first state: robosuite's playback (the demo's ``model_file`` XML, then the
-    state) or, for LIBERO, OpenVLA's ``env.reset()`` + ``env.set_init_state(states[0])``."""
     first = np.asarray(episode.columns["states"][0])
     if libero:
         env.reset()
-        env.set_init_state(first)
-        return
-    robo = _inner(env)
+        return dict(env.set_init_state(first))
+    robo = robosuite_env(env)
     robo.reset()
     model_file = episode.attrs.get("model_file")
     if isinstance(model_file, str) and model_file:
         robo.reset_from_xml_string(robo.edit_model_xml(model_file))
         robo.sim.reset()
-    robo.sim.set_state_from_flattened(first)
-    robo.sim.forward()
+    return _set_state(env, first, libero=False)
+
+
+def _set_state(env: Any, state: np.ndarray, libero: bool) -> dict[str, Any]:
+    """Set a flattened MuJoCo state (``mj_forward``) and return the observations of that state.
+
+    LIBERO: its public ``set_init_state`` (which also runs LIBERO's post-processing); robosuite: the
+    state, ``forward`` and the env's refreshed observables.
+    """
+    from aimbot.sim.compat import current_observations, robosuite_env
+
+    if libero:
+        return dict(env.set_init_state(np.asarray(state)))
+    sim = robosuite_env(env).sim
+    sim.set_state_from_flattened(np.asarray(state))
+    sim.forward()
+    return current_observations(env)
 
 
 class _FrameRecorder:
     """Collects per-frame renders (RGB, metric depth, camera) and non-image observations."""
 
     def __init__(self, env: Any, config: RegenerateConfig) -> None:
-        self.robo = _inner(env)
+        from aimbot.sim.compat import robosuite_env
+
+        self.sim = robosuite_env(env).sim
         self.config = config
         self.columns: dict[str, list[np.ndarray]] = {}
 
     def _add(self, key: str, value: Any) -> None:
         self.columns.setdefault(key, []).append(np.asarray(value))
 
-    def record(self, obs: dict[str, Any] | None = None) -> None:
-        """Render every camera in the simulator's current state and store the observations."""
+    def record(self, obs: dict[str, Any]) -> None:
+        """Render every camera in the simulator's current state; store them, ``obs`` and the state."""
         from aimbot.sim.camera import camera_from_sim, metric_depth
 
-        sim = self.robo.sim
+        sim = self.sim
         w, h = self.config.width, self.config.height
         for name in self.config.cameras:
             rgb, buffer = sim.render(width=w, height=h, camera_name=name, depth=True)
@@ -274,8 +308,6 @@ class _FrameRecorder:
             self._add(f"obs/{name}_depth", metric_depth(sim, buffer))
             self._add(f"obs/{name}_K", camera.K)
             self._add(f"obs/{name}_cam_from_world", camera.cam_from_world)
-        if obs is None:
-            obs = self.robo._get_observations(force_update=True)
         for key, value in obs.items():
             if key.endswith(("_image", "_depth", "_segmentation")):
                 continue
@@ -288,35 +320,33 @@ class _FrameRecorder:
 
 def _check_camera_names(env: Any, config: RegenerateConfig, where: str) -> None:
     from aimbot.sim.camera import camera_id, model_and_data
+    from aimbot.sim.compat import robosuite_env
 
-    model, _ = model_and_data(_inner(env).sim)
+    model, _ = model_and_data(robosuite_env(env).sim)
     for name in config.cameras:
         camera_id(model, name)  # raises InputError listing the cameras of the model
 
 
-def _regenerate_states(env: Any, episode: Episode, config: RegenerateConfig) -> dict[str, np.ndarray]:
-    robo = _inner(env)
+def _regenerate_states(env: Any, episode: Episode, config: RegenerateConfig, libero: bool) -> dict[str, np.ndarray]:
     recorder = _FrameRecorder(env, config)
     for state in episode.columns["states"]:
-        robo.sim.set_state_from_flattened(np.asarray(state))
-        robo.sim.forward()
-        recorder.record()
+        recorder.record(_set_state(env, state, libero))
     columns = recorder.stacked()
     columns["states"] = np.asarray(episode.columns["states"])  # exactly the source's states
-    for key in ("actions", "rewards", "dones"):
+    for key in ("actions", "rewards", "dones", "robot_states"):
         if key in episode.columns:
             columns[key] = np.asarray(episode.columns[key])
     return columns
 
 
 def _regenerate_actions(
-    env: Any, episode: Episode, config: RegenerateConfig
+    env: Any, episode: Episode, config: RegenerateConfig, obs: dict[str, Any]
 ) -> tuple[dict[str, np.ndarray] | None, int]:
-    robo = _inner(env)
+    from aimbot.sim.compat import check_success
+
     actions = np.asarray(episode.columns["actions"])
     dummy = np.zeros(actions.shape[1], dtype=np.float64)
     dummy[-1] = -1.0  # gripper open
-    obs = None
     for _ in range(WAIT_STEPS):
         obs, _, _, _ = env.step(dummy.tolist())
     recorder = _FrameRecorder(env, config)
@@ -329,7 +359,7 @@ def _regenerate_actions(
         recorder.record(obs)
         kept.append(action)
         obs, _, _, _ = env.step(action.tolist())
-    if not kept or not bool(robo._check_success()):
+    if not kept or not check_success(env):
         return None, noops
     columns = recorder.stacked()
     columns["actions"] = np.stack(kept)
@@ -389,19 +419,20 @@ def regenerate_episode(task: RegenerateTask) -> RegenerateResult:
     from aimbot.datasets.hdf5 import Hdf5Reader, Hdf5Writer
 
     reader = Hdf5Reader(task.source)
-    spec = env_spec_from_metadata(reader.metadata, task.source)
+    spec = source_env_spec(reader.metadata, task.source)
     episode = reader.read_episode(task.index)
     for key in ("states",) + (("actions",) if task.config.mode == "actions" else ()):
         if key not in episode.columns or len(episode.columns[key]) == 0:
             raise dataset_error(task.source, task.index, key, "missing or empty; cannot replay the demo")
     env = _cached_env(spec, task.config)
     _check_camera_names(env, task.config, task.source)
-    _load_demo(env, episode, libero=spec.bddl_file is not None)
+    libero = spec.bddl_file is not None
+    obs = _load_demo(env, episode, libero)
     noops = 0
     if task.config.mode == "states":
-        columns: dict[str, np.ndarray] | None = _regenerate_states(env, episode, task.config)
+        columns: dict[str, np.ndarray] | None = _regenerate_states(env, episode, task.config, libero)
     else:
-        columns, noops = _regenerate_actions(env, episode, task.config)
+        columns, noops = _regenerate_actions(env, episode, task.config, obs)
     if columns is None:
         return RegenerateResult(task.index, 0, noops, dropped=True)
     attrs = {k: v for k, v in episode.attrs.items() if k != "num_samples"}
@@ -449,7 +480,7 @@ def regenerate_dataset(
     if Path(src).resolve() == Path(dst).resolve():
         raise DatasetError(f"{dst}: the destination is the source; write to a new file")
     reader = Hdf5Reader(src)
-    spec = env_spec_from_metadata(reader.metadata, src)
+    spec = source_env_spec(reader.metadata, src)
     data_attrs = _output_attrs(reader.metadata, spec, config, src)
     writer = Hdf5Writer(dst, data_attrs=data_attrs)
     indices = reader.episode_indices()[: limit if limit is not None else None]
@@ -539,16 +570,18 @@ def record_scripted_lift(
 
     configure_headless_gl()
     import robosuite
-    from robosuite.controllers import load_composite_controller_config
     from robosuite.scripts.collect_human_demonstrations import gather_demonstrations_as_hdf5
     from robosuite.wrappers import DataCollectionWrapper
 
+    from aimbot.sim.compat import make_kwargs
+
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
-    config = {"env_name": "Lift", "robots": "Panda",
-              "controller_configs": load_composite_controller_config(controller="BASIC")}  # fmt: skip
+    np.random.seed(seed)  # noqa: NPY002 - robosuite 1.4 places the cube with numpy's global generator
+    options = make_kwargs(seed)
+    config = {"env_name": "Lift", "robots": "Panda", "controller_configs": options.pop("controller_configs")}
     env = robosuite.make(**config, has_renderer=False, has_offscreen_renderer=False, use_camera_obs=False,
-                         ignore_done=True, control_freq=20, hard_reset=False, seed=seed)  # fmt: skip
+                         ignore_done=True, control_freq=20, hard_reset=False, **options)  # fmt: skip
     raw = Path(tempfile.mkdtemp(prefix="aimbot-raw-demos-"))
     try:
         collector = DataCollectionWrapper(env, str(raw))

@@ -235,18 +235,27 @@ def _read_v30(root: Path, info: dict[str, Any]) -> Iterator[tuple[int, dict[str,
 
 
 def read_output(path: str | Path) -> Iterator[tuple[int, dict[str, StoredColumn]]]:
-    """Independent reader for any output: an ``.hdf5``/``.h5`` file or a LeRobot directory."""
+    """Independent reader for any output: an ``.hdf5``/``.h5`` file, a LeRobot directory, or a LIBERO-HDF5
+    folder of ``<task>_demo.hdf5`` files (episodes of all files by ascending index)."""
+    import heapq
+
     p = Path(path)
     if p.is_file() and p.suffix in (".hdf5", ".h5"):
         return read_hdf5(p)
     if (p / "meta" / "info.json").is_file():
         return read_lerobot(p)
-    raise DatasetError(f"{p}: neither an HDF5 file nor a finalized LeRobot dataset (meta/info.json)")
+    task_files = sorted(p.glob("*_demo.hdf5")) if p.is_dir() else []
+    if task_files:
+        return heapq.merge(*(read_hdf5(f) for f in task_files), key=lambda item: item[0])
+    raise DatasetError(f"{p}: neither an HDF5 file, a finalized LeRobot dataset (meta/info.json) nor a folder of "
+                       "<task>_demo.hdf5 files")  # fmt: skip
 
 
 def output_metadata(path: str | Path) -> dict[str, Any]:
     """The output's dataset-level metadata: HDF5 ``data`` attributes or LeRobot ``info.json``."""
     p = Path(path)
+    if p.is_dir() and (task_files := sorted(p.glob("*_demo.hdf5"))):
+        return hdf5_attrs(task_files[0])  # LIBERO-HDF5 folder: every file has the same data attributes
     return hdf5_attrs(p) if p.is_file() else lerobot_info(p)
 
 

@@ -23,17 +23,19 @@ def make_env(
 ) -> Any:
     """A robosuite ``task`` with a Panda whose ``cameras`` render RGB and depth at ``width`` x ``height``.
 
-    Offscreen only, 20 Hz control, a horizon of 10,000 steps and ``ignore_done``; ``kwargs`` override
-    these or pass more of ``robosuite.make``'s arguments. Applies
+    Offscreen only, OSC_POSE control (7-D delta pose + gripper actions on robosuite 1.4 and 1.5, see
+    :func:`aimbot.sim.compat.osc_pose_controller_config`), 20 Hz, a horizon of 10,000 steps and
+    ``ignore_done``; ``kwargs`` override these or pass more of ``robosuite.make``'s arguments. Applies
     :func:`aimbot.sim.fix_robosuite_render_contexts` first.
 
     Args:
-        seed: makes the scene reproducible: robosuite's own generator (object sizes, placements; without
+        seed: makes the scene reproducible: robosuite 1.5's own generator (object sizes, placements; without
             a seed it draws fresh entropy, so Lift's cube changes size from one env to the next) and
-            numpy's global generator, which older robosuite code draws from.
+            numpy's global generator, which robosuite 1.4 (and older 1.5 code) draws from.
     """
     import robosuite
 
+    from aimbot.sim.compat import make_kwargs
     from aimbot.sim.gl import fix_robosuite_render_contexts
 
     if task not in robosuite.ALL_ENVIRONMENTS:
@@ -53,7 +55,6 @@ def make_env(
         "control_freq": 20,
         "horizon": 10_000,
         "ignore_done": True,
+        **make_kwargs(seed),
     }
-    if seed is not None:
-        options["seed"] = seed
     return robosuite.make(task, **(options | kwargs))
