@@ -14,7 +14,7 @@ LIBERO_VENV ?= .venv-libero
 LIBERO_PY := $(LIBERO_VENV)/bin/python
 LIBERO_PIP := PIP_ROOT_USER_ACTION=ignore PIP_DISABLE_PIP_VERSION_CHECK=1 $(LIBERO_PY) -m pip
 # Selected in the LIBERO venv: LIBERO's own tests and the robosuite tests that hold on robosuite 1.4 and 1.5.
-LIBERO_TESTS := tests/sim tests/datasets
+LIBERO_TESTS := tests/sim tests/datasets/test_regenerate_libero.py
 
 .PHONY: demo test test-all test-libero lint typecheck install install-sim install-libero libero-venv system-deps \
 	venv bench golden clean-kernels

@@ -179,3 +179,39 @@ def test_robosuite_opencv_convention_matches_flipped_opengl(lift_above_cube) -> 
             assert np.array_equal(got[f"{camera}_image"], want[f"{camera}_image"][::-1])
     finally:
         opencv_env.close()
+
+
+def test_layout_self_check_finds_where_the_gripper_is(lift_above_cube) -> None:
+    """From depth, camera and end-effector: only the true layout puts the projected end-effector on the
+    gripper; declaring another one raises an error naming the true one."""
+    from simkit import HEIGHT, WIDTH
+
+    import aimbot.sim as sim
+    from aimbot.errors import InputError
+    from aimbot.sim.obs import check_obs_layout
+    from aimbot.sim.orientation import (
+        IMAGE_LAYOUTS,
+        check_layout,
+        gripper_points,
+        image_layout,
+        layouts_matching_gripper,
+    )
+
+    env, obs = lift_above_cube
+    views = {"agentview": "fixed", "robot0_eye_in_hand": "wrist"}
+    camera = sim.camera_from_sim(env.sim, "agentview", WIDTH, HEIGHT)
+    depth = sim.metric_depth(env.sim, obs["agentview_depth"])
+    ee = sim.ee_from_obs(obs)
+    errors = layouts_matching_gripper(depth, camera, gripper_points(ee))
+    found = check_obs_layout(env, obs, Orientation("opengl"), views)["agentview"]
+    # The home pose has the gripper on the image's centre column: a left-right mirror cannot be told apart.
+    assert "opengl" in found and set(found) <= {"opengl", "flipud_rot180"}, errors
+    for wrong in ("flipud", "rot180"):  # rows reversed: the gripper points land on the table or the wall
+        with pytest.raises(InputError, match=rf"declared image layout '{wrong}'.*only in layout .*'opengl'"):
+            check_obs_layout(env, obs, image_layout(wrong), views)
+    # The same depth laid out as the official AimBot pipeline feeds it (np.flipud) is found as "flipud".
+    flipped = check_layout(np.flipud(depth), camera, ee, "flipud")
+    assert "flipud" in flipped and "opengl" not in flipped
+    with pytest.raises(InputError, match="declared image layout 'opengl'"):
+        check_layout(np.flipud(depth), camera, ee, "opengl")
+    assert set(IMAGE_LAYOUTS) == {"opengl", "flipud", "rot180", "flipud_rot180"}

@@ -232,3 +232,44 @@ def augment_obs(
     for name, image in result.images.items():
         out[f"{name}_image"] = np.ascontiguousarray(orientation.from_top_down(image))
     return out
+
+
+def check_obs_layout(
+    env: Any,
+    obs: Mapping[str, Any],
+    orientation: Orientation | None = None,
+    cameras: Mapping[str, str] | None = None,
+    prefix: str = "robot0_",
+) -> dict[str, list[str]]:
+    """Check the declared image layout of an observation against its depth: the projected end-effector must
+    land on the gripper (:func:`aimbot.sim.orientation.check_layout`) in every fixed camera.
+
+    Args:
+        env: the env whose sim produced ``obs`` (camera poses are read now).
+        obs: observation dict with ``<camera>_depth`` and the end-effector keys.
+        orientation: the declared layout (default robosuite's ``macros.IMAGE_CONVENTION``, no rotation).
+        cameras: ``{name: "fixed" | "wrist"}``; default :func:`default_views`. Wrist cameras are not checked
+            (the end-effector sits at a fixed pixel there whatever the layout's row order).
+        prefix: robot key prefix.
+
+    Returns:
+        ``{camera: consistent layouts}`` (see ``check_layout``).
+
+    Raises:
+        aimbot.InputError: a camera's depth puts the gripper where another layout says; names that layout.
+    """
+    from aimbot.sim.orientation import check_layout
+
+    declared = resolve_orientation(orientation)
+    cameras = default_views(obs) if cameras is None else cameras
+    sim = sim_of(env)
+    hint = "create the env with camera_depths=True"
+    ee = ee_from_obs(obs, prefix=prefix)
+    found = {}
+    for name, kind in cameras.items():
+        if kind != "fixed":
+            continue
+        depth = metric_depth(sim, obs_key(obs, f"{name}_depth", hint))
+        camera = camera_from_sim(sim, name, depth.shape[1], depth.shape[0])
+        found[name] = check_layout(depth, camera, ee, declared, where=f"obs[{name + '_depth'!r}]")
+    return found

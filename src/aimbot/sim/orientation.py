@@ -130,3 +130,121 @@ def from_top_down(image: np.ndarray, image_convention: str = "opengl", rotate_18
         ``image_convention`` and ``rotate_180`` as in :class:`Orientation`; inverse of :func:`to_top_down`.
     """
     return Orientation(image_convention, rotate_180).from_top_down(image)
+
+
+#: Named image layouts of LIBERO pipelines, relative to MuJoCo's render (see :class:`Orientation`):
+#: ``"opengl"`` as rendered, bottom-up (robosuite/LIBERO observations, LIBERO's released HDF5);
+#: ``"flipud"`` ``np.flipud`` of it, i.e. top-down (the official AimBot LIBERO pipeline draws on and feeds
+#: the policy these); ``"rot180"`` ``img[::-1, ::-1]`` of it, i.e. top-down mirrored left-right (openpi's
+#: LIBERO example, LeRobot's LIBERO data, OpenVLA's RLDS builders). Checkpoints trained on one layout do not
+#: fit another.
+IMAGE_LAYOUTS: dict[str, Orientation] = {
+    "opengl": Orientation("opengl", False),
+    "flipud": Orientation("opencv", False),
+    "rot180": Orientation("opengl", True),
+    "flipud_rot180": Orientation("opencv", True),
+}
+
+
+def image_layout(name: str) -> Orientation:
+    """The :class:`Orientation` of a named layout (:data:`IMAGE_LAYOUTS`)."""
+    if name not in IMAGE_LAYOUTS:
+        raise fail("image layout", f"is {name!r}", f"use one of {', '.join(IMAGE_LAYOUTS)}")
+    return IMAGE_LAYOUTS[name]
+
+
+def layout_name(orientation: Orientation) -> str:
+    """The name in :data:`IMAGE_LAYOUTS` of ``orientation`` (layouts are equal when their flips are)."""
+    flips = (orientation.flip_rows, orientation.flip_cols)
+    return next(n for n, o in IMAGE_LAYOUTS.items() if (o.flip_rows, o.flip_cols) == flips)
+
+
+#: Depth agreement (metres) at the projected gripper points that counts as "on the gripper".
+LAYOUT_TOLERANCE_M = 0.02
+
+
+def gripper_points(ee: object, finger_half_gap_m: float = 0.04, hand_offset_m: float = 0.1) -> np.ndarray:
+    """``(3, 3)`` world points on a parallel gripper's solid parts: both fingertips and the hand.
+
+    Convention:
+        ``ee`` is an :class:`aimbot.EndEffector` (grip site, metres, rotation world_from_ee): fingertips at
+        ``+-finger_half_gap_m`` along the end-effector's y axis (robosuite/LIBERO Panda: the fingers open
+        along y; half the ``gripper_width_m`` when known), the hand ``hand_offset_m`` behind the grip site
+        along the pointing axis (-z).
+    """
+    position = np.asarray(ee.position, dtype=np.float64).reshape(3)  # type: ignore[attr-defined]
+    rotation = np.asarray(ee.rotation, dtype=np.float64).reshape(3, 3)  # type: ignore[attr-defined]
+    width = getattr(ee, "gripper_width_m", None)
+    half = float(width) / 2 if width is not None and np.isfinite(width) and width > 0 else finger_half_gap_m
+    return np.stack([position + half * rotation[:, 1], position - half * rotation[:, 1],
+                     position - hand_offset_m * rotation[:, 2]])  # fmt: skip
+
+
+def layouts_matching_gripper(depth: np.ndarray, camera: object, points: np.ndarray) -> dict[str, float]:
+    """Per named layout, how far (metres) the depth at the projected gripper points is from those points.
+
+    For each layout of :data:`IMAGE_LAYOUTS`, ``depth`` is read as stored in that layout (turned top-down)
+    and, per point, the smallest ``|depth - z|`` in its 3x3 pixel neighbourhood is taken; the layout's error
+    is the largest over the points. In the true layout every point is on the gripper (millimetres); in a
+    wrong one the points fall elsewhere in the scene.
+
+    Args:
+        depth: ``(H, W)`` metric depth of a fixed camera, metres, in the layout to be determined.
+        camera: the :class:`aimbot.Camera` of the top-down image.
+        points: ``(N, 3)`` world points on the gripper's surface or inside it (:func:`gripper_points`).
+
+    Returns:
+        ``{layout: error_m}`` over the points in view; empty when fewer than two are.
+    """
+    array = np.asarray(depth, dtype=np.float64)
+    if array.ndim == 3 and array.shape[-1] == 1:
+        array = array[..., 0]
+    height, width = array.shape
+    uv, z = camera.project(np.asarray(points, dtype=np.float64).reshape(-1, 3))  # type: ignore[attr-defined]
+    pixels = np.round(uv).astype(int)
+    inside = (z > 0) & (pixels[:, 0] >= 0) & (pixels[:, 0] < width) & (pixels[:, 1] >= 0) & (pixels[:, 1] < height)
+    if inside.sum() < 2:
+        return {}
+    errors = {}
+    for name, orientation in IMAGE_LAYOUTS.items():
+        top = orientation.to_top_down(array)
+        worst = 0.0
+        for (u, v), zz in zip(pixels[inside], z[inside], strict=True):
+            patch = top[max(0, v - 1) : v + 2, max(0, u - 1) : u + 2]
+            finite = patch[np.isfinite(patch)]
+            worst = max(worst, float(np.min(np.abs(finite - zz))) if finite.size else float("inf"))
+        errors[name] = worst
+    return errors
+
+
+def check_layout(
+    depth: np.ndarray,
+    camera: object,
+    ee: object,
+    declared: str | Orientation,
+    *,
+    where: str = "images",
+    tolerance_m: float = LAYOUT_TOLERANCE_M,
+) -> list[str]:
+    """Check that ``declared`` is a layout in which the projected gripper lands on the gripper in ``depth``.
+
+    ``ee`` is an :class:`aimbot.EndEffector` (its :func:`gripper_points` are projected). Returns the layouts
+    consistent with the depth (empty when the gripper is out of view or no layout fits within
+    ``tolerance_m``: nothing can be said).
+
+    Raises:
+        aimbot.InputError: ``declared`` is not among the consistent layouts; the message names those found.
+    """
+    from aimbot.errors import InputError
+
+    name = declared if isinstance(declared, str) else layout_name(declared)
+    image_layout(name)
+    errors = layouts_matching_gripper(depth, camera, gripper_points(ee))
+    found = [n for n, e in sorted(errors.items(), key=lambda item: item[1]) if e <= tolerance_m]
+    if found and name not in found:
+        raise InputError(
+            f"{where}: declared image layout {name!r}, but the end-effector lands on the gripper only in layout "
+            f"{' / '.join(repr(f) for f in found)} (depth at its pixels {errors[name]:.3f} m off in {name!r}, "
+            f"{errors[found[0]]:.3f} m in {found[0]!r}); declare {found[0]!r}"
+        )
+    return found
