@@ -237,3 +237,29 @@ PRESETS: dict[str, Style] = {
     "random": replace(DEFAULT_STYLE, name="random", jitter=Jitter()),
 }
 """The paper's default style and its Appendix A.2 ablations, plus the "random" misaligned control."""
+
+#: The official AimBot LIBERO rendering, as far as :class:`Style` expresses it (docs/sim.md lists the facts
+#: and the differences): 1 px lines, green (0, 255, 0) open / magenta (255, 0, 255) closed, EE dot radius 3
+#: red / blue, reticle arms 20 px at >= 0.4 m to 40 px at 0 m (``max((0.4 - z) 50, 0) + 20``) turning with
+#: the gripper's roll, march step 1 cm with 18 invisible samples (the official fixed-view values) and no
+#: depth margin. Sizes hold at 256x256 (OpenVLA's / the paper's LIBERO size).
+AIMBOT_LIBERO_STYLE = replace(
+    DEFAULT_STYLE,
+    name="aimbot_libero",
+    line_open=Color(0, 255, 0),
+    line_closed=Color(255, 0, 255),
+    dot_open=Color(255, 0, 0),
+    dot_closed=Color(0, 0, 255),
+    reticle_color=Color(0, 255, 0),
+    line_width_px=1.0,
+    dot_radius_px=3.0,
+    reticle_width_px=1.0,
+    reticle_center_radius_px=2.0,
+    reticle_min_length_px=20.0,
+    reticle_max_length_px=40.0,
+    max_surface_distance_m=0.4,
+    rotate_with_roll=True,
+    reference_size_px=256,
+    trace=replace(DEFAULT_STYLE.trace, step_m=0.01, tolerance=18, depth_epsilon_m=0.0),
+)
+PRESETS["aimbot_libero"] = AIMBOT_LIBERO_STYLE

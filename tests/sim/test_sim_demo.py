@@ -46,3 +46,18 @@ def test_default_demo_lifts_the_cube(tmp_path: Path) -> None:
     result = run_demo(DemoConfig(out=tmp_path), progress=False)
     assert result.success
     assert len(read_frames(result.video)) == DemoConfig().steps + 1
+
+
+@pytest.mark.libero
+def test_demo_on_a_libero_scene(tmp_path: Path) -> None:
+    """``aimbot demo --scene libero_spatial:0``: the task's first benchmark initial state in LIBERO, both views
+    augmented, the same outputs as the robosuite demo."""
+    pytest.importorskip("libero", reason="LIBERO is not installed: run in .venv-libero (make test-libero)")
+    config = DemoConfig(scene="libero_spatial:0", width=64, height=64, steps=3, out=tmp_path, sheet_frames=2)
+    result = run_demo(config, progress=False)
+    assert result.video.name == "libero_spatial_0_default.mp4"
+    frames = read_frames(result.video)
+    assert len(frames) == config.steps + 1 and frames[0].shape == (2 * 64, 2 * 64, 3)
+    top, bottom = frames[0][:64].astype(int), frames[0][64:].astype(int)
+    assert np.abs(top - bottom).mean() > 0.5  # the cues are drawn on the LIBERO images
+    assert np.asarray(Image.open(result.sheet)).shape[1] == 4 * 64 + 3 * 4

@@ -138,3 +138,18 @@ def test_make_env_seed_makes_the_scene_reproducible() -> None:
         sizes.append(np.array(env.sim.model.geom_size[env.sim.model.geom_name2id(env.cube.visual_geoms[0])]))
         env.close()
     np.testing.assert_array_equal(sizes[0], sizes[1])
+
+
+def test_aimbot_libero_preset_and_open_rule_hold_the_official_values() -> None:
+    """The official AimBot LIBERO rendering's published values (see docs/sim.md for what differs)."""
+    from aimbot.sim.obs import aimbot_libero_open_rule
+
+    style = aimbot.Style.preset("aimbot_libero")
+    assert (style.line_open.as_rgb(), style.line_closed.as_rgb()) == ((0, 255, 0), (255, 0, 255))
+    assert (style.dot_open.as_rgb(), style.dot_closed.as_rgb(), style.dot_radius_px) == ((255, 0, 0), (0, 0, 255), 3)
+    assert style.line_width_px == 1 and style.reference_size_px == 256 and style.rotate_with_roll
+    # arm length max((0.4 - z) * 50, 0) + 20: 20 px at and beyond 0.4 m, 40 px at 0 m, linear between
+    assert (style.reticle_min_length_px, style.reticle_max_length_px, style.max_surface_distance_m) == (20, 40, 0.4)
+    assert (style.trace.step_m, style.trace.tolerance, style.trace.depth_epsilon_m) == (0.01, 18, 0.0)
+    qpos = np.array([[0.036, -0.036], [0.036, -0.034], [0.02, -0.02]])
+    assert aimbot_libero_open_rule({"robot0_gripper_qpos": qpos}).tolist() == [True, False, False]

@@ -532,7 +532,11 @@ def _output_attrs(metadata: dict[str, Any], spec: EnvSpec, config: RegenerateCon
         "depth": "metric z-depth, metres, float32, obs/<camera>_depth",
         "cameras_describe": "top-down images (flip the stored rows): obs/<camera>_K, obs/<camera>_cam_from_world",
         "wait_steps": WAIT_STEPS if config.mode == "actions" else 0,
+        # aimbot.sim.orientation.IMAGE_LAYOUTS: bottom-up, as rendered (flipud -> top-down; openpi: rot180)
+        "image_layout": "opengl",
     }
+    if spec.bddl_file is not None:
+        attrs["aimbot_regenerate"]["bddl_file"] = spec.bddl_file
     return attrs
 
 

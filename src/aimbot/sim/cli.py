@@ -24,6 +24,8 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
         ),
     )
     demo.add_argument("--task", default="Lift", help="robosuite environment (Lift, Stack, PickPlaceCan, ...)")
+    demo.add_argument("--scene", default=None, help="a LIBERO scene instead, SUITE:TASK_ID (e.g. libero_spatial:0; "
+                      "needs LIBERO: pip install 'aimbot[libero]')")  # fmt: skip
     demo.add_argument("--style", default="default", help="style preset (default, plain_color, grasp_sense, "
                       "fixed_length, small_scale, bullseye, random)")  # fmt: skip
     demo.add_argument("--width", type=int, default=256, help="render width in pixels (default 256)")
@@ -47,7 +49,7 @@ def run_demo_command(args: argparse.Namespace) -> int:
     from aimbot.errors import InputError
     from aimbot.sim.demo import DemoConfig, run_demo
 
-    config = DemoConfig(task=args.task, style=args.style, width=args.width, height=args.height,
+    config = DemoConfig(task=args.task, scene=args.scene, style=args.style, width=args.width, height=args.height,
                         steps=args.steps, out=args.out, seed=args.seed)  # fmt: skip
     try:
         result = run_demo(config, progress=not args.no_progress)
@@ -60,6 +62,6 @@ def run_demo_command(args: argparse.Namespace) -> int:
         print(f"aimbot demo: {explain_render_failure(error)}", file=sys.stderr)
         return 3
     outcome = "success" if result.success else "not solved: the script only grasps and lifts"
-    print(f"aimbot demo: {result.steps} steps in {result.seconds:.0f} s ({args.task}: {outcome}); "
+    print(f"aimbot demo: {result.steps} steps in {result.seconds:.0f} s ({args.scene or args.task}: {outcome}); "
           f"wrote {result.video} and {result.sheet}")  # fmt: skip
     return 0

@@ -34,6 +34,8 @@ class DemoConfig:
 
     Attributes:
         task: robosuite environment (``Lift``, ``Stack``, ``PickPlaceCan``, ...); Panda robot.
+        scene: a LIBERO scene instead, ``"<suite>:<task_id>"`` (e.g. ``"libero_spatial:0"``; needs LIBERO):
+            the task's first benchmark initial state, the script grasps its first object of interest.
         style: aimbot style preset name.
         width, height: render size of both cameras, pixels.
         steps: control steps (20 Hz).
@@ -44,6 +46,7 @@ class DemoConfig:
     """
 
     task: str = "Lift"
+    scene: str | None = None
     style: str = "default"
     width: int = 256
     height: int = 256
@@ -66,8 +69,11 @@ class DemoResult:
     seconds: float
 
 
-def object_position(obs: Mapping[str, Any]) -> np.ndarray:
-    """Position ``(3,)`` of the object to grasp: the first ``<object>_pos`` key that is not the robot's."""
+def object_position(obs: Mapping[str, Any], key: str | None = None) -> np.ndarray:
+    """Position ``(3,)`` of the object to grasp: ``obs[key]``, or the first ``<object>_pos`` key that is not
+    the robot's."""
+    if key is not None:
+        return np.asarray(obs[key], dtype=np.float64)
     for key, value in obs.items():
         if key.endswith("_pos") and not key.startswith(("robot", "gripper_to")) and np.shape(value) == (3,):
             return np.asarray(value, dtype=np.float64)
@@ -93,6 +99,7 @@ class ScriptedGrasp:
     hover_m: float = 0.08
     lift_m: float = 0.15
     close_steps: int = 8
+    object_key: str | None = None
     phase: str = "approach"
     phase_steps: int = 0
     grasp_target: np.ndarray | None = None
@@ -107,7 +114,7 @@ class ScriptedGrasp:
         from robosuite.utils.transform_utils import quat2mat
 
         position = np.asarray(obs["robot0_eef_pos"], dtype=np.float64)
-        target_object = object_position(obs)
+        target_object = object_position(obs, self.object_key)
         self.phase_steps += 1
         if self.phase == "approach":
             target = target_object + [0.0, 0.0, self.hover_m]
@@ -176,6 +183,7 @@ def run_demo(config: DemoConfig, progress: bool = True) -> DemoResult:
     """Run the scripted episode, augment both cameras every step, write the mp4 and the contact sheet."""
     from tqdm import tqdm
 
+    from aimbot.sim.compat import check_success
     from aimbot.sim.obs import augment_obs
     from aimbot.sim.orientation import robosuite_orientation
     from aimbot.sim.video import VideoWriter, tile, write_png
@@ -189,12 +197,17 @@ def run_demo(config: DemoConfig, progress: bool = True) -> DemoResult:
     start = time.perf_counter()
     out = Path(config.out)
     out.mkdir(parents=True, exist_ok=True)
-    stem = f"{config.task.lower()}_{config.style}"
+    name = config.task if config.scene is None else config.scene.replace(":", "_")
+    stem = f"{name.lower()}_{config.style}"
     video_path, sheet_path = out / f"{stem}.mp4", out / f"{stem}_sheet.png"
-    env = make_env(config.task, config.cameras, config.width, config.height, seed=config.seed)
+    if config.scene is None:
+        env = make_env(config.task, config.cameras, config.width, config.height, seed=config.seed)
+        object_key, initial_state = None, None
+    else:
+        env, object_key, initial_state = libero_scene(config)
     orientation = robosuite_orientation()
     views = {config.cameras[0]: "fixed", config.cameras[1]: "wrist"}
-    controller = ScriptedGrasp()
+    controller = ScriptedGrasp(object_key=object_key)
     sheet_steps = set(np.linspace(0, config.steps, max(1, config.sheet_frames)).round().astype(int).tolist())
     sheet_raw: list[list[np.ndarray]] = []
     sheet_aug: list[list[np.ndarray]] = []
@@ -202,8 +215,10 @@ def run_demo(config: DemoConfig, progress: bool = True) -> DemoResult:
     success = False
     try:
         obs = env.reset()
+        if initial_state is not None:
+            obs = env.set_init_state(initial_state)
         with VideoWriter(video_path, fps=20) as writer:
-            for t in tqdm(range(config.steps + 1), desc=f"aimbot demo {config.task}", disable=not progress):
+            for t in tqdm(range(config.steps + 1), desc=f"aimbot demo {name}", disable=not progress):
                 augmented = augment_obs(env, obs, views, style, orientation=orientation,
                                         open_rule=OpenAs(controller.gripper_open))  # fmt: skip
                 raw = [np.ascontiguousarray(orientation.to_top_down(obs[f"{c}_image"])) for c in config.cameras]
@@ -216,8 +231,24 @@ def run_demo(config: DemoConfig, progress: bool = True) -> DemoResult:
                 if t == config.steps:
                     break
                 obs, _, _, _ = env.step(controller(obs))
-        success = bool(env._check_success())
+        success = check_success(env)
     finally:
         env.close()
     write_png(sheet_path, contact_sheet(sheet_raw, sheet_aug, labels, config.cameras))
     return DemoResult(video_path, sheet_path, config.steps, success, time.perf_counter() - start)
+
+
+def libero_scene(config: DemoConfig) -> tuple[Any, str, np.ndarray]:
+    """LIBERO env of ``config.scene`` (``"<suite>:<task_id>"``) rendering ``config.cameras`` with depth, the
+    ``<object>_pos`` key of its first object of interest, and the task's first benchmark initial state."""
+    from aimbot.sim.libero import libero_tasks
+
+    suite, _, task_id = str(config.scene).partition(":")
+    if not task_id.isdigit():
+        raise fail("--scene", f"is {config.scene!r}", "pass <suite>:<task id>, e.g. libero_spatial:0")
+    if config.width != config.height:
+        raise fail("--width/--height", f"is {config.width}x{config.height}", "LIBERO scenes render square images")
+    task = libero_tasks(suite, [int(task_id)], resolution=config.width)[0]
+    env = task.make_env()
+    env.seed(config.seed)
+    return env, f"{env.obj_of_interest[0]}_pos", np.asarray(task.initial_states[0])

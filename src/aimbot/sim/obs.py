@@ -33,6 +33,14 @@ class WidthOpenRule:
 
 DEFAULT_OPEN_RULE = WidthOpenRule()
 
+
+def aimbot_libero_open_rule(obs: Mapping[str, Any], prefix: str = "robot0_") -> Any:
+    """The official AimBot LIBERO pipeline's gripper state: open when both finger joints have
+    ``|qpos| > 0.035`` m (``robot0_gripper_qpos``); ``(F,)`` bools for stacked frames."""
+    qpos = np.abs(np.asarray(obs[f"{prefix}gripper_qpos"], dtype=np.float64))
+    return np.all(qpos > 0.035, axis=-1)
+
+
 # An open rule: a width threshold in metres, a WidthOpenRule, or a callable taking the observation dict and
 # returning a bool (or (F,) bools for batched observations).
 OpenRule = float | WidthOpenRule | Callable[[Mapping[str, Any]], Any]
