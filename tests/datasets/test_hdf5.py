@@ -15,7 +15,9 @@ H, W = 16, 24
 ENV_ARGS = {"env_name": "Lift", "type": 1, "env_kwargs": {"control_freq": 20, "camera_names": ["agentview"]}}
 
 
-def make_episode(index, n):
+def make_episode(index, n, *, size=None, task=None):
+    """A robomimic-named episode of ``n`` random frames, images ``size = (H, W)`` (default the module's)."""
+    height, width = size or (H, W)
     rng = np.random.default_rng(index)
     quat = rng.normal(size=(n, 4))
     return Episode(
@@ -25,16 +27,17 @@ def make_episode(index, n):
             "states": rng.normal(size=(n, 32)),
             "rewards": np.zeros(n),
             "dones": np.r_[np.zeros(n - 1), 1].astype(np.int64),
-            "obs/agentview_image": rng.integers(0, 255, (n, H, W, 3), dtype=np.uint8),
-            "obs/agentview_image_raw": rng.integers(0, 255, (n, H, W, 3), dtype=np.uint8),
-            "obs/agentview_depth": rng.uniform(0.1, 2, (n, H, W)).astype(np.float32),
+            "obs/agentview_image": rng.integers(0, 255, (n, height, width, 3), dtype=np.uint8),
+            "obs/agentview_image_raw": rng.integers(0, 255, (n, height, width, 3), dtype=np.uint8),
+            "obs/agentview_depth": rng.uniform(0.1, 2, (n, height, width)).astype(np.float32),
             "obs/agentview_cam_from_world": np.broadcast_to(np.eye(4), (n, 4, 4)).copy(),
-            "obs/robot0_eye_in_hand_image": rng.integers(0, 255, (n, H, W, 3), dtype=np.uint8),
+            "obs/robot0_eye_in_hand_image": rng.integers(0, 255, (n, height, width, 3), dtype=np.uint8),
             "obs/robot0_eef_pos": rng.normal(size=(n, 3)),
             "obs/robot0_eef_quat": quat / np.linalg.norm(quat, axis=1, keepdims=True),
             "obs/robot0_gripper_qpos": rng.normal(size=(n, 2)),
             "obs/robot0_joint_pos": rng.normal(size=(n, 7)),
         },
+        task=task,
         attrs={"model_file": "<mujoco/>", "init_state": rng.normal(size=32)},
     )
 

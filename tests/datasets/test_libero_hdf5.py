@@ -19,6 +19,8 @@ h5py = pytest.importorskip("h5py", reason="h5py is needed for HDF5 datasets (pip
 from aimbot.datasets.episode import DatasetError, Episode  # noqa: E402
 from aimbot.datasets.hdf5 import LiberoHdf5Writer, libero_file_name  # noqa: E402
 
+from .test_hdf5 import make_episode  # noqa: E402
+
 SIZE = 256
 BUILDER_SHAPES = {"image": (SIZE, SIZE, 3), "wrist_image": (SIZE, SIZE, 3), "state": (8,), "joint_state": (7,)}
 
@@ -61,25 +63,7 @@ def parse_like_rlds_builder(path: Path) -> list[dict]:
 
 
 def robomimic_episode(index: int, n: int, task: str | None, size: int = SIZE) -> Episode:
-    rng = np.random.default_rng(index)
-    quat = rng.normal(size=(n, 4))
-    return Episode(
-        index=index,
-        columns={
-            "actions": rng.normal(size=(n, 7)),
-            "states": rng.normal(size=(n, 20)),
-            "rewards": np.zeros(n),
-            "dones": np.zeros(n),
-            "obs/agentview_image": rng.integers(0, 255, (n, size, size, 3), dtype=np.uint8),
-            "obs/robot0_eye_in_hand_image": rng.integers(0, 255, (n, size, size, 3), dtype=np.uint8),
-            "obs/robot0_eef_pos": rng.normal(size=(n, 3)),
-            "obs/robot0_eef_quat": quat / np.linalg.norm(quat, axis=1, keepdims=True),
-            "obs/robot0_gripper_qpos": rng.normal(size=(n, 2)),
-            "obs/robot0_joint_pos": rng.normal(size=(n, 7)),
-        },
-        task=task,
-        attrs={"model_file": "<mujoco/>"},
-    )
+    return make_episode(index, n, size=(size, size), task=task)
 
 
 def test_rlds_builder_reads_one_file_per_task_with_its_instruction(tmp_path: Path) -> None:
