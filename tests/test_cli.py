@@ -79,6 +79,7 @@ def test_styles_lists_every_preset():
         "small_scale",
         "bullseye",
         "random",
+        "aimbot_libero",
     ]
 
 

@@ -9,7 +9,9 @@ from collections.abc import Sequence
 
 from aimbot.errors import InputError
 
-STYLE_HELP = "style preset: default, plain_color, grasp_sense, fixed_length, small_scale, bullseye, random"
+STYLE_HELP = (
+    "style preset: default, plain_color, grasp_sense, fixed_length, small_scale, bullseye, random, aimbot_libero"
+)
 
 
 def _render(args: argparse.Namespace) -> int:

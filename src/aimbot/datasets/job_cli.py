@@ -6,7 +6,9 @@ import argparse
 import sys
 from typing import Any
 
-STYLE_HELP = "style preset: default, plain_color, grasp_sense, fixed_length, small_scale, bullseye, random"
+STYLE_HELP = (
+    "style preset: default, plain_color, grasp_sense, fixed_length, small_scale, bullseye, random, aimbot_libero"
+)
 
 
 def _augment(args: argparse.Namespace) -> int:
