@@ -82,7 +82,7 @@ test: install lint typecheck
 
 test-libero: install-libero
 	$(LIBERO_PY) -m pytest $(LIBERO_TESTS) -m "(libero or sim_both) and not slow" -q -p no:cacheprovider \
-		-W ignore::DeprecationWarning
+		-W ignore::DeprecationWarning --timeout=1200
 
 # Everything, the long simulator sweeps included.
 test-all: install lint typecheck install-libero
