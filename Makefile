@@ -17,13 +17,14 @@ LIBERO_PIP := PIP_ROOT_USER_ACTION=ignore PIP_DISABLE_PIP_VERSION_CHECK=1 $(LIBE
 LIBERO_TESTS := tests/sim tests/datasets/test_regenerate_libero.py
 
 .PHONY: demo test test-all test-libero lint typecheck install install-sim install-libero libero-venv system-deps \
-	venv bench golden clean-kernels
+	venv bench golden clean-kernels lerobot-venvs .venv-lerobot-v30 .venv-lerobot-v21
 
-# Debian packages: OSMesa for MuJoCo's headless rendering, venv support for the project venv. Installed as root
-# when missing.
+# Debian packages: OSMesa for MuJoCo's headless rendering, venv support for the project venv, FFmpeg's libraries
+# for torchcodec (LeRobot's video decoder, in the LeRobot venvs). Installed as root when missing.
 system-deps:
 	@missing=""; \
 	ldconfig -p | grep -q libOSMesa || missing="$$missing libosmesa6"; \
+	ldconfig -p | grep -q libavdevice || missing="$$missing ffmpeg"; \
 	$(PYTHON) -c "import ensurepip, venv" 2>/dev/null || missing="$$missing python3-venv"; \
 	if [ -n "$$missing" ]; then \
 		if [ "$$(id -u)" = 0 ]; then \
@@ -46,8 +47,10 @@ $(VENV)/.installed-sim: pyproject.toml | $(PY)
 	touch $@
 
 # openpi-client's metadata pins numpy<2; its code runs on the numpy we have, so it comes without its pins.
+# torch==2.13.0 first: that exact pin takes the CPU wheel; the extra's range alone could pull a CUDA build.
 $(VENV)/.installed-all: pyproject.toml | $(PY)
-	$(PIP) install -q -e ".[all,realsense,dev]"
+	$(PIP) install -q "torch==2.13.0"
+	$(PIP) install -q -e ".[all,realsense,dev,torch]"
 	$(PIP) install -q --no-deps "openpi-client==0.1.2"
 	$(PIP) install -q "datasets==3.6.0" "pandas<2.3"  # Hugging Face's reader, the independent check of LeRobot output
 	touch $@ $(VENV)/.installed-sim
@@ -60,9 +63,32 @@ $(LIBERO_VENV)/.installed: pyproject.toml | $(LIBERO_PY)
 	$(LIBERO_PIP) install -q -e ".[libero,datasets]" "pytest>=8" "pytest-timeout>=2" "hypothesis>=6.100"
 	touch $@
 
+# LeRobot itself, one venv per version, to read the project's LeRobot outputs with LeRobot's own LeRobotDataset
+# (tests/datasets/test_lerobot_own_reader.py): 0.4.x reads v3.0, 0.3.x reads v2.1 (what openpi loads). They pin
+# torch < 2.11 and their own datasets/pandas/av, so they stay out of $(VENV). Pins: requirements/lerobot-*.txt.
+# The torch stack (PyPI's CUDA wheels, a few GB; they run on CPU) is installed once, in .venv-lerobot-torch,
+# which both LeRobot venvs see through a .pth file. Stamps make a rerun instant.
+LEROBOT_PIP = PIP_ROOT_USER_ACTION=ignore PIP_DISABLE_PIP_VERSION_CHECK=1 $(1)/bin/python -m pip install -q
+
+.venv-lerobot-torch/.installed: requirements/lerobot-torch.txt | system-deps
+	test -x .venv-lerobot-torch/bin/python || $(PYTHON) -m venv .venv-lerobot-torch
+	$(call LEROBOT_PIP,.venv-lerobot-torch) -r $<
+	touch $@
+
+.venv-lerobot-%/.installed: requirements/lerobot-%.txt requirements/lerobot-torch.txt .venv-lerobot-torch/.installed
+	test -x .venv-lerobot-$*/bin/python || $(PYTHON) -m venv .venv-lerobot-$*
+	.venv-lerobot-torch/bin/python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])" \
+		> "$$(.venv-lerobot-$*/bin/python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])")/lerobot-torch.pth"
+	$(call LEROBOT_PIP,.venv-lerobot-$*) -r $<
+	touch $@
+
+.venv-lerobot-v30: .venv-lerobot-v30/.installed
+.venv-lerobot-v21: .venv-lerobot-v21/.installed
+lerobot-venvs: .venv-lerobot-v30 .venv-lerobot-v21
+
 install-sim: system-deps $(VENV)/.installed-sim
 install-libero libero-venv: system-deps $(LIBERO_VENV)/.installed
-install: system-deps $(VENV)/.installed-all
+install: system-deps $(VENV)/.installed-all lerobot-venvs
 
 demo: install-sim
 	$(VENV)/bin/aimbot demo
@@ -94,6 +120,9 @@ bench: install
 	$(PY) benchmarks/bench_sim_wrapper.py
 	$(PY) benchmarks/bench_robot_step.py
 	$(PY) benchmarks/bench_dataset_pipeline.py
+	$(PY) benchmarks/bench_torch.py
+	$(PY) benchmarks/bench_torch_loader.py
+	$(PY) benchmarks/bench_torch_gpu.py
 
 # numba's on-disk cache checks only a kernel's own file: a kernel that inlines an edited helper from another
 # module (render.py from draw.py, say) would run stale code. Clear it after editing kernels.

@@ -9,8 +9,12 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -69,6 +73,59 @@ def regenerated_copy(regenerated: tuple[Path, Path], tmp_path: Path) -> tuple[Pa
     return dst, spec_copy
 
 
+def running(pid: int) -> bool:
+    """Whether process ``pid`` exists and is not a zombie (a dead orphan not yet reaped)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except FileNotFoundError:
+        return False
+    except OSError:  # no /proc: ask the kernel (a zombie counts as running here)
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        return True
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+def children(pid: int) -> list[int]:
+    """The running child processes of ``pid``, from ``/proc`` (Linux)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid and fields[0] != "Z":
+                found.append(int(entry.name))
+    return found
+
+
+def check_kill_9_ends(parent: subprocess.Popen[str], pids: list[int], within_s: float = 15.0) -> None:
+    """SIGKILL ``parent`` alone (as ``kill -9 PID`` does, not its process group) and check that the
+    processes ``pids`` end within ``within_s`` seconds."""
+    os.kill(parent.pid, signal.SIGKILL)
+    parent.wait(timeout=30)
+    deadline = time.monotonic() + within_s
+    while any(running(pid) for pid in pids) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not [pid for pid in pids if running(pid)], f"processes outlived their killed parent {parent.pid}"
+
+
+@contextmanager
+def killed_at_exit(process: subprocess.Popen[str]) -> Iterator[subprocess.Popen[str]]:
+    """Yield ``process`` (started with ``start_new_session=True``); SIGKILL what is left of its process
+    group at the end, so a failing test leaves no process behind."""
+    try:
+        yield process
+    finally:
+        try:
+            os.killpg(process.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+
+
 class Cli:
     """Runs ``aimbot ARGS`` as ``python -m aimbot.cli`` in a subprocess, with this checkout importable."""
 
@@ -100,3 +157,18 @@ class Cli:
 def cli() -> Cli:
     """The ``aimbot`` command in a subprocess."""
     return Cli()
+
+
+@pytest.fixture(scope="session")
+def augmented_v30(regenerated: tuple[Path, Path], tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The regenerated demos augmented to LeRobot v3.0 with ``keep_raw`` (default style, ``same`` layout):
+    a "drawable" dataset (depth, cameras, EE, raw RGB and the spec of its own columns)."""
+    from aimbot.datasets.hdf5 import Hdf5Reader
+    from aimbot.datasets.job import augment_dataset, open_sink
+
+    source, spec = regenerated
+    reader = Hdf5Reader(source)
+    out = tmp_path_factory.mktemp("augmented") / "v30"
+    writer, layout = open_sink(out, "lerobot-v30", reader.metadata)
+    augment_dataset(reader, writer, spec, "default", keep_raw=True, layout=layout, progress=False)
+    return out

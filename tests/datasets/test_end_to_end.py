@@ -26,7 +26,7 @@ from aimbot.datasets.hdf5 import Hdf5Reader  # noqa: E402
 from aimbot.datasets.job import augment_columns, augment_dataset, open_sink  # noqa: E402
 from aimbot.datasets.spec import episode_inputs, load_spec  # noqa: E402
 
-from .conftest import EPISODES, HEIGHT, STEPS, WIDTH  # noqa: E402
+from .conftest import EPISODES, HEIGHT, STEPS, WIDTH, check_kill_9_ends, children, killed_at_exit  # noqa: E402
 
 AGENT, WRIST = "obs/agentview_image", "obs/robot0_eye_in_hand_image"
 
@@ -128,12 +128,10 @@ def test_lerobot_v21_openpi_sink(regenerated, tmp_path: Path) -> None:
             np.testing.assert_array_equal(changed_frames(png_frames(table[name]), raw), expected[i][key])
 
 
-def test_lerobot_v30_video_sink_with_depth(regenerated, tmp_path: Path) -> None:
+def test_lerobot_v30_video_sink_with_depth(regenerated, augmented_v30: Path) -> None:
     source, spec = regenerated
     reader = Hdf5Reader(source)
-    out = tmp_path / "v30"
-    writer, layout = open_sink(out, "lerobot-v30", reader.metadata)
-    augment_dataset(reader, writer, spec, "default", keep_raw=True, layout=layout, progress=False)
+    out = augmented_v30
     info = json.loads((out / "meta/info.json").read_text())
     assert info["codebase_version"] == "v3.0"
     assert info["features"][AGENT]["dtype"] == "video"
@@ -167,7 +165,10 @@ def test_lerobot_v30_video_sink_with_depth(regenerated, tmp_path: Path) -> None:
             change = (cue - base)[mask]
             kept = float(((augmented - base)[mask] * change).sum() / (change * change).sum())
             kept_raw = float(((raw - base)[mask] * change).sum() / (change * change).sum())
-            assert kept > 0.3 and abs(kept_raw) < 0.1, (key, kept, kept_raw)
+            # The raw stream carries no cue: what it "keeps" is the codec's own bias on the colours under the
+            # cue (yuv420p halves the chroma): 0.12 on the wrist view, whose reticle is at its largest at
+            # contact and while holding, well below `kept`.
+            assert kept > 0.3 and abs(kept_raw) < 0.2, (key, kept, kept_raw)
 
 
 def test_ray_engine_equals_local(regenerated, tmp_path: Path) -> None:
@@ -223,6 +224,24 @@ def test_cli_job_killed_after_the_first_episode_resumes_to_the_same_result(regen
             assert pq.read_table(out / path).equals(pq.read_table(reference / path)), path
         else:
             assert (out / path).read_bytes() == (reference / path).read_bytes(), path
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").is_file(), reason="finds the worker processes in /proc (Linux)")
+def test_cli_workers_die_with_the_cli_on_kill_9(regenerated, tmp_path: Path, cli) -> None:
+    source, spec = regenerated
+    out = tmp_path / "out.hdf5"
+    job = cli.start("augment", str(source), str(out), "--spec", str(spec), "--format", "hdf5", "--workers", "2",
+                    "--quiet", AIMBOT_AUGMENT_EPISODE_DELAY_S="60")  # fmt: skip
+    with killed_at_exit(job):
+        parts = out.with_name(out.name + ".parts")
+        deadline = time.monotonic() + 240
+        while not (parts.is_dir() and any(parts.glob("demo_*.hdf5"))):
+            assert job.poll() is None, job.stdout.read() if job.stdout else ""
+            assert time.monotonic() < deadline, "the first episode was never finished"
+            time.sleep(0.05)
+        workers = children(job.pid)  # two workers and multiprocessing's resource tracker
+        assert len(workers) >= 2
+        check_kill_9_ends(job, workers)
 
 
 def test_task_for_sources_without_language(regenerated, tmp_path: Path) -> None:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from typing import Any
 
 STYLE_HELP = (
@@ -15,21 +14,27 @@ def _augment(args: argparse.Namespace) -> int:
     from aimbot.datasets.episode import DatasetError
     from aimbot.datasets.inspect import open_dataset
     from aimbot.datasets.job import augment_dataset, open_sink
+    from aimbot.datasets.spec import load_spec
     from aimbot.errors import InputError
+    from aimbot.kernels import announce_compilation
 
     try:
-        reader = open_dataset(args.source)
+        reader = open_dataset(args.source, "source")
+        load_spec(args.spec)  # a missing or unreadable spec fails before the sink is created
         writer, layout = open_sink(args.destination, args.format, reader.metadata, layout=args.layout,
-                                   images=args.images)  # fmt: skip
+                                   images=args.images, source=args.source)  # fmt: skip
+        if not args.quiet:
+            announce_compilation(batched=True)
         report = augment_dataset(
             reader, writer, args.spec, args.style,
             workers=args.workers, engine=args.engine, ray_address=args.ray_address, limit=args.limit,
             keep_raw=args.keep_raw, layout=layout, progress=not args.quiet, verify=not args.no_verify,
             output=args.destination, task=args.task,
         )  # fmt: skip
-    except (DatasetError, InputError) as error:
-        print(f"aimbot augment: {error}", file=sys.stderr)
-        return 2
+    except (DatasetError, InputError, OSError) as error:
+        from aimbot.cli import report_error
+
+        return report_error("augment", error)
     verified = report.verified
     print(
         f"wrote {len(report.written)} episodes ({report.frames} frames, {report.frames_per_s:.1f} frames/s, "
@@ -58,13 +63,15 @@ def _regenerate(args: argparse.Namespace) -> int:
 
     try:
         width, height = parse_size(args.size)
-        config = RegenerateConfig(cameras=parse_cameras(args.cameras), width=width, height=height, mode=args.mode)
+        config = RegenerateConfig(cameras=parse_cameras(args.cameras), width=width, height=height, mode=args.mode,
+                                  quiet=args.quiet)  # fmt: skip
         report = regenerate_dataset(args.source, args.destination, config, workers=args.workers,
                                     engine=args.engine, ray_address=args.ray_address, limit=args.limit,
                                     progress=not args.quiet)  # fmt: skip
-    except (DatasetError, InputError) as error:
-        print(f"aimbot regenerate: {error}", file=sys.stderr)
-        return 2
+    except (DatasetError, InputError, OSError) as error:
+        from aimbot.cli import report_error
+
+        return report_error("regenerate", error)
     print(
         f"regenerated {len(report.written)} demos ({report.frames} frames), skipped {len(report.skipped)} "
         f"finished, dropped {len(report.failed_replays)} failed replays {list(report.failed_replays)}, "
@@ -81,7 +88,7 @@ def _engine_arguments(parser: argparse.ArgumentParser) -> None:
         "--ray-address", default=None, help="Ray cluster to join (auto, ray://head:10001); default: a local Ray"
     )
     parser.add_argument("--limit", type=int, default=None, help="only the first K episodes (a dry run)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar (regenerate: no simulator warnings)")
 
 
 def add_commands(subparsers: Any) -> None:
