@@ -141,7 +141,7 @@ def test_unknown_sink_names_the_argument(regenerated) -> None:
     with pytest.raises(InputError, match="format"):
         open_sink("x", "tfrecord", reader.metadata)
     with pytest.raises(InputError, match="layout"):
-        open_sink("x.hdf5", "libero-hdf5", reader.metadata, layout="openpi-libero")
+        open_sink("x", "libero-hdf5", reader.metadata, layout="openpi-libero")
 
 
 @pytest.fixture(scope="module")
@@ -198,8 +198,8 @@ def test_changed_pixels_are_reported_per_camera(regenerated, tmp_path) -> None:
 
 BAD_AUGMENT_ARGUMENTS = [
     (["--format", "hdf5"], "x6", "destination", "no .hdf5 suffix"),
-    (["--format", "libero-hdf5"], "x6.parts", "destination", "no .hdf5 suffix"),
-    (["--format", "lerobot-v30"], "out.hdf5", "destination", "LeRobot formats write a directory"),
+    (["--format", "libero-hdf5"], "x6.hdf5", "destination", "one <task>_demo.hdf5 per task"),
+    (["--format", "lerobot-v30"], "out.hdf5", "destination", "this format writes a directory"),
     (["--workers", "0"], "out", "workers", "integer >= 1, got 0"),
     (["--workers", "-3"], "out", "workers", "integer >= 1, got -3"),
     (["--limit", "0"], "out", "limit", "integer >= 1, got 0"),

@@ -403,7 +403,8 @@ def check_output_path(path: str | os.PathLike[str], kind: str, *, source: str | 
 
     Args:
         path: the output path.
-        kind: ``"hdf5"`` (one ``.hdf5``/``.h5`` file) or ``"directory"`` (a LeRobot dataset).
+        kind: ``"hdf5"`` (one ``.hdf5``/``.h5`` file) or ``"directory"`` (a LeRobot dataset, a LIBERO-HDF5
+            folder).
         source: the input dataset; the output may not be it.
 
     Raises:
@@ -426,10 +427,11 @@ def check_output_path(path: str | os.PathLike[str], kind: str, *, source: str | 
             raise fail("destination", f"{out} is a directory, but the output is one HDF5 file", "name a file")
     elif kind == "directory":
         if out.suffix.lower() in HDF5_SUFFIXES:
-            fix = "use --format hdf5 or libero-hdf5 for an HDF5 file, or name a directory"
-            raise fail("destination", f"{out} is an HDF5 file name, but LeRobot formats write a directory", fix)
+            fix = "use --format hdf5 for one HDF5 file, or name a directory"
+            raise fail("destination", f"{out} is an HDF5 file name, but this format writes a directory "
+                       "(LeRobot; libero-hdf5: one <task>_demo.hdf5 per task)", fix)  # fmt: skip
         if out.exists() and not out.is_dir():
-            raise fail("destination", f"{out} is a file, but LeRobot formats write a directory", "name a directory")
+            raise fail("destination", f"{out} is a file, but this format writes a directory", "name a directory")
     else:
         raise ValueError(f"kind: {kind!r} is not 'hdf5' or 'directory'")
 
@@ -687,7 +689,9 @@ def open_sink(
         raise fail(
             "images", f"is for LeRobot formats, not {sink_format}", "drop --images (HDF5 stores frames as arrays)"
         )
-    check_output_path(path, "directory" if sink_format.startswith("lerobot") else "hdf5", source=source)
+    # libero-hdf5 writes a folder of <task>_demo.hdf5 files (OpenVLA's RLDS builders read the task from the name)
+    folder = sink_format.startswith("lerobot") or sink_format == "libero-hdf5"
+    check_output_path(path, "directory" if folder else "hdf5", source=source)
     fps = float(source_metadata.get("fps") or 10.0)
     if sink_format.startswith("lerobot"):
         from aimbot.datasets.lerobot import (
