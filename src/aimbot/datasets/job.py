@@ -403,7 +403,8 @@ def check_output_path(path: str | os.PathLike[str], kind: str, *, source: str | 
 
     Args:
         path: the output path.
-        kind: ``"hdf5"`` (one ``.hdf5``/``.h5`` file) or ``"directory"`` (a LeRobot dataset).
+        kind: ``"hdf5"`` (one ``.hdf5``/``.h5`` file) or ``"directory"`` (a LeRobot dataset, a LIBERO-HDF5
+            folder).
         source: the input dataset; the output may not be it.
 
     Raises:
@@ -426,10 +427,11 @@ def check_output_path(path: str | os.PathLike[str], kind: str, *, source: str | 
             raise fail("destination", f"{out} is a directory, but the output is one HDF5 file", "name a file")
     elif kind == "directory":
         if out.suffix.lower() in HDF5_SUFFIXES:
-            fix = "use --format hdf5 or libero-hdf5 for an HDF5 file, or name a directory"
-            raise fail("destination", f"{out} is an HDF5 file name, but LeRobot formats write a directory", fix)
+            fix = "use --format hdf5 for one HDF5 file, or name a directory"
+            raise fail("destination", f"{out} is an HDF5 file name, but this format writes a directory "
+                       "(LeRobot; libero-hdf5: one <task>_demo.hdf5 per task)", fix)  # fmt: skip
         if out.exists() and not out.is_dir():
-            raise fail("destination", f"{out} is a file, but LeRobot formats write a directory", "name a directory")
+            raise fail("destination", f"{out} is a file, but this format writes a directory", "name a directory")
     else:
         raise ValueError(f"kind: {kind!r} is not 'hdf5' or 'directory'")
 
@@ -653,19 +655,22 @@ def open_sink(
     layout: str = "same",
     images: str | None = None,
     source: str | os.PathLike[str] | None = None,
+    libero_image_size: tuple[int, int] | None = (256, 256),
 ) -> tuple[DatasetWriter, Layout]:
     """The writer and layout function for a sink named as on the command line.
 
     Args:
-        path: output directory (LeRobot) or ``.hdf5`` file.
-        sink_format: ``"lerobot-v21"``, ``"lerobot-v30"``, ``"libero-hdf5"`` (LIBERO keys, as
-            OpenVLA's RLDS builders read them) or ``"hdf5"`` (robomimic keys, unchanged).
+        path: output directory (LeRobot; libero-hdf5: a folder of ``<task>_demo.hdf5``) or ``.hdf5`` file.
+        sink_format: ``"lerobot-v21"``, ``"lerobot-v30"``, ``"libero-hdf5"`` (LIBERO keys, 256x256, one
+            file per task, as OpenVLA's RLDS builders read them) or ``"hdf5"`` (robomimic keys, unchanged).
         source_metadata: the reader's metadata (``fps``, ``tasks``, HDF5 attributes to carry over).
         layout: ``"same"`` (keep the source's keys) or ``"openpi-libero"`` (openpi's LIBERO
             features ``image``, ``wrist_image``, ``state``, ``actions``; LeRobot sinks only).
         images: LeRobot image storage, ``"video"`` or ``"image"`` (PNG); default ``"video"``, and
             ``"image"`` for ``openpi-libero`` (what openpi's LIBERO conversion writes).
         source: the input dataset's path; the output may not be it.
+        libero_image_size: ``(height, width)`` the libero-hdf5 sink requires (OpenVLA's RLDS builders
+            declare 256x256); None accepts any size.
 
     Raises:
         aimbot.InputError: an unknown format or layout, a layout or ``images`` the format cannot
@@ -684,7 +689,9 @@ def open_sink(
         raise fail(
             "images", f"is for LeRobot formats, not {sink_format}", "drop --images (HDF5 stores frames as arrays)"
         )
-    check_output_path(path, "directory" if sink_format.startswith("lerobot") else "hdf5", source=source)
+    # libero-hdf5 writes a folder of <task>_demo.hdf5 files (OpenVLA's RLDS builders read the task from the name)
+    folder = sink_format.startswith("lerobot") or sink_format == "libero-hdf5"
+    check_output_path(path, "directory" if folder else "hdf5", source=source)
     fps = float(source_metadata.get("fps") or 10.0)
     if sink_format.startswith("lerobot"):
         from aimbot.datasets.lerobot import (
@@ -704,7 +711,7 @@ def open_sink(
         return LeRobotWriter(Path(path), fmt, tasks=list(source_metadata.get("tasks") or ())), function
     if layout != "same":
         raise fail("layout", f"{layout!r} needs a LeRobot format", "use --format lerobot-v21 or lerobot-v30")
-    from aimbot.datasets.hdf5 import Hdf5Writer, to_libero_layout
+    from aimbot.datasets.hdf5 import Hdf5Writer, LiberoHdf5Writer, to_libero_layout
 
     carried: dict[str, Any] = {}
     if source_metadata.get("format") == "hdf5":  # env_args, problem_info, ... of robomimic/LIBERO files
@@ -713,5 +720,5 @@ def open_sink(
             k: v for k, v in source_metadata.items() if k not in skip and isinstance(v, str | int | float | dict | list)
         }
     if sink_format == "libero-hdf5":
-        return Hdf5Writer(Path(path), layout="libero", data_attrs=carried), to_libero_layout
+        return LiberoHdf5Writer(Path(path), data_attrs=carried, image_size=libero_image_size), to_libero_layout
     return Hdf5Writer(Path(path), layout="robomimic", data_attrs=carried), same_layout
