@@ -110,3 +110,31 @@ def test_independent_reader_matches_the_files(written) -> None:
     assert agent.values.shape == (40, 80, 64, 3) and not agent.lossless
     depth = decode_video(out / "videos/chunk-000/obs/agentview_depth/episode_000000.mp4")
     assert depth.shape == (40, 80, 64) and depth.dtype == np.uint16 and depth.max() < 4096
+
+
+def test_v30_read_back_decodes_each_video_file_once(regenerated, tmp_path, monkeypatch) -> None:
+    import av
+
+    source, spec = regenerated
+    reader = Hdf5Reader(source)
+    out = tmp_path / "v30"
+    writer, layout = open_sink(out, "lerobot-v30", reader.metadata)
+    augment_dataset(reader, writer, spec, "default", layout=layout, progress=False, verify=False)
+    video_files = sorted((out / "videos").rglob("*.mp4"))
+    assert len(video_files) == 4  # 4 video keys, 3 episodes each in one file
+    opened: list[str] = []
+    real_open = av.open
+    monkeypatch.setattr(av, "open", lambda path, *a, **k: opened.append(str(path)) or real_open(path, *a, **k))
+    episodes = dict(read_output(out))
+    assert sorted(opened) == sorted(map(str, video_files))  # each file once, not once per episode
+    assert sorted(episodes) == [0, 1, 2]
+    monkeypatch.setattr(av, "open", real_open)
+    rows = {r["episode_index"]: r for r in pq.read_table(out / "meta/episodes/chunk-000/file-000.parquet").to_pylist()}
+    for index, columns in episodes.items():  # the same frames as decoding each episode's range on its own
+        for path in video_files:
+            key = str(path.parent.parent.relative_to(out / "videos"))
+            row = rows[index]
+            alone = decode_video(path, row[f"videos/{key}/from_timestamp"], row[f"videos/{key}/to_timestamp"])
+            np.testing.assert_array_equal(columns[key].values, alone)
+    report = check(out, source, spec, layout)
+    assert report.episodes == 3 and report.decoded_videos == 3 * 4

@@ -120,6 +120,78 @@ def decode_video(path: str | Path, start_s: float | None = None, end_s: float | 
     return np.stack(frames)
 
 
+class SequentialVideo:
+    """One mp4 decoded front to back once, its frames handed out by time range (LeRobot v3.0 files
+    hold many episodes one after the other): each :meth:`frames` call continues where the previous
+    one stopped, so reading all episodes of a file costs one decode of it, not one per episode. A
+    range before the last one restarts from the beginning (correct, just slower). FFmpeg decodes
+    with its own threads.
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self._container: Any = None
+        self._frames: Iterator[Any] | None = None
+        self._pending: Any = None  # a decoded frame past the previous range's end
+        self._last_start = -np.inf
+        self._half = 0.0
+        self._gray = False
+
+    def _open(self) -> None:
+        import av
+
+        self.close()
+        if not self.path.is_file():
+            raise DatasetError(f"{self.path}: video file missing")
+        try:
+            self._container = av.open(str(self.path))
+            stream = self._container.streams.video[0]
+            stream.thread_type = "AUTO"
+        except (av.error.FFmpegError, OSError, IndexError) as error:
+            raise DatasetError(f"{self.path}: video cannot be decoded ({error})") from error
+        self._gray = str(stream.codec_context.pix_fmt or "").startswith("gray")
+        self._half = 0.5 / float(stream.average_rate or 30)
+        self._frames = iter(self._container.decode(stream))
+
+    def frames(self, start_s: float | None = None, end_s: float | None = None) -> np.ndarray:
+        """The frames with presentation time in ``[start_s, end_s)`` (as :func:`decode_video`).
+
+        Raises:
+            DatasetError: the file is missing, cannot be decoded, or has no frame in range.
+        """
+        import av
+
+        start = -np.inf if start_s is None else float(start_s)
+        if self._frames is None or start < self._last_start:
+            self._open()
+        self._last_start = start
+        out = []
+        try:
+            while True:
+                frame = self._pending if self._pending is not None else next(self._frames, None)  # type: ignore[arg-type]
+                self._pending = None
+                if frame is None:
+                    break
+                t = float(frame.time or 0.0)
+                if t < start - self._half:
+                    continue
+                if end_s is not None and t >= end_s - self._half:
+                    self._pending = frame
+                    break
+                out.append(frame.to_ndarray(format="gray12le" if self._gray else "rgb24"))
+        except (av.error.FFmpegError, OSError) as error:
+            raise DatasetError(f"{self.path}: video cannot be decoded ({error})") from error
+        if not out:
+            raise DatasetError(f"{self.path}: video has no frames in [{start_s}, {end_s})")
+        return np.stack(out)
+
+    def close(self) -> None:
+        """Close the file (a later :meth:`frames` call opens it again)."""
+        if self._container is not None:
+            self._container.close()
+        self._container = self._frames = self._pending = None
+
+
 def _arrow_to_numpy(column: Any, shape: list[int]) -> np.ndarray:
     import pyarrow as pa
     import pyarrow.compute as pc
@@ -201,37 +273,41 @@ def _read_v21(root: Path, info: dict[str, Any]) -> Iterator[tuple[int, dict[str,
 
 
 def _read_v30(root: Path, info: dict[str, Any]) -> Iterator[tuple[int, dict[str, StoredColumn]]]:
+    """Episodes in index order, each data and video file read once: LeRobot v3.0 files hold
+    consecutive episodes, so one open data table and one :class:`SequentialVideo` per video key suffice."""
     import pyarrow.parquet as pq
 
     features = info["features"]
     rows = []
     for path in sorted((root / "meta" / "episodes").glob("chunk-*/file-*.parquet")):
         rows.extend(pq.read_table(path).to_pylist())
-    tables: dict[tuple[int, int], Any] = {}
-    videos: dict[tuple[str, int, int], Path] = {}
-    for row in sorted(rows, key=lambda r: r["episode_index"]):
-        index = int(row["episode_index"])
-        where = (int(row["data/chunk_index"]), int(row["data/file_index"]))
-        if where not in tables:
-            tables[where] = pq.read_table(root / info["data_path"].format(chunk_index=where[0], file_index=where[1]))
-        table = tables[where]
-        mask = np.asarray(table["episode_index"].to_numpy()) == index
-        rows_of_episode = table.filter(mask)
-        data_file = str(root / info["data_path"].format(chunk_index=where[0], file_index=where[1]))
-        columns = _parquet_columns(rows_of_episode, features, data_file)
-        for key, feature in features.items():
-            if feature["dtype"] != "video":
-                continue
-            chunk, file = int(row[f"videos/{key}/chunk_index"]), int(row[f"videos/{key}/file_index"])
-            video = videos.setdefault(
-                (key, chunk, file),
-                root / info["video_path"].format(video_key=key, chunk_index=chunk, file_index=file),
-            )
-            frames = decode_video(
-                video, float(row[f"videos/{key}/from_timestamp"]), float(row[f"videos/{key}/to_timestamp"])
-            )
-            columns[key] = StoredColumn(frames, False, str(video))
-        yield index, columns
+    table: tuple[tuple[int, int], Any] | None = None
+    videos: dict[str, tuple[tuple[int, int], SequentialVideo]] = {}  # per key: the file being read
+    try:
+        for row in sorted(rows, key=lambda r: r["episode_index"]):
+            index = int(row["episode_index"])
+            where = (int(row["data/chunk_index"]), int(row["data/file_index"]))
+            data_file = root / info["data_path"].format(chunk_index=where[0], file_index=where[1])
+            if table is None or table[0] != where:
+                table = (where, pq.read_table(data_file))
+            mask = np.asarray(table[1]["episode_index"].to_numpy()) == index
+            columns = _parquet_columns(table[1].filter(mask), features, str(data_file))
+            for key, feature in features.items():
+                if feature["dtype"] != "video":
+                    continue
+                file = (int(row[f"videos/{key}/chunk_index"]), int(row[f"videos/{key}/file_index"]))
+                if key not in videos or videos[key][0] != file:
+                    if key in videos:
+                        videos[key][1].close()
+                    path = root / info["video_path"].format(video_key=key, chunk_index=file[0], file_index=file[1])
+                    videos[key] = (file, SequentialVideo(path))
+                video = videos[key][1]
+                start, end = float(row[f"videos/{key}/from_timestamp"]), float(row[f"videos/{key}/to_timestamp"])
+                columns[key] = StoredColumn(video.frames(start, end), False, str(video.path))
+            yield index, columns
+    finally:
+        for _, video in videos.values():
+            video.close()
 
 
 def read_output(path: str | Path) -> Iterator[tuple[int, dict[str, StoredColumn]]]:
