@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import os
+import socket
+import time
 
 import pytest
 
-from aimbot.datasets.engines import run_tasks
+from aimbot.datasets.engines import EngineError, RayOptions, engine_session, run_tasks
 from aimbot.errors import InputError
 
 
@@ -47,11 +49,36 @@ def test_bad_engine_arguments_name_the_argument() -> None:
         run_tasks(square_or_fail, [1], workers=0)
 
 
-def test_ray_engine_on_a_local_instance() -> None:
+def test_ray_engine_on_a_local_instance(monkeypatch) -> None:
     ray = pytest.importorskip("ray", reason="Ray is needed for engine='ray' (pip install aimbot[ray])")
-    outcomes = list(run_tasks(square_or_fail, [2, -3, 6], engine="ray", workers=2))
-    by_task = {o.task: o for o in outcomes}
-    assert by_task[2].result[0] == 4 and by_task[6].result[0] == 36
-    assert os.getpid() not in {by_task[2].result[1], by_task[6].result[1]}  # ran in Ray workers
-    assert "negative input -3" in str(by_task[-3].error)
+    monkeypatch.setenv("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")  # the local instance binds 127.0.0.1 only
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    with engine_session("ray", 2):
+        outcomes = list(run_tasks(square_or_fail, [2, -3, 6], engine="ray", workers=2, name=lambda x: f"sq[{x}]"))
+        by_task = {o.task: o for o in outcomes}
+        assert by_task[2].result[0] == 4 and by_task[6].result[0] == 36
+        assert os.getpid() not in {by_task[2].result[1], by_task[6].result[1]}  # ran in Ray workers
+        assert "negative input -3" in str(by_task[-3].error) and not by_task[-3].lost  # an input error
+        assert ray.util.get_node_ip_address() == "127.0.0.1"
+        # A task no node can run fails at once instead of waiting forever.
+        with pytest.raises(EngineError, match=r"no node of the Ray cluster can run a task needing.*'ssd'"):
+            list(run_tasks(square_or_fail, [1], engine="ray", ray=RayOptions(resources={"ssd": 1})))
     assert not ray.is_initialized()  # the local instance it started is shut down again
+
+
+def test_ray_address_comes_from_the_environment_and_an_unreachable_one_fails_fast(monkeypatch) -> None:
+    pytest.importorskip("ray", reason="Ray is needed for engine='ray' (pip install aimbot[ray])")
+    monkeypatch.setenv("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]  # nobody listens there once closed
+    monkeypatch.setenv("RAY_ADDRESS", f"127.0.0.1:{port}")
+    assert RayOptions().resolved_address() == f"127.0.0.1:{port}"  # as `ray job submit` sets it
+    assert RayOptions(address="auto").resolved_address() == "auto"
+    start = time.monotonic()
+    with pytest.raises(EngineError, match=rf"Ray cluster at '127.0.0.1:{port}' does not answer"):
+        with engine_session("ray", None, RayOptions(connect_timeout_s=1)):
+            pass
+    assert time.monotonic() - start < 30
+    with pytest.raises(InputError, match="ray max_retries"):
+        RayOptions(max_retries=-1)

@@ -179,3 +179,42 @@ def test_changed_pixels_are_reported_per_camera(regenerated, tmp_path) -> None:
     assert 0 < report.changed_pixels["agentview"] < 0.2
     assert 0 < report.changed_pixels["robot0_eye_in_hand"] < 0.2
     assert 0 < report.aimbot_share < 1 and np.isfinite(report.frames_per_s)
+
+
+def test_a_second_job_on_the_same_output_is_refused_and_touches_nothing(regenerated, tmp_path) -> None:
+    import os
+
+    from aimbot.datasets.job import job_lock_path, job_manifest_path
+    from aimbot.datasets.lock import OutputLockedError, output_lock
+
+    source, spec = regenerated
+    out = tmp_path / "out.hdf5"
+    writer, _ = open_sink(out, "hdf5", Hdf5Reader(source).metadata)
+    in_flight = writer.parts / ".demo_1.0123abcd.tmp.hdf5"  # the first job is writing it right now
+    in_flight.parent.mkdir()
+    in_flight.write_bytes(b"partial")
+    with output_lock(job_lock_path(writer)):
+        with pytest.raises(OutputLockedError, match=rf"another job is writing this output.*pid {os.getpid()}"):
+            hdf5_job(source, spec, out)
+        assert in_flight.is_file() and not job_manifest_path(writer).exists()
+    _, report = hdf5_job(source, spec, out)  # released: the next job runs and removes the stale file
+    assert report.written == (1, 2, 3) and not in_flight.exists() and not job_lock_path(writer).exists()
+
+
+def test_files_of_an_unfinished_episode_are_removed(regenerated, tmp_path) -> None:
+    from aimbot.datasets.job import remove_stale_temporaries
+    from aimbot.datasets.lerobot import LeRobotFormat, LeRobotWriter
+
+    source, _ = regenerated
+    episode = Hdf5Reader(source).read_episode(1)
+    for version in ("v2.1", "v3.0"):
+        writer = LeRobotWriter(tmp_path / version, LeRobotFormat(version=version))
+        writer.write_episode(episode)  # finished: has its record
+        killed = writer.root / ("videos/chunk-000/obs/agentview_image/episode_000002.mp4" if version == "v2.1"
+                                else ".staging/episode_000002/obs/agentview_image.mp4")  # fmt: skip
+        killed.parent.mkdir(parents=True, exist_ok=True)
+        killed.write_bytes(b"a killed task's final-named file, no record")
+        kept = set(writer.root.rglob("*")) - {killed}
+        removed = remove_stale_temporaries(writer)
+        assert killed in removed and not killed.exists(), version
+        assert all(p.exists() for p in kept if p.is_file()) and writer.finished_episodes() == {1}

@@ -113,7 +113,7 @@ class Hdf5Reader:
     def __init__(self, path: str | Path, group: str = "data") -> None:
         import h5py
 
-        self.path = Path(path)
+        self.path = Path(path).absolute()  # workers may run in another working directory
         self.group = group
         if not self.path.is_file():
             raise DatasetError(f"{self.path}: no such HDF5 file")
@@ -298,7 +298,7 @@ class Hdf5Writer:
     ) -> None:
         if layout not in ("robomimic", "libero"):
             raise ValueError(f"layout: {layout!r} is not 'robomimic' or 'libero'")
-        self.path = Path(path)
+        self.path = Path(path).absolute()  # workers may run in another working directory
         self.layout = layout
         self.data_attrs = dict(data_attrs or {})
         self.compression = compression

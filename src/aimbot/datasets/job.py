@@ -21,7 +21,13 @@ stay and are skipped by the next run. Finally ``writer.finalize`` writes the dat
 with the style and its parameters under ``"aimbot"``, and :func:`aimbot.datasets.verify.verify_dataset`
 reads the output back independently and fails loudly on any mismatch.
 
-One job per output at a time (stale temporary files are removed at the start).
+One job per output at a time: the job holds a lock file beside its manifest
+(:mod:`aimbot.datasets.lock`, safe on shared file systems) from before it touches the output until
+it returns, so a second job on the same output fails at once, naming the first. With
+``engine="ray"`` the job connects to Ray before taking the lock (a wrong address fails in seconds,
+nothing written). Episodes whose task was lost (a worker or node died, after Ray's retries) are
+reported as such, not as input errors; files of unfinished episodes are removed when the episode
+phase ends, whatever its outcome.
 """
 
 from __future__ import annotations
@@ -317,13 +323,26 @@ def check_job_manifest(writer: Any, manifest: dict[str, Any]) -> None:
         tmp.write_text(text)
 
 
+def job_lock_path(writer: Any) -> Path | None:
+    """The lock file of a job on this output, beside :func:`job_manifest_path` (``.aimbot_job.lock``)."""
+    manifest = job_manifest_path(writer)
+    return None if manifest is None else manifest.with_suffix(".lock")
+
+
+def episode_task_name(task: AugmentTask) -> str:
+    """The Ray task name of an episode's task (``ray list tasks``, the worker's process title)."""
+    return f"augment_episode[{task.index}]"
+
+
 def remove_stale_temporaries(writer: Any) -> list[Path]:
-    """Delete temporary files a killed run left in the writer's output; return what was removed.
+    """Delete temporary files a killed run left in the writer's output, and the files of episodes
+    that have no finished record (``writer.discard_unfinished()`` where the writer has it); return
+    what was removed. Only while no task writes to the output (the job holds its lock).
 
     Looks under the writer's ``root`` (LeRobot), its ``parts`` folder and beside its ``path``
     (HDF5) for names made by :func:`aimbot.datasets.episode.replaced_atomically`.
     """
-    removed: list[Path] = []
+    removed: list[Path] = list(getattr(writer, "discard_unfinished", list)())
     folders = [Path(p) for p in (getattr(writer, "root", None), getattr(writer, "parts", None)) if p is not None]
     for folder in folders:
         if folder.is_dir():
@@ -371,9 +390,10 @@ def augment_dataset(
     spec: Any,
     style: Any = None,
     *,
-    workers: int = 1,
+    workers: int | None = 1,
     engine: str = "local",
     ray_address: str | None = None,
+    ray: Any = None,
     limit: int | None = None,
     keep_raw: bool = False,
     layout: Layout = same_layout,
@@ -390,9 +410,13 @@ def augment_dataset(
         writer: the sink (:class:`~aimbot.datasets.episode.DatasetWriter`, picklable).
         spec: a :class:`~aimbot.datasets.spec.Spec` or the path of a TOML spec file.
         style: an :class:`aimbot.Style`, a preset name, or None (``"default"``).
-        workers: worker processes (local) or CPUs of a local Ray instance.
+        workers: worker processes (local) or CPUs of a local Ray instance; on a joined Ray
+            cluster the number of episodes in flight (None: as many as the cluster's CPUs take).
         engine: ``"local"`` or ``"ray"``.
-        ray_address: Ray cluster address (``engine="ray"``); None starts a local instance.
+        ray_address: Ray cluster address (``engine="ray"``); None: ``$RAY_ADDRESS`` when set, else
+            a local instance. Shorthand for ``ray=RayOptions(address=...)``.
+        ray: :class:`aimbot.datasets.engines.RayOptions` (per-task CPUs, memory, resources, tasks
+            in flight, retries, runtime_env, connect timeout).
         limit: process only the first ``limit`` episodes (a dry run; verified like a full run).
         keep_raw: also write the unaugmented images as ``<key>_raw``.
         layout: maps each augmented episode to the sink's columns (a picklable module-level
@@ -408,14 +432,17 @@ def augment_dataset(
         An :class:`AugmentReport`.
 
     Raises:
-        AugmentError: an episode failed (named with its key); finished episodes are kept.
+        AugmentError: an episode failed (named with its key), or its task was lost to the
+            engine (a dead worker or node, after the retries); finished episodes are kept.
+        aimbot.datasets.lock.OutputLockedError: another job is writing this output.
+        aimbot.datasets.engines.EngineError: Ray does not answer at the address (before any write).
         aimbot.datasets.spec.SpecError: the spec does not fit the dataset (checked before any work).
         aimbot.datasets.verify.VerificationError: the written output does not match the source.
     """
     import aimbot
-    from aimbot.datasets.engines import progress_bar, run_tasks
+    from aimbot.datasets.engines import RayOptions, engine_session
+    from aimbot.datasets.lock import output_lock
     from aimbot.datasets.spec import Spec, load_spec, validate_spec
-    from aimbot.datasets.verify import verify_dataset
 
     if not isinstance(spec, Spec):
         spec = load_spec(spec)
@@ -427,6 +454,40 @@ def augment_dataset(
     numbering = output_numbering(indices) if writer_numbers_from_zero(writer) else {i: i for i in indices}
     if limit is not None:
         indices = indices[: max(0, int(limit))]
+    ray_options = ray if ray is not None else RayOptions(address=ray_address)
+    with engine_session(engine, workers, ray_options), output_lock(job_lock_path(writer)):
+        return _augment_locked(
+            reader, writer, spec, style, metadata, indices, numbering, task=task, keep_raw=keep_raw, layout=layout,
+            workers=workers, engine=engine, ray=ray_options, progress=progress, verify=verify, output=output,
+            extra_metadata=extra_metadata,
+        )  # fmt: skip
+
+
+def _augment_locked(
+    reader: DatasetReader,
+    writer: DatasetWriter,
+    spec: Any,
+    style: Any,
+    metadata: Mapping[str, Any],
+    indices: list[int],
+    numbering: Mapping[int, int],
+    *,
+    task: str | None,
+    keep_raw: bool,
+    layout: Layout,
+    workers: int | None,
+    engine: str,
+    ray: Any,
+    progress: bool,
+    verify: bool,
+    output: str | os.PathLike[str] | None,
+    extra_metadata: Mapping[str, Any] | None,
+) -> AugmentReport:
+    """:func:`augment_dataset` after validation, connected to its engine and holding the output's lock."""
+    import aimbot
+    from aimbot.datasets.engines import progress_bar, run_tasks
+    from aimbot.datasets.verify import verify_dataset
+
     task_text = task if task is not None else default_task(metadata)
     remove_stale_temporaries(writer)
     check_job_manifest(writer, {"style": style_metadata(style), "spec_cameras": _spec_record(spec),
@@ -440,7 +501,7 @@ def augment_dataset(
     results: list[EpisodeResult] = []
     failure = None
     start = time.perf_counter()
-    outcomes = run_tasks(augment_episode, tasks, engine=engine, workers=workers, ray_address=ray_address)
+    outcomes = run_tasks(augment_episode, tasks, engine=engine, workers=workers, ray=ray, name=episode_task_name)
     with progress_bar(len(tasks), progress, "augment") as bar:
         frames = 0
         try:
@@ -455,11 +516,18 @@ def augment_dataset(
                 bar.set_postfix_str(f"{frames / elapsed:.1f} frames/s" if elapsed > 0 else "")
         finally:
             outcomes.close()  # type: ignore[attr-defined]
+            remove_stale_temporaries(writer)  # every task has stopped: what is left unfinished goes
     seconds = time.perf_counter() - start
     if failure is not None:
         error = failure.error
         detail = str(error) if isinstance(error, ValueError) else f"{error!r}\n{failure.traceback}"
         done = sorted({r.index for r in results} | (finished & set(indices)))
+        if failure.lost:
+            raise AugmentError(
+                f"episode {failure.task.index} was not written: the engine lost its task ({failure.traceback})\n"
+                f"(not an input error; episodes {done} are written and kept; check the workers/cluster and run "
+                "the same command again to resume)"
+            ) from error
         raise AugmentError(
             f"episode {failure.task.index} failed: {detail}\n(episodes {done} are written and kept; "
             "fix the input and run again to resume)"

@@ -9,7 +9,28 @@ from typing import Any
 STYLE_HELP = "style preset: default, plain_color, grasp_sense, fixed_length, small_scale, bullseye, random"
 
 
+def _ray_options(args: argparse.Namespace) -> Any:
+    """The :class:`~aimbot.datasets.engines.RayOptions` of the ``--ray-*`` flags."""
+    import json
+
+    from aimbot.datasets.engines import RayOptions
+    from aimbot.errors import fail
+
+    def parsed(flag: str, text: str | None) -> Any:
+        try:
+            return None if text is None else json.loads(text)
+        except json.JSONDecodeError as error:
+            raise fail(flag, f"is not JSON ({error})", "pass e.g. '{\"ssd\": 1}'") from error
+
+    return RayOptions(
+        address=args.ray_address, num_cpus=args.ray_cpus, memory_mb=args.ray_memory_mb,
+        resources=parsed("--ray-resources", args.ray_resources) or {}, max_retries=args.ray_retries,
+        runtime_env=parsed("--ray-runtime-env", args.ray_runtime_env), connect_timeout_s=args.ray_connect_timeout,
+    )  # fmt: skip
+
+
 def _augment(args: argparse.Namespace) -> int:
+    from aimbot.datasets.engines import EngineError
     from aimbot.datasets.episode import DatasetError
     from aimbot.datasets.inspect import open_dataset
     from aimbot.datasets.job import augment_dataset, open_sink
@@ -21,11 +42,11 @@ def _augment(args: argparse.Namespace) -> int:
                                    images=args.images)  # fmt: skip
         report = augment_dataset(
             reader, writer, args.spec, args.style,
-            workers=args.workers, engine=args.engine, ray_address=args.ray_address, limit=args.limit,
+            workers=args.workers, engine=args.engine, ray=_ray_options(args), limit=args.limit,
             keep_raw=args.keep_raw, layout=layout, progress=not args.quiet, verify=not args.no_verify,
             output=args.destination, task=args.task,
         )  # fmt: skip
-    except (DatasetError, InputError) as error:
+    except (DatasetError, InputError, EngineError) as error:
         print(f"aimbot augment: {error}", file=sys.stderr)
         return 2
     verified = report.verified
@@ -72,12 +93,16 @@ def _regenerate(args: argparse.Namespace) -> int:
 
 
 def _engine_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="worker processes (default 1); with --engine ray and a cluster address: "
+                        "tasks in flight (default: as many as the cluster's CPUs take)")  # fmt: skip
     parser.add_argument("--engine", choices=("local", "ray"), default="local",
                         help="local processes (default) or Ray tasks")  # fmt: skip
     parser.add_argument(
-        "--ray-address", default=None, help="Ray cluster to join (auto, ray://head:10001); default: a local Ray"
-    )
+        "--ray-address", default=None,
+        help="Ray cluster to join (auto, host:6379, ray://head:10001); default: $RAY_ADDRESS when set "
+        "(ray job submit), else a local Ray",
+    )  # fmt: skip
     parser.add_argument("--limit", type=int, default=None, help="only the first K episodes (a dry run)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -111,6 +136,17 @@ def add_commands(subparsers: Any) -> None:
                          help="language instruction for episodes without one (default: the env name)")  # fmt: skip
     augment.add_argument("--no-verify", action="store_true", help="skip the final verification")
     _engine_arguments(augment)
+    ray = augment.add_argument_group("Ray (--engine ray)")
+    ray.add_argument("--ray-cpus", type=float, default=1.0, help="CPUs per task (default 1)")
+    ray.add_argument("--ray-memory-mb", type=float, default=None, help="memory per task in MiB (default: none)")
+    ray.add_argument("--ray-resources", default=None, help="custom resources per task, JSON, e.g. '{\"ssd\": 1}'")
+    ray.add_argument("--ray-retries", type=int, default=3,
+                     help="retries of a task whose worker or node died (default 3; input errors never)")  # fmt: skip
+    ray.add_argument("--ray-runtime-env", default=None,
+                     help="runtime_env of the workers, JSON (default: PYTHONPATH to this aimbot on the "
+                     "shared file system)")  # fmt: skip
+    ray.add_argument("--ray-connect-timeout", type=float, default=10.0,
+                     help="seconds to wait for the cluster address to answer (default 10)")  # fmt: skip
     augment.set_defaults(func=_augment)
 
     regenerate = subparsers.add_parser(

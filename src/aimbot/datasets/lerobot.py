@@ -290,7 +290,7 @@ class LeRobotReader:
     """
 
     def __init__(self, root: str | Path, *, decode_videos: bool = True) -> None:
-        self.root = Path(root)
+        self.root = Path(root).absolute()  # workers may run in another working directory
         self.info: dict[str, Any] = _read_json(self.root / "meta/info.json")
         self.version = str(self.info.get("codebase_version", "v2.1"))
         if not (self.version.startswith("v2") or self.version.startswith("v3")):
@@ -594,7 +594,7 @@ class LeRobotWriter:
     ) -> None:
         if fmt.version not in ("v2.1", "v3.0"):
             raise ValueError(f"fmt.version: {fmt.version!r} is not 'v2.1' or 'v3.0'")
-        self.root = Path(root)
+        self.root = Path(root).absolute()  # workers may run in another working directory
         self.fmt = fmt
         self.tasks = list(tasks)
         self.frame_offsets = dict(frame_offsets or {})
@@ -622,6 +622,28 @@ class LeRobotWriter:
     def finished_episodes(self) -> set[int]:
         """Episodes with a per-episode record (written by any earlier run)."""
         return {int(p.stem.split("_")[1]) for p in self.records.glob("episode_*.json")}
+
+    def discard_unfinished(self) -> list[Path]:
+        """Delete the files of episodes without a record (a task killed mid-episode); return them.
+
+        Call only while no task writes to this output (v2.1: per-episode parquet and mp4 files;
+        v3.0: the episode's staging folder).
+        """
+        finished = self.finished_episodes()
+        removed: list[Path] = []
+        if self.fmt.version == "v3.0":
+            for folder in sorted((self.root / ".staging").glob("episode_*")):
+                if folder.is_dir() and int(folder.name.split("_")[1]) not in finished:
+                    removed.extend(p for p in folder.rglob("*") if p.is_file())
+                    shutil.rmtree(folder, ignore_errors=True)
+            return removed
+        # Video keys may hold "/" (``obs/agentview_image``), so the videos are found at any depth.
+        for path in [*self.root.glob("data/chunk-*/episode_*.parquet"), *(self.root / "videos").rglob("episode_*.mp4")]:
+            number = path.stem.split("_")[-1]
+            if number.isdigit() and int(number) not in finished:
+                path.unlink(missing_ok=True)
+                removed.append(path)
+        return removed
 
     def _feature(self, key: str, value: np.ndarray, kind: str) -> dict[str, Any]:
         shape = list(value.shape[1:]) or [1]

@@ -445,7 +445,7 @@ def regenerate_dataset(
     from aimbot.datasets.engines import progress_bar, run_tasks
     from aimbot.datasets.hdf5 import Hdf5Reader, Hdf5Writer
 
-    src, dst = str(source), str(destination)
+    src, dst = os.path.abspath(source), os.path.abspath(destination)  # workers run in other directories
     if Path(src).resolve() == Path(dst).resolve():
         raise DatasetError(f"{dst}: the destination is the source; write to a new file")
     reader = Hdf5Reader(src)
