@@ -7,6 +7,8 @@ PY := $(VENV)/bin/python
 PIP := PIP_ROOT_USER_ACTION=ignore PIP_DISABLE_PIP_VERSION_CHECK=1 $(PY) -m pip
 export MUJOCO_GL ?= osmesa
 export PYOPENGL_PLATFORM ?= $(MUJOCO_GL)
+# Ray on loopback only (tests and benchmarks start Ray; 0 keeps `ray start` and ray.init on 127.0.0.1).
+export RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER := 0
 
 .PHONY: demo test test-all lint typecheck install install-sim system-deps venv bench golden clean-kernels
 

@@ -17,6 +17,9 @@ import pytest
 
 from aimbot.sim.gl import GLUnavailableError, configure_headless_gl
 
+# Every Ray these tests start (local instances, the loopback cluster, their workers and drivers) stays on 127.0.0.1.
+os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
+
 try:
     configure_headless_gl()
 except GLUnavailableError:
