@@ -28,8 +28,6 @@ from pathlib import Path
 
 def make_source(folder: Path, size: int, episodes: int, steps: int, repeat: int) -> tuple[Path, Path]:
     """Record, regenerate and repeat the demos; returns ``(hdf5, spec)``."""
-    import h5py
-
     from aimbot.datasets.regenerate import RegenerateConfig, record_scripted_lift, regenerate_dataset, spec_path_for
 
     recorded = record_scripted_lift(folder / "recorded", episodes=episodes, steps=steps)
@@ -40,7 +38,17 @@ def make_source(folder: Path, size: int, episodes: int, steps: int, repeat: int)
     seconds = time.perf_counter() - start
     print(f"regenerated {episodes} demos x {steps} frames at {size}x{size}, 2 cameras: {seconds:.1f} s")
     source = folder / "source.hdf5"
-    with h5py.File(regenerated) as src, h5py.File(source, "w") as dst:
+    repeat_demos(regenerated, source, repeat)
+    spec = source.with_name(source.stem + ".aimbot.toml")
+    shutil.copy(spec_path_for(regenerated), spec)
+    return source, spec
+
+
+def repeat_demos(source: Path, out: Path, repeat: int) -> None:
+    """Write the demos of the HDF5 ``source`` ``repeat`` times into ``out`` (renumbered, same attributes)."""
+    import h5py
+
+    with h5py.File(source) as src, h5py.File(out, "w") as dst:
         data = dst.create_group("data")
         for key, value in src["data"].attrs.items():
             data.attrs[key] = value
@@ -48,9 +56,6 @@ def make_source(folder: Path, size: int, episodes: int, steps: int, repeat: int)
         for r in range(repeat):
             for j, name in enumerate(names):
                 src.copy(src["data"][name], data, name=f"demo_{r * len(names) + j}")
-    spec = source.with_name(source.stem + ".aimbot.toml")
-    shutil.copy(spec_path_for(regenerated), spec)
-    return source, spec
 
 
 def plain_copy(source: Path, out: Path, sink: str, layout_name: str) -> tuple[int, float]:

@@ -345,7 +345,7 @@ def _run_ray(
         task_options: dict[str, Any] = {"num_cpus": options.num_cpus, "max_retries": options.max_retries,
                                         "retry_exceptions": False}  # fmt: skip
         if "memory" in request:
-            task_options["memory"] = request["memory"]
+            task_options["memory"] = int(request["memory"])  # bytes
         if options.resources:
             task_options["resources"] = dict(options.resources)
         cap = _in_flight_cap(options, workers, started_here)

@@ -96,28 +96,11 @@ def decode_video(path: str | Path, start_s: float | None = None, end_s: float | 
     Raises:
         DatasetError: the file is missing, cannot be opened or decoded, or has no frame in range.
     """
-    import av
-
-    if not Path(path).is_file():
-        raise DatasetError(f"{path}: video file missing")
-    frames = []
+    video = SequentialVideo(path)
     try:
-        with av.open(str(path)) as container:
-            stream = container.streams.video[0]
-            gray = str(stream.codec_context.pix_fmt or "").startswith("gray")
-            half = 0.5 / float(stream.average_rate or 30)
-            for frame in container.decode(stream):
-                t = float(frame.time or 0.0)
-                if start_s is not None and t < start_s - half:
-                    continue
-                if end_s is not None and t >= end_s - half:
-                    break
-                frames.append(frame.to_ndarray(format="gray12le" if gray else "rgb24"))
-    except (av.error.FFmpegError, OSError, IndexError) as error:
-        raise DatasetError(f"{path}: video cannot be decoded ({error})") from error
-    if not frames:
-        raise DatasetError(f"{path}: video has no frames in [{start_s}, {end_s})")
-    return np.stack(frames)
+        return video.frames(start_s, end_s)
+    finally:
+        video.close()
 
 
 class SequentialVideo:
@@ -125,7 +108,7 @@ class SequentialVideo:
     hold many episodes one after the other): each :meth:`frames` call continues where the previous
     one stopped, so reading all episodes of a file costs one decode of it, not one per episode. A
     range before the last one restarts from the beginning (correct, just slower). FFmpeg decodes
-    with its own threads.
+    with its own threads. Frames come as :func:`decode_video` returns them.
     """
 
     def __init__(self, path: str | Path) -> None:
