@@ -75,32 +75,34 @@ def main() -> None:
     try:
         source, spec = make_source(folder, args.size, args.episodes, args.steps, args.repeat)
         run_job(source, spec, folder / "warm", args.format)  # numba cache and codecs warm
-        frames, base_s = plain_copy(source, folder / "plain", args.format, "same")
-        rows = [("plain decode + re-encode (baseline)", frames, base_s)]
-        for workers in (1, 2):
-            rows.append((f"local engine, {workers} worker(s)", *run_job(source, spec, folder / f"local{workers}",
-                                                                      args.format, workers=workers)))  # fmt: skip
-        for workers in (1, 2):
-            rows.append((f"Ray, local instance, {workers} CPU(s)", *run_job(source, spec, folder / f"rayl{workers}",
-                                                                          args.format, workers=workers,
-                                                                          engine="ray")))  # fmt: skip
-        with LoopbackCluster(num_cpus=2) as cluster:
-            for workers in (1, 2):
-                rows.append((f"Ray cluster on 127.0.0.1, {workers} in flight",
-                             *run_job(source, spec, folder / f"rayc{workers}", args.format, workers=workers,
-                                      engine="ray", ray_address=cluster.address)))  # fmt: skip
-            outside = cluster.check_loopback()
-        print(
-            f"dataset: {frames} frames, {args.size}x{args.size}, 2 cameras, sink {args.format}, {os.cpu_count()} CPUs"
-        )
-        for label, n, seconds in rows:
-            share = "" if seconds == base_s else f"  job's own share {100 * (1 - base_s / seconds):6.2f} %"
-            print(f"{label:42s} {n / seconds:8.1f} frames/s ({seconds:6.2f} s){share}")
-        print(f"cluster sockets off loopback: {outside or 'none'}")
         small = read_back_seconds(source, spec, folder, 1)
         large = read_back_seconds(source, spec, folder, 4)
         print(f"v3.0 read-back: {small[0]} episodes {small[1]:.2f} s, {large[0]} episodes {large[1]:.2f} s "
-              f"-> {large[1] / small[1]:.1f}x for {large[0] / small[0]:.0f}x the episodes (linear: ~4x)")  # fmt: skip
+              f"-> {large[1] / small[1]:.1f}x for {large[0] / small[0]:.0f}x the episodes (linear: ~4x)", flush=True)  # fmt: skip
+        frames, base_s = plain_copy(source, folder / "plain", args.format, "same")
+        cpus = os.cpu_count()
+        print(f"dataset: {frames} frames, {args.size}x{args.size}, 2 cameras, sink {args.format}, {cpus} CPUs")
+
+        def row(label: str, n: int, seconds: float) -> None:
+            share = "" if seconds == base_s else f"  job's own share {100 * (1 - base_s / seconds):6.2f} %"
+            print(f"{label:42s} {n / seconds:8.1f} frames/s ({seconds:6.2f} s){share}", flush=True)
+
+        row("plain decode + re-encode (baseline)", frames, base_s)
+        # The cluster first: Ray caches the first authentication token a process loads, and the
+        # cluster's token (RAY_AUTH_TOKEN_PATH) then also serves the local instances started later.
+        with LoopbackCluster(num_cpus=2) as cluster:
+            os.environ["RAY_AUTH_TOKEN_PATH"] = cluster.env["RAY_AUTH_TOKEN_PATH"]
+            for workers in (1, 2):
+                row(f"Ray cluster on 127.0.0.1, {workers} in flight",
+                    *run_job(source, spec, folder / f"rayc{workers}", args.format, workers=workers, engine="ray",
+                             ray_address=cluster.address))  # fmt: skip
+            print(f"cluster sockets off loopback: {cluster.check_loopback() or 'none'}")
+        for workers in (1, 2):
+            row(f"local engine, {workers} worker(s)", *run_job(source, spec, folder / f"local{workers}", args.format,
+                                                              workers=workers))  # fmt: skip
+        for workers in (1, 2):
+            row(f"Ray, local instance, {workers} CPU(s)", *run_job(source, spec, folder / f"rayl{workers}", args.format,
+                                                                  workers=workers, engine="ray"))  # fmt: skip
     finally:
         shutil.rmtree(folder, ignore_errors=True)
 
