@@ -77,8 +77,9 @@ def main() -> None:
         run_job(source, spec, folder / "warm", args.format)  # numba cache and codecs warm
         small = read_back_seconds(source, spec, folder, 1)
         large = read_back_seconds(source, spec, folder, 4)
-        print(f"v3.0 read-back: {small[0]} episodes {small[1]:.2f} s, {large[0]} episodes {large[1]:.2f} s "
-              f"-> {large[1] / small[1]:.1f}x for {large[0] / small[0]:.0f}x the episodes (linear: ~4x)", flush=True)  # fmt: skip
+        growth = f"{large[1] / small[1]:.1f}x for {large[0] / small[0]:.0f}x the episodes (linear: ~4x)"
+        print(f"v3.0 read-back: {small[0]} episodes {small[1]:.2f} s, {large[0]} episodes {large[1]:.2f} s -> {growth}",
+              flush=True)  # fmt: skip
         frames, base_s = plain_copy(source, folder / "plain", args.format, "same")
         cpus = os.cpu_count()
         print(f"dataset: {frames} frames, {args.size}x{args.size}, 2 cameras, sink {args.format}, {cpus} CPUs")
