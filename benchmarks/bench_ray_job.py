@@ -67,6 +67,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=40, help="steps per demo")
     parser.add_argument("--repeat", type=int, default=4, help="repeat the regenerated demos this many times")
     parser.add_argument("--format", default="lerobot-v21", help="sink of the throughput runs")
+    parser.add_argument("--no-read-back", dest="read_back", action="store_false", help="skip the read-back timing")
     args = parser.parse_args()
     os.environ.setdefault("MUJOCO_GL", "osmesa")
     os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"  # Ray on 127.0.0.1 only
@@ -75,9 +76,9 @@ def main() -> None:
     try:
         source, spec = make_source(folder, args.size, args.episodes, args.steps, args.repeat)
         run_job(source, spec, folder / "warm", args.format)  # numba cache and codecs warm
-        small = read_back_seconds(source, spec, folder, 1)
-        large = read_back_seconds(source, spec, folder, 4)
-        growth = f"{large[1] / small[1]:.1f}x for {large[0] / small[0]:.0f}x the episodes (linear: ~4x)"
+        small = read_back_seconds(source, spec, folder, 1) if args.read_back else (1, 1.0)
+        large = read_back_seconds(source, spec, folder, 4) if args.read_back else (1, 1.0)
+        growth = "skipped" if not args.read_back else f"{large[1] / small[1]:.1f}x for {large[0] / small[0]:.0f}x the episodes (linear: ~4x)"
         print(f"v3.0 read-back: {small[0]} episodes {small[1]:.2f} s, {large[0]} episodes {large[1]:.2f} s -> {growth}",
               flush=True)  # fmt: skip
         frames, base_s = plain_copy(source, folder / "plain", args.format, "same")
@@ -92,7 +93,9 @@ def main() -> None:
         # The cluster first: Ray caches the first authentication token a process loads, and the
         # cluster's token (RAY_AUTH_TOKEN_PATH) then also serves the local instances started later.
         with LoopbackCluster(num_cpus=2) as cluster:
-            os.environ["RAY_AUTH_TOKEN_PATH"] = cluster.env["RAY_AUTH_TOKEN_PATH"]
+            token = folder / "ray_token"  # outlives the cluster's folder: the local instances below use it too
+            shutil.copy(cluster.env["RAY_AUTH_TOKEN_PATH"], token)
+            os.environ["RAY_AUTH_TOKEN_PATH"] = str(token)
             for workers in (1, 2):
                 row(f"Ray cluster on 127.0.0.1, {workers} in flight",
                     *run_job(source, spec, folder / f"rayc{workers}", args.format, workers=workers, engine="ray",
