@@ -78,7 +78,8 @@ def main() -> None:
         run_job(source, spec, folder / "warm", args.format)  # numba cache and codecs warm
         small = read_back_seconds(source, spec, folder, 1) if args.read_back else (1, 1.0)
         large = read_back_seconds(source, spec, folder, 4) if args.read_back else (1, 1.0)
-        growth = "skipped" if not args.read_back else f"{large[1] / small[1]:.1f}x for {large[0] / small[0]:.0f}x the episodes (linear: ~4x)"
+        growth = f"{large[1] / small[1]:.1f}x for {large[0] / small[0]:.0f}x the episodes (linear: ~4x)"
+        growth = growth if args.read_back else "skipped"
         print(f"v3.0 read-back: {small[0]} episodes {small[1]:.2f} s, {large[0]} episodes {large[1]:.2f} s -> {growth}",
               flush=True)  # fmt: skip
         frames, base_s = plain_copy(source, folder / "plain", args.format, "same")
