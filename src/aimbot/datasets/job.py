@@ -24,7 +24,13 @@ reads the output back independently and fails loudly on any mismatch.
 Every argument (engine, workers, limit, style, spec, and in :func:`open_sink` the format, layout and
 the output path) is checked before anything is written, so a rejected run leaves nothing behind.
 
-One job per output at a time (stale temporary files are removed at the start).
+One job per output at a time: the job holds a lock file beside its manifest
+(:mod:`aimbot.datasets.lock`, safe on shared file systems) from before it touches the output until
+it returns, so a second job on the same output fails at once, naming the first. With
+``engine="ray"`` the job connects to Ray before taking the lock (a wrong address fails in seconds,
+nothing written). Episodes whose task was lost (a worker or node died, after Ray's retries) are
+reported as such, not as input errors; files of unfinished episodes are removed when the episode
+phase ends, whatever its outcome.
 """
 
 from __future__ import annotations
@@ -332,6 +338,17 @@ def check_job_manifest(writer: Any, manifest: dict[str, Any]) -> None:
         tmp.write_text(text)
 
 
+def job_lock_path(writer: Any) -> Path | None:
+    """The lock file of a job on this output, beside :func:`job_manifest_path` (``.aimbot_job.lock``)."""
+    manifest = job_manifest_path(writer)
+    return None if manifest is None else manifest.with_suffix(".lock")
+
+
+def episode_task_name(task: AugmentTask) -> str:
+    """The Ray task name of an episode's task (``ray list tasks``, the worker's process title)."""
+    return f"augment_episode[{task.index}]"
+
+
 def _setting(value: Any) -> str:
     """A short description of one job-manifest entry: a style by its name, cameras by theirs."""
     if isinstance(value, dict) and "parameters" in value:  # a style record
@@ -437,12 +454,14 @@ def check_output_path(path: str | os.PathLike[str], kind: str, *, source: str | 
 
 
 def remove_stale_temporaries(writer: Any) -> list[Path]:
-    """Delete temporary files a killed run left in the writer's output; return what was removed.
+    """Delete temporary files a killed run left in the writer's output, and the files of episodes
+    that have no finished record (``writer.discard_unfinished()`` where the writer has it); return
+    what was removed. Only while no task writes to the output (the job holds its lock).
 
     Looks under the writer's ``root`` (LeRobot), its ``parts`` folder and beside its ``path``
     (HDF5) for names made by :func:`aimbot.datasets.episode.replaced_atomically`.
     """
-    removed: list[Path] = []
+    removed: list[Path] = list(getattr(writer, "discard_unfinished", list)())
     folders = [Path(p) for p in (getattr(writer, "root", None), getattr(writer, "parts", None)) if p is not None]
     for folder in folders:
         if folder.is_dir():
@@ -490,9 +509,10 @@ def augment_dataset(
     spec: Any,
     style: Any = None,
     *,
-    workers: int = 1,
+    workers: int | None = 1,
     engine: str = "local",
     ray_address: str | None = None,
+    ray: Any = None,
     limit: int | None = None,
     keep_raw: bool = False,
     layout: Layout = same_layout,
@@ -509,9 +529,13 @@ def augment_dataset(
         writer: the sink (:class:`~aimbot.datasets.episode.DatasetWriter`, picklable).
         spec: a :class:`~aimbot.datasets.spec.Spec` or the path of a TOML spec file.
         style: an :class:`aimbot.Style`, a preset name, or None (``"default"``).
-        workers: worker processes (local) or CPUs of a local Ray instance.
+        workers: worker processes (local) or CPUs of a local Ray instance; on a joined Ray
+            cluster the number of episodes in flight (None: as many as the cluster's CPUs take).
         engine: ``"local"`` or ``"ray"``.
-        ray_address: Ray cluster address (``engine="ray"``); None starts a local instance.
+        ray_address: Ray cluster address (``engine="ray"``); None: ``$RAY_ADDRESS`` when set, else
+            a local instance. Shorthand for ``ray=RayOptions(address=...)``.
+        ray: :class:`aimbot.datasets.engines.RayOptions` (per-task CPUs, memory, resources, tasks
+            in flight, retries, runtime_env, connect timeout).
         limit: process only the first ``limit`` episodes (a dry run; verified like a full run).
         keep_raw: also write the unaugmented images as ``<key>_raw``.
         layout: maps each augmented episode to the sink's columns (a picklable module-level
@@ -531,16 +555,19 @@ def augment_dataset(
             ``limit``, ``style``), checked before anything is written.
         AugmentError: an episode failed (named with its key); finished episodes are kept, and a run
             that wrote no episode removes its job record, so it leaves nothing behind.
+        aimbot.datasets.lock.OutputLockedError: another job is writing this output.
+        aimbot.datasets.engines.EngineError: Ray does not answer at the address (before any write).
         aimbot.datasets.spec.SpecError: the spec does not fit the dataset (checked before any work).
         aimbot.datasets.verify.VerificationError: the written output does not match the source.
     """
     import aimbot
-    from aimbot.datasets.engines import check_engine_arguments, progress_bar, run_tasks
+    from aimbot.datasets.engines import RayOptions, check_engine_arguments, engine_session
+    from aimbot.datasets.lock import output_lock
     from aimbot.datasets.spec import Spec, load_spec, validate_spec
-    from aimbot.datasets.verify import verify_dataset
 
     # Every argument is checked before anything is written, so a rejected run leaves nothing behind.
-    check_engine_arguments(engine, workers, ray_address)
+    ray_options = ray if ray is not None else RayOptions(address=ray_address)
+    check_engine_arguments(engine, workers, ray_options.address)
     check_limit(limit)
     if not isinstance(spec, Spec):
         spec = load_spec(spec)
@@ -552,9 +579,51 @@ def augment_dataset(
     numbering = output_numbering(indices) if writer_numbers_from_zero(writer) else {i: i for i in indices}
     if limit is not None:
         indices = indices[:limit]
+    created = _new_folders(writer)  # before the lock file makes any of them
+    with engine_session(engine, workers, ray_options):
+        locked = False
+        try:
+            with output_lock(job_lock_path(writer)):
+                locked = True
+                return _augment_locked(
+                    reader, writer, spec, style, metadata, indices, numbering, created, task=task,
+                    keep_raw=keep_raw, layout=layout, workers=workers, engine=engine, ray=ray_options,
+                    progress=progress, verify=verify, output=output, extra_metadata=extra_metadata,
+                )  # fmt: skip
+        except BaseException:
+            if locked:  # never another job's output: only folders this run made, now free of the lock file
+                forget_empty_run(writer, created)
+            raise
+
+
+def _augment_locked(
+    reader: DatasetReader,
+    writer: DatasetWriter,
+    spec: Any,
+    style: Any,
+    metadata: Mapping[str, Any],
+    indices: list[int],
+    numbering: Mapping[int, int],
+    created: list[Path],
+    *,
+    task: str | None,
+    keep_raw: bool,
+    layout: Layout,
+    workers: int | None,
+    engine: str,
+    ray: Any,
+    progress: bool,
+    verify: bool,
+    output: str | os.PathLike[str] | None,
+    extra_metadata: Mapping[str, Any] | None,
+) -> AugmentReport:
+    """:func:`augment_dataset` after validation, connected to its engine and holding the output's lock."""
+    import aimbot
+    from aimbot.datasets.engines import progress_bar, run_tasks
+    from aimbot.datasets.verify import verify_dataset
+
     task_text = task if task is not None else default_task(metadata)
     remove_stale_temporaries(writer)
-    created = _new_folders(writer)
     check_job_manifest(writer, {"style": style_metadata(style), "spec_cameras": _spec_record(spec),
                                 "keep_raw": keep_raw, "layout": getattr(layout, "__name__", repr(layout))})  # fmt: skip
     finished_outputs = writer.finished_episodes()
@@ -567,7 +636,7 @@ def augment_dataset(
     failure = None
     start = time.perf_counter()
     try:
-        outcomes = run_tasks(augment_episode, tasks, engine=engine, workers=workers, ray_address=ray_address)
+        outcomes = run_tasks(augment_episode, tasks, engine=engine, workers=workers, ray=ray, name=episode_task_name)
         with progress_bar(len(tasks), progress, "augment") as bar:
             frames = 0
             try:
@@ -582,6 +651,7 @@ def augment_dataset(
                     bar.set_postfix_str(f"{frames / elapsed:.1f} frames/s" if elapsed > 0 else "")
             finally:
                 outcomes.close()  # type: ignore[attr-defined]
+                remove_stale_temporaries(writer)  # every task has stopped: what is left unfinished goes
     except BaseException:
         forget_empty_run(writer, created)
         raise
@@ -599,6 +669,12 @@ def augment_dataset(
             if done
             else "no episode was written, nothing is kept; fix the input and run again"
         )
+        if failure.lost:
+            raise AugmentError(
+                f"episode {failure.task.index} was not written: the engine lost its task ({failure.traceback})\n"
+                f"(not an input error; episodes {done} are written and kept; check the workers/cluster and run "
+                "the same command again to resume)"
+            ) from error
         raise AugmentError(f"episode {failure.task.index} failed: {detail}\n({kept})") from error
     record = {
         "version": aimbot.__version__,

@@ -507,7 +507,7 @@ def regenerate_dataset(
     from aimbot.datasets.job import check_limit, check_output_path
     from aimbot.io import hdf5_file, output_file
 
-    src, dst = str(source), str(destination)
+    src, dst = os.path.abspath(source), os.path.abspath(destination)  # workers run in other directories
     # Every argument is checked before anything is written.
     check_engine_arguments(engine, workers, ray_address)
     check_limit(limit)
