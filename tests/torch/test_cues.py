@@ -284,5 +284,9 @@ def test_drawing_in_place_draws_the_same_pixels_into_the_images_themselves(batch
     geometry = (camera.K, camera.cam_from_world, ee.world_from_ee, ee.is_open, kind)
     out = render(images, torch.from_numpy(depth), *geometry, inplace=True)
     assert out is images and torch.equal(images, expected)
-    with pytest.raises(InputError, match="contiguous"):
-        render(images.permute(0, 2, 1, 3), torch.from_numpy(depth).transpose(1, 2), *geometry, inplace=True)
+    # A channels-first view of channels-last memory (a decoded frame permuted, as LeRobot returns it).
+    channels_first = torch.from_numpy(rgb.copy()).permute(0, 3, 1, 2)
+    out = render(channels_first, torch.from_numpy(depth), *geometry, inplace=True)
+    assert out is channels_first and torch.equal(channels_first.permute(0, 2, 3, 1), expected)
+    with pytest.raises(InputError, match="gaps in memory"):
+        render(images[:, :, ::2], torch.from_numpy(depth)[:, :, ::2], *geometry, inplace=True)

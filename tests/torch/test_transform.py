@@ -160,3 +160,12 @@ def test_drawing_in_place_reuses_the_batch_tensors():
     front = batch[FRONT]
     out = replace(DATASET.draw_cues(), inplace=True)(batch)
     assert out[FRONT].data_ptr() == front.data_ptr() and torch.equal(front, expected[FRONT])
+
+
+def test_drawing_in_place_reuses_a_permuted_sample_image():
+    sample = DATASET[0]
+    front = sample[FRONT]
+    assert not front.is_contiguous()  # (3, H, W) view of (H, W, 3) memory, as a decoded frame permuted
+    expected = DATASET.draw_cues()(DATASET[0])
+    out = replace(DATASET.draw_cues(), inplace=True)(sample)
+    assert out[FRONT].data_ptr() == front.data_ptr() and torch.equal(front, expected[FRONT])

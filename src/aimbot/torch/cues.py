@@ -20,7 +20,7 @@ from aimbot.errors import fail
 from aimbot.style import Style
 from aimbot.torch.jitter import jittered, sample_keys
 from aimbot.torch.march import RayMarch, march, metric_depth, projection_matrices, ray_pixels
-from aimbot.torch.raster import Canvas, draw_capsules, draw_rings
+from aimbot.torch.raster import Canvas, dense_elements, draw_capsules, draw_rings
 from aimbot.trace import DEFAULT_TRACE_CONFIG, TraceConfig, ViewKind, check_view_kind
 
 
@@ -283,8 +283,9 @@ def render(
             the same keys for every camera of a sample: they then see the same misaligned pose.
         channels_last: the image layout, inferred from the shape when None.
         dtype: compute precision of the geometry (the images keep their own dtype).
-        inplace: draw into ``images`` itself (contiguous) instead of a copy: spares copying every image,
-            e.g. of a batch the collate function has just made.
+        inplace: draw into ``images`` itself (its elements in one block of memory, in any axis order)
+            instead of a copy: spares copying every image, e.g. of a batch the collate function has just
+            made, or of a decoded ``(H, W, 3)`` frame permuted to ``(3, H, W)``.
 
     Returns:
         The images with cues: a new tensor of the input's shape, dtype and device (``images`` itself
@@ -324,8 +325,10 @@ def render(
     ray = march(depth_m, projection, origin, direction, style.trace, kind)
     if batch == 0:
         return images if inplace else images.clone()
-    if inplace and not images.is_contiguous():
-        raise fail("images", "is not contiguous", "pass images.contiguous() to draw in place, or inplace=False")
+    if inplace and dense_elements(images) is None:
+        raise fail(
+            "images", "leave gaps in memory (a slice?)", "pass images.contiguous() to draw in place, or inplace=False"
+        )
     canvas = Canvas(images, last, inplace)
     scale = style.scale_for(height, width)
     if kind == "fixed":

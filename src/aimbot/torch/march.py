@@ -154,9 +154,9 @@ def march(
     # marched in growing chunks until every ray has ended: most rays end within a hundred points of 400.
     invisible_so_far = torch.zeros(batch, dtype=torch.int32, device=depth.device)
     chunks: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]] = []
-    first, size = 0, CHUNK_POINTS
-    while first < config.max_steps:
-        count = min(size, config.max_steps - first)
+    first, size, max_steps = 0, CHUNK_POINTS, config.max_steps  # max_steps is computed on each access
+    while first < max_steps:
+        count = min(size, max_steps - first)
         index = torch.arange(first, first + count, dtype=depth.dtype, device=depth.device)
         u, v, z = ray_pixels(projection, origin, direction, (index + 1) * config.step_m)
         visible = _visible(depth, u, v, z, config.depth_epsilon_m, holes_block, snap)
@@ -165,7 +165,7 @@ def march(
         chunks.append((u, v, visible & marched, marched))
         invisible_so_far += invisible.sum(1, dtype=torch.int32)
         first, size = first + count, 2 * size
-        if first < config.max_steps and not bool((invisible_so_far < config.tolerance).any()):
+        if first < max_steps and not bool((invisible_so_far < config.tolerance).any()):
             break
     u, v, visible, marched = (torch.cat(parts, dim=1) for parts in zip(*chunks, strict=True))
     index = torch.arange(visible.shape[1], device=depth.device)

@@ -19,9 +19,23 @@ import math
 import torch
 
 
+def dense_elements(images: torch.Tensor) -> torch.Tensor | None:
+    """A 1-D view of all of ``images``' elements in memory order, or None where they leave gaps or overlap.
+
+    Any order of the axes qualifies, e.g. a ``(3, H, W)`` view of an ``(H, W, 3)`` decoded frame
+    (``permute``), so drawing in place needs no contiguous copy; the strides say where each pixel is.
+    """
+    expected = 1
+    for size, stride in sorted(zip(images.shape, images.stride(), strict=True), key=lambda pair: pair[1]):
+        if size != 1 and stride != expected:
+            return None
+        expected *= size
+    return images.as_strided((images.numel(),), (1,))
+
+
 class Canvas:
     """``B`` images to draw into, addressed by flat index: a copy with one spare element at the end, or
-    the images themselves (``inplace``).
+    the images themselves (``inplace``: their elements must fill one block of memory, in any axis order).
 
     On a copy, pixels outside an image (or of inactive shapes) are sent to the spare element, so gathers
     and scatters never need a mask (nor a device-to-host synchronisation to build one). In place, the
@@ -34,7 +48,10 @@ class Canvas:
         self.is_float = images.is_floating_point()
         self.spare: int | None
         if inplace:
-            self.images, self.flat, self.spare = images, images.view(-1), None
+            flat = dense_elements(images)
+            if flat is None:
+                raise ValueError("images to draw in place must fill one block of memory (dense_elements)")
+            self.images, self.flat, self.spare = images, flat, None
         else:
             self.flat = torch.empty(images.numel() + 1, dtype=images.dtype, device=images.device)
             self.images = self.flat[:-1].view(images.shape)
@@ -67,20 +84,21 @@ class Canvas:
         else:
             index = torch.where(keep[..., None], base[..., None] + self.channel_offsets, self.spare)
             colors = [color[:, None, :] for color in colors]
-        old = self.flat[index]
+        # take / put_ on the flat elements: cheaper than advanced indexing (no index broadcasting).
+        old = self.flat.take(index)
         if self.is_float:
             value = old.to(torch.promote_types(self.dtype, torch.float32))
             for coverage, color in zip(coverages, colors, strict=True):
                 weight = torch.floor(coverage.clamp(0.0, 1.0) * 256.0 + 0.5) / 256.0
                 value = value + (color / 255.0 - value) * weight[..., None]
-            self.flat[index] = value.to(self.dtype)
+            self.flat.put_(index, value.to(self.dtype))
             return
         level = old.to(torch.int32)
         for coverage, color in zip(coverages, colors, strict=True):
             weight = torch.floor(coverage.clamp(0.0, 1.0) * 256.0 + 0.5).to(torch.int32)
             rgb = torch.floor(color + 0.5).to(torch.int32)
             level = level + (((rgb - level) * weight[..., None] + 128) >> 8)
-        self.flat[index] = level.to(self.dtype)
+        self.flat.put_(index, level.to(self.dtype))
 
 
 def _segment_window(segment: torch.Tensor, reach: float, major: int, height: int, width: int):

@@ -42,6 +42,7 @@ from aimbot.style import Style
 from aimbot.torch.cues import render
 from aimbot.torch.geometry import axis_angle_to_matrix, invert_rigid, quat_to_matrix, rigid_transform
 from aimbot.torch.jitter import sample_keys
+from aimbot.torch.raster import dense_elements
 from aimbot.trace import ViewKind, check_view_kind
 
 RotationFormat = Literal["quat_xyzw", "quat_wxyz", "axis_angle", "matrix"]
@@ -286,7 +287,7 @@ class DrawCues:
                 depth_scale=camera.depth_scale,
                 jitter_keys=keys,
                 dtype=self.dtype,
-                inplace=self.inplace and image.is_contiguous(),
+                inplace=self.inplace and dense_elements(views) is not None,
             )
             out[camera.image] = drawn.reshape(image.shape)
             if self.drop_depth:
