@@ -48,6 +48,19 @@ $(VENV)/.installed-all: pyproject.toml | $(PY)
 install-sim: system-deps $(VENV)/.installed-sim
 install: system-deps $(VENV)/.installed-all
 
+# scripts/train_lerobot_with_cues.py runs (tests/torch/test_lerobot_example.py) where LeRobot 0.4 does: its
+# venv (.venv-lerobot-v30, LeRobot's own pins untouched) seen through a .pth, plus aimbot's runtime
+# dependencies (numba ...) here; aimbot itself comes from src/ on PYTHONPATH.
+.venv-lerobot-v30-cues/.installed: .venv-lerobot-v30/.installed
+	test -x .venv-lerobot-v30-cues/bin/python || $(PYTHON) -m venv .venv-lerobot-v30-cues
+	.venv-lerobot-v30/bin/python -c "import sys; print('\n'.join(p for p in sys.path if p.endswith('site-packages')))" \
+		> "$$(.venv-lerobot-v30-cues/bin/python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])")/lerobot-v30.pth"
+	PIP_ROOT_USER_ACTION=ignore PIP_DISABLE_PIP_VERSION_CHECK=1 .venv-lerobot-v30-cues/bin/python -m pip install -q \
+		"numba>=0.59" "pillow>=10" "tqdm>=4.60"
+	touch $@
+.venv-lerobot-v30-cues: .venv-lerobot-v30-cues/.installed
+install: .venv-lerobot-v30-cues
+
 demo: install-sim
 	$(VENV)/bin/aimbot demo
 
