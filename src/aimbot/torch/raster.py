@@ -77,10 +77,13 @@ class Canvas:
         batch = torch.arange(rows.shape[0], device=rows.device)[:, None] * self.strides[0]
         base = batch + rows * self.strides[1] + cols * self.strides[2]
         if self.spare is None:
-            picked = keep.nonzero(as_tuple=True)
-            index = base[picked][:, None] + self.channel_offsets
-            coverages = [coverage[picked] for coverage in coverages]
-            colors = [color[picked[0]] for color in colors]
+            # Flat positions of the kept pixels and 1-D take: cheaper than indexing by (view, pixel) pairs.
+            picked = keep.reshape(-1).nonzero()[:, 0]
+            index = base.reshape(-1).take(picked)[:, None] + self.channel_offsets
+            coverages = [coverage.reshape(-1).take(picked) for coverage in coverages]
+            view = torch.div(picked, keep.shape[1], rounding_mode="floor")
+            per_view = {id(color): color.index_select(0, view) for color in colors}  # callers repeat one colour
+            colors = [per_view[id(color)] for color in colors]
         else:
             index = torch.where(keep[..., None], base[..., None] + self.channel_offsets, self.spare)
             colors = [color[:, None, :] for color in colors]
