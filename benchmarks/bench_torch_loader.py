@@ -74,19 +74,23 @@ def write_episode(folder: Path, size: int, frames: int) -> dict[str, torch.Tenso
 
 
 def timed_steps(loader, steps: int, transform: DrawCues | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Seconds of each of ``steps`` steps: loading a batch, and the transform on it (0 without one)."""
+    """Seconds of each of ``steps`` steps: loading a batch, and the transform on it (0 without one).
+
+    Rows ``(wall, cpu)``: wall-clock seconds, and CPU seconds of this process (decoder threads included),
+    which a machine shared with other work inflates far less.
+    """
     load, draw = [], []
     batches = iter(loader)
     next(batches)  # warm-up: first decode, first transform
     for _ in range(steps):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         batch = next(batches)
-        loaded = time.perf_counter()
+        loaded, loaded_cpu = time.perf_counter(), time.process_time()
         if transform is not None:
             transform(batch)
-        load.append(loaded - start)
-        draw.append(time.perf_counter() - loaded)
-    return np.array(load), np.array(draw)
+        load.append((loaded - start, loaded_cpu - start_cpu))
+        draw.append((time.perf_counter() - loaded, time.process_time() - loaded_cpu))
+    return np.array(load).T, np.array(draw).T
 
 
 def share(part: float, whole: float) -> str:
@@ -120,18 +124,20 @@ def main() -> None:
         # Medians are what a step costs here; on a shared machine a step now and then waits for the CPU,
         # so the fastest step of each kind is printed too (the cost when the process has its core).
         print("  loader step without cues (decode 4 frames/sample + collate), then DrawCues; median | fastest:")
+        medians = (("median", 0, np.median), ("fastest", 0, np.min), ("cpu med", 1, np.median))
+        print("  (cpu med: median CPU time of the process, less sensitive to other work on the machine)")
         for placement, transform in (("on the collated batch", draw), ("in place on the collated batch", in_place)):
             load, cues = timed_steps(loader(), args.steps, transform)
-            for name, pick in (("median", np.median), ("fastest", np.min)):
-                step, drawn = float(pick(load)), float(pick(cues))
+            for name, row, pick in medians:
+                step, drawn = float(pick(load[row])), float(pick(cues[row]))
                 print(
                     f"  {placement:31s} {name:7s}: step {step * 1e3:7.1f} ms + cues {drawn * 1e3:6.1f} ms = "
                     f"{share(drawn, step + drawn)}"
                 )
         for placement, transform in (("per sample in the dataset", draw), ("in place per sample", in_place)):
             with_cues, _ = timed_steps(loader(transform), args.steps)
-            for name, pick in (("median", np.median), ("fastest", np.min)):
-                step, plain = float(pick(with_cues)), float(pick(load))
+            for name, row, pick in medians:
+                step, plain = float(pick(with_cues[row])), float(pick(load[row]))
                 print(
                     f"  {placement:31s} {name:7s}: step {step * 1e3:7.1f} ms, cues "
                     f"{share(max(step - plain, 0.0), step)} against the step without"
