@@ -8,13 +8,15 @@ PIP := PIP_ROOT_USER_ACTION=ignore PIP_DISABLE_PIP_VERSION_CHECK=1 $(PY) -m pip
 export MUJOCO_GL ?= osmesa
 export PYOPENGL_PLATFORM ?= $(MUJOCO_GL)
 
-.PHONY: demo test test-all lint typecheck install install-sim system-deps venv bench golden clean-kernels
+.PHONY: demo test test-all lint typecheck install install-sim system-deps venv bench golden clean-kernels \
+	lerobot-venvs .venv-lerobot-v30 .venv-lerobot-v21 .venv-lerobot-v30-cues
 
-# Debian packages: OSMesa for MuJoCo's headless rendering, venv support for the project venv. Installed as root
-# when missing.
+# Debian packages: OSMesa for MuJoCo's headless rendering, venv support for the project venv, FFmpeg's libraries
+# for torchcodec (LeRobot's video decoder, in the LeRobot venvs). Installed as root when missing.
 system-deps:
 	@missing=""; \
 	ldconfig -p | grep -q libOSMesa || missing="$$missing libosmesa6"; \
+	ldconfig -p | grep -q libavdevice || missing="$$missing ffmpeg"; \
 	$(PYTHON) -c "import ensurepip, venv" 2>/dev/null || missing="$$missing python3-venv"; \
 	if [ -n "$$missing" ]; then \
 		if [ "$$(id -u)" = 0 ]; then \
@@ -45,8 +47,31 @@ $(VENV)/.installed-all: pyproject.toml | $(PY)
 	$(PIP) install -q "datasets==3.6.0" "pandas<2.3"  # Hugging Face's reader, the independent check of LeRobot output
 	touch $@ $(VENV)/.installed-sim
 
+# LeRobot itself, one venv per version, to read the project's LeRobot outputs with LeRobot's own LeRobotDataset
+# (tests/datasets/test_lerobot_own_reader.py): 0.4.x reads v3.0, 0.3.x reads v2.1 (what openpi loads). They pin
+# torch < 2.11 and their own datasets/pandas/av, so they stay out of $(VENV). Pins: requirements/lerobot-*.txt.
+# The torch stack (PyPI's CUDA wheels, a few GB; they run on CPU) is installed once, in .venv-lerobot-torch,
+# which both LeRobot venvs see through a .pth file. Stamps make a rerun instant.
+LEROBOT_PIP = PIP_ROOT_USER_ACTION=ignore PIP_DISABLE_PIP_VERSION_CHECK=1 $(1)/bin/python -m pip install -q
+
+.venv-lerobot-torch/.installed: requirements/lerobot-torch.txt | system-deps
+	test -x .venv-lerobot-torch/bin/python || $(PYTHON) -m venv .venv-lerobot-torch
+	$(call LEROBOT_PIP,.venv-lerobot-torch) -r $<
+	touch $@
+
+.venv-lerobot-%/.installed: requirements/lerobot-%.txt requirements/lerobot-torch.txt .venv-lerobot-torch/.installed
+	test -x .venv-lerobot-$*/bin/python || $(PYTHON) -m venv .venv-lerobot-$*
+	.venv-lerobot-torch/bin/python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])" \
+		> "$$(.venv-lerobot-$*/bin/python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])")/lerobot-torch.pth"
+	$(call LEROBOT_PIP,.venv-lerobot-$*) -r $<
+	touch $@
+
+.venv-lerobot-v30: .venv-lerobot-v30/.installed
+.venv-lerobot-v21: .venv-lerobot-v21/.installed
+lerobot-venvs: .venv-lerobot-v30 .venv-lerobot-v21
+
 install-sim: system-deps $(VENV)/.installed-sim
-install: system-deps $(VENV)/.installed-all
+install: system-deps $(VENV)/.installed-all lerobot-venvs
 
 # scripts/train_lerobot_with_cues.py runs (tests/torch/test_lerobot_example.py) where LeRobot 0.4 does: its
 # venv (.venv-lerobot-v30, LeRobot's own pins untouched) seen through a .pth, plus aimbot's runtime

@@ -7,8 +7,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from aimbot.errors import fail
+from aimbot.errors import check_choice, fail
 from aimbot.geometry import (
+    QUAT_ORDERS,
     FloatArray,
     as_float_array,
     axis_angle_to_matrix,
@@ -16,13 +17,64 @@ from aimbot.geometry import (
     check_rotation,
     euler_to_matrix,
     matrix_to_quat,
-    normalize_quat,
-    quat_to_matrix,
+    owned_float_array,
     rigid_transform,
 )
+from aimbot.kernels import kernel
 
 
-@dataclass(frozen=True, eq=False)
+def _gripper_states(is_open: object, batch: tuple[int, ...]) -> bool | np.ndarray:
+    """``is_open`` as a bool (one frame) or a new ``(F,)`` bool array; raises naming ``is_open``."""
+    try:
+        states = np.asarray(is_open)
+    except ValueError:  # ragged
+        states = np.asarray(None)
+    if states.dtype.kind not in "bui" or states.shape != batch:
+        raise fail("is_open", f"is {is_open!r}", f"pass a bool (open=True) per frame, shape {batch or 'scalar'}")
+    return bool(states) if not batch else states.astype(bool)
+
+
+@kernel
+def _unit_quat_and_rotation(position: np.ndarray, q: np.ndarray, wxyz: bool, rotation: np.ndarray) -> int:
+    """Check ``position`` ``(3,)`` and quaternion ``q`` ``(4,)``; normalise ``q`` in place and write the
+    rotation ``(3, 3)`` of ``world_from_ee`` into ``rotation``.
+
+    Returns a problem code: 0 none, 1 position not finite, 2 quaternion not finite, 3 zero quaternion.
+    Normalisation divides by the largest component first (see :func:`aimbot.geometry.unit_vectors`), so
+    huge or tiny finite components normalise too.
+    """
+    if not (np.isfinite(position[0]) and np.isfinite(position[1]) and np.isfinite(position[2])):
+        return 1
+    if not np.all(np.isfinite(q)):
+        return 2
+    largest = max(abs(q[0]), abs(q[1]), abs(q[2]), abs(q[3]))
+    if largest == 0.0:
+        return 3
+    norm = np.sqrt((q[0] / largest) ** 2 + (q[1] / largest) ** 2 + (q[2] / largest) ** 2 + (q[3] / largest) ** 2)
+    for i in range(4):
+        q[i] = (q[i] / largest) / norm
+    if wxyz:
+        w, x, y, z = q[0], q[1], q[2], q[3]
+    else:
+        x, y, z, w = q[0], q[1], q[2], q[3]
+    r = rotation
+    r[0, 0], r[0, 1], r[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)
+    r[1, 0], r[1, 1], r[1, 2] = 2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)
+    r[2, 0], r[2, 1], r[2, 2] = 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)
+    return 0
+
+
+@kernel
+def _unit_quats_and_rotations(positions: np.ndarray, quats: np.ndarray, wxyz: bool, rotations: np.ndarray) -> int:
+    """:func:`_unit_quat_and_rotation` over ``F`` frames: ``(F, 3)``, ``(F, 4)``, rotations ``(F, 3, 3)``."""
+    for n in range(quats.shape[0]):
+        problem = _unit_quat_and_rotation(positions[n], quats[n], wxyz, rotations[n])
+        if problem:
+            return problem
+    return 0
+
+
+@dataclass(frozen=True, eq=False, init=False)  # its own __init__: the generated one costs a microsecond more
 class EndEffector:
     """Pose of the gripper frame in the world and the gripper state, for one frame or ``F`` frames.
 
@@ -49,37 +101,62 @@ class EndEffector:
     rotation: FloatArray = field(init=False, repr=False)
     num_frames: int | None = field(init=False, repr=False)
 
-    def __post_init__(self) -> None:
-        position = as_float_array(self.position, "position", (3,))
-        quat_xyzw = normalize_quat(self.quat, self.quat_order, "quat")
-        if position.ndim > 2 or quat_xyzw.shape[:-1] != position.shape[:-1]:
+    def __init__(
+        self,
+        position: ArrayLike,
+        quat: ArrayLike,
+        is_open: bool | ArrayLike,
+        quat_order: str = "xyzw",
+        gripper_width_m: float | ArrayLike | None = None,
+    ) -> None:
+        # Runs once per frame in a robot loop or a dataset job: the checks and the rotation are one
+        # compiled call instead of some twenty small NumPy operations.
+        position = owned_float_array(position, "position")
+        if position.ndim not in (1, 2) or position.shape[-1] != 3:
+            raise fail("position", f"has shape {position.shape}", "pass an array of shape (3,) or (F, 3)")
+        check_choice(quat_order, QUAT_ORDERS, "quat_order", 'use "xyzw" (robosuite, SciPy) or "wxyz" (MuJoCo)')
+        quat = owned_float_array(quat, "quat")
+        if quat.shape[:-1] != position.shape[:-1] or quat.shape[-1:] != (4,):
             raise fail(
                 "quat",
-                f"has shape {np.shape(self.quat)} for position {position.shape}",
+                f"has shape {quat.shape} for position {position.shape}",
                 "pass (3,) and (4,) for one frame, or (F, 3) and (F, 4) for F frames",
             )
         batch = position.shape[:-1]
-        is_open = np.asarray(self.is_open)
-        if is_open.dtype.kind not in "bui" or is_open.shape != batch:
-            raise fail(
-                "is_open", f"is {self.is_open!r}", f"pass a bool (open=True) per frame, shape {batch or 'scalar'}"
+        rotation = np.empty(batch + (3, 3))
+        problem = (
+            _unit_quat_and_rotation(position, quat, quat_order == "wxyz", rotation)
+            if not batch
+            else _unit_quats_and_rotations(position, quat, quat_order == "wxyz", rotation)
+        )
+        if problem:
+            raise (
+                fail("position", "contains NaN or infinity", "pass finite values")
+                if problem == 1
+                else fail("quat", "contains NaN or infinity", "pass finite values")
+                if problem == 2
+                else fail("quat", "has zero norm", "pass a valid rotation quaternion")
             )
-        width = self.gripper_width_m
+        if not (type(is_open) is bool and not batch):
+            is_open = _gripper_states(is_open, batch)
+        width = gripper_width_m
         if width is not None:
             width_array = as_float_array(width, "gripper_width_m", ())
             if width_array.shape != batch or np.any(width_array < 0):
                 raise fail("gripper_width_m", f"is {width!r}", f"pass metres >= 0, shape {batch or 'scalar'}")
             width = float(width_array) if not batch else width_array
-        quat = quat_xyzw if self.quat_order == "xyzw" else quat_xyzw[..., [3, 0, 1, 2]]
-        for name, value in (("position", position), ("quat", quat)):
-            value.setflags(write=False)
-            object.__setattr__(self, name, value)
-        object.__setattr__(self, "is_open", bool(is_open) if not batch else is_open.astype(bool))
-        object.__setattr__(self, "gripper_width_m", width)
-        rotation = quat_to_matrix(quat_xyzw)
-        rotation.setflags(write=False)
-        object.__setattr__(self, "rotation", rotation)
-        object.__setattr__(self, "num_frames", batch[0] if batch else None)
+        for array in (position, quat, rotation):
+            array.setflags(write=False)
+        # One dict update rather than a frozen-dataclass __setattr__ per attribute (this runs per frame).
+        self.__dict__.update(
+            position=position,
+            quat=quat,
+            rotation=rotation,
+            is_open=is_open,
+            quat_order=quat_order,
+            gripper_width_m=width,
+            num_frames=batch[0] if batch else None,
+        )
 
     @classmethod
     def from_rotation_matrix(
@@ -91,7 +168,7 @@ class EndEffector:
     ) -> EndEffector:
         """Build from a position ``(*, 3)`` and the rotation ``(*, 3, 3)`` of ``world_from_ee``."""
         r = check_rotation(rotation, "rotation")
-        return cls(np.asarray(position), matrix_to_quat(r), is_open, "xyzw", gripper_width_m)  # type: ignore[arg-type]
+        return cls(np.asarray(position), matrix_to_quat(r), is_open, "xyzw", gripper_width_m)
 
     @classmethod
     def from_matrix(
@@ -102,7 +179,7 @@ class EndEffector:
     ) -> EndEffector:
         """Build from a rigid ``(*, 4, 4)`` ``world_from_ee`` transform (metres)."""
         t = check_rigid(world_from_ee, "world_from_ee")
-        return cls(t[..., :3, 3], matrix_to_quat(t[..., :3, :3]), is_open, "xyzw", gripper_width_m)  # type: ignore[arg-type]
+        return cls(t[..., :3, 3], matrix_to_quat(t[..., :3, :3]), is_open, "xyzw", gripper_width_m)
 
     @classmethod
     def from_euler(

@@ -11,7 +11,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from aimbot.errors import fail
+from aimbot.errors import check_choice, check_instance, fail
 from aimbot.kernels import kernel
 
 QuatOrder = Literal["xyzw", "wxyz"]
@@ -19,6 +19,7 @@ QUAT_ORDERS: tuple[str, ...] = ("xyzw", "wxyz")
 RIGID_TOLERANCE = 1e-4
 
 FloatArray = NDArray[np.float64]
+_FLOAT64 = np.dtype(np.float64)  # native byte order
 
 
 def as_float_array(value: ArrayLike, name: str, shape_tail: tuple[int, ...]) -> FloatArray:
@@ -32,15 +33,46 @@ def as_float_array(value: ArrayLike, name: str, shape_tail: tuple[int, ...]) -> 
     Raises:
         InputError: wrong trailing shape, non-numeric dtype or non-finite entries.
     """
-    try:
-        array = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as error:
-        raise fail(name, f"cannot be read as numbers ({error})", "pass a numeric array") from None
+    array = _real_numbers(value, name).astype(np.float64, copy=False)
     if array.ndim < len(shape_tail) or array.shape[array.ndim - len(shape_tail) :] != shape_tail:
         wanted = "(*, " + ", ".join(map(str, shape_tail)) + ")"
         raise fail(name, f"has shape {array.shape}", f"pass an array of shape {wanted}")
     if not np.all(np.isfinite(array)):
         raise fail(name, "contains NaN or infinity", "pass finite values")
+    return array
+
+
+def unit_vectors(vectors: FloatArray) -> FloatArray:
+    """``vectors`` ``(*, N)`` scaled to unit norm, for any finite non-zero vectors (zero ones give NaN).
+
+    Divides by the largest component first: the squared norm of huge (1e200) or tiny (1e-200)
+    components would overflow to infinity or underflow to zero.
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scaled = vectors / np.max(np.abs(vectors), axis=-1, keepdims=True)
+        return scaled / np.linalg.norm(scaled, axis=-1, keepdims=True)
+
+
+def owned_float_array(value: ArrayLike, name: str) -> FloatArray:
+    """A new C-contiguous float64 copy of real numbers ``value`` (never the caller's array).
+
+    Raises:
+        InputError: naming ``name`` when ``value`` holds other than integers or floats (strings, bools,
+            complex numbers, objects) or is ragged.
+    """
+    if type(value) is np.ndarray and value.dtype is _FLOAT64:  # the common case, per frame: a plain copy
+        return value.copy()
+    return np.array(_real_numbers(value, name), dtype=np.float64, order="C")
+
+
+def _real_numbers(value: ArrayLike, name: str) -> np.ndarray:
+    """``np.asarray(value)`` when it holds integers or floats; raises naming ``name`` otherwise."""
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError) as error:
+        raise fail(name, f"cannot be read as numbers ({error})", "pass a numeric array") from None
+    if array.dtype.kind not in "iuf":
+        raise fail(name, f"has dtype {array.dtype}", "pass real numbers (integers or floats)")
     return array
 
 
@@ -57,15 +89,13 @@ def normalize_quat(quat: ArrayLike, order: str = "xyzw", name: str = "quat") -> 
     Raises:
         InputError: unknown order, wrong shape, non-finite or zero-norm quaternion.
     """
-    if order not in QUAT_ORDERS:
-        raise fail("quat_order", f"is {order!r}", 'use "xyzw" (robosuite, SciPy) or "wxyz" (MuJoCo)')
+    check_choice(order, QUAT_ORDERS, "quat_order", 'use "xyzw" (robosuite, SciPy) or "wxyz" (MuJoCo)')
     q = as_float_array(quat, name, (4,))
     if order == "wxyz":
         q = q[..., [1, 2, 3, 0]]
-    norm = np.linalg.norm(q, axis=-1, keepdims=True)
-    if np.any(norm < 1e-12):
+    if not np.all(np.any(q, axis=-1)):
         raise fail(name, "has zero norm", "pass a valid rotation quaternion")
-    return q / norm
+    return unit_vectors(q)
 
 
 def quat_to_matrix(quat: ArrayLike, order: str = "xyzw") -> FloatArray:
@@ -99,8 +129,7 @@ def matrix_to_quat(rotation: ArrayLike, order: str = "xyzw") -> FloatArray:
     Convention:
         ``order`` is the component order of the result, ``"xyzw"`` or ``"wxyz"``.
     """
-    if order not in QUAT_ORDERS:
-        raise fail("order", f"is {order!r}", 'use "xyzw" or "wxyz"')
+    check_choice(order, QUAT_ORDERS, "order", 'use "xyzw" or "wxyz"')
     m = as_float_array(rotation, "rotation", (3, 3))
     q = _matrices_to_quats(np.ascontiguousarray(m.reshape(-1, 3, 3))).reshape(m.shape[:-2] + (4,))
     return q if order == "xyzw" else q[..., [3, 0, 1, 2]]
@@ -153,11 +182,13 @@ def euler_to_matrix(angles: ArrayLike, axes: str = "xyz", degrees: bool = False)
         axes. Angles in radians unless ``degrees=True``. DROID stores ``world_from_cam`` as extrinsic
         ``"xyz"``.
     """
-    if len(axes) != 3 or not (axes.islower() or axes.isupper()) or set(axes.lower()) - set("xyz"):
+    valid = isinstance(axes, str) and len(axes) == 3 and (axes.islower() or axes.isupper())
+    if not valid or set(axes.lower()) - set("xyz"):
         raise fail(
             "axes", f"is {axes!r}", 'use three of x/y/z, lower-case extrinsic ("xyz") or upper-case intrinsic ("XYZ")'
         )
     a = as_float_array(angles, "angles", (3,))
+    check_instance(degrees, bool | np.bool_, "degrees", "True (degrees) or False (radians)")
     if degrees:
         a = np.deg2rad(a)
     mats = [_elementary(axis, a[..., i]) for i, axis in enumerate(axes.lower())]

@@ -26,7 +26,7 @@ from aimbot.datasets.job import (  # noqa: E402
     style_metadata,
 )
 from aimbot.datasets.lerobot import LeRobotReader  # noqa: E402
-from aimbot.datasets.spec import SpecError  # noqa: E402
+from aimbot.datasets.spec import SpecError, parse_spec  # noqa: E402
 from aimbot.errors import InputError  # noqa: E402
 
 from .conftest import EPISODES, STEPS  # noqa: E402
@@ -116,6 +116,10 @@ def test_limit_is_a_verified_dry_run_and_metadata_records_the_style(regenerated,
         record = json.loads(f["data"].attrs["aimbot"])
     assert record["style"] == json.loads(json.dumps(style_metadata(aimbot.Style.preset("default"))))
     assert record["cameras"]["robot0_eye_in_hand"]["kind"] == "wrist" and record["keep_raw"] is False
+    # the HDF5 output is drawable too: the spec of its own columns, RGB with cues (no keep_raw)
+    drawable = record["drawable"]
+    assert drawable["rgb_has_cues"] is True
+    assert parse_spec(drawable["spec"]).cameras["robot0_eye_in_hand"].rgb == "obs/robot0_eye_in_hand_image"
 
 
 def test_resuming_with_another_style_is_refused(regenerated, tmp_path) -> None:
@@ -202,8 +206,8 @@ BAD_AUGMENT_ARGUMENTS = [
     (["--ray-address", "auto"], "out", "ray_address", "engine is 'local'"),
     (["--format", "hdf5", "--images", "video"], "out.hdf5", "images", "LeRobot formats"),
     (["--style", "no_such_style"], "out", "style", "'no_such_style'"),
-    (["--format", "hdf5"], "a_file/out.hdf5", "destination", "is a file"),
-    (["--format", "hdf5"], "x" * 300 + ".hdf5", "destination", "longer than 255 bytes"),
+    (["--format", "hdf5"], "a_file/out.hdf5", "destination", "which is a file, not a folder"),
+    (["--format", "hdf5"], "x" * 300 + ".hdf5", "destination", "is 305 bytes long"),
 ]
 
 

@@ -265,6 +265,16 @@ def _spec_record(spec: Any) -> dict[str, Any]:
     return {name: {"rgb": cam.rgb, "depth": cam.depth, "kind": cam.kind} for name, cam in spec.cameras.items()}
 
 
+def drawable_record(spec: Any, metadata: Mapping[str, Any], keep_raw: bool) -> dict[str, Any]:
+    """What the output needs to be drawn on again later (training-time cues): the spec of its own columns
+    (:func:`aimbot.datasets.spec.spec_document`; RGB = the unaugmented ``_raw`` copies with ``keep_raw``)
+    and whether those RGB columns already carry cues. Only for the ``same`` layout, which keeps the keys."""
+    from aimbot.datasets.spec import spec_document
+
+    raw = {cam.rgb: cam.rgb + RAW_SUFFIX for cam in spec.cameras.values()} if keep_raw else None
+    return {"spec": spec_document(spec, metadata, rgb_keys=raw), "rgb_has_cues": not keep_raw}
+
+
 def style_metadata(style: Any) -> dict[str, Any]:
     """JSON-able record of a style: its name and every parameter (nested dataclasses as dicts)."""
 
@@ -402,11 +412,10 @@ def check_output_path(path: str | os.PathLike[str], kind: str, *, source: str | 
             writable, or a name longer than the file system allows.
     """
     from aimbot.errors import fail
+    from aimbot.io import writable_location
 
     out = Path(path)
-    for part in out.parts:
-        if len(os.fsencode(part)) > 255:
-            raise fail("destination", f"the name {part[:40]}... is longer than 255 bytes", "use a shorter name")
+    writable_location(out, "destination")  # no file above it, names within the limits, writable
     if source is not None and Path(source).resolve() == out.resolve():
         raise fail("destination", f"{out} is the source dataset", "write to a new output")
     if kind == "hdf5":
@@ -423,12 +432,6 @@ def check_output_path(path: str | os.PathLike[str], kind: str, *, source: str | 
             raise fail("destination", f"{out} is a file, but LeRobot formats write a directory", "name a directory")
     else:
         raise ValueError(f"kind: {kind!r} is not 'hdf5' or 'directory'")
-    existing = next(p for p in (out.absolute(), *out.absolute().parents) if p.exists() or p == p.parent)
-    if existing != out.absolute() and not existing.is_dir():
-        raise fail("destination", f"{existing} is a file, so {out} cannot be made under it", "pick another path")
-    folder = existing if existing.is_dir() else existing.parent
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise fail("destination", f"{folder} is not writable", "pick a folder you can write to")
 
 
 def remove_stale_temporaries(writer: Any) -> list[Path]:
@@ -603,6 +606,7 @@ def augment_dataset(
         "keep_raw": keep_raw,
         "raw_suffix": RAW_SUFFIX if keep_raw else None,
         "source_format": metadata.get("format"),
+        "drawable": drawable_record(spec, metadata, keep_raw) if layout is same_layout else None,
         **dict(extra_metadata or {}),
     }
     writer.finalize({"aimbot": record})
