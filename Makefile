@@ -19,7 +19,7 @@ LIBERO_PIP := PIP_ROOT_USER_ACTION=ignore PIP_DISABLE_PIP_VERSION_CHECK=1 $(LIBE
 LIBERO_TESTS := tests/sim tests/datasets/test_regenerate_libero.py
 
 .PHONY: demo test test-all test-libero lint typecheck install install-sim install-libero libero-venv system-deps \
-	venv bench golden clean-kernels lerobot-venvs .venv-lerobot-v30 .venv-lerobot-v21
+	venv bench golden clean-kernels lerobot-venvs .venv-lerobot-v30 .venv-lerobot-v21 .venv-lerobot-v30-cues
 
 # Debian packages: OSMesa for MuJoCo's headless rendering, venv support for the project venv, FFmpeg's libraries
 # for torchcodec (LeRobot's video decoder, in the LeRobot venvs). Installed as root when missing.
@@ -103,6 +103,20 @@ lerobot-venvs: .venv-lerobot-v30 .venv-lerobot-v21
 install-sim: system-deps $(VENV)/.installed-sim
 install-libero libero-venv: system-deps $(LIBERO_VENV)/.installed
 install: system-deps $(VENV)/.installed-all lerobot-venvs
+
+# scripts/train_lerobot_with_cues.py runs (tests/torch/test_lerobot_example.py) where LeRobot 0.4 does: its
+# venv (LeRobot's own pins untouched) seen through a .pth, plus aimbot's runtime dependencies (numba ...) here;
+# aimbot itself comes from src/ on PYTHONPATH. Cached beside the LeRobot venv it extends.
+LEROBOT_V30_CUES_VENV := $(LEROBOT_V30_VENV)-cues
+$(LEROBOT_V30_CUES_VENV)/.installed: | $(LEROBOT_V30_VENV)/.installed
+	rm -rf $(@D) && $(PYTHON) -m venv $(@D)
+	$(LEROBOT_V30_VENV)/bin/python -c "import sys; print('\n'.join(p for p in sys.path if p.endswith('site-packages')))" \
+		> "$$($(@D)/bin/python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])")/lerobot-v30.pth"
+	$(call LEROBOT_PIP,$(@D)) "numba>=0.59" "pillow>=10" "tqdm>=4.60"
+	touch $@
+.venv-lerobot-v30-cues: $(LEROBOT_V30_CUES_VENV)/.installed
+	ln -sfn $(LEROBOT_V30_CUES_VENV) $@
+install: .venv-lerobot-v30-cues
 
 demo: install-sim
 	$(VENV)/bin/aimbot demo
