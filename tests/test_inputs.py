@@ -337,3 +337,17 @@ def test_draw_into_a_non_contiguous_image():
     view = wide[..., ::2]
     draw_line(view, (1, 1), (25, 15), 3, (10, 200, 30))
     assert np.array_equal(view, expected) and not wide[..., 1::2].any()
+
+
+def test_unpickled_float32_depth_is_read_in_place():
+    """Unpickling (worker processes, Ray tasks) makes a dtype object equal to, not identical with, NumPy's
+    float32: the kernels read such depth in place instead of copying it per view."""
+    import pickle
+
+    from aimbot.depth import kernel_depth
+
+    depth = pickle.loads(pickle.dumps(np.full((8, 8), 0.5, dtype=np.float32)))
+    assert depth.dtype == np.float32 and depth.dtype is not np.dtype(np.float32)
+    array, scale = kernel_depth(depth, None)
+    assert np.shares_memory(array, depth) and scale == 1.0 and not array.flags.writeable
+    assert depth.flags.writeable  # the caller's array is not flagged

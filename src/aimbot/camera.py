@@ -158,11 +158,13 @@ class Camera:
         pose = owned_float_array(cam_from_world, "cam_from_world")
         if pose.ndim not in (2, 3) or pose.shape[-2:] != (4, 4):
             raise fail("cam_from_world", f"has shape {pose.shape}", "pass (4, 4) or (F, 4, 4)")
-        for name, value in (("width", width), ("height", height)):
-            if type(value) is not int and (isinstance(value, bool) or not isinstance(value, numbers.Integral)):
-                raise wrong_type(name, value, "a positive integer number of pixels")
-            if value <= 0:
-                raise fail(name, f"is {value!r}", "pass a positive integer number of pixels")
+        if not (type(width) is int and type(height) is int and width > 0 and height > 0):  # else the common case
+            for name, value in (("width", width), ("height", height)):
+                if type(value) is not int and (isinstance(value, bool) or not isinstance(value, numbers.Integral)):
+                    raise wrong_type(name, value, "a positive integer number of pixels")
+                if value <= 0:
+                    raise fail(name, f"is {value!r}", "pass a positive integer number of pixels")
+            width, height = int(width), int(height)
         poses = pose.reshape(-1, 4, 4)
         world_from_cam = np.empty(poses.shape)
         projection = np.empty((poses.shape[0], 3, 4))
@@ -182,9 +184,9 @@ class Camera:
             world_from_cam=world_from_cam,
             projection=projection,
             num_frames=num_frames,
-            width=int(width),
-            height=int(height),
-            shape=(int(height), int(width)),
+            width=width,
+            height=height,
+            shape=(height, width),
         )
 
     @classmethod

@@ -70,7 +70,13 @@ def kernel_depth(
     Returns:
         The ``(H, W)`` (or ``(F, H, W)``) float32 depth and the scale to multiply it by to get metres.
     """
-    if type(depth) is np.ndarray and depth.dtype is _KERNEL_DEPTH and depth_scale is None:
+    # dtype identity is the cheap test; equality catches the equal dtype objects unpickling makes (arrays
+    # sent to worker processes, Ray tasks), which would otherwise be copied for nothing.
+    if (
+        type(depth) is np.ndarray
+        and (depth.dtype is _KERNEL_DEPTH or depth.dtype == _KERNEL_DEPTH)
+        and depth_scale is None
+    ):
         flags = depth.flags  # the common case first, per view: float32 metres, C-contiguous
         if depth.ndim == (3 if batched else 2) and flags.c_contiguous and flags.aligned:
             view = depth.view()
@@ -78,7 +84,7 @@ def kernel_depth(
             return view, 1.0
     array, scale = depth_view(depth, depth_scale, name, batched)
     flags = array.flags
-    if array.dtype is not _KERNEL_DEPTH or not flags.aligned:
+    if array.dtype != _KERNEL_DEPTH or not flags.aligned:
         with np.errstate(over="ignore"):
             array = np.array(array, dtype=np.float32, order="C")
     elif not flags.c_contiguous and not batched:  # one image: a copy is cheaper than a second compiled layout

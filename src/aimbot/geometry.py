@@ -60,7 +60,9 @@ def owned_float_array(value: ArrayLike, name: str) -> FloatArray:
         InputError: naming ``name`` when ``value`` holds other than integers or floats (strings, bools,
             complex numbers, objects) or is ragged.
     """
-    if type(value) is np.ndarray and value.dtype is _FLOAT64:  # the common case, per frame: a plain copy
+    # The common case, per frame: a plain copy. Identity first (cheap); equality catches the equal dtype
+    # objects that unpickling makes (arrays sent to worker processes, Ray tasks).
+    if type(value) is np.ndarray and (value.dtype is _FLOAT64 or value.dtype == _FLOAT64):
         return value.copy()
     return np.array(_real_numbers(value, name), dtype=np.float64, order="C")
 

@@ -353,13 +353,15 @@ def _render_one(
     ee: EndEffector,
     style: Style | str | None,
     depth_scale: float | None,
-) -> Trace:
-    """Draw one view's cue into ``rgb`` in place, the end-effector misaligned first by ``style.jitter``."""
+    traced: bool = True,
+) -> Trace | None:
+    """Draw one view's cue into ``rgb`` in place, the end-effector misaligned first by ``style.jitter``;
+    returns its :class:`Trace` (``None`` unless ``traced``: the copying variants drop it)."""
     style = Style.resolve(style)
     if style.jitter is not None:
         check_camera_and_ee(camera, ee)
         ee = jittered(ee, style)
-    return _draw_one(kind, rgb, depth, camera, ee, style, depth_scale)
+    return _draw_one(kind, rgb, depth, camera, ee, style, depth_scale, traced)
 
 
 def _draw_one(
@@ -370,16 +372,18 @@ def _draw_one(
     ee: EndEffector,
     style: Style,
     depth_scale: float | None,
-) -> Trace:
+    traced: bool = True,
+) -> Trace | None:
     """Draw one view's cue for ``ee`` as given (``style.jitter`` is not applied here) into ``rgb`` in
-    place: the single-frame path, kept lean since it runs per observation."""
+    place: the single-frame path, kept lean since it runs per observation. Returns the :class:`Trace`,
+    or ``None`` unless ``traced`` (building it is a tenth of a call that then drops it)."""
     image = check_rgb(rgb)
     check_camera_and_ee(camera, ee)
     depth_array, scale = kernel_depth(depth, depth_scale)
     _check_frames(image, depth_array, camera, ee, batched=False)
     if not image.flags.c_contiguous:  # the kernels take C-contiguous images: draw on a copy, write it back
         contiguous = np.ascontiguousarray(image)
-        trace = _draw_one(kind, contiguous, depth, camera, ee, style, depth_scale)
+        trace = _draw_one(kind, contiguous, depth, camera, ee, style, depth_scale, traced)
         image[...] = contiguous
         return trace
     settings = _settings(style, camera.shape)
@@ -400,6 +404,8 @@ def _draw_one(
         visible,
         ray,
     )
+    if not traced:
+        return None
     return Trace(ray, start_visible, visible[:count], last, camera, ee.position, settings.step_m)
 
 
@@ -456,7 +462,9 @@ def shooting_line_inplace(
         it (metres, or integer with ``depth_scale``); OpenCV camera axes; pixel centres at integers.
         If the end-effector origin is not visible the image is left unchanged.
     """
-    return _render_one("fixed", rgb, depth, camera, ee, style, depth_scale)
+    trace = _render_one("fixed", rgb, depth, camera, ee, style, depth_scale)
+    assert trace is not None  # traced by default
+    return trace
 
 
 def reticle_inplace(
@@ -473,7 +481,9 @@ def reticle_inplace(
     Convention:
         As :func:`shooting_line_inplace`; ``camera`` is the wrist camera's pose at this frame.
     """
-    return _render_one("wrist", rgb, depth, camera, ee, style, depth_scale)
+    trace = _render_one("wrist", rgb, depth, camera, ee, style, depth_scale)
+    assert trace is not None  # traced by default
+    return trace
 
 
 def shooting_line(
@@ -495,7 +505,7 @@ def shooting_line(
         integer with ``depth_scale``); OpenCV camera axes; pixel centres at integers.
     """
     out = check_rgb(rgb).copy()
-    _render_one("fixed", out, depth, camera, ee, style, depth_scale)
+    _render_one("fixed", out, depth, camera, ee, style, depth_scale, traced=False)
     return out
 
 
@@ -520,7 +530,7 @@ def reticle(
         As :func:`shooting_line`; ``camera`` is the wrist camera's pose at this frame.
     """
     out = check_rgb(rgb).copy()
-    _render_one("wrist", out, depth, camera, ee, style, depth_scale)
+    _render_one("wrist", out, depth, camera, ee, style, depth_scale, traced=False)
     return out
 
 
