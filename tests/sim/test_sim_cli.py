@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
 from aimbot.sim import cli
 from aimbot.sim.gl import INSTALL_HINT, GLUnavailableError, configure_headless_gl
+
+SRC = Path(__file__).resolve().parents[2] / "src"
 
 # Holds on robosuite 1.4 (LIBERO's, in .venv-libero) and 1.5: runs in both environments.
 pytestmark = pytest.mark.sim_both
@@ -75,12 +79,17 @@ def test_demo_bad_task_is_an_input_error(capsys, tmp_path) -> None:
     assert "task: is 'NoSuchTask'" in capsys.readouterr().err
 
 
-def test_demo_out_is_checked_before_any_work(capsys, tmp_path) -> None:
+def test_demo_out_is_checked_before_any_work(tmp_path) -> None:
+    """A bad --out is the one line on stderr: checked before robosuite is imported (its import prints warnings)."""
     pytest.importorskip("robosuite", reason="robosuite (aimbot[sim]) is not installed")
     blocker = tmp_path / "a_file"
     blocker.write_text("x")
-    args = parser().parse_args(["demo", "--out", str(blocker / "demo"), "--no-progress"])
-    assert cli.run_demo_command(args) == 2
-    last = capsys.readouterr().err.splitlines()[-1]  # after robosuite's own import-time warnings
-    assert last.startswith("aimbot demo: error: --out: ") and "which is a file, not a folder" in last
+    run = subprocess.run(
+        [sys.executable, "-m", "aimbot.cli", "demo", "--out", str(blocker / "demo"), "--no-progress"],
+        capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(SRC)},
+    )  # fmt: skip
+    assert run.returncode == 2, run.stderr
+    lines = run.stderr.splitlines()
+    assert len(lines) == 1, run.stderr
+    assert lines[0].startswith("aimbot demo: error: --out: ") and "which is a file, not a folder" in lines[0]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]

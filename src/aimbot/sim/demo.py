@@ -181,14 +181,7 @@ def contact_sheet(raw: Sequence[Sequence[np.ndarray]], augmented: Sequence[Seque
 
 def run_demo(config: DemoConfig, progress: bool = True) -> DemoResult:
     """Run the scripted episode, augment both cameras every step, write the mp4 and the contact sheet."""
-    from tqdm import tqdm
-
     from aimbot.io import output_file
-    from aimbot.kernels import announce_compilation
-    from aimbot.sim.compat import check_success
-    from aimbot.sim.obs import augment_obs
-    from aimbot.sim.orientation import robosuite_orientation
-    from aimbot.sim.video import VideoWriter, tile, write_png
     from aimbot.style import Style
 
     if config.steps < 1:
@@ -203,6 +196,16 @@ def run_demo(config: DemoConfig, progress: bool = True) -> DemoResult:
     video_path, sheet_path = out / f"{stem}.mp4", out / f"{stem}_sheet.png"
     output_file(video_path, "--out", (".mp4",))  # a file, a path under a file, a too-long name: before any work
     output_file(sheet_path, "--out")
+    # The simulator comes in only once the arguments are known good: importing robosuite prints its own
+    # warnings, which must not stand before a one-line error.
+    from tqdm import tqdm
+
+    from aimbot.kernels import announce_compilation
+    from aimbot.sim.compat import check_success
+    from aimbot.sim.obs import augment_obs
+    from aimbot.sim.orientation import robosuite_orientation
+    from aimbot.sim.video import VideoWriter, tile, write_png
+
     out.mkdir(parents=True, exist_ok=True)
     if config.scene is None:
         env = make_env(config.task, config.cameras, config.width, config.height, seed=config.seed)
