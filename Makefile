@@ -17,7 +17,7 @@ LIBERO_PIP := PIP_ROOT_USER_ACTION=ignore PIP_DISABLE_PIP_VERSION_CHECK=1 $(LIBE
 LIBERO_TESTS := tests/sim tests/datasets
 
 .PHONY: demo test test-all test-libero lint typecheck install install-sim install-libero libero-venv system-deps \
-	venv bench golden clean-kernels
+	venv bench bench-libero golden clean-kernels
 
 # Debian packages: OSMesa for MuJoCo's headless rendering, venv support for the project venv. Installed as root
 # when missing.
@@ -57,7 +57,8 @@ $(LIBERO_PY): | system-deps
 	$(LIBERO_PIP) install -q --upgrade pip
 
 $(LIBERO_VENV)/.installed: pyproject.toml | $(LIBERO_PY)
-	$(LIBERO_PIP) install -q -e ".[libero,datasets]" "pytest>=8" "pytest-timeout>=2" "hypothesis>=6.100"
+	$(LIBERO_PIP) install -q -e ".[libero,datasets,robot]" "pytest>=8" "pytest-timeout>=2" "hypothesis>=6.100"
+	$(LIBERO_PIP) install -q --no-deps "openpi-client==0.1.2"  # openpi's own client for `aimbot libero-eval`
 	touch $@
 
 install-sim: system-deps $(VENV)/.installed-sim
@@ -94,6 +95,12 @@ bench: install
 	$(PY) benchmarks/bench_sim_wrapper.py
 	$(PY) benchmarks/bench_robot_step.py
 	$(PY) benchmarks/bench_dataset_pipeline.py
+
+# LIBERO figures (its own venv): wrapper overhead on a real LIBERO step, regeneration frames/s, and the scripted
+# expert's success rate over 20 benchmark initial states of two tasks (~15 min on 2 cores).
+bench-libero: install-libero
+	$(LIBERO_PY) benchmarks/bench_libero_step.py
+	$(LIBERO_PY) benchmarks/bench_libero_expert.py --task libero_object:0 --task libero_object:1 --states 20
 
 # numba's on-disk cache checks only a kernel's own file: a kernel that inlines an edited helper from another
 # module (render.py from draw.py, say) would run stale code. Clear it after editing kernels.

@@ -42,6 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
     from aimbot.datasets import cli as datasets_cli
     from aimbot.robot import cli as robot_cli
     from aimbot.sim import cli as sim_cli
+    from aimbot.sim import libero_cli
 
     parser = argparse.ArgumentParser(prog="aimbot", description="AimBot visual cues for robot camera images.")
     parser.add_argument("--version", action="version", version=f"aimbot {__version__}")
@@ -75,7 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
     styles.add_argument("--verbose", action="store_true", help="print every field")
     styles.set_defaults(func=_styles)
 
-    for module in (sim_cli, datasets_cli, robot_cli):
+    for module in (sim_cli, libero_cli, datasets_cli, robot_cli):
         module.add_commands(commands)
     return parser
 

@@ -1,0 +1,129 @@
+"""``aimbot libero-eval`` and ``aimbot libero-record``: LIBERO's evaluation with AimBot cues, and scripted
+expert demonstrations in LIBERO's released layout (standard library only at import time; run in the LIBERO
+environment: ``pip install "aimbot[libero,robot]"`` or ``make libero-venv``)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def _task_spec(text: str) -> tuple[str, int]:
+    suite, _, task_id = text.partition(":")
+    if not task_id.isdigit():
+        raise argparse.ArgumentTypeError(f"{text!r}: expected SUITE:TASK_ID, e.g. libero_object:0")
+    return suite, int(task_id)
+
+
+def _indices(text: str) -> list[int]:
+    """``"0-4,7"`` -> ``[0, 1, 2, 3, 4, 7]``."""
+    out: list[int] = []
+    for part in text.split(","):
+        first, _, last = part.partition("-")
+        if not first.isdigit() or (last and not last.isdigit()):
+            raise argparse.ArgumentTypeError(f"{text!r}: expected indices like 0-4,7")
+        out.extend(range(int(first), int(last or first) + 1))
+    return out
+
+
+def add_commands(subparsers: argparse._SubParsersAction) -> None:
+    """Register ``libero-eval`` and ``libero-record`` on the ``aimbot`` command's subparsers."""
+    evaluate = subparsers.add_parser(
+        "libero-eval",
+        help="LIBERO closed-loop evaluation with AimBot cues, policy behind an openpi websocket server",
+        description=(
+            "Run LIBERO's evaluation protocol (reset, benchmark initial state, 10 settle steps, replan every "
+            "--replan-steps) on real LIBERO tasks, drawing AimBot cues on the policy's images. The policy is an "
+            "openpi websocket server (--host/--port), or --replay FILE: a loopback server playing back the "
+            "actions of a LIBERO HDF5 file from its own initial states (it must score the file's successes). "
+            "Writes <out>/<suite>/<task>.json, <out>/summary.json and one mp4 per episode."
+        ),
+    )
+    evaluate.add_argument("--task", type=_task_spec, help="SUITE:TASK_ID (e.g. libero_object:0); with --replay "
+                          "the task the file was recorded in")  # fmt: skip
+    evaluate.add_argument("--suite", help="evaluate every task of a suite (libero_spatial, libero_object, ...)")
+    evaluate.add_argument("--host", default="127.0.0.1", help="openpi policy server host (default 127.0.0.1)")
+    evaluate.add_argument("--port", type=int, default=8000, help="openpi policy server port (default 8000)")
+    evaluate.add_argument("--replay", help="LIBERO HDF5 file whose actions a loopback server plays back")
+    evaluate.add_argument("--trials", type=int, default=50, help="episodes per task (default 50)")
+    evaluate.add_argument("--resolution", type=int, default=256, help="render size (default 256)")
+    evaluate.add_argument("--max-steps", type=int, default=None, help="policy steps per episode (default: suite's)")
+    evaluate.add_argument("--replan-steps", type=int, default=5, help="actions run per policy answer (default 5)")
+    evaluate.add_argument("--no-augment", action="store_true", help="plain images (the baseline)")
+    evaluate.add_argument("--no-videos", action="store_true", help="write no mp4s")
+    evaluate.add_argument("--out", default="libero_eval", help="output folder (default ./libero_eval)")
+    evaluate.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    evaluate.set_defaults(func=run_eval_command)
+
+    record = subparsers.add_parser(
+        "libero-record",
+        help="record the scripted expert's demonstrations of a LIBERO task in LIBERO's released layout",
+        description=(
+            "Solve a LIBERO pick-and-place task (one On/In goal, e.g. libero_object's 'pick up the X and place it "
+            "in the basket') from the benchmark's initial states with a scripted expert reading object poses "
+            "from the simulator, and write the successful demos to <out>/<suite>/<task>_demo.hdf5 (128x128)."
+        ),
+    )
+    record.add_argument("--task", type=_task_spec, required=True, help="SUITE:TASK_ID, e.g. libero_object:0")
+    record.add_argument("--states", type=_indices, default=[0, 1], help="initial states, e.g. 0-4 (default 0,1)")
+    record.add_argument("--resolution", type=int, default=128, help="image size (default 128, LIBERO's)")
+    record.add_argument("--out", default="libero_demos", help="output folder (default ./libero_demos)")
+    record.add_argument("--no-progress", action="store_true", help="hide the progress bars")
+    record.set_defaults(func=run_record_command)
+
+
+def run_eval_command(args: argparse.Namespace) -> int:
+    """Handler of ``aimbot libero-eval``; returns the exit code."""
+    import dataclasses
+    from contextlib import ExitStack
+
+    from aimbot.errors import InputError
+    from aimbot.sim.gl import configure_headless_gl
+    from aimbot.sim.libero import EvalConfig, evaluate, libero_tasks
+
+    if (args.task is None) == (args.suite is None):
+        raise InputError("pass --task SUITE:TASK_ID or --suite SUITE")
+    if args.replay and args.task is None:
+        raise InputError("--replay needs --task: the task its file was recorded in")
+    configure_headless_gl()
+    suite, ids = (args.task[0], [args.task[1]]) if args.task else (args.suite, None)
+    tasks = libero_tasks(suite, ids, resolution=args.resolution, max_steps=args.max_steps)
+    config = EvalConfig(out_dir=args.out, num_trials_per_task=args.trials, replan_steps=args.replan_steps,
+                        augment=not args.no_augment, save_videos=not args.no_videos)  # fmt: skip
+    from aimbot.robot.policy_client import connect_policy
+
+    with ExitStack() as stack:
+        host, port = args.host, args.port
+        if args.replay:
+            from aimbot.robot.policy_server import FakePolicyServer
+            from aimbot.sim.libero_expert import ReplayPolicy, read_demo_actions
+
+            actions, init_states = read_demo_actions(args.replay)
+            tasks = [dataclasses.replace(tasks[0], initial_states=init_states)]
+            replay = ReplayPolicy(actions, chunk=config.replan_steps, skip=config.num_steps_wait)
+            server = stack.enter_context(FakePolicyServer(replay, max_requests=10**7))
+            host, port = "127.0.0.1", server.port
+        policy = connect_policy(host, port)
+        if hasattr(policy, "close"):
+            stack.callback(policy.close)
+        summary = evaluate(tasks, policy, config, progress=not args.no_progress)
+    print(f"aimbot libero-eval: {summary['successes']}/{summary['episodes']} successes "
+          f"({100 * summary['success_rate']:.0f}%); wrote {args.out}/summary.json")  # fmt: skip
+    return 0
+
+
+def run_record_command(args: argparse.Namespace) -> int:
+    """Handler of ``aimbot libero-record``; returns the exit code (1 when no demo succeeded)."""
+    from aimbot.sim.gl import configure_headless_gl
+    from aimbot.sim.libero_expert import record_expert_demos
+
+    configure_headless_gl()
+    suite, task_id = args.task
+    path, kept = record_expert_demos(suite, task_id, args.states, args.out, resolution=args.resolution,
+                                     progress=not args.no_progress)  # fmt: skip
+    if path is None:
+        print(f"aimbot libero-record: no successful demo of {suite}:{task_id} from states {args.states}",
+              file=sys.stderr)  # fmt: skip
+        return 1
+    print(f"aimbot libero-record: {len(kept)}/{len(args.states)} successful demos (states {kept}); wrote {path}")
+    return 0
