@@ -100,7 +100,7 @@ bench: install
 # expert's success rate over 20 benchmark initial states of two tasks (~15 min on 2 cores).
 bench-libero: install-libero
 	$(LIBERO_PY) benchmarks/bench_libero_step.py
-	$(LIBERO_PY) benchmarks/bench_libero_expert.py --task libero_object:0 --task libero_object:1 --states 20
+	$(LIBERO_PY) benchmarks/bench_libero_expert.py --task libero_object:0 --task libero_object:5 --states 20
 
 # numba's on-disk cache checks only a kernel's own file: a kernel that inlines an edited helper from another
 # module (render.py from draw.py, say) would run stale code. Clear it after editing kernels.

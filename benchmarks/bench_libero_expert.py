@@ -3,7 +3,7 @@
 Runs in the LIBERO venv (.venv-libero), physics only (no cameras):
 
     MUJOCO_GL=osmesa .venv-libero/bin/python benchmarks/bench_libero_expert.py \
-        --task libero_object:0 --task libero_object:1 --states 20
+        --task libero_object:0 --task libero_object:5 --states 20
 
 Prints, per task, successes / episodes, mean steps and wall seconds per episode; writes JSON with --out.
 """
@@ -31,7 +31,7 @@ def main() -> None:
     from aimbot.sim.libero_expert import make_physics_env, run_expert
 
     results = []
-    for spec in args.task or ["libero_object:0", "libero_object:1"]:
+    for spec in args.task or ["libero_object:0", "libero_object:5"]:
         suite, task_id = spec.split(":")
         task_suite = benchmark.get_benchmark_dict()[suite]()
         states = task_suite.get_task_init_states(int(task_id))[: args.states]

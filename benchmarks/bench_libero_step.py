@@ -20,6 +20,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from step_overhead import interleaved_times, print_overhead
+
 TARGET_OVERHEAD = 0.02
 TASK = ("libero_object", 0)
 
@@ -54,15 +56,9 @@ def main() -> int:
     env.reset()
     wrapped.set_init_state(state)
     rng = np.random.default_rng(0)
-    times: dict[str, list[float]] = {"plain": [], "wrapped": []}
-    for i in range(args.warmup + args.steps):
-        for name, target in (("plain", env), ("wrapped", wrapped)):
-            action = np.clip(rng.normal(scale=0.3, size=7), -1, 1).tolist()
-            start = time.perf_counter()
-            target.step(action)
-            elapsed = time.perf_counter() - start
-            if i >= args.warmup:
-                times[name].append(elapsed)
+    variants = {"plain": lambda: env.step(np.clip(rng.normal(scale=0.3, size=7), -1, 1).tolist()),
+                "wrapped": lambda: wrapped.step(np.clip(rng.normal(scale=0.3, size=7), -1, 1).tolist())}  # fmt: skip
+    times = interleaved_times(variants, args.steps, args.warmup)
     obs, *_ = env.step([0.0] * 7)
     alone = []
     for _ in range(args.steps):
@@ -88,16 +84,9 @@ def main() -> int:
         report = regenerate_dataset(source, Path(tmp) / "regenerated.hdf5", config, progress=False)
         regen_s = time.perf_counter() - start
 
-    plain_s, wrapped_s = statistics.median(times["plain"]), statistics.median(times["wrapped"])
-    ratio = wrapped_s / plain_s
     print(f"LIBERO {TASK[0]}:{TASK[1]} OffScreenRenderEnv, 2 cameras {args.size}x{args.size} RGB + depth, "
           f"MUJOCO_GL={backend}, {args.steps} interleaved steps per variant (median)")  # fmt: skip
-    print(f"  env.step            : {1000 * plain_s:8.1f} ms  (mean {1000 * statistics.mean(times['plain']):.1f})")
-    print(f"  env.step + AimBot   : {1000 * wrapped_s:8.1f} ms  (mean {1000 * statistics.mean(times['wrapped']):.1f})")
-    alone_s = statistics.median(alone)
-    print(f"  wrapper work alone  : {1000 * alone_s:8.2f} ms  ({100 * alone_s / plain_s:.2f} % of env.step)")
-    print(f"  ratio wrapped/plain : {ratio:.4f}  (overhead {100 * (ratio - 1):+.2f} %, target <= "
-          f"{100 * TARGET_OVERHEAD:.0f} %: {'met' if ratio - 1 <= TARGET_OVERHEAD else 'NOT met'})")  # fmt: skip
+    print_overhead(times["plain"], times["wrapped"], alone, TARGET_OVERHEAD)
     bare_fps = 1.0 / statistics.median(render_times)
     print(f"regeneration (states mode, {args.size}x{args.size} RGB + depth, 2 cameras, env construction included): "
           f"{report.frames} frames in {regen_s:.1f} s = {report.frames / regen_s:.2f} frames/s; "

@@ -12,8 +12,9 @@ Target: the wrapper adds at most 5 % to env.step.
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
+
+from step_overhead import interleaved_times, print_overhead
 
 TARGET_OVERHEAD = 0.05
 
@@ -57,15 +58,9 @@ def main() -> int:
     wrapped = AimBotObservationWrapper(plain)
     wrapped.reset(seed=0)
     rng = np.random.default_rng(0)
-    times: dict[str, list[float]] = {"plain": [], "wrapped": []}
-    for i in range(args.warmup + args.steps):
-        for name, target in (("plain", plain), ("wrapped", wrapped)):
-            action = np.clip(rng.normal(scale=0.3, size=7), -1, 1)
-            start = time.perf_counter()
-            target.step(action)
-            elapsed = time.perf_counter() - start
-            if i >= args.warmup:
-                times[name].append(elapsed)
+    variants = {"plain": lambda: plain.step(np.clip(rng.normal(scale=0.3, size=7), -1, 1)),
+                "wrapped": lambda: wrapped.step(np.clip(rng.normal(scale=0.3, size=7), -1, 1))}  # fmt: skip
+    times = interleaved_times(variants, args.steps, args.warmup)
     # The wrapper's own work on the last observation, timed alone (less sensitive to machine load).
     obs, *_ = plain.step(np.zeros(7))
     alone = []
@@ -75,17 +70,9 @@ def main() -> int:
         alone.append(time.perf_counter() - start)
     env.close()
 
-    plain_s = statistics.median(times["plain"])
-    wrapped_s = statistics.median(times["wrapped"])
-    ratio = wrapped_s / plain_s
     print(f"robosuite Lift, Panda, {len(cameras)} cameras {args.size}x{args.size} RGB + depth, "
           f"MUJOCO_GL={backend}, {args.steps} interleaved steps per variant (median)")  # fmt: skip
-    print(f"  env.step            : {1000 * plain_s:8.1f} ms  (mean {1000 * statistics.mean(times['plain']):.1f})")
-    print(f"  env.step + AimBot   : {1000 * wrapped_s:8.1f} ms  (mean {1000 * statistics.mean(times['wrapped']):.1f})")
-    alone_s = statistics.median(alone)
-    print(f"  wrapper work alone  : {1000 * alone_s:8.2f} ms  ({100 * alone_s / plain_s:.2f} % of env.step)")
-    print(f"  ratio wrapped/plain : {ratio:.4f}  (overhead {100 * (ratio - 1):+.2f} %, target <= "
-          f"{100 * TARGET_OVERHEAD:.0f} %: {'met' if ratio - 1 <= TARGET_OVERHEAD else 'NOT met'})")  # fmt: skip
+    print_overhead(times["plain"], times["wrapped"], alone, TARGET_OVERHEAD)
     return 0
 
 

@@ -47,6 +47,7 @@ def test_state_indices_parse() -> None:
 
 
 @pytest.mark.libero
+@pytest.mark.slow  # the CI test below runs the expert too (libero-record exits 1 without a success)
 def test_expert_solves_a_benchmark_initial_state_without_cameras() -> None:
     pytest.importorskip("libero", reason="LIBERO is not installed: run in .venv-libero (make test-libero)")
     from libero.libero import benchmark

@@ -1,10 +1,14 @@
 """A scripted, privileged expert for LIBERO pick-and-place tasks: object poses read from the simulator.
 
-It solves tasks whose BDDL goal is one ``(On <object> <target>)`` or ``(In <object> <target>_contain_region)``
-(libero_spatial's "pick up the black bowl ... place it on the plate", libero_object's "pick up the X and place
-it in the basket"): move above the grasp point, descend, close, lift, carry above the target, lower, open.
-Heights come from ``mujoco.mj_ray`` on the collision geoms (group 0), so it needs no per-object tables; a
-bowl (an object whose top at its centre is well below its rim) is grasped by its rim.
+It handles tasks whose BDDL goal is one ``(On <object> <target>)`` or ``(In <object> <target>_contain_region)``
+and whose object fits between the Panda's pads from above (libero_object's "pick up the alphabet soup / tomato
+sauce ... and place it in the basket": 20/20 benchmark initial states each, benchmarks/bench_libero_expert.py):
+move above the object, descend, close, lift, carry above the target, lower, open. Heights come from
+``mujoco.mj_ray`` on the collision geoms (group 0), so it needs no per-object tables.
+
+Not solved: libero_spatial's black bowls (the bowl is wider than the open gripper, and a grasp on its rim,
+1.4 mm collision boxes, slipped in every try) and objects wider than the gripper (libero_object's cream cheese
+box lying flat).
 
 Actions are LIBERO's OSC_POSE deltas (7: position, axis-angle, gripper with -1 open / +1 close), clipped to
 [-1, 1]; one unit moves the end-effector by ``0.05`` m (the controller's ``output_max``).
@@ -36,8 +40,6 @@ class ExpertConfig:
     Attributes:
         hover: height above an object's top at which the gripper approaches and leaves.
         grasp_depth: how far below an object's top the fingertips close (capped by the object's height).
-        rim_depth: the same for a bowl's rim.
-        rim_inset: how far inside the rim's outer edge the fingers centre on the wall.
         carry_clearance: height above the highest point between pick and place while carrying.
         release_above: gap between the carried object's bottom and the target's top at release.
         close_steps: steps with the gripper closing before lifting.
@@ -50,8 +52,6 @@ class ExpertConfig:
 
     hover: float = 0.10
     grasp_depth: float = 0.03
-    rim_depth: float = 0.03
-    rim_inset: float = 0.0
     carry_clearance: float = 0.12
     release_above: float = 0.03
     close_steps: int = 12
@@ -119,7 +119,13 @@ class PickPlaceExpert:
         geom = np.array([-1], dtype=np.int32)
         groups = np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8) if collision_only else None
         start = np.array([xy[0], xy[1], from_z], dtype=np.float64)
-        dist = mujoco.mj_ray(model, data, start, np.array([0.0, 0.0, -1.0]), groups, 1, exclude_body, geom)
+        # mj_ray skips fully transparent geoms, and many LIBERO objects' collision geoms are (alpha 0).
+        alpha = model.geom_rgba[:, 3].copy()
+        model.geom_rgba[:, 3] = 1.0
+        try:
+            dist = mujoco.mj_ray(model, data, start, np.array([0.0, 0.0, -1.0]), groups, 1, exclude_body, geom)
+        finally:
+            model.geom_rgba[:, 3] = alpha
         if dist < 0:
             raise fail("scene", f"has no collision geom below {tuple(xy)}", "check the task's objects")
         return float(from_z - dist)
@@ -138,9 +144,6 @@ class PickPlaceExpert:
         support = self.surface_z(obj[:2], exclude_body=obj_body, from_z=top_centre - 1e-3, collision_only=False)
         height = top_centre - support
         grasp = np.array([obj[0], obj[1], top_centre - min(c.grasp_depth, 0.5 * height)])
-        rim = self._bowl_rim(obj, top_centre)
-        if rim is not None:
-            grasp = rim
         hold_above_bottom = grasp[2] - support
         target_top = self.surface_z(target[:2], from_z=below_start)
         release_z = target_top + c.release_above + hold_above_bottom
@@ -156,23 +159,6 @@ class PickPlaceExpert:
             ("grip", (OPEN, c.open_steps)),
             ("move", (np.array([place[0], place[1], carry_z]), OPEN)),
         ]
-
-    def _bowl_rim(self, obj: np.ndarray, top_centre: float) -> np.ndarray | None:
-        """Grasp point on a bowl's rim (offset along world y, where the fingers close), or None if no bowl."""
-        profile = []
-        for r in np.arange(0.01, 0.09, 0.005):
-            try:
-                profile.append((r, self.surface_z((obj[0], obj[1] + r), from_z=top_centre + 0.1)))
-            except Exception:
-                break
-        if not profile:
-            return None
-        radius, rim_top = max(profile, key=lambda p: p[1])
-        if rim_top - top_centre < 0.015:
-            return None
-        # Outermost radius still at the rim's height: grip the wall just inside it.
-        c = self.config
-        return np.array([obj[0], obj[1] + radius - c.rim_inset, rim_top - c.rim_depth])
 
     # ----------------------------------------------------------------------------------------- acting
 
