@@ -19,7 +19,7 @@ LIBERO_PIP := PIP_ROOT_USER_ACTION=ignore PIP_DISABLE_PIP_VERSION_CHECK=1 $(LIBE
 LIBERO_TESTS := tests/sim tests/datasets/test_regenerate_libero.py
 
 .PHONY: demo test test-all test-libero lint typecheck install install-sim install-libero libero-venv system-deps \
-	venv bench golden clean-kernels lerobot-venvs .venv-lerobot-v30 .venv-lerobot-v21 .venv-lerobot-v30-cues
+	venv bench bench-libero golden clean-kernels lerobot-venvs .venv-lerobot-v30 .venv-lerobot-v21 .venv-lerobot-v30-cues
 
 # Debian packages: OSMesa for MuJoCo's headless rendering, venv support for the project venv, FFmpeg's libraries
 # for torchcodec (LeRobot's video decoder, in the LeRobot venvs). Installed as root when missing.
@@ -62,7 +62,8 @@ $(LIBERO_PY): | system-deps
 	$(LIBERO_PIP) install -q --upgrade pip
 
 $(LIBERO_VENV)/.installed: pyproject.toml | $(LIBERO_PY)
-	$(LIBERO_PIP) install -q -e ".[libero,datasets]" "pytest>=8" "pytest-timeout>=2" "hypothesis>=6.100"
+	$(LIBERO_PIP) install -q -e ".[libero,datasets,robot]" "pytest>=8" "pytest-timeout>=2" "hypothesis>=6.100"
+	$(LIBERO_PIP) install -q --no-deps "openpi-client==0.1.2"  # openpi's own client for `aimbot libero-eval`
 	touch $@
 
 # LeRobot itself, one venv per version, to read the project's LeRobot outputs with LeRobot's own LeRobotDataset
@@ -151,6 +152,12 @@ bench: install
 	$(PY) benchmarks/bench_torch.py
 	$(PY) benchmarks/bench_torch_loader.py
 	$(PY) benchmarks/bench_torch_gpu.py
+
+# LIBERO figures (its own venv): wrapper overhead on a real LIBERO step, regeneration frames/s, and the scripted
+# expert's success rate over 20 benchmark initial states of two tasks (~15 min on 2 cores).
+bench-libero: install-libero
+	$(LIBERO_PY) benchmarks/bench_libero_step.py
+	$(LIBERO_PY) benchmarks/bench_libero_expert.py --task libero_object:0 --task libero_object:5 --states 20
 
 # numba's on-disk cache checks only a kernel's own file: a kernel that inlines an edited helper from another
 # module (render.py from draw.py, say) would run stale code. Clear it after editing kernels.
