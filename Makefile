@@ -146,9 +146,11 @@ test-all: install lint typecheck install-libero
 
 bench: install
 	$(PY) benchmarks/bench_core.py
+	$(PY) benchmarks/bench_raw_arrays.py
 	$(PY) benchmarks/bench_sim_wrapper.py
 	$(PY) benchmarks/bench_robot_step.py
 	$(PY) benchmarks/bench_dataset_pipeline.py
+	$(PY) benchmarks/bench_ray_job.py
 	$(PY) benchmarks/bench_torch.py
 	$(PY) benchmarks/bench_torch_loader.py
 	$(PY) benchmarks/bench_torch_gpu.py
