@@ -19,7 +19,7 @@ def _inspect(args: argparse.Namespace) -> int:
     if problems:
         count = f"{len(problems)} problem{'s' if len(problems) > 1 else ''}, listed above"
         raise fail("--spec", f"{args.spec} does not fit {args.dataset} ({count}; first: {problems[0]})",
-                   "fix the keys and shapes it names (the feature table above lists the dataset's)")  # fmt: skip
+                   "fix the keys, shapes or orientations it names (the table above lists the features)")  # fmt: skip
     return 0
 
 
@@ -29,7 +29,9 @@ def add_commands(subparsers: Any) -> None:
         "inspect",
         help="list a dataset's features and check a spec against them",
         description="List a dataset's features (name, kind, dtype, per-frame shape), its episodes and "
-        "frames; with --spec, check that every key the spec names exists with the right shape. "
+        "frames; with --spec, check that every key the spec names exists with the right shape, that each "
+        "camera's orientation agrees with the image layout the dataset records, and, on frames of the first "
+        "episode, that the end-effector projected in that orientation lands on the gripper in depth. "
         "Exit code 0: fine, 2: the dataset cannot be read or the spec does not fit (one error line naming "
         "the first problem; the report lists them all).",
     )

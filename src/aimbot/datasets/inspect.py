@@ -5,6 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from aimbot.datasets.episode import DatasetError, DatasetReader
 
 
@@ -71,10 +73,57 @@ def describe(reader: DatasetReader) -> str:
     return "\n".join(lines)
 
 
+def check_image_layouts(reader: DatasetReader, spec: Any) -> tuple[list[str], list[str]]:
+    """Self-check of each spec camera's image layout on the first episode, from depth + camera + EE.
+
+    On frame 0 of the first episode (the robot at its start pose, gripper clear of the scene, as the
+    evaluation's check), each camera's stored depth, its camera and the end-effector go through
+    :func:`aimbot.sim.orientation.check_layout` (numpy only): the layout in which the projected gripper
+    lands on the gripper must be the one the spec's ``orientation`` declares. Later frames are not used:
+    with the gripper down at the table its sample points can fall beside the fingers, and a wrong layout
+    can land on a surface at the same depth.
+
+    Returns:
+        ``(report lines, problems)``; each problem names the camera, the layout found and the
+        ``orientation`` to declare.
+    """
+    from aimbot.datasets.spec import frame_inputs, layout_orientation, orientation_layout, reorient
+    from aimbot.errors import InputError
+    from aimbot.sim.orientation import check_layout
+
+    indices = reader.episode_indices()
+    if not indices or not spec.cameras:
+        return ["image layout: not checked (no episode or no camera)"], []
+    episode = reader.read_episode(indices[0])
+    views, ee = frame_inputs(spec, episode, 0, reader.metadata)
+    lines, problems = [], []
+    for name, view in views.items():
+        orientation = spec.cameras[name].orientation
+        declared = orientation_layout(orientation)
+        depth = reorient(np.asarray(view.depth, dtype=np.float64), orientation, channels=False)  # as stored
+        if view.depth_scale is not None:
+            depth = depth * view.depth_scale
+        head = f"  {name}: declared {declared!r} ({orientation})"
+        try:
+            found = check_layout(depth, view.camera, ee, declared, where=f"cameras.{name}.orientation",
+                                 how_to_declare=lambda f: f'set orientation = "{layout_orientation(f)}" '
+                                 f"(images in layout {f!r})")  # fmt: skip
+        except InputError as error:
+            problems.append(f"{error} (episode {indices[0]}, frame 0)")
+            lines.append(f"{head}, DISAGREES (see below)")
+            continue
+        lines.append(f"{head}, gripper lands in {' / '.join(repr(f) for f in found) or '-'}: "
+                     + ("OK" if found else "undecided (gripper not in view)"))  # fmt: skip
+    title = f"image layout (episode {indices[0]}, frame 0: end-effector projected onto the gripper in depth):"
+    return [title, *lines], problems
+
+
 def inspect_dataset(path: str | Path, spec_path: str | Path | None = None) -> tuple[str, list[str]]:
     """Describe the dataset at ``path`` and check the spec (if given) against it.
 
-    Returns the report text and the spec problems (empty when the spec fits or none was given).
+    With a spec that fits, also self-checks each camera's image layout (:func:`check_image_layouts`).
+    Returns the report text and the problems (empty when the spec fits or none was given); a layout
+    problem starts with ``cameras.<name>.orientation:`` and names the layout found.
     """
     from aimbot.datasets.spec import check_spec, load_spec
 
@@ -86,4 +135,7 @@ def inspect_dataset(path: str | Path, spec_path: str | Path | None = None) -> tu
         problems = check_spec(spec, reader.features(), reader.metadata)
         text += f"\n\nspec {spec_path}: " + ("OK" if not problems else f"{len(problems)} problem(s)")
         text += "".join(f"\n  {p}" for p in problems)
+        if not problems:
+            lines, problems = check_image_layouts(reader, spec)
+            text += "\n\n" + "\n".join(lines) + "".join(f"\n  {p}" for p in problems)
     return text, problems

@@ -281,6 +281,32 @@ def drawable_record(spec: Any, metadata: Mapping[str, Any], keep_raw: bool) -> d
     return {"spec": spec_document(spec, metadata, rgb_keys=raw), "rgb_has_cues": not keep_raw}
 
 
+def output_image_layouts(spec: Any, layout: Layout, keep_raw: bool) -> dict[str, str]:
+    """Per output RGB column, the named image layout (:data:`aimbot.sim.orientation.IMAGE_LAYOUTS`) its
+    images are in: the spec's ``orientation`` of the source column (:func:`aimbot.datasets.spec.orientation_layout`),
+    renamed as ``layout`` renames the column, turned by 180 degrees where ``layout`` turns the images
+    (``openpi-libero``: an ``"opengl"`` source gives ``"rot180"``, openpi's). ``_raw`` copies with ``keep_raw``.
+    Empty for a layout function this module does not know (it cannot tell what that one does to images)."""
+    from aimbot.datasets.hdf5 import LIBERO_OBS_NAMES
+    from aimbot.datasets.spec import orientation_layout
+    from aimbot.sim.orientation import rotated_180
+
+    source = {cam.rgb: orientation_layout(cam.orientation) for cam in spec.cameras.values()}
+    libero = {LIBERO_OBS_NAMES.get(key, key): value for key, value in source.items()}
+    name = getattr(layout, "__name__", "")
+    if layout is same_layout:
+        out = source
+    elif name == "to_libero_layout":
+        out = libero
+    elif name == "to_openpi_libero":
+        from aimbot.datasets.lerobot import OPENPI_LIBERO_IMAGES
+
+        out = {dst: rotated_180(libero[src]) for dst, src in OPENPI_LIBERO_IMAGES if src in libero}
+    else:
+        return {}
+    return {**out, **({key + RAW_SUFFIX: value for key, value in out.items()} if keep_raw else {})}
+
+
 def style_metadata(style: Any) -> dict[str, Any]:
     """JSON-able record of a style: its name and every parameter (nested dataclasses as dicts)."""
 
@@ -685,6 +711,7 @@ def _augment_locked(
         "raw_suffix": RAW_SUFFIX if keep_raw else None,
         "source_format": metadata.get("format"),
         "drawable": drawable_record(spec, metadata, keep_raw) if layout is same_layout else None,
+        "image_layout": output_image_layouts(spec, layout, keep_raw),
         **dict(extra_metadata or {}),
     }
     writer.finalize({"aimbot": record})

@@ -555,6 +555,10 @@ OPENPI_LIBERO_FORMAT = LeRobotFormat(
 )
 
 
+#: openpi's LIBERO image features and the LIBERO HDF5 columns they come from (turned 180 degrees).
+OPENPI_LIBERO_IMAGES = (("image", "obs/agentview_rgb"), ("wrist_image", "obs/eye_in_hand_rgb"))
+
+
 def to_openpi_libero(episode: Episode, *, rotate_180: bool = True) -> Episode:
     """Map a robomimic/LIBERO HDF5 episode to openpi's LIBERO features.
 
@@ -570,7 +574,7 @@ def to_openpi_libero(episode: Episode, *, rotate_180: bool = True) -> Episode:
     lib = to_libero_layout(episode).columns
     where = "to_openpi_libero"
     cols: dict[str, np.ndarray] = {}
-    for dst, src in (("image", "obs/agentview_rgb"), ("wrist_image", "obs/eye_in_hand_rgb")):
+    for dst, src in OPENPI_LIBERO_IMAGES:
         for suffix in ("", "_raw"):
             if src + suffix in lib:
                 img = lib[src + suffix]

@@ -430,7 +430,8 @@ def check_spec(spec: Spec, features: Mapping[str, FeatureInfo], metadata: Mappin
     """Check a spec against a dataset's features; returns the problems (empty when it fits).
 
     Each message names the spec entry and the key, and says what is missing or which shape /
-    dtype was found and expected.
+    dtype was found and expected. With ``metadata``, a camera ``orientation`` that disagrees with the
+    image layout the dataset records (:func:`check_recorded_layouts`) is a problem too.
     """
     errors: list[str] = []
     for name, cam in spec.cameras.items():
@@ -481,6 +482,8 @@ def check_spec(spec: Spec, features: Mapping[str, FeatureInfo], metadata: Mappin
         n = int(np.prod(found[0])) if found[0] else 1
         if how == "difference" and n != 2:
             errors.append(f"gripper.{entry}: {ref!r} has {n} values per frame; reduce 'difference' needs 2")
+    if metadata is not None:
+        errors += check_recorded_layouts(spec, metadata)
     return errors
 
 
@@ -490,6 +493,62 @@ def validate_spec(spec: Spec, features: Mapping[str, FeatureInfo], metadata: Map
     if errors:
         raise SpecError(f"spec: {spec.source} does not fit the dataset ({'; '.join(errors)}); fix the keys and "
                         "shapes it names (aimbot inspect DATASET lists the dataset's features)")  # fmt: skip
+
+
+def orientation_layout(orientation: str) -> str:
+    """The named image layout (:data:`aimbot.sim.orientation.IMAGE_LAYOUTS`) of images stored in a spec
+    ``orientation``.
+
+    Convention:
+        ``"none"`` (upright, top-down) is ``"flipud"``, ``"flip_vertical"`` ``"opengl"`` (bottom-up, as
+        MuJoCo renders), ``"flip_horizontal"`` ``"rot180"`` (openpi / LeRobot / OpenVLA), ``"rotate_180"``
+        ``"flipud_rot180"``.
+    """
+    from aimbot.sim.orientation import layout_from_flips
+
+    if orientation not in ORIENTATIONS:
+        raise ValueError(f"orientation: {orientation!r} is not one of {', '.join(ORIENTATIONS)}")
+    return layout_from_flips(
+        orientation in ("flip_vertical", "rotate_180"), orientation in ("flip_horizontal", "rotate_180")
+    )
+
+
+def layout_orientation(layout: str) -> str:
+    """The spec ``orientation`` of images in the named ``layout`` (inverse of :func:`orientation_layout`)."""
+    return next(o for o in ORIENTATIONS if orientation_layout(o) == layout)
+
+
+def recorded_layout(metadata: Mapping[str, Any], rgb_key: str) -> tuple[str, str] | None:
+    """The image layout a dataset's metadata records for its column ``rgb_key``, and where it says so.
+
+    Reads ``aimbot["image_layout"][rgb_key]`` (written by ``aimbot augment``), else the whole-file
+    ``aimbot_regenerate["image_layout"]`` (written by ``aimbot regenerate``). Returns
+    ``(layout, "metadata key")`` or None when nothing is recorded.
+    """
+    record = metadata.get("aimbot")
+    layouts = record.get("image_layout") if isinstance(record, Mapping) else None
+    if isinstance(layouts, Mapping) and isinstance(layouts.get(rgb_key), str):
+        return str(layouts[rgb_key]), f'aimbot["image_layout"][{rgb_key!r}]'
+    regenerated = metadata.get("aimbot_regenerate")
+    layout = regenerated.get("image_layout") if isinstance(regenerated, Mapping) else None
+    if isinstance(layout, str):
+        return layout, 'aimbot_regenerate["image_layout"]'
+    return None
+
+
+def check_recorded_layouts(spec: Spec, metadata: Mapping[str, Any]) -> list[str]:
+    """Problems where a camera's spec ``orientation`` disagrees with the layout the dataset records
+    (:func:`recorded_layout`); empty when they agree or nothing is recorded."""
+    problems = []
+    for name, cam in spec.cameras.items():
+        recorded = recorded_layout(metadata, cam.rgb)
+        if recorded is not None and recorded[0] != orientation_layout(cam.orientation):
+            problems.append(
+                f"cameras.{name}.orientation: is {cam.orientation!r} (layout {orientation_layout(cam.orientation)!r}), "
+                f"but the dataset's {recorded[1]} says its images are {recorded[0]!r}; "
+                f'set orientation = "{layout_orientation(recorded[0])}"'
+            )
+    return problems
 
 
 # ----------------------------------------------------------------------------------------------

@@ -13,6 +13,7 @@ All conversions are flips of the array axes, so they are exact and their own inv
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -155,8 +156,24 @@ def image_layout(name: str) -> Orientation:
 
 def layout_name(orientation: Orientation) -> str:
     """The name in :data:`IMAGE_LAYOUTS` of ``orientation`` (layouts are equal when their flips are)."""
-    flips = (orientation.flip_rows, orientation.flip_cols)
+    return layout_from_flips(orientation.flip_rows, orientation.flip_cols)
+
+
+def layout_from_flips(flip_rows: bool, flip_cols: bool) -> str:
+    """The name in :data:`IMAGE_LAYOUTS` of images whose rows / columns are reversed relative to top-down.
+
+    Convention:
+        ``(False, False)`` is ``"flipud"`` (top-down), ``(True, False)`` ``"opengl"``, ``(False, True)``
+        ``"rot180"``, ``(True, True)`` ``"flipud_rot180"``.
+    """
+    flips = (bool(flip_rows), bool(flip_cols))
     return next(n for n, o in IMAGE_LAYOUTS.items() if (o.flip_rows, o.flip_cols) == flips)
+
+
+def rotated_180(name: str) -> str:
+    """The layout of images in layout ``name`` after ``img[::-1, ::-1]`` (e.g. ``"opengl"`` -> ``"rot180"``)."""
+    orientation = image_layout(name)
+    return layout_from_flips(not orientation.flip_rows, not orientation.flip_cols)
 
 
 #: Depth agreement (metres) at the projected gripper points that counts as "on the gripper".
@@ -201,6 +218,7 @@ def layouts_matching_gripper(depth: np.ndarray, camera: object, points: np.ndarr
         array = array[..., 0]
     height, width = array.shape
     uv, z = camera.project(np.asarray(points, dtype=np.float64).reshape(-1, 3))  # type: ignore[attr-defined]
+    uv = np.where(np.isfinite(uv), uv, -1.0)  # points behind the camera project to nan: out of view
     pixels = np.round(uv).astype(int)
     inside = (z > 0) & (pixels[:, 0] >= 0) & (pixels[:, 0] < width) & (pixels[:, 1] >= 0) & (pixels[:, 1] < height)
     if inside.sum() < 2:
@@ -225,12 +243,14 @@ def check_layout(
     *,
     where: str = "images",
     tolerance_m: float = LAYOUT_TOLERANCE_M,
+    how_to_declare: Callable[[str], str] | None = None,
 ) -> list[str]:
     """Check that ``declared`` is a layout in which the projected gripper lands on the gripper in ``depth``.
 
     ``ee`` is an :class:`aimbot.EndEffector` (its :func:`gripper_points` are projected). Returns the layouts
     consistent with the depth (empty when the gripper is out of view or no layout fits within
-    ``tolerance_m``: nothing can be said).
+    ``tolerance_m``: nothing can be said). ``how_to_declare(found)`` words the fix in the error
+    (default ``declare 'found'``; ``aimbot inspect`` names the spec's ``orientation`` instead).
 
     Raises:
         aimbot.InputError: ``declared`` is not among the consistent layouts; the message names those found.
@@ -245,6 +265,7 @@ def check_layout(
         raise InputError(
             f"{where}: declared image layout {name!r}, but the end-effector lands on the gripper only in layout "
             f"{' / '.join(repr(f) for f in found)} (depth at its pixels {errors[name]:.3f} m off in {name!r}, "
-            f"{errors[found[0]]:.3f} m in {found[0]!r}); declare {found[0]!r}"
+            f"{errors[found[0]]:.3f} m in {found[0]!r}); "
+            + (how_to_declare(found[0]) if how_to_declare is not None else f"declare {found[0]!r}")
         )
     return found
