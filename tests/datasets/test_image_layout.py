@@ -7,6 +7,7 @@ end-effector poses, images bottom-up as MuJoCo renders them (layout ``"opengl"``
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import pytest
@@ -139,3 +140,24 @@ def test_hdf5_outputs_record_the_layout(regenerated, tmp_path) -> None:
         (demo,) = f["data"].values()
         assert demo["obs/agentview_rgb"].shape[1:] == (80, 64, 3)
     assert record["image_layout"] == {"obs/agentview_rgb": "opengl", "obs/eye_in_hand_rgb": "opengl"}
+
+
+def test_inspect_checks_an_augmented_output_against_its_own_spec(augmented_v30, tmp_path, capsys) -> None:
+    """Without --spec, a LeRobot output of ``aimbot augment`` is checked with the spec of its own columns."""
+    assert main(["inspect", str(augmented_v30)]) == 0
+    out = capsys.readouterr().out
+    assert 'spec aimbot["drawable"]["spec"] (the dataset\'s own): OK' in out
+    assert "agentview: declared 'opengl' (flip_vertical), gripper lands in 'opengl'" in out
+    # the same output, its record and own spec claiming upright images: the depth says otherwise
+    copy = tmp_path / "copy"
+    shutil.copytree(augmented_v30, copy)
+    info_path = copy / "meta" / "info.json"
+    info = json.loads(info_path.read_text())
+    info["aimbot"]["image_layout"] = dict.fromkeys(info["aimbot"]["image_layout"], "flipud")
+    for camera in info["aimbot"]["drawable"]["spec"]["cameras"].values():
+        camera["orientation"] = "none"
+    info_path.write_text(json.dumps(info))
+    assert main(["inspect", str(copy)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("aimbot inspect: error: dataset: its own aimbot.drawable.spec does not fit")
+    assert "declared image layout 'flipud', but the end-effector lands on the gripper only in layout 'opengl'" in err

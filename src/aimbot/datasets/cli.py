@@ -18,7 +18,8 @@ def _inspect(args: argparse.Namespace) -> int:
     print(text)
     if problems:
         count = f"{len(problems)} problem{'s' if len(problems) > 1 else ''}, listed above"
-        raise fail("--spec", f"{args.spec} does not fit {args.dataset} ({count}; first: {problems[0]})",
+        argument, spec = ("--spec", args.spec) if args.spec is not None else ("dataset", "its own aimbot.drawable.spec")
+        raise fail(argument, f"{spec} does not fit {args.dataset} ({count}; first: {problems[0]})",
                    "fix the keys, shapes or orientations it names (the table above lists the features)")  # fmt: skip
     return 0
 

@@ -121,19 +121,26 @@ def check_image_layouts(reader: DatasetReader, spec: Any) -> tuple[list[str], li
 def inspect_dataset(path: str | Path, spec_path: str | Path | None = None) -> tuple[str, list[str]]:
     """Describe the dataset at ``path`` and check the spec (if given) against it.
 
-    With a spec that fits, also self-checks each camera's image layout (:func:`check_image_layouts`).
+    Without ``spec_path``, an ``aimbot augment`` output's own spec (``aimbot["drawable"]["spec"]``) is
+    used when it has one. With a spec that fits, also self-checks each camera's image layout
+    (:func:`check_image_layouts`).
     Returns the report text and the problems (empty when the spec fits or none was given); a layout
     problem starts with ``cameras.<name>.orientation:`` and names the layout found.
     """
-    from aimbot.datasets.spec import check_spec, load_spec
+    from aimbot.datasets.spec import check_spec, load_spec, parse_spec
 
     reader = open_dataset(path)
     text = describe(reader)
     problems: list[str] = []
-    if spec_path is not None:
-        spec = load_spec(spec_path)
+    record = reader.metadata.get("aimbot")
+    drawable = record.get("drawable") if isinstance(record, dict) else None
+    own = drawable.get("spec") if isinstance(drawable, dict) else None
+    if spec_path is not None or isinstance(own, dict):
+        # without --spec, an `aimbot augment` output is checked against the spec of its own columns
+        name = str(spec_path) if spec_path is not None else 'aimbot["drawable"]["spec"] (the dataset\'s own)'
+        spec = load_spec(spec_path) if spec_path is not None else parse_spec(own, source=name)  # type: ignore[arg-type]
         problems = check_spec(spec, reader.features(), reader.metadata)
-        text += f"\n\nspec {spec_path}: " + ("OK" if not problems else f"{len(problems)} problem(s)")
+        text += f"\n\nspec {name}: " + ("OK" if not problems else f"{len(problems)} problem(s)")
         text += "".join(f"\n  {p}" for p in problems)
         if not problems:
             lines, problems = check_image_layouts(reader, spec)
