@@ -11,7 +11,7 @@ Convention:
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from aimbot.errors import check_instance, check_real, fail
 from aimbot.geometry import as_float_array
@@ -233,21 +233,33 @@ def _point(value: ArrayLike, name: str) -> tuple[float, float]:
     return float(point[0]), float(point[1])
 
 
+_UINT8 = np.dtype(np.uint8)
+
+
+def check_rgb(rgb: ArrayLike, name: str = "rgb", batched: bool = False) -> NDArray[np.uint8]:
+    """Validate an RGB image ``(H, W, 3)`` uint8 (``(F, H, W, 3)`` when ``batched``); returns it, no copy."""
+    image = np.asarray(rgb)
+    want = 4 if batched else 3
+    if image.ndim != want or image.shape[-1] != 3:
+        shape = "(F, H, W, 3)" if batched else "(H, W, 3)"
+        raise fail(name, f"has shape {image.shape}", f"pass RGB of shape {shape}")
+    if image.dtype is not _UINT8 and image.dtype != _UINT8:  # the identity test is the cheap common case
+        raise fail(
+            name,
+            f"has dtype {image.dtype}",
+            "pass uint8 RGB (use (x * 255).round().astype(np.uint8) for [0, 1] floats)",
+        )
+    return image
+
+
 def _target(image: object) -> np.ndarray:
     """``image`` itself when it is a writable ``(H, W, 3)`` uint8 array; raises naming ``image`` otherwise."""
     check_instance(image, np.ndarray, "image", "a NumPy array (H, W, 3) uint8 to draw into")
     assert isinstance(image, np.ndarray)
-    if image.ndim != 3 or image.shape[-1] != 3:
-        raise fail("image", f"has shape {image.shape}", "pass an RGB (or BGR) image of shape (H, W, 3)")
-    if image.dtype != np.uint8:
-        raise fail(
-            "image",
-            f"has dtype {image.dtype}",
-            "pass a uint8 image (convert floats with (x * 255).round().astype(np.uint8))",
-        )
-    if not image.flags.writeable:
+    target = check_rgb(image, "image")
+    if not target.flags.writeable:
         raise fail("image", "is read-only", "pass a writable array (the primitives draw in place), e.g. image.copy()")
-    return image
+    return target
 
 
 def _draw(kernel_function, image: object, *args: object) -> None:

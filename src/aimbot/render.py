@@ -12,7 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from aimbot.camera import Camera
 from aimbot.depth import kernel_depth
-from aimbot.draw import blend_ring, blend_segment
+from aimbot.draw import blend_ring, blend_segment, check_rgb
 from aimbot.end_effector import EndEffector
 from aimbot.errors import InputError, check_instance, check_real, fail
 from aimbot.geometry import axis_angle_to_matrix
@@ -304,25 +304,6 @@ def jittered(ee: EndEffector, style: Style) -> EndEffector:
     return EndEffector.from_rotation_matrix(
         new_positions.reshape(shape), new_rotations.reshape(shape[:-1] + (3, 3)), ee.is_open, ee.gripper_width_m
     )
-
-
-_UINT8 = np.dtype(np.uint8)
-
-
-def check_rgb(rgb: ArrayLike, name: str = "rgb", batched: bool = False) -> Image:
-    """Validate an RGB image ``(H, W, 3)`` uint8 (``(F, H, W, 3)`` when ``batched``); returns it, no copy."""
-    image = np.asarray(rgb)
-    want = 4 if batched else 3
-    if image.ndim != want or image.shape[-1] != 3:
-        shape = "(F, H, W, 3)" if batched else "(H, W, 3)"
-        raise fail(name, f"has shape {image.shape}", f"pass RGB of shape {shape}")
-    if image.dtype is not _UINT8 and image.dtype != _UINT8:  # the identity test is the cheap common case
-        raise fail(
-            name,
-            f"has dtype {image.dtype}",
-            "pass uint8 RGB (use (x * 255).round().astype(np.uint8) for [0, 1] floats)",
-        )
-    return image
 
 
 def _check_frames(images: Image, depth: np.ndarray, camera: Camera, ee: EndEffector, batched: bool) -> None:

@@ -13,10 +13,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from aimbot.camera import Camera
-from aimbot.draw import draw_circle, draw_disc, draw_line
+from aimbot.draw import check_rgb, draw_circle, draw_disc, draw_line
 from aimbot.errors import fail
 from aimbot.geometry import check_rigid
-from aimbot.render import check_rgb
 from aimbot.style import BLUE, GRAY, LIGHT_GREEN, RED, YELLOW
 
 WHITE = (255, 255, 255)
