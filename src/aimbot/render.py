@@ -15,7 +15,7 @@ from aimbot.depth import kernel_depth
 from aimbot.draw import blend_ring, blend_segment, check_rgb
 from aimbot.end_effector import EndEffector
 from aimbot.errors import InputError, check_instance, check_real, fail
-from aimbot.geometry import axis_angle_to_matrix
+from aimbot.geometry import axis_angle_to_matrix, invert_rigid, rigid_transform
 from aimbot.kernels import kernel
 from aimbot.style import DEFAULT_STYLE, Style
 from aimbot.trace import (
@@ -279,27 +279,43 @@ def grasped(ee: EndEffector, style: Style) -> NDArray[np.bool_]:
     return ~np.atleast_1d(ee.is_open) & (width > style.grasp.min_width_m)
 
 
-def jittered(ee: EndEffector, style: Style) -> EndEffector:
+def jittered(ee: EndEffector, style: Style, camera: Camera | None = None) -> EndEffector:
     """The end-effector misaligned by ``style.jitter`` (itself when the style has none).
 
     The noise is drawn from a generator seeded by the jitter seed and the pose bytes, so one frame
-    is always perturbed the same way and all its cameras see the same misaligned pose.
+    is always perturbed the same way; with ``frame="ee"`` all its cameras see the same misaligned pose.
+    With ``frame="camera"`` the noise ``D`` is a camera-frame pose error of ``camera`` (whose pose bytes
+    join the seed) and the end-effector becomes ``world_from_cam @ D @ cam_from_world @ world_from_ee``:
+    projected by the true camera, it lands exactly where the miscalibrated camera ``D @ cam_from_world``
+    would put the true pose, at the same camera-frame depth, so the unchanged trace draws that camera's cue.
     """
     if style.jitter is None:
         return ee
     j = style.jitter
+    if j.frame == "camera" and camera is None:
+        raise fail("camera", "is needed by Jitter(frame='camera')", "jitter per view, with that view's camera")
     positions = np.atleast_2d(ee.position)
     rotations = ee.rotation.reshape(-1, 3, 3)
     new_positions = np.empty_like(positions)
     new_rotations = np.empty_like(rotations)
+    poses = None if camera is None or j.frame == "ee" else camera.cam_from_world.reshape(-1, 4, 4)
     for f in range(len(positions)):
-        key = np.frombuffer(positions[f].tobytes() + rotations[f].tobytes(), dtype=np.uint32)
-        rng = np.random.default_rng([j.seed, *key.tolist()])
+        key_bytes = positions[f].tobytes() + rotations[f].tobytes()
+        if poses is not None:
+            cam_from_world = poses[f if len(poses) > 1 else 0]
+            key_bytes += cam_from_world.tobytes()
+        rng = np.random.default_rng([j.seed, *np.frombuffer(key_bytes, dtype=np.uint32).tolist()])
         axis = rng.normal(size=3)
         axis /= np.linalg.norm(axis)
-        angle = math.radians(j.rotation_std_deg) * rng.normal()
-        new_positions[f] = positions[f] + rng.normal(scale=j.position_std_m, size=3)
-        new_rotations[f] = axis_angle_to_matrix(axis * angle) @ rotations[f]
+        turn = axis_angle_to_matrix(axis * (math.radians(j.rotation_std_deg) * rng.normal()))
+        shift = rng.normal(scale=j.position_std_m, size=3)
+        if poses is None:
+            new_positions[f] = positions[f] + shift
+            new_rotations[f] = turn @ rotations[f]
+        else:  # world_from_cam @ D @ cam_from_world: a rigid motion of the world about the camera
+            motion = invert_rigid(cam_from_world) @ rigid_transform(turn, shift) @ cam_from_world
+            new_positions[f] = motion[:3, :3] @ positions[f] + motion[:3, 3]
+            new_rotations[f] = motion[:3, :3] @ rotations[f]
     shape = ee.position.shape
     return EndEffector.from_rotation_matrix(
         new_positions.reshape(shape), new_rotations.reshape(shape[:-1] + (3, 3)), ee.is_open, ee.gripper_width_m
@@ -341,7 +357,7 @@ def _render_one(
     style = Style.resolve(style)
     if style.jitter is not None:
         check_camera_and_ee(camera, ee)
-        ee = jittered(ee, style)
+        ee = jittered(ee, style, camera)
     return _draw_one(kind, rgb, depth, camera, ee, style, depth_scale, traced)
 
 
@@ -408,7 +424,7 @@ def _render_frames(
         _render_frames(kind, contiguous, depth, camera, ee, style, depth_scale)
         images[...] = contiguous
         return
-    ee = jittered(ee, style)
+    ee = jittered(ee, style, camera)
     settings = _settings(style, camera.shape)
     is_open = np.asarray(ee.is_open, dtype=np.bool_)
     holding = grasped(ee, style) if kind == "wrist" else np.zeros_like(is_open)
@@ -613,11 +629,13 @@ def augment(
     images: dict[str, Image] = {}
     traces: dict[str, Trace | None] = {}
     errors: dict[str, str] = {}
-    drawn_ee = jittered(ee, style)  # once per frame: every view sees the same misaligned pose
+    per_camera = style.jitter is not None and style.jitter.frame == "camera"
+    drawn_ee = ee if per_camera else jittered(ee, style)  # once per frame: every view sees the same pose
     for name, view in views.items():
         try:
             out = check_rgb(view.rgb, name=f"views[{name!r}].rgb").copy()
-            traces[name] = _draw_one(view.kind, out, view.depth, view.camera, drawn_ee, style, view.depth_scale)
+            view_ee = jittered(ee, style, view.camera) if per_camera else drawn_ee  # each camera its own error
+            traces[name] = _draw_one(view.kind, out, view.depth, view.camera, view_ee, style, view.depth_scale)
             images[name] = out
         except InputError as error:
             if strict:

@@ -83,25 +83,39 @@ class GraspSense:
         check_instance(self.color, Color, "GraspSense.color", "an aimbot.Color")
 
 
+JitterFrame = Literal["ee", "camera"]
+
+
 @dataclass(frozen=True)
 class Jitter:
-    """Misalign the cues from the true pose: the paper's "random" control.
+    """Misalign the cues from the true pose: the paper's "random" control, or training-time calibration noise.
 
-    The end-effector pose is perturbed before tracing by Gaussian noise on position and a rotation
-    about a random axis. The noise is seeded by ``seed`` and the pose itself, so a given frame is always
-    perturbed the same way (reproducible datasets) and every camera of a frame sees the same pose.
+    ``frame="ee"`` (the "random" control): the end-effector pose is perturbed before tracing by Gaussian
+    noise on position and a rotation about a random axis through the end-effector origin. The noise is
+    seeded by ``seed`` and the pose itself, so a given frame is always perturbed the same way
+    (reproducible datasets) and every camera of a frame sees the same pose.
+
+    ``frame="camera"`` (calibration noise, e.g. ``Jitter(0.01, 1.0, frame="camera")``): each camera's
+    extrinsics are perturbed instead, independently per camera: Gaussian noise on the camera centre and
+    a rotation about it (both in the camera's frame), seeded by ``seed``, the end-effector pose and the
+    camera pose. The cue is drawn as a camera with pose ``D @ cam_from_world`` would draw it, over the
+    true image and depth, which is what a miscalibrated camera does (see docs/calibration.md).
 
     Attributes:
         position_std_m: per-axis standard deviation of the position noise, metres.
         rotation_std_deg: standard deviation of the rotation angle, degrees.
         seed: base seed.
+        frame: ``"ee"`` or ``"camera"``, what the noise moves.
     """
 
     position_std_m: float = 0.03
     rotation_std_deg: float = 15.0
     seed: int = 0
+    frame: JitterFrame = "ee"
 
     def __post_init__(self) -> None:
+        if not isinstance(self.frame, str) or self.frame not in ("ee", "camera"):
+            raise fail("Jitter.frame", f"is {self.frame!r}", 'use "ee" (the random control) or "camera"')
         for name, unit in (("position_std_m", "metres"), ("rotation_std_deg", "degrees")):
             value = check_real(
                 getattr(self, name), f"Jitter.{name}", f"pass a standard deviation in {unit}, >= 0", minimum=0

@@ -318,7 +318,7 @@ def render(
         holding = ~is_open & (width_m > style.grasp.min_width_m)
     if style.jitter is not None:
         keys = jitter_keys if jitter_keys is not None else sample_keys(pose[:, :3, :])
-        pose = jittered(pose, style.jitter, keys.to(images.device).expand(batch))
+        pose = jittered(pose, style.jitter, keys.to(images.device).expand(batch), cam_from_world)
     axis = torch.tensor(style.trace.pointing_axis, dtype=dtype, device=images.device)
     direction = pose[:, :3, :3] @ axis
     origin = pose[:, :3, 3]

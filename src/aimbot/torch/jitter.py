@@ -15,8 +15,9 @@ import math
 
 import torch
 
+from aimbot.errors import fail
 from aimbot.style import Jitter
-from aimbot.torch.geometry import axis_angle_to_matrix, rigid_transform
+from aimbot.torch.geometry import axis_angle_to_matrix, invert_rigid, rigid_transform
 
 _MASK32 = 0xFFFFFFFF
 
@@ -65,19 +66,32 @@ def _normals(keys: torch.Tensor, seed: int, count: int, dtype: torch.dtype) -> t
     return torch.cat([radius * torch.cos(angle), radius * torch.sin(angle)], dim=1)[:, :count]
 
 
-def jittered(world_from_ee: torch.Tensor, jitter: Jitter, keys: torch.Tensor) -> torch.Tensor:
+def jittered(
+    world_from_ee: torch.Tensor, jitter: Jitter, keys: torch.Tensor, cam_from_world: torch.Tensor | None = None
+) -> torch.Tensor:
     """End-effector poses ``(B, 4, 4)`` misaligned by ``jitter``, the noise drawn from each sample's key.
 
     Convention:
-        ``world_from_ee`` ``(B, 4, 4)`` rigid, metres; the position moves by Gaussian noise of
-        ``jitter.position_std_m`` per axis and the rotation is pre-multiplied by a rotation of a Gaussian
-        angle (``jitter.rotation_std_deg``) about a random axis, as :func:`aimbot.render.jittered` does.
+        ``world_from_ee`` ``(B, 4, 4)`` rigid, metres. ``jitter.frame == "ee"``: the position moves by
+        Gaussian noise of ``jitter.position_std_m`` per axis and the rotation is pre-multiplied by a
+        rotation of a Gaussian angle (``jitter.rotation_std_deg``) about a random axis, as
+        :func:`aimbot.render.jittered` does. ``"camera"``: that noise is a camera-frame error ``D`` of
+        each view's ``cam_from_world`` ``(B, 4, 4)`` (whose values join the key, so every camera has its
+        own error) and the pose becomes ``world_from_cam @ D @ cam_from_world @ world_from_ee``.
 
     Args:
         keys: ``(B,)`` per-sample keys (:func:`sample_keys`).
+        cam_from_world: each view's camera, needed by ``frame="camera"``.
     """
+    if jitter.frame == "camera":
+        if cam_from_world is None:
+            raise fail("cam_from_world", "is needed by Jitter(frame='camera')", "pass each view's camera pose")
+        keys = sample_keys(cam_from_world[:, :3, :], keys)
     noise = _normals(keys, jitter.seed, 7, world_from_ee.dtype)
     axis = noise[:, :3] / torch.linalg.vector_norm(noise[:, :3], dim=1, keepdim=True)
-    angle = math.radians(jitter.rotation_std_deg) * noise[:, 3:4]
-    rotation = axis_angle_to_matrix(axis * angle) @ world_from_ee[:, :3, :3]
-    return rigid_transform(rotation, world_from_ee[:, :3, 3] + jitter.position_std_m * noise[:, 4:7])
+    turn = axis_angle_to_matrix(axis * (math.radians(jitter.rotation_std_deg) * noise[:, 3:4]))
+    shift = jitter.position_std_m * noise[:, 4:7]
+    if jitter.frame == "ee":
+        return rigid_transform(turn @ world_from_ee[:, :3, :3], world_from_ee[:, :3, 3] + shift)
+    assert cam_from_world is not None
+    return invert_rigid(cam_from_world) @ rigid_transform(turn, shift) @ cam_from_world @ world_from_ee

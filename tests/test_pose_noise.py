@@ -1,0 +1,71 @@
+"""Training-time calibration noise: Jitter(frame="camera") draws what a miscalibrated camera draws."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import aimbot
+from aimbot.calibration_refine import miscalibrated
+from aimbot.render import jittered
+from aimbot.synthetic import Scene, fixed_camera, gripper_pose
+
+NOISE = aimbot.Jitter(position_std_m=0.01, rotation_std_deg=1.0, seed=3, frame="camera")
+STYLE = replace(aimbot.DEFAULT_STYLE, name="calibration_noise", jitter=NOISE)
+
+
+def camera_error(camera: aimbot.Camera, ee: aimbot.EndEffector, moved: aimbot.EndEffector) -> np.ndarray:
+    """The camera-frame error D with ``world_from_ee' = world_from_cam @ D @ cam_from_world @ world_from_ee``."""
+    motion = moved.world_from_ee @ np.linalg.inv(ee.world_from_ee)
+    return camera.cam_from_world @ motion @ camera.world_from_cam
+
+
+def test_camera_noise_is_the_cue_of_a_miscalibrated_camera():
+    camera = fixed_camera(128, 128)
+    ee = gripper_pose()
+    _, depth = Scene().render(camera)
+    moved = jittered(ee, STYLE, camera)
+    error = camera_error(camera, ee, moved)
+    np.testing.assert_allclose(error[:3, :3] @ error[:3, :3].T, np.eye(3), atol=1e-9)
+    assert 0 < np.linalg.norm(error[:3, 3]) < 0.06
+    noisy = aimbot.trace(depth, camera, moved)
+    miscalibrated_trace = aimbot.trace(depth, miscalibrated(camera, error), ee)
+    np.testing.assert_allclose(noisy.start_uv, miscalibrated_trace.start_uv, atol=1e-6)
+    assert noisy.last_visible == miscalibrated_trace.last_visible
+    np.testing.assert_allclose(noisy.stop_uv, miscalibrated_trace.stop_uv, atol=1e-6)
+    assert np.linalg.norm(noisy.start_uv - aimbot.trace(depth, camera, ee).start_uv) > 0.5  # it did move
+
+
+def test_camera_noise_has_the_stated_spread_and_is_reproducible():
+    camera = fixed_camera(64, 64)
+    rng = np.random.default_rng(0)
+    positions = rng.uniform(-0.1, 0.1, size=(1500, 3)) + (0.05, -0.1, 0.2)
+    ee = aimbot.EndEffector.from_euler(positions, np.tile([180.0, 0, 0], (1500, 1)), np.ones(1500, bool), degrees=True)
+    moved = jittered(ee, STYLE, camera)
+    errors = np.stack([camera_error(camera, ee.frame(f), moved.frame(f)) for f in range(0, 1500)])
+    np.testing.assert_allclose(errors[:, :3, 3].std(axis=0), 0.01, rtol=0.1)
+    angles = np.degrees(np.arccos(np.clip((np.trace(errors[:, :3, :3], axis1=1, axis2=2) - 1) / 2, -1, 1)))
+    assert np.mean(angles) == pytest.approx(1.0 * np.sqrt(2 / np.pi), rel=0.1)  # |N(0, 1 deg)|
+    np.testing.assert_array_equal(jittered(ee, STYLE, camera).position, moved.position)
+
+
+def test_each_camera_gets_its_own_error_in_augment():
+    ee = gripper_pose()
+    left = fixed_camera(96, 96)
+    right = aimbot.Camera.look_at(left.K, (-0.2, -0.45, 0.38), (0.04, -0.04, 0.1), 96, 96)
+    views = {name: aimbot.View(*Scene().render(cam), cam) for name, cam in (("left", left), ("right", right))}
+    out = aimbot.augment(views, ee, STYLE)
+    for name, cam in (("left", left), ("right", right)):
+        expected = aimbot.shooting_line(views[name].rgb, views[name].depth, cam, ee, STYLE)
+        np.testing.assert_array_equal(out.images[name], expected)
+    moved = {name: jittered(ee, STYLE, cam).position for name, cam in (("left", left), ("right", right))}
+    assert not np.allclose(moved["left"], moved["right"])
+    shared = aimbot.augment(views, ee, replace(STYLE, jitter=replace(NOISE, frame="ee")))
+    assert shared.traces["left"].origin.tolist() == shared.traces["right"].origin.tolist()
+
+
+def test_camera_noise_needs_the_camera_and_a_known_frame():
+    with pytest.raises(aimbot.InputError, match="camera"):
+        jittered(gripper_pose(), STYLE)
+    with pytest.raises(aimbot.InputError, match="Jitter.frame"):
+        aimbot.Jitter(frame="world")  # type: ignore[arg-type]
