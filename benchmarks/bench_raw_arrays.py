@@ -30,14 +30,21 @@ TARGET = 20.0
 CAMERAS = {"agentview": "fixed", "robot0_eye_in_hand": "wrist"}
 
 
-def record(frames: int, size: int, seed: int = 0) -> list[dict]:
-    """``frames`` robosuite Lift steps as raw arrays: per camera RGB, depth, K, cam_from_world; EE pose."""
-    from aimbot.sim import camera_from_sim, ee_from_obs, make_env, metric_depth, sim_of
+def record(frames: int, size: int, seed: int = 0, surfaces: bool = False) -> list[dict]:
+    """``frames`` robosuite Lift steps as raw arrays: per camera RGB, depth, K, cam_from_world; EE pose.
+
+    With ``surfaces``, per camera also ``"surface"``: ``(H, W)`` int, the root body of the geom MuJoCo's
+    segmentation render sees at each pixel (table, cube, robot; -1 for none), top-down like the images.
+    """
+    from aimbot.sim import camera_from_sim, ee_from_obs, make_env, metric_depth, model_and_data, sim_of
     from aimbot.sim.obs import resolve_orientation
 
-    env = make_env("Lift", tuple(CAMERAS), size, size, seed=seed)
+    extra = {"camera_segmentations": "element"} if surfaces else {}
+    env = make_env("Lift", tuple(CAMERAS), size, size, seed=seed, **extra)
     obs = env.reset()
     sim = sim_of(env)
+    model, _ = model_and_data(sim)
+    root_of_geom = np.append(np.asarray(model.body_rootid)[np.asarray(model.geom_bodyid)], -1)  # [-1] -> -1
     orientation = resolve_orientation(None)
     rng = np.random.default_rng(seed)
     out = []
@@ -62,6 +69,9 @@ def record(frames: int, size: int, seed: int = 0) -> list[dict]:
             depth = np.ascontiguousarray(metric_depth(sim, orientation.to_top_down(obs[f"{name}_depth"])))
             camera = camera_from_sim(sim, name, size, size)
             frame[name] = {"rgb": rgb, "depth": depth, "K": np.array(camera.K), "pose": np.array(camera.cam_from_world)}
+            if surfaces:
+                geoms = orientation.to_top_down(obs[f"{name}_segmentation_element"])[..., 0]
+                frame[name]["surface"] = root_of_geom[np.where(geoms >= 0, geoms, -1)]
         out.append(frame)
     env.close()
     return out
