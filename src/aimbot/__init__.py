@@ -5,6 +5,7 @@ See ``docs/conventions.md`` for axes, pixel, quaternion and depth conventions.
 
 from aimbot.camera import Camera, intrinsics_from_fov
 from aimbot.depth import metric_depth
+from aimbot.depth_free import Plane, depth_from, estimator_depth, plane_depth
 from aimbot.draw import draw_circle, draw_disc, draw_line
 from aimbot.end_effector import EndEffector
 from aimbot.errors import InputError, InputTypeError
@@ -42,6 +43,7 @@ __all__ = [
     "InputError",
     "InputTypeError",
     "Jitter",
+    "Plane",
     "Style",
     "Trace",
     "TraceBatch",
@@ -49,14 +51,17 @@ __all__ = [
     "View",
     "augment",
     "axis_angle_to_matrix",
+    "depth_from",
     "draw_circle",
     "draw_disc",
     "draw_line",
+    "estimator_depth",
     "euler_to_matrix",
     "intrinsics_from_fov",
     "invert_rigid",
     "matrix_to_quat",
     "metric_depth",
+    "plane_depth",
     "quat_to_matrix",
     "render_batch",
     "reticle",

@@ -4,7 +4,8 @@ A spec is a small TOML file::
 
     [cameras.agentview]
     rgb = "obs/agentview_image"          # (T, H, W, 3) uint8 column
-    depth = "obs/agentview_depth"        # (T, H, W) or (T, H, W, 1) column
+    depth = "obs/agentview_depth"        # (T, H, W) or (T, H, W, 1) column, or "plane:z=0.8" for a camera
+                                         # without depth: a plane's depth (docs/depth-free.md)
     depth_unit = "m"                     # "m", "mm", or depth_scale = <metres per unit>
     kind = "fixed"                       # "fixed" (shooting line) or "wrist" (reticle)
     orientation = "flip_vertical"        # how the stored image differs from upright:
@@ -206,6 +207,8 @@ def parse_spec(data: Mapping[str, Any], *, source: str = "<spec>", base: Path | 
             raise SpecError(
                 f"{w}: give exactly one of cam_from_world, world_from_cam, ee_from_cam (got {poses or 'none'})"
             )
+        if depth_plane(str(entry["depth"]), f"{w}.depth") is not None and "depth_scale" in entry:
+            raise SpecError(f"{w}.depth_scale: a plane's depth is in metres; remove depth_scale")
         cams[name] = CameraSpec(
             name=name,
             rgb=str(entry["rgb"]),
@@ -426,6 +429,23 @@ def _expect(
         errors.append(f"{where}: {label!r} has per-frame shape {shape}, expected {want}")
 
 
+def depth_plane(depth: str, where: str) -> Any:
+    """The :class:`aimbot.depth_free.Plane` of a ``depth = "plane:..."`` entry, None for a column key.
+
+    Raises:
+        SpecError: naming ``where``, for a ``plane:`` entry that does not parse.
+    """
+    if not depth.startswith("plane:"):
+        return None
+    from aimbot.depth_free import Plane
+    from aimbot.errors import InputError
+
+    try:
+        return Plane.from_spec(depth[len("plane:") :])
+    except InputError as error:
+        raise SpecError(f"{where}: {error}") from None
+
+
 def check_spec(spec: Spec, features: Mapping[str, FeatureInfo], metadata: Mapping[str, Any] | None = None) -> list[str]:
     """Check a spec against a dataset's features; returns the problems (empty when it fits).
 
@@ -445,7 +465,9 @@ def check_spec(spec: Spec, features: Mapping[str, FeatureInfo], metadata: Mappin
         else:
             hw = rgb.shape[:2]
         depth = features.get(cam.depth)
-        if depth is None:
+        if depth_plane(cam.depth, f"{w}.depth") is not None:
+            pass  # made from the camera, not read
+        elif depth is None:
             errors.append(f"{w}.depth: key {cam.depth!r} not found in the dataset")
         else:
             dshape = depth.shape[:2] if len(depth.shape) == 3 and depth.shape[2] == 1 else depth.shape
@@ -676,9 +698,10 @@ def episode_inputs(
     cams: dict[str, CameraInputs] = {}
     for name, cam in spec.cameras.items():
         rgb = resolve(cam.rgb, episode, metadata, what=where)
-        depth = resolve(cam.depth, episode, metadata, what=where)
+        plane = depth_plane(cam.depth, f"{where}: cameras.{name}.depth")
         if rgb.ndim != 4 or rgb.shape[3] != 3 or rgb.dtype != np.uint8:
             raise dataset_error(where, i, cam.rgb, f"is {rgb.dtype} {rgb.shape}, expected (T, H, W, 3) uint8")
+        depth = rgb[..., 0] if plane is not None else resolve(cam.depth, episode, metadata, what=where)  # plane: later
         if depth.ndim == 4 and depth.shape[3] == 1:
             depth = depth[..., 0]
         if depth.shape != rgb.shape[:3]:
@@ -709,9 +732,16 @@ def episode_inputs(
             rgb.shape[2],
             rgb.shape[1],
         )
+        if plane is None:
+            depth = np.ascontiguousarray(reorient(depth, cam.orientation, channels=False))
+        else:  # made upright from the camera; one image broadcast over a static camera's frames (not copied)
+            from aimbot.depth_free import plane_depth
+
+            made = plane_depth(camera, plane)
+            depth = made if camera.num_frames is not None else np.broadcast_to(made, rgb.shape[:3])
         cams[name] = CameraInputs(
             rgb=np.ascontiguousarray(reorient(rgb, cam.orientation)),
-            depth=np.ascontiguousarray(reorient(depth, cam.orientation, channels=False)),
+            depth=depth,
             camera=camera,
             kind=cam.kind,
             depth_scale=cam.depth_scale,
