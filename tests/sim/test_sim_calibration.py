@@ -70,7 +70,22 @@ def test_refinement_recovers_an_injected_extrinsic_error(lift):
     assert before > 3.0 and after < 1.0, (before, after)
 
 
+def place_cube(env, xy) -> dict:
+    """Put Lift's cube on the table at ``xy`` (world metres), upright; fresh observations (cameras re-rendered)."""
+    import mujoco
+
+    model, data = sim.model_and_data(sim.sim_of(env))
+    joint = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, env.cube.joints[0])
+    address = model.jnt_qposadr[joint]
+    half_height = float(np.max(env.cube.size))
+    data.qpos[address : address + 7] = [xy[0], xy[1], 0.8 + half_height, 1, 0, 0, 0]
+    data.qvel[model.jnt_dofadr[joint] : model.jnt_dofadr[joint] + 6] = 0
+    mujoco.mj_forward(model, data)
+    return dict(env._get_observations(force_update=True))
+
+
 def test_table_plane_depth_and_cue_match_true_depth_on_the_table(lift):
+    lift.reset()
     rng = np.random.default_rng(5)
     obs = set_random_arm_pose(lift, rng)
     depth, camera = agentview(lift, obs)
@@ -80,9 +95,10 @@ def test_table_plane_depth_and_cue_match_true_depth_on_the_table(lift):
     # Rendered depth puts the table top 1-2 mm nearer than z = 0.8 (depth-buffer resolution at near = 1 cm).
     assert np.median(np.abs(depth - plane)[on_table]) < 0.003
 
-    table_stops = through_objects = 0
-    for _ in range(40):
+    table_stops = through_cube = 0
+    for _ in range(30):
         obs = set_random_arm_pose(lift, rng)
+        obs = place_cube(lift, (0.4, 0.4))  # out of the way
         depth, camera = agentview(lift, obs)
         plane = plane_depth(camera, LIFT_TABLE)
         ee = sim.ee_from_obs(obs)
@@ -92,13 +108,19 @@ def test_table_plane_depth_and_cue_match_true_depth_on_the_table(lift):
         if true_trace.last_visible < 0 or blocked >= len(true_trace.visible):
             continue
         column, row = np.rint(true_trace.points_uv[blocked]).astype(int)
-        if not (0 <= column < SIZE and 0 <= row < SIZE):
-            continue  # the ray left the image
-        on_table = abs(true_trace.points_world[blocked][2] - 0.8) < 0.015  # not beyond the table's edge
-        if on_table and abs(depth[row, column] - plane[row, column]) < 0.01:  # it ran into the table: same cue
-            table_stops += 1
-            assert np.linalg.norm(true_trace.stop_uv - plane_trace.stop_uv) < 2.0
-        elif depth[row, column] < plane[row, column] - 0.02:  # into something above the table: the plane
-            through_objects += 1  # fallback's ray runs through it
-            assert plane_trace.distance_m > true_trace.distance_m
-    assert table_stops >= 3 and through_objects >= 1, (table_stops, through_objects)
+        hit = true_trace.points_world[blocked]
+        on_table = abs(hit[2] - 0.8) < 0.015  # not beyond the table's edge
+        if not (
+            0 <= column < SIZE and 0 <= row < SIZE and on_table and abs(depth[row, column] - plane[row, column]) < 0.01
+        ):
+            continue  # the ray left the image, passed the table's edge or ran into the robot
+        table_stops += 1  # it ran into the table: the plane gives the same cue
+        assert np.linalg.norm(true_trace.stop_uv - plane_trace.stop_uv) < 2.0
+        # The cube put where that ray meets the table: true depth ends the line on the cube, the plane runs through.
+        obs = place_cube(lift, hit[:2])
+        depth, _ = agentview(lift, obs)
+        on_cube = aimbot.trace(depth, camera, ee)
+        if on_cube.distance_m is not None and aimbot.trace(plane, camera, ee).distance_m is not None:
+            through_cube += 1
+            assert on_cube.distance_m < plane_trace.distance_m - 0.02
+    assert table_stops >= 3 and through_cube >= 3, (table_stops, through_cube)
