@@ -68,6 +68,8 @@ def test_estimator_output_is_validated_like_depth():
     assert np.isnan(holes).sum() == 64 and np.nanmax(holes) == 2.0
     with pytest.raises(aimbot.InputError, match="estimator output.*shape"):
         estimator_depth(lambda image: np.ones((4, 5)), rgb)
+    with pytest.raises(aimbot.InputError, match="estimator output.*rectangular"):
+        estimator_depth(lambda image: [[1.0, 2.0], [3.0]], rgb)
     with pytest.raises(aimbot.InputError, match="no valid pixel"):
         estimator_depth(lambda image: np.zeros((8, 10)), rgb)
     with pytest.raises(aimbot.InputError, match="depth_scale"):

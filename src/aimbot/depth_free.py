@@ -161,7 +161,11 @@ def estimator_depth(estimator: DepthEstimator, rgb: ArrayLike, depth_scale: floa
     if image.ndim != 3 or image.shape[2] != 3:
         raise fail("rgb", f"has shape {image.shape}", "pass one (H, W, 3) image")
     try:
-        depth = metric_depth(estimator(image), depth_scale)
+        try:
+            output = np.asarray(estimator(image))
+        except ValueError:  # ragged nested sequences
+            raise fail("depth", "is not a rectangular array", "return an (H, W) array") from None
+        depth = metric_depth(output, depth_scale)
     except InputError as error:
         raise fail("estimator output", str(error), "return metric depth (H, W) in metres") from None
     if depth.shape != image.shape[:2]:
