@@ -69,3 +69,19 @@ def test_camera_noise_needs_the_camera_and_a_known_frame():
         jittered(gripper_pose(), STYLE)
     with pytest.raises(aimbot.InputError, match="Jitter.frame"):
         aimbot.Jitter(frame="world")  # type: ignore[arg-type]
+
+
+def test_render_batch_of_a_moving_camera_matches_frame_by_frame_calls():
+    from aimbot.synthetic import wrist_camera
+
+    ees = [gripper_pose((0.06 - 0.02 * t, -0.12, 0.22)) for t in range(3)]
+    cameras = [wrist_camera(ee, 64, 48) for ee in ees]
+    frames = [Scene().render(cam) for cam in cameras]
+    moving = aimbot.Camera(cameras[0].K, np.stack([c.cam_from_world for c in cameras]), 64, 48)
+    batch_ee = aimbot.EndEffector(np.stack([e.position for e in ees]), np.stack([e.quat for e in ees]), [True] * 3)
+    rgb, depth = np.stack([f[0] for f in frames]), np.stack([f[1] for f in frames])
+    batch = aimbot.render_batch(rgb, depth, moving, batch_ee, "wrist", STYLE)
+    for t in range(3):
+        single = aimbot.reticle(frames[t][0], frames[t][1], cameras[t], ees[t], STYLE)
+        np.testing.assert_array_equal(batch[t], single)
+    assert not np.array_equal(batch[0], aimbot.reticle(frames[0][0], frames[0][1], cameras[0], ees[0]))
