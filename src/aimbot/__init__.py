@@ -4,6 +4,19 @@ See ``docs/conventions.md`` for axes, pixel, quaternion and depth conventions.
 """
 
 from aimbot.camera import Camera, intrinsics_from_fov
+from aimbot.cues import (
+    CUE_PRESETS,
+    AxesCue,
+    ChunkCue,
+    CueInputs,
+    CueStack,
+    Occlusion,
+    TrajectoryCue,
+    annotate,
+    chunk_positions,
+    draw_cues,
+    draw_cues_inplace,
+)
 from aimbot.depth import metric_depth
 from aimbot.draw import draw_circle, draw_disc, draw_line
 from aimbot.end_effector import EndEffector
@@ -32,24 +45,35 @@ from aimbot.trace import Trace, TraceBatch, TraceConfig, trace, trace_batch
 __version__ = "0.1.0"
 
 __all__ = [
+    "CUE_PRESETS",
     "DEFAULT_STYLE",
     "PRESETS",
     "Augmented",
+    "AxesCue",
     "Camera",
+    "ChunkCue",
     "Color",
+    "CueInputs",
+    "CueStack",
     "EndEffector",
     "GraspSense",
     "InputError",
     "InputTypeError",
     "Jitter",
+    "Occlusion",
     "Style",
     "Trace",
     "TraceBatch",
     "TraceConfig",
+    "TrajectoryCue",
     "View",
+    "annotate",
     "augment",
     "axis_angle_to_matrix",
+    "chunk_positions",
     "draw_circle",
+    "draw_cues",
+    "draw_cues_inplace",
     "draw_disc",
     "draw_line",
     "euler_to_matrix",

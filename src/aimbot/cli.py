@@ -10,36 +10,68 @@ from collections.abc import Sequence
 from aimbot.errors import InputError
 
 STYLE_HELP = (
-    "style preset: default, plain_color, grasp_sense, fixed_length, small_scale, bullseye, random, aimbot_libero"
+    "style preset: default, plain_color, grasp_sense, fixed_length, small_scale, bullseye, random, aimbot_libero; "
+    "or core style and extra cues joined with '+', e.g. default+trajectory+chunk (aimbot styles lists them)"
 )
+
+#: One line per core style preset for ``aimbot styles``.
+STYLE_DESCRIPTIONS = {
+    "default": "the paper's cues: green shooting line (purple when closed), red/blue EE dot, green reticle",
+    "plain_color": "ablation: every cue gray, no gripper-state colours",
+    "grasp_sense": "the reticle turns yellow while a closed gripper holds an object",
+    "fixed_length": "ablation: reticle arms of one length, whatever the surface distance",
+    "small_scale": "ablation: every size halved",
+    "bullseye": "ablation: concentric circles instead of the crosshair",
+    "random": "control: cues drawn from a misaligned pose (3 cm, 15 degrees noise)",
+    "aimbot_libero": "the official AimBot LIBERO rendering (1 px lines, arms turning with the gripper's roll)",
+}
 
 
 def _render(args: argparse.Namespace) -> int:
+    from aimbot.cues import CueInputs, cue_preset, draw_cues, load_cue_array
     from aimbot.io import camera_from_dict, end_effector_from_dict, load_depth, load_rgb, output_file, save_png
     from aimbot.kernels import announce_compilation
-    from aimbot.render import reticle, shooting_line
-    from aimbot.style import Style
 
     output_file(args.out)  # checked before any work; written only once the cue is drawn
     rgb = load_rgb(args.rgb)
     depth, scale = load_depth(args.depth, args.depth_scale)
     camera = camera_from_dict(args.camera)
     ee = end_effector_from_dict(args.ee)
-    style = Style.preset(args.style)
+    stack = cue_preset(args.style)
+    inputs = CueInputs(
+        history=None if args.history is None else load_cue_array(args.history, "history"),
+        chunk=None if args.chunk is None else load_cue_array(args.chunk, "chunk"),
+        world_from_base=None
+        if args.world_from_base is None
+        else load_cue_array(args.world_from_base, "world-from-base"),
+    )
     if (camera.width, camera.height) != (rgb.shape[1], rgb.shape[0]):
         camera = camera.resized(rgb.shape[1], rgb.shape[0]) if args.resize_camera else camera
-    draw = shooting_line if args.kind == "fixed" else reticle
     announce_compilation()
-    out = draw(rgb, depth, camera, ee, style, depth_scale=scale)
+    out = draw_cues(rgb, depth, camera, ee, args.kind, stack, inputs, depth_scale=scale)
     print(f"wrote {save_png(args.out, out)}")
     return 0
 
 
 def _styles(args: argparse.Namespace) -> int:
+    from aimbot.cues import COMBINED_PRESETS, CUE_PRESETS, EXTRA_CUES
     from aimbot.style import PRESETS
 
+    if args.names:
+        print("\n".join([*PRESETS, *EXTRA_CUES, *COMBINED_PRESETS]))
+        return 0
+    width = max(map(len, [*PRESETS, *EXTRA_CUES, *COMBINED_PRESETS])) + 2
+    print("core styles (shooting line on fixed views, reticle on wrist views):")
     for name, style in PRESETS.items():
-        print(f"{name:13s} {style}" if args.verbose else name)
+        print(f"  {name:{width}s}{style if args.verbose else STYLE_DESCRIPTIONS.get(name, 'a core style preset')}")
+    print("extra cues (join to a core style with '+', e.g. default+trajectory+axes):")
+    for name, (cue, description) in EXTRA_CUES.items():
+        print(f"  {name:{width}s}{cue if args.verbose else description}")
+    print("combined presets:")
+    for name in COMBINED_PRESETS:
+        stack = CUE_PRESETS[name]
+        parts = [stack.style.name] if stack.style is not None else []
+        print(f"  {name:{width}s}{' + '.join(parts + [part for part in name.split('+') if part in EXTRA_CUES])}")
     return 0
 
 
@@ -71,6 +103,9 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--ee", required=True, help='end-effector JSON: {"position", "quat", "quat_order", "is_open"}')
     render.add_argument("--kind", choices=("fixed", "wrist"), default="fixed", help="shooting line or reticle")
     render.add_argument("--style", default="default", help=STYLE_HELP)
+    render.add_argument("--history", help="past end-effector positions (T, 3), world metres: .npy or JSON list")
+    render.add_argument("--chunk", help="predicted actions (T, D >= 3) for the chunk cues: .npy or JSON list")
+    render.add_argument("--world-from-base", help="robot base pose (4, 4) in the world: .npy or JSON list")
     render.add_argument(
         "--resize-camera",
         action="store_true",
@@ -79,8 +114,9 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--out", required=True, help="output PNG")
     render.set_defaults(func=_render)
 
-    styles = commands.add_parser("styles", help="list the style presets")
+    styles = commands.add_parser("styles", help="list the style presets and extra cues")
     styles.add_argument("--verbose", action="store_true", help="print every field")
+    styles.add_argument("--names", action="store_true", help="print the names only, one per line")
     styles.set_defaults(func=_styles)
 
     for module in (sim_cli, libero_cli, datasets_cli, robot_cli):

@@ -85,3 +85,23 @@ def gripper_pose(
     return EndEffector.from_euler(
         position, (180.0 + tilt_deg, 0.0, 0.0), is_open, axes="xyz", degrees=True, gripper_width_m=gripper_width_m
     )
+
+
+def approach_history(ee: EndEffector, steps: int = 24) -> NDArray[np.float64]:
+    """Past end-effector positions ``(steps, 3)`` (world, metres, oldest first) of an arc that comes down over
+    the box to ``ee``'s position from 20 cm away; the current position itself is not included."""
+    t = np.linspace(0.0, 1.0, steps + 1)[:-1, None]
+    start = ee.position + np.array([0.16, -0.12, 0.06])
+    lift = np.array([0.0, 0.0, 0.08]) * np.sin(np.pi * t)
+    return start * (1 - t) + ee.position * t + lift
+
+
+def approach_chunk(steps: int = 10) -> NDArray[np.float64]:
+    """A chunk of ``steps`` delta actions ``(steps, 7)`` (metres; rotation columns zero, the gripper column
+    -1 = open) that moves the gripper sideways (-x, slowing down) and down towards the table of :class:`Scene`."""
+    chunk = np.zeros((steps, 7))
+    chunk[:, 0] = -0.014 * np.linspace(1.0, 0.5, steps)
+    chunk[:, 1] = 0.004
+    chunk[:, 2] = -0.007
+    chunk[:, 6] = -1.0
+    return chunk

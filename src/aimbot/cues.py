@@ -1,0 +1,759 @@
+"""Extra cues drawn beside AimBot's shooting line and reticle: the end-effector's recent trajectory, the
+base-frame action axes at the end-effector, and a preview of a predicted action chunk.
+
+Each extra cue is a small frozen dataclass (how it looks); the data (pose history, action chunk, the robot
+base pose) comes per call in :class:`CueInputs`. A :class:`CueStack` combines one core :class:`~aimbot.Style`
+(or none) with any extra cues; presets combine by name with ``+`` (``"default+trajectory+chunk"``).
+
+Every extra cue is a polyline of world points, projected into each view and tested against the view's depth
+with CheckVisibility, the visibility test of the shooting line (:func:`aimbot.trace._is_visible`): a segment
+is sampled every ``Occlusion.step_m`` metres and only its visible runs are drawn.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from aimbot.camera import Camera
+from aimbot.depth import kernel_depth
+from aimbot.draw import blend_segment, check_rgb
+from aimbot.end_effector import EndEffector
+from aimbot.errors import InputError, check_instance, check_integer, check_real, fail
+from aimbot.geometry import FloatArray, as_float_array, check_rigid
+from aimbot.kernels import kernel
+from aimbot.render import Augmented, Image, View, _check_frames, _draw_one, grasped, jittered
+from aimbot.style import BLUE, DEFAULT_STYLE, PRESETS, RED, Color, Style
+from aimbot.trace import (
+    HolePolicy,
+    Trace,
+    ViewKind,
+    _homogeneous,
+    _is_visible,
+    _ray_pixel,
+    check_camera_and_ee,
+    check_single_frame,
+    check_view_kind,
+)
+
+CYAN = Color(0, 200, 255)
+ORANGE = Color(255, 140, 0)
+AXIS_GREEN = Color(0, 200, 0)
+
+ChunkActions = Literal["delta", "absolute"]
+
+# One segment is sampled at most this many times: a chunk of metres-long steps at a 1 mm sampling step
+# stays bounded (and so does the work of a pathological input).
+MAX_SAMPLES_PER_SEGMENT = 4096
+
+# Layout of one row of the float64 parameter array the kernel reads, one row per polyline.
+(R, G, B, OPACITY_FIRST, OPACITY_LAST, HALF_WIDTH, DOT_RADIUS, DOT_SKIP, STEP, EPSILON, HOLES_BLOCK, OCCLUDE) = range(
+    12
+)
+NUM_PARAMS = OCCLUDE + 1
+_SKIP_FIRST_DOT, _SKIP_LAST_DOT = 0.0, 1.0  # row[DOT_SKIP]: the end-effector point gets no dot
+
+
+# --------------------------------------------------------------------------- kernels
+
+
+@kernel(inline=True)
+def _sample_visible(depth, scale, u, v, z, row) -> bool:
+    """Whether a sampled point is drawn: CheckVisibility when occlusion-aware, else in front of the camera."""
+    if row[OCCLUDE] > 0:
+        return _is_visible(depth, scale, u, v, z, row[EPSILON], row[HOLES_BLOCK] > 0)
+    return z > 0.0
+
+
+@kernel(inline=True)
+def _opacity(row, index, count) -> float:
+    """Opacity at (fractional) point ``index`` of ``count``: linear from the first point's to the last's."""
+    if count < 2:
+        return row[OPACITY_LAST]
+    return row[OPACITY_FIRST] + (row[OPACITY_LAST] - row[OPACITY_FIRST]) * index / (count - 1)
+
+
+@kernel
+def _draw_path(image, depth, scale, projection, points, row):
+    """Draw one polyline ``points`` ``(N, 3)`` (world, metres) with the parameters ``row``.
+
+    Each segment is sampled every ``row[STEP]`` metres (ends included); each run of visible samples is one
+    capsule, drawn at the segment's mid opacity. Then a dot at every visible point (but the skipped one).
+    """
+    count = points.shape[0]
+    color = row[R : B + 1]
+    step = row[STEP]
+    for i in range(count - 1):
+        a, b = points[i], points[i + 1]
+        start_h = _homogeneous(projection, a, 1.0)
+        end_h = _homogeneous(projection, b, 1.0)
+        delta_h = (end_h[0] - start_h[0], end_h[1] - start_h[1], end_h[2] - start_h[2])
+        length = np.sqrt((b[0] - a[0]) ** 2 + (b[1] - a[1]) ** 2 + (b[2] - a[2]) ** 2)
+        samples = min(MAX_SAMPLES_PER_SEGMENT, max(1, int(np.ceil(length / step))))
+        opacity = _opacity(row, i + 0.5, count)
+        in_run = False
+        first_u, first_v, last_u, last_v = 0.0, 0.0, 0.0, 0.0
+        for k in range(samples + 1):
+            u, v, z = _ray_pixel(start_h, delta_h, k / samples)  # the projection is linear along the segment
+            visible = _sample_visible(depth, scale, u, v, z, row)
+            if visible:
+                if not in_run:
+                    first_u, first_v = u, v
+                    in_run = True
+                last_u, last_v = u, v
+            if in_run and (not visible or k == samples):
+                blend_segment(image, first_u, first_v, last_u, last_v, row[HALF_WIDTH], color, opacity)
+                in_run = False
+    if row[DOT_RADIUS] <= 0.0:
+        return
+    skip = -1 if row[DOT_SKIP] < 0 else (0 if row[DOT_SKIP] == 0 else count - 1)
+    for i in range(count):
+        if i == skip:
+            continue
+        u, v, z = _ray_pixel(_homogeneous(projection, points[i], 1.0), (0.0, 0.0, 0.0), 0.0)
+        if _sample_visible(depth, scale, u, v, z, row):
+            blend_segment(image, u, v, u, v, row[DOT_RADIUS], color, _opacity(row, i, count))
+
+
+@kernel
+def _draw_paths(image, depth, scale, projection, points, offsets, params):
+    """Draw polyline ``p`` = ``points[offsets[p]:offsets[p + 1]]`` with ``params[p]``, for every ``p``."""
+    for p in range(offsets.shape[0] - 1):
+        _draw_path(image, depth, scale, projection, points[offsets[p] : offsets[p + 1]], params[p])
+
+
+# --------------------------------------------------------------------------- cue styles
+
+
+@dataclass(frozen=True)
+class Occlusion:
+    """How an extra cue is tested against depth: the shooting line's CheckVisibility at sampled points.
+
+    Attributes:
+        step_m: sampling step along each segment, metres (the shooting line marches 5 mm).
+        depth_epsilon_m: a point is visible when ``z + depth_epsilon_m < depth``.
+        holes: a point over a depth hole (non-finite or ``<= 0``) is visible (``"pass"``) or not (``"block"``).
+    """
+
+    step_m: float = 0.005
+    depth_epsilon_m: float = 0.005
+    holes: HolePolicy = "pass"
+
+    def __post_init__(self) -> None:
+        step = check_real(self.step_m, "Occlusion.step_m", "pass a sampling step in metres >= 1e-4", minimum=1e-4)
+        epsilon = check_real(self.depth_epsilon_m, "Occlusion.depth_epsilon_m", "pass finite metres")
+        if not isinstance(self.holes, str) or self.holes not in ("pass", "block"):
+            raise fail("Occlusion.holes", f"is {self.holes!r}", 'use "pass" (holes are free space) or "block"')
+        object.__setattr__(self, "step_m", step)
+        object.__setattr__(self, "depth_epsilon_m", epsilon)
+
+
+def _check_path_look(cue: Any, owner: str, sizes: tuple[str, ...], opacities: tuple[str, ...]) -> None:
+    """Validate (and normalise in place) the fields every extra cue shares."""
+    for name in sizes:
+        value = check_real(getattr(cue, name), f"{owner}.{name}", "pass a size in pixels >= 0", minimum=0)
+        object.__setattr__(cue, name, value)
+    for name in opacities:
+        value = check_real(getattr(cue, name), f"{owner}.{name}", "pass an opacity in [0, 1]", minimum=0)
+        if value > 1:
+            raise fail(f"{owner}.{name}", f"is {value!r}", "pass an opacity in [0, 1]")
+        object.__setattr__(cue, name, value)
+    occlusion = cue.occlusion
+    if occlusion is not None:
+        check_instance(occlusion, Occlusion, f"{owner}.occlusion", "an aimbot.Occlusion, or None to draw through")
+    reference = check_integer(
+        cue.reference_size_px, f"{owner}.reference_size_px", "pass min(H, W) in pixels, > 0", minimum=1
+    )
+    object.__setattr__(cue, "reference_size_px", reference)
+
+
+@dataclass(frozen=True)
+class TrajectoryCue:
+    """The end-effector's recent path (TraceVLA's visual trace, from the pose history instead of a tracker).
+
+    Drawn through the last ``max_points`` positions of :attr:`CueInputs.history` to the current end-effector
+    position, fading from ``oldest_opacity`` (oldest point) to 1 (now). Sizes in pixels hold for a
+    ``reference_size_px`` image and scale with ``min(H, W)``, as :class:`~aimbot.Style`'s.
+
+    Attributes:
+        color: line colour.
+        width_px: line width.
+        dot_radius_px: radius of a dot at each past position (0: none).
+        max_points: how many of the latest history positions are drawn (``None``: all).
+        oldest_opacity: opacity at the oldest drawn point, in ``[0, 1]``.
+        occlusion: depth test of the drawn points, or ``None`` to draw through occluders.
+        reference_size_px: ``min(H, W)`` at which the pixel sizes hold.
+    """
+
+    color: Color = CYAN
+    width_px: float = 2.0
+    dot_radius_px: float = 0.0
+    max_points: int | None = None
+    oldest_opacity: float = 0.15
+    occlusion: Occlusion | None = field(default_factory=Occlusion)
+    reference_size_px: int = 256
+
+    def __post_init__(self) -> None:
+        check_instance(self.color, Color, "TrajectoryCue.color", "an aimbot.Color")
+        _check_path_look(self, "TrajectoryCue", ("width_px", "dot_radius_px"), ("oldest_opacity",))
+        if self.max_points is not None:
+            count = check_integer(
+                self.max_points, "TrajectoryCue.max_points", "pass a number of positions >= 1, or None", minimum=1
+            )
+            object.__setattr__(self, "max_points", count)
+
+
+@dataclass(frozen=True)
+class AxesCue:
+    """The robot base frame's x, y and z axes drawn from the end-effector (AxisGuide's action axes).
+
+    Three lines ``length_m`` long from the end-effector origin along the base frame's +x, +y, +z (the
+    directions a delta-position action moves the gripper), coloured red, green and blue by default.
+
+    Attributes:
+        length_m: length of each axis in the world, metres (projected, so it shortens with distance).
+        colors: colours of the x, y and z axes.
+        width_px: line width.
+        tip_radius_px: radius of a dot at each axis tip (0: none).
+        occlusion: depth test of the drawn points, or ``None`` to draw through occluders.
+        reference_size_px: ``min(H, W)`` at which the pixel sizes hold.
+    """
+
+    length_m: float = 0.06
+    colors: tuple[Color, Color, Color] = (RED, AXIS_GREEN, BLUE)
+    width_px: float = 2.0
+    tip_radius_px: float = 0.0
+    occlusion: Occlusion | None = field(default_factory=Occlusion)
+    reference_size_px: int = 256
+
+    def __post_init__(self) -> None:
+        length = check_real(
+            self.length_m, "AxesCue.length_m", "pass an axis length in metres > 0", minimum=0, above=True
+        )
+        object.__setattr__(self, "length_m", length)
+        check_instance(self.colors, tuple, "AxesCue.colors", "a tuple of three aimbot.Color (x, y, z)")
+        if len(self.colors) != 3:
+            raise fail("AxesCue.colors", f"holds {len(self.colors)} colours", "pass three: x, y and z")
+        for index, color in enumerate(self.colors):
+            check_instance(color, Color, f"AxesCue.colors[{index}]", "an aimbot.Color")
+        _check_path_look(self, "AxesCue", ("width_px", "tip_radius_px"), ())
+
+
+@dataclass(frozen=True)
+class ChunkCue:
+    """A preview of a predicted action chunk: the future end-effector positions it leads to.
+
+    ``"delta"`` actions are integrated from the current end-effector position: position ``t`` is
+    ``ee + sum_{s <= t} R_world_from_base @ (scale_m * a_s[:3])``. ``"absolute"`` actions are end-effector
+    positions in the base frame (metres): ``world_from_base @ a_t[:3]``. Drawn as a polyline from the
+    end-effector through those positions with a dot at each, fading from 1 (next step) to ``last_opacity``.
+
+    Attributes:
+        actions: ``"delta"`` or ``"absolute"``.
+        scale_m: metres per unit of delta action (robosuite's OSC controllers: 0.05 m for an action of 1,
+            their ``output_max``); ignored for absolute actions.
+        color: line and dot colour.
+        width_px: line width.
+        dot_radius_px: radius of the dot at each future position (0: none).
+        last_opacity: opacity at the last position of the chunk, in ``[0, 1]``.
+        occlusion: depth test of the drawn points, or ``None`` to draw through occluders.
+        reference_size_px: ``min(H, W)`` at which the pixel sizes hold.
+    """
+
+    actions: ChunkActions = "delta"
+    scale_m: float = 1.0
+    color: Color = ORANGE
+    width_px: float = 2.0
+    dot_radius_px: float = 2.5
+    last_opacity: float = 0.3
+    occlusion: Occlusion | None = field(default_factory=Occlusion)
+    reference_size_px: int = 256
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.actions, str) or self.actions not in ("delta", "absolute"):
+            raise fail("ChunkCue.actions", f"is {self.actions!r}", 'use "delta" or "absolute"')
+        scale = check_real(self.scale_m, "ChunkCue.scale_m", "pass metres per unit action > 0", minimum=0, above=True)
+        object.__setattr__(self, "scale_m", scale)
+        check_instance(self.color, Color, "ChunkCue.color", "an aimbot.Color")
+        _check_path_look(self, "ChunkCue", ("width_px", "dot_radius_px"), ("last_opacity",))
+
+
+ExtraCue = TrajectoryCue | AxesCue | ChunkCue
+_EXTRA_TYPES = (TrajectoryCue, AxesCue, ChunkCue)
+
+
+# --------------------------------------------------------------------------- per-call data
+
+
+def _read_only(array: FloatArray) -> FloatArray:
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True, eq=False)
+class CueInputs:
+    """The data the extra cues draw, for one frame (all views share it).
+
+    Convention:
+        World coordinates in metres, as :class:`~aimbot.EndEffector`'s position. Arrays are copied and
+        read-only after construction.
+
+    Attributes:
+        history: ``(T, 3)`` past end-effector positions in the world, oldest first (the current position is
+            appended when drawn; ``T = 0`` draws nothing), or ``None``.
+        chunk: ``(T, D)`` predicted actions, ``D >= 3``; columns 0-2 are the position part (delta or
+            absolute, see :class:`ChunkCue`), further columns (rotation, gripper) are ignored. Or ``None``.
+        world_from_base: ``(4, 4)`` rigid pose of the robot base frame in the world (the frame of the
+            actions and of the drawn axes); ``None`` is the identity (world = base).
+    """
+
+    history: ArrayLike | None = None
+    chunk: ArrayLike | None = None
+    world_from_base: ArrayLike | None = None
+
+    def __post_init__(self) -> None:
+        if self.history is not None:
+            history = np.array(as_float_array(self.history, "history", (3,)), dtype=np.float64, order="C")
+            if history.ndim != 2:
+                raise fail("history", f"has shape {history.shape}", "pass past positions of shape (T, 3)")
+            object.__setattr__(self, "history", _read_only(history))
+        if self.chunk is not None:
+            chunk = np.array(as_float_array(self.chunk, "chunk", ()), dtype=np.float64, order="C")
+            if chunk.ndim != 2 or chunk.shape[1] < 3:
+                raise fail("chunk", f"has shape {chunk.shape}", "pass actions of shape (T, D) with D >= 3")
+            object.__setattr__(self, "chunk", _read_only(chunk))
+        if self.world_from_base is not None:
+            pose = check_rigid(self.world_from_base, "world_from_base")
+            if pose.shape != (4, 4):
+                raise fail("world_from_base", f"has shape {pose.shape}", "pass one (4, 4) rigid transform")
+            object.__setattr__(self, "world_from_base", _read_only(np.array(pose, dtype=np.float64)))
+
+    def base_rotation(self) -> FloatArray:
+        """``(3, 3)`` rotation of ``world_from_base`` (the identity when it is ``None``)."""
+        return np.eye(3) if self.world_from_base is None else np.asarray(self.world_from_base)[:3, :3]
+
+
+NO_INPUTS = CueInputs()
+
+
+def chunk_positions(
+    chunk: ArrayLike, ee_position: ArrayLike, cue: ChunkCue, world_from_base: ArrayLike | None = None
+) -> FloatArray:
+    """World positions ``(T, 3)`` of the end-effector after each action of ``chunk``, as :class:`ChunkCue` draws.
+
+    Convention:
+        ``chunk`` ``(T, D)``, ``D >= 3``, in the base frame; ``ee_position`` ``(3,)`` world, metres;
+        ``world_from_base`` ``(4, 4)`` (``None``: identity).
+    """
+    check_instance(cue, ChunkCue, "cue", "an aimbot.ChunkCue")
+    inputs = CueInputs(chunk=chunk, world_from_base=world_from_base)
+    position = as_float_array(ee_position, "ee_position", (3,))
+    if position.shape != (3,):
+        raise fail("ee_position", f"has shape {position.shape}", "pass one position (3,)")
+    return _chunk_points(np.asarray(inputs.chunk), position, cue, inputs)
+
+
+def _chunk_points(chunk: FloatArray, origin: FloatArray, cue: ChunkCue, inputs: CueInputs) -> FloatArray:
+    rotation = inputs.base_rotation()
+    if cue.actions == "delta":
+        return origin + np.cumsum(chunk[:, :3] * cue.scale_m, axis=0) @ rotation.T
+    translation = np.zeros(3) if inputs.world_from_base is None else np.asarray(inputs.world_from_base)[:3, 3]
+    return chunk[:, :3] @ rotation.T + translation
+
+
+# --------------------------------------------------------------------------- composition
+
+
+@dataclass(frozen=True)
+class CueStack:
+    """What is drawn on a frame: one core style's shooting line / reticle (or none) and extra cues.
+
+    The extra cues are drawn first, in order, and the core cue last, on top: with no extras the result is
+    exactly the core style's (:func:`aimbot.shooting_line` / :func:`aimbot.reticle`).
+
+    Attributes:
+        name: preset name, recorded in dataset metadata (``"default+trajectory"``).
+        style: the core :class:`~aimbot.Style`, or ``None`` for the extra cues alone.
+        extras: the extra cues, drawn in order.
+    """
+
+    name: str = "default"
+    style: Style | None = DEFAULT_STYLE
+    extras: tuple[ExtraCue, ...] = ()
+
+    def __post_init__(self) -> None:
+        # Kernel parameters per image size, as Style.kernel_cache: derived data, not a field.
+        object.__setattr__(self, "_params_cache", {})
+        check_instance(self.name, str, "CueStack.name", "a string")
+        if self.style is not None:
+            check_instance(self.style, Style, "CueStack.style", "an aimbot.Style, or None for extra cues alone")
+        check_instance(self.extras, tuple, "CueStack.extras", "a tuple of TrajectoryCue, AxesCue or ChunkCue")
+        for index, cue in enumerate(self.extras):
+            check_instance(cue, _EXTRA_TYPES, f"CueStack.extras[{index}]", "a TrajectoryCue, AxesCue or ChunkCue")
+
+    def __add__(self, other: CueStack) -> CueStack:
+        """Both stacks' cues on one frame; at most one of them may have a core style."""
+        check_instance(other, CueStack, "other", "an aimbot.CueStack")
+        if self.style is not None and other.style is not None:
+            raise fail(
+                "other",
+                f"has the core style {other.style.name!r} besides {self.style.name!r}",
+                "combine one core style with extra cues",
+            )
+        return CueStack(f"{self.name}+{other.name}", self.style or other.style, self.extras + other.extras)
+
+    def params(self, shape: tuple[int, int]) -> NDArray[np.float64]:
+        """``(P, NUM_PARAMS)`` kernel parameters of the extras' polylines for ``(H, W)`` images (cached)."""
+        cache: dict[tuple[int, int], NDArray[np.float64]] = self.__dict__["_params_cache"]
+        cached = cache.get(shape)
+        if cached is None:
+            rows = [row for cue in self.extras for row in _param_rows(cue, shape)]
+            cached = np.array(rows, dtype=np.float64).reshape(-1, NUM_PARAMS)
+            cached.setflags(write=False)
+            cache[shape] = cached
+        return cached
+
+    @staticmethod
+    def resolve(cues: CueStack | Style | str | None) -> CueStack:
+        """``cues`` itself, a stack of a core style alone, a preset (or ``+``-combination) by name, or the default."""
+        if type(cues) is CueStack:
+            return cues
+        if isinstance(cues, str):
+            return cue_preset(cues)
+        if cues is None:
+            return CUE_PRESETS["default"]
+        if isinstance(cues, Style):
+            return _core_stack(cues)
+        check_instance(
+            cues, CueStack, "cues", f"an aimbot.CueStack, a Style, a preset name ({', '.join(CUE_PRESETS)}) or None"
+        )
+        return cues  # a subclass
+
+
+def _param_rows(cue: ExtraCue, shape: tuple[int, int]) -> list[list[float]]:
+    scale = min(shape) / cue.reference_size_px
+    occlusion = cue.occlusion
+    depth_test = (
+        [0.005, 0.0, 0.0, 0.0]
+        if occlusion is None
+        else [occlusion.step_m, occlusion.depth_epsilon_m, float(occlusion.holes == "block"), 1.0]
+    )
+
+    def row(color: Color, first: float, last: float, dot: float, skip: float) -> list[float]:
+        return [*color.as_rgb(), first, last, cue.width_px / 2 * scale, dot * scale, skip, *depth_test]
+
+    if isinstance(cue, TrajectoryCue):
+        return [row(cue.color, cue.oldest_opacity, 1.0, cue.dot_radius_px, _SKIP_LAST_DOT)]
+    if isinstance(cue, AxesCue):
+        return [row(color, 1.0, 1.0, cue.tip_radius_px, _SKIP_FIRST_DOT) for color in cue.colors]
+    return [row(cue.color, 1.0, cue.last_opacity, cue.dot_radius_px, _SKIP_FIRST_DOT)]
+
+
+#: The extra cues by name, with one line on what each draws (``aimbot styles`` prints them).
+EXTRA_CUES: dict[str, tuple[ExtraCue, str]] = {
+    "trajectory": (TrajectoryCue(), "the end-effector's recent path from the pose history, fading with age"),
+    "trajectory_dots": (
+        TrajectoryCue(dot_radius_px=2.0, max_points=16),
+        "the last 16 history positions as dots joined by a fading line",
+    ),
+    "axes": (AxesCue(), "the robot base frame's x/y/z action axes (red/green/blue, 6 cm) at the end-effector"),
+    "chunk": (ChunkCue(), "a predicted chunk of delta-position actions (metres) integrated from the end-effector"),
+    "chunk_osc": (
+        ChunkCue(scale_m=0.05),
+        "a chunk of robosuite/LIBERO OSC delta actions (0.05 m per unit) integrated from the end-effector",
+    ),
+    "chunk_absolute": (
+        ChunkCue(actions="absolute"),
+        "a predicted chunk of absolute end-effector positions in the base frame",
+    ),
+}
+
+
+def _core_stack(style: Style) -> CueStack:
+    """The stack of ``style`` alone (its kernel settings stay cached on the style itself)."""
+    return CueStack(style.name, style, ())
+
+
+def _combine(name: str) -> CueStack:
+    """The stack named by ``+``-joined core style presets (at most one) and extra cue names."""
+    parts = name.split("+")
+    styles = [part for part in parts if part in PRESETS]
+    unknown = [part for part in parts if part not in PRESETS and part not in EXTRA_CUES]
+    if unknown or len(styles) > 1 or len(parts) != len(set(parts)):
+        problem = (
+            f"names {unknown[0]!r}, neither a style preset nor an extra cue"
+            if unknown
+            else "names more than one core style"
+            if len(styles) > 1
+            else "names a cue twice"
+        )
+        raise fail(
+            "style",
+            f"is {name!r}: it {problem}",
+            f"join with '+' at most one of {', '.join(PRESETS)} and any of {', '.join(EXTRA_CUES)}",
+        )
+    style = PRESETS[styles[0]] if styles else None
+    return CueStack(name, style, tuple(EXTRA_CUES[part][0] for part in parts if part in EXTRA_CUES))
+
+
+#: Named stacks: each core style alone, each extra cue alone, and the default style with each extra cue.
+#: Any other ``+``-combination resolves too (:func:`cue_preset`), and is then cached here.
+CUE_PRESETS: dict[str, CueStack] = {name: _core_stack(style) for name, style in PRESETS.items()}
+for _name in [
+    *EXTRA_CUES,
+    *(f"default+{cue}" for cue in ("trajectory", "axes", "chunk")),
+    "default+trajectory+axes+chunk",
+]:
+    CUE_PRESETS[_name] = _combine(_name)
+#: The combined presets beyond the core styles (``aimbot styles`` lists them).
+COMBINED_PRESETS: tuple[str, ...] = tuple(
+    name for name in CUE_PRESETS if name not in PRESETS and name not in EXTRA_CUES
+)
+
+
+def cue_preset(name: str) -> CueStack:
+    """The stack of a preset name or ``+``-combination (``"bullseye+trajectory+axes"``), cached per name."""
+    check_instance(name, str, "style", "a preset name")
+    stack = CUE_PRESETS.get(name)
+    if stack is None:
+        stack = _combine(name)
+        CUE_PRESETS[name] = stack
+    return stack
+
+
+def load_cue_array(path: str, argument: str) -> FloatArray:
+    """The numbers in a ``.npy`` file or a JSON file holding one (nested) list, as float64 (``aimbot render``'s
+    ``--history``, ``--chunk``, ``--world-from-base``); raises :class:`~aimbot.InputError` naming ``argument``."""
+    from aimbot.io import NPY_MAGIC, input_file, read_text
+
+    expected = "a .npy array or a JSON list of numbers"
+    p = input_file(path, argument, expected)
+    with p.open("rb") as file:
+        is_npy = file.read(len(NPY_MAGIC)) == NPY_MAGIC
+    try:
+        value = np.load(p, allow_pickle=False) if is_npy else json.loads(read_text(p, argument, expected))
+        array = np.asarray(value)
+    except (ValueError, OSError, EOFError) as error:
+        raise fail(argument, f"{p} cannot be read as numbers ({error})", f"pass {expected}") from None
+    if array.dtype.kind not in "iuf":
+        raise fail(argument, f"{p} holds {array.dtype} values, not numbers", f"pass {expected}")
+    return array.astype(np.float64)
+
+
+# --------------------------------------------------------------------------- drawing
+
+
+def _path_points(stack: CueStack, origin: FloatArray, inputs: CueInputs) -> tuple[FloatArray, NDArray[np.int64]]:
+    """The polylines of ``stack.extras`` from an end-effector at ``origin``: points ``(N, 3)``, offsets ``(P + 1,)``."""
+    pieces: list[FloatArray] = []
+    for cue in stack.extras:
+        if isinstance(cue, TrajectoryCue):
+            history = inputs.history
+            if history is None:
+                raise fail(
+                    "inputs.history",
+                    "is None but the cues draw a trajectory",
+                    "pass CueInputs(history=past end-effector positions (T, 3)), or drop the trajectory cue",
+                )
+            past = np.asarray(history)
+            if cue.max_points is not None:
+                past = past[len(past) - min(cue.max_points, len(past)) :]
+            pieces.append(np.concatenate([past, origin[None]]))
+        elif isinstance(cue, AxesCue):
+            tips = origin + cue.length_m * inputs.base_rotation().T  # row i: the tip of base axis i
+            pieces.extend(np.stack([origin, tip]) for tip in tips)
+        else:
+            if inputs.chunk is None:
+                raise fail(
+                    "inputs.chunk",
+                    "is None but the cues preview an action chunk",
+                    "pass CueInputs(chunk=actions (T, D)), or drop the chunk cue",
+                )
+            pieces.append(np.concatenate([origin[None], _chunk_points(np.asarray(inputs.chunk), origin, cue, inputs)]))
+    offsets = np.zeros(len(pieces) + 1, dtype=np.int64)
+    offsets[1:] = np.cumsum([len(piece) for piece in pieces])
+    return np.concatenate(pieces) if pieces else np.empty((0, 3)), offsets
+
+
+def _draw_stack(
+    kind: ViewKind,
+    image: Image,
+    depth: ArrayLike,
+    camera: Camera,
+    ee: EndEffector,
+    stack: CueStack,
+    inputs: CueInputs,
+    depth_scale: float | None,
+) -> Trace | None:
+    """Draw ``stack`` on one view into ``image`` in place (``ee`` already jittered); the core's Trace or None.
+
+    Everything is checked before the first pixel changes, so a bad input leaves the image as it was.
+    """
+    if not stack.extras:
+        assert stack.style is not None
+        return _draw_one(kind, image, depth, camera, ee, stack.style, depth_scale)
+    check_camera_and_ee(camera, ee)
+    depth_array, scale = kernel_depth(depth, depth_scale)
+    _check_frames(image, depth_array, camera, ee, batched=False)
+    points, offsets = _path_points(stack, ee.position, inputs)
+    if stack.style is not None and stack.style.grasp is not None:
+        grasped(ee, stack.style)  # raises without the finger opening, before the extras are drawn
+    target = image if image.flags.c_contiguous else np.ascontiguousarray(image)
+    _draw_paths(target, depth_array, scale, camera.projection, points, offsets, stack.params(camera.shape))
+    if target is not image:
+        image[...] = target
+    if stack.style is None:
+        return None
+    return _draw_one(kind, image, depth, camera, ee, stack.style, depth_scale)
+
+
+def _check_inputs(inputs: CueInputs | None) -> CueInputs:
+    if inputs is None:
+        return NO_INPUTS
+    check_instance(inputs, CueInputs, "inputs", "an aimbot.CueInputs (history, chunk, world_from_base) or None")
+    return inputs
+
+
+def _render_stack(
+    kind: ViewKind,
+    image: Image,
+    depth: ArrayLike,
+    camera: Camera,
+    ee: EndEffector,
+    cues: CueStack | Style | str | None,
+    inputs: CueInputs | None,
+    depth_scale: float | None,
+) -> Trace | None:
+    check_view_kind(kind)
+    stack = CueStack.resolve(cues)
+    checked = _check_inputs(inputs)
+    check_camera_and_ee(camera, ee)
+    check_single_frame(camera, ee, "aimbot.render_batch (core cues only)")
+    if stack.style is not None and stack.style.jitter is not None:
+        ee = jittered(ee, stack.style)
+    return _draw_stack(kind, image, depth, camera, ee, stack, checked, depth_scale)
+
+
+def draw_cues_inplace(
+    rgb: Image,
+    depth: ArrayLike,
+    camera: Camera,
+    ee: EndEffector,
+    kind: ViewKind = "fixed",
+    cues: CueStack | Style | str | None = "default",
+    inputs: CueInputs | None = None,
+    *,
+    depth_scale: float | None = None,
+) -> Trace | None:
+    """Draw a :class:`CueStack` on one view into ``rgb`` itself; returns the core cue's :class:`~aimbot.Trace`
+    (``None`` when the stack has no core style).
+
+    Convention:
+        As :func:`aimbot.shooting_line_inplace`: ``rgb`` ``(H, W, 3)`` uint8 RGB, modified in place; depth
+        ``(H, W)`` metric z-depth aligned to it; OpenCV camera axes; pixel centres at integers; world metres.
+        The extra cues are drawn first, the core cue on top; a bad input raises before any pixel changes.
+
+    Args:
+        kind: ``"fixed"`` (shooting line) or ``"wrist"`` (reticle): picks the core cue.
+        cues: a :class:`CueStack`, a core :class:`~aimbot.Style`, or a preset name (``"default+trajectory"``).
+        inputs: the history / chunk / base pose the extra cues need.
+    """
+    image = check_rgb(rgb)
+    if not image.flags.writeable:
+        raise fail("rgb", "is read-only", "pass a writable array to the in-place variant (or use the copying one)")
+    return _render_stack(kind, image, depth, camera, ee, cues, inputs, depth_scale)
+
+
+def draw_cues(
+    rgb: ArrayLike,
+    depth: ArrayLike,
+    camera: Camera,
+    ee: EndEffector,
+    kind: ViewKind = "fixed",
+    cues: CueStack | Style | str | None = "default",
+    inputs: CueInputs | None = None,
+    *,
+    depth_scale: float | None = None,
+) -> Image:
+    """A copy of ``rgb`` with a :class:`CueStack` drawn on it; ``rgb`` is left untouched.
+
+    Convention:
+        As :func:`draw_cues_inplace`. With a stack of a core style alone this is :func:`aimbot.shooting_line`
+        (``kind="fixed"``) or :func:`aimbot.reticle` (``kind="wrist"``), pixel for pixel.
+    """
+    out = check_rgb(rgb).copy()
+    _render_stack(kind, out, depth, camera, ee, cues, inputs, depth_scale)
+    return out
+
+
+def annotate(
+    views: Mapping[str, View],
+    ee: EndEffector,
+    cues: CueStack | Style | str | None = "default",
+    inputs: CueInputs | None = None,
+    *,
+    strict: bool = True,
+) -> Augmented:
+    """:func:`aimbot.augment` with a :class:`CueStack`: every view of one frame gets the extra cues and its core cue.
+
+    Convention:
+        As :func:`draw_cues`; the inputs are never modified; with a jittering core style every view sees the
+        same misaligned pose (the extra cues start from it too).
+
+    Args:
+        views: name -> :class:`~aimbot.View`.
+        ee: the end-effector at this frame.
+        cues: what to draw (see :func:`draw_cues`).
+        inputs: the history / chunk / base pose of this frame.
+        strict: raise on bad input (default); when False a bad view is returned unchanged with its reason in
+            ``errors``, as :func:`aimbot.augment`.
+    """
+    check_instance(views, Mapping, "views", "a mapping of view name -> aimbot.View")
+    check_instance(ee, EndEffector, "ee", "an aimbot.EndEffector")
+    stack = CueStack.resolve(cues)
+    checked = _check_inputs(inputs)
+    check_instance(strict, bool | np.bool_, "strict", "True or False")
+    for name, view in views.items():
+        check_instance(view, View, f"views[{name!r}]", "an aimbot.View")
+    drawn_ee = ee if stack.style is None else jittered(ee, stack.style)
+    images: dict[str, Image] = {}
+    traces: dict[str, Trace | None] = {}
+    errors: dict[str, str] = {}
+    for name, view in views.items():
+        try:
+            out = check_rgb(view.rgb, name=f"views[{name!r}].rgb").copy()
+            check_single_frame(view.camera, drawn_ee, "aimbot.render_batch (core cues only)")
+            traces[name] = _draw_stack(
+                view.kind, out, view.depth, view.camera, drawn_ee, stack, checked, view.depth_scale
+            )
+            images[name] = out
+        except InputError as error:
+            if strict:
+                raise type(error)(f"views[{name!r}]: {error}") from None
+            images[name] = np.asarray(view.rgb)
+            traces[name] = None
+            errors[name] = str(error)
+    return Augmented(images, traces, errors)
+
+
+__all__ = [
+    "COMBINED_PRESETS",
+    "CUE_PRESETS",
+    "EXTRA_CUES",
+    "AxesCue",
+    "ChunkCue",
+    "CueInputs",
+    "CueStack",
+    "Occlusion",
+    "TrajectoryCue",
+    "annotate",
+    "chunk_positions",
+    "cue_preset",
+    "draw_cues",
+    "draw_cues_inplace",
+]
