@@ -69,9 +69,9 @@ def test_render_reports_a_bad_file_clearly(frame_files):
 
 
 def test_styles_lists_every_preset():
-    result = run_cli("styles")
+    result = run_cli("styles", "--names")  # core styles first, then the extra cues (tests/test_cues.py)
     assert result.returncode == 0
-    assert result.stdout.split() == [
+    assert result.stdout.split()[:8] == [
         "default",
         "plain_color",
         "grasp_sense",

@@ -11,13 +11,22 @@ from aimbot import PRESETS
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "scripts"))
-from make_golden import GOLDEN, GOLDEN_SIZE, preset_panel  # noqa: E402
+from make_golden import CUE_GOLDEN, CUE_NAMES, GOLDEN, GOLDEN_SIZE, cue_panel, preset_panel  # noqa: E402
 
 
 @pytest.mark.parametrize("name", list(PRESETS))
 def test_preset_matches_golden_image(name):
-    expected = np.asarray(Image.open(GOLDEN / f"{name}.png").convert("RGB")).astype(int)
-    actual = preset_panel(name, *GOLDEN_SIZE).astype(int)
+    assert_matches_golden(name, preset_panel(name, *GOLDEN_SIZE), GOLDEN / f"{name}.png")
+
+
+@pytest.mark.parametrize("name", CUE_NAMES)
+def test_extra_cue_matches_golden_image(name):
+    assert_matches_golden(name, cue_panel(name, *GOLDEN_SIZE), CUE_GOLDEN / f"{name}.png")
+
+
+def assert_matches_golden(name: str, image: np.ndarray, path: Path) -> None:
+    expected = np.asarray(Image.open(path).convert("RGB")).astype(int)
+    actual = image.astype(int)
     assert actual.shape == expected.shape
     difference = np.abs(actual - expected).max(axis=-1)
     # Floating-point rounding may move an anti-aliased edge pixel by a level or two, never more.

@@ -64,14 +64,15 @@ def _styles(args: argparse.Namespace) -> int:
     print("core styles (shooting line on fixed views, reticle on wrist views):")
     for name, style in PRESETS.items():
         print(f"  {name:{width}s}{style if args.verbose else STYLE_DESCRIPTIONS.get(name, 'a core style preset')}")
-    print("extra cues (join to a core style with '+', e.g. default+trajectory+axes):")
+    print("extra cues (alone they draw no shooting line or reticle; join to a core style with '+', e.g. default+axes):")
     for name, (cue, description) in EXTRA_CUES.items():
         print(f"  {name:{width}s}{cue if args.verbose else description}")
     print("combined presets:")
     for name in COMBINED_PRESETS:
         stack = CUE_PRESETS[name]
-        parts = [stack.style.name] if stack.style is not None else []
-        print(f"  {name:{width}s}{' + '.join(parts + [part for part in name.split('+') if part in EXTRA_CUES])}")
+        extras = ", ".join(part for part in name.split("+") if part in EXTRA_CUES)
+        core = f"the {stack.style.name} style's cue" if stack.style is not None else "no core cue"
+        print(f"  {name:{width}s}{extras}, under {core}")
     return 0
 
 
