@@ -473,7 +473,9 @@ def test_render_draws_a_combined_preset_from_files(tmp_path, fixed_view, ee_open
         *files, "--style", "trajectory", "--history", str(tmp_path / "bad.json"), "--out", str(tmp_path / "x.png")
     )
     assert result.returncode == 2
-    assert result.stderr.strip() == ("aimbot render: error: history: has shape (2, 2); pass an array of shape (*, 3)")
+    assert result.stderr.strip() == (
+        "aimbot render: error: history: has shape (2, 2); pass past positions of shape (T, 3)"
+    )
     result = run_cli(*files, "--style", "trajectory", "--out", str(tmp_path / "x.png"))
     assert result.returncode == 2 and "inputs.history: is None but the cues draw a trajectory" in result.stderr
     assert not (tmp_path / "x.png").exists()

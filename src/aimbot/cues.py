@@ -25,7 +25,7 @@ from aimbot.depth import kernel_depth
 from aimbot.draw import blend_segment, check_rgb
 from aimbot.end_effector import EndEffector
 from aimbot.errors import InputError, check_instance, check_integer, check_real, fail
-from aimbot.geometry import FloatArray, as_float_array, check_rigid
+from aimbot.geometry import FloatArray, as_float_array, check_rigid, owned_float_array
 from aimbot.kernels import kernel
 from aimbot.render import Augmented, Image, View, _check_frames, _draw_one, grasped, jittered
 from aimbot.style import BLUE, DEFAULT_STYLE, PRESETS, RED, Color, Style
@@ -51,12 +51,22 @@ ChunkActions = Literal["delta", "absolute"]
 # stays bounded (and so does the work of a pathological input).
 MAX_SAMPLES_PER_SEGMENT = 4096
 
-# Layout of one row of the float64 parameter array the kernel reads, one row per polyline.
+# Layout of one row of the float64 parameter array the kernel reads, one row per polyline: its look and depth
+# test, then what it draws (KIND) and how.
 (R, G, B, OPACITY_FIRST, OPACITY_LAST, HALF_WIDTH, DOT_RADIUS, DOT_SKIP, STEP, EPSILON, HOLES_BLOCK, OCCLUDE) = range(
     12
 )
-NUM_PARAMS = OCCLUDE + 1
+(KIND, AXIS, MAX_POINTS, LENGTH, SCALE, ABSOLUTE) = range(OCCLUDE + 1, OCCLUDE + 7)
+NUM_PARAMS = ABSOLUTE + 1
 _SKIP_FIRST_DOT, _SKIP_LAST_DOT = 0.0, 1.0  # row[DOT_SKIP]: the end-effector point gets no dot
+TRAJECTORY, AXES, CHUNK = 0, 1, 2  # row[KIND]
+
+# The data of a frame without history or chunk, and the identity base pose: read-only like the given arrays
+# (numba compiles one version of a kernel per read-only flag).
+_NO_POINTS = np.zeros((0, 3))
+_NO_POINTS.setflags(write=False)
+_IDENTITY = np.eye(4)
+_IDENTITY.setflags(write=False)
 
 
 # --------------------------------------------------------------------------- kernels
@@ -120,11 +130,53 @@ def _draw_path(image, depth, scale, projection, points, row):
             blend_segment(image, u, v, u, v, row[DOT_RADIUS], color, _opacity(row, i, count))
 
 
+@kernel(inline=True)
+def _integrate_chunk(chunk, origin, world_from_base, absolute, scale_m, out):
+    """Write the world positions ``(T, 3)`` the actions ``chunk`` ``(T, D)`` lead to into ``out`` (see ChunkCue)."""
+    for t in range(chunk.shape[0]):
+        for i in range(3):
+            moved = (
+                world_from_base[i, 0] * chunk[t, 0]
+                + world_from_base[i, 1] * chunk[t, 1]
+                + world_from_base[i, 2] * chunk[t, 2]
+            )
+            if absolute:
+                out[t, i] = moved + world_from_base[i, 3]
+            else:
+                out[t, i] = (origin[i] if t == 0 else out[t - 1, i]) + scale_m * moved
+
+
 @kernel
-def _draw_paths(image, depth, scale, projection, points, offsets, params):
-    """Draw polyline ``p`` = ``points[offsets[p]:offsets[p + 1]]`` with ``params[p]``, for every ``p``."""
-    for p in range(offsets.shape[0] - 1):
-        _draw_path(image, depth, scale, projection, points[offsets[p] : offsets[p + 1]], params[p])
+def _integrate_chunk_kernel(chunk, origin, world_from_base, absolute, scale_m, out):
+    _integrate_chunk(chunk, origin, world_from_base, absolute, scale_m, out)
+
+
+@kernel
+def _draw_extras(image, depth, scale, projection, origin, history, chunk, world_from_base, params):
+    """Draw the polyline of each row of ``params`` (``(P, NUM_PARAMS)``): the trajectory through ``history``
+    ``(T, 3)`` to ``origin``, an axis of ``world_from_base`` ``(4, 4)`` from ``origin``, or the chunk preview of
+    ``chunk`` ``(T, D)``; world metres."""
+    points = np.empty((max(history.shape[0], chunk.shape[0]) + 2, 3))  # an axis takes 2
+    for p in range(params.shape[0]):
+        row = params[p]
+        kind = int(row[KIND])
+        points[0] = origin
+        count = 2
+        if kind == TRAJECTORY:
+            total = history.shape[0]
+            keep = total if row[MAX_POINTS] < 0 else min(total, int(row[MAX_POINTS]))
+            points[keep] = origin
+            for i in range(keep):
+                points[i] = history[total - keep + i]
+            count = keep + 1
+        elif kind == AXES:
+            axis = int(row[AXIS])
+            for i in range(3):
+                points[1, i] = origin[i] + row[LENGTH] * world_from_base[i, axis]
+        else:
+            _integrate_chunk(chunk, origin, world_from_base, row[ABSOLUTE] > 0, row[SCALE], points[1:])
+            count = chunk.shape[0] + 1
+        _draw_path(image, depth, scale, projection, points[:count], row)
 
 
 # --------------------------------------------------------------------------- cue styles
@@ -318,24 +370,46 @@ class CueInputs:
 
     def __post_init__(self) -> None:
         if self.history is not None:
-            history = np.array(as_float_array(self.history, "history", (3,)), dtype=np.float64, order="C")
-            if history.ndim != 2:
+            history = _owned_rows(self.history, "history", "pass past positions of shape (T, 3)")
+            if history.shape[1] != 3:
                 raise fail("history", f"has shape {history.shape}", "pass past positions of shape (T, 3)")
-            object.__setattr__(self, "history", _read_only(history))
+            object.__setattr__(self, "history", history)
         if self.chunk is not None:
-            chunk = np.array(as_float_array(self.chunk, "chunk", ()), dtype=np.float64, order="C")
-            if chunk.ndim != 2 or chunk.shape[1] < 3:
+            chunk = _owned_rows(self.chunk, "chunk", "pass actions of shape (T, D) with D >= 3")
+            if chunk.shape[1] < 3:
                 raise fail("chunk", f"has shape {chunk.shape}", "pass actions of shape (T, D) with D >= 3")
-            object.__setattr__(self, "chunk", _read_only(chunk))
+            object.__setattr__(self, "chunk", chunk)
         if self.world_from_base is not None:
             pose = check_rigid(self.world_from_base, "world_from_base")
             if pose.shape != (4, 4):
                 raise fail("world_from_base", f"has shape {pose.shape}", "pass one (4, 4) rigid transform")
             object.__setattr__(self, "world_from_base", _read_only(np.array(pose, dtype=np.float64)))
 
-    def base_rotation(self) -> FloatArray:
-        """``(3, 3)`` rotation of ``world_from_base`` (the identity when it is ``None``)."""
-        return np.eye(3) if self.world_from_base is None else np.asarray(self.world_from_base)[:3, :3]
+    @property
+    def history_array(self) -> FloatArray:
+        """``history``, or ``(0, 3)`` when it is ``None``."""
+        return _NO_POINTS if self.history is None else self.history  # type: ignore[return-value]
+
+    @property
+    def chunk_array(self) -> FloatArray:
+        """``chunk``, or ``(0, 3)`` when it is ``None``."""
+        return _NO_POINTS if self.chunk is None else self.chunk  # type: ignore[return-value]
+
+    @property
+    def base_pose(self) -> FloatArray:
+        """``world_from_base``, or the identity when it is ``None``."""
+        return _IDENTITY if self.world_from_base is None else self.world_from_base  # type: ignore[return-value]
+
+
+def _owned_rows(value: ArrayLike, name: str, fix: str) -> FloatArray:
+    """A read-only float64 copy ``(T, D)`` of finite ``value``; raises naming ``name`` otherwise (this runs per
+    frame: one copy and one finiteness pass)."""
+    array = owned_float_array(value, name)
+    if array.ndim != 2:
+        raise fail(name, f"has shape {array.shape}", fix)
+    if not np.isfinite(array).all():
+        raise fail(name, "contains NaN or infinity", "pass finite values")
+    return _read_only(array)
 
 
 NO_INPUTS = CueInputs()
@@ -355,15 +429,10 @@ def chunk_positions(
     position = as_float_array(ee_position, "ee_position", (3,))
     if position.shape != (3,):
         raise fail("ee_position", f"has shape {position.shape}", "pass one position (3,)")
-    return _chunk_points(np.asarray(inputs.chunk), position, cue, inputs)
-
-
-def _chunk_points(chunk: FloatArray, origin: FloatArray, cue: ChunkCue, inputs: CueInputs) -> FloatArray:
-    rotation = inputs.base_rotation()
-    if cue.actions == "delta":
-        return origin + np.cumsum(chunk[:, :3] * cue.scale_m, axis=0) @ rotation.T
-    translation = np.zeros(3) if inputs.world_from_base is None else np.asarray(inputs.world_from_base)[:3, 3]
-    return chunk[:, :3] @ rotation.T + translation
+    out = np.empty((len(inputs.chunk_array), 3))
+    absolute = cue.actions == "absolute"
+    _integrate_chunk_kernel(inputs.chunk_array, position, inputs.base_pose, absolute, cue.scale_m, out)
+    return out
 
 
 # --------------------------------------------------------------------------- composition
@@ -395,6 +464,14 @@ class CueStack:
         check_instance(self.extras, tuple, "CueStack.extras", "a tuple of TrajectoryCue, AxesCue or ChunkCue")
         for index, cue in enumerate(self.extras):
             check_instance(cue, _EXTRA_TYPES, f"CueStack.extras[{index}]", "a TrajectoryCue, AxesCue or ChunkCue")
+        object.__setattr__(
+            self,
+            "_needs",
+            (
+                any(isinstance(cue, TrajectoryCue) for cue in self.extras),
+                any(isinstance(cue, ChunkCue) for cue in self.extras),
+            ),
+        )
 
     def __add__(self, other: CueStack) -> CueStack:
         """Both stacks' cues on one frame; at most one of them may have a core style."""
@@ -436,6 +513,7 @@ class CueStack:
 
 
 def _param_rows(cue: ExtraCue, shape: tuple[int, int]) -> list[list[float]]:
+    """The kernel parameter rows of ``cue`` for ``(H, W)`` images: one per polyline (three for the axes)."""
     scale = min(shape) / cue.reference_size_px
     occlusion = cue.occlusion
     depth_test = (
@@ -444,14 +522,22 @@ def _param_rows(cue: ExtraCue, shape: tuple[int, int]) -> list[list[float]]:
         else [occlusion.step_m, occlusion.depth_epsilon_m, float(occlusion.holes == "block"), 1.0]
     )
 
-    def row(color: Color, first: float, last: float, dot: float, skip: float) -> list[float]:
-        return [*color.as_rgb(), first, last, cue.width_px / 2 * scale, dot * scale, skip, *depth_test]
+    def row(color: Color, opacities: tuple[float, float], dot: float, skip: float, what: list[float]) -> list[float]:
+        return [*color.as_rgb(), *opacities, cue.width_px / 2 * scale, dot * scale, skip, *depth_test, *what]
 
     if isinstance(cue, TrajectoryCue):
-        return [row(cue.color, cue.oldest_opacity, 1.0, cue.dot_radius_px, _SKIP_LAST_DOT)]
+        keep = -1.0 if cue.max_points is None else float(cue.max_points)
+        return [
+            row(cue.color, (cue.oldest_opacity, 1.0), cue.dot_radius_px, _SKIP_LAST_DOT, [TRAJECTORY, 0, keep, 0, 0, 0])
+        ]
     if isinstance(cue, AxesCue):
-        return [row(color, 1.0, 1.0, cue.tip_radius_px, _SKIP_FIRST_DOT) for color in cue.colors]
-    return [row(cue.color, 1.0, cue.last_opacity, cue.dot_radius_px, _SKIP_FIRST_DOT)]
+        return [
+            row(color, (1.0, 1.0), cue.tip_radius_px, _SKIP_FIRST_DOT, [AXES, axis, 0, cue.length_m, 0, 0])
+            for axis, color in enumerate(cue.colors)
+        ]
+    absolute = float(cue.actions == "absolute")
+    what = [CHUNK, 0, 0, 0, cue.scale_m, absolute]
+    return [row(cue.color, (1.0, cue.last_opacity), cue.dot_radius_px, _SKIP_FIRST_DOT, what)]
 
 
 #: The extra cues by name, with one line on what each draws (``aimbot styles`` prints them).
@@ -548,36 +634,21 @@ def load_cue_array(path: str, argument: str) -> FloatArray:
 # --------------------------------------------------------------------------- drawing
 
 
-def _path_points(stack: CueStack, origin: FloatArray, inputs: CueInputs) -> tuple[FloatArray, NDArray[np.int64]]:
-    """The polylines of ``stack.extras`` from an end-effector at ``origin``: points ``(N, 3)``, offsets ``(P + 1,)``."""
-    pieces: list[FloatArray] = []
-    for cue in stack.extras:
-        if isinstance(cue, TrajectoryCue):
-            history = inputs.history
-            if history is None:
-                raise fail(
-                    "inputs.history",
-                    "is None but the cues draw a trajectory",
-                    "pass CueInputs(history=past end-effector positions (T, 3)), or drop the trajectory cue",
-                )
-            past = np.asarray(history)
-            if cue.max_points is not None:
-                past = past[len(past) - min(cue.max_points, len(past)) :]
-            pieces.append(np.concatenate([past, origin[None]]))
-        elif isinstance(cue, AxesCue):
-            tips = origin + cue.length_m * inputs.base_rotation().T  # row i: the tip of base axis i
-            pieces.extend(np.stack([origin, tip]) for tip in tips)
-        else:
-            if inputs.chunk is None:
-                raise fail(
-                    "inputs.chunk",
-                    "is None but the cues preview an action chunk",
-                    "pass CueInputs(chunk=actions (T, D)), or drop the chunk cue",
-                )
-            pieces.append(np.concatenate([origin[None], _chunk_points(np.asarray(inputs.chunk), origin, cue, inputs)]))
-    offsets = np.zeros(len(pieces) + 1, dtype=np.int64)
-    offsets[1:] = np.cumsum([len(piece) for piece in pieces])
-    return np.concatenate(pieces) if pieces else np.empty((0, 3)), offsets
+def _check_data(stack: CueStack, inputs: CueInputs) -> None:
+    """Raise unless ``inputs`` holds the data the extras of ``stack`` draw."""
+    needs_history, needs_chunk = stack.__dict__["_needs"]
+    if needs_history and inputs.history is None:
+        raise fail(
+            "inputs.history",
+            "is None but the cues draw a trajectory",
+            "pass CueInputs(history=past end-effector positions (T, 3)), or drop the trajectory cue",
+        )
+    if needs_chunk and inputs.chunk is None:
+        raise fail(
+            "inputs.chunk",
+            "is None but the cues preview an action chunk",
+            "pass CueInputs(chunk=actions (T, D)), or drop the chunk cue",
+        )
 
 
 def _draw_stack(
@@ -600,11 +671,21 @@ def _draw_stack(
     check_camera_and_ee(camera, ee)
     depth_array, scale = kernel_depth(depth, depth_scale)
     _check_frames(image, depth_array, camera, ee, batched=False)
-    points, offsets = _path_points(stack, ee.position, inputs)
+    _check_data(stack, inputs)
     if stack.style is not None and stack.style.grasp is not None:
         grasped(ee, stack.style)  # raises without the finger opening, before the extras are drawn
     target = image if image.flags.c_contiguous else np.ascontiguousarray(image)
-    _draw_paths(target, depth_array, scale, camera.projection, points, offsets, stack.params(camera.shape))
+    _draw_extras(
+        target,
+        depth_array,
+        scale,
+        camera.projection,
+        ee.position,
+        inputs.history_array,
+        inputs.chunk_array,
+        inputs.base_pose,
+        stack.params(camera.shape),
+    )
     if target is not image:
         image[...] = target
     if stack.style is None:
