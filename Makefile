@@ -146,6 +146,7 @@ test-all: install lint typecheck install-libero
 
 bench: install
 	$(PY) benchmarks/bench_core.py
+	$(PY) benchmarks/bench_extra_cues.py
 	$(PY) benchmarks/bench_raw_arrays.py
 	$(PY) benchmarks/bench_sim_wrapper.py
 	$(PY) benchmarks/bench_robot_step.py
