@@ -24,10 +24,10 @@ from aimbot.camera import Camera
 from aimbot.depth import kernel_depth
 from aimbot.draw import blend_segment, check_rgb
 from aimbot.end_effector import EndEffector
-from aimbot.errors import InputError, check_instance, check_integer, check_real, fail
+from aimbot.errors import check_instance, check_integer, check_real, fail
 from aimbot.geometry import FloatArray, as_float_array, check_rigid, owned_float_array
 from aimbot.kernels import kernel
-from aimbot.render import Augmented, Image, View, _check_frames, _draw_one, grasped, jittered
+from aimbot.render import Augmented, Image, View, _check_frames, _draw_one, augment_views, grasped, jittered
 from aimbot.style import BLUE, DEFAULT_STYLE, PRESETS, RED, Color, Style
 from aimbot.trace import (
     HolePolicy,
@@ -802,24 +802,12 @@ def annotate(
     for name, view in views.items():
         check_instance(view, View, f"views[{name!r}]", "an aimbot.View")
     drawn_ee = ee if stack.style is None else jittered(ee, stack.style)
-    images: dict[str, Image] = {}
-    traces: dict[str, Trace | None] = {}
-    errors: dict[str, str] = {}
-    for name, view in views.items():
-        try:
-            out = check_rgb(view.rgb, name=f"views[{name!r}].rgb").copy()
-            check_single_frame(view.camera, drawn_ee, "aimbot.render_batch (core cues only)")
-            traces[name] = _draw_stack(
-                view.kind, out, view.depth, view.camera, drawn_ee, stack, checked, view.depth_scale
-            )
-            images[name] = out
-        except InputError as error:
-            if strict:
-                raise type(error)(f"views[{name!r}]: {error}") from None
-            images[name] = np.asarray(view.rgb)
-            traces[name] = None
-            errors[name] = str(error)
-    return Augmented(images, traces, errors)
+
+    def draw(view: View, out: Image) -> Trace | None:
+        check_single_frame(view.camera, drawn_ee, "aimbot.render_batch (core cues only)")
+        return _draw_stack(view.kind, out, view.depth, view.camera, drawn_ee, stack, checked, view.depth_scale)
+
+    return augment_views(views, draw, strict)
 
 
 __all__ = [

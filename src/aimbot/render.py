@@ -4,7 +4,7 @@ RenderOnWristCamera of the paper's Appendix A.1), for one view, several views of
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -610,14 +610,25 @@ def augment(
     style = Style.resolve(style)
     for name, view in views.items():
         check_instance(view, View, f"views[{name!r}]", "an aimbot.View")
+    drawn_ee = jittered(ee, style)  # once per frame: every view sees the same misaligned pose
+
+    def draw(view: View, out: Image) -> Trace | None:
+        return _draw_one(view.kind, out, view.depth, view.camera, drawn_ee, style, view.depth_scale)
+
+    return augment_views(views, draw, strict)
+
+
+def augment_views(views: Mapping[str, View], draw: Callable[[View, Image], Trace | None], strict: bool) -> Augmented:
+    """``draw(view, out)`` into a copy ``out`` of each view's RGB; the :class:`Augmented` of :func:`augment`
+    (and of :func:`aimbot.annotate`): a bad view raises naming it, or with ``strict=False`` is returned
+    unchanged with its reason."""
     images: dict[str, Image] = {}
     traces: dict[str, Trace | None] = {}
     errors: dict[str, str] = {}
-    drawn_ee = jittered(ee, style)  # once per frame: every view sees the same misaligned pose
     for name, view in views.items():
         try:
             out = check_rgb(view.rgb, name=f"views[{name!r}].rgb").copy()
-            traces[name] = _draw_one(view.kind, out, view.depth, view.camera, drawn_ee, style, view.depth_scale)
+            traces[name] = draw(view, out)
             images[name] = out
         except InputError as error:
             if strict:
