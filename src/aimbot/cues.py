@@ -98,7 +98,7 @@ def _draw_path(image, depth, scale, projection, points, row):
     count = points.shape[0]
     color = row[R : B + 1]
     step = row[STEP]
-    for i in range(count - 1):
+    for i in range(count - 1 if row[HALF_WIDTH] > 0.0 else 0):  # width 0: the dots alone
         a, b = points[i], points[i + 1]
         start_h = _homogeneous(projection, a, 1.0)
         end_h = _homogeneous(projection, b, 1.0)
@@ -234,7 +234,7 @@ class TrajectoryCue:
 
     Attributes:
         color: line colour.
-        width_px: line width.
+        width_px: line width (0: the dots alone).
         dot_radius_px: radius of a dot at each past position (0: none).
         max_points: how many of the latest history positions are drawn (``None``: all).
         oldest_opacity: opacity at the oldest drawn point, in ``[0, 1]``.
@@ -270,7 +270,7 @@ class AxesCue:
     Attributes:
         length_m: length of each axis in the world, metres (projected, so it shortens with distance).
         colors: colours of the x, y and z axes.
-        width_px: line width.
+        width_px: line width (0: none).
         tip_radius_px: radius of a dot at each axis tip (0: none).
         occlusion: depth test of the drawn points, or ``None`` to draw through occluders.
         reference_size_px: ``min(H, W)`` at which the pixel sizes hold.
@@ -310,7 +310,7 @@ class ChunkCue:
         scale_m: metres per unit of delta action (robosuite's OSC controllers: 0.05 m for an action of 1,
             their ``output_max``); ignored for absolute actions.
         color: line and dot colour.
-        width_px: line width.
+        width_px: line width (0: the dots alone).
         dot_radius_px: radius of the dot at each future position (0: none).
         last_opacity: opacity at the last position of the chunk, in ``[0, 1]``.
         occlusion: depth test of the drawn points, or ``None`` to draw through occluders.
