@@ -181,6 +181,25 @@ def test_the_trajectory_fades_with_age_and_keeps_the_last_points(fixed_view, ee_
     assert changed(cut, rgb).any()
 
 
+def test_pose_history_keeps_the_latest_positions_oldest_first():
+    history = aimbot.PoseHistory(3)
+    assert history.positions().shape == (0, 3) and len(history) == 0
+    for x in range(5):
+        history.push(EndEffector([float(x), 0.0, 0.0], [0, 0, 0, 1], True))
+        kept = history.positions()[:, 0]
+        assert list(kept) == [float(i) for i in range(max(0, x - 2), x + 1)]
+    history.positions()[0, 0] = 99.0  # a copy
+    assert history.positions()[0, 0] == 2.0 and len(history) == 3
+    history.clear()
+    assert len(history) == 0
+    with pytest.raises(InputError, match="^length: is 0"):
+        aimbot.PoseHistory(0)
+    with pytest.raises(InputError, match="^ee: holds 2 frames"):
+        history.push(EndEffector(np.zeros((2, 3)), np.tile([0.0, 0, 0, 1], (2, 1)), np.ones(2, bool)))
+    with pytest.raises(InputTypeError, match="^ee: is a ndarray"):
+        history.push(np.zeros(3))
+
+
 def test_an_empty_history_draws_nothing(fixed_view, ee_open):
     rgb, depth, camera = fixed_view
     out = draw_cues(rgb, depth, camera, ee_open, "fixed", "trajectory", CueInputs(history=np.empty((0, 3))))

@@ -415,6 +415,50 @@ def _owned_rows(value: ArrayLike, name: str, fix: str) -> FloatArray:
 NO_INPUTS = CueInputs()
 
 
+class PoseHistory:
+    """The latest end-effector positions of an episode, oldest first: the ``history`` of :class:`CueInputs` in a
+    closed loop (robot, simulator evaluation), where frames arrive one by one.
+
+    Draw first, then push, so the history holds the past frames only::
+
+        history = PoseHistory(32)
+        for obs in episode:
+            inputs = CueInputs(history=history.positions())
+            out = draw_cues(rgb, depth, camera, ee, "fixed", "default+trajectory", inputs)
+            history.push(ee)
+
+    Convention:
+        World coordinates, metres (``EndEffector.position``).
+    """
+
+    def __init__(self, length: int = 32) -> None:
+        self.length = check_integer(length, "length", "pass how many positions to keep, >= 1", minimum=1)
+        self._ring = np.empty((self.length, 3))
+        self._count = 0  # positions pushed since the last clear
+
+    def push(self, ee: EndEffector) -> None:
+        """Append the position of a single-frame ``ee``; the oldest is dropped beyond ``length``."""
+        check_instance(ee, EndEffector, "ee", "an aimbot.EndEffector")
+        if ee.num_frames is not None:
+            raise fail("ee", f"holds {ee.num_frames} frames", "push one frame at a time (ee.frame(i))")
+        self._ring[self._count % self.length] = ee.position
+        self._count += 1
+
+    def positions(self) -> FloatArray:
+        """``(T, 3)`` the kept positions, oldest first, ``T = min(pushed, length)`` (a new array)."""
+        if self._count <= self.length:
+            return self._ring[: self._count].copy()
+        start = self._count % self.length
+        return np.concatenate([self._ring[start:], self._ring[:start]])
+
+    def clear(self) -> None:
+        """Forget every position (a new episode)."""
+        self._count = 0
+
+    def __len__(self) -> int:
+        return min(self._count, self.length)
+
+
 def chunk_positions(
     chunk: ArrayLike, ee_position: ArrayLike, cue: ChunkCue, world_from_base: ArrayLike | None = None
 ) -> FloatArray:
@@ -819,6 +863,7 @@ __all__ = [
     "CueInputs",
     "CueStack",
     "Occlusion",
+    "PoseHistory",
     "TrajectoryCue",
     "annotate",
     "chunk_positions",
