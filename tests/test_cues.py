@@ -481,11 +481,16 @@ def test_render_draws_a_combined_preset_from_files(tmp_path, fixed_view, ee_open
     np.save(tmp_path / "chunk.npy", approach_chunk())
     files = ["render", "--rgb", str(tmp_path / "rgb.png"), "--depth", str(tmp_path / "depth.npy")]
     files += ["--camera", str(tmp_path / "camera.json"), "--ee", str(tmp_path / "ee.json")]
-    result = run_cli(*files, "--style", "default+trajectory+chunk", "--history", str(tmp_path / "history.json"),
-                     "--chunk", str(tmp_path / "chunk.npy"), "--out", str(tmp_path / "out.png"))  # fmt: skip
+    base = rigid_transform(euler_to_matrix([0.0, 0.0, 30.0], degrees=True), [0.1, 0.0, 0.0])
+    (tmp_path / "base.json").write_text(json.dumps(base.tolist()))
+    result = run_cli(*files, "--style", "default+trajectory+chunk+axes", "--history", str(tmp_path / "history.json"),
+                     "--chunk", str(tmp_path / "chunk.npy"), "--world-from-base", str(tmp_path / "base.json"),
+                     "--out", str(tmp_path / "out.png"))  # fmt: skip
     assert result.returncode == 0, result.stderr
-    inputs = CueInputs(history=history, chunk=approach_chunk())
-    expected = draw_cues(rgb, depth, camera, ee_open, "fixed", "default+trajectory+chunk", inputs)
+    inputs = CueInputs(history=history, chunk=approach_chunk(), world_from_base=base)
+    expected = draw_cues(rgb, depth, camera, ee_open, "fixed", "default+trajectory+chunk+axes", inputs)
+    assert not np.array_equal(expected, draw_cues(rgb, depth, camera, ee_open, "fixed", "default+trajectory+chunk+axes",
+                                                  CueInputs(history=history, chunk=approach_chunk())))  # fmt: skip
     assert np.array_equal(np.asarray(Image.open(tmp_path / "out.png").convert("RGB")), expected)
     (tmp_path / "bad.json").write_text(json.dumps([[1, 2], [3, 4]]))
     result = run_cli(
