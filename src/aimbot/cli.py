@@ -50,6 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
     from aimbot.robot import cli as robot_cli
     from aimbot.sim import cli as sim_cli
     from aimbot.sim import libero_cli
+    from aimbot.viewer import cli as viewer_cli
 
     parser = argparse.ArgumentParser(prog="aimbot", description="AimBot visual cues for robot camera images.")
     parser.add_argument("--version", action="version", version=f"aimbot {__version__}")
@@ -83,7 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
     styles.add_argument("--verbose", action="store_true", help="print every field")
     styles.set_defaults(func=_styles)
 
-    for module in (sim_cli, libero_cli, datasets_cli, robot_cli):
+    for module in (sim_cli, libero_cli, datasets_cli, robot_cli, viewer_cli):
         module.add_commands(commands)
     return parser
 
