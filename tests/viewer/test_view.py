@@ -179,3 +179,19 @@ def test_view_errors_name_the_argument(dataset: Path, capsys, arguments: list[st
 def test_view_of_a_missing_dataset(tmp_path: Path, capsys) -> None:
     assert aimbot_main(["view", str(tmp_path / "none.hdf5")]) == 2
     assert capsys.readouterr().err.startswith(f"aimbot view: error: dataset: {tmp_path / 'none.hdf5'}: no such file")
+
+
+def test_view_without_a_spec_logs_the_images_as_stored(dataset: Path, tmp_path: Path, capsys) -> None:
+    import shutil
+
+    bare = tmp_path / "bare.hdf5"
+    shutil.copy(dataset, bare)  # no bare.aimbot.toml beside it
+    out = tmp_path / "bare.rrd"
+    assert aimbot_main(["view", str(bare), "--out", str(out)]) == 0
+    assert "no spec: images as stored" in capsys.readouterr().out
+    rrd = read_rrd(out)
+    episode = synthetic_episode(1)[0]
+    assert np.array_equal(rrd.images("/images/obs_front_image/raw"), episode.columns["obs/front_image"])
+    depth, meter = rrd.depth("/images/obs_front_image/depth")
+    assert np.array_equal(depth, episode.columns["obs/front_depth"])
+    assert not [entity for entity, _ in rrd.rows if entity.startswith(("/world/cameras", "/world/end_effector"))]
