@@ -195,3 +195,13 @@ def test_view_without_a_spec_logs_the_images_as_stored(dataset: Path, tmp_path: 
     depth, meter = rrd.depth("/images/obs_front_image/depth")
     assert np.array_equal(depth, episode.columns["obs/front_depth"])
     assert not [entity for entity, _ in rrd.rows if entity.startswith(("/world/cameras", "/world/end_effector"))]
+
+
+def test_view_without_rerun_says_how_to_install_it(dataset: Path, monkeypatch, capsys) -> None:
+    import sys
+
+    monkeypatch.setitem(sys.modules, "rerun", None)  # import rerun raises ImportError
+    assert aimbot_main(["view", str(dataset)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("aimbot view: error: view: needs rerun-sdk, which is not installed (")
+    assert err.rstrip().endswith("; pip install 'aimbot[view]' (or pip install rerun-sdk)")

@@ -37,6 +37,8 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     demo.add_argument("--out", default="aimbot_demo", help="output folder (default ./aimbot_demo)")
     demo.add_argument("--seed", type=int, default=0, help="scene seed")
     demo.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    demo.add_argument("--view", action="store_true", help="also log the run to a rerun recording "
+                      "<out>/<stem>.rrd (images, depth, frustums, EE path; pip install aimbot[view])")  # fmt: skip
     demo.set_defaults(func=run_demo_command)
 
 
@@ -54,7 +56,7 @@ def run_demo_command(args: argparse.Namespace) -> int:
     from aimbot.sim.demo import DemoConfig, run_demo
 
     config = DemoConfig(task=args.task, scene=args.scene, style=args.style, width=args.width, height=args.height,
-                        steps=args.steps, out=args.out, seed=args.seed)  # fmt: skip
+                        steps=args.steps, out=args.out, seed=args.seed, view=args.view)  # fmt: skip
     try:
         result = run_demo(config, progress=not args.no_progress)
     except InputError as error:
@@ -67,4 +69,6 @@ def run_demo_command(args: argparse.Namespace) -> int:
     outcome = "success" if result.success else "not solved: the script only grasps and lifts"
     print(f"aimbot demo: {result.steps} steps in {result.seconds:.0f} s ({args.scene or args.task}: {outcome}); "
           f"wrote {result.video} and {result.sheet}")  # fmt: skip
+    if result.recording is not None:
+        print(f"wrote {result.recording} (open it with: rerun {result.recording})")
     return 0

@@ -43,6 +43,7 @@ class DemoConfig:
         cameras: fixed camera then wrist camera.
         sheet_frames: time steps shown in the contact sheet.
         seed: scene seed.
+        view: also log the run to a rerun recording ``<out>/<stem>.rrd`` (:mod:`aimbot.viewer`; needs rerun-sdk).
     """
 
     task: str = "Lift"
@@ -55,18 +56,20 @@ class DemoConfig:
     cameras: tuple[str, str] = DEFAULT_CAMERAS
     sheet_frames: int = 5
     seed: int = 0
+    view: bool = False
 
 
 @dataclass(frozen=True)
 class DemoResult:
     """Files written by :func:`run_demo`, steps run, whether the task's own success check passed at the end
-    (Lift: the cube is lifted; the script does not stack or place), wall seconds."""
+    (Lift: the cube is lifted; the script does not stack or place), wall seconds, the rerun recording (``view``)."""
 
     video: Path
     sheet: Path
     steps: int
     success: bool
     seconds: float
+    recording: Path | None = None
 
 
 def object_position(obs: Mapping[str, Any], key: str | None = None) -> np.ndarray:
@@ -196,6 +199,12 @@ def run_demo(config: DemoConfig, progress: bool = True) -> DemoResult:
     video_path, sheet_path = out / f"{stem}.mp4", out / f"{stem}_sheet.png"
     output_file(video_path, "--out", (".mp4",))  # a file, a path under a file, a too-long name: before any work
     output_file(sheet_path, "--out")
+    recording_path = out / f"{stem}.rrd"
+    if config.view:
+        from aimbot.viewer.recording import import_rerun
+
+        output_file(recording_path, "--out", (".rrd",))
+        import_rerun("--view")
     # The simulator comes in only once the arguments are known good: importing robosuite prints its own
     # warnings, which must not stand before a one-line error.
     from tqdm import tqdm
@@ -220,6 +229,12 @@ def run_demo(config: DemoConfig, progress: bool = True) -> DemoResult:
     sheet_aug: list[list[np.ndarray]] = []
     labels: list[str] = []
     success = False
+    recorder = None
+    if config.view:
+        from aimbot.sim.obs import ee_from_obs, views_from_obs
+        from aimbot.viewer.episode import TrackRecorder
+
+        recorder = TrackRecorder(f"aimbot demo {name}", f"drawn by aimbot demo with style {config.style!r}")
     if progress:
         announce_compilation()  # before the bar, which would otherwise sit at 0 while the first frame compiles
     bar = tqdm(total=config.steps, desc=f"aimbot demo {name}", unit="step", disable=not progress)
@@ -234,6 +249,10 @@ def run_demo(config: DemoConfig, progress: bool = True) -> DemoResult:
                 raw = [np.ascontiguousarray(orientation.to_top_down(obs[f"{c}_image"])) for c in config.cameras]
                 aug = [np.ascontiguousarray(orientation.to_top_down(augmented[f"{c}_image"])) for c in config.cameras]
                 writer.write(tile([raw, aug]))
+                if recorder is not None:  # before the step: the views read the camera poses from the sim now
+                    recorder.add(views_from_obs(env, obs, views, orientation),
+                                 ee_from_obs(obs, open_rule=OpenAs(controller.gripper_open)),
+                                 dict(zip(config.cameras, aug, strict=True)))  # fmt: skip
                 if t in sheet_steps:
                     sheet_raw.append(raw)
                     sheet_aug.append(aug)
@@ -247,7 +266,12 @@ def run_demo(config: DemoConfig, progress: bool = True) -> DemoResult:
         bar.close()
         env.close()
     write_png(sheet_path, contact_sheet(sheet_raw, sheet_aug, labels, config.cameras))
-    return DemoResult(video_path, sheet_path, config.steps, success, time.perf_counter() - start)
+    recording = None
+    if recorder is not None:
+        from aimbot.viewer.recording import write_recording
+
+        recording = write_recording(recorder.track(), recording_path)
+    return DemoResult(video_path, sheet_path, config.steps, success, time.perf_counter() - start, recording)
 
 
 def libero_scene(config: DemoConfig) -> tuple[Any, str, np.ndarray]:

@@ -46,16 +46,16 @@ IMAGE_PLANE_DISTANCE_M = 0.1
 EE_AXIS_LENGTH_M = 0.05
 
 
-def import_rerun() -> Any:
+def import_rerun(argument: str = "view") -> Any:
     """The ``rerun`` module.
 
     Raises:
-        InputError: naming ``view`` with the install command when rerun-sdk is not installed.
+        InputError: naming ``argument`` with the install command when rerun-sdk is not installed.
     """
     try:
         import rerun
     except ImportError as error:
-        raise fail("view", f"needs rerun-sdk, which is not installed ({error})",
+        raise fail(argument, f"needs rerun-sdk, which is not installed ({error})",
                    "pip install 'aimbot[view]' (or pip install rerun-sdk)") from error  # fmt: skip
     return rerun
 
