@@ -280,6 +280,13 @@ SCENARIOS: list[tuple[str, list[str], str]] = [
         "does not fit the dataset (cameras.agentview.depth: key 'obs/agentview_dpth' not found",
     ),  # fmt: skip
     ("augment-source-not-hdf5", ["augment", "text.hdf5", "new/out", "--spec", "spec.toml"], "is not an HDF5 file"),
+    # view
+    ("view-missing", ["view", "missing.hdf5"], "dataset: missing.hdf5: no such file or directory"),
+    ("view-source-text", ["view", "text.hdf5"], "is not an HDF5 file"),
+    ("view-episode-missing", ["view", "demo.hdf5", "--spec", "spec.toml", "--episode", "5"], "--episode: 5 is not an"),
+    ("view-out-extension", ["view", "demo.hdf5", "--out", "new/episode.png"], "--out: new/episode.png has the ext"),
+    ("view-style-unknown", ["view", "demo.hdf5", "--style", "nope"], "--style: is 'nope', not a preset name"),
+    ("view-spec-mismatch", ["view", "demo.hdf5", "--spec", "spec_mismatch.toml"], "key 'obs/agentview_dpth'"),
 ]
 
 
