@@ -83,7 +83,8 @@ def _description(track: EpisodeTrack) -> str:
     return "\n".join(lines)
 
 
-def _log_camera(rec: Any, rr: Any, name: str, cam: CameraTrack, frames: int) -> None:
+def _log_camera(rec: Any, rr: Any, camera_name: str, cam: CameraTrack, frames: int) -> None:
+    name = rr.escape_entity_path_part(camera_name)  # a spec's camera name may hold spaces, dots or slashes
     calibrated = cam.camera is not None
     base = f"world/cameras/{name}/image" if calibrated else f"images/{name}"
     if calibrated:
