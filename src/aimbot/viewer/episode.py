@@ -135,14 +135,15 @@ def dataset_track(
     - otherwise drawn here with ``style`` (default ``"default"``) as ``aimbot augment`` draws them
       (:func:`aimbot.render_batch` on the upright images).
 
-    Without a spec, every RGB image column is logged as a raw image of a camera named after the column and
-    every depth column as depth (as stored: no orientation, no camera, no end-effector).
+    Without a spec, every RGB image column is logged as a raw image of a camera named after the column, with the
+    depth column of the same prefix beside it (as stored: no orientation, no camera, no end-effector).
 
     Raises:
         InputError, DatasetError: naming the argument (``dataset``, ``--episode``, ``--spec``, ``--style``)
             or the episode and key of a malformed input.
     """
     import aimbot
+    from aimbot.datasets.episode import RAW_SUFFIX
     from aimbot.datasets.inspect import open_dataset
     from aimbot.datasets.spec import episode_inputs, reorient, validate_spec
 
@@ -173,7 +174,7 @@ def dataset_track(
         if stored and rgb_has_cues:
             raw, augmented, stored_as = None, camera_inputs.rgb, f"augmented {rgb_key!r}"
         elif stored:
-            augmented_key = rgb_key.removesuffix("_raw")
+            augmented_key = rgb_key.removesuffix(RAW_SUFFIX)
             augmented = np.ascontiguousarray(reorient(data.columns[augmented_key], camera_inputs.orientation))
             stored_as = f"raw {rgb_key!r}, augmented {augmented_key!r}"
         else:
