@@ -80,6 +80,7 @@ def test_styles_lists_every_preset():
         "bullseye",
         "random",
         "aimbot_libero",
+        "official_libero",
     ]
 
 

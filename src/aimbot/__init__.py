@@ -26,7 +26,7 @@ from aimbot.render import (
     shooting_line,
     shooting_line_inplace,
 )
-from aimbot.style import DEFAULT_STYLE, PRESETS, Color, GraspSense, Jitter, Style
+from aimbot.style import DEFAULT_STYLE, PRESETS, CenterDotSizes, Color, GraspSense, Jitter, Style
 from aimbot.trace import Trace, TraceBatch, TraceConfig, trace, trace_batch
 
 __version__ = "0.1.0"
@@ -36,6 +36,7 @@ __all__ = [
     "PRESETS",
     "Augmented",
     "Camera",
+    "CenterDotSizes",
     "Color",
     "EndEffector",
     "GraspSense",

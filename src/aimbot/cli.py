@@ -10,7 +10,8 @@ from collections.abc import Sequence
 from aimbot.errors import InputError
 
 STYLE_HELP = (
-    "style preset: default, plain_color, grasp_sense, fixed_length, small_scale, bullseye, random, aimbot_libero"
+    "style preset: default, plain_color, grasp_sense, fixed_length, small_scale, bullseye, random, aimbot_libero, "
+    "official_libero"
 )
 
 

@@ -61,7 +61,21 @@ Image = NDArray[np.uint8]
 LINE_RGB = AXIS_Z + 1  # closed, open
 DOT_RGB = LINE_RGB + 6  # closed, open
 ARMS_RGB = DOT_RGB + 6  # not holding, holding (grasp sense)
-NUM_SETTINGS = ARMS_RGB + 6
+# The options of the official LIBERO rendering (see Style and TraceConfig); 0 where a style does not use them.
+(
+    WRIST_STEP,
+    WRIST_TOLERANCE,
+    PATCH,
+    CAMERA_Z_DISTANCE,
+    GAP_DIVISOR,
+    CENTER_STEPS,
+    SHORT_BELOW,
+    LONG_ABOVE,
+    SHORT_RADIUS,
+    LONG_RADIUS,
+    ROLL_CAMERA_FRAME,
+) = range(ARMS_RGB + 6, ARMS_RGB + 17)
+NUM_SETTINGS = ROLL_CAMERA_FRAME + 1
 
 
 @kernel(inline=True)
@@ -118,6 +132,62 @@ def _draw_span(image, projection, origin, direction, first, last, su, sv, color,
     blend_segment(image, u0, v0, u1, v1, p[LINE_HALF_WIDTH], color, 1.0)
 
 
+@kernel(inline=True)
+def reticle_length(distance, p):
+    """Arm length in pixels (centre to tip) for the surface ``distance`` (metres) the style's law reads:
+    ``FIXED_LENGTH`` when set, else from ``MAX_LENGTH`` at 0 m down to ``MIN_LENGTH`` at and beyond
+    ``MAX_DISTANCE``, linearly (with 20 / 40 px and 0.4 m: the official ``max((0.4 - z) 50, 0) + 20``)."""
+    if p[FIXED_LENGTH] > 0.0:
+        return p[FIXED_LENGTH]
+    scaling = max((p[MAX_DISTANCE] - distance) / p[MAX_DISTANCE], 0.0)
+    return p[MIN_LENGTH] + scaling * (p[MAX_LENGTH] - p[MIN_LENGTH])
+
+
+@kernel(inline=True)
+def center_radius(length, p):
+    """Reticle centre-dot radius in pixels for arms of ``length`` pixels (``Style.reticle_center_sizes``)."""
+    if p[CENTER_STEPS] > 0:
+        if length < p[SHORT_BELOW]:
+            return p[SHORT_RADIUS]
+        if length > p[LONG_ABOVE]:
+            return p[LONG_RADIUS]
+    return p[CENTER_RADIUS]
+
+
+@kernel(inline=True)
+def center_gap(length, p):
+    """Pixels the crosshair arms leave free around the centre: ``floor(length / GAP_DIVISOR)``, or 0."""
+    return np.floor(length / p[GAP_DIVISOR]) if p[GAP_DIVISOR] > 0 else 0.0
+
+
+@kernel(inline=True)
+def camera_frame_roll(projection, x_axis):
+    """``atan2(R[1, 0], R[0, 0])`` of ``R = R_cam_from_world @ R_world_from_ee``, from the world x axis of
+    the end-effector and the ``(3, 4)`` projection ``K @ cam_from_world[:3]`` alone.
+
+    ``P = K R_c`` (the first three columns) gives ``P @ x = K (R_c x)`` and ``P P^T = K K^T``, from which
+    ``K``'s upper-triangular entries follow, so ``R_c x`` is recovered without passing ``K``.
+    """
+    q0 = projection[0, 0] * x_axis[0] + projection[0, 1] * x_axis[1] + projection[0, 2] * x_axis[2]
+    q1 = projection[1, 0] * x_axis[0] + projection[1, 1] * x_axis[1] + projection[1, 2] * x_axis[2]
+    q2 = projection[2, 0] * x_axis[0] + projection[2, 1] * x_axis[1] + projection[2, 2] * x_axis[2]
+    m = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            m[i, j] = (
+                projection[i, 0] * projection[j, 0]
+                + projection[i, 1] * projection[j, 1]
+                + projection[i, 2] * projection[j, 2]
+            )
+    cx, cy = m[0, 2], m[1, 2]
+    fy = np.sqrt(m[1, 1] - cy * cy)
+    skew = (m[0, 1] - cx * cy) / fy
+    fx = np.sqrt(m[0, 0] - skew * skew - cx * cx)
+    r10 = (q1 - cy * q2) / fy
+    r00 = (q0 - skew * r10 - cx * q2) / fx
+    return np.arctan2(r10, r00)
+
+
 @kernel
 def _draw_reticle_cue(image, projection, origin, direction, x_axis, last_visible, su, sv, is_open, holding, p):
     """Crosshair (or bullseye) at the last visible ray point, arms longer the nearer the surface.
@@ -125,18 +195,20 @@ def _draw_reticle_cue(image, projection, origin, direction, x_axis, last_visible
     With no visible ray point the stop point is the (visible) origin, at distance 0: the gripper touches a
     surface or holds an object, and the arms are longest (the paper's centre falls back to the origin).
     """
-    distance = (last_visible + 1) * p[STEP]  # 0 when last_visible is -1
+    distance = (last_visible + 1) * p[WRIST_STEP]  # 0 when last_visible is -1
     if last_visible >= 0:
         cu, cv = _ray_uv(projection, origin, direction, distance)
     else:
         cu, cv = su, sv
-    if p[FIXED_LENGTH] > 0.0:
-        length = p[FIXED_LENGTH]
+    if p[CAMERA_Z_DISTANCE] > 0:
+        _, _, depth_z = _project(projection, origin, direction, distance)
+        length = reticle_length(depth_z, p)
     else:
-        scaling = max((p[MAX_DISTANCE] - distance) / p[MAX_DISTANCE], 0.0)
-        length = p[MIN_LENGTH] + scaling * (p[MAX_LENGTH] - p[MIN_LENGTH])
+        length = reticle_length(distance, p)
     angle = 0.0
-    if p[ROLL] > 0:
+    if p[ROLL] > 0 and p[ROLL_CAMERA_FRAME] > 0:
+        angle = camera_frame_roll(projection, x_axis)
+    elif p[ROLL] > 0:
         centre = origin + distance * direction
         tip_u, tip_v = _ray_uv(projection, centre, x_axis, 0.01)
         if np.isfinite(tip_u) and np.isfinite(tip_v) and (tip_u != cu or tip_v != cv):
@@ -146,10 +218,20 @@ def _draw_reticle_cue(image, projection, origin, direction, x_axis, last_visible
         blend_ring(image, cu, cv, length, p[RETICLE_HALF_WIDTH], arm_color, 1.0)
         blend_ring(image, cu, cv, length / 2, p[RETICLE_HALF_WIDTH], arm_color, 1.0)
     else:
-        du, dv = length * np.cos(angle), length * np.sin(angle)
-        blend_segment(image, cu - du, cv - dv, cu + du, cv + dv, p[RETICLE_HALF_WIDTH], arm_color, 1.0)
-        blend_segment(image, cu + dv, cv - du, cu - dv, cv + du, p[RETICLE_HALF_WIDTH], arm_color, 1.0)
-    blend_segment(image, cu, cv, cu, cv, p[CENTER_RADIUS], _rgb(p, DOT_RGB, is_open), 1.0)
+        cos, sin = np.cos(angle), np.sin(angle)
+        du, dv = length * cos, length * sin
+        gap = center_gap(length, p)
+        if gap > 0.0:  # four arms from the gap out, each pair on one side of the centre
+            gu, gv = gap * cos, gap * sin
+            half = p[RETICLE_HALF_WIDTH]
+            blend_segment(image, cu + gu, cv + gv, cu + du, cv + dv, half, arm_color, 1.0)
+            blend_segment(image, cu - gu, cv - gv, cu - du, cv - dv, half, arm_color, 1.0)
+            blend_segment(image, cu - gv, cv + gu, cu - dv, cv + du, half, arm_color, 1.0)
+            blend_segment(image, cu + gv, cv - gu, cu + dv, cv - du, half, arm_color, 1.0)
+        else:
+            blend_segment(image, cu - du, cv - dv, cu + du, cv + dv, p[RETICLE_HALF_WIDTH], arm_color, 1.0)
+            blend_segment(image, cu + dv, cv - du, cu - dv, cv + du, p[RETICLE_HALF_WIDTH], arm_color, 1.0)
+    blend_segment(image, cu, cv, cu, cv, center_radius(length, p), _rgb(p, DOT_RGB, is_open), 1.0)
 
 
 @kernel
@@ -167,14 +249,15 @@ def _cue_frame(kind, image, depth, scale, projection, origin, ee_rotation, p, is
         projection,
         origin,
         direction,
-        p[STEP],
-        int(p[TOLERANCE]),
+        p[STEP] if kind == LINE else p[WRIST_STEP],
+        int(p[TOLERANCE] if kind == LINE else p[WRIST_TOLERANCE]),
         p[EPSILON],
         p[SLACK] if kind == LINE else p[WRIST_SLACK],
         p[HOLES_BLOCK] > 0,
         visible,
         ray,
         True,
+        int(p[PATCH]),
     )
     if start_visible:
         if kind == LINE:
@@ -215,8 +298,9 @@ class _Settings:
     """What the kernels need from a style at one image size."""
 
     vector: np.ndarray  # (NUM_SETTINGS,) float64, read by the kernels
-    max_steps: int
+    max_steps: int  # the longer march of the two view kinds: one buffer serves both
     step_m: float
+    wrist_step_m: float
 
 
 def _settings(style: Style, shape: tuple[int, int]) -> _Settings:
@@ -253,6 +337,17 @@ def _settings(style: Style, shape: tuple[int, int]) -> _Settings:
     vector[BULLSEYE] = style.reticle_shape == "bullseye"
     vector[ROLL] = style.rotate_with_roll
     vector[[AXIS_X, AXIS_Y, AXIS_Z]] = t.pointing_axis
+    vector[[WRIST_STEP, WRIST_TOLERANCE, PATCH]] = t.step_for("wrist"), t.tolerance_for("wrist"), t.occlusion_patch_px
+    vector[CAMERA_Z_DISTANCE] = style.reticle_distance == "camera_z"
+    vector[GAP_DIVISOR] = style.reticle_gap_divisor or 0
+    vector[ROLL_CAMERA_FRAME] = style.roll_angle == "camera_frame"
+    sizes = style.reticle_center_sizes
+    if sizes is not None:
+        vector[CENTER_STEPS] = 1.0
+        vector[[SHORT_BELOW, LONG_ABOVE, SHORT_RADIUS, LONG_RADIUS]] = (
+            np.array([sizes.short_below_px, sizes.long_above_px, sizes.short_radius_px, sizes.long_radius_px]) * s
+        )
+        vector[CENTER_RADIUS] = sizes.middle_radius_px * s
     holding = style.reticle_color if style.grasp is None else style.grasp.color
     for first, rows in (
         (LINE_RGB, (style.line_closed, style.line_open)),
@@ -260,7 +355,8 @@ def _settings(style: Style, shape: tuple[int, int]) -> _Settings:
         (ARMS_RGB, (style.reticle_color, holding)),
     ):
         vector[first : first + 6] = np.concatenate([color.as_rgb() for color in rows])
-    settings = _Settings(vector, t.max_steps, t.step_m)
+    max_steps = max(t.max_steps_for("fixed"), t.max_steps_for("wrist"))
+    settings = _Settings(vector, max_steps, t.step_for("fixed"), t.step_for("wrist"))
     style.kernel_cache[shape] = settings
     return settings
 
@@ -387,7 +483,8 @@ def _draw_one(
     )
     if not traced:
         return None
-    return Trace(ray, start_visible, visible[:count], last, camera, ee.position, settings.step_m)
+    step_m = settings.step_m if kind == "fixed" else settings.wrist_step_m
+    return Trace(ray, start_visible, visible[:count], last, camera, ee.position, step_m)
 
 
 def _render_frames(

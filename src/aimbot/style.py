@@ -113,7 +113,45 @@ class Jitter:
         object.__setattr__(self, "seed", seed)
 
 
+@dataclass(frozen=True)
+class CenterDotSizes:
+    """A reticle centre dot whose radius steps with the arm length (the official LIBERO rule: 1 px below
+    30 px arms, 3 px above 50 px, else 2 px). Pixel values hold at ``Style.reference_size_px`` and scale
+    with the image like every size of :class:`Style`.
+
+    Attributes:
+        short_below_px: arms shorter than this get ``short_radius_px``.
+        long_above_px: arms longer than this get ``long_radius_px``.
+        short_radius_px / middle_radius_px / long_radius_px: centre-dot radius of short, other and long arms.
+    """
+
+    short_below_px: float = 30.0
+    long_above_px: float = 50.0
+    short_radius_px: float = 1.0
+    middle_radius_px: float = 2.0
+    long_radius_px: float = 3.0
+
+    def __post_init__(self) -> None:
+        for name in ("short_below_px", "long_above_px", "short_radius_px", "middle_radius_px", "long_radius_px"):
+            value = check_real(getattr(self, name), f"CenterDotSizes.{name}", "pass pixels > 0", minimum=0, above=True)
+            object.__setattr__(self, name, value)
+        if self.long_above_px < self.short_below_px:
+            raise fail("CenterDotSizes.long_above_px", "is below short_below_px", "swap them")
+
+    def scaled(self, factor: float) -> CenterDotSizes:
+        """Every pixel value multiplied by ``factor``."""
+        return CenterDotSizes(
+            self.short_below_px * factor,
+            self.long_above_px * factor,
+            self.short_radius_px * factor,
+            self.middle_radius_px * factor,
+            self.long_radius_px * factor,
+        )
+
+
 ReticleShape = Literal["crosshair", "bullseye"]
+ReticleDistance = Literal["ray", "camera_z"]
+RollAngle = Literal["projected", "camera_frame"]
 
 
 @dataclass(frozen=True)
@@ -138,6 +176,17 @@ class Style:
         fixed_length_px: when set, arms have this constant length (the "fixed length" ablation).
         reticle_shape: ``"crosshair"`` or ``"bullseye"`` (concentric circles).
         rotate_with_roll: turn the crosshair with the gripper's roll about its pointing axis.
+        roll_angle: how that angle is measured: ``"projected"``, the image direction of the gripper's
+            x axis projected at the reticle centre; ``"camera_frame"``, the official LIBERO code's
+            ``atan2(R[1, 0], R[0, 0])`` of ``R = R_cam_from_world @ R_world_from_ee`` (OpenCV camera
+            axes; no perspective).
+        reticle_distance: the distance the arm-length law reads: ``"ray"``, end-effector to stop point
+            along the pointing ray (the paper); ``"camera_z"``, the stop point's depth in the wrist
+            camera (the official LIBERO code's ``z``; the end-effector's when no ray point is visible).
+        reticle_gap_divisor: when set, crosshair arms leave a centre gap of ``floor(length / divisor)``
+            pixels (the official LIBERO code: 6); None: arms meet at the centre.
+        reticle_center_sizes: a centre-dot radius stepping with the arm length (:class:`CenterDotSizes`),
+            replacing ``reticle_center_radius_px``; None: constant.
         reference_size_px: ``min(H, W)`` at which the pixel sizes above hold.
         grasp: grasp-sense recolouring, or ``None``.
         jitter: pose misalignment (the "random" control), or ``None``.
@@ -164,6 +213,10 @@ class Style:
     grasp: GraspSense | None = None
     jitter: Jitter | None = None
     trace: TraceConfig = field(default_factory=TraceConfig)
+    roll_angle: RollAngle = "projected"
+    reticle_distance: ReticleDistance = "ray"
+    reticle_gap_divisor: int | None = None
+    reticle_center_sizes: CenterDotSizes | None = None
 
     def __post_init__(self) -> None:
         # Compiled-kernel settings per image size, filled by aimbot.render: derived data, so an attribute
@@ -209,6 +262,29 @@ class Style:
         if self.jitter is not None:
             check_instance(self.jitter, Jitter, "Style.jitter", "an aimbot.Jitter or None")
         check_instance(self.trace, TraceConfig, "Style.trace", "an aimbot.TraceConfig")
+        if not isinstance(self.roll_angle, str) or self.roll_angle not in ("projected", "camera_frame"):
+            raise fail("Style.roll_angle", f"is {self.roll_angle!r}", 'use "projected" or "camera_frame"')
+        if not isinstance(self.reticle_distance, str) or self.reticle_distance not in ("ray", "camera_z"):
+            raise fail("Style.reticle_distance", f"is {self.reticle_distance!r}", 'use "ray" or "camera_z"')
+        if self.reticle_gap_divisor is not None:
+            divisor = check_integer(
+                self.reticle_gap_divisor,
+                "Style.reticle_gap_divisor",
+                "pass a whole number >= 1 (gap = floor(length / divisor)), or None",
+                minimum=1,
+            )
+            if self.reticle_shape != "crosshair":
+                raise fail(
+                    "Style.reticle_gap_divisor", "is set for a bullseye", "pass None (a centre gap is a crosshair's)"
+                )
+            object.__setattr__(self, "reticle_gap_divisor", divisor)
+        if self.reticle_center_sizes is not None:
+            check_instance(
+                self.reticle_center_sizes,
+                CenterDotSizes,
+                "Style.reticle_center_sizes",
+                "an aimbot.CenterDotSizes or None",
+            )
 
     @property
     def kernel_cache(self) -> dict[tuple[int, int], object]:
@@ -234,6 +310,9 @@ class Style:
             reticle_min_length_px=self.reticle_min_length_px * factor,
             reticle_max_length_px=self.reticle_max_length_px * factor,
             fixed_length_px=fixed,
+            reticle_center_sizes=None
+            if self.reticle_center_sizes is None
+            else self.reticle_center_sizes.scaled(factor),
         )
 
     @staticmethod
@@ -309,3 +388,21 @@ AIMBOT_LIBERO_STYLE = replace(
     trace=replace(DEFAULT_STYLE.trace, step_m=0.01, tolerance=18, depth_epsilon_m=0.0),
 )
 PRESETS["aimbot_libero"] = AIMBOT_LIBERO_STYLE
+
+#: The official AimBot LIBERO rendering as published in its code (docs/official-libero.md lists every rule
+#: and where it differs from the paper's default): ``aimbot_libero``'s colours and sizes, plus the official
+#: geometry: a 1 cm march with 18 invisible samples on fixed views and 3 mm with 12 on the wrist view,
+#: occlusion over the 2x2 depth patch around each sample, arm length ``max((0.4 - z) 50, 0) + 20`` of the
+#: stop point's wrist-camera depth ``z``, a centre gap of ``length // 6``, a centre dot of 1 / 2 / 3 px
+#: by arm length, and the roll angle ``atan2(R[1, 0], R[0, 0])`` in the camera frame. Pair it with
+#: :func:`aimbot.sim.obs.official_libero_open_rule` (both finger joints ``|qpos| > 0.035``).
+OFFICIAL_LIBERO_STYLE = replace(
+    AIMBOT_LIBERO_STYLE,
+    name="official_libero",
+    roll_angle="camera_frame",
+    reticle_distance="camera_z",
+    reticle_gap_divisor=6,
+    reticle_center_sizes=CenterDotSizes(),
+    trace=replace(AIMBOT_LIBERO_STYLE.trace, wrist_step_m=0.003, wrist_tolerance=12, occlusion_patch_px=2),
+)
+PRESETS["official_libero"] = OFFICIAL_LIBERO_STYLE

@@ -35,6 +35,10 @@ PIXEL_SNAP = 1e-9
 # (2e9 points) would exhaust memory; 10^5 points is a 20 micrometre step over 2 m.
 MAX_RAY_POINTS = 100_000
 
+# Largest occlusion patch (TraceConfig.occlusion_patch_px): the official LIBERO code reads 2x2; beyond a
+# few pixels a patch hides thin objects the ray passes in front of.
+MAX_OCCLUSION_PATCH_PX = 16
+
 
 def inside_image(uv: FloatArray, width: int, height: int) -> NDArray[np.bool_]:
     """Whether pixels ``uv`` ``(*, 2)`` lie inside a ``width x height`` image by CheckVisibility's rule
@@ -62,6 +66,14 @@ class TraceConfig:
         holes: how a ray point over a depth hole (non-finite or ``<= 0``) counts: ``"pass"`` treats
             the hole as free space (visible), ``"block"`` as an occluder (invisible).
         pointing_axis: the gripper's pointing direction in the end-effector frame (normalised).
+        wrist_step_m: the march step on wrist views, metres; None: ``step_m`` (the official LIBERO
+            rendering marches 1 cm on fixed views and 3 mm on the wrist view).
+        wrist_tolerance: the invisible-point tolerance on wrist views; None: ``tolerance``.
+        occlusion_patch_px: a point is visible only when nearer than the observed depth at each of the
+            ``n x n`` pixels whose centres are nearest to it (pixels outside the image ignored): 1 reads
+            the pixel containing it (the paper); 2 the four whose centres surround it, the official
+            LIBERO code's ``D[v-1:v+1, u-1:u+1].min() < z`` (robosuite's pixel index is aimbot's
+            ``u + 0.5`` rounded). Holes in the patch count by ``holes``.
     """
 
     step_m: float = 0.005
@@ -72,6 +84,9 @@ class TraceConfig:
     wrist_ee_occlusion_slack_m: float = 0.06
     holes: HolePolicy = "pass"
     pointing_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    wrist_step_m: float | None = None
+    wrist_tolerance: int | None = None
+    occlusion_patch_px: int = 1
 
     def __post_init__(self) -> None:
         step = check_real(self.step_m, "step_m", "pass a step length in metres > 0", minimum=0, above=True)
@@ -83,7 +98,28 @@ class TraceConfig:
                 f"is {self.step_m}: {longest / step:.3g} points over max_distance_m={self.max_distance_m}",
                 f"pass step_m >= max_distance_m / {MAX_RAY_POINTS} (the march allocates one entry per point)",
             )
-        values = {"step_m": step, "tolerance": tolerance, "max_distance_m": longest}
+        values: dict[str, Any] = {"step_m": step, "tolerance": tolerance, "max_distance_m": longest}
+        if self.wrist_step_m is not None:
+            wrist_step = check_real(
+                self.wrist_step_m, "wrist_step_m", "pass a step length in metres > 0, or None", minimum=0, above=True
+            )
+            if longest / wrist_step > MAX_RAY_POINTS:
+                raise fail(
+                    "wrist_step_m",
+                    f"is {self.wrist_step_m}: {longest / wrist_step:.3g} points over max_distance_m={longest}",
+                    f"pass wrist_step_m >= max_distance_m / {MAX_RAY_POINTS} (the march allocates one entry per point)",
+                )
+            values["wrist_step_m"] = wrist_step
+        if self.wrist_tolerance is not None:
+            values["wrist_tolerance"] = check_integer(
+                self.wrist_tolerance, "wrist_tolerance", "pass a whole number of points >= 0, or None", minimum=0
+            )
+        patch = check_integer(
+            self.occlusion_patch_px, "occlusion_patch_px", "pass a patch size in pixels >= 1", minimum=1
+        )
+        if patch > MAX_OCCLUSION_PATCH_PX:
+            raise fail("occlusion_patch_px", f"is {patch}", f"pass at most {MAX_OCCLUSION_PATCH_PX} pixels")
+        values["occlusion_patch_px"] = patch
         for name in ("depth_epsilon_m", "ee_occlusion_slack_m", "wrist_ee_occlusion_slack_m"):
             values[name] = check_real(getattr(self, name), name, "pass finite metres")
         if not isinstance(self.holes, str) or self.holes not in ("pass", "block"):
@@ -99,10 +135,27 @@ class TraceConfig:
         """The end-effector occlusion slack of a ``"fixed"`` or ``"wrist"`` view, metres."""
         return self.wrist_ee_occlusion_slack_m if check_view_kind(kind) == "wrist" else self.ee_occlusion_slack_m
 
+    def step_for(self, kind: ViewKind) -> float:
+        """The march step of a ``"fixed"`` or ``"wrist"`` view, metres."""
+        if check_view_kind(kind) == "wrist" and self.wrist_step_m is not None:
+            return self.wrist_step_m
+        return self.step_m
+
+    def tolerance_for(self, kind: ViewKind) -> int:
+        """The invisible-point tolerance of a ``"fixed"`` or ``"wrist"`` view."""
+        if check_view_kind(kind) == "wrist" and self.wrist_tolerance is not None:
+            return self.wrist_tolerance
+        return self.tolerance
+
+    def max_steps_for(self, kind: ViewKind) -> int:
+        """Number of ray points a ``"fixed"`` or ``"wrist"`` view marches at most:
+        ``floor(max_distance_m / step)``."""
+        return int(np.floor(self.max_distance_m / self.step_for(kind) + 1e-9))
+
     @property
     def max_steps(self) -> int:
-        """Number of ray points marched at most: ``floor(max_distance_m / step_m)``."""
-        return int(np.floor(self.max_distance_m / self.step_m + 1e-9))
+        """Number of ray points a fixed view marches at most: ``floor(max_distance_m / step_m)``."""
+        return self.max_steps_for("fixed")
 
 
 @kernel(inline=True)
@@ -141,19 +194,43 @@ def _project(
 
 @kernel(inline=True)
 def _is_visible(
-    depth: np.ndarray, scale: float, u: float, v: float, z: float, epsilon: float, holes_block: bool
+    depth: np.ndarray, scale: float, u: float, v: float, z: float, epsilon: float, holes_block: bool, patch: int = 1
 ) -> bool:
-    """CheckVisibility: in front of the camera, inside the image, and nearer than the observed depth."""
+    """CheckVisibility: in front of the camera, inside the image, and nearer than the observed depth (of
+    every pixel of the ``patch x patch`` nearest to the point, see ``TraceConfig.occlusion_patch_px``)."""
     if not z > 0.0:
         return False
     height, width = depth.shape
     lo = -0.5 - PIXEL_SNAP
     if not (lo <= u < width + lo and lo <= v < height + lo):
         return False
+    if patch > 1:
+        return _patch_visible(depth, scale, u, v, z, epsilon, holes_block, patch)
     observed = depth[int(np.floor(v + 0.5 + PIXEL_SNAP)), int(np.floor(u + 0.5 + PIXEL_SNAP))] * scale
     if not (observed > 0.0 and observed < np.inf):
         return not holes_block
     return z + epsilon < observed
+
+
+@kernel(inline=True)
+def _patch_visible(
+    depth: np.ndarray, scale: float, u: float, v: float, z: float, epsilon: float, holes_block: bool, patch: int
+) -> bool:
+    """:func:`_is_visible` of a point inside the image over the ``patch x patch`` pixels whose centres are
+    nearest to it: columns from ``floor(u + 1 - patch / 2)`` on (``round(u)`` for 1, the two centres around
+    ``u`` for 2), likewise rows; pixels outside the image are left out, holes count by ``holes_block``."""
+    height, width = depth.shape
+    first_v = int(np.floor(v + 1.0 - 0.5 * patch + PIXEL_SNAP))
+    first_u = int(np.floor(u + 1.0 - 0.5 * patch + PIXEL_SNAP))
+    for row in range(max(first_v, 0), min(first_v + patch, height)):
+        for col in range(max(first_u, 0), min(first_u + patch, width)):
+            observed = depth[row, col] * scale
+            if not (observed > 0.0 and observed < np.inf):
+                if holes_block:
+                    return False
+            elif not z + epsilon < observed:
+                return False
+    return True
 
 
 @kernel(inline=True)  # a call boundary would cost reference counting of six array arguments, ~0.1 us a view
@@ -171,10 +248,12 @@ def march_ray(
     visible_out: np.ndarray,
     start_out: np.ndarray,
     stop_if_hidden: bool = False,
+    patch: int = 1,
 ) -> tuple[int, int, bool]:
     """March one ray; fills ``visible_out[:count]`` and ``start_out = (u, v, z)`` of the origin.
 
     With ``stop_if_hidden`` nothing is marched when the origin is hidden (the renderers draw nothing then).
+    ``patch``: the occlusion patch size in pixels (``TraceConfig.occlusion_patch_px``).
 
     Returns ``(count, last_visible, start_visible)``: number of marched points, index of the last
     visible one (-1 if none; point ``i`` lies ``(i + 1) * step`` from the origin), and whether the
@@ -187,7 +266,7 @@ def march_ray(
     start_out[1] = sv
     start_out[2] = sz
     # The origin's own test: the slack replaces the depth epsilon, so it is the whole margin behind the surface.
-    start_visible = _is_visible(depth, scale, su, sv, sz, -slack, holes_block)
+    start_visible = _is_visible(depth, scale, su, sv, sz, -slack, holes_block, patch)
     if stop_if_hidden and not start_visible:
         return 0, -1, False
     invisible = 0
@@ -195,7 +274,7 @@ def march_ray(
     last_visible = -1
     for i in range(visible_out.shape[0]):
         u, v, z = _ray_pixel(origin_h, direction_h, (i + 1) * step)
-        visible = _is_visible(depth, scale, u, v, z, epsilon, holes_block)
+        visible = _is_visible(depth, scale, u, v, z, epsilon, holes_block, patch)
         # Transcribed from FindStopPoint: count invisible points until the tolerance, then stop.
         if invisible < tolerance and not visible:
             invisible += 1
@@ -225,6 +304,7 @@ def march_rays(
     counts_out: np.ndarray,
     last_out: np.ndarray,
     start_visible_out: np.ndarray,
+    patch: int = 1,
 ) -> None:
     """:func:`march_ray` over ``F`` frames; ``projections`` ``(C, 3, 4)``, C = 1 (static camera) or ``F``."""
     moving = projections.shape[0] > 1
@@ -242,6 +322,8 @@ def march_rays(
             holes_block,
             visible_out[f],
             start_out[f],
+            False,
+            patch,
         )
         counts_out[f] = count
         last_out[f] = last
@@ -445,19 +527,20 @@ def _march(
 ) -> MarchBuffers:
     """March ``F`` frames: ``depth`` ``(F, H, W)``, ``ee`` with ``F`` poses (or one pose when ``F == 1``)
     and their world pointing ``directions`` ``(F, 3)`` (or ``(3,)``)."""
-    out = march_buffers(depth.shape[0], cfg.max_steps)
+    out = march_buffers(depth.shape[0], cfg.max_steps_for(kind))
     march_rays(
         depth,
         scale,
         camera.projection.reshape(-1, 3, 4),
         np.ascontiguousarray(ee.position.reshape(-1, 3)),
         np.ascontiguousarray(directions.reshape(-1, 3)),
-        cfg.step_m,
-        cfg.tolerance,
+        cfg.step_for(kind),
+        cfg.tolerance_for(kind),
         cfg.depth_epsilon_m,
         cfg.slack_m(kind),
         cfg.holes == "block",
         *out,
+        cfg.occlusion_patch_px,
     )
     return out
 
@@ -483,11 +566,13 @@ def trace(
         depth: ``(H, W)`` or ``(H, W, 1)`` depth image.
         camera: a single-pose camera imaging ``W x H``.
         ee: a single-frame end-effector.
-        kind: ``"fixed"`` or ``"wrist"`` view: picks the end-effector occlusion slack.
+        kind: ``"fixed"`` or ``"wrist"`` view: picks the end-effector occlusion slack, the step and the
+            tolerance.
         depth_scale: metres per unit of integer depth.
         config: march settings; keyword overrides (``step_m=``, ``tolerance=``, ``max_distance_m=``,
             ``depth_epsilon_m=``, ``ee_occlusion_slack_m=``, ``wrist_ee_occlusion_slack_m=``, ``holes=``,
-            ``pointing_axis=``) replace its fields.
+            ``pointing_axis=``, ``wrist_step_m=``, ``wrist_tolerance=``, ``occlusion_patch_px=``) replace
+            its fields.
 
     Returns:
         The :class:`Trace`.
@@ -502,7 +587,7 @@ def trace(
     out = _march(depth_array[None], scale, camera, ee, direction, cfg, kind)
     ray = np.concatenate([out.start[0], direction])
     visible = out.visible[0, : out.counts[0]]
-    return Trace(ray, bool(out.start_visible[0]), visible, int(out.last[0]), camera, ee.position, cfg.step_m)
+    return Trace(ray, bool(out.start_visible[0]), visible, int(out.last[0]), camera, ee.position, cfg.step_for(kind))
 
 
 def trace_batch(
@@ -536,11 +621,12 @@ def trace_batch(
     check_frame_counts(frames, camera, ee)
     directions = pointing_directions(ee, cfg)
     out = _march(depth_array, scale, camera, ee, directions, cfg, kind)
+    step = cfg.step_for(kind)
     has_stop = out.last >= 0
     at_origin = ~has_stop & out.start_visible
-    distance = np.where(has_stop, (out.last + 1) * cfg.step_m, np.where(at_origin, 0.0, np.nan))
+    distance = np.where(has_stop, (out.last + 1) * step, np.where(at_origin, 0.0, np.nan))
     stop_points = ee.position + np.where(has_stop, distance, 0.0)[:, None] * directions
-    first_points = ee.position + cfg.step_m * directions
+    first_points = ee.position + step * directions
     # (F, 2, 3) points: projected by one pose, or each frame's pair by its own pose (a moving camera).
     uv, _ = camera.project(np.stack([stop_points, first_points], axis=1))
     stop_uv = uv[:, 0].copy()

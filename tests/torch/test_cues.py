@@ -82,8 +82,12 @@ def pixel_difference(actual, expected):
     return np.abs(np.asarray(actual).astype(int) - np.asarray(expected).astype(int)).max(axis=-1)
 
 
+# official_libero's geometry (occlusion patch, centre gap ...) is the core renderer's only (refused below).
+TENSOR_PRESETS = [name for name in PRESETS if name != "official_libero"]
+
+
 @pytest.mark.parametrize("kind", ["fixed", "wrist"])
-@pytest.mark.parametrize("name", [name for name, style in PRESETS.items() if style.jitter is None])
+@pytest.mark.parametrize("name", [name for name in TENSOR_PRESETS if PRESETS[name].jitter is None])
 @pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
 def test_every_preset_draws_the_pixels_of_the_core(batch, kind, name, dtype):
     rgb, depth, camera = batch[kind]
@@ -194,7 +198,7 @@ def test_the_reticle_turns_with_the_roll_as_the_core_draws_it(batch):
     assert pixel_difference(actual, expected).max() == 0
 
 
-@pytest.mark.parametrize("name", list(PRESETS))
+@pytest.mark.parametrize("name", TENSOR_PRESETS)
 def test_every_preset_matches_the_core_golden_image(name):
     """The panels of scripts/make_golden.py, drawn by the tensor engine (random: the core's misaligned pose)."""
     width, height = GOLDEN_SIZE
@@ -317,3 +321,21 @@ def test_contact_and_holding_draw_the_pixels_of_the_core(kind):
     actual = torch_render(rgb, depth, camera, ee, kind, aimbot.DEFAULT_STYLE, dtype=torch.float64).numpy()
     assert (expected != rgb).any(axis=-1).any(axis=(1, 2)).sum() >= 4
     assert pixel_difference(actual, expected).max() == 0
+
+
+@pytest.mark.parametrize(
+    ("change", "option"),
+    [
+        ({"roll_angle": "camera_frame"}, "roll_angle"),
+        ({"reticle_distance": "camera_z"}, "reticle_distance"),
+        ({"reticle_gap_divisor": 6}, "reticle_gap_divisor"),
+        ({"reticle_center_sizes": aimbot.CenterDotSizes()}, "reticle_center_sizes"),
+        ({"trace": aimbot.TraceConfig(occlusion_patch_px=2)}, "trace.occlusion_patch_px"),
+    ],
+)
+def test_options_of_the_official_rendering_are_refused_not_ignored(batch, change, option):
+    rgb, depth, camera = batch["wrist"]
+    with pytest.raises(InputError, match=f"style.{option}: is set .*; aimbot.torch draws the paper's rules only"):
+        torch_render(rgb, depth, camera, batch["ee"], "wrist", replace(PRESETS["default"], **change))
+    with pytest.raises(InputError, match="aimbot.torch draws the paper's rules only"):
+        torch_render(rgb, depth, camera, batch["ee"], "wrist", "official_libero")

@@ -95,3 +95,25 @@ def test_integer_depth_needs_a_scale():
     metres = np.nan_to_num(depth * 1000, posinf=0).astype(np.uint16) * 0.001
     expected = aimbot.trace_batch(metres, camera, ee)
     assert np.array_equal(ray.num_points.numpy(), expected.num_points)
+
+
+@pytest.mark.parametrize("kind", ["fixed", "wrist"])
+def test_views_march_with_their_own_step_and_tolerance_like_the_core(kind):
+    depth, camera, ee = views(kind, seed=2)
+    config = aimbot.TraceConfig(step_m=0.01, tolerance=18, wrist_step_m=0.003, wrist_tolerance=12)
+    expected = aimbot.trace_batch(depth, camera, ee, kind=kind, config=config)
+    ray = trace(
+        torch.from_numpy(depth), camera.K, camera.cam_from_world, ee.world_from_ee, kind, config, dtype=torch.float64
+    )
+    assert ray.step_m == config.step_for(kind)
+    assert np.array_equal(ray.num_points.numpy(), expected.num_points)
+    reached = ray.last_visible.numpy() >= 0  # a point visible beyond the origin
+    assert reached.sum() > FRAMES // 3
+    np.testing.assert_allclose(ray.distance_m.numpy()[reached], expected.distance_m[reached], atol=1e-9)
+
+
+def test_an_occlusion_patch_is_refused_not_ignored():
+    depth, camera, ee = views("fixed")
+    config = aimbot.TraceConfig(occlusion_patch_px=2)
+    with pytest.raises(InputError, match="config.occlusion_patch_px: is 2; aimbot.torch reads one depth pixel"):
+        trace(torch.from_numpy(depth), camera.K, camera.cam_from_world, ee.world_from_ee, "fixed", config)

@@ -6,7 +6,8 @@ import argparse
 from typing import Any
 
 STYLE_HELP = (
-    "style preset: default, plain_color, grasp_sense, fixed_length, small_scale, bullseye, random, aimbot_libero"
+    "style preset: default, plain_color, grasp_sense, fixed_length, small_scale, bullseye, random, aimbot_libero, "
+    "official_libero"
 )
 
 

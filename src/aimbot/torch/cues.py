@@ -196,6 +196,24 @@ def _draw_reticle(
     _draw_dot(canvas, centre, drawn, style.reticle_center_radius_px * scale, _pick(colors["dot"], is_open))
 
 
+def _check_torch_style(style: Style) -> None:
+    """Raise naming the first option of the official LIBERO rendering that this backend does not draw."""
+    unsupported = (
+        ("roll_angle", style.roll_angle != "projected"),
+        ("reticle_distance", style.reticle_distance != "ray"),
+        ("reticle_gap_divisor", style.reticle_gap_divisor is not None),
+        ("reticle_center_sizes", style.reticle_center_sizes is not None),
+        ("trace.occlusion_patch_px", style.trace.occlusion_patch_px != 1),
+    )
+    for name, used in unsupported:
+        if used:
+            raise fail(
+                f"style.{name}",
+                f"is set (style {style.name!r}); aimbot.torch draws the paper's rules only",
+                "use the core renderer (aimbot.render_batch) for this style",
+            )
+
+
 def _pose_inputs(
     depth: torch.Tensor, K: Any, cam_from_world: Any, world_from_ee: Any, dtype: torch.dtype
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -294,6 +312,7 @@ def render(
     """
     check_view_kind(kind)
     style = Style.resolve(style)
+    _check_torch_style(style)
     last = channels_last_of(images, channels_last)
     batch = images.shape[0]
     height, width = (images.shape[1], images.shape[2]) if last else (images.shape[2], images.shape[3])

@@ -144,6 +144,13 @@ def march(
         kind: ``"fixed"`` or ``"wrist"``: picks the end-effector occlusion slack.
     """
     check_view_kind(kind)
+    if config.occlusion_patch_px != 1:
+        raise fail(
+            "config.occlusion_patch_px",
+            f"is {config.occlusion_patch_px}; aimbot.torch reads one depth pixel per point",
+            "use the core renderer (aimbot.render_batch) for occlusion patches, e.g. the official_libero style",
+        )
+    step, tolerance = config.step_for(kind), config.tolerance_for(kind)
     snap = pixel_snap(depth.dtype, *depth.shape[-2:])
     holes_block = config.holes == "block"
     batch = depth.shape[0]
@@ -155,18 +162,18 @@ def march(
     # marched in growing chunks until every ray has ended: most rays end within a hundred points of 400.
     invisible_so_far = torch.zeros(batch, dtype=torch.int32, device=depth.device)
     chunks: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]] = []
-    first, size, max_steps = 0, CHUNK_POINTS, config.max_steps  # max_steps is computed on each access
+    first, size, max_steps = 0, CHUNK_POINTS, config.max_steps_for(kind)
     while first < max_steps:
         count = min(size, max_steps - first)
         index = torch.arange(first, first + count, dtype=depth.dtype, device=depth.device)
-        u, v, z = ray_pixels(projection, origin, direction, (index + 1) * config.step_m)
+        u, v, z = ray_pixels(projection, origin, direction, (index + 1) * step)
         visible = _visible(depth, u, v, z, config.depth_epsilon_m, holes_block, snap)
         invisible = (~visible).to(torch.int32)
-        marched = (invisible_so_far[:, None] + invisible.cumsum(1) - invisible) < config.tolerance
+        marched = (invisible_so_far[:, None] + invisible.cumsum(1) - invisible) < tolerance
         chunks.append((u, v, visible & marched, marched))
         invisible_so_far += invisible.sum(1, dtype=torch.int32)
         first, size = first + count, 2 * size
-        if first < max_steps and not bool((invisible_so_far < config.tolerance).any()):
+        if first < max_steps and not bool((invisible_so_far < tolerance).any()):
             break
     u, v, visible, marched = (torch.cat(parts, dim=1) for parts in zip(*chunks, strict=True))
     index = torch.arange(visible.shape[1], device=depth.device)
@@ -178,7 +185,7 @@ def march(
         visible=visible,
         num_points=marched.sum(1),
         last_visible=last_visible,
-        step_m=config.step_m,
+        step_m=step,
     )
 
 
