@@ -304,3 +304,19 @@ def test_gripper_width_from_finger_positions():
     assert "gripper.width: 'q' has 3 values per frame; reduce 'difference' needs 2" in problems
     with pytest.raises(SpecError, match="width_reduce: 'max'"):
         parse_spec({**data, "gripper": {**data["gripper"], "width_reduce": "max"}})
+
+
+def test_min_abs_gripper_rule_is_the_official_libero_open_rule():
+    """``reduce = "min_abs"``, threshold 0.035: open when both finger joints have |qpos| > 0.035."""
+    from aimbot.sim.obs import aimbot_libero_open_rule
+
+    qpos = np.array([[0.039, -0.039], [0.036, -0.034], [0.02, -0.02], [0.034, -0.036]])
+    ep = Episode(0, {"p": np.zeros((4, 3)), "r": np.tile([0.0, 0.0, 0.0, 1.0], (4, 1)), "q": qpos})
+    data = {
+        "cameras": {"c": {"rgb": "x", "depth": "d", "K": "k", "cam_from_world": "c"}},
+        "end_effector": {"position": "p", "rotation": "r"},
+        "gripper": {"key": "q", "reduce": "min_abs", "open_when": "above", "threshold": 0.035},
+    }
+    ee = end_effector_poses(parse_spec(data), ep)
+    np.testing.assert_array_equal(ee.is_open, [True, False, False, False])
+    np.testing.assert_array_equal(ee.is_open, aimbot_libero_open_rule({"robot0_gripper_qpos": qpos}))

@@ -93,3 +93,10 @@ def test_demo_out_is_checked_before_any_work(tmp_path) -> None:
     assert len(lines) == 1, run.stderr
     assert lines[0].startswith("aimbot demo: error: --out: ") and "which is a file, not a folder" in lines[0]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]
+
+
+def test_libero_eval_refuses_an_unknown_style_before_starting_the_simulator(capsys) -> None:
+    from aimbot.cli import main
+
+    assert main(["libero-eval", "--task", "libero_spatial:0", "--style", "officiallibero"]) == 2
+    assert "style: is 'officiallibero', not a preset name; use one of" in capsys.readouterr().err

@@ -92,6 +92,7 @@ def test_recorded_demo_replayed_through_openpi_server_scores_its_success(tmp_pat
                  "--resolution", "32", "--out", str(out), "--no-progress"]) == 0  # fmt: skip
     summary = json.loads((out / "summary.json").read_text())
     assert summary["episodes"] == 1 and summary["successes"] == 1
+    assert (summary["style"], summary["open_rule"]) == ("default", "action")
     record = json.loads(next((out / "libero_object").glob("*.json")).read_text())
     episode = record["episodes"][0]
     assert episode["success"] and episode["steps"] == recorded_steps

@@ -153,3 +153,19 @@ def test_aimbot_libero_preset_and_open_rule_hold_the_official_values() -> None:
     assert (style.trace.step_m, style.trace.tolerance, style.trace.depth_epsilon_m) == (0.01, 18, 0.0)
     qpos = np.array([[0.036, -0.036], [0.036, -0.034], [0.02, -0.02]])
     assert aimbot_libero_open_rule({"robot0_gripper_qpos": qpos}).tolist() == [True, False, False]
+
+
+def test_official_open_rule_by_name_and_by_style() -> None:
+    from aimbot.sim.obs import FINGER_QPOS_OPEN_RULE, aimbot_libero_open_rule, open_rule_for_style
+    from aimbot.sim.wrappers import AugmentConfig, _Augmenter
+
+    assert open_rule_for_style("official_libero") == FINGER_QPOS_OPEN_RULE == "finger_qpos"
+    assert open_rule_for_style(aimbot.PRESETS["official_libero"]) == "finger_qpos"
+    assert open_rule_for_style("default") == open_rule_for_style(None) == "action"
+    _Augmenter(AugmentConfig(open_rule="finger_qpos"))  # accepted
+    with pytest.raises(InputError, match='open_rule: is \'fingers\'; pass "action", "finger_qpos"'):
+        _Augmenter(AugmentConfig(open_rule="fingers"))
+    with pytest.raises(InputError, match="gripper_qpos'\\]: has shape \\(3,\\)"):
+        aimbot_libero_open_rule({"robot0_gripper_qpos": np.zeros(3)})
+    with pytest.raises(InputError, match="obs\\['robot0_gripper_qpos'\\]: missing"):
+        aimbot_libero_open_rule({})

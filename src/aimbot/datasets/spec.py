@@ -29,7 +29,8 @@ A spec is a small TOML file::
 
     [gripper]
     key = "obs/robot0_gripper_qpos"      # value(s) deciding open/closed, e.g. "actions[6]"
-    reduce = "difference"                # first | mean | sum | difference (v[0] - v[1])
+    reduce = "difference"                # first | mean | sum | difference (v[0] - v[1]) | min_abs
+                                         # (min |v|: official LIBERO, open when both |q| > 0.035)
     open_when = "above"                  # "above" or "below" the threshold means open
     threshold = 0.02
     width = "obs/robot0_gripper_qpos"    # optional finger opening (metres after width_scale and
@@ -70,7 +71,7 @@ from aimbot.datasets.episode import DatasetError, Episode, FeatureInfo, dataset_
 Orientation = Literal["none", "flip_vertical", "flip_horizontal", "rotate_180"]
 ORIENTATIONS = ("none", "flip_vertical", "flip_horizontal", "rotate_180")
 ROTATIONS = ("quat_xyzw", "quat_wxyz", "axis_angle", "matrix")
-REDUCTIONS = ("first", "mean", "sum", "difference")
+REDUCTIONS = ("first", "mean", "sum", "difference", "min_abs")
 _REF = re.compile(r"^(?P<key>[^\[\]]+?)(?:\[(?P<a>-?\d*)(?::(?P<b>-?\d*))?\])?$")
 
 #: A reference: a column name (optionally sliced), ``attr:<name>``, or an inline array.
@@ -590,8 +591,9 @@ def _per_frame(value: np.ndarray, shape: tuple[int, ...], n: int, where: str, ep
 
 
 def _reduce(value: np.ndarray, how: str, n: int, where: str, episode: int, key: str) -> np.ndarray:
-    """Per-frame values ``(n, k)`` -> one number per frame: ``first``, ``mean``, ``sum`` or
-    ``difference`` (``v[0] - v[1]``, e.g. a parallel gripper's finger positions -> opening)."""
+    """Per-frame values ``(n, k)`` -> one number per frame: ``first``, ``mean``, ``sum``,
+    ``difference`` (``v[0] - v[1]``, e.g. a parallel gripper's finger positions -> opening) or ``min_abs``
+    (the smallest ``|v|``: above a threshold when every finger joint is, the official LIBERO open rule)."""
     values = np.asarray(value, dtype=np.float64)
     if values.ndim == 0 or values.shape[0] != n:
         raise dataset_error(where, episode, key, f"has shape {values.shape}; expected one value (or more) per frame")
@@ -602,6 +604,8 @@ def _reduce(value: np.ndarray, how: str, n: int, where: str, episode: int, key: 
         return values.mean(axis=1)
     if how == "sum":
         return values.sum(axis=1)
+    if how == "min_abs":
+        return np.abs(values).min(axis=1)
     if values.shape[1] != 2:
         raise dataset_error(where, episode, key, f"has {values.shape[1]} values per frame; 'difference' needs 2")
     return values[:, 0] - values[:, 1]

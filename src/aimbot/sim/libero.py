@@ -26,6 +26,7 @@ import numpy as np
 from aimbot.errors import InputError, fail
 from aimbot.sim.orientation import Orientation
 from aimbot.sim.wrappers import AugmentConfig, LiberoAimBotEnv
+from aimbot.style import Style
 
 LIBERO_DUMMY_ACTION = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0)
 LIBERO_CAMERAS = {"agentview": "fixed", "robot0_eye_in_hand": "wrist"}
@@ -477,10 +478,21 @@ def evaluate(
         "success_rate": sum(t["successes"] for t in per_task) / episodes_total if episodes_total else 0.0,
         "config": {k: v for k, v in asdict(config).items() if k not in ("augment_config", "out_dir")},
         "policy_image_layout": config.policy_image_layout,
+        "style": Style.resolve(config.augment_config.style).name if config.augment else None,
+        "open_rule": _rule_name(config.augment_config.open_rule) if config.augment else None,
     }
     (out_dir / "summary.json").parent.mkdir(parents=True, exist_ok=True)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
+
+
+def _rule_name(rule: Any) -> str:
+    """How the summary names an open rule: its string, a width in metres, or the callable's name."""
+    if isinstance(rule, str):
+        return rule
+    if isinstance(rule, int | float):
+        return f"width > {float(rule)} m"
+    return getattr(rule, "__name__", type(rule).__name__)
 
 
 def _safe(name: str) -> str:

@@ -50,6 +50,11 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     evaluate.add_argument("--max-steps", type=int, default=None, help="policy steps per episode (default: suite's)")
     evaluate.add_argument("--replan-steps", type=int, default=5, help="actions run per policy answer (default 5)")
     evaluate.add_argument("--no-augment", action="store_true", help="plain images (the baseline)")
+    evaluate.add_argument("--style", default="default", help="style preset of the cues (default; official_libero "
+                          "reproduces the official AimBot LIBERO renders)")  # fmt: skip
+    evaluate.add_argument("--open-rule", choices=("action", "finger_qpos"), default=None,
+                          help="gripper state of the cues: the last commanded action, or both finger joints "
+                          "|qpos| > 0.035 (default: finger_qpos for official_libero, else action)")  # fmt: skip
     evaluate.add_argument("--no-videos", action="store_true", help="write no mp4s")
     evaluate.add_argument("--out", default="libero_eval", help="output folder (default ./libero_eval)")
     evaluate.add_argument("--no-progress", action="store_true", help="hide the progress bar")
@@ -79,8 +84,13 @@ def run_eval_command(args: argparse.Namespace) -> int:
 
     from aimbot.errors import InputError
     from aimbot.sim.gl import configure_headless_gl
-    from aimbot.sim.libero import EvalConfig, evaluate, libero_tasks
+    from aimbot.sim.libero import LIBERO_CAMERAS, EvalConfig, evaluate, libero_tasks
+    from aimbot.sim.obs import open_rule_for_style
+    from aimbot.sim.wrappers import AugmentConfig
+    from aimbot.style import Style
 
+    Style.resolve(args.style)  # an unknown preset stops here, before the simulator starts
+    open_rule = args.open_rule or open_rule_for_style(args.style)
     if (args.task is None) == (args.suite is None):
         raise InputError("pass --task SUITE:TASK_ID or --suite SUITE")
     if args.replay and args.task is None:
@@ -88,8 +98,10 @@ def run_eval_command(args: argparse.Namespace) -> int:
     configure_headless_gl()
     suite, ids = (args.task[0], [args.task[1]]) if args.task else (args.suite, None)
     tasks = libero_tasks(suite, ids, resolution=args.resolution, max_steps=args.max_steps)
+    augment_config = AugmentConfig(views=dict(LIBERO_CAMERAS), style=args.style, open_rule=open_rule)
     config = EvalConfig(out_dir=args.out, num_trials_per_task=args.trials, replan_steps=args.replan_steps,
-                        augment=not args.no_augment, save_videos=not args.no_videos)  # fmt: skip
+                        augment=not args.no_augment, save_videos=not args.no_videos,
+                        augment_config=augment_config)  # fmt: skip
     from aimbot.robot.policy_client import connect_policy
 
     with ExitStack() as stack:

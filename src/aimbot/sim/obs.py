@@ -37,8 +37,30 @@ DEFAULT_OPEN_RULE = WidthOpenRule()
 def aimbot_libero_open_rule(obs: Mapping[str, Any], prefix: str = "robot0_") -> Any:
     """The official AimBot LIBERO pipeline's gripper state: open when both finger joints have
     ``|qpos| > 0.035`` m (``robot0_gripper_qpos``); ``(F,)`` bools for stacked frames."""
-    qpos = np.abs(np.asarray(obs[f"{prefix}gripper_qpos"], dtype=np.float64))
-    return np.all(qpos > 0.035, axis=-1)
+    qpos = np.abs(obs_key(obs, f"{prefix}gripper_qpos", "pass a robosuite/LIBERO observation").astype(np.float64))
+    if qpos.shape[-1:] != (2,):
+        raise fail(
+            f"obs[{prefix + 'gripper_qpos'!r}]", f"has shape {qpos.shape}", "pass the two finger joints, (..., 2)"
+        )
+    return np.all(qpos > OFFICIAL_OPEN_QPOS_M, axis=-1)
+
+
+# The official pipeline's finger-joint threshold, metres (robosuite's Panda fingers: 0.04 m each fully open).
+OFFICIAL_OPEN_QPOS_M = 0.035
+
+#: Names of the open rules the wrappers and ``aimbot libero-eval`` take as strings: ``"action"`` (the last
+#: commanded gripper action), ``"finger_qpos"`` (:func:`aimbot_libero_open_rule`, the official LIBERO rule).
+ACTION_OPEN_RULE = "action"
+FINGER_QPOS_OPEN_RULE = "finger_qpos"
+#: The open rule each style preset was published with, where it differs from ``"action"``.
+STYLE_OPEN_RULES = {"official_libero": FINGER_QPOS_OPEN_RULE}
+
+
+def open_rule_for_style(style: Any) -> str:
+    """The open rule name to pair with ``style`` (a preset name or Style): ``"finger_qpos"`` for
+    ``official_libero``, else ``"action"``."""
+    name = style if isinstance(style, str) else getattr(style, "name", None)
+    return STYLE_OPEN_RULES.get(name or "", ACTION_OPEN_RULE)
 
 
 # An open rule: a width threshold in metres, a WidthOpenRule, or a callable taking the observation dict and

@@ -10,12 +10,17 @@ import gymnasium
 import numpy as np
 
 from aimbot.errors import fail
-from aimbot.sim.obs import DEFAULT_OPEN_RULE, OpenRule, augment_obs, ee_from_obs
+from aimbot.sim.obs import (
+    ACTION_OPEN_RULE,
+    DEFAULT_OPEN_RULE,
+    FINGER_QPOS_OPEN_RULE,
+    OpenRule,
+    aimbot_libero_open_rule,
+    augment_obs,
+    ee_from_obs,
+)
 from aimbot.sim.orientation import Orientation
 from aimbot.style import Style
-
-# robosuite/LIBERO gripper action: -1 opens, +1 closes (last action dimension).
-ACTION_OPEN_RULE = "action"
 
 
 @dataclass(frozen=True)
@@ -29,8 +34,10 @@ class AugmentConfig:
         orientation: layout of the env's images; None: robosuite's ``macros.IMAGE_CONVENTION``.
         prefix: robot key prefix.
         open_rule: ``"action"`` (open while the last commanded gripper action is < 0, robosuite/LIBERO's
-            sign; the width rule until the first action), a width threshold in metres, a
-            ``WidthOpenRule`` or a callable ``obs -> bool``.
+            sign; the width rule until the first action), ``"finger_qpos"`` (the official LIBERO rule:
+            both finger joints ``|qpos| > 0.035``, :func:`aimbot.sim.obs.aimbot_libero_open_rule`; pair it
+            with the ``official_libero`` style), a width threshold in metres, a ``WidthOpenRule`` or a
+            callable ``obs -> bool``.
         strict: False leaves an image raw instead of raising when its cue cannot be drawn.
     """
 
@@ -54,8 +61,12 @@ class _Augmenter:
         _fix_render_contexts()
         self.style = Style.resolve(self.config.style)
         rule = self.config.open_rule
-        if isinstance(rule, str) and rule != ACTION_OPEN_RULE:
-            raise fail("open_rule", f"is {rule!r}", f'pass "{ACTION_OPEN_RULE}", metres, or a callable')
+        if isinstance(rule, str) and rule not in (ACTION_OPEN_RULE, FINGER_QPOS_OPEN_RULE):
+            raise fail(
+                "open_rule",
+                f"is {rule!r}",
+                f'pass "{ACTION_OPEN_RULE}", "{FINGER_QPOS_OPEN_RULE}", metres, or a callable',
+            )
 
     def record_action(self, action: Any) -> None:
         flat = np.asarray(action, dtype=np.float64).reshape(-1)
@@ -63,6 +74,8 @@ class _Augmenter:
 
     def __call__(self, env: Any, obs: Mapping[str, Any]) -> dict[str, Any]:
         rule = self.config.open_rule
+        if rule == FINGER_QPOS_OPEN_RULE:
+            rule = aimbot_libero_open_rule
         ee = None
         if rule == ACTION_OPEN_RULE:
             if self.last_gripper_action is None:
