@@ -8,6 +8,7 @@ scripted-expert demo and regenerates it (``states`` mode, RGB + depth at ``--siz
 both cameras in the same env (what any regeneration pays).
 
     MUJOCO_GL=osmesa .venv-libero/bin/python benchmarks/bench_libero_step.py [--steps 20] [--size 256]
+        [--style official_libero]   # the official rendering, with its own gripper rule
 
 Target: the wrapper adds at most 2 % to env.step.
 """
@@ -32,6 +33,7 @@ def main() -> int:
     parser.add_argument("--size", type=int, default=256, help="camera width and height (default 256)")
     parser.add_argument("--warmup", type=int, default=3, help="untimed steps per variant first (default 3)")
     parser.add_argument("--frames", type=int, default=30, help="frames of the regenerated demo (default 30)")
+    parser.add_argument("--style", default="default", help="style preset the wrapper draws (default: default)")
     args = parser.parse_args()
 
     from aimbot.sim.gl import configure_headless_gl, fix_robosuite_render_contexts
@@ -45,6 +47,7 @@ def main() -> int:
     from aimbot.sim.libero import LIBERO_CAMERAS
     from aimbot.sim.libero_data import bddl_path, record_demo, write_released_layout
     from aimbot.sim.libero_expert import make_physics_env, run_expert
+    from aimbot.sim.obs import open_rule_for_style
     from aimbot.sim.wrappers import AugmentConfig, LiberoAimBotEnv
 
     fix_robosuite_render_contexts()
@@ -52,7 +55,8 @@ def main() -> int:
     state = benchmark.get_benchmark_dict()[TASK[0]]().get_task_init_states(TASK[1])[0]
     env = OffScreenRenderEnv(bddl_file_name=str(bddl), camera_heights=args.size, camera_widths=args.size,
                              camera_depths=True)  # fmt: skip
-    wrapped = LiberoAimBotEnv(env, AugmentConfig(views=dict(LIBERO_CAMERAS)))
+    augment = AugmentConfig(views=dict(LIBERO_CAMERAS), style=args.style, open_rule=open_rule_for_style(args.style))
+    wrapped = LiberoAimBotEnv(env, augment)
     env.reset()
     wrapped.set_init_state(state)
     rng = np.random.default_rng(0)
@@ -85,7 +89,7 @@ def main() -> int:
         regen_s = time.perf_counter() - start
 
     print(f"LIBERO {TASK[0]}:{TASK[1]} OffScreenRenderEnv, 2 cameras {args.size}x{args.size} RGB + depth, "
-          f"MUJOCO_GL={backend}, {args.steps} interleaved steps per variant (median)")  # fmt: skip
+          f"MUJOCO_GL={backend}, style {args.style}, {args.steps} interleaved steps per variant (median)")  # fmt: skip
     print_overhead(times["plain"], times["wrapped"], alone, TARGET_OVERHEAD)
     bare_fps = 1.0 / statistics.median(render_times)
     print(f"regeneration (states mode, {args.size}x{args.size} RGB + depth, 2 cameras, env construction included): "

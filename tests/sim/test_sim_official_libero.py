@@ -1,0 +1,105 @@
+"""The official AimBot LIBERO rendering (style ``official_libero``, open rule ``finger_qpos``) on a real
+LIBERO frame: libero_spatial task 0, its first benchmark initial state, one settle step, at 256x256 (the
+size of the official renders, where the style's pixel sizes hold unscaled)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.libero
+
+RESOLUTION = 256
+
+
+@pytest.fixture(scope="module")
+def libero_frame():
+    pytest.importorskip("libero", reason="LIBERO is not installed: run in .venv-libero (make test-libero)")
+    from aimbot.sim.libero import LIBERO_DUMMY_ACTION, libero_tasks
+
+    task = libero_tasks("libero_spatial", task_ids=[0], resolution=RESOLUTION, max_steps=1)[0]
+    env = task.make_env()
+    try:
+        env.reset()
+        env.set_init_state(task.initial_states[0])
+        obs, _, _, _ = env.step(list(LIBERO_DUMMY_ACTION))
+        yield env, obs
+    finally:
+        env.close()
+
+
+def official_occluded(depth, u, v, z):
+    """The official occlusion test, transcribed: robosuite's rounded pixel (aimbot's u + 0.5) and the 2x2
+    patch ``D[v-1:v+1, u-1:u+1].min() < z``."""
+    col, row = int(np.round(u + 0.5)), int(np.round(v + 0.5))
+    return depth[row - 1 : row + 1, col - 1 : col + 1].min() < z
+
+
+def test_gripper_state_is_both_finger_joints_beyond_0_035(libero_frame):
+    from aimbot.sim.obs import aimbot_libero_open_rule, ee_from_obs
+
+    _, obs = libero_frame
+    qpos = np.asarray(obs["robot0_gripper_qpos"])
+    expected = bool(abs(qpos[0]) > 0.035 and abs(qpos[1]) > 0.035)
+    assert bool(aimbot_libero_open_rule(obs)) is expected, qpos
+    assert ee_from_obs(obs, open_rule=aimbot_libero_open_rule).is_open is expected
+
+
+def test_marches_follow_the_official_rules_on_real_depth(libero_frame):
+    import aimbot
+    from aimbot.sim.libero import LIBERO_CAMERAS
+    from aimbot.sim.obs import aimbot_libero_open_rule, ee_from_obs, views_from_obs
+
+    env, obs = libero_frame
+    views = views_from_obs(env, obs, LIBERO_CAMERAS)
+    ee = ee_from_obs(obs, open_rule=aimbot_libero_open_rule)
+    config = aimbot.PRESETS["official_libero"].trace
+    checked = 0
+    for name, kind, step, tolerance in (("agentview", "fixed", 0.01, 18), ("robot0_eye_in_hand", "wrist", 0.003, 12)):
+        view = views[name]
+        result = aimbot.trace(view.depth, view.camera, ee, kind=kind, config=config)
+        assert result.start_visible, name
+        assert result.step_m == step and (~result.visible).sum() <= tolerance
+        uv, z = view.camera.project(result.points_world)
+        depth = np.asarray(view.depth, dtype=np.float64)
+        for (u, v), zi, visible in zip(uv, z, result.visible, strict=True):
+            if not (1.0 <= u < RESOLUTION - 1.5 and 1.0 <= v < RESOLUTION - 1.5 and zi > 0):
+                continue  # the patch's border handling is aimbot's (pixels outside are left out)
+            assert visible == (not official_occluded(depth, u, v, zi)), (name, u, v, zi)
+            checked += 1
+    assert checked > 20
+
+
+def test_official_cues_on_the_libero_frame(libero_frame):
+    import aimbot
+    from aimbot.sim.libero import LIBERO_CAMERAS
+    from aimbot.sim.obs import aimbot_libero_open_rule, augment_obs, ee_from_obs, views_from_obs
+    from aimbot.sim.wrappers import AugmentConfig, LiberoAimBotEnv
+
+    env, obs = libero_frame
+    augmented = augment_obs(env, obs, LIBERO_CAMERAS, "official_libero", open_rule=aimbot_libero_open_rule)
+    for name in LIBERO_CAMERAS:
+        assert (augmented[f"{name}_image"] != obs[f"{name}_image"]).any(), name
+    raw, fixed = obs["agentview_image"].astype(int), augmented["agentview_image"].astype(int)
+    toward_green = (fixed[..., 1] > raw[..., 1]) & (fixed[..., 0] <= raw[..., 0]) & (fixed[..., 2] <= raw[..., 2])
+    toward_magenta = (fixed[..., 1] < raw[..., 1]) & (fixed[..., 0] >= raw[..., 0]) & (fixed[..., 2] > raw[..., 2])
+    is_open = bool(aimbot_libero_open_rule(obs))
+    line, other = (toward_green, toward_magenta) if is_open else (toward_magenta, toward_green)
+    assert line.sum() > 5 and not other.any(), is_open  # the 1 px line blends towards its colour
+    dot = (255, 0, 0) if is_open else (0, 0, 255)
+    assert np.all(fixed == dot, axis=-1).sum() >= 9  # the end-effector dot, radius 3
+    # the wrist reticle: its arm length from the stop point's wrist-camera depth, as the official law
+    views = views_from_obs(env, obs, LIBERO_CAMERAS)
+    wrist = views["robot0_eye_in_hand"]
+    ee = ee_from_obs(obs, open_rule=aimbot_libero_open_rule)
+    result = aimbot.trace(wrist.depth, wrist.camera, ee, kind="wrist", config=aimbot.PRESETS["official_libero"].trace)
+    stop = result.points_world[result.last_visible] if result.last_visible >= 0 else ee.position
+    z = float(wrist.camera.project(stop[None])[1][0])
+    assert 0.0 < z < 0.4  # the table is within the law's range: the arms are longer than their 20 px minimum
+    # the wrapper with open_rule="finger_qpos" draws exactly the same images
+    wrapped = LiberoAimBotEnv(
+        env, AugmentConfig(views=dict(LIBERO_CAMERAS), style="official_libero", open_rule="finger_qpos")
+    )
+    again = wrapped.augmenter(env, obs)
+    for name in LIBERO_CAMERAS:
+        assert np.array_equal(again[f"{name}_image"], augmented[f"{name}_image"]), name
