@@ -416,7 +416,8 @@ class TraceBatch:
         start_uv: ``(F, 2)`` pixel of the end-effector origin (NaN behind the camera).
         start_visible: ``(F,)`` bools.
         num_points: ``(F,)`` number of marched points per frame.
-        visible: ``(F, max_steps)`` visibility; entries past ``num_points`` are False.
+        visible: ``(F, max_steps)`` visibility (``TraceConfig.max_steps_for(kind)``); entries past
+            ``num_points`` are False.
         stop_uv: ``(F, 2)`` pixel of the stop point (NaN when none), as :attr:`Trace.stop_uv`.
         distance_m: ``(F,)`` origin-to-stop distance along the ray (0 when the stop point is the
             origin, NaN when nothing is visible), metres, as :attr:`Trace.distance_m`.
