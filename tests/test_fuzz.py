@@ -346,9 +346,11 @@ ANY_VALUE = st.one_of(
 STYLE_FIELDS = ["line_width_px", "dot_radius_px", "reticle_width_px", "reticle_center_radius_px",
                 "reticle_min_length_px", "reticle_max_length_px", "max_surface_distance_m", "fixed_length_px",
                 "reticle_shape", "rotate_with_roll", "reference_size_px", "grasp", "jitter", "trace", "name",
-                "line_open"]  # fmt: skip
+                "line_open", "roll_angle", "reticle_distance", "reticle_gap_divisor",
+                "reticle_center_sizes"]  # fmt: skip
 CONFIG_FIELDS = ["step_m", "tolerance", "max_distance_m", "depth_epsilon_m", "ee_occlusion_slack_m",
-                 "wrist_ee_occlusion_slack_m", "holes", "pointing_axis"]  # fmt: skip
+                 "wrist_ee_occlusion_slack_m", "holes", "pointing_axis", "wrist_step_m", "wrist_tolerance",
+                 "occlusion_patch_px"]  # fmt: skip
 
 
 def constructors():
@@ -363,9 +365,12 @@ def constructors():
         "EndEffector.from_euler": lambda a, b, c, d: EndEffector.from_euler(a, b, c),
         "EndEffector.from_axis_angle": lambda a, b, c, d: EndEffector.from_axis_angle(a, b, c, gripper_width_m=d),
         "Style": lambda a, b, c, d: aimbot.Style(**{STYLE_FIELDS[int(abs(hash(str(c)))) % len(STYLE_FIELDS)]: a}),
-        "TraceConfig": lambda a, b, c, d: aimbot.TraceConfig(**{CONFIG_FIELDS[int(abs(hash(str(c)))) % 8]: a}),
+        "TraceConfig": lambda a, b, c, d: aimbot.TraceConfig(
+            **{CONFIG_FIELDS[int(abs(hash(str(c)))) % len(CONFIG_FIELDS)]: a}
+        ),
         "Jitter": lambda a, b, c, d: aimbot.Jitter(a, b, c),
         "GraspSense": lambda a, b, c, d: aimbot.GraspSense(a),
+        "CenterDotSizes": lambda a, b, c, d: aimbot.CenterDotSizes(a, b, c, d),
         "Color": lambda a, b, c, d: aimbot.Color(a, b, c),
         "Color.from_hex": lambda a, b, c, d: aimbot.Color.from_hex(a),
         "Style.resolve": lambda a, b, c, d: aimbot.Style.resolve(a),
@@ -380,6 +385,7 @@ def constructors():
         "metric_depth": lambda a, b, c, d: aimbot.metric_depth(a, d),
         "View": lambda a, b, c, d: View(np.zeros((2, 2, 3), np.uint8), np.ones((2, 2)), a, b),
         "TraceConfig.slack_m": lambda a, b, c, d: aimbot.TraceConfig().slack_m(a),
+        "TraceConfig.step_for": lambda a, b, c, d: aimbot.TraceConfig(wrist_step_m=0.003).step_for(a),
     }
 
 
