@@ -72,6 +72,20 @@ def test_loop_replans_every_k_steps_with_openpi_requests(tmp_path: Path, lift_ta
     assert len(frames) == max_steps + 1  # one per policy step plus the final observation
     assert frames[0].shape == (RESOLUTION, 2 * RESOLUTION, 3)
     assert json.loads((tmp_path / "summary.json").read_text())["episodes"] == 2
+    assert (summary["style"], summary["open_rule"]) == ("default", "action")
+
+
+def test_summary_names_the_official_style_and_its_gripper_rule(tmp_path: Path, lift_tasks) -> None:
+    from aimbot.sim.libero import LIBERO_CAMERAS
+    from aimbot.sim.wrappers import AugmentConfig
+
+    tasks = [type(lift_tasks[0])(**{**lift_tasks[0].__dict__, "max_steps": 2})]
+    augment = AugmentConfig(views=dict(LIBERO_CAMERAS), style="official_libero", open_rule="finger_qpos")
+    config = EvalConfig(out_dir=tmp_path, num_trials_per_task=1, num_steps_wait=1, augment_config=augment,
+                        save_videos=False)  # fmt: skip
+    summary = evaluate(tasks, RecordingPolicy(), config, progress=False)
+    assert (summary["style"], summary["open_rule"]) == ("official_libero", "finger_qpos")
+    assert json.loads((tmp_path / "summary.json").read_text())["style"] == "official_libero"
 
 
 def test_scripted_policy_succeeds_in_the_loop(tmp_path: Path, lift_tasks) -> None:
