@@ -43,6 +43,9 @@ def test_gripper_state_is_both_finger_joints_beyond_0_035(libero_frame):
     expected = bool(abs(qpos[0]) > 0.035 and abs(qpos[1]) > 0.035)
     assert bool(aimbot_libero_open_rule(obs)) is expected, qpos
     assert ee_from_obs(obs, open_rule=aimbot_libero_open_rule).is_open is expected
+    # LIBERO's initial states hold the fingers at +-0.021 m; one "open" step moves them little: the official
+    # rule still reads closed (the commanded action says open), and open from about the 6th settle step on
+    assert not expected and 0.015 < abs(qpos[0]) < 0.035, qpos
 
 
 def test_marches_follow_the_official_rules_on_real_depth(libero_frame):
