@@ -40,7 +40,7 @@ from aimbot.render import (
     shooting_line,
     shooting_line_inplace,
 )
-from aimbot.style import DEFAULT_STYLE, PRESETS, Color, GraspSense, Jitter, Style
+from aimbot.style import DEFAULT_STYLE, PRESETS, CenterDotSizes, Color, GraspSense, Jitter, Style
 from aimbot.trace import Trace, TraceBatch, TraceConfig, trace, trace_batch
 
 __version__ = "0.1.0"
@@ -52,6 +52,7 @@ __all__ = [
     "Augmented",
     "AxesCue",
     "Camera",
+    "CenterDotSizes",
     "ChunkCue",
     "Color",
     "CueInputs",

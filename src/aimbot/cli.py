@@ -10,8 +10,9 @@ from collections.abc import Sequence
 from aimbot.errors import InputError
 
 STYLE_HELP = (
-    "style preset: default, plain_color, grasp_sense, fixed_length, small_scale, bullseye, random, aimbot_libero; "
-    "or core style and extra cues joined with '+', e.g. default+trajectory+chunk (aimbot styles lists them)"
+    "style preset: default, plain_color, grasp_sense, fixed_length, small_scale, bullseye, random, aimbot_libero, "
+    "official_libero; or core style and extra cues joined with '+', e.g. default+trajectory+chunk "
+    "(aimbot styles lists them)"
 )
 
 #: One line per core style preset for ``aimbot styles``.
@@ -23,7 +24,8 @@ STYLE_DESCRIPTIONS = {
     "small_scale": "ablation: every size halved",
     "bullseye": "ablation: concentric circles instead of the crosshair",
     "random": "control: cues drawn from a misaligned pose (3 cm, 15 degrees noise)",
-    "aimbot_libero": "the official AimBot LIBERO rendering (1 px lines, arms turning with the gripper's roll)",
+    "aimbot_libero": "the official AimBot LIBERO rendering as far as Style expresses it (docs/sim.md)",
+    "official_libero": "the official AimBot LIBERO rendering, exactly (docs/official-libero.md)",
 }
 
 
@@ -83,6 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
     from aimbot.robot import cli as robot_cli
     from aimbot.sim import cli as sim_cli
     from aimbot.sim import libero_cli
+    from aimbot.viewer import cli as viewer_cli
 
     parser = argparse.ArgumentParser(prog="aimbot", description="AimBot visual cues for robot camera images.")
     parser.add_argument("--version", action="version", version=f"aimbot {__version__}")
@@ -120,7 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
     styles.add_argument("--names", action="store_true", help="print the names only, one per line")
     styles.set_defaults(func=_styles)
 
-    for module in (sim_cli, libero_cli, datasets_cli, robot_cli):
+    for module in (sim_cli, libero_cli, datasets_cli, robot_cli, viewer_cli):
         module.add_commands(commands)
     return parser
 
