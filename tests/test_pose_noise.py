@@ -85,3 +85,14 @@ def test_render_batch_of_a_moving_camera_matches_frame_by_frame_calls():
         single = aimbot.reticle(frames[t][0], frames[t][1], cameras[t], ees[t], STYLE)
         np.testing.assert_array_equal(batch[t], single)
     assert not np.array_equal(batch[0], aimbot.reticle(frames[0][0], frames[0][1], cameras[0], ees[0]))
+
+
+def test_annotate_gives_each_camera_its_own_error_as_augment_does():
+    ee = gripper_pose()
+    left = fixed_camera(96, 96)
+    right = aimbot.Camera.look_at(left.K, (-0.2, -0.45, 0.38), (0.04, -0.04, 0.1), 96, 96)
+    views = {name: aimbot.View(*Scene().render(cam), cam) for name, cam in (("left", left), ("right", right))}
+    core = aimbot.augment(views, ee, STYLE)
+    stacked = aimbot.annotate(views, ee, STYLE)
+    for name in views:
+        np.testing.assert_array_equal(stacked.images[name], core.images[name])

@@ -4,6 +4,20 @@ See ``docs/conventions.md`` for axes, pixel, quaternion and depth conventions.
 """
 
 from aimbot.camera import Camera, intrinsics_from_fov
+from aimbot.cues import (
+    CUE_PRESETS,
+    AxesCue,
+    ChunkCue,
+    CueInputs,
+    CueStack,
+    Occlusion,
+    PoseHistory,
+    TrajectoryCue,
+    annotate,
+    chunk_positions,
+    draw_cues,
+    draw_cues_inplace,
+)
 from aimbot.depth import metric_depth
 from aimbot.depth_free import Plane, depth_from, estimator_depth, plane_depth
 from aimbot.draw import draw_circle, draw_disc, draw_line
@@ -27,32 +41,45 @@ from aimbot.render import (
     shooting_line,
     shooting_line_inplace,
 )
-from aimbot.style import DEFAULT_STYLE, PRESETS, Color, GraspSense, Jitter, Style
+from aimbot.style import DEFAULT_STYLE, PRESETS, CenterDotSizes, Color, GraspSense, Jitter, Style
 from aimbot.trace import Trace, TraceBatch, TraceConfig, trace, trace_batch
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "CUE_PRESETS",
     "DEFAULT_STYLE",
     "PRESETS",
     "Augmented",
+    "AxesCue",
     "Camera",
+    "CenterDotSizes",
+    "ChunkCue",
     "Color",
+    "CueInputs",
+    "CueStack",
     "EndEffector",
     "GraspSense",
     "InputError",
     "InputTypeError",
     "Jitter",
+    "Occlusion",
     "Plane",
+    "PoseHistory",
     "Style",
     "Trace",
     "TraceBatch",
     "TraceConfig",
+    "TrajectoryCue",
     "View",
+    "annotate",
     "augment",
     "axis_angle_to_matrix",
+    "chunk_positions",
     "depth_from",
     "draw_circle",
+    "draw_cues",
+    "draw_cues_inplace",
     "draw_disc",
     "draw_line",
     "estimator_depth",
