@@ -20,6 +20,13 @@ def camera_error(camera: aimbot.Camera, ee: aimbot.EndEffector, moved: aimbot.En
     return camera.cam_from_world @ motion @ camera.world_from_cam
 
 
+def two_views() -> dict[str, aimbot.View]:
+    """Two fixed cameras looking at the analytic scene from either side."""
+    left = fixed_camera(96, 96)
+    right = aimbot.Camera.look_at(left.K, (-0.2, -0.45, 0.38), (0.04, -0.04, 0.1), 96, 96)
+    return {name: aimbot.View(*Scene().render(cam), cam) for name, cam in (("left", left), ("right", right))}
+
+
 def test_camera_noise_is_the_cue_of_a_miscalibrated_camera():
     camera = fixed_camera(128, 128)
     ee = gripper_pose()
@@ -51,14 +58,12 @@ def test_camera_noise_has_the_stated_spread_and_is_reproducible():
 
 def test_each_camera_gets_its_own_error_in_augment():
     ee = gripper_pose()
-    left = fixed_camera(96, 96)
-    right = aimbot.Camera.look_at(left.K, (-0.2, -0.45, 0.38), (0.04, -0.04, 0.1), 96, 96)
-    views = {name: aimbot.View(*Scene().render(cam), cam) for name, cam in (("left", left), ("right", right))}
+    views = two_views()
     out = aimbot.augment(views, ee, STYLE)
-    for name, cam in (("left", left), ("right", right)):
-        expected = aimbot.shooting_line(views[name].rgb, views[name].depth, cam, ee, STYLE)
+    for name, view in views.items():
+        expected = aimbot.shooting_line(view.rgb, view.depth, view.camera, ee, STYLE)
         np.testing.assert_array_equal(out.images[name], expected)
-    moved = {name: jittered(ee, STYLE, cam).position for name, cam in (("left", left), ("right", right))}
+    moved = {name: jittered(ee, STYLE, view.camera).position for name, view in views.items()}
     assert not np.allclose(moved["left"], moved["right"])
     shared = aimbot.augment(views, ee, replace(STYLE, jitter=replace(NOISE, frame="ee")))
     assert shared.traces["left"].origin.tolist() == shared.traces["right"].origin.tolist()
@@ -89,9 +94,7 @@ def test_render_batch_of_a_moving_camera_matches_frame_by_frame_calls():
 
 def test_annotate_gives_each_camera_its_own_error_as_augment_does():
     ee = gripper_pose()
-    left = fixed_camera(96, 96)
-    right = aimbot.Camera.look_at(left.K, (-0.2, -0.45, 0.38), (0.04, -0.04, 0.1), 96, 96)
-    views = {name: aimbot.View(*Scene().render(cam), cam) for name, cam in (("left", left), ("right", right))}
+    views = two_views()
     core = aimbot.augment(views, ee, STYLE)
     stacked = aimbot.annotate(views, ee, STYLE)
     for name in views:
