@@ -102,7 +102,10 @@ def metric_depth(depth: ArrayLike, depth_scale: float | None = None) -> NDArray[
         ``depth_scale`` is metres per unit of integer depth (RealSense: 0.001); float depth is taken
         as metres unless a scale is given.
     """
-    array = np.asarray(depth)
+    try:
+        array = np.asarray(depth)
+    except ValueError:  # ragged nested sequences
+        array = np.asarray(None)
     if array.ndim >= 3 and array.shape[-1] == 1:
         array = array[..., 0]
     if array.dtype.kind not in "fiu" or array.ndim < 2:
