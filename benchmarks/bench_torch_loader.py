@@ -67,7 +67,7 @@ def write_episode(folder: Path, size: int, frames: int) -> dict[str, torch.Tenso
         rgb = np.stack([(s[key].permute(1, 2, 0) * 255).round().byte().numpy() for s in samples])
         encode_rgb(folder / f"{key}.mp4", rgb, FPS, VideoCodec(gop=2))
         depth = np.stack([s[key + "_depth"][0].numpy() for s in samples])
-        # Every depth frame a keyframe: aimbot.datasets.video's seek misses frames of HEVC with longer GOPs.
+        # Every depth frame a keyframe, as LeRobot v3.0 encodes depth.
         encode_depth(folder / f"{key}_depth.mp4", np.where(np.isfinite(depth), depth, 0.0), FPS, gop=1)
     videos = {FRONT, WRIST, FRONT + "_depth", WRIST + "_depth"}
     return {key: torch.stack([s[key] for s in samples]) for key in samples[0] if key not in videos}

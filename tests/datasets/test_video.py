@@ -123,3 +123,27 @@ def test_truncated_video_is_reported(tmp_path):
 def test_odd_sizes_are_rejected(tmp_path):
     with pytest.raises(ValueError, match="even"):
         encode_rgb(tmp_path / "x.mp4", np.zeros((2, 31, 48, 3), np.uint8), fps=10)
+
+
+@pytest.mark.parametrize("video", ["depth", "rgb"])
+def test_every_frame_is_found_by_its_timestamp_with_longer_keyframe_intervals(tmp_path, video):
+    # HEVC's open GOPs and B-frames put a keyframe in decoding order before frames shown earlier than it:
+    # the mp4 demuxer seeks by decoding time, so a seek alone can land after the frame asked for.
+    n, fps = 40, 20
+    path = tmp_path / f"{video}.mp4"
+    if video == "depth":
+        rng = np.random.default_rng(2)
+        depth = (0.3 + 0.05 * np.arange(n)[:, None, None] + rng.uniform(0, 0.01, (n, H, W))).astype(np.float32)
+        quant = DepthQuantization()
+        encode_depth(path, depth, fps=fps, quant=quant, gop=4)
+        expected = quant.dequantize(quant.quantize(depth))
+    else:
+        encode_rgb(path, smooth_frames(n), fps=fps, codec=VideoCodec(gop=4))
+        expected = decode_rgb(path)  # every frame, decoded in order from the start
+    decode = decode_depth if video == "depth" else decode_rgb
+    for i in range(n):
+        got = decode(path, start_s=i / fps, end_s=(i + 1) / fps)
+        assert got.shape[0] == 1, f"frame {i}"
+        np.testing.assert_array_equal(got[0], expected[i], err_msg=f"frame {i}")
+    clip = decode(path, start_s=7 / fps, end_s=19 / fps)
+    assert clip.shape[0] == 12

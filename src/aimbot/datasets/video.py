@@ -254,18 +254,23 @@ def _decode(
             raise dataset_error(where, episode, key, f"video {path} has no video stream")
         stream = container.streams.video[0]
         time_base = float(stream.time_base or Fraction(1, 90000))
-        if start_s is not None and start_s > 0:
-            # Seek to the keyframe at or before start_s, then skip frames before it.
-            container.seek(int(start_s / time_base), stream=stream, backward=True, any_frame=False)
-        half = 0.5 / float(stream.average_rate or 30)
-        frames = []
-        for frame in container.decode(stream):
-            t = float(frame.time) if frame.time is not None else 0.0
-            if start_s is not None and t < start_s - half:
-                continue
-            if end_s is not None and t >= end_s - half:
-                break
-            frames.append(frame.to_ndarray(format=fmt))
+        frame_s = 1.0 / float(stream.average_rate or 30)
+        if start_s is None or start_s <= 0:
+            frames = _decode_range(container, stream, fmt, start_s, end_s, frame_s, late_ok=True)
+        else:
+            # The mp4 demuxer seeks to the last keyframe whose *decoding* time is at or before the target.
+            # With B-frames a keyframe is decoded before frames shown earlier than it (HEVC's open GOPs:
+            # its leading pictures, which the decoder drops after a seek), so that keyframe can come after
+            # start_s and the frame asked for never comes out: seek again further back until it does.
+            back_s = 0.0
+            while True:
+                target_s = max(start_s - back_s, 0.0)
+                container.seek(int(target_s / time_base), stream=stream, backward=True, any_frame=False)
+                late = _decode_range(container, stream, fmt, start_s, end_s, frame_s, late_ok=target_s == 0.0)
+                if late is not None:
+                    frames = late
+                    break
+                back_s = max(2 * back_s, frame_s)
     except av.error.FFmpegError as e:
         raise dataset_error(where, episode, key, f"video {path} cannot be decoded ({e})") from e
     finally:
@@ -273,6 +278,33 @@ def _decode(
     if not frames:
         raise dataset_error(where, episode, key, f"video {path} has no frames in the requested range")
     return np.stack(frames)
+
+
+def _decode_range(
+    container: Any,
+    stream: Any,
+    fmt: str,
+    start_s: float | None,
+    end_s: float | None,
+    frame_s: float,
+    late_ok: bool,
+) -> list[np.ndarray] | None:
+    """The frames shown in ``[start_s, end_s)``, decoded from where the container stands; None when the
+    first frame decoded comes after ``start_s`` (a seek landed too late) unless ``late_ok``."""
+    half = 0.5 * frame_s
+    frames = []
+    first = True
+    for frame in container.decode(stream):
+        t = float(frame.time) if frame.time is not None else 0.0
+        if first and not late_ok and start_s is not None and t >= start_s + half:
+            return None
+        first = False
+        if start_s is not None and t < start_s - half:
+            continue
+        if end_s is not None and t >= end_s - half:
+            break
+        frames.append(frame.to_ndarray(format=fmt))
+    return frames
 
 
 def decode_rgb(
