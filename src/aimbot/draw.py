@@ -1,7 +1,8 @@
 """Anti-aliased drawing primitives with sub-pixel coordinates (compiled with numba).
 
 Convention:
-    Images ``(H, W, 3)`` uint8, drawn in place; coordinates ``(u, v)`` in pixels with pixel centres at
+    Images ``(H, W, 3)`` uint8 (the kernels also blend float images in ``[0, 1]`` with the same weights,
+    for :mod:`aimbot.torch`), drawn in place; coordinates ``(u, v)`` in pixels with pixel centres at
     integer coordinates. Coverage of a pixel is ``clip(half_width + 0.5 - distance, 0, 1)``, the
     distance taken from the pixel centre to the shape, applied in steps of 1/256. Colours are 3 values
     in the image's channel order, rounded to integers. Shapes are clipped to the image: pixels outside
@@ -11,6 +12,8 @@ Convention:
 from __future__ import annotations
 
 import numpy as np
+from numba import types
+from numba.extending import overload
 from numpy.typing import ArrayLike, NDArray
 
 from aimbot.errors import check_instance, check_real, fail
@@ -26,21 +29,58 @@ def _integer_rgb(color: np.ndarray) -> tuple[np.int32, np.int32, np.int32]:
     return np.int32(color[0] + 0.5), np.int32(color[1] + 0.5), np.int32(color[2] + 0.5)
 
 
+def _mix(old, level, weight):
+    """Channel value ``old`` blended towards colour level ``level`` (0..255) by ``weight / 256``.
+
+    uint8 images blend in fixed point (a third faster than float blending, and weight 256 gives the
+    colour exactly); float images (``[0, 1]``, :mod:`aimbot.torch`'s per-sample route draws into a
+    tensor's own memory) with the same weights, as ``aimbot.torch.raster`` blends them. Compiled per
+    image dtype by the overload below; this Python version documents it.
+    """
+    if isinstance(old, float | np.floating):
+        return old + (level / 255.0 - old) * (weight / 256.0)
+    return np.uint8(int(old) + (((level - int(old)) * weight + 128) >> 8))
+
+
+@overload(_mix, inline="always")
+def _mix_overload(old, level, weight):
+    if isinstance(old, types.Float):
+
+        def mix_float(old, level, weight):
+            return old + (level / 255.0 - old) * (weight / 256.0)
+
+        return mix_float
+
+    def mix_fixed(old, level, weight):
+        start = np.int32(old)
+        return np.uint8(start + (((level - start) * weight + 128) >> 8))
+
+    return mix_fixed
+
+
+def _level(old, level):
+    """Colour level ``level`` (0..255) in the dtype of channel value ``old`` (float images: ``[0, 1]``)."""
+    return level / 255.0 if isinstance(old, float | np.floating) else level
+
+
+@overload(_level, inline="always")
+def _level_overload(old, level):
+    if isinstance(old, types.Float):
+        return lambda old, level: level / 255.0
+    return lambda old, level: level
+
+
 @kernel(inline=True)
 def _blend_pixel(row: np.ndarray, u: int, red: np.int32, green: np.int32, blue: np.int32, alpha: float) -> None:
-    """Blend pixel ``u`` of an image row towards an integer colour by ``alpha`` in [0, 1].
+    """Blend pixel ``u`` of an image row towards an integer colour by ``alpha`` in [0, 1] (see :func:`_mix`).
 
-    Fixed point (weights 0..256, rounded): a third faster than float blending, and alpha 1 gives the
-    colour exactly. Weights round at odd multiples of 1/512, away from the simple fractions (1/2, 1/4)
-    that symmetric geometry produces, so rounding noise in coordinates rarely changes a pixel.
+    Weights round at odd multiples of 1/512, away from the simple fractions (1/2, 1/4) that symmetric
+    geometry produces, so rounding noise in coordinates rarely changes a pixel.
     """
     weight = np.int32(alpha * 256.0 + 0.5)
-    old = np.int32(row[u, 0])
-    row[u, 0] = np.uint8(old + (((red - old) * weight + 128) >> 8))
-    old = np.int32(row[u, 1])
-    row[u, 1] = np.uint8(old + (((green - old) * weight + 128) >> 8))
-    old = np.int32(row[u, 2])
-    row[u, 2] = np.uint8(old + (((blue - old) * weight + 128) >> 8))
+    row[u, 0] = _mix(row[u, 0], red, weight)
+    row[u, 1] = _mix(row[u, 1], green, weight)
+    row[u, 2] = _mix(row[u, 2], blue, weight)
 
 
 @kernel(inline=True)
@@ -185,7 +225,11 @@ def _blend_capsule_rows(image, x0, y0, x1, y1, half_width, color, opacity):
                 distance2 = ex * ex + ey * ey
                 coverage = 1.0 if distance2 <= inner2 else outer - np.sqrt(distance2)
             if coverage >= 1.0 and opaque:  # the common case inside the shape: skip the blend
-                row[u, 0], row[u, 1], row[u, 2] = red, green, blue
+                row[u, 0], row[u, 1], row[u, 2] = (
+                    _level(row[u, 0], red),
+                    _level(row[u, 1], green),
+                    _level(row[u, 2], blue),
+                )
             elif coverage > 0.0:
                 _blend_pixel(row, u, red, green, blue, min(coverage, 1.0) * opacity)
             dot += dx

@@ -354,15 +354,20 @@ def _draw_one(
     style: Style,
     depth_scale: float | None,
     traced: bool = True,
+    float_canvas: bool = False,
 ) -> Trace | None:
     """Draw one view's cue for ``ee`` as given (``style.jitter`` is not applied here) into ``rgb`` in
     place: the single-frame path, kept lean since it runs per observation. Returns the :class:`Trace`,
-    or ``None`` unless ``traced`` (building it is a tenth of a call that then drops it)."""
-    image = check_rgb(rgb)
+    or ``None`` unless ``traced`` (building it is a tenth of a call that then drops it).
+
+    ``float_canvas``: ``rgb`` is a float32 ``(H, W, 3)`` array in ``[0, 1]``, in any memory layout,
+    drawn where it lies (:mod:`aimbot.torch`'s per-sample route: a tensor's own memory, e.g. a
+    ``(3, H, W)`` LeRobot image seen as ``(H, W, 3)``)."""
+    image = rgb if float_canvas else check_rgb(rgb)
     check_camera_and_ee(camera, ee)
     depth_array, scale = kernel_depth(depth, depth_scale)
     _check_frames(image, depth_array, camera, ee, batched=False)
-    if not image.flags.c_contiguous:  # the kernels take C-contiguous images: draw on a copy, write it back
+    if not image.flags.c_contiguous and not float_canvas:  # the kernels take C-contiguous images: draw on a copy, write it back
         contiguous = np.ascontiguousarray(image)
         trace = _draw_one(kind, contiguous, depth, camera, ee, style, depth_scale, traced)
         image[...] = contiguous

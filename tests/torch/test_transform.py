@@ -8,6 +8,7 @@ import pytest
 
 torch = pytest.importorskip("torch", reason="needs the torch extra: pip install 'aimbot[torch]'")
 
+import aimbot  # noqa: E402
 from aimbot import InputError  # noqa: E402
 from aimbot.torch import CameraFeatures, DrawCues, EndEffectorFeatures, quat_to_matrix, render  # noqa: E402
 from aimbot.torch.synthetic import FRONT, WRIST, SyntheticFrames  # noqa: E402
@@ -58,15 +59,58 @@ def test_a_batch_gets_the_engine_cues_and_loses_its_depth(style):
             assert (out[key] - direct_render(batch, key, style)).abs().max() < 2 / 255
 
 
-def test_a_sample_gets_the_cues_of_its_row_in_a_batch():
-    draw = DATASET.draw_cues("random", drop_depth=False)
+@pytest.mark.parametrize("style", ["default", "random"])
+def test_a_sample_gets_the_cues_of_its_row_in_a_batch(style):
+    # One sample is drawn by the numba core, a batch by the tensor engine: the same cues (for "random",
+    # the same misaligned pose), within the anti-aliasing rounding of the engine's float32 coordinates.
+    draw = DATASET.draw_cues(style, drop_depth=False)
     batch = draw(collate([DATASET[i] for i in range(len(DATASET))]))
-    for i in (0, 5):
-        alone = draw(DATASET[i])
-        assert alone[FRONT].shape == DATASET[i][FRONT].shape
+    for i in range(len(DATASET)):
+        sample = DATASET[i]
+        alone = draw(sample)
+        assert alone[FRONT].shape == sample[FRONT].shape and alone[FRONT].dtype == torch.float32
         assert FRONT + "_depth" in alone
         for key in (FRONT, WRIST):
-            assert torch.equal(alone[key], batch[key][i])
+            difference = (alone[key] - batch[key][i]).abs().amax(0)
+            assert difference.max() < 2.5 / 255 and (difference > 0.5 / 255).float().mean() < 1e-3, (i, key)
+            assert not torch.equal(alone[key], sample[key]) or torch.equal(batch[key][i], sample[key])
+
+
+@pytest.mark.parametrize("layout", ["float (3, H, W)", "uint8 (3, H, W)", "uint8 (H, W, 3)"])
+@pytest.mark.parametrize("inplace", [False, True])
+def test_one_sample_on_the_cpu_gets_the_core_pixels(layout, inplace):
+    draw = replace(DATASET.draw_cues("grasp_sense"), inplace=inplace)
+    for i in range(4):
+        sample = DATASET[i]
+        uint8 = {key: (sample[key] * 255).round().to(torch.uint8) for key in (FRONT, WRIST)}
+        if layout != "float (3, H, W)":
+            for key in (FRONT, WRIST):
+                sample[key] = uint8[key].permute(1, 2, 0).contiguous() if layout.endswith("3)") else uint8[key]
+        given = {key: sample[key] for key in (FRONT, WRIST)}
+        before = {key: value.clone() for key, value in given.items()}
+        out = draw(sample)
+        for key, kind in ((FRONT, "fixed"), (WRIST, "wrist")):
+            assert (out[key] is given[key]) == inplace
+            assert torch.equal(given[key], out[key] if inplace else before[key])
+            state = sample["observation.state"].double().numpy()
+            ee = aimbot.EndEffector(state[:3], state[3:7], state[7] > 0.06, gripper_width_m=float(state[7]))
+            K = sample[key.replace("images.", "") + ".K"].double().numpy()
+            if key == FRONT:
+                camera = aimbot.Camera(K, sample["observation.front.cam_from_world"].double().numpy(), 96, 72)
+            else:
+                world_from_cam = ee.world_from_ee @ sample["observation.wrist.ee_from_cam"].double().numpy()
+                camera = aimbot.Camera.from_world_from_cam(K, world_from_cam, 96, 72)
+            rgb = before[key] if layout.endswith("3)") else before[key].permute(1, 2, 0)
+            rgb = rgb.numpy() if rgb.dtype == torch.uint8 else (rgb * 255).round().to(torch.uint8).numpy()
+            depth = sample[key + "_depth"][0].numpy()
+            cue = aimbot.shooting_line if kind == "fixed" else aimbot.reticle
+            expected = cue(rgb, depth, camera, ee, "grasp_sense")
+            drawn = out[key]
+            hwc = drawn if layout.endswith("3)") else drawn.permute(1, 2, 0)
+            if layout == "float (3, H, W)":  # the core's weights blended in float: its levels before rounding
+                assert (hwc * 255 - torch.from_numpy(expected)).abs().max() <= 1.0
+            else:
+                assert torch.equal(hwc, torch.from_numpy(expected))
 
 
 def test_time_steps_stacked_per_sample_are_drawn_each():
@@ -85,7 +129,7 @@ def test_the_transform_pickles_and_runs_in_spawned_dataloader_workers():
         Drawn(DATASET, draw), batch_size=4, num_workers=2, multiprocessing_context="spawn"
     )
     drawn = torch.cat([batch[WRIST] for batch in loader])
-    expected = draw(collate([DATASET[i] for i in range(len(DATASET))]))[WRIST]
+    expected = collate([draw(DATASET[i]) for i in range(len(DATASET))])[WRIST]
     assert torch.equal(drawn, expected)
 
 

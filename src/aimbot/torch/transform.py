@@ -31,17 +31,21 @@ from __future__ import annotations
 
 import re
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from functools import lru_cache
 from typing import Any, Literal
 
 import numpy as np
 import torch
 
+from aimbot.camera import Camera
+from aimbot.end_effector import EndEffector
 from aimbot.errors import fail
+from aimbot.render import _draw_one
 from aimbot.style import Style
-from aimbot.torch.cues import render
+from aimbot.torch.cues import channels_last_of, render
 from aimbot.torch.geometry import axis_angle_to_matrix, invert_rigid, quat_to_matrix, rigid_transform
-from aimbot.torch.jitter import sample_keys
+from aimbot.torch.jitter import jittered, sample_keys
 from aimbot.torch.raster import dense_elements
 from aimbot.trace import ViewKind, check_view_kind
 
@@ -251,45 +255,57 @@ class DrawCues:
         object.__setattr__(self, "style", Style.resolve(self.style))
 
     def __call__(self, sample: Mapping[str, Any]) -> dict[str, Any]:
-        """The sample with cues drawn on every camera's image (same shapes, dtypes and devices)."""
+        """The sample with cues drawn on every camera's image (same shapes, dtypes and devices).
+
+        One sample on the CPU (uint8 or float32 images) is drawn by the numba core, view by view into
+        the images' own memory (tens of microseconds a view, where the tensor engine's hundreds of small
+        operations would cost milliseconds); batches, and samples on other devices, by the tensor engine.
+        Both follow the same rules and agree within anti-aliasing rounding (float32 coordinates).
+        """
         out = dict(sample)
         first = _image(sample, self.cameras[0].image)
         leading = tuple(first.shape[:-3])
         device = first.device
-        pose, raw, is_open, width, extra = self.ee.read(sample, leading, self.dtype, device)
+        by_core = not leading and all(_core_canvas(_image(sample, camera.image)) for camera in self.cameras)
+        dtype = torch.float64 if by_core else self.dtype  # the core's precision
+        pose, raw, is_open, width, extra = self.ee.read(sample, leading, dtype, device)
         style: Style = self.style  # type: ignore[assignment]
         keys = sample_keys(raw, extra) if style.jitter is not None else None
+        if by_core:
+            ee = _core_end_effector(pose, is_open, width, style, keys)
         for camera in self.cameras:
             image = _image(sample, camera.image)
             if tuple(image.shape[:-3]) != leading:
                 raise fail(
                     camera.image, f"has shape {tuple(image.shape)}", f"pass leading axes {leading} as the others"
                 )
-            views = image.reshape(-1, *image.shape[-3:])
             depth = _value(sample, camera.depth).to(device)
-            depth = depth.reshape(views.shape[0], *depth.shape[len(leading) :])
-            K = self._matrix(sample, camera.K, leading, (3, 3), device)
+            K = self._matrix(sample, camera.K, leading, (3, 3), device, dtype)
             if camera.cam_from_world is not None:
-                cam_from_world = self._matrix(sample, camera.cam_from_world, leading, (4, 4), device)
+                cam_from_world = self._matrix(sample, camera.cam_from_world, leading, (4, 4), device, dtype)
             else:
-                ee_from_cam = self._matrix(sample, camera.ee_from_cam, leading, (4, 4), device)
+                ee_from_cam = self._matrix(sample, camera.ee_from_cam, leading, (4, 4), device, dtype)
                 cam_from_world = invert_rigid(pose @ ee_from_cam)
-            drawn = render(
-                views,
-                depth,
-                K,
-                cam_from_world,
-                pose,
-                is_open,
-                camera.kind,
-                style,
-                gripper_width_m=width,
-                depth_scale=camera.depth_scale,
-                jitter_keys=keys,
-                dtype=self.dtype,
-                inplace=self.inplace and dense_elements(views) is not None,
-            )
-            out[camera.image] = drawn.reshape(image.shape)
+            if by_core:
+                drawn = _draw_with_core(image, depth, K, cam_from_world, ee, camera, style, self.inplace)
+            else:
+                views = image.reshape(-1, *image.shape[-3:])
+                drawn = render(
+                    views,
+                    depth.reshape(views.shape[0], *depth.shape[len(leading) :]),
+                    K,
+                    cam_from_world,
+                    pose,
+                    is_open,
+                    camera.kind,
+                    style,
+                    gripper_width_m=width,
+                    depth_scale=camera.depth_scale,
+                    jitter_keys=keys,
+                    dtype=self.dtype,
+                    inplace=self.inplace and dense_elements(views) is not None,
+                ).reshape(image.shape)
+            out[camera.image] = drawn
             if self.drop_depth:
                 out.pop(camera.depth, None)
         return out
@@ -301,14 +317,77 @@ class DrawCues:
         leading: tuple[int, ...],
         shape: tuple[int, int],
         device: torch.device,
+        dtype: torch.dtype,
     ) -> torch.Tensor:
         """``(N, *shape)`` from a feature reference, or ``shape`` from a constant (broadcast by the engine)."""
         if isinstance(value, str):
             values = select(sample, value, leading)
             if values.shape[-1] != shape[0] * shape[1]:
                 raise fail(value, f"holds {values.shape[-1]} values per frame", f"store {shape[0]}x{shape[1]} values")
-            return values.reshape(-1, *shape).to(device=device, dtype=self.dtype)
-        return torch.tensor(value, dtype=self.dtype, device=device)
+            return values.reshape(-1, *shape).to(device=device, dtype=dtype)
+        return torch.tensor(value, dtype=dtype, device=device)
+
+
+def _core_canvas(image: torch.Tensor) -> bool:
+    """Whether the numba core can draw into ``image`` where it lies: one CPU image, uint8 or float32."""
+    return (
+        image.device.type == "cpu"
+        and image.ndim == 3
+        and image.dtype in (torch.uint8, torch.float32)
+        and not image.requires_grad
+    )
+
+
+@lru_cache(maxsize=64)
+def _unjittered(style: Style) -> Style:
+    """``style`` without its jitter: the transform misaligns the pose itself, as the tensor engine does."""
+    return replace(style, jitter=None)
+
+
+def _core_end_effector(
+    pose: torch.Tensor, is_open: torch.Tensor, width: torch.Tensor | None, style: Style, keys: torch.Tensor | None
+) -> EndEffector:
+    """The core's end-effector of one sample (``pose`` ``(1, 4, 4)`` float64), misaligned by the style's
+    jitter with the tensor engine's per-sample noise (:func:`aimbot.torch.jittered`): a sample draws the
+    same misaligned pose alone as in a batch."""
+    if style.jitter is not None:
+        assert keys is not None
+        pose = jittered(pose, style.jitter, keys)
+    # Only grasp sensing reads the width; the core takes metres >= 0, the engine compares whatever it is.
+    width_m = None if width is None or style.grasp is None else max(float(width[0]), 0.0)
+    return EndEffector.from_matrix(pose[0].numpy(), bool(is_open[0]), width_m)
+
+
+def _draw_with_core(
+    image: torch.Tensor,
+    depth: torch.Tensor,
+    K: torch.Tensor,
+    cam_from_world: torch.Tensor,
+    ee: EndEffector,
+    camera: CameraFeatures,
+    style: Style,
+    inplace: bool,
+) -> torch.Tensor:
+    """One camera's cue on one sample's image (a :func:`_core_canvas`) by the numba core; returns it."""
+    last = channels_last_of(image[None])
+    height, width = (image.shape[0], image.shape[1]) if last else (image.shape[1], image.shape[2])
+    if depth.ndim == 3 and depth.shape[0] == 1:  # LeRobot's (1, H, W)
+        depth = depth[0]
+    target = image if inplace else image.clone()
+    core_camera = Camera(K.reshape(3, 3).numpy(), cam_from_world.reshape(4, 4).numpy(), width, height)
+    hwc = target if last else target.permute(1, 2, 0)
+    _draw_one(
+        camera.kind,
+        hwc.numpy(),
+        depth.numpy(),
+        core_camera,
+        ee,
+        _unjittered(style),
+        camera.depth_scale,
+        traced=False,
+        float_canvas=target.dtype == torch.float32,
+    )
+    return target
 
 
 def _value(sample: Mapping[str, Any], key: str) -> torch.Tensor:
