@@ -5,12 +5,12 @@ wrist cameras as mp4 videos (libx264, keyframe every 2 frames, as LeRobot encode
 and their depth as 12-bit lossless HEVC (LeRobot v3.0's depth-video convention, all keyframes), plus the camera and
 end-effector features. A map-style dataset then decodes each sample as LeRobot does (open the file,
 seek to the keyframe before the timestamp, decode up to the frame: aimbot.datasets.video), and a
-shuffling DataLoader collates batches. Measured in one run, on one core:
+shuffling DataLoader collates batches. Measured in one run, on one core, the kinds of step taking turns:
 
 1. a loader step without cues: decode + collate of one batch, then the transform on that collated batch
-   (the CPU-after-collation placement), drawing into copies and in place;
-2. loader steps with the transform applied per sample inside the dataset (the worker placement), against
-   the step without cues.
+   (the CPU-after-collation placement: the tensor engine), drawing into copies and in place;
+2. loader steps with the transform applied per sample inside the dataset (the worker placement: the
+   numba core, view by view), drawing into copies and in place, against the step without cues.
 
 Target: the transform <= 5% of a step.
 
@@ -73,24 +73,15 @@ def write_episode(folder: Path, size: int, frames: int) -> dict[str, torch.Tenso
     return {key: torch.stack([s[key] for s in samples]) for key in samples[0] if key not in videos}
 
 
-def timed_steps(loader, steps: int, transform: DrawCues | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Seconds of each of ``steps`` steps: loading a batch, and the transform on it (0 without one).
+class Clock:
+    """Wall-clock and process CPU seconds (decoder threads included) of the code between ``start`` and
+    ``stop``; CPU time is what a machine shared with other work inflates least."""
 
-    Rows ``(wall, cpu)``: wall-clock seconds, and CPU seconds of this process (decoder threads included),
-    which a machine shared with other work inflates far less.
-    """
-    load, draw = [], []
-    batches = iter(loader)
-    next(batches)  # warm-up: first decode, first transform
-    for _ in range(steps):
-        start, start_cpu = time.perf_counter(), time.process_time()
-        batch = next(batches)
-        loaded, loaded_cpu = time.perf_counter(), time.process_time()
-        if transform is not None:
-            transform(batch)
-        load.append((loaded - start, loaded_cpu - start_cpu))
-        draw.append((time.perf_counter() - loaded, time.process_time() - loaded_cpu))
-    return np.array(load).T, np.array(draw).T
+    def start(self) -> None:
+        self.wall, self.cpu = time.perf_counter(), time.process_time()
+
+    def stop(self) -> np.ndarray:
+        return np.array([time.perf_counter() - self.wall, time.process_time() - self.cpu])
 
 
 def share(part: float, whole: float) -> str:
@@ -113,34 +104,54 @@ def main() -> None:
         features = write_episode(folder, args.size, args.frames)
         print(
             f"DrawCues share of a loader step: {args.size}x{args.size}, 2 cameras (fixed + wrist) with depth, "
-            f"batch {args.batch}, style {args.style}, PyAV decoding, one core"
+            f"batch {args.batch}, style {args.style}, PyAV decoding, one core, {args.steps} steps of each kind"
         )
 
         def loader(transform: DrawCues | None = None):
             dataset = DecodedFrames(folder, features, transform)
             generator = torch.Generator().manual_seed(0)
-            return torch.utils.data.DataLoader(dataset, batch_size=args.batch, shuffle=True, generator=generator)
+            epochs = torch.utils.data.DataLoader(dataset, batch_size=args.batch, shuffle=True, generator=generator)
+            batches = (batch for _ in iter(int, 1) for batch in epochs)  # epoch after epoch
+            next(batches)  # warm-up: first decode, first transform (kernels loaded)
+            return batches
 
-        # Medians are what a step costs here; on a shared machine a step now and then waits for the CPU,
-        # so the fastest step of each kind is printed too (the cost when the process has its core).
-        print("  loader step without cues (decode 4 frames/sample + collate), then DrawCues; median | fastest:")
-        medians = (("median", 0, np.median), ("fastest", 0, np.min), ("cpu med", 1, np.median))
-        print("  (cpu med: median CPU time of the process, less sensitive to other work on the machine)")
-        for placement, transform in (("on the collated batch", draw), ("in place on the collated batch", in_place)):
-            load, cues = timed_steps(loader(), args.steps, transform)
-            for name, row, pick in medians:
-                step, drawn = float(pick(load[row])), float(pick(cues[row]))
+        # The kinds of step take turns, so load from other work on the machine falls on all of them alike.
+        plain, per_sample, per_sample_in_place = loader(), loader(draw), loader(in_place)
+        times: dict[str, list[np.ndarray]] = {
+            k: [] for k in ("plain", "batch", "batch in place", "per sample", "per sample in place")
+        }
+        clock = Clock()
+        draw(next(plain))
+        for _ in range(args.steps):
+            clock.start()
+            batch = next(plain)
+            times["plain"].append(clock.stop())
+            fresh = {key: value.clone() for key, value in batch.items()}
+            clock.start()
+            draw(batch)
+            times["batch"].append(clock.stop())
+            clock.start()
+            in_place(fresh)
+            times["batch in place"].append(clock.stop())
+            for name, batches in (("per sample", per_sample), ("per sample in place", per_sample_in_place)):
+                clock.start()
+                next(batches)
+                times[name].append(clock.stop())
+        print("  loader step without cues: decode 4 frames/sample + collate; then where DrawCues runs:")
+        for row, label in ((0, "wall-clock median"), (1, "CPU-time median")):
+            step = {name: float(np.median([t[row] for t in values])) for name, values in times.items()}
+            print(f"  {label} (CPU time: of the process, less sensitive to other work on the machine)")
+            print(f"    plain loader step                      {step['plain'] * 1e3:7.1f} ms")
+            for name in ("batch", "batch in place"):
                 print(
-                    f"  {placement:31s} {name:7s}: step {step * 1e3:7.1f} ms + cues {drawn * 1e3:6.1f} ms = "
-                    f"{share(drawn, step + drawn)}"
+                    f"    on the collated batch{' in place' if 'place' in name else ' (copies)':10s}        "
+                    f"+{step[name] * 1e3:6.1f} ms: {share(step[name], step['plain'] + step[name])}"
                 )
-        for placement, transform in (("per sample in the dataset", draw), ("in place per sample", in_place)):
-            with_cues, _ = timed_steps(loader(transform), args.steps)
-            for name, row, pick in medians:
-                step, plain = float(pick(with_cues[row])), float(pick(load[row]))
+            for name in ("per sample", "per sample in place"):
+                extra = max(step[name] - step["plain"], 0.0)
                 print(
-                    f"  {placement:31s} {name:7s}: step {step * 1e3:7.1f} ms, cues "
-                    f"{share(max(step - plain, 0.0), step)} against the step without"
+                    f"    per sample in the dataset{' in place' if 'place' in name else ' (copies)':10s}    "
+                    f"{step[name] * 1e3:7.1f} ms: {share(extra, step[name])} against the plain step"
                 )
 
 
