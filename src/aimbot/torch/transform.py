@@ -180,22 +180,24 @@ class EndEffectorFeatures:
         if self.world_from_ee is None and (self.position is None or self.rotation is None):
             raise fail("EndEffectorFeatures", "has no pose", "give position and rotation, or world_from_ee")
 
-    def read(self, sample: Mapping[str, Any], leading: tuple[int, ...], dtype: torch.dtype, device: torch.device):
-        """``(world_from_ee (N, 4, 4), raw pose values (N, D), is_open (N,), width (N,) or None, key (N,) or None)``
-        of the ``N = prod(leading)`` frames of a sample or batch."""
+    def selected(
+        self, sample: Mapping[str, Any], leading: tuple[int, ...]
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None, torch.Tensor | None]:
+        """``(raw pose values (N, D), gripper (N,), width (N,) or None, key (N,) or None)`` of the
+        ``N = prod(leading)`` frames, as stored: the pose values are the 16 of ``world_from_ee``, or the 3
+        position values then the rotation's."""
 
         def values(reference: str) -> torch.Tensor:
             selected = select(sample, reference, leading)
             return selected.reshape(-1, selected.shape[-1])
 
         if self.world_from_ee is not None:
-            raw = values(self.world_from_ee).to(device)
+            raw = values(self.world_from_ee)
             if raw.shape[-1] != 16:
                 raise fail(self.world_from_ee, f"holds {raw.shape[-1]} values per frame", "store 4x4 = 16 values")
-            pose = raw.to(dtype).reshape(-1, 4, 4)
         else:
             assert self.position is not None and self.rotation is not None
-            position, rotation = values(self.position).to(device), values(self.rotation).to(device)
+            position, rotation = values(self.position), values(self.rotation)
             size = {"quat_xyzw": 4, "quat_wxyz": 4, "axis_angle": 3, "matrix": 9}[self.rotation_format]
             if position.shape[-1] != 3 or rotation.shape[-1] != size:
                 raise fail(
@@ -203,20 +205,57 @@ class EndEffectorFeatures:
                     f"hold {position.shape[-1]} / {rotation.shape[-1]} values per frame",
                     f"select 3 position values and {size} for {self.rotation_format}",
                 )
-            rotation_d = rotation.to(dtype)
-            if self.rotation_format == "axis_angle":
-                matrix = axis_angle_to_matrix(rotation_d)
-            elif self.rotation_format == "matrix":
-                matrix = rotation_d.reshape(-1, 3, 3)
-            else:
-                matrix = quat_to_matrix(rotation_d, self.rotation_format[5:])
-            pose = rigid_transform(matrix, position.to(dtype))
             raw = torch.cat([position, rotation], dim=-1)
-        gripper = _reduce(values(self.is_open).to(device=device, dtype=dtype))
-        is_open = gripper > self.open_threshold if self.open_if == "above" else gripper < self.open_threshold
-        width = None if self.gripper_width_m is None else _reduce(values(self.gripper_width_m).to(device, dtype))
-        key = None if self.jitter_key is None else values(self.jitter_key)[:, 0].to(device)
-        return pose, raw, is_open, width, key
+        gripper = _reduce(values(self.is_open))
+        width = None if self.gripper_width_m is None else _reduce(values(self.gripper_width_m))
+        key = None if self.jitter_key is None else values(self.jitter_key)[:, 0]
+        return raw, gripper, width, key
+
+    def opened(self, gripper: Any) -> Any:
+        """Whether the gripper is open at ``gripper`` (the reduced value; a tensor or a number)."""
+        return gripper > self.open_threshold if self.open_if == "above" else gripper < self.open_threshold
+
+    def read(self, sample: Mapping[str, Any], leading: tuple[int, ...], dtype: torch.dtype, device: torch.device):
+        """``(world_from_ee (N, 4, 4), raw pose values (N, D), is_open (N,), width (N,) or None, key (N,) or None)``
+        of the ``N = prod(leading)`` frames of a sample or batch, on ``device``."""
+        raw, gripper, width, key = self.selected(sample, leading)
+        raw = raw.to(device)
+        if self.world_from_ee is not None:
+            pose = raw.to(dtype).reshape(-1, 4, 4)
+        else:
+            rotation = raw[:, 3:].to(dtype)
+            if self.rotation_format == "axis_angle":
+                matrix = axis_angle_to_matrix(rotation)
+            elif self.rotation_format == "matrix":
+                matrix = rotation.reshape(-1, 3, 3)
+            else:
+                matrix = quat_to_matrix(rotation, self.rotation_format[5:])
+            pose = rigid_transform(matrix, raw[:, :3].to(dtype))
+        is_open = self.opened(gripper.to(device=device, dtype=dtype))
+        width = None if width is None else width.to(device, dtype)
+        return pose, raw, is_open, width, None if key is None else key.to(device)
+
+    def end_effector(self, sample: Mapping[str, Any], style: Style) -> tuple[EndEffector, EndEffector]:
+        """The core's end-effector of one sample (no leading axes), as stored and as drawn: misaligned by
+        the style's jitter with the tensor engine's per-sample noise (:func:`aimbot.torch.jittered`), so a
+        sample draws the same misaligned pose alone as in a batch."""
+        raw, gripper, width, key = self.selected(sample, ())
+        values = raw[0].double().numpy()
+        is_open = bool(self.opened(float(gripper[0])))
+        # Only grasp sensing reads the width; the core takes metres >= 0, the engine compares whatever it is.
+        width_m = None if width is None or style.grasp is None else max(float(width[0]), 0.0)
+        if self.world_from_ee is not None:
+            ee = EndEffector.from_matrix(values.reshape(4, 4), is_open, width_m)
+        elif self.rotation_format == "axis_angle":
+            ee = EndEffector.from_axis_angle(values[:3], values[3:], is_open, width_m)
+        elif self.rotation_format == "matrix":
+            ee = EndEffector.from_rotation_matrix(values[:3], values[3:].reshape(3, 3), is_open, width_m)
+        else:
+            ee = EndEffector(values[:3], values[3:], is_open, self.rotation_format[5:], width_m)
+        if style.jitter is None:
+            return ee, ee
+        pose = jittered(torch.from_numpy(ee.world_from_ee)[None], style.jitter, sample_keys(raw, key))
+        return ee, EndEffector.from_matrix(pose[0].numpy(), is_open, width_m)
 
 
 def _reduce(values: torch.Tensor) -> torch.Tensor:
@@ -262,50 +301,85 @@ class DrawCues:
         operations would cost milliseconds); batches, and samples on other devices, by the tensor engine.
         Both follow the same rules and agree within anti-aliasing rounding (float32 coordinates).
         """
-        out = dict(sample)
         first = _image(sample, self.cameras[0].image)
         leading = tuple(first.shape[:-3])
+        if not leading and all(_core_canvas(_image(sample, camera.image)) for camera in self.cameras):
+            return self._draw_by_core(sample)
+        out = dict(sample)
         device = first.device
-        by_core = not leading and all(_core_canvas(_image(sample, camera.image)) for camera in self.cameras)
-        dtype = torch.float64 if by_core else self.dtype  # the core's precision
-        pose, raw, is_open, width, extra = self.ee.read(sample, leading, dtype, device)
+        pose, raw, is_open, width, extra = self.ee.read(sample, leading, self.dtype, device)
         style: Style = self.style  # type: ignore[assignment]
         keys = sample_keys(raw, extra) if style.jitter is not None else None
-        if by_core:
-            ee = _core_end_effector(pose, is_open, width, style, keys)
         for camera in self.cameras:
             image = _image(sample, camera.image)
             if tuple(image.shape[:-3]) != leading:
                 raise fail(
                     camera.image, f"has shape {tuple(image.shape)}", f"pass leading axes {leading} as the others"
                 )
+            views = image.reshape(-1, *image.shape[-3:])
             depth = _value(sample, camera.depth).to(device)
-            K = self._matrix(sample, camera.K, leading, (3, 3), device, dtype)
+            depth = depth.reshape(views.shape[0], *depth.shape[len(leading) :])
+            K = self._matrix(sample, camera.K, leading, (3, 3), device, self.dtype)
             if camera.cam_from_world is not None:
-                cam_from_world = self._matrix(sample, camera.cam_from_world, leading, (4, 4), device, dtype)
+                cam_from_world = self._matrix(sample, camera.cam_from_world, leading, (4, 4), device, self.dtype)
             else:
-                ee_from_cam = self._matrix(sample, camera.ee_from_cam, leading, (4, 4), device, dtype)
+                ee_from_cam = self._matrix(sample, camera.ee_from_cam, leading, (4, 4), device, self.dtype)
                 cam_from_world = invert_rigid(pose @ ee_from_cam)
-            if by_core:
-                drawn = _draw_with_core(image, depth, K, cam_from_world, ee, camera, style, self.inplace)
+            drawn = render(
+                views,
+                depth,
+                K,
+                cam_from_world,
+                pose,
+                is_open,
+                camera.kind,
+                style,
+                gripper_width_m=width,
+                depth_scale=camera.depth_scale,
+                jitter_keys=keys,
+                dtype=self.dtype,
+                inplace=self.inplace and dense_elements(views) is not None,
+            )
+            out[camera.image] = drawn.reshape(image.shape)
+            if self.drop_depth:
+                out.pop(camera.depth, None)
+        return out
+
+    def _draw_by_core(self, sample: Mapping[str, Any]) -> dict[str, Any]:
+        """:meth:`__call__` for one CPU sample whose images are :func:`_core_canvas`: the numba core draws."""
+        out = dict(sample)
+        style: Style = self.style  # type: ignore[assignment]
+        ee, drawn_ee = self.ee.end_effector(sample, style)
+        core_style = _unjittered(style)
+        cpu = torch.device("cpu")
+        for camera in self.cameras:
+            image = _image(sample, camera.image)
+            last = channels_last_of(image[None])
+            height, width = (image.shape[0], image.shape[1]) if last else (image.shape[1], image.shape[2])
+            depth = _value(sample, camera.depth).cpu()
+            if depth.ndim == 3 and depth.shape[0] == 1:  # LeRobot's (1, H, W)
+                depth = depth[0]
+            K = self._matrix(sample, camera.K, (), (3, 3), cpu, torch.float64).numpy().reshape(3, 3)
+            if camera.cam_from_world is not None:
+                pose = self._matrix(sample, camera.cam_from_world, (), (4, 4), cpu, torch.float64)
+                core_camera = Camera(K, pose.numpy().reshape(4, 4), width, height)
             else:
-                views = image.reshape(-1, *image.shape[-3:])
-                drawn = render(
-                    views,
-                    depth.reshape(views.shape[0], *depth.shape[len(leading) :]),
-                    K,
-                    cam_from_world,
-                    pose,
-                    is_open,
-                    camera.kind,
-                    style,
-                    gripper_width_m=width,
-                    depth_scale=camera.depth_scale,
-                    jitter_keys=keys,
-                    dtype=self.dtype,
-                    inplace=self.inplace and dense_elements(views) is not None,
-                ).reshape(image.shape)
-            out[camera.image] = drawn
+                ee_from_cam = self._matrix(sample, camera.ee_from_cam, (), (4, 4), cpu, torch.float64)
+                world_from_cam = ee.world_from_ee @ ee_from_cam.numpy().reshape(4, 4)
+                core_camera = Camera.from_world_from_cam(K, world_from_cam, width, height)
+            target = image if self.inplace else image.clone()
+            _draw_one(
+                camera.kind,
+                (target if last else target.permute(1, 2, 0)).numpy(),
+                depth.numpy(),
+                core_camera,
+                drawn_ee,
+                core_style,
+                camera.depth_scale,
+                traced=False,
+                float_canvas=target.dtype == torch.float32,
+            )
+            out[camera.image] = target
             if self.drop_depth:
                 out.pop(camera.depth, None)
         return out
@@ -342,52 +416,6 @@ def _core_canvas(image: torch.Tensor) -> bool:
 def _unjittered(style: Style) -> Style:
     """``style`` without its jitter: the transform misaligns the pose itself, as the tensor engine does."""
     return replace(style, jitter=None)
-
-
-def _core_end_effector(
-    pose: torch.Tensor, is_open: torch.Tensor, width: torch.Tensor | None, style: Style, keys: torch.Tensor | None
-) -> EndEffector:
-    """The core's end-effector of one sample (``pose`` ``(1, 4, 4)`` float64), misaligned by the style's
-    jitter with the tensor engine's per-sample noise (:func:`aimbot.torch.jittered`): a sample draws the
-    same misaligned pose alone as in a batch."""
-    if style.jitter is not None:
-        assert keys is not None
-        pose = jittered(pose, style.jitter, keys)
-    # Only grasp sensing reads the width; the core takes metres >= 0, the engine compares whatever it is.
-    width_m = None if width is None or style.grasp is None else max(float(width[0]), 0.0)
-    return EndEffector.from_matrix(pose[0].numpy(), bool(is_open[0]), width_m)
-
-
-def _draw_with_core(
-    image: torch.Tensor,
-    depth: torch.Tensor,
-    K: torch.Tensor,
-    cam_from_world: torch.Tensor,
-    ee: EndEffector,
-    camera: CameraFeatures,
-    style: Style,
-    inplace: bool,
-) -> torch.Tensor:
-    """One camera's cue on one sample's image (a :func:`_core_canvas`) by the numba core; returns it."""
-    last = channels_last_of(image[None])
-    height, width = (image.shape[0], image.shape[1]) if last else (image.shape[1], image.shape[2])
-    if depth.ndim == 3 and depth.shape[0] == 1:  # LeRobot's (1, H, W)
-        depth = depth[0]
-    target = image if inplace else image.clone()
-    core_camera = Camera(K.reshape(3, 3).numpy(), cam_from_world.reshape(4, 4).numpy(), width, height)
-    hwc = target if last else target.permute(1, 2, 0)
-    _draw_one(
-        camera.kind,
-        hwc.numpy(),
-        depth.numpy(),
-        core_camera,
-        ee,
-        _unjittered(style),
-        camera.depth_scale,
-        traced=False,
-        float_canvas=target.dtype == torch.float32,
-    )
-    return target
 
 
 def _value(sample: Mapping[str, Any], key: str) -> torch.Tensor:
