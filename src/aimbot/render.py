@@ -367,7 +367,8 @@ def _draw_one(
     check_camera_and_ee(camera, ee)
     depth_array, scale = kernel_depth(depth, depth_scale)
     _check_frames(image, depth_array, camera, ee, batched=False)
-    if not image.flags.c_contiguous and not float_canvas:  # the kernels take C-contiguous images: draw on a copy, write it back
+    # The kernels take C-contiguous uint8 images: draw on a copy, write it back.
+    if not image.flags.c_contiguous and not float_canvas:
         contiguous = np.ascontiguousarray(image)
         trace = _draw_one(kind, contiguous, depth, camera, ee, style, depth_scale, traced)
         image[...] = contiguous
