@@ -88,15 +88,16 @@ def _regenerate(args: argparse.Namespace) -> int:
                                   quiet=args.quiet)  # fmt: skip
         report = regenerate_dataset(args.source, args.destination, config, workers=args.workers,
                                     engine=args.engine, ray_address=args.ray_address, limit=args.limit,
-                                    progress=not args.quiet)  # fmt: skip
+                                    progress=not args.quiet, sink_format=args.format)  # fmt: skip
     except (DatasetError, InputError, OSError) as error:
         from aimbot.cli import report_error
 
         return report_error("regenerate", error)
+    spec = spec_path_for(args.destination) if args.format == "hdf5" else 'its meta/info.json["aimbot"]["drawable"]'
     print(
         f"regenerated {len(report.written)} demos ({report.frames} frames), skipped {len(report.skipped)} "
         f"finished, dropped {len(report.failed_replays)} failed replays {list(report.failed_replays)}, "
-        f"{report.noops_dropped} no-op actions -> {args.destination}; spec: {spec_path_for(args.destination)}"
+        f"{report.noops_dropped} no-op actions -> {args.destination}; spec: {spec}"
     )
     return 0
 
@@ -166,7 +167,10 @@ def add_commands(subparsers: Any) -> None:
         "chosen cameras, plus the spec for `aimbot augment` beside it (<stem>.aimbot.toml). Resumable.",
     )
     regenerate.add_argument("source", help="robomimic/LIBERO/robosuite .hdf5 with states, actions, env args")
-    regenerate.add_argument("destination", help="output .hdf5 file")
+    regenerate.add_argument("destination", help="output .hdf5 file (a folder for --format lerobot-*)")
+    regenerate.add_argument("--format", choices=("hdf5", "lerobot-v30", "lerobot-v21"), default="hdf5",
+                            help="hdf5: robomimic layout + spec beside it; lerobot-*: a drawable LeRobot dataset "
+                            "(no cues, upright images, float32 depth images, the spec in info.json)")  # fmt: skip
     regenerate.add_argument("--cameras", default="agentview,robot0_eye_in_hand", help="comma-separated camera names")
     regenerate.add_argument("--size", default="256", help="render size: N (square) or WIDTHxHEIGHT (default 256)")
     regenerate.add_argument("--mode", choices=("states", "actions"), default="states",

@@ -479,6 +479,7 @@ def regenerate_dataset(
     ray_address: str | None = None,
     limit: int | None = None,
     progress: bool = True,
+    sink_format: str = "hdf5",
 ) -> RegenerateReport:
     """Regenerate the demos of a robomimic/LIBERO HDF5 file with RGB, depth and cameras.
 
@@ -488,14 +489,20 @@ def regenerate_dataset(
     ``data.attrs["aimbot_regenerate"]``). The spec for ``aimbot augment`` is written beside the
     output (:func:`spec_path_for`, :func:`regenerated_spec`).
 
+    With a LeRobot ``sink_format`` the destination is a "drawable" LeRobot dataset instead
+    (:mod:`aimbot.datasets.drawable`: no cues drawn, the spec of its own features in ``info.json``);
+    the HDF5 file is regenerated first beside it (:func:`scratch_path_for`, kept until the dataset is
+    written, so an interrupted run resumes) and removed after.
+
     Args:
         source: robomimic/LIBERO/robosuite HDF5 file with ``data/demo_N/{states, actions}`` and the
             environment in ``data`` attributes.
-        destination: output ``.hdf5`` file.
+        destination: output ``.hdf5`` file (a folder for a LeRobot ``sink_format``).
         config: cameras, size and mode.
         workers, engine, ray_address: as :func:`aimbot.datasets.engines.run_tasks`.
         limit: regenerate only the first ``limit`` demos (a dry run).
         progress: show a tqdm progress bar.
+        sink_format: ``"hdf5"``, ``"lerobot-v30"`` or ``"lerobot-v21"``.
 
     Raises:
         aimbot.InputError: an argument is invalid (named; checked before any work).
@@ -508,6 +515,22 @@ def regenerate_dataset(
     from aimbot.io import hdf5_file, output_file
 
     src, dst = os.path.abspath(source), os.path.abspath(destination)  # workers run in other directories
+    if sink_format != "hdf5":
+        from aimbot.datasets.drawable import DRAWABLE_FORMATS, write_drawable_lerobot
+        from aimbot.errors import fail
+
+        if sink_format not in DRAWABLE_FORMATS:
+            raise fail("format", f"is {sink_format!r}", f"use hdf5 or one of {', '.join(DRAWABLE_FORMATS)}")
+        check_output_path(dst, "directory", source=src)
+        scratch = scratch_path_for(dst)
+        report = regenerate_dataset(
+            src, scratch, config, workers=workers, engine=engine, ray_address=ray_address, limit=limit,
+            progress=progress,
+        )  # fmt: skip
+        write_drawable_lerobot(scratch, spec_path_for(scratch), dst, sink_format, progress=progress)
+        scratch.unlink()
+        spec_path_for(scratch).unlink()
+        return report
     # Every argument is checked before anything is written.
     check_engine_arguments(engine, workers, ray_address)
     check_limit(limit)
@@ -725,6 +748,13 @@ def regenerated_spec(config: RegenerateConfig) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def scratch_path_for(destination: str | os.PathLike[str]) -> Path:
+    """Where a regeneration into a LeRobot dataset ``destination`` writes its HDF5 file first:
+    ``.<name>.regenerated.hdf5`` beside the dataset folder."""
+    path = Path(destination)
+    return path.with_name(f".{path.name}.regenerated.hdf5")
 
 
 def spec_path_for(destination: str | os.PathLike[str]) -> Path:

@@ -1,0 +1,69 @@
+"""``aimbot regenerate --format lerobot-v30``: a drawable LeRobot dataset straight from the simulator, read back by
+LeRobot's own ``LeRobotDataset`` and drawn on by the DrawCues transform as the numba core draws it."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from .conftest import CAMERAS, HEIGHT, WIDTH
+
+pytest.importorskip("pyarrow", reason="pyarrow is needed for LeRobot datasets (pip install aimbot[datasets])")
+
+CHECK = Path(__file__).with_name("drawable_check.py")
+
+
+@pytest.fixture(scope="module")
+def drawable(recorded_demos: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from aimbot.datasets.regenerate import RegenerateConfig, regenerate_dataset, scratch_path_for
+
+    out = tmp_path_factory.mktemp("drawable") / "lift"
+    config = RegenerateConfig(CAMERAS, WIDTH, HEIGHT, "states")
+    report = regenerate_dataset(recorded_demos, out, config, progress=False, limit=2, sink_format="lerobot-v30")
+    assert len(report.written) == 2
+    assert not scratch_path_for(out).exists()  # the HDF5 file it went through is gone
+    return out
+
+
+def test_the_drawable_dataset_holds_the_regenerated_frames_upright(drawable, regenerated):
+    from aimbot.datasets.hdf5 import Hdf5Reader
+    from aimbot.datasets.lerobot import LeRobotReader
+    from aimbot.datasets.spec import episode_inputs, load_spec, parse_spec
+
+    info = json.loads((drawable / "meta/info.json").read_text())
+    record = info["aimbot"]["drawable"]
+    assert record["rgb_has_cues"] is False
+    spec = parse_spec(record["spec"], source="info.json")
+    assert {camera.orientation for camera in spec.cameras.values()} == {"none"}
+    source, spec_path = regenerated  # the same demos regenerated to HDF5 with the same settings
+    reader, out = Hdf5Reader(source), LeRobotReader(drawable)
+    for position, index in enumerate(reader.episode_indices()[:2]):
+        want_cameras, want_ee = episode_inputs(load_spec(spec_path), reader.read_episode(index), reader.metadata)
+        got_cameras, got_ee = episode_inputs(spec, out.read_episode(position))
+        for name, want in want_cameras.items():
+            got = got_cameras[name]
+            assert info["features"][spec.cameras[name].depth]["info"]["is_depth_map"] is True
+            np.testing.assert_array_equal(got.depth, want.depth)  # float32 depth images: exact, upright
+            np.testing.assert_array_equal(got.camera.cam_from_world, want.camera.cam_from_world)
+            np.testing.assert_array_equal(got.camera.K, want.camera.K)
+            assert np.abs(got.rgb.astype(int) - want.rgb).mean() < 4  # H.264
+        np.testing.assert_array_equal(got_ee.position, want_ee.position)
+        np.testing.assert_array_equal(got_ee.is_open, want_ee.is_open)
+
+
+def test_lerobot_reads_it_and_draw_cues_draws_the_core_pixels(drawable, tmp_path, run_in_lerobot):
+    out = tmp_path / "check.json"
+    run_in_lerobot([str(CHECK), str(drawable), str(out)])
+    result = json.loads(out.read_text())
+    assert result["lerobot_version"].startswith("0.4.") and result["frames"] > 40
+    for name, camera in result["cameras"].items():
+        assert camera["depth_shape"] == [1, HEIGHT, WIDTH], name  # LeRobot gives the depth in metres
+        assert camera["frames_with_cue"] >= result["frames"] // 2, name
+        assert camera["per_sample_max_levels"] <= 1.0, name  # the core's own weights, blended in float
+        # The tensor engine: at float64 the core's pixels; at float32 a grazing surface now and then moves a
+        # ray's stop a step or two (the wrist camera of one frame here), so a few pixels differ a lot.
+        assert camera["batch_float64_max_levels"] <= 1.0, name
+        assert camera["batch_share_over_1_level"] < 1e-3, name
