@@ -1,5 +1,7 @@
 """Shared fixtures: the analytic synthetic scene of aimbot.synthetic at a non-square size."""
 
+import os
+import subprocess
 import sys
 from pathlib import Path
 
@@ -41,3 +43,33 @@ def wrist_view(scene, ee_open):
     camera = synthetic.wrist_camera(ee_open, WIDTH, HEIGHT)
     rgb, depth = scene.render(camera)
     return rgb, depth, camera
+
+
+#: LeRobot 0.4 (torch 2.7) plus aimbot's runtime dependencies: where aimbot.torch runs beside LeRobot.
+LEROBOT_CUES_VENV = ".venv-lerobot-v30-cues"
+
+
+@pytest.fixture
+def run_in_lerobot(tmp_path):
+    """``run(args)``: ``python ARGS`` in LeRobot 0.4's environment with aimbot's source on the path, offline
+    (asserting it exits 0); skips, naming the make target, when that environment is not built."""
+
+    def run(args: list[str]) -> subprocess.CompletedProcess:
+        if not (ROOT / LEROBOT_CUES_VENV / ".installed").is_file():
+            pytest.skip(f"LeRobot 0.4's environment with aimbot's dependencies is not built: make {LEROBOT_CUES_VENV}")
+        env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV", "PYTHONHOME")}
+        env |= {
+            "PYTHONPATH": str(ROOT / "src"),
+            "HF_HUB_OFFLINE": "1",
+            "HF_DATASETS_OFFLINE": "1",
+            "HF_HOME": str(tmp_path / "hf-home"),
+            "NUMBA_CACHE_DIR": str(tmp_path / "numba-cache"),
+        }
+        python = str(ROOT / LEROBOT_CUES_VENV / "bin/python")
+        done = subprocess.run([python, *args], env=env, capture_output=True, text=True, timeout=900)
+        assert done.returncode == 0, (
+            f"{args[0]} failed in {LEROBOT_CUES_VENV}:\n{done.stdout[-2000:]}\n{done.stderr[-4000:]}"
+        )
+        return done
+
+    return run

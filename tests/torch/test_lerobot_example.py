@@ -9,8 +9,6 @@ end-effector state as numeric features. The example then runs in LeRobot 0.4's i
 from __future__ import annotations
 
 import json
-import os
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -24,9 +22,7 @@ from aimbot.datasets.episode import Episode  # noqa: E402
 from aimbot.datasets.lerobot import LeRobotFormat, LeRobotWriter  # noqa: E402
 from aimbot.torch.synthetic import FRONT, WRIST, SyntheticFrames  # noqa: E402
 
-REPO = Path(__file__).resolve().parents[2]
-SCRIPT = REPO / "scripts/train_lerobot_with_cues.py"
-VENV = ".venv-lerobot-v30-cues"  # LeRobot 0.4.4 (torch 2.7) plus aimbot's runtime dependencies
+SCRIPT = Path(__file__).resolve().parents[2] / "scripts/train_lerobot_with_cues.py"
 SIZE, LENGTHS = 64, (10, 8)
 
 
@@ -58,39 +54,17 @@ def make_drawable_dataset(root: Path) -> None:
     writer.finalize({})
 
 
-def run_in_lerobot(args: list[str], tmp_path: Path) -> subprocess.CompletedProcess:
-    """``python ARGS`` in LeRobot 0.4's environment with aimbot's source on the path, offline; skips (naming the
-    make target) when that environment is not built."""
-    if not (REPO / VENV / ".installed").is_file():
-        pytest.skip(f"LeRobot 0.4's environment for the example is not built: run `make {VENV}`")
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV", "PYTHONHOME")}
-    env |= {
-        "PYTHONPATH": str(REPO / "src"),
-        "HF_HUB_OFFLINE": "1",
-        "HF_DATASETS_OFFLINE": "1",
-        "HF_HOME": str(tmp_path / "hf-home"),
-        "NUMBA_CACHE_DIR": str(tmp_path / "numba-cache"),
-    }
-    run = subprocess.run([str(REPO / VENV / "bin/python"), *args], env=env, capture_output=True, text=True, timeout=900)
-    assert run.returncode == 0, f"{args[0]} failed in {VENV}:\n{run.stdout[-2000:]}\n{run.stderr[-4000:]}"
-    return run
-
-
-def test_the_lerobot_example_trains_a_few_steps_on_lerobots_own_dataset(tmp_path):
-    if not (REPO / VENV / ".installed").is_file():
-        pytest.skip(f"LeRobot 0.4's environment for the example is not built: run `make {VENV}`")
+def test_the_lerobot_example_trains_a_few_steps_on_lerobots_own_dataset(tmp_path, run_in_lerobot):
     root = tmp_path / "drawable"
     make_drawable_dataset(root)
     out = tmp_path / "losses.json"
-    run_in_lerobot(
-        [str(SCRIPT), str(root), "--steps", "3", "--style", "random", "--device", "cpu", "--json", str(out)], tmp_path
-    )
+    run_in_lerobot([str(SCRIPT), str(root), "--steps", "3", "--style", "random", "--device", "cpu", "--json", str(out)])
     result = json.loads(out.read_text())
     assert result["torch"].startswith("2.7"), result["torch"]  # LeRobot's torch, not aimbot's venv's
     assert len(result["losses"]) == 3 and all(np.isfinite(result["losses"]))
     assert result["drawn_pixels"] > 4 * 20  # the cues changed the first batch's images
 
 
-def test_draw_cues_is_a_lerobot_processor_step(tmp_path):
-    run = run_in_lerobot([str(Path(__file__).with_name("lerobot_step_check.py"))], tmp_path)
+def test_draw_cues_is_a_lerobot_processor_step(run_in_lerobot):
+    run = run_in_lerobot([str(Path(__file__).with_name("lerobot_step_check.py"))])
     assert run.stdout.startswith("ok"), run.stdout
