@@ -279,6 +279,14 @@ def test_non_numeric_arrays_are_rejected_naming_the_argument():
         Camera(np.eye(3), np.eye(3), 8, 8)
 
 
+def test_ragged_depth_is_rejected_naming_the_argument(fixed_view, ee_open):
+    rgb, _, camera = fixed_view
+    with pytest.raises(InputError, match="depth: cannot be read as an array"):
+        aimbot.metric_depth([[1, 2], [3]])
+    with pytest.raises(InputError, match="depth: cannot be read as an array"):
+        shooting_line(rgb, [[1.0, 2.0], [3.0]], camera, ee_open)
+
+
 def blank(height=20, width=30):
     return np.zeros((height, width, 3), np.uint8)
 

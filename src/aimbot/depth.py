@@ -8,6 +8,14 @@ from numpy.typing import ArrayLike, NDArray
 from aimbot.errors import check_real, fail
 
 
+def _as_depth_array(depth: ArrayLike, name: str) -> np.ndarray:
+    """``np.asarray(depth)``; raises naming ``name`` when it cannot be read as an array (ragged nesting)."""
+    try:
+        return np.asarray(depth)
+    except (TypeError, ValueError) as error:
+        raise fail(name, f"cannot be read as an array ({error})", "pass depth images of numbers") from None
+
+
 def depth_view(
     depth: ArrayLike, depth_scale: float | None, name: str = "depth", batched: bool = False
 ) -> tuple[np.ndarray, float]:
@@ -26,7 +34,7 @@ def depth_view(
     Raises:
         InputError: wrong shape or dtype, or integer depth without ``depth_scale``.
     """
-    array = np.asarray(depth)
+    array = _as_depth_array(depth, name)
     want = 3 if batched else 2
     if array.ndim == want + 1 and array.shape[-1] == 1:
         array = array[..., 0]
@@ -102,7 +110,7 @@ def metric_depth(depth: ArrayLike, depth_scale: float | None = None) -> NDArray[
         ``depth_scale`` is metres per unit of integer depth (RealSense: 0.001); float depth is taken
         as metres unless a scale is given.
     """
-    array = np.asarray(depth)
+    array = _as_depth_array(depth, "depth")
     if array.ndim >= 3 and array.shape[-1] == 1:
         array = array[..., 0]
     if array.dtype.kind not in "fiu" or array.ndim < 2:
