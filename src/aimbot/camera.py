@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numbers
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -21,9 +22,9 @@ from aimbot.geometry import (
     rigid_transform,
     transform_points,
 )
-from aimbot.kernels import kernel
+from aimbot.kernels import all_finite, kernel, per_item
 
-# What _camera_arrays finds wrong, by its return code.
+# What _camera_problem finds wrong, by its return code.
 (_K_NOT_FINITE, _FOCAL, _NOT_INTRINSIC, _POSE_NOT_FINITE, _NOT_ROTATION, _LAST_ROW) = range(1, 7)
 
 
@@ -50,56 +51,80 @@ def _camera_error(problem: int, k: FloatArray) -> InputError:
 
 
 @kernel
-def _camera_arrays(
-    k: np.ndarray, poses: np.ndarray, tolerance: float, inverse: np.ndarray, projection: np.ndarray
-) -> int:
-    """Check ``K`` ``(3, 3)`` and rigid ``poses`` ``(N, 4, 4)`` as :class:`Camera` documents them; write
-    ``world_from_cam`` into ``inverse`` ``(N, 4, 4)`` and ``K @ poses[:, :3]`` into ``projection`` ``(N, 3, 4)``.
+def _camera_problem(k: np.ndarray, poses: np.ndarray, tolerance: float) -> int:
+    """What is wrong with ``K`` ``(3, 3)`` and the rigid ``poses`` ``(4, 4)`` or ``(N, 4, 4)`` by
+    :class:`Camera`'s rules.
 
-    Returns a problem code (0: none, else one of ``_K_NOT_FINITE`` ...); the outputs are given, not
-    returned, as returning new arrays costs microseconds of boxing per call. The rigidity
-    test is :func:`aimbot.geometry.check_rigid`'s: ``|R^T R - I| <= tolerance`` entrywise, ``det R > 0``,
-    last row within ``tolerance`` of ``[0, 0, 0, 1]``.
+    Returns a problem code (0: none, else one of ``_K_NOT_FINITE`` ...). The rigidity test is
+    :func:`aimbot.geometry.check_rigid`'s: ``|R^T R - I| <= tolerance`` entrywise, ``det R > 0``, last
+    row within ``tolerance`` of ``[0, 0, 0, 1]``.
     """
-    inverse[:] = 0.0
-    if not np.all(np.isfinite(k)):
+    if not all_finite(k):
         return _K_NOT_FINITE
     if not (k[0, 0] > 0 and k[1, 1] > 0):
         return _FOCAL
     if abs(k[2, 0]) > 1e-9 or abs(k[2, 1]) > 1e-9 or abs(k[2, 2] - 1.0) > 1e-9 or abs(k[1, 0]) > 1e-9:
         return _NOT_INTRINSIC
-    if not np.all(np.isfinite(poses)):
+    if not all_finite(poses):
         return _POSE_NOT_FINITE
+    if poses.ndim == 2:  # a compile-time constant: numba compiles one branch per signature
+        return _pose_problem(poses, tolerance)
+    for n in range(poses.shape[0]):
+        problem = _pose_problem(poses[n], tolerance)
+        if problem:
+            return problem
+    return 0
+
+
+@kernel(inline=True)
+def _pose_problem(t: np.ndarray, tolerance: float) -> int:
+    """:func:`_camera_problem` for one finite pose ``t`` ``(4, 4)``."""
+    for i in range(3):
+        for j in range(3):
+            dot = t[0, i] * t[0, j] + t[1, i] * t[1, j] + t[2, i] * t[2, j]
+            if not abs(dot - (1.0 if i == j else 0.0)) <= tolerance:
+                return _NOT_ROTATION
+    det = (
+        t[0, 0] * (t[1, 1] * t[2, 2] - t[1, 2] * t[2, 1])
+        - t[0, 1] * (t[1, 0] * t[2, 2] - t[1, 2] * t[2, 0])
+        + t[0, 2] * (t[1, 0] * t[2, 1] - t[1, 1] * t[2, 0])
+    )
+    if not det > 0:
+        return _NOT_ROTATION
+    if abs(t[3, 0]) > tolerance or abs(t[3, 1]) > tolerance or abs(t[3, 2]) > tolerance or abs(t[3, 3] - 1) > tolerance:
+        return _LAST_ROW
+    return 0
+
+
+@kernel(inline=True)
+def projection_into(k: np.ndarray, cam_from_world: np.ndarray, out: np.ndarray) -> None:
+    """Write ``K @ cam_from_world[:3, :]`` ``(3, 4)`` into ``out``: world points to homogeneous pixels.
+
+    The one formula of :attr:`Camera.projection`; the cue kernels apply it to each pose themselves.
+    """
+    for i in range(3):
+        for j in range(4):
+            out[i, j] = k[i, 0] * cam_from_world[0, j] + k[i, 1] * cam_from_world[1, j] + k[i, 2] * cam_from_world[2, j]
+
+
+@kernel
+def _projections(k: np.ndarray, poses: np.ndarray, out: np.ndarray) -> None:
+    """:func:`projection_into` for ``poses`` ``(N, 4, 4)`` into ``out`` ``(N, 3, 4)``."""
+    for n in range(poses.shape[0]):
+        projection_into(k, poses[n], out[n])
+
+
+@kernel
+def _inverses(poses: np.ndarray, out: np.ndarray) -> None:
+    """Write the inverses ``[R^T, -R^T t; 0 0 0 1]`` of rigid ``poses`` ``(N, 4, 4)`` into ``out``."""
+    out[:] = 0.0
     for n in range(poses.shape[0]):
         t = poses[n]
         for i in range(3):
             for j in range(3):
-                dot = t[0, i] * t[0, j] + t[1, i] * t[1, j] + t[2, i] * t[2, j]
-                if not abs(dot - (1.0 if i == j else 0.0)) <= tolerance:
-                    return _NOT_ROTATION
-        det = (
-            t[0, 0] * (t[1, 1] * t[2, 2] - t[1, 2] * t[2, 1])
-            - t[0, 1] * (t[1, 0] * t[2, 2] - t[1, 2] * t[2, 0])
-            + t[0, 2] * (t[1, 0] * t[2, 1] - t[1, 1] * t[2, 0])
-        )
-        if not det > 0:
-            return _NOT_ROTATION
-        if (
-            abs(t[3, 0]) > tolerance
-            or abs(t[3, 1]) > tolerance
-            or abs(t[3, 2]) > tolerance
-            or abs(t[3, 3] - 1) > tolerance
-        ):
-            return _LAST_ROW
-        for i in range(3):
-            for j in range(3):
-                inverse[n, i, j] = t[j, i]
-            inverse[n, i, 3] = -(t[0, i] * t[0, 3] + t[1, i] * t[1, 3] + t[2, i] * t[2, 3])
-        inverse[n, 3, 3] = 1.0
-        for i in range(3):
-            for j in range(4):
-                projection[n, i, j] = k[i, 0] * t[0, j] + k[i, 1] * t[1, j] + k[i, 2] * t[2, j]
-    return 0
+                out[n, i, j] = t[j, i]
+            out[n, i, 3] = -(t[0, i] * t[0, 3] + t[1, i] * t[1, 3] + t[2, i] * t[2, 3])
+        out[n, 3, 3] = 1.0
 
 
 def intrinsics_from_fov(fovy_deg: float, width: int, height: int) -> FloatArray:
@@ -132,10 +157,10 @@ class Camera:
             or ``(F, 4, 4)`` for a camera that moves over ``F`` frames (a wrist camera, batch calls).
         width: image width in pixels (number of columns).
         height: image height in pixels (number of rows).
-        world_from_cam: the inverse pose, ``(4, 4)`` or ``(F, 4, 4)`` (derived).
+        world_from_cam: the inverse pose, ``(4, 4)`` or ``(F, 4, 4)`` (derived on first access).
         projection: ``K @ cam_from_world[..., :3, :]``, ``(3, 4)`` or ``(F, 3, 4)``, world points to
             homogeneous pixels; its last row gives the camera-frame depth z, as K's last row is
-            ``[0, 0, 1]`` (derived).
+            ``[0, 0, 1]`` (derived on first access).
         num_frames: ``F`` for a moving camera, ``None`` for a single pose (derived).
         shape: ``(height, width)``, the leading shape of its images (derived).
     """
@@ -144,14 +169,12 @@ class Camera:
     cam_from_world: FloatArray
     width: int
     height: int
-    world_from_cam: FloatArray = field(init=False, repr=False)
-    projection: FloatArray = field(init=False, repr=False)
     num_frames: int | None = field(init=False, repr=False)
     shape: tuple[int, int] = field(init=False, repr=False)
 
     def __init__(self, K: ArrayLike, cam_from_world: ArrayLike, width: int, height: int) -> None:
-        # Runs for every frame of a moving (wrist) camera: the checks and derived arrays are one compiled
-        # call (a few microseconds) instead of some thirty small NumPy operations.
+        # Runs for every frame of a moving (wrist) camera: the checks are one compiled call (a microsecond)
+        # instead of some thirty small NumPy operations.
         k = owned_float_array(K, "K")
         if k.shape != (3, 3):
             raise fail("K", f"has shape {k.shape}", "pass one 3x3 intrinsic matrix")
@@ -165,29 +188,32 @@ class Camera:
                 if value <= 0:
                     raise fail(name, f"is {value!r}", "pass a positive integer number of pixels")
             width, height = int(width), int(height)
-        poses = pose.reshape(-1, 4, 4)
-        world_from_cam = np.empty(poses.shape)
-        projection = np.empty((poses.shape[0], 3, 4))
-        problem = _camera_arrays(k, poses, RIGID_TOLERANCE, world_from_cam, projection)
+        k.setflags(write=False)
+        pose.setflags(write=False)
+        problem = _camera_problem(k, pose, RIGID_TOLERANCE)
         if problem:
             raise _camera_error(problem, k)
-        if pose.ndim == 2:
-            world_from_cam, projection, num_frames = world_from_cam[0], projection[0], None
-        else:
-            num_frames = pose.shape[0]
-        for array in (k, pose, world_from_cam, projection):
-            array.setflags(write=False)
         # One dict update rather than a frozen-dataclass __setattr__ per attribute (this runs per frame).
         self.__dict__.update(
             K=k,
             cam_from_world=pose,
-            world_from_cam=world_from_cam,
-            projection=projection,
-            num_frames=num_frames,
+            num_frames=None if pose.ndim == 2 else pose.shape[0],
             width=width,
             height=height,
             shape=(height, width),
         )
+
+    # Derived on first access, not per construction: a wrist camera is built every frame, and the cue
+    # kernels project with K and cam_from_world themselves (projection_into).
+    @cached_property
+    def world_from_cam(self) -> FloatArray:
+        """The inverse pose ``(4, 4)`` or ``(F, 4, 4)``: camera-frame points to world points (metres)."""
+        return per_item(_inverses, self.cam_from_world, 2, (4, 4))
+
+    @cached_property
+    def projection(self) -> FloatArray:
+        """``K @ cam_from_world[..., :3, :]`` ``(3, 4)`` or ``(F, 3, 4)``: world points to homogeneous pixels."""
+        return per_item(_projections, self.cam_from_world, 2, (3, 4), self.K)
 
     @classmethod
     def from_world_from_cam(cls, K: ArrayLike, world_from_cam: ArrayLike, width: int, height: int) -> Camera:

@@ -87,6 +87,8 @@ def kernel_depth(
     ):
         flags = depth.flags  # the common case first, per view: float32 metres, C-contiguous
         if depth.ndim == (3 if batched else 2) and flags.c_contiguous and flags.aligned:
+            if not flags.writeable:
+                return depth, 1.0
             view = depth.view()
             view.setflags(write=False)
             return view, 1.0

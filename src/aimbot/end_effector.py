@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -20,7 +21,7 @@ from aimbot.geometry import (
     owned_float_array,
     rigid_transform,
 )
-from aimbot.kernels import kernel
+from aimbot.kernels import all_finite, kernel, per_item
 
 
 def _gripper_states(is_open: object, batch: tuple[int, ...]) -> bool | np.ndarray:
@@ -35,9 +36,8 @@ def _gripper_states(is_open: object, batch: tuple[int, ...]) -> bool | np.ndarra
 
 
 @kernel
-def _unit_quat_and_rotation(position: np.ndarray, q: np.ndarray, wxyz: bool, rotation: np.ndarray) -> int:
-    """Check ``position`` ``(3,)`` and quaternion ``q`` ``(4,)``; normalise ``q`` in place and write the
-    rotation ``(3, 3)`` of ``world_from_ee`` into ``rotation``.
+def _unit_quat(position: np.ndarray, q: np.ndarray) -> int:
+    """Check ``position`` ``(3,)`` and quaternion ``q`` ``(4,)``; normalise ``q`` in place.
 
     Returns a problem code: 0 none, 1 position not finite, 2 quaternion not finite, 3 zero quaternion.
     Normalisation divides by the largest component first (see :func:`aimbot.geometry.unit_vectors`), so
@@ -45,7 +45,7 @@ def _unit_quat_and_rotation(position: np.ndarray, q: np.ndarray, wxyz: bool, rot
     """
     if not (np.isfinite(position[0]) and np.isfinite(position[1]) and np.isfinite(position[2])):
         return 1
-    if not np.all(np.isfinite(q)):
+    if not all_finite(q):
         return 2
     largest = max(abs(q[0]), abs(q[1]), abs(q[2]), abs(q[3]))
     if largest == 0.0:
@@ -53,25 +53,40 @@ def _unit_quat_and_rotation(position: np.ndarray, q: np.ndarray, wxyz: bool, rot
     norm = np.sqrt((q[0] / largest) ** 2 + (q[1] / largest) ** 2 + (q[2] / largest) ** 2 + (q[3] / largest) ** 2)
     for i in range(4):
         q[i] = (q[i] / largest) / norm
-    if wxyz:
-        w, x, y, z = q[0], q[1], q[2], q[3]
-    else:
-        x, y, z, w = q[0], q[1], q[2], q[3]
-    r = rotation
-    r[0, 0], r[0, 1], r[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)
-    r[1, 0], r[1, 1], r[1, 2] = 2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)
-    r[2, 0], r[2, 1], r[2, 2] = 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)
     return 0
 
 
 @kernel
-def _unit_quats_and_rotations(positions: np.ndarray, quats: np.ndarray, wxyz: bool, rotations: np.ndarray) -> int:
-    """:func:`_unit_quat_and_rotation` over ``F`` frames: ``(F, 3)``, ``(F, 4)``, rotations ``(F, 3, 3)``."""
+def _unit_quats(positions: np.ndarray, quats: np.ndarray) -> int:
+    """:func:`_unit_quat` over ``F`` frames: ``positions`` ``(F, 3)``, ``quats`` ``(F, 4)``."""
     for n in range(quats.shape[0]):
-        problem = _unit_quat_and_rotation(positions[n], quats[n], wxyz, rotations[n])
+        problem = _unit_quat(positions[n], quats[n])
         if problem:
             return problem
     return 0
+
+
+@kernel(inline=True)
+def rotation_into(q: np.ndarray, wxyz: bool, out: np.ndarray) -> None:
+    """Write the rotation ``(3, 3)`` of the unit quaternion ``q`` ``(4,)`` (``wxyz`` or xyzw order) into ``out``.
+
+    The one formula of :attr:`EndEffector.rotation`; the cue kernels apply it to each pose themselves.
+    """
+    if wxyz:
+        w, x, y, z = q[0], q[1], q[2], q[3]
+    else:
+        x, y, z, w = q[0], q[1], q[2], q[3]
+    r = out
+    r[0, 0], r[0, 1], r[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)
+    r[1, 0], r[1, 1], r[1, 2] = 2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)
+    r[2, 0], r[2, 1], r[2, 2] = 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)
+
+
+@kernel
+def _rotations(wxyz: bool, quats: np.ndarray, out: np.ndarray) -> None:
+    """:func:`rotation_into` for ``quats`` ``(N, 4)`` into ``out`` ``(N, 3, 3)``."""
+    for n in range(quats.shape[0]):
+        rotation_into(quats[n], wxyz, out[n])
 
 
 @dataclass(frozen=True, eq=False, init=False)  # its own __init__: the generated one costs a microsecond more
@@ -89,7 +104,7 @@ class EndEffector:
         is_open: gripper open (True) or closed; a bool, or ``(F,)`` bools for a batch.
         quat_order: ``"xyzw"`` or ``"wxyz"``.
         gripper_width_m: finger opening in metres (scalar or ``(F,)``), needed by the grasp-sense style.
-        rotation: ``(3, 3)`` or ``(F, 3, 3)`` rotation of ``world_from_ee`` (derived).
+        rotation: ``(3, 3)`` or ``(F, 3, 3)`` rotation of ``world_from_ee`` (derived on first access).
         num_frames: ``F`` for a batch, ``None`` for a single pose (derived).
     """
 
@@ -98,7 +113,6 @@ class EndEffector:
     is_open: bool | np.ndarray
     quat_order: str = "xyzw"
     gripper_width_m: float | np.ndarray | None = None
-    rotation: FloatArray = field(init=False, repr=False)
     num_frames: int | None = field(init=False, repr=False)
 
     def __init__(
@@ -109,26 +123,22 @@ class EndEffector:
         quat_order: str = "xyzw",
         gripper_width_m: float | ArrayLike | None = None,
     ) -> None:
-        # Runs once per frame in a robot loop or a dataset job: the checks and the rotation are one
-        # compiled call instead of some twenty small NumPy operations.
+        # Runs once per frame in a robot loop or a dataset job: the checks are one compiled call
+        # instead of some twenty small NumPy operations.
         position = owned_float_array(position, "position")
-        if position.ndim not in (1, 2) or position.shape[-1] != 3:
+        shape = position.shape
+        if shape != (3,) and (len(shape) != 2 or shape[1] != 3):
             raise fail("position", f"has shape {position.shape}", "pass an array of shape (3,) or (F, 3)")
         check_choice(quat_order, QUAT_ORDERS, "quat_order", 'use "xyzw" (robosuite, SciPy) or "wxyz" (MuJoCo)')
         quat = owned_float_array(quat, "quat")
-        if quat.shape[:-1] != position.shape[:-1] or quat.shape[-1:] != (4,):
+        batch = shape[:-1]
+        if quat.shape != batch + (4,):
             raise fail(
                 "quat",
                 f"has shape {quat.shape} for position {position.shape}",
                 "pass (3,) and (4,) for one frame, or (F, 3) and (F, 4) for F frames",
             )
-        batch = position.shape[:-1]
-        rotation = np.empty(batch + (3, 3))
-        problem = (
-            _unit_quat_and_rotation(position, quat, quat_order == "wxyz", rotation)
-            if not batch
-            else _unit_quats_and_rotations(position, quat, quat_order == "wxyz", rotation)
-        )
+        problem = _unit_quat(position, quat) if not batch else _unit_quats(position, quat)
         if problem:
             raise (
                 fail("position", "contains NaN or infinity", "pass finite values")
@@ -145,13 +155,12 @@ class EndEffector:
             if width_array.shape != batch or np.any(width_array < 0):
                 raise fail("gripper_width_m", f"is {width!r}", f"pass metres >= 0, shape {batch or 'scalar'}")
             width = float(width_array) if not batch else width_array
-        for array in (position, quat, rotation):
-            array.setflags(write=False)
+        position.setflags(write=False)
+        quat.setflags(write=False)
         # One dict update rather than a frozen-dataclass __setattr__ per attribute (this runs per frame).
         self.__dict__.update(
             position=position,
             quat=quat,
-            rotation=rotation,
             is_open=is_open,
             quat_order=quat_order,
             gripper_width_m=width,
@@ -208,6 +217,11 @@ class EndEffector:
     ) -> EndEffector:
         """Build from a position ``(*, 3)`` and an axis-angle vector ``(*, 3)`` (radians) of ``world_from_ee``."""
         return cls.from_rotation_matrix(position, axis_angle_to_matrix(rotvec), is_open, gripper_width_m)
+
+    @cached_property  # derived on first access, not per construction: the cue kernels take the quaternion
+    def rotation(self) -> FloatArray:
+        """``(3, 3)`` or ``(F, 3, 3)`` rotation of ``world_from_ee``, read-only."""
+        return per_item(_rotations, self.quat, 1, (3, 3), self.quat_order == "wxyz")
 
     @property
     def world_from_ee(self) -> FloatArray:

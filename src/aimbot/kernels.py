@@ -7,6 +7,7 @@ from collections.abc import Callable
 from typing import Any, TextIO, TypeVar
 
 import numba
+import numpy as np
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -41,6 +42,33 @@ def compiled_on_disk(*dispatchers: Any) -> bool:
         except Exception:  # noqa: BLE001 - a damaged or foreign index: numba recompiles, the notice is optional
             continue
     return True
+
+
+@kernel(inline=True)
+def all_finite(values: Any) -> bool:
+    """Whether every entry of the array ``values`` is finite (no NaN, no infinity).
+
+    A loop rather than ``np.all(np.isfinite(values))``, which allocates a temporary array per call.
+    """
+    for value in values.flat:
+        if not np.isfinite(value):
+            return False
+    return True
+
+
+def per_item(
+    kernel_function: Callable[..., None], items: np.ndarray, item_ndim: int, out_item: tuple[int, ...], *args: Any
+) -> np.ndarray:
+    """Run ``kernel_function(*args, items, out)`` on ``items`` flattened to ``(N, *item)`` and a new ``out``
+    ``(N, *out_item)``; returns ``out`` shaped like ``items`` (leading axes kept), flagged read-only.
+
+    For the derived attributes (a camera's projection, an end-effector's rotation) computed on first access.
+    """
+    split = items.ndim - item_ndim  # leading axes before it, one item's axes after
+    out = np.empty(items.shape[:split] + out_item)
+    kernel_function(*args, items.reshape((-1, *items.shape[split:])), out.reshape((-1, *out_item)))
+    out.setflags(write=False)
+    return out
 
 
 #: Printed once when a command is about to compile the kernels (a fresh install or an edited kernel).

@@ -10,10 +10,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from aimbot.camera import Camera
+from aimbot.camera import Camera, projection_into
 from aimbot.depth import kernel_depth
 from aimbot.draw import blend_ring, blend_segment, check_rgb
-from aimbot.end_effector import EndEffector
+from aimbot.end_effector import EndEffector, rotation_into
 from aimbot.errors import InputError, check_instance, check_real, fail
 from aimbot.geometry import axis_angle_to_matrix
 from aimbot.kernels import kernel
@@ -153,11 +153,18 @@ def _draw_reticle_cue(image, projection, origin, direction, x_axis, last_visible
 
 
 @kernel
-def _cue_frame(kind, image, depth, scale, projection, origin, ee_rotation, p, is_open, holding, visible, ray):
+def _cue_frame(kind, image, depth, scale, k, cam_from_world, origin, quat, wxyz, p, is_open, holding, visible, ray):
     """March one ray and, if the end-effector origin is visible, draw the cue; returns the march result.
 
+    The camera is ``k`` ``(3, 3)`` and ``cam_from_world`` ``(4, 4)``, the end-effector ``origin`` ``(3,)``
+    and its unit quaternion ``quat`` ``(4,)`` (``wxyz`` or xyzw order): the kernel derives the projection
+    and the rotation itself, which costs less than the objects building them per frame.
     Writes ``visible[:count]`` and ``ray``: ``(u, v, z)`` of the origin, then the world pointing direction.
     """
+    projection = np.empty((3, 4))
+    projection_into(k, cam_from_world, projection)
+    ee_rotation = np.empty((3, 3))
+    rotation_into(quat, wxyz, ee_rotation)
     direction = ray[3:6]
     for i in range(3):
         direction[i] = ee_rotation[i, 0] * p[AXIS_X] + ee_rotation[i, 1] * p[AXIS_Y] + ee_rotation[i, 2] * p[AXIS_Z]
@@ -188,9 +195,9 @@ def _cue_frame(kind, image, depth, scale, projection, origin, ee_rotation, p, is
 
 
 @kernel
-def _cue_frames(kind, images, depth, scale, projections, origins, ee_rotations, p, is_open, holding, max_steps):
-    """:func:`_cue_frame` over ``F`` frames; ``projections`` ``(C, 3, 4)``, C = 1 (static camera) or ``F``."""
-    moving = projections.shape[0] > 1
+def _cue_frames(kind, images, depth, scale, k, poses, origins, quats, wxyz, p, is_open, holding, max_steps):
+    """:func:`_cue_frame` over ``F`` frames; ``poses`` ``(C, 4, 4)``, C = 1 (static camera) or ``F``."""
+    moving = poses.shape[0] > 1
     visible = np.empty(max_steps, dtype=np.bool_)
     ray = np.empty(6)
     for f in range(images.shape[0]):
@@ -199,9 +206,11 @@ def _cue_frames(kind, images, depth, scale, projections, origins, ee_rotations, 
             images[f],
             depth[f],
             scale,
-            projections[f if moving else 0],
+            k,
+            poses[f if moving else 0],
             origins[f],
-            ee_rotations[f],
+            quats[f],
+            wxyz,
             p,
             is_open[f],
             holding[f],
@@ -336,8 +345,9 @@ def _render_one(
     depth_scale: float | None,
     traced: bool = True,
 ) -> Trace | None:
-    """Draw one view's cue into ``rgb`` in place, the end-effector misaligned first by ``style.jitter``;
-    returns its :class:`Trace` (``None`` unless ``traced``: the copying variants drop it)."""
+    """Draw one view's cue into ``rgb`` (checked by :func:`aimbot.draw.check_rgb`) in place, the
+    end-effector misaligned first by ``style.jitter``; returns its :class:`Trace` (``None`` unless
+    ``traced``: the copying variants drop it)."""
     style = Style.resolve(style)
     if style.jitter is not None:
         check_camera_and_ee(camera, ee)
@@ -347,7 +357,7 @@ def _render_one(
 
 def _draw_one(
     kind: ViewKind,
-    rgb: Image,
+    image: Image,
     depth: ArrayLike,
     camera: Camera,
     ee: EndEffector,
@@ -355,10 +365,10 @@ def _draw_one(
     depth_scale: float | None,
     traced: bool = True,
 ) -> Trace | None:
-    """Draw one view's cue for ``ee`` as given (``style.jitter`` is not applied here) into ``rgb`` in
-    place: the single-frame path, kept lean since it runs per observation. Returns the :class:`Trace`,
-    or ``None`` unless ``traced`` (building it is a tenth of a call that then drops it)."""
-    image = check_rgb(rgb)
+    """Draw one view's cue for ``ee`` as given (``style.jitter`` is not applied here) into ``image``
+    (checked by :func:`aimbot.draw.check_rgb`) in place: the single-frame path, kept lean since it runs
+    per observation. Returns the :class:`Trace`, or ``None`` unless ``traced`` (building it is a tenth of
+    a call that then drops it)."""
     check_camera_and_ee(camera, ee)
     depth_array, scale = kernel_depth(depth, depth_scale)
     _check_frames(image, depth_array, camera, ee, batched=False)
@@ -376,9 +386,11 @@ def _draw_one(
         image,
         depth_array,
         scale,
-        camera.projection,
+        camera.K,
+        camera.cam_from_world,
         ee.position,
-        ee.rotation,
+        ee.quat,
+        ee.quat_order == "wxyz",
         settings.vector,
         ee.is_open,
         holding,
@@ -417,9 +429,11 @@ def _render_frames(
         images,
         depth_array,
         scale,
-        camera.projection.reshape(-1, 3, 4),
+        camera.K,
+        camera.cam_from_world.reshape(-1, 4, 4),
         np.ascontiguousarray(ee.position),
-        np.ascontiguousarray(ee.rotation),
+        np.ascontiguousarray(ee.quat),
+        ee.quat_order == "wxyz",
         settings.vector,
         is_open,
         holding,
@@ -443,7 +457,7 @@ def shooting_line_inplace(
         it (metres, or integer with ``depth_scale``); OpenCV camera axes; pixel centres at integers.
         If the end-effector origin is not visible the image is left unchanged.
     """
-    trace = _render_one("fixed", rgb, depth, camera, ee, style, depth_scale)
+    trace = _render_one("fixed", check_rgb(rgb), depth, camera, ee, style, depth_scale)
     assert trace is not None  # traced by default
     return trace
 
@@ -462,7 +476,7 @@ def reticle_inplace(
     Convention:
         As :func:`shooting_line_inplace`; ``camera`` is the wrist camera's pose at this frame.
     """
-    trace = _render_one("wrist", rgb, depth, camera, ee, style, depth_scale)
+    trace = _render_one("wrist", check_rgb(rgb), depth, camera, ee, style, depth_scale)
     assert trace is not None  # traced by default
     return trace
 
