@@ -185,17 +185,32 @@ def main() -> None:
     verdict = "ok" if ratio >= TARGET else "BELOW TARGET"
     print(f"  per frame, both views, halved: baseline {baseline_s * 1e6:8.1f} us/view, aimbot {ours_s * 1e6:8.1f} "
           f"us/view  {ratio:6.1f}x faster (target >= {TARGET:.0f}x: {verdict})")  # fmt: skip
-    # Where the time goes, per view (the same frames, timed alone).
-    f0 = frames
+    # Where the time goes, per view (the same frames, each part timed alone): the wrist view's objects, the
+    # output image (a copy: the caller's image is never drawn on), and each cue given prebuilt objects
+    # (copy included); what the cue adds to the copy is the march, the drawing and the checks around them.
+    wrist = "robot0_eye_in_hand"
+    for f in frames:
+        f["prebuilt"] = {name: aimbot.Camera(f[name]["K"], f[name]["pose"], size, size) for name in CAMERAS} | {
+            "ee": aimbot.EndEffector(f["position"], f["quat"], f["is_open"])
+        }
+
+    def prebuilt(name: str, draw):
+        def run(f: dict) -> int:
+            objects = f["prebuilt"]
+            return int(draw(f[name]["rgb"], f[name]["depth"], objects[name], objects["ee"])[0, 0, 0])
+
+        return run
+
     parts = {
-        "Camera(K, cam_from_world, W, H)": lambda f: aimbot.Camera(
-            f["robot0_eye_in_hand"]["K"], f["robot0_eye_in_hand"]["pose"], size, size
-        ),
+        "Camera(K, cam_from_world, W, H)": lambda f: aimbot.Camera(f[wrist]["K"], f[wrist]["pose"], size, size),
         "EndEffector(position, quat, is_open)": lambda f: aimbot.EndEffector(f["position"], f["quat"], f["is_open"]),
+        "rgb.copy() (the output image)": lambda f: f[wrist]["rgb"].copy(),
+        "shooting_line, prebuilt objects": prebuilt("agentview", aimbot.shooting_line),
+        "reticle, prebuilt objects": prebuilt(wrist, aimbot.reticle),
     }
     for label, fn in parts.items():
-        fn(f0[0])
-        print(f"    {label:38s}: {per_view_seconds(fn, f0, args.repeats) * 1e6:6.1f} us")
+        fn(frames[0])
+        print(f"    {label:38s}: {per_view_seconds(fn, frames, args.repeats) * 1e6:6.1f} us")
 
 
 if __name__ == "__main__":
