@@ -39,6 +39,7 @@ import numpy as np
 import torch
 
 from aimbot.camera import Camera
+from aimbot.draw import check_rgb
 from aimbot.end_effector import EndEffector
 from aimbot.errors import fail
 from aimbot.render import _draw_one
@@ -368,16 +369,18 @@ class DrawCues:
                 world_from_cam = ee.world_from_ee @ ee_from_cam.numpy().reshape(4, 4)
                 core_camera = Camera.from_world_from_cam(K, world_from_cam, width, height)
             target = image if self.inplace else image.clone()
+            canvas = (target if last else target.permute(1, 2, 0)).numpy()
+            float_canvas = target.dtype == torch.float32
             _draw_one(
                 camera.kind,
-                (target if last else target.permute(1, 2, 0)).numpy(),
+                canvas if float_canvas else check_rgb(canvas, name=camera.image),
                 depth.numpy(),
                 core_camera,
                 drawn_ee,
                 core_style,
                 camera.depth_scale,
                 traced=False,
-                float_canvas=target.dtype == torch.float32,
+                float_canvas=float_canvas,
             )
             out[camera.image] = target
             if self.drop_depth:
