@@ -277,8 +277,6 @@ def test_non_numeric_arrays_are_rejected_naming_the_argument():
         Camera(np.eye(3) + 0j, np.eye(4), 8, 8)
     with pytest.raises(InputError, match="cam_from_world: has shape \\(3, 3\\)"):
         Camera(np.eye(3), np.eye(3), 8, 8)
-    with pytest.raises(InputError, match="depth: has dtype object"):
-        aimbot.metric_depth([[1.0, 2.0], [3.0]])  # ragged rows
 
 
 def test_ragged_depth_is_rejected_naming_the_argument(fixed_view, ee_open):
