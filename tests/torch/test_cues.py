@@ -82,12 +82,8 @@ def pixel_difference(actual, expected):
     return np.abs(np.asarray(actual).astype(int) - np.asarray(expected).astype(int)).max(axis=-1)
 
 
-# official_libero's geometry (occlusion patch, centre gap ...) is the core renderer's only (refused below).
-TENSOR_PRESETS = [name for name in PRESETS if name != "official_libero"]
-
-
 @pytest.mark.parametrize("kind", ["fixed", "wrist"])
-@pytest.mark.parametrize("name", [name for name in TENSOR_PRESETS if PRESETS[name].jitter is None])
+@pytest.mark.parametrize("name", [name for name in PRESETS if PRESETS[name].jitter is None])
 @pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
 def test_every_preset_draws_the_pixels_of_the_core(batch, kind, name, dtype):
     rgb, depth, camera = batch[kind]
@@ -198,7 +194,7 @@ def test_the_reticle_turns_with_the_roll_as_the_core_draws_it(batch):
     assert pixel_difference(actual, expected).max() == 0
 
 
-@pytest.mark.parametrize("name", TENSOR_PRESETS)
+@pytest.mark.parametrize("name", PRESETS)
 def test_every_preset_matches_the_core_golden_image(name):
     """The panels of scripts/make_golden.py, drawn by the tensor engine (random: the core's misaligned pose)."""
     width, height = GOLDEN_SIZE
@@ -296,8 +292,9 @@ def test_drawing_in_place_draws_the_same_pixels_into_the_images_themselves(batch
         render(images[:, :, ::2], torch.from_numpy(depth)[:, :, ::2], *geometry, inplace=True)
 
 
+@pytest.mark.parametrize("name", ["default", "official_libero"])
 @pytest.mark.parametrize("kind", ["fixed", "wrist"])
-def test_contact_and_holding_draw_the_pixels_of_the_core(kind):
+def test_contact_and_holding_draw_the_pixels_of_the_core(kind, name):
     """The core's rules at contact and while holding: the origin's own slack test (``z - slack < depth``)
     and, with no visible ray point, a reticle at the origin with the longest arms (distance 0)."""
     camera = Camera.look_at(
@@ -317,25 +314,31 @@ def test_contact_and_holding_draw_the_pixels_of_the_core(kind):
         np.stack([e.position for _, e in rows]), np.stack([e.quat for _, e in rows]), np.zeros(len(rows), bool)
     )
     rgb = np.zeros((len(rows), 240, 320, 3), np.uint8)
-    expected = aimbot.render_batch(rgb, depth, camera, ee, kind)
-    actual = torch_render(rgb, depth, camera, ee, kind, aimbot.DEFAULT_STYLE, dtype=torch.float64).numpy()
+    expected = aimbot.render_batch(rgb, depth, camera, ee, kind, name)
+    actual = torch_render(rgb, depth, camera, ee, kind, name, dtype=torch.float64).numpy()
     assert (expected != rgb).any(axis=-1).any(axis=(1, 2)).sum() >= 4
     assert pixel_difference(actual, expected).max() == 0
 
 
 @pytest.mark.parametrize(
-    ("change", "option"),
+    "change",
     [
-        ({"roll_angle": "camera_frame"}, "roll_angle"),
-        ({"reticle_distance": "camera_z"}, "reticle_distance"),
-        ({"reticle_gap_divisor": 6}, "reticle_gap_divisor"),
-        ({"reticle_center_sizes": aimbot.CenterDotSizes()}, "reticle_center_sizes"),
-        ({"trace": aimbot.TraceConfig(occlusion_patch_px=2)}, "trace.occlusion_patch_px"),
+        {"roll_angle": "camera_frame", "rotate_with_roll": True},
+        {"reticle_distance": "camera_z"},
+        {"reticle_gap_divisor": 6},
+        {"reticle_gap_divisor": 8},  # about half the arms of the batch are under 8 px: no gap there
+        {"reticle_center_sizes": aimbot.CenterDotSizes(short_below_px=20.0, long_above_px=30.0)},
+        {"reticle_center_sizes": aimbot.CenterDotSizes(), "reticle_shape": "bullseye"},
+        {"trace": aimbot.TraceConfig(occlusion_patch_px=2, depth_epsilon_m=0.0)},
     ],
+    ids=["roll", "camera_z", "gap", "partial_gap", "center_sizes", "bullseye_center_sizes", "patch"],
 )
-def test_options_of_the_official_rendering_are_refused_not_ignored(batch, change, option):
+def test_each_option_of_the_official_rendering_draws_the_core_pixels(batch, change):
+    """Each official LIBERO option alone on the default style, on the wrist views (float64: identical)."""
     rgb, depth, camera = batch["wrist"]
-    with pytest.raises(InputError, match=f"style.{option}: is set .*; aimbot.torch draws the paper's rules only"):
-        torch_render(rgb, depth, camera, batch["ee"], "wrist", replace(PRESETS["default"], **change))
-    with pytest.raises(InputError, match="aimbot.torch draws the paper's rules only"):
-        torch_render(rgb, depth, camera, batch["ee"], "wrist", "official_libero")
+    ee = batch["ee"]
+    style = replace(PRESETS["default"], **change)
+    expected = aimbot.render_batch(rgb, depth, camera, ee, "wrist", style)
+    assert not np.array_equal(expected, aimbot.render_batch(rgb, depth, camera, ee, "wrist"))  # the option counts
+    actual = torch_render(rgb, depth, camera, ee, "wrist", style, dtype=torch.float64).numpy()
+    assert pixel_difference(actual, expected).max() == 0

@@ -1,5 +1,7 @@
 """The batched ray march against the core's trace_batch: start and stop pixels, counts, visibility."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -109,11 +111,40 @@ def test_views_march_with_their_own_step_and_tolerance_like_the_core(kind):
     assert np.array_equal(ray.num_points.numpy(), expected.num_points)
     reached = ray.last_visible.numpy() >= 0  # a point visible beyond the origin
     assert reached.sum() > FRAMES // 3
-    np.testing.assert_allclose(ray.distance_m.numpy()[reached], expected.distance_m[reached], atol=1e-9)
+    np.testing.assert_allclose(ray.distance_m.numpy(), expected.distance_m, atol=1e-9)
 
 
-def test_an_occlusion_patch_is_refused_not_ignored():
-    depth, camera, ee = views("fixed")
-    config = aimbot.TraceConfig(occlusion_patch_px=2)
-    with pytest.raises(InputError, match="config.occlusion_patch_px: is 2; aimbot.torch reads one depth pixel"):
-        trace(torch.from_numpy(depth), camera.K, camera.cam_from_world, ee.world_from_ee, "fixed", config)
+@pytest.mark.parametrize("kind", ["fixed", "wrist"])
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
+def test_a_stop_point_at_the_origin_is_at_distance_zero_like_the_core(kind, dtype):
+    """Origin visible, no marched point visible (contact, docs/conventions.md): distance 0, the stop pixel
+    is the origin's, and ``surface_at_origin`` says whether a surface hid the first point."""
+    depth, camera, ee = views(kind, seed=2)
+    expected = aimbot.trace_batch(depth, camera, ee, kind=kind)
+    ray = trace(torch.from_numpy(depth), camera.K, camera.cam_from_world, ee.world_from_ee, kind, dtype=dtype)
+    at_origin = expected.start_visible & (expected.distance_m == 0)
+    assert at_origin.any()  # the case under test occurs in these views
+    assert np.array_equal(ray.at_origin.numpy(), at_origin)
+    np.testing.assert_allclose(ray.distance_m.numpy(), expected.distance_m, atol=1e-6)
+    np.testing.assert_allclose(ray.stop_uv.numpy(), expected.stop_uv, atol=1e-9 if dtype == torch.float64 else 1e-3)
+    assert np.array_equal(ray.surface_at_origin.numpy(), expected.surface_at_origin)
+
+
+@pytest.mark.parametrize("kind", ["fixed", "wrist"])
+@pytest.mark.parametrize("patch", [2, 3])
+@pytest.mark.parametrize("holes", ["pass", "block"])
+def test_an_occlusion_patch_marches_like_the_core(kind, patch, holes):
+    depth, camera, ee = views(kind)
+    depth[:, ::7, ::5] = np.nan  # holes inside some patches
+    config = aimbot.TraceConfig(occlusion_patch_px=patch, holes=holes, depth_epsilon_m=0.0)
+    expected = aimbot.trace_batch(depth, camera, ee, kind=kind, config=config)
+    one_pixel = aimbot.trace_batch(depth, camera, ee, kind=kind, config=replace(config, occlusion_patch_px=1))
+    assert not np.array_equal(expected.num_points, one_pixel.num_points)  # the patch changes the marches
+    ray = trace(
+        torch.from_numpy(depth), camera.K, camera.cam_from_world, ee.world_from_ee, kind, config, dtype=torch.float64
+    )
+    assert np.array_equal(ray.start_visible.numpy(), expected.start_visible)
+    assert np.array_equal(ray.num_points.numpy(), expected.num_points)
+    assert np.array_equal(ray.visible.numpy(), expected.visible[:, : ray.visible.shape[1]])
+    np.testing.assert_allclose(ray.stop_uv.numpy(), expected.stop_uv, atol=1e-9)
+    np.testing.assert_allclose(ray.distance_m.numpy(), expected.distance_m, atol=1e-9)

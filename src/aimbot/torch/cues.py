@@ -138,16 +138,69 @@ def _draw_shooting_line(
     _draw_dot(canvas, ray.start_uv, drawn, style.dot_radius_px * scale, _pick(colors["dot"], is_open))
 
 
-def _draw_dot(canvas: Canvas, uv: torch.Tensor, active: torch.Tensor, radius: float, color: torch.Tensor) -> None:
+def _draw_dot(
+    canvas: Canvas,
+    uv: torch.Tensor,
+    active: torch.Tensor,
+    radius: float | torch.Tensor,
+    color: torch.Tensor,
+    largest: float | None = None,
+) -> None:
+    """Discs of ``radius`` (pixels, one for all or ``(B,)``; ``largest`` bounds a per-view radius) at ``uv``."""
     point = _point(uv)
-    major = math.floor(2 * (radius + 0.5 + 1e-3)) + 2
-    draw_capsules(canvas, point, [point], [active], radius, color, major)
+    bound = float(radius) if largest is None else largest
+    major = math.floor(2 * (bound + 0.5 + 1e-3)) + 2
+    draw_capsules(canvas, point, [point], [active], radius, color, major, bound)
+
+
+def _center_radius(length: torch.Tensor, style: Style, scale: float) -> tuple[torch.Tensor | float, float]:
+    """Reticle centre-dot radius ``(B,)`` (or one for all) and its largest value, pixels (``center_radius``
+    of :mod:`aimbot.render`: ``Style.reticle_center_sizes`` steps it with the arm ``length`` ``(B,)``)."""
+    sizes = style.reticle_center_sizes
+    if sizes is None:
+        constant = style.reticle_center_radius_px * scale
+        return constant, constant
+    sizes = sizes.scaled(scale)
+    stepped = torch.where(
+        length < sizes.short_below_px,
+        sizes.short_radius_px,
+        torch.where(length > sizes.long_above_px, sizes.long_radius_px, sizes.middle_radius_px),
+    )
+    return stepped, max(sizes.short_radius_px, sizes.middle_radius_px, sizes.long_radius_px)
+
+
+def _roll_angle(
+    projection: torch.Tensor,
+    cam_from_world: torch.Tensor,
+    origin: torch.Tensor,
+    direction: torch.Tensor,
+    x_axis: torch.Tensor,
+    distance: torch.Tensor,
+    centre: torch.Tensor,
+    style: Style,
+) -> torch.Tensor:
+    """``(B,)`` angle of the crosshair's first arm from the image's +u towards +v, radians (0 without roll)."""
+    if not style.rotate_with_roll:
+        return torch.zeros_like(distance)
+    if style.roll_angle == "camera_frame":
+        # atan2(R[1, 0], R[0, 0]) of R = R_cam_from_world @ R_world_from_ee: its first column is the
+        # gripper's x axis in camera axes (the core recovers the same from the projection alone).
+        x_cam = (cam_from_world[:, :3, :3] @ x_axis[:, :, None])[:, :, 0]
+        return torch.atan2(x_cam[:, 1], x_cam[:, 0])
+    point = origin + distance[:, None] * direction
+    tip_u, tip_v, _ = ray_pixels(
+        projection, point, x_axis, torch.full((1,), 0.01, dtype=origin.dtype, device=origin.device)
+    )
+    tip = torch.cat([tip_u, tip_v], dim=1)
+    turns = torch.isfinite(tip).all(1) & (tip != centre).any(1)
+    return torch.where(turns, torch.atan2(tip[:, 1] - centre[:, 1], tip[:, 0] - centre[:, 0]), 0.0)
 
 
 def _draw_reticle(
     canvas: Canvas,
     ray: RayMarch,
     projection: torch.Tensor,
+    cam_from_world: torch.Tensor,
     origin: torch.Tensor,
     direction: torch.Tensor,
     x_axis: torch.Tensor,
@@ -156,62 +209,62 @@ def _draw_reticle(
     style: Style,
     scale: float,
 ) -> None:
-    """Crosshair (or bullseye) at the last visible ray point, arms longer the nearer the surface, then the dot."""
-    has_stop = ray.last_visible >= 0
-    # 0 with no visible ray point: the stop point is the origin (contact, or a held object), longest arms.
-    distance = (ray.last_visible + 1).to(origin.dtype) * ray.step_m
-    centre = torch.where(has_stop[:, None], ray.stop_uv, ray.start_uv)
+    """Crosshair (or bullseye) at the stop point, arms longer the nearer the surface, then the centre dot.
+
+    The stop point is the last visible ray point or, with none, the (visible) origin at distance 0:
+    contact or a held object, the longest arms (``RayMarch.distance_m``; docs/conventions.md, "contact").
+    """
+    drawn = ray.start_visible
+    distance = ray.distance_m.nan_to_num(0.0)  # NaN only where nothing is drawn
+    centre = ray.stop_uv
     min_length, max_length = style.reticle_min_length_px * scale, style.reticle_max_length_px * scale
     if style.fixed_length_px is not None:
         longest = style.fixed_length_px * scale
         length = torch.full_like(distance, longest)
     else:
         longest = max_length
-        nearness = ((style.max_surface_distance_m - distance) / style.max_surface_distance_m).clamp(min=0.0)
+        if style.reticle_distance == "camera_z":  # the stop point's depth in the wrist camera
+            law_distance = ray_pixels(projection, origin, direction, distance[:, None])[2][:, 0]
+        else:
+            law_distance = distance
+        nearness = ((style.max_surface_distance_m - law_distance) / style.max_surface_distance_m).clamp(min=0.0)
         length = min_length + nearness * (max_length - min_length)
-    angle = torch.zeros_like(distance)
-    if style.rotate_with_roll:
-        point = origin + torch.where(has_stop, distance, 0.0)[:, None] * direction
-        tip_u, tip_v, _ = ray_pixels(
-            projection, point, x_axis, torch.full((1,), 0.01, dtype=origin.dtype, device=origin.device)
-        )
-        tip = torch.cat([tip_u, tip_v], dim=1)
-        turns = torch.isfinite(tip).all(1) & (tip != centre).any(1)
-        angle = torch.where(turns, torch.atan2(tip[:, 1] - centre[:, 1], tip[:, 0] - centre[:, 0]), 0.0)
+    angle = _roll_angle(projection, cam_from_world, origin, direction, x_axis, distance, centre, style)
     colors = _colors(style, origin.device, origin.dtype)
     arms = _pick(colors["arms"], holding)
     half_width = style.reticle_width_px / 2 * scale
-    drawn = ray.start_visible
     if style.reticle_shape == "bullseye":
         draw_rings(canvas, centre, [length, length / 2], drawn, half_width, arms, longest)
     else:
-        du, dv = length * torch.cos(angle), length * torch.sin(angle)
+        cos, sin = torch.cos(angle), torch.sin(angle)
+        du, dv = length * cos, length * sin
         cu, cv = centre.unbind(1)
         major = math.floor(2 * longest + 2 * (half_width + 0.5 + 1e-3)) + 2
-        for segment in (
+        lines = (
             torch.stack([cu - du, cv - dv, cu + du, cv + dv], dim=1),
             torch.stack([cu + dv, cv - du, cu - dv, cv + du], dim=1),
-        ):
-            draw_capsules(canvas, segment, [segment], [drawn], half_width, arms, major)
-    _draw_dot(canvas, centre, drawn, style.reticle_center_radius_px * scale, _pick(colors["dot"], is_open))
-
-
-def _check_torch_style(style: Style) -> None:
-    """Raise naming the first option of the official LIBERO rendering that this backend does not draw."""
-    unsupported = (
-        ("roll_angle", style.roll_angle != "projected"),
-        ("reticle_distance", style.reticle_distance != "ray"),
-        ("reticle_gap_divisor", style.reticle_gap_divisor is not None),
-        ("reticle_center_sizes", style.reticle_center_sizes is not None),
-        ("trace.occlusion_patch_px", style.trace.occlusion_patch_px != 1),
-    )
-    for name, used in unsupported:
-        if used:
-            raise fail(
-                f"style.{name}",
-                f"is set (style {style.name!r}); aimbot.torch draws the paper's rules only",
-                "use the core renderer (aimbot.render_batch) for this style",
+        )
+        if style.reticle_gap_divisor is None:
+            for segment in lines:
+                draw_capsules(canvas, segment, [segment], [drawn], half_width, arms, major)
+        else:
+            # Four arms from the gap out where the gap is at least a pixel, the two lines elsewhere, in
+            # the core's drawing order (blending order decides overlapping pixels).
+            gap = torch.floor(length / style.reticle_gap_divisor)
+            gu, gv = gap * cos, gap * sin
+            has_gap = gap > 0
+            arm_segments = (
+                torch.stack([cu + gu, cv + gv, cu + du, cv + dv], dim=1),
+                torch.stack([cu - gu, cv - gv, cu - du, cv - dv], dim=1),
+                torch.stack([cu - gv, cv + gu, cu - dv, cv + du], dim=1),
+                torch.stack([cu + gv, cv - gu, cu + dv, cv - du], dim=1),
             )
+            for k, arm in enumerate(arm_segments):
+                segment = torch.where(has_gap[:, None], arm, lines[k]) if k < 2 else arm
+                active = drawn if k < 2 else drawn & has_gap
+                draw_capsules(canvas, segment, [segment], [active], half_width, arms, major)
+    radius, largest = _center_radius(length, style, scale)
+    _draw_dot(canvas, centre, drawn, radius, _pick(colors["dot"], is_open), largest)
 
 
 def _pose_inputs(
@@ -312,7 +365,6 @@ def render(
     """
     check_view_kind(kind)
     style = Style.resolve(style)
-    _check_torch_style(style)
     last = channels_last_of(images, channels_last)
     batch = images.shape[0]
     height, width = (images.shape[1], images.shape[2]) if last else (images.shape[2], images.shape[3])
@@ -355,5 +407,7 @@ def render(
         _draw_shooting_line(canvas, ray, is_open, style, scale, style.trace.tolerance)
     else:
         x_axis = pose[:, :3, 0]
-        _draw_reticle(canvas, ray, projection, origin, direction, x_axis, is_open, holding, style, scale)
+        _draw_reticle(
+            canvas, ray, projection, cam_from_world, origin, direction, x_axis, is_open, holding, style, scale
+        )
     return canvas.images

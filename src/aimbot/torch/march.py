@@ -46,9 +46,13 @@ class RayMarch:
         num_points: ``(B,)`` number of marched points.
         last_visible: ``(B,)`` index of the last visible point, -1 when none.
         step_m: the march step, metres.
+        image_size: ``(H, W)`` of the depth images, pixels.
 
-    Derived: ``start_uv`` ``(B, 2)`` (NaN behind the camera), ``stop_uv`` ``(B, 2)`` pixel of the last
-    visible point (NaN when none), ``distance_m`` ``(B,)`` origin-to-stop distance (NaN when none).
+    Derived, as the core's :class:`aimbot.trace.TraceBatch`: ``start_uv`` ``(B, 2)`` (NaN behind the
+    camera); ``at_origin`` ``(B,)`` the origin is visible and no marched point is; ``stop_uv`` ``(B, 2)``
+    pixel of the last visible point, ``start_uv`` at the origin, NaN when nothing is visible;
+    ``distance_m`` ``(B,)`` origin-to-stop distance along the ray (0 at the origin, NaN when nothing is
+    visible); ``surface_at_origin`` ``(B,)`` (docs/conventions.md, "contact").
     """
 
     start: torch.Tensor
@@ -58,6 +62,7 @@ class RayMarch:
     num_points: torch.Tensor
     last_visible: torch.Tensor
     step_m: float
+    image_size: tuple[int, int]
 
     def __len__(self) -> int:
         return self.start.shape[0]
@@ -67,15 +72,33 @@ class RayMarch:
         return self.start[:, :2]
 
     @property
+    def at_origin(self) -> torch.Tensor:
+        """``(B,)`` the stop point is the origin: it is visible, no marched point is (contact, a held object)."""
+        return self.start_visible & (self.last_visible < 0)
+
+    @property
     def stop_uv(self) -> torch.Tensor:
         index = self.last_visible.clamp(min=0)[:, None, None].expand(-1, 1, 2)
         uv = self.points_uv.gather(1, index)[:, 0]
-        return torch.where(self.last_visible[:, None] >= 0, uv, torch.nan)
+        uv = torch.where(self.at_origin[:, None], self.start_uv, uv)
+        return torch.where((self.last_visible >= 0)[:, None] | self.at_origin[:, None], uv, torch.nan)
 
     @property
     def distance_m(self) -> torch.Tensor:
-        distance = (self.last_visible + 1).to(self.points_uv.dtype) * self.step_m
-        return torch.where(self.last_visible >= 0, distance, torch.nan)
+        distance = (self.last_visible + 1).to(self.points_uv.dtype) * self.step_m  # 0 at the origin
+        return torch.where((self.last_visible >= 0) | self.start_visible, distance, torch.nan)
+
+    @property
+    def surface_at_origin(self) -> torch.Tensor:
+        """``(B,)`` as :attr:`aimbot.trace.Trace.surface_at_origin`: the stop point is the origin because a
+        surface hides the first ray point (not because that point leaves the image)."""
+        height, width = self.image_size
+        if self.points_uv.shape[1] == 0:
+            return torch.zeros_like(self.start_visible)
+        u, v = self.points_uv[:, 0].unbind(1)
+        lo = -0.5 - pixel_snap(self.points_uv.dtype, height, width)
+        inside = (u >= lo) & (u < width + lo) & (v >= lo) & (v < height + lo)
+        return self.at_origin & (self.num_points > 0) & inside
 
 
 def projection_matrices(K: torch.Tensor, cam_from_world: torch.Tensor) -> torch.Tensor:
@@ -111,17 +134,32 @@ def _visible(
     epsilon: float,
     holes_block: bool,
     snap: float,
+    patch: int = 1,
 ) -> torch.Tensor:
-    """CheckVisibility of ``(B, N)`` points: in front of the camera, inside the image, nearer than the depth."""
+    """CheckVisibility of ``(B, N)`` points: in front of the camera, inside the image, nearer than the depth
+    of each of the ``patch x patch`` pixels whose centres are nearest (``TraceConfig.occlusion_patch_px``;
+    pixels outside the image left out, holes by ``holes_block``), as the core's ``_is_visible``."""
     height, width = depth.shape[-2:]
     lo = -0.5 - snap
     inside = (z > 0) & (u >= lo) & (u < width + lo) & (v >= lo) & (v < height + lo)
-    rows = torch.floor(v + (0.5 + snap)).nan_to_num_(0.0).clamp_(0, height - 1).long()
-    cols = torch.floor(u + (0.5 + snap)).nan_to_num_(0.0).clamp_(0, width - 1).long()
-    observed = depth.reshape(depth.shape[0], height * width).gather(1, rows * width + cols)
-    hole = ~((observed > 0) & (observed < torch.inf))
-    nearer = z + epsilon < observed
-    return inside & torch.where(hole, not holes_block, nearer)
+    # The patch's first row and column: floor(v + 1 - patch / 2), i.e. the pixel containing it for 1.
+    # Clamped while float (far-off or NaN points are not inside anyway), so the integers cannot overflow.
+    reach = max(height, width) + patch
+    first_row = torch.floor(v + (1.0 - 0.5 * patch + snap)).nan_to_num_(0.0).clamp_(-reach, reach).long()
+    first_col = torch.floor(u + (1.0 - 0.5 * patch + snap)).nan_to_num_(0.0).clamp_(-reach, reach).long()
+    flat = depth.reshape(depth.shape[0], height * width)
+    clear = inside
+    for row_offset in range(patch):
+        rows = first_row + row_offset
+        for col_offset in range(patch):
+            cols = first_col + col_offset
+            in_image = (rows >= 0) & (rows < height) & (cols >= 0) & (cols < width)
+            index = rows.clamp(0, height - 1) * width + cols.clamp(0, width - 1)
+            observed = flat.gather(1, index)
+            hole = ~((observed > 0) & (observed < torch.inf))
+            nearer = z + epsilon < observed
+            clear = clear & (~in_image | torch.where(hole, not holes_block, nearer))
+    return clear
 
 
 def march(
@@ -144,20 +182,14 @@ def march(
         kind: ``"fixed"`` or ``"wrist"``: picks the end-effector occlusion slack.
     """
     check_view_kind(kind)
-    if config.occlusion_patch_px != 1:
-        raise fail(
-            "config.occlusion_patch_px",
-            f"is {config.occlusion_patch_px}; aimbot.torch reads one depth pixel per point",
-            "use the core renderer (aimbot.render_batch) for occlusion patches, e.g. the official_libero style",
-        )
     step, tolerance = config.step_for(kind), config.tolerance_for(kind)
     snap = pixel_snap(depth.dtype, *depth.shape[-2:])
-    holes_block = config.holes == "block"
+    holes_block, patch = config.holes == "block", config.occlusion_patch_px
     batch = depth.shape[0]
     zero = torch.zeros(1, dtype=depth.dtype, device=depth.device)
     su, sv, sz = ray_pixels(projection, origin, direction, zero)
     # The origin's own test, as the core's: the slack replaces the depth epsilon (visible while z - slack < depth).
-    start_visible = _visible(depth, su, sv, sz, -config.slack_m(kind), holes_block, snap)[:, 0]
+    start_visible = _visible(depth, su, sv, sz, -config.slack_m(kind), holes_block, snap, patch)[:, 0]
     # FindStopPoint ends a march at the first point preceded by `tolerance` invisible points. Points are
     # marched in growing chunks until every ray has ended: most rays end within a hundred points of 400.
     invisible_so_far = torch.zeros(batch, dtype=torch.int32, device=depth.device)
@@ -167,7 +199,7 @@ def march(
         count = min(size, max_steps - first)
         index = torch.arange(first, first + count, dtype=depth.dtype, device=depth.device)
         u, v, z = ray_pixels(projection, origin, direction, (index + 1) * step)
-        visible = _visible(depth, u, v, z, config.depth_epsilon_m, holes_block, snap)
+        visible = _visible(depth, u, v, z, config.depth_epsilon_m, holes_block, snap, patch)
         invisible = (~visible).to(torch.int32)
         marched = (invisible_so_far[:, None] + invisible.cumsum(1) - invisible) < tolerance
         chunks.append((u, v, visible & marched, marched))
@@ -186,6 +218,7 @@ def march(
         num_points=marched.sum(1),
         last_visible=last_visible,
         step_m=step,
+        image_size=(depth.shape[-2], depth.shape[-1]),
     )
 
 

@@ -140,8 +140,13 @@ def _segment_window(segment: torch.Tensor, reach: float, major: int, height: int
     return rows, cols, inside
 
 
-def capsule_coverage(u: torch.Tensor, v: torch.Tensor, segment: torch.Tensor, half_width: float) -> torch.Tensor:
-    """Coverage ``(B, P)`` of pixels ``(u, v)`` by capsules ``(B, 4)`` of ``half_width`` (a point: a disc)."""
+def capsule_coverage(
+    u: torch.Tensor, v: torch.Tensor, segment: torch.Tensor, half_width: float | torch.Tensor
+) -> torch.Tensor:
+    """Coverage ``(B, P)`` of pixels ``(u, v)`` by capsules ``(B, 4)`` of ``half_width`` (one for all, or
+    ``(B,)``; a point: a disc)."""
+    if isinstance(half_width, torch.Tensor):
+        half_width = half_width[:, None]
     u0, v0, u1, v1 = (c[:, None] for c in segment.unbind(1))
     du, dv = u1 - u0, v1 - v0
     length2 = du * du + dv * dv
@@ -162,20 +167,22 @@ def draw_capsules(
     hull: torch.Tensor,
     segments: list[torch.Tensor],
     active: list[torch.Tensor],
-    half_width: float,
+    half_width: float | torch.Tensor,
     color: torch.Tensor,
     major: int,
+    widest: float | None = None,
 ) -> None:
     """Blend capsules ``segments[k]`` ``(B, 4)`` of one colour ``(B, 3)`` one after the other, where ``active[k]``.
 
     All of a view's capsules lie on its ``hull`` segment ``(B, 4)`` (the runs of one shooting line), so one
     window serves them all; ``major`` bounds the hull's extent along its major axis plus both caps, pixels.
+    ``half_width`` is one for all capsules or ``(B,)`` per view, bounded by ``widest`` (pixels).
     """
     finite = torch.isfinite(hull).all(1)
     for segment in segments:
         finite &= torch.isfinite(segment).all(1)
     hull = torch.where(finite[:, None], hull, 0.0)
-    reach = half_width + 0.5 + 1e-3
+    reach = (float(half_width) if widest is None else widest) + 0.5 + 1e-3
     rows, cols, inside = _segment_window(hull, reach, major, canvas.height, canvas.width)
     coverages = []
     for segment, on in zip(segments, active, strict=True):
