@@ -16,6 +16,7 @@ from aimbot.datasets.regenerate import (
     is_noop,
     parse_size,
     regenerate_dataset,
+    spec_path_for,
 )
 from aimbot.errors import InputError
 
@@ -127,8 +128,10 @@ def test_is_noop_follows_openvla() -> None:
 def test_cli_regenerates_with_limit_and_resumes(recorded_demos: Path, tmp_path: Path, cli) -> None:
     out = tmp_path / "cli.hdf5"
     done = cli.run("regenerate", str(recorded_demos), str(out), "--cameras", "agentview", "--size", "40x32",
-                   "--limit", "1", "--quiet")  # fmt: skip
+                   "--limit", "1", "--quiet", "--open-rule", "finger_qpos")  # fmt: skip
     assert done.returncode == 0, done.stderr
+    spec = spec_path_for(out).read_text()
+    assert 'key = "obs/robot0_gripper_qpos"\nreduce = "min_abs"\nopen_when = "above"\nthreshold = 0.035' in spec
     assert "robosuite" not in done.stderr and "WARNING" not in done.stderr  # --quiet silences the simulator
     with h5py.File(out) as f:
         assert sorted(f["data"]) == ["demo_1"]
@@ -184,3 +187,27 @@ def test_regenerate_checks_every_argument_before_any_work(
     assert code == 2
     assert err.startswith(f"aimbot regenerate: error: {argument}: ") and problem in err and "; " in err, err
     assert {p: p.stat().st_mtime_ns for p in tmp_path.rglob("*")} == before  # nothing written or touched
+
+
+def test_the_finger_qpos_spec_reads_the_official_libero_open_rule(regenerated, tmp_path: Path) -> None:
+    """``open_rule="finger_qpos"``: the spec's gripper is open exactly where both finger joints have
+    ``|qpos| > 0.035`` (aimbot_libero_open_rule), on the frames of a real regenerated file."""
+    from aimbot.datasets.inspect import open_dataset
+    from aimbot.datasets.regenerate import regenerated_spec
+    from aimbot.datasets.spec import end_effector_poses, load_spec
+    from aimbot.sim.obs import aimbot_libero_open_rule
+
+    out, action_spec = regenerated
+    official = tmp_path / "official.aimbot.toml"
+    official.write_text(regenerated_spec(RegenerateConfig(CAMERAS, WIDTH, HEIGHT, open_rule="finger_qpos")))
+    reader = open_dataset(out)
+    episode = reader.read_episode(reader.episode_indices()[0])
+    is_open = end_effector_poses(load_spec(official), episode, reader.metadata).is_open
+    with h5py.File(out) as f:
+        qpos = f["data/demo_1/obs/robot0_gripper_qpos"][()]
+    np.testing.assert_array_equal(is_open, aimbot_libero_open_rule({"robot0_gripper_qpos": qpos}))
+    assert is_open.any() and not is_open.all()  # the scripted demo opens, then closes on the cube
+    by_action = end_effector_poses(load_spec(action_spec), episode, reader.metadata).is_open
+    assert not np.array_equal(is_open, by_action)  # the rules disagree while the fingers move
+    with pytest.raises(InputError, match="open_rule: is 'width'"):
+        RegenerateConfig(CAMERAS, open_rule="width")

@@ -86,7 +86,7 @@ def _regenerate(args: argparse.Namespace) -> int:
     try:
         width, height = parse_size(args.size)
         config = RegenerateConfig(cameras=parse_cameras(args.cameras), width=width, height=height, mode=args.mode,
-                                  quiet=args.quiet)  # fmt: skip
+                                  quiet=args.quiet, open_rule=args.open_rule)  # fmt: skip
         report = regenerate_dataset(args.source, args.destination, config, workers=args.workers,
                                     engine=args.engine, ray_address=args.ray_address, limit=args.limit,
                                     progress=not args.quiet)  # fmt: skip
@@ -173,5 +173,9 @@ def add_commands(subparsers: Any) -> None:
     regenerate.add_argument("--mode", choices=("states", "actions"), default="states",
                             help="states: replay stored states (exact); actions: OpenVLA-style action replay "
                             "(10 wait steps, no-ops dropped, failed replays dropped)")  # fmt: skip
+    regenerate.add_argument("--open-rule", choices=("action", "finger_qpos"), default="action",
+                            help="gripper rule of the written spec: action (commanded gripper action, default) "
+                            "or finger_qpos (official AimBot LIBERO: both finger joints |qpos| > 0.035; "
+                            "for aimbot augment --style official_libero)")  # fmt: skip
     _engine_arguments(regenerate)
     regenerate.set_defaults(func=_regenerate)

@@ -82,6 +82,9 @@ class RegenerateConfig:
         mode: ``"states"`` (replay stored states) or ``"actions"`` (OpenVLA-style action replay).
         noop_threshold: :func:`is_noop` threshold on the norm of the non-gripper action dimensions.
         quiet: silence the simulator's console log (robosuite's warnings) in the workers.
+        open_rule: the gripper rule of the written spec (:func:`regenerated_spec`): ``"action"`` (the
+            commanded gripper action) or ``"finger_qpos"`` (the official AimBot LIBERO rule, both finger
+            joints ``|qpos| > 0.035`` m: for the ``official_libero`` style, docs/official-libero.md).
     """
 
     cameras: tuple[str, ...] = ("agentview", "robot0_eye_in_hand")
@@ -90,12 +93,20 @@ class RegenerateConfig:
     mode: str = "states"
     noop_threshold: float = 1e-4
     quiet: bool = False
+    open_rule: str = "action"
 
     def __post_init__(self) -> None:
         from aimbot.errors import fail
+        from aimbot.sim.obs import ACTION_OPEN_RULE, FINGER_QPOS_OPEN_RULE
 
         if self.mode not in MODES:
             raise fail("mode", f"is {self.mode!r}", "use 'states' or 'actions'")
+        if self.open_rule not in (ACTION_OPEN_RULE, FINGER_QPOS_OPEN_RULE):
+            raise fail(
+                "open_rule",
+                f"is {self.open_rule!r}",
+                f"use {ACTION_OPEN_RULE!r} (commanded action) or {FINGER_QPOS_OPEN_RULE!r} (official LIBERO)",
+            )
         if not self.cameras:
             raise fail("cameras", "is empty", "name at least one camera, e.g. agentview")
         if self.width < 2 or self.height < 2 or self.width % 2 or self.height % 2:
@@ -567,6 +578,7 @@ def _output_attrs(metadata: dict[str, Any], spec: EnvSpec, config: RegenerateCon
         "depth": "metric z-depth, metres, float32, obs/<camera>_depth",
         "cameras_describe": "top-down images (flip the stored rows): obs/<camera>_K, obs/<camera>_cam_from_world",
         "wait_steps": WAIT_STEPS if config.mode == "actions" else 0,
+        "open_rule": config.open_rule,
         # aimbot.sim.orientation.IMAGE_LAYOUTS: bottom-up, as rendered (flipud -> top-down; openpi: rot180)
         "image_layout": "opengl",
     }
@@ -687,14 +699,26 @@ def regenerated_spec(config: RegenerateConfig) -> str:
     ``robot0_eef_pos`` / ``robot0_eef_quat`` (xyzw). The gripper is open when the commanded gripper
     action (the last action dimension; robosuite: -1 open, +1 close) is below 0: the finger width
     cannot tell "closed on the cube" from "half open" (Panda: 0.042 m at reset, ~0.04 m on the cube).
+    With ``config.open_rule == "finger_qpos"`` it is the official AimBot LIBERO rule instead: open when
+    both finger joints ``robot0_gripper_qpos`` have ``|q| > 0.035`` m (``reduce = "min_abs"``).
     The finger opening (``gripper_width_m``, for the ``grasp_sense`` style) is twice the left finger's
     travel ``robot0_gripper_qpos[0]`` (robosuite's two fingers move symmetrically).
 
     Args:
         config: the regeneration settings (cameras).
     """
-    from aimbot.sim.obs import WRIST_CAMERA_MARKERS
+    from aimbot.sim.obs import FINGER_QPOS_OPEN_RULE, OFFICIAL_OPEN_QPOS_M, WRIST_CAMERA_MARKERS
 
+    if config.open_rule == FINGER_QPOS_OPEN_RULE:
+        gripper_rule = [
+            "# the official AimBot LIBERO rule: open when both finger joints have |qpos| above the threshold",
+            'key = "obs/robot0_gripper_qpos"',
+            'reduce = "min_abs"',
+            'open_when = "above"',
+            f"threshold = {OFFICIAL_OPEN_QPOS_M!r}",
+        ]
+    else:
+        gripper_rule = ['key = "actions[-1]"', 'open_when = "below"', "threshold = 0.0"]
     lines = ["# AimBot spec of a file written by `aimbot regenerate` (see docs/datasets.md).", ""]
     for name in config.cameras:
         kind = "wrist" if any(marker in name for marker in WRIST_CAMERA_MARKERS) else "fixed"
@@ -716,9 +740,7 @@ def regenerated_spec(config: RegenerateConfig) -> str:
         'rotation_convention = "quat_xyzw"',
         "",
         "[gripper]",
-        'key = "actions[-1]"',
-        'open_when = "below"',
-        "threshold = 0.0",
+        *gripper_rule,
         "# finger opening for the grasp_sense style: twice the left finger's travel (symmetric fingers)",
         'width = "obs/robot0_gripper_qpos[0]"',
         "width_scale = 2.0",
