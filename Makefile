@@ -148,6 +148,7 @@ bench: install
 	$(PY) benchmarks/bench_core.py
 	$(PY) benchmarks/bench_extra_cues.py
 	$(PY) benchmarks/bench_raw_arrays.py
+	$(PY) benchmarks/bench_calibration.py
 	$(PY) benchmarks/bench_sim_wrapper.py
 	$(PY) benchmarks/bench_robot_step.py
 	$(PY) benchmarks/bench_dataset_pipeline.py

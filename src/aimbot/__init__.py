@@ -19,6 +19,7 @@ from aimbot.cues import (
     draw_cues_inplace,
 )
 from aimbot.depth import metric_depth
+from aimbot.depth_free import Plane, depth_from, estimator_depth, plane_depth
 from aimbot.draw import draw_circle, draw_disc, draw_line
 from aimbot.end_effector import EndEffector
 from aimbot.errors import InputError, InputTypeError
@@ -63,6 +64,7 @@ __all__ = [
     "InputTypeError",
     "Jitter",
     "Occlusion",
+    "Plane",
     "PoseHistory",
     "Style",
     "Trace",
@@ -74,16 +76,19 @@ __all__ = [
     "augment",
     "axis_angle_to_matrix",
     "chunk_positions",
+    "depth_from",
     "draw_circle",
     "draw_cues",
     "draw_cues_inplace",
     "draw_disc",
     "draw_line",
+    "estimator_depth",
     "euler_to_matrix",
     "intrinsics_from_fov",
     "invert_rigid",
     "matrix_to_quat",
     "metric_depth",
+    "plane_depth",
     "quat_to_matrix",
     "render_batch",
     "reticle",

@@ -760,7 +760,7 @@ def _render_stack(
     check_camera_and_ee(camera, ee)
     check_single_frame(camera, ee, "aimbot.render_batch (core cues only)")
     if stack.style is not None and stack.style.jitter is not None:
-        ee = jittered(ee, stack.style)
+        ee = jittered(ee, stack.style, camera)
     return _draw_stack(kind, image, depth, camera, ee, stack, checked, depth_scale)
 
 
@@ -845,11 +845,15 @@ def annotate(
     check_instance(strict, bool | np.bool_, "strict", "True or False")
     for name, view in views.items():
         check_instance(view, View, f"views[{name!r}]", "an aimbot.View")
-    drawn_ee = ee if stack.style is None else jittered(ee, stack.style)
+    style = stack.style
+    per_camera = style is not None and style.jitter is not None and style.jitter.frame == "camera"
+    drawn_ee = ee if style is None or per_camera else jittered(ee, style)
 
     def draw(view: View, out: Image) -> Trace | None:
         check_single_frame(view.camera, drawn_ee, "aimbot.render_batch (core cues only)")
-        return _draw_stack(view.kind, out, view.depth, view.camera, drawn_ee, stack, checked, view.depth_scale)
+        # Camera-frame jitter: each camera its own error.
+        view_ee = jittered(ee, style, view.camera) if style is not None and per_camera else drawn_ee
+        return _draw_stack(view.kind, out, view.depth, view.camera, view_ee, stack, checked, view.depth_scale)
 
     return augment_views(views, draw, strict)
 

@@ -31,17 +31,21 @@ from __future__ import annotations
 
 import re
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from functools import lru_cache
 from typing import Any, Literal
 
 import numpy as np
 import torch
 
+from aimbot.camera import Camera
+from aimbot.end_effector import EndEffector
 from aimbot.errors import fail
+from aimbot.render import _draw_one
 from aimbot.style import Style
-from aimbot.torch.cues import render
+from aimbot.torch.cues import channels_last_of, render
 from aimbot.torch.geometry import axis_angle_to_matrix, invert_rigid, quat_to_matrix, rigid_transform
-from aimbot.torch.jitter import sample_keys
+from aimbot.torch.jitter import jittered, sample_keys
 from aimbot.torch.raster import dense_elements
 from aimbot.trace import ViewKind, check_view_kind
 
@@ -176,22 +180,24 @@ class EndEffectorFeatures:
         if self.world_from_ee is None and (self.position is None or self.rotation is None):
             raise fail("EndEffectorFeatures", "has no pose", "give position and rotation, or world_from_ee")
 
-    def read(self, sample: Mapping[str, Any], leading: tuple[int, ...], dtype: torch.dtype, device: torch.device):
-        """``(world_from_ee (N, 4, 4), raw pose values (N, D), is_open (N,), width (N,) or None, key (N,) or None)``
-        of the ``N = prod(leading)`` frames of a sample or batch."""
+    def selected(
+        self, sample: Mapping[str, Any], leading: tuple[int, ...]
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None, torch.Tensor | None]:
+        """``(raw pose values (N, D), gripper (N,), width (N,) or None, key (N,) or None)`` of the
+        ``N = prod(leading)`` frames, as stored: the pose values are the 16 of ``world_from_ee``, or the 3
+        position values then the rotation's."""
 
         def values(reference: str) -> torch.Tensor:
             selected = select(sample, reference, leading)
             return selected.reshape(-1, selected.shape[-1])
 
         if self.world_from_ee is not None:
-            raw = values(self.world_from_ee).to(device)
+            raw = values(self.world_from_ee)
             if raw.shape[-1] != 16:
                 raise fail(self.world_from_ee, f"holds {raw.shape[-1]} values per frame", "store 4x4 = 16 values")
-            pose = raw.to(dtype).reshape(-1, 4, 4)
         else:
             assert self.position is not None and self.rotation is not None
-            position, rotation = values(self.position).to(device), values(self.rotation).to(device)
+            position, rotation = values(self.position), values(self.rotation)
             size = {"quat_xyzw": 4, "quat_wxyz": 4, "axis_angle": 3, "matrix": 9}[self.rotation_format]
             if position.shape[-1] != 3 or rotation.shape[-1] != size:
                 raise fail(
@@ -199,20 +205,57 @@ class EndEffectorFeatures:
                     f"hold {position.shape[-1]} / {rotation.shape[-1]} values per frame",
                     f"select 3 position values and {size} for {self.rotation_format}",
                 )
-            rotation_d = rotation.to(dtype)
-            if self.rotation_format == "axis_angle":
-                matrix = axis_angle_to_matrix(rotation_d)
-            elif self.rotation_format == "matrix":
-                matrix = rotation_d.reshape(-1, 3, 3)
-            else:
-                matrix = quat_to_matrix(rotation_d, self.rotation_format[5:])
-            pose = rigid_transform(matrix, position.to(dtype))
             raw = torch.cat([position, rotation], dim=-1)
-        gripper = _reduce(values(self.is_open).to(device=device, dtype=dtype))
-        is_open = gripper > self.open_threshold if self.open_if == "above" else gripper < self.open_threshold
-        width = None if self.gripper_width_m is None else _reduce(values(self.gripper_width_m).to(device, dtype))
-        key = None if self.jitter_key is None else values(self.jitter_key)[:, 0].to(device)
-        return pose, raw, is_open, width, key
+        gripper = _reduce(values(self.is_open))
+        width = None if self.gripper_width_m is None else _reduce(values(self.gripper_width_m))
+        key = None if self.jitter_key is None else values(self.jitter_key)[:, 0]
+        return raw, gripper, width, key
+
+    def opened(self, gripper: Any) -> Any:
+        """Whether the gripper is open at ``gripper`` (the reduced value; a tensor or a number)."""
+        return gripper > self.open_threshold if self.open_if == "above" else gripper < self.open_threshold
+
+    def read(self, sample: Mapping[str, Any], leading: tuple[int, ...], dtype: torch.dtype, device: torch.device):
+        """``(world_from_ee (N, 4, 4), raw pose values (N, D), is_open (N,), width (N,) or None, key (N,) or None)``
+        of the ``N = prod(leading)`` frames of a sample or batch, on ``device``."""
+        raw, gripper, width, key = self.selected(sample, leading)
+        raw = raw.to(device)
+        if self.world_from_ee is not None:
+            pose = raw.to(dtype).reshape(-1, 4, 4)
+        else:
+            rotation = raw[:, 3:].to(dtype)
+            if self.rotation_format == "axis_angle":
+                matrix = axis_angle_to_matrix(rotation)
+            elif self.rotation_format == "matrix":
+                matrix = rotation.reshape(-1, 3, 3)
+            else:
+                matrix = quat_to_matrix(rotation, self.rotation_format[5:])
+            pose = rigid_transform(matrix, raw[:, :3].to(dtype))
+        is_open = self.opened(gripper.to(device=device, dtype=dtype))
+        width = None if width is None else width.to(device, dtype)
+        return pose, raw, is_open, width, None if key is None else key.to(device)
+
+    def end_effector(self, sample: Mapping[str, Any], style: Style) -> tuple[EndEffector, EndEffector]:
+        """The core's end-effector of one sample (no leading axes), as stored and as drawn: misaligned by
+        the style's jitter with the tensor engine's per-sample noise (:func:`aimbot.torch.jittered`), so a
+        sample draws the same misaligned pose alone as in a batch."""
+        raw, gripper, width, key = self.selected(sample, ())
+        values = raw[0].double().numpy()
+        is_open = bool(self.opened(float(gripper[0])))
+        # Only grasp sensing reads the width; the core takes metres >= 0, the engine compares whatever it is.
+        width_m = None if width is None or style.grasp is None else max(float(width[0]), 0.0)
+        if self.world_from_ee is not None:
+            ee = EndEffector.from_matrix(values.reshape(4, 4), is_open, width_m)
+        elif self.rotation_format == "axis_angle":
+            ee = EndEffector.from_axis_angle(values[:3], values[3:], is_open, width_m)
+        elif self.rotation_format == "matrix":
+            ee = EndEffector.from_rotation_matrix(values[:3], values[3:].reshape(3, 3), is_open, width_m)
+        else:
+            ee = EndEffector(values[:3], values[3:], is_open, self.rotation_format[5:], width_m)
+        if style.jitter is None:
+            return ee, ee
+        pose = jittered(torch.from_numpy(ee.world_from_ee)[None], style.jitter, sample_keys(raw, key))
+        return ee, EndEffector.from_matrix(pose[0].numpy(), is_open, width_m)
 
 
 def _reduce(values: torch.Tensor) -> torch.Tensor:
@@ -251,10 +294,18 @@ class DrawCues:
         object.__setattr__(self, "style", Style.resolve(self.style))
 
     def __call__(self, sample: Mapping[str, Any]) -> dict[str, Any]:
-        """The sample with cues drawn on every camera's image (same shapes, dtypes and devices)."""
-        out = dict(sample)
+        """The sample with cues drawn on every camera's image (same shapes, dtypes and devices).
+
+        One sample on the CPU (uint8 or float32 images) is drawn by the numba core, view by view into
+        the images' own memory (tens of microseconds a view, where the tensor engine's hundreds of small
+        operations would cost milliseconds); batches, and samples on other devices, by the tensor engine.
+        Both follow the same rules and agree within anti-aliasing rounding (float32 coordinates).
+        """
         first = _image(sample, self.cameras[0].image)
         leading = tuple(first.shape[:-3])
+        if not leading and all(_core_canvas(_image(sample, camera.image)) for camera in self.cameras):
+            return self._draw_by_core(sample)
+        out = dict(sample)
         device = first.device
         pose, raw, is_open, width, extra = self.ee.read(sample, leading, self.dtype, device)
         style: Style = self.style  # type: ignore[assignment]
@@ -268,11 +319,11 @@ class DrawCues:
             views = image.reshape(-1, *image.shape[-3:])
             depth = _value(sample, camera.depth).to(device)
             depth = depth.reshape(views.shape[0], *depth.shape[len(leading) :])
-            K = self._matrix(sample, camera.K, leading, (3, 3), device)
+            K = self._matrix(sample, camera.K, leading, (3, 3), device, self.dtype)
             if camera.cam_from_world is not None:
-                cam_from_world = self._matrix(sample, camera.cam_from_world, leading, (4, 4), device)
+                cam_from_world = self._matrix(sample, camera.cam_from_world, leading, (4, 4), device, self.dtype)
             else:
-                ee_from_cam = self._matrix(sample, camera.ee_from_cam, leading, (4, 4), device)
+                ee_from_cam = self._matrix(sample, camera.ee_from_cam, leading, (4, 4), device, self.dtype)
                 cam_from_world = invert_rigid(pose @ ee_from_cam)
             drawn = render(
                 views,
@@ -294,6 +345,45 @@ class DrawCues:
                 out.pop(camera.depth, None)
         return out
 
+    def _draw_by_core(self, sample: Mapping[str, Any]) -> dict[str, Any]:
+        """:meth:`__call__` for one CPU sample whose images are :func:`_core_canvas`: the numba core draws."""
+        out = dict(sample)
+        style: Style = self.style  # type: ignore[assignment]
+        ee, drawn_ee = self.ee.end_effector(sample, style)
+        core_style = _unjittered(style)
+        cpu = torch.device("cpu")
+        for camera in self.cameras:
+            image = _image(sample, camera.image)
+            last = channels_last_of(image[None])
+            height, width = (image.shape[0], image.shape[1]) if last else (image.shape[1], image.shape[2])
+            depth = _value(sample, camera.depth).cpu()
+            if depth.ndim == 3 and depth.shape[0] == 1:  # LeRobot's (1, H, W)
+                depth = depth[0]
+            K = self._matrix(sample, camera.K, (), (3, 3), cpu, torch.float64).numpy().reshape(3, 3)
+            if camera.cam_from_world is not None:
+                pose = self._matrix(sample, camera.cam_from_world, (), (4, 4), cpu, torch.float64)
+                core_camera = Camera(K, pose.numpy().reshape(4, 4), width, height)
+            else:
+                ee_from_cam = self._matrix(sample, camera.ee_from_cam, (), (4, 4), cpu, torch.float64)
+                world_from_cam = ee.world_from_ee @ ee_from_cam.numpy().reshape(4, 4)
+                core_camera = Camera.from_world_from_cam(K, world_from_cam, width, height)
+            target = image if self.inplace else image.clone()
+            _draw_one(
+                camera.kind,
+                (target if last else target.permute(1, 2, 0)).numpy(),
+                depth.numpy(),
+                core_camera,
+                drawn_ee,
+                core_style,
+                camera.depth_scale,
+                traced=False,
+                float_canvas=target.dtype == torch.float32,
+            )
+            out[camera.image] = target
+            if self.drop_depth:
+                out.pop(camera.depth, None)
+        return out
+
     def _matrix(
         self,
         sample: Mapping[str, Any],
@@ -301,14 +391,31 @@ class DrawCues:
         leading: tuple[int, ...],
         shape: tuple[int, int],
         device: torch.device,
+        dtype: torch.dtype,
     ) -> torch.Tensor:
         """``(N, *shape)`` from a feature reference, or ``shape`` from a constant (broadcast by the engine)."""
         if isinstance(value, str):
             values = select(sample, value, leading)
             if values.shape[-1] != shape[0] * shape[1]:
                 raise fail(value, f"holds {values.shape[-1]} values per frame", f"store {shape[0]}x{shape[1]} values")
-            return values.reshape(-1, *shape).to(device=device, dtype=self.dtype)
-        return torch.tensor(value, dtype=self.dtype, device=device)
+            return values.reshape(-1, *shape).to(device=device, dtype=dtype)
+        return torch.tensor(value, dtype=dtype, device=device)
+
+
+def _core_canvas(image: torch.Tensor) -> bool:
+    """Whether the numba core can draw into ``image`` where it lies: one CPU image, uint8 or float32."""
+    return (
+        image.device.type == "cpu"
+        and image.ndim == 3
+        and image.dtype in (torch.uint8, torch.float32)
+        and not image.requires_grad
+    )
+
+
+@lru_cache(maxsize=64)
+def _unjittered(style: Style) -> Style:
+    """``style`` without its jitter: the transform misaligns the pose itself, as the tensor engine does."""
+    return replace(style, jitter=None)
 
 
 def _value(sample: Mapping[str, Any], key: str) -> torch.Tensor:
