@@ -67,3 +67,22 @@ def test_lerobot_reads_it_and_draw_cues_draws_the_core_pixels(drawable, tmp_path
         # ray's stop a step or two (the wrist camera of one frame here), so a few pixels differ a lot.
         assert camera["batch_float64_max_levels"] <= 1.0, name
         assert camera["batch_share_over_1_level"] < 1e-3, name
+
+
+def test_the_finger_qpos_rule_travels_into_the_drawable_dataset(recorded_demos: Path, tmp_path: Path):
+    """``--open-rule finger_qpos`` with ``--format lerobot-v30``: the spec in info.json keeps the official
+    LIBERO gripper rule and reads it from the dataset's own columns."""
+    from aimbot.datasets.lerobot import LeRobotReader
+    from aimbot.datasets.regenerate import RegenerateConfig, regenerate_dataset
+    from aimbot.datasets.spec import end_effector_poses, parse_spec, resolve
+
+    out = tmp_path / "official"
+    config = RegenerateConfig(CAMERAS, WIDTH, HEIGHT, "states", open_rule="finger_qpos")
+    regenerate_dataset(recorded_demos, out, config, progress=False, limit=1, sink_format="lerobot-v30")
+    spec = parse_spec(json.loads((out / "meta/info.json").read_text())["aimbot"]["drawable"]["spec"])
+    assert (spec.gripper.reduce, spec.gripper.open_when, spec.gripper.threshold) == ("min_abs", "above", 0.035)
+    episode = LeRobotReader(out).read_episode(0)
+    qpos = np.abs(resolve(spec.gripper.key, episode))
+    is_open = end_effector_poses(spec, episode).is_open
+    np.testing.assert_array_equal(is_open, (qpos > 0.035).all(axis=-1))
+    assert is_open.any() and not is_open.all()
