@@ -156,6 +156,7 @@ bench: install
 	$(PY) benchmarks/bench_torch.py
 	$(PY) benchmarks/bench_torch_loader.py
 	$(PY) benchmarks/bench_torch_gpu.py
+	$(PY) benchmarks/bench_view.py
 
 # LIBERO figures (its own venv): wrapper overhead on a real LIBERO step, regeneration frames/s, and the scripted
 # expert's success rate over 20 benchmark initial states of two tasks (~15 min on 2 cores).
