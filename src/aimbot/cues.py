@@ -414,6 +414,10 @@ def _owned_rows(value: ArrayLike, name: str, fix: str) -> FloatArray:
 
 NO_INPUTS = CueInputs()
 
+#: How many past end-effector positions of an episode the trajectory cue can reach back, in the closed-loop
+#: wrappers and the datasets job alike (so cues drawn for training and at evaluation agree).
+EPISODE_HISTORY_LENGTH = 1000
+
 
 class PoseHistory:
     """The latest end-effector positions of an episode, oldest first: the ``history`` of :class:`CueInputs` in a

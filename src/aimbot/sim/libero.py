@@ -23,10 +23,10 @@ from typing import Any
 
 import numpy as np
 
+from aimbot.cues import CueStack
 from aimbot.errors import InputError, fail
 from aimbot.sim.orientation import Orientation
 from aimbot.sim.wrappers import AugmentConfig, LiberoAimBotEnv
-from aimbot.style import Style
 
 LIBERO_DUMMY_ACTION = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0)
 LIBERO_CAMERAS = {"agentview": "fixed", "robot0_eye_in_hand": "wrist"}
@@ -374,6 +374,8 @@ def run_episode(
     success = False
     steps = 0
     writer = VideoWriter(video_path, fps=config.video_fps) if video_path is not None else None
+    set_chunk = getattr(env, "set_chunk", None)  # the augmenting env previews the chunk (a chunk cue)
+    chunk, executed = np.zeros((0, 7)), 0
     try:
         for t in range(config.num_steps_wait + task.max_steps):
             if t < config.num_steps_wait:
@@ -388,6 +390,10 @@ def run_episode(
             if not plan:
                 chunk = policy(make_element(obs, task.description))
                 plan.extend(chunk[: config.replan_steps])
+                executed = 0
+            executed += 1
+            if set_chunk is not None:
+                set_chunk(chunk[executed:])  # the observation of this step shows the rest of the prediction
             obs, _, done, _ = env.step(plan.popleft().tolist())
             steps += 1
             if done:
@@ -478,7 +484,7 @@ def evaluate(
         "success_rate": sum(t["successes"] for t in per_task) / episodes_total if episodes_total else 0.0,
         "config": {k: v for k, v in asdict(config).items() if k not in ("augment_config", "out_dir")},
         "policy_image_layout": config.policy_image_layout,
-        "style": Style.resolve(config.augment_config.style).name if config.augment else None,
+        "style": CueStack.resolve(config.augment_config.style).name if config.augment else None,
         "open_rule": _rule_name(config.augment_config.open_rule) if config.augment else None,
     }
     (out_dir / "summary.json").parent.mkdir(parents=True, exist_ok=True)

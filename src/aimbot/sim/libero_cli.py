@@ -50,8 +50,9 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     evaluate.add_argument("--max-steps", type=int, default=None, help="policy steps per episode (default: suite's)")
     evaluate.add_argument("--replan-steps", type=int, default=5, help="actions run per policy answer (default 5)")
     evaluate.add_argument("--no-augment", action="store_true", help="plain images (the baseline)")
-    evaluate.add_argument("--style", default="default", help="style preset of the cues (default; official_libero "
-                          "reproduces the official AimBot LIBERO renders)")  # fmt: skip
+    evaluate.add_argument("--style", default="default", help="style preset (default; official_libero reproduces "
+                          "the official AimBot LIBERO renders) or cue stack, e.g. default+trajectory+chunk_osc "
+                          "(the chunk cue previews the rest of the policy's chunk)")  # fmt: skip
     evaluate.add_argument("--open-rule", choices=("action", "finger_qpos"), default=None,
                           help="gripper state of the cues: the last commanded action, or both finger joints "
                           "|qpos| > 0.035 (default: finger_qpos for official_libero, else action)")  # fmt: skip
@@ -82,14 +83,14 @@ def run_eval_command(args: argparse.Namespace) -> int:
     import dataclasses
     from contextlib import ExitStack
 
+    from aimbot.cues import CueStack
     from aimbot.errors import InputError
     from aimbot.sim.gl import configure_headless_gl
     from aimbot.sim.libero import LIBERO_CAMERAS, EvalConfig, evaluate, libero_tasks
     from aimbot.sim.obs import open_rule_for_style
     from aimbot.sim.wrappers import AugmentConfig
-    from aimbot.style import Style
 
-    Style.resolve(args.style)  # an unknown preset stops here, before the simulator starts
+    CueStack.resolve(args.style)  # an unknown preset or combination stops here, before the simulator starts
     open_rule = args.open_rule or open_rule_for_style(args.style)
     if (args.task is None) == (args.suite is None):
         raise InputError("pass --task SUITE:TASK_ID or --suite SUITE")

@@ -232,6 +232,7 @@ def augment_obs(
     prefix: str = "robot0_",
     open_rule: OpenRule = DEFAULT_OPEN_RULE,
     strict: bool = True,
+    inputs: Any = None,
 ) -> dict[str, Any]:
     """The observation dict with AimBot cues drawn on the chosen camera images; other keys untouched.
 
@@ -246,18 +247,24 @@ def augment_obs(
         env: robosuite env / GymWrapper / LIBERO env.
         obs: observation dict from the ``reset``/``step`` that left ``env`` in its current state.
         views: ``{camera_name: "fixed" | "wrist"}`` (shooting line / reticle); default :func:`default_views`.
-        style: an :class:`aimbot.Style`, a preset name, or None for the default style.
+        style: an :class:`aimbot.Style`, a :class:`aimbot.CueStack`, a preset name or ``+``-combination
+            (``"default+trajectory"``, see ``aimbot styles``), or None for the default style.
         orientation: layout of the observation images (default robosuite's ``macros.IMAGE_CONVENTION``).
         ee: an :class:`aimbot.EndEffector` to use instead of reading it from ``obs``.
         prefix, open_rule: passed to :func:`ee_from_obs`.
         strict: False leaves a camera's image unaugmented instead of raising when its cue cannot be drawn.
+        inputs: the :class:`aimbot.CueInputs` (history, chunk, base pose) of a stack's extra cues.
     """
     import aimbot
 
+    stack = aimbot.CueStack.resolve(style)
     orientation = resolve_orientation(orientation)
     aim_views = views_from_obs(env, obs, views, orientation)
     end_effector = ee if ee is not None else ee_from_obs(obs, prefix=prefix, open_rule=open_rule)
-    result = aimbot.augment(aim_views, end_effector, style=aimbot.Style.resolve(style), strict=strict)
+    if stack.extras:
+        result = aimbot.annotate(aim_views, end_effector, stack, inputs, strict=strict)
+    else:
+        result = aimbot.augment(aim_views, end_effector, style=stack.style, strict=strict)
     out = dict(obs)
     for name, image in result.images.items():
         out[f"{name}_image"] = np.ascontiguousarray(orientation.from_top_down(image))

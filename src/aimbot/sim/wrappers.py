@@ -1,4 +1,9 @@
-"""Closed-loop wrappers: AimBot cues drawn on every observation of a robosuite or LIBERO env."""
+"""Closed-loop wrappers: AimBot cues drawn on every observation of a robosuite or LIBERO env.
+
+With a cue stack (``style="default+trajectory+chunk_osc"``, :mod:`aimbot.cues`) the wrappers keep the
+end-effector's positions of the episode (a :class:`aimbot.PoseHistory`, cleared at every reset) for the
+trajectory cue, and draw the action chunk last given to ``set_chunk`` for the chunk cue.
+"""
 
 from __future__ import annotations
 
@@ -9,7 +14,8 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-from aimbot.errors import fail
+from aimbot.cues import EPISODE_HISTORY_LENGTH, CueInputs, CueStack, PoseHistory
+from aimbot.errors import check_integer, fail
 from aimbot.sim.obs import (
     ACTION_OPEN_RULE,
     DEFAULT_OPEN_RULE,
@@ -20,7 +26,6 @@ from aimbot.sim.obs import (
     ee_from_obs,
 )
 from aimbot.sim.orientation import Orientation
-from aimbot.style import Style
 
 
 @dataclass(frozen=True)
@@ -30,7 +35,8 @@ class AugmentConfig:
     Attributes:
         views: ``{camera_name: "fixed" | "wrist"}``; None: every camera with image and depth
             (``aimbot.sim.default_views``).
-        style: an ``aimbot.Style`` or preset name; None: default style.
+        style: an ``aimbot.Style``, an ``aimbot.CueStack``, or a preset name or ``+``-combination such as
+            ``"default+trajectory"`` (``aimbot styles`` lists them); None: default style.
         orientation: layout of the env's images; None: robosuite's ``macros.IMAGE_CONVENTION``.
         prefix: robot key prefix.
         open_rule: ``"action"`` (open while the last commanded gripper action is < 0, robosuite/LIBERO's
@@ -39,6 +45,11 @@ class AugmentConfig:
             with the ``official_libero`` style), a width threshold in metres, a ``WidthOpenRule`` or a
             callable ``obs -> bool``.
         strict: False leaves an image raw instead of raising when its cue cannot be drawn.
+        history_length: how many past end-effector positions of the episode the trajectory cue can draw
+            (its ``max_points`` may draw fewer).
+        world_from_base: ``(4, 4)`` pose of the robot base in the world, the frame of the chunk's actions and
+            of the axes cue; None: the identity (robosuite's single-arm tasks: the base is not rotated, so
+            delta actions need nothing more; absolute actions need the base's position too).
     """
 
     views: Mapping[str, str] | None = None
@@ -47,19 +58,31 @@ class AugmentConfig:
     prefix: str = "robot0_"
     open_rule: OpenRule | str = ACTION_OPEN_RULE
     strict: bool = True
+    history_length: int = EPISODE_HISTORY_LENGTH
+    world_from_base: Any = None
 
 
 @dataclass
 class _Augmenter:
-    """Shared state of both wrappers: the config, the resolved style, the last gripper action."""
+    """Shared state of both wrappers: the config, the resolved cue stack, the last gripper action, the
+    episode's end-effector positions and the action chunk to preview."""
 
     config: AugmentConfig
     style: Any = None
     last_gripper_action: float | None = field(default=None)
+    history: PoseHistory = field(init=False)
+    chunk: CueInputs = field(init=False)
 
     def __post_init__(self) -> None:
         _fix_render_contexts()
-        self.style = Style.resolve(self.config.style)
+        self.style = CueStack.resolve(self.config.style)
+        length = check_integer(
+            self.config.history_length, "history_length", "pass how many past positions to keep, >= 1", minimum=1
+        )
+        self.history = PoseHistory(length)
+        # Validated once here; CueInputs checks the pose (rigid, 4x4) and names the argument.
+        self._base = CueInputs(world_from_base=self.config.world_from_base).world_from_base
+        self.set_chunk(None)
         rule = self.config.open_rule
         if isinstance(rule, str) and rule not in (ACTION_OPEN_RULE, FINGER_QPOS_OPEN_RULE):
             raise fail(
@@ -72,18 +95,36 @@ class _Augmenter:
         flat = np.asarray(action, dtype=np.float64).reshape(-1)
         self.last_gripper_action = float(flat[-1]) if flat.size else None
 
+    def new_episode(self) -> None:
+        """Forget the last gripper action, the trajectory and the chunk (an env reset)."""
+        self.last_gripper_action = None
+        self.history.clear()
+        self.set_chunk(None)
+
+    def set_chunk(self, chunk: Any) -> None:
+        """The actions ``(T, D)`` the chunk cue previews on the next observations; None: no chunk (draws nothing)."""
+        # An empty chunk draws nothing, so a stack with a chunk cue works before the policy's first chunk.
+        actions = np.zeros((0, 3)) if chunk is None else chunk
+        self.chunk = CueInputs(chunk=actions, world_from_base=self._base)
+
     def __call__(self, env: Any, obs: Mapping[str, Any]) -> dict[str, Any]:
         rule = self.config.open_rule
         if rule == FINGER_QPOS_OPEN_RULE:
             rule = aimbot_libero_open_rule
-        ee = None
+        ee: Any = None
         if rule == ACTION_OPEN_RULE:
             if self.last_gripper_action is None:
                 ee = ee_from_obs(obs, prefix=self.config.prefix, open_rule=DEFAULT_OPEN_RULE)
             else:
                 is_open = self.last_gripper_action < 0
                 ee = ee_from_obs(obs, prefix=self.config.prefix, open_rule=lambda _obs: is_open)
-        return augment_obs(
+        open_rule = DEFAULT_OPEN_RULE if isinstance(rule, str) else rule
+        inputs = None
+        if self.style.extras:
+            if ee is None:
+                ee = ee_from_obs(obs, prefix=self.config.prefix, open_rule=open_rule)
+            inputs = CueInputs(self.history.positions(), self.chunk.chunk, self.chunk.world_from_base)
+        out = augment_obs(
             env,
             obs,
             views=self.config.views,
@@ -91,9 +132,13 @@ class _Augmenter:
             orientation=self.config.orientation,
             ee=ee,
             prefix=self.config.prefix,
-            open_rule=DEFAULT_OPEN_RULE if isinstance(rule, str) else rule,
+            open_rule=open_rule,
             strict=self.config.strict,
+            inputs=inputs,
         )
+        if inputs is not None:
+            self.history.push(ee)  # drawn first, pushed after: the trajectory holds the past frames only
+        return out
 
 
 def _fix_render_contexts() -> None:
@@ -148,9 +193,16 @@ class AimBotObservationWrapper(gymnasium.ObservationWrapper):
         return keys + [f"{n}_depth" for n in names]
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
-        """Reset the env (forgetting the last gripper action) and return the augmented observation."""
-        self.augmenter.last_gripper_action = None
+        """Reset the env (forgetting the last gripper action, the trajectory and the chunk) and return the
+        augmented observation."""
+        self.augmenter.new_episode()
         return super().reset(seed=seed, options=options)
+
+    def set_chunk(self, chunk: Any) -> None:
+        """Preview ``chunk`` (actions ``(T, D)``, :class:`aimbot.ChunkCue`) on the following observations, until
+        the next ``set_chunk`` or reset; None stops it. Call it before ``step``: the observation that step
+        returns shows the chunk from the end-effector it reaches."""
+        self.augmenter.set_chunk(chunk)
 
     def step(self, action: Any) -> Any:
         """Step the env with ``action`` and return the augmented observation (gymnasium 5-tuple)."""
@@ -178,14 +230,19 @@ class LiberoAimBotEnv:
         self.augmenter = _Augmenter(config or AugmentConfig())
 
     def reset(self) -> dict[str, Any]:
-        """Reset and return the augmented observation."""
-        self.augmenter.last_gripper_action = None
+        """Reset (a new episode: no trajectory, no chunk) and return the augmented observation."""
+        self.augmenter.new_episode()
         return self.augmenter(self.env, self.env.reset())
 
     def set_init_state(self, init_state: np.ndarray) -> dict[str, Any]:
-        """Set a benchmark initial state (flattened MuJoCo state) and return the augmented observation."""
-        self.augmenter.last_gripper_action = None
+        """Set a benchmark initial state (flattened MuJoCo state; a new episode) and return the augmented
+        observation."""
+        self.augmenter.new_episode()
         return self.augmenter(self.env, self.env.set_init_state(init_state))
+
+    def set_chunk(self, chunk: Any) -> None:
+        """As :meth:`AimBotObservationWrapper.set_chunk`."""
+        self.augmenter.set_chunk(chunk)
 
     def step(self, action: Any) -> tuple[dict[str, Any], float, bool, dict[str, Any]]:
         """Step with ``action`` (7-vector, last entry the gripper: -1 open, +1 close); LIBERO's 4-tuple."""
