@@ -179,11 +179,16 @@ def augment_columns(
     """
     import aimbot
     from aimbot.datasets.spec import episode_inputs, reorient
+    from aimbot.datasets.stacks import draw_stack_columns
 
     cameras, ee = episode_inputs(spec, episode, metadata)
+    # A cue stack (extra cues) is drawn frame by frame from the episode's poses and actions.
+    stacked = (
+        draw_stack_columns(cameras, ee, style, spec, episode, metadata) if type(style) is aimbot.CueStack else None
+    )
     out: dict[str, np.ndarray] = {}
     for name, inputs in cameras.items():
-        drawn = aimbot.render_batch(
+        drawn = stacked[name] if stacked is not None else aimbot.render_batch(
             inputs.rgb, inputs.depth, inputs.camera, ee, inputs.kind, style,
             depth_scale=inputs.depth_scale, inplace=True,
         )  # fmt: skip
@@ -204,8 +209,14 @@ def _warm_up(style: Any) -> None:
     camera = aimbot.Camera(np.array([[8.0, 0, 3.5], [0, 8.0, 3.5], [0, 0, 1]]), np.eye(4), 8, 8)
     ee = aimbot.EndEffector(np.array([[0.0, 0.0, 0.5]]), np.array([[0.0, 0.0, 0.0, 1.0]]), np.array([True]),
                             gripper_width_m=np.array([0.08]))  # fmt: skip
+    stack = style if type(style) is aimbot.CueStack else None
     for kind in ("fixed", "wrist"):
-        aimbot.render_batch(np.zeros((1, 8, 8, 3), np.uint8), np.ones((1, 8, 8), np.float32), camera, ee, kind, style)
+        rgb, depth = np.zeros((1, 8, 8, 3), np.uint8), np.ones((1, 8, 8), np.float32)
+        if stack is None:
+            aimbot.render_batch(rgb, depth, camera, ee, kind, style)
+        else:  # the extras' kernel and the core's, on one frame
+            empty = aimbot.CueInputs(history=np.zeros((0, 3)), chunk=np.zeros((0, 3)))
+            aimbot.draw_cues(rgb[0], depth[0], camera, ee.frame(0), kind, stack, empty)
     _WARM_STYLES.add(id(style))
 
 
@@ -554,7 +565,8 @@ def augment_dataset(
         reader: the source (:class:`~aimbot.datasets.episode.DatasetReader`, picklable).
         writer: the sink (:class:`~aimbot.datasets.episode.DatasetWriter`, picklable).
         spec: a :class:`~aimbot.datasets.spec.Spec` or the path of a TOML spec file.
-        style: an :class:`aimbot.Style`, a preset name, or None (``"default"``).
+        style: an :class:`aimbot.Style`, an :class:`aimbot.CueStack`, a preset name or ``+``-combination
+            (``"default+trajectory+chunk"``; a chunk cue needs the spec's ``[actions]``), or None (``"default"``).
         workers: worker processes (local) or CPUs of a local Ray instance; on a joined Ray
             cluster the number of episodes in flight (None: as many as the cluster's CPUs take).
         engine: ``"local"`` or ``"ray"``.
@@ -586,10 +598,10 @@ def augment_dataset(
         aimbot.datasets.spec.SpecError: the spec does not fit the dataset (checked before any work).
         aimbot.datasets.verify.VerificationError: the written output does not match the source.
     """
-    import aimbot
     from aimbot.datasets.engines import RayOptions, check_engine_arguments, engine_session
     from aimbot.datasets.lock import output_lock
     from aimbot.datasets.spec import Spec, load_spec, validate_spec
+    from aimbot.datasets.stacks import dataset_stack
 
     # Every argument is checked before anything is written, so a rejected run leaves nothing behind.
     ray_options = ray if ray is not None else RayOptions(address=ray_address)
@@ -597,7 +609,8 @@ def augment_dataset(
     check_limit(limit)
     if not isinstance(spec, Spec):
         spec = load_spec(spec)
-    style = aimbot.Style.resolve(style)
+    stack = dataset_stack(style, spec)  # a chunk cue without the spec's [actions] stops here
+    style = stack if stack.extras else stack.style
     metadata = reader.metadata
     validate_spec(spec, reader.features(), metadata)
     indices = reader.episode_indices()

@@ -36,6 +36,13 @@ A spec is a small TOML file::
     width = "obs/robot0_gripper_qpos"    # optional finger opening (metres after width_scale and
     width_reduce = "difference"          # width_reduce; robosuite Panda: q[0] - q[1])
 
+    [actions]                            # optional: what a chunk cue previews (docs/cues.md)
+    key = "actions"                      # (T, D) column, D >= 3; columns 0-2: the position part
+    kind = "delta"                       # "delta": EE displacement per step, base frame, scale_m per unit;
+    scale_m = 0.05                       # "absolute": EE position in the base frame, metres
+    horizon = 10                         # frame t previews actions t .. t + horizon - 1
+    world_from_base = [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]  # optional (identity)
+
 References (``K``, ``cam_from_world``, ``world_from_cam``, ``ee_from_cam``, ``position`` ...):
 
 - an inline TOML array (a static value);
@@ -123,14 +130,35 @@ class GripperSpec:
 
 
 @dataclass(frozen=True, eq=False)
+class ActionsSpec:
+    """How the recorded actions move the end-effector (what :class:`aimbot.ChunkCue` previews).
+
+    Attributes:
+        key: the ``(T, D)`` action column (``D >= 3``, columns 0-2 the position part), optionally sliced.
+        kind: ``"delta"`` (displacement per step in the base frame, ``scale_m`` metres per unit) or
+            ``"absolute"`` (end-effector position in the base frame, metres).
+        scale_m: metres per unit of a delta action (robosuite/LIBERO OSC: 0.05).
+        horizon: frame ``t`` previews actions ``t .. t + horizon - 1`` (fewer at the episode's end).
+        world_from_base: static ``(4, 4)`` pose of the robot base in the world; None: identity.
+    """
+
+    key: Ref
+    kind: Literal["delta", "absolute"]
+    scale_m: float = 1.0
+    horizon: int = 10
+    world_from_base: Ref | None = None
+
+
+@dataclass(frozen=True, eq=False)
 class Spec:
-    """A whole spec: cameras by name, the end effector and the gripper."""
+    """A whole spec: cameras by name, the end effector, the gripper and (optionally) the actions."""
 
     cameras: dict[str, CameraSpec]
     end_effector: EndEffectorSpec
     gripper: GripperSpec
     source: str = "<spec>"
     extra: dict[str, Any] = field(default_factory=dict)
+    actions: ActionsSpec | None = None
 
 
 # ----------------------------------------------------------------------------------------------
@@ -249,8 +277,39 @@ def parse_spec(data: Mapping[str, Any], *, source: str = "<spec>", base: Path | 
         width_scale=float(g.get("width_scale", 1.0)),
         width_reduce=_choice(g.get("width_reduce", "first"), REDUCTIONS, f"{w}.width_reduce"),
     )
-    extra = {k: v for k, v in data.items() if k not in ("cameras", "end_effector", "gripper")}
-    return Spec(cameras=cams, end_effector=ee_spec, gripper=grip, source=source, extra=extra)
+    actions = _parse_actions(data.get("actions"), source, base)
+    extra = {k: v for k, v in data.items() if k not in ("cameras", "end_effector", "gripper", "actions")}
+    return Spec(cameras=cams, end_effector=ee_spec, gripper=grip, source=source, extra=extra, actions=actions)
+
+
+def _parse_actions(entry: Any, source: str, base: Path | None) -> ActionsSpec | None:
+    """The ``[actions]`` table, or None when the spec has none."""
+    if entry is None:
+        return None
+    w = f"{source}: actions"
+    if not isinstance(entry, dict) or "key" not in entry:
+        raise SpecError(f'{w}: the [actions] table needs key = the action column (e.g. "actions")')
+    if "kind" not in entry:
+        raise SpecError(f'{w}.kind is missing; say "delta" (displacement per step) or "absolute" (EE position)')
+    kind = _choice(entry["kind"], ("delta", "absolute"), f"{w}.kind")
+    if kind == "delta" and "scale_m" not in entry:
+        raise SpecError(
+            f"{w}.scale_m is missing; give the metres per unit of a delta action (LIBERO/robosuite OSC: 0.05)"
+        )
+    scale = entry.get("scale_m", 1.0)
+    if isinstance(scale, bool) or not isinstance(scale, int | float) or not np.isfinite(scale) or scale <= 0:
+        raise SpecError(f"{w}.scale_m: {scale!r} is not metres per unit > 0")
+    horizon = entry.get("horizon", 10)
+    if isinstance(horizon, bool) or not isinstance(horizon, int) or horizon < 1:
+        raise SpecError(f"{w}.horizon: {horizon!r} is not a number of actions >= 1")
+    pose = entry.get("world_from_base")
+    return ActionsSpec(
+        key=_static(entry["key"], f"{w}.key", base),
+        kind=kind,  # type: ignore[arg-type]
+        scale_m=float(scale),
+        horizon=horizon,
+        world_from_base=None if pose is None else _static(pose, f"{w}.world_from_base", base),
+    )
 
 
 def spec_document(
@@ -304,7 +363,13 @@ def spec_document(
     gripper |= {"reduce": g.reduce, "width_scale": g.width_scale, "width_reduce": g.width_reduce}
     if g.width is not None:
         gripper["width"] = ref(g.width)
-    return {"cameras": cameras, "end_effector": end_effector, "gripper": gripper}
+    document = {"cameras": cameras, "end_effector": end_effector, "gripper": gripper}
+    a = spec.actions
+    if a is not None:
+        document["actions"] = {"key": ref(a.key), "kind": a.kind, "scale_m": a.scale_m, "horizon": a.horizon}
+        if a.world_from_base is not None:
+            document["actions"]["world_from_base"] = ref(a.world_from_base)
+    return document
 
 
 def load_spec(path: str | Path) -> Spec:
@@ -483,6 +548,14 @@ def check_spec(spec: Spec, features: Mapping[str, FeatureInfo], metadata: Mappin
         n = int(np.prod(found[0])) if found[0] else 1
         if how == "difference" and n != 2:
             errors.append(f"gripper.{entry}: {ref!r} has {n} values per frame; reduce 'difference' needs 2")
+    a = spec.actions
+    if a is not None:
+        found = ref_shape(a.key, features, metadata)
+        if found is None or not found[1]:
+            errors.append(f"actions.key: column {_label(a.key)!r} not found in the dataset")
+        elif len(found[0]) != 1 or found[0][0] < 3:
+            errors.append(f"actions.key: {_label(a.key)!r} has per-frame shape {found[0]}, expected (D,) with D >= 3")
+        _expect(errors, "actions.world_from_base", a.world_from_base, features, metadata, ((4, 4), (16,)))
     if metadata is not None:
         errors += check_recorded_layouts(spec, metadata)
     return errors
@@ -744,3 +817,26 @@ def frame_inputs(
         ee.position[t], ee.quat[t], bool(ee.is_open[t]), quat_order=ee.quat_order, gripper_width_m=width
     )
     return views, frame_ee
+
+
+def episode_actions(spec: Spec, episode: Episode, metadata: Mapping[str, Any] | None = None) -> tuple[np.ndarray, Any]:
+    """The episode's actions ``(T, D)`` float64 and the static base pose ``(4, 4)`` (None: identity) of the
+    spec's ``[actions]`` table (:class:`ActionsSpec`).
+
+    Raises:
+        SpecError: the spec has no ``[actions]`` table.
+        DatasetError: naming the episode and the key of a missing or malformed column.
+    """
+    a = spec.actions
+    if a is None:
+        raise SpecError(f"spec: {spec.source} has no [actions] table; add one (key, kind, scale_m) to draw a chunk cue")
+    where, i = spec.source, episode.index
+    actions = np.asarray(resolve(a.key, episode, metadata, what=where), dtype=np.float64)
+    if actions.ndim != 2 or actions.shape[0] != episode.length or actions.shape[1] < 3:
+        raise dataset_error(where, i, _label(a.key), f"has shape {actions.shape}, expected ({episode.length}, D >= 3)")
+    if a.world_from_base is None:
+        return actions, None
+    pose = _resolve_per_frame(a.world_from_base, (4, 4), episode, metadata, where)
+    if not np.allclose(pose, pose[0]):
+        raise dataset_error(where, i, _label(a.world_from_base), "changes within the episode; give one base pose")
+    return actions, pose[0]
