@@ -5,6 +5,12 @@
 Before each ``infer`` it draws the cues on the configured image keys of the observation at their full
 sensor resolution, then resizes them with padding to the policy's input size (224 x 224, as openpi's
 examples do with ``openpi_client.image_tools.resize_with_pad``), and strips the depth images it used.
+
+With a cue stack (``style="default+trajectory"``) the trajectory runs through the end-effector positions of
+the previous ``infer`` calls of the episode (``reset`` starts a new one). A chunk cue draws what
+:meth:`AimbotPolicy.set_chunk` was given: the returned ``actions`` are not previewed automatically, because
+only the robot loop knows how many of them it executed before the next observation, and the action space
+of openpi's DROID models is joint velocities, which a chunk cue (end-effector positions) cannot integrate.
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from aimbot.cues import EPISODE_HISTORY_LENGTH, CueInputs, CueStack, PoseHistory
 from aimbot.end_effector import EndEffector
 from aimbot.errors import fail
 from aimbot.geometry import euler_to_matrix, matrix_to_quat, rigid_transform
@@ -181,7 +188,7 @@ class AimbotPolicy:
         slots: which observation images to augment (default: openpi's DROID keys, left/right shoulder
             and wrist).
         ee_source: end-effector from the observation (default: Panda joint angles, :class:`JointStateEE`).
-        style: the cue style.
+        style: the cue style, or a cue stack or its name (``"default+trajectory+chunk"``, :mod:`aimbot.cues`).
         depth_scale: metres per unit of integer depth (RealSense 0.001).
         resize_to: ``(height, width)`` of the images sent, ``None`` to send them at sensor resolution.
         cues: draw the AimBot cues (False: only the depth-images baseline, if configured).
@@ -189,6 +196,9 @@ class AimbotPolicy:
             depth-images baseline).
         strict: raise on a bad view; when False the view is sent unaugmented and the reason is kept in
             :attr:`last.errors`.
+        history_length: how many past ``infer`` end-effector positions a trajectory cue can draw.
+        world_from_base: ``(4, 4)`` robot base pose in the calibration's world (frame of a chunk's actions
+            and of the axes cue); None: the identity.
         last: the :class:`aimbot.Augmented` of the latest call (full resolution), for logging.
     """
 
@@ -196,17 +206,30 @@ class AimbotPolicy:
     calibration: Calibration
     slots: Sequence[ImageSlot] = DROID_SLOTS
     ee_source: EESource = field(default_factory=JointStateEE)
-    style: Style = DEFAULT_STYLE
+    style: Style | CueStack | str = DEFAULT_STYLE
     depth_scale: float = REALSENSE_DEPTH_SCALE
     resize_to: tuple[int, int] | None = (224, 224)
     cues: bool = True
     depth_images: DepthImageConfig | None = None
     strict: bool = True
+    history_length: int = EPISODE_HISTORY_LENGTH
+    world_from_base: Any = None
     last: Augmented | None = field(default=None, init=False)
 
     def __post_init__(self) -> None:
         for slot in self.slots:
             self.calibration.kind(slot.camera)  # raises naming the camera when it is not calibrated
+        self._stack = CueStack.resolve(self.style)
+        self._history = PoseHistory(self.history_length)
+        self.set_chunk(None)
+
+    def set_chunk(self, chunk: ArrayLike | None) -> None:
+        """Preview ``chunk`` (actions ``(T, D)``, :class:`aimbot.ChunkCue`) on the following observations, until
+        the next ``set_chunk`` or ``reset``; None stops it. Pass the actions not yet executed, e.g.
+        ``result["actions"][executed:]``, when they are end-effector positions (delta or absolute)."""
+        self._inputs = CueInputs(
+            chunk=np.zeros((0, 3)) if chunk is None else chunk, world_from_base=self.world_from_base
+        )
 
     def transform(self, obs: Mapping[str, Any]) -> dict[str, Any]:
         """The observation as it is sent to the policy (see the class docstring)."""
@@ -218,15 +241,24 @@ class AimbotPolicy:
         out = dict(obs)
         if self.cues:
             ee = self.ee_source(obs, self.calibration)
+            extras = bool(self._stack.extras)
+            inputs = (
+                CueInputs(self._history.positions(), self._inputs.chunk, self._inputs.world_from_base)
+                if extras
+                else None
+            )
             augmented = augment_robot_frame(
                 self.calibration,
                 {slot.camera: obs[slot.key] for slot in self.slots},
                 {slot.camera: obs[slot.depth_key] for slot in self.slots},
                 ee,
-                style=self.style,
+                style=self._stack if extras else self._stack.style or DEFAULT_STYLE,
                 depth_scale=self.depth_scale,
                 strict=self.strict,
+                inputs=inputs,
             )
+            if extras:
+                self._history.push(ee)  # drawn first, pushed after: the trajectory holds past calls only
             self.last = augmented
             for slot in self.slots:
                 out[slot.key] = augmented.images[slot.camera]
@@ -248,7 +280,9 @@ class AimbotPolicy:
         return self.policy.infer(self.transform(obs))
 
     def reset(self) -> None:
-        """Reset the wrapped policy (when it has ``reset``)."""
+        """A new episode: forget the trajectory and the chunk, and reset the wrapped policy (when it has ``reset``)."""
+        self._history.clear()
+        self.set_chunk(None)
         reset = getattr(self.policy, "reset", None)
         if reset is not None:
             reset()

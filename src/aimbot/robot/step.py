@@ -7,6 +7,7 @@ from collections.abc import Mapping
 import numpy as np
 from numpy.typing import ArrayLike
 
+from aimbot.cues import CueInputs, CueStack, annotate
 from aimbot.end_effector import EndEffector
 from aimbot.errors import fail
 from aimbot.render import Augmented, View, augment
@@ -21,9 +22,10 @@ def augment_robot_frame(
     depth: Mapping[str, ArrayLike],
     ee: EndEffector,
     *,
-    style: Style = DEFAULT_STYLE,
+    style: Style | CueStack | str = DEFAULT_STYLE,
     depth_scale: float = REALSENSE_DEPTH_SCALE,
     strict: bool = True,
+    inputs: CueInputs | None = None,
 ) -> Augmented:
     """Shooting lines on the fixed cameras and reticles on the wrist cameras of one robot frame.
 
@@ -41,9 +43,11 @@ def augment_robot_frame(
         rgb: camera name -> image.
         depth: camera name -> depth image (same names as ``rgb``).
         ee: a single-frame end-effector.
-        style: the cue style.
+        style: the cue style, or a cue stack (:mod:`aimbot.cues`: ``"default+trajectory"``) whose extra cues
+            draw ``inputs``.
         depth_scale: metres per unit of integer depth (ignored for float depth).
         strict: as :func:`aimbot.augment`: when False a bad view is returned unchanged with its reason.
+        inputs: the history / chunk / base pose of a stack's extra cues (:class:`aimbot.CueInputs`).
 
     Returns:
         :class:`aimbot.Augmented` keyed by camera name.
@@ -58,4 +62,9 @@ def augment_robot_frame(
         scale = depth_scale if depth_image.dtype.kind in "iu" else None
         camera = calibration.camera(name, world_from_ee)
         views[name] = View(image, depth_image, camera, calibration.kind(name), scale)
-    return augment(views, ee, style, strict=strict)
+    if type(style) is Style:
+        return augment(views, ee, style, strict=strict)
+    stack = CueStack.resolve(style)
+    if stack.extras:
+        return annotate(views, ee, stack, inputs, strict=strict)
+    return augment(views, ee, stack.style, strict=strict)
