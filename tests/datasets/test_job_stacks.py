@@ -109,3 +109,16 @@ def test_spec_actions_table_is_checked(regenerated, tmp_path) -> None:
     path.write_text(base + '\n[actions]\nkey = "no_such_actions"\nkind = "absolute"\n')
     with pytest.raises(SpecError, match="actions.key: column 'no_such_actions' not found"):
         run(regenerated[0], path, tmp_path / "never.hdf5", "default+chunk_absolute")
+
+
+def test_cli_takes_a_stack_name(regenerated, tmp_path, cli) -> None:
+    source, spec_path = regenerated
+    done = cli.run("augment", str(source), str(tmp_path / "out.hdf5"), "--spec", str(spec_path), "--quiet",
+                   "--style", "default+chunk", "--limit", "1", "--format", "hdf5")  # fmt: skip
+    assert done.returncode == 2 and "does not say what the actions are" in done.stderr
+    with_actions = spec_with_actions(spec_path, tmp_path)
+    done = cli.run("augment", str(source), str(tmp_path / "out.hdf5"), "--spec", str(with_actions), "--quiet",
+                   "--style", "default+trajectory+chunk", "--limit", "1", "--format", "hdf5")  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    with h5py.File(tmp_path / "out.hdf5") as f:
+        assert json.loads(f["data"].attrs["aimbot"])["style"]["name"] == "default+trajectory+chunk"

@@ -12,12 +12,10 @@ from aimbot.robot.step import augment_robot_frame
 from .test_openpi import _cell_calibration, _observation
 
 
-class Recorder:
-    def __init__(self):
-        self.seen = []
+class ZeroPolicy:
+    """The wrapped policy; these tests look at what AimbotPolicy.transform draws."""
 
     def infer(self, obs):
-        self.seen.append(obs)
         return {"actions": np.zeros((10, 8))}
 
 
@@ -30,7 +28,7 @@ def frames(policy, calibration, obs, style, inputs):
 
 def test_trajectory_follows_earlier_calls_and_resets(cell):
     calibration = _cell_calibration(cell)
-    policy = AimbotPolicy(Recorder(), calibration, style="trajectory", resize_to=None)
+    policy = AimbotPolicy(ZeroPolicy(), calibration, style="trajectory", resize_to=None)
     observations = [_observation(cell, calibration, step) for step in range(3)]
     positions = [policy.ee_source(obs, calibration).position for obs in observations]
     assert np.linalg.norm(positions[2] - positions[0]) > 0.005
@@ -53,7 +51,7 @@ def test_trajectory_follows_earlier_calls_and_resets(cell):
 
 def test_chunk_cue_draws_the_chunk_given(cell):
     calibration = _cell_calibration(cell)
-    policy = AimbotPolicy(Recorder(), calibration, style="default+chunk", resize_to=None)
+    policy = AimbotPolicy(ZeroPolicy(), calibration, style="default+chunk", resize_to=None)
     obs = _observation(cell, calibration, 0)
     plain = policy.transform(obs)
     np.testing.assert_array_equal(plain["observation/exterior_image_1_left"],
@@ -68,4 +66,4 @@ def test_chunk_cue_draws_the_chunk_given(cell):
     with pytest.raises(InputError, match="chunk"):
         policy.set_chunk(np.zeros((3, 2)))
     with pytest.raises(InputError, match="style"):
-        AimbotPolicy(Recorder(), calibration, style="default+nope")
+        AimbotPolicy(ZeroPolicy(), calibration, style="default+nope")

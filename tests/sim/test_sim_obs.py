@@ -162,6 +162,9 @@ def test_official_open_rule_by_name_and_by_style() -> None:
     assert open_rule_for_style("official_libero") == FINGER_QPOS_OPEN_RULE == "finger_qpos"
     assert open_rule_for_style(aimbot.PRESETS["official_libero"]) == "finger_qpos"
     assert open_rule_for_style("default") == open_rule_for_style(None) == "action"
+    assert open_rule_for_style("official_libero+trajectory") == "finger_qpos"  # a stack: its core style's rule
+    assert open_rule_for_style(aimbot.cues.cue_preset("trajectory+official_libero")) == "finger_qpos"
+    assert open_rule_for_style("default+trajectory") == "action"
     _Augmenter(AugmentConfig(open_rule="finger_qpos"))  # accepted
     with pytest.raises(InputError, match='open_rule: is \'fingers\'; pass "action", "finger_qpos"'):
         _Augmenter(AugmentConfig(open_rule="fingers"))

@@ -53,19 +53,22 @@ def test_trajectory_follows_the_end_effector_and_resets(raw_env) -> None:
                                inputs=aimbot.CueInputs(history=np.array(positions[:-1])))  # fmt: skip
     for key in IMAGES:
         assert np.array_equal(obs[key], expected[key])
-    # And those pixels are the cue's colour where the past path projects (the midpoint of the first move).
+    # And those pixels turn towards the cue's colour where the past path projects (segment midpoints; the
+    # oldest segments fade to 0.15 opacity, the gripper hides some).
     orientation = resolve_orientation(None)
     view = views_from_obs(raw_env, now, {"agentview": "fixed"}, orientation)["agentview"]
-    uv, z = view.camera.project((positions[0] + positions[1]) / 2)
-    assert float(np.asarray(z).reshape(-1)[0]) > 0
-    u, v = np.asarray(uv).reshape(2)
-    upright = np.asarray(orientation.to_top_down(obs["agentview_image"]))
-    raw_upright = np.asarray(orientation.to_top_down(now["agentview_image"]))
-    row, col = int(round(float(v))), int(round(float(u)))
-    patch = upright[row - 1 : row + 2, col - 1 : col + 2].astype(int)
-    raw_patch = raw_upright[row - 1 : row + 2, col - 1 : col + 2].astype(int)
+    upright = np.asarray(orientation.to_top_down(obs["agentview_image"])).astype(int)
+    raw_upright = np.asarray(orientation.to_top_down(now["agentview_image"])).astype(int)
     cyan = np.array(aimbot.cues.CYAN.as_rgb())
-    assert np.abs(patch - cyan).sum(-1).min() < np.abs(raw_patch - cyan).sum(-1).min() - 60
+    gains = []
+    for a, b in zip(positions[:-1], positions[1:], strict=True):
+        uv, z = view.camera.project((a + b) / 2)
+        assert float(np.asarray(z).reshape(-1)[0]) > 0
+        col, row = (int(round(float(x))) for x in np.asarray(uv).reshape(2))
+        window = np.s_[row - 1 : row + 2, col - 1 : col + 2]
+        distance = np.abs(upright[window] - cyan).sum(-1).min()
+        gains.append(int(np.abs(raw_upright[window] - cyan).sum(-1).min() - distance))
+    assert sum(gain > 60 for gain in gains) >= 2, gains
     obs = env.reset()  # a new episode: the trajectory starts again
     for key in IMAGES:
         assert np.array_equal(obs[key], raw_obs(raw_env)[key])

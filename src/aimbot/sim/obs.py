@@ -57,10 +57,11 @@ STYLE_OPEN_RULES = {"official_libero": FINGER_QPOS_OPEN_RULE}
 
 
 def open_rule_for_style(style: Any) -> str:
-    """The open rule name to pair with ``style`` (a preset name or Style): ``"finger_qpos"`` for
-    ``official_libero``, else ``"action"``."""
+    """The open rule name to pair with ``style`` (a preset name, ``+``-combination, Style or CueStack):
+    ``"finger_qpos"`` for ``official_libero`` (``official_libero+trajectory`` too), else ``"action"``."""
     name = style if isinstance(style, str) else getattr(style, "name", None)
-    return STYLE_OPEN_RULES.get(name or "", ACTION_OPEN_RULE)
+    rules = [STYLE_OPEN_RULES[part] for part in (name or "").split("+") if part in STYLE_OPEN_RULES]
+    return rules[0] if rules else ACTION_OPEN_RULE
 
 
 # An open rule: a width threshold in metres, a WidthOpenRule, or a callable taking the observation dict and
