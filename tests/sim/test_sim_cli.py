@@ -99,4 +99,8 @@ def test_libero_eval_refuses_an_unknown_style_before_starting_the_simulator(caps
     from aimbot.cli import main
 
     assert main(["libero-eval", "--task", "libero_spatial:0", "--style", "officiallibero"]) == 2
-    assert "style: is 'officiallibero', not a preset name; use one of" in capsys.readouterr().err
+    assert "style: is 'officiallibero': it names 'officiallibero', neither a style preset nor an extra cue" in (
+        capsys.readouterr().err
+    )
+    assert main(["libero-eval", "--task", "libero_spatial:0", "--style", "default+trajectroy"]) == 2  # a stack
+    assert "it names 'trajectroy', neither a style preset nor an extra cue" in capsys.readouterr().err
