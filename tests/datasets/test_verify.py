@@ -14,6 +14,7 @@ pq = pytest.importorskip(
 )
 pytest.importorskip("av", reason="PyAV is needed for LeRobot videos (pip install aimbot[datasets])")
 
+from aimbot.datasets import job  # noqa: E402
 from aimbot.datasets.hdf5 import Hdf5Reader  # noqa: E402
 from aimbot.datasets.job import augment_dataset, expected_episodes, open_sink, output_numbering  # noqa: E402
 from aimbot.datasets.spec import load_spec  # noqa: E402
@@ -37,11 +38,11 @@ def check(output: Path, source: Path, spec: Path, layout, keep_raw: bool = False
 
 @pytest.fixture(scope="module")
 def written(regenerated, tmp_path_factory):
-    """Augmented outputs to tamper with: robomimic HDF5 and LeRobot v2.1 with mp4 videos."""
+    """Augmented outputs to tamper with: robomimic HDF5, LeRobot v2.1 and v3.0 with mp4 videos."""
     source, spec = regenerated
     reader = Hdf5Reader(source)
     outputs = {}
-    for name, fmt in (("out.hdf5", "hdf5"), ("v21", "lerobot-v21")):
+    for name, fmt in (("out.hdf5", "hdf5"), ("v21", "lerobot-v21"), ("v30", "lerobot-v30")):
         out = tmp_path_factory.mktemp("written") / name
         writer, layout = open_sink(out, fmt, reader.metadata)
         augment_dataset(reader, writer, spec, "default", layout=layout, progress=False)
@@ -138,3 +139,77 @@ def test_v30_read_back_decodes_each_video_file_once(regenerated, tmp_path, monke
             np.testing.assert_array_equal(columns[key].values, alone)
     report = check(out, source, spec, layout)
     assert report.episodes == 3 and report.decoded_videos == 3 * 4
+
+
+class MeetInWorkers:
+    """Stands in for ``job.verify_episodes`` in the workers (picklable): each task records its worker's
+    pid, waits until tasks in ``workers`` different processes have started (at most ``timeout_s``:
+    tasks run one after the other never meet), then runs the real check."""
+
+    def __init__(self, folder: Path, workers: int = 2, timeout_s: float = 120.0) -> None:
+        self.folder, self.workers, self.timeout_s = folder, workers, timeout_s
+
+    def __call__(self, task):
+        import os
+        import time
+
+        from aimbot.datasets.job import verify_episodes
+
+        (self.folder / str(os.getpid())).touch()
+        deadline = time.monotonic() + self.timeout_s
+        while len(list(self.folder.iterdir())) < self.workers and time.monotonic() < deadline:
+            time.sleep(0.05)
+        return verify_episodes(task)
+
+
+def verify_in_parallel(output: Path, source: Path, spec: Path, layout, workers: int = 2):
+    reader = Hdf5Reader(source)
+    indices = reader.episode_indices()
+    numbering = output_numbering(indices) if output.suffix != ".hdf5" else {i: i for i in indices}
+    return job.verify_output(reader, load_spec(spec), output, indices, numbering, False, layout,
+                             engine="local", workers=workers)  # fmt: skip
+
+
+@pytest.mark.parametrize("fmt", ["hdf5", "lerobot-v21", "lerobot-v30"])
+def test_verification_runs_in_parallel_worker_processes_with_the_serial_result(
+    written, regenerated, tmp_path, monkeypatch, fmt
+) -> None:
+    import os
+
+    out, layout = written[fmt]
+    met = tmp_path / "pids"
+    met.mkdir()
+    monkeypatch.setattr(job, "verify_episodes", MeetInWorkers(met))
+    parallel = verify_in_parallel(out, *regenerated, layout)
+    pids = {int(p.name) for p in met.iterdir()}
+    assert len(pids) == 2 and os.getpid() not in pids  # two spawned workers checked episodes at the same time
+    assert parallel == check(out, *regenerated, layout)  # episodes, frames, exact columns, decoded videos
+
+
+def test_parallel_verification_of_a_v30_file_reads_each_episode_from_its_own_keyframe(written, regenerated) -> None:
+    out, layout = written["lerobot-v30"]
+    rows = {r["episode_index"]: r for r in pq.read_table(out / "meta/episodes/chunk-000/file-000.parquet").to_pylist()}
+    later = dict(read_output(out, episodes=[1, 2]))  # what the second and third of three tasks read
+    whole = dict(read_output(out))
+    assert sorted(later) == [1, 2] and rows[1]["videos/obs/agentview_image/from_timestamp"] > 0
+    for index in (1, 2):
+        for key, column in whole[index].items():
+            np.testing.assert_array_equal(later[index][key].values, column.values)
+
+
+@pytest.mark.parametrize("fmt", ["lerobot-v21", "lerobot-v30"])
+def test_parallel_verification_names_a_corrupted_video_as_the_serial_one_does(
+    written, regenerated, tmp_path, fmt
+) -> None:
+    out, layout = written[fmt]
+    copy = tmp_path / out.name
+    shutil.copytree(out, copy)
+    video = sorted((copy / "videos").rglob("*.mp4"))[0]
+    data = bytearray(video.read_bytes())
+    video.write_bytes(bytes(data[: len(data) // 3]))  # cut short: the moov atom (at the end) is gone
+    with pytest.raises(VerificationError) as serial:
+        check(copy, *regenerated, layout)
+    with pytest.raises(VerificationError) as parallel:
+        verify_in_parallel(copy, *regenerated, layout)
+    assert f"{video}: video cannot be decoded" in str(serial.value)
+    assert str(parallel.value) == str(serial.value)

@@ -396,6 +396,15 @@ def _in_flight_cap(options: RayOptions, workers: int | None, started_here: bool)
     return max(1, int(cpus // options.num_cpus) if options.num_cpus > 0 else int(cpus))
 
 
+def parallelism(engine: str, workers: int | None, ray: RayOptions | None = None) -> int:
+    """How many tasks :func:`run_tasks` runs at once with these arguments (for splitting work into
+    tasks): ``workers`` locally; on Ray the tasks in flight (``max_in_flight``, else ``workers``,
+    else the cluster's CPUs over ``num_cpus``; needs a connected Ray, e.g. inside :func:`engine_session`)."""
+    if engine != "ray":
+        return max(1, workers or 1)
+    return _in_flight_cap(ray if ray is not None else RayOptions(), workers, started_here=False)
+
+
 WORKER_LOGS_HINT = (
     "the worker's output is printed above (log_to_driver); more in `ray logs` or <ray session dir>/logs on its node"
 )

@@ -646,7 +646,6 @@ def _augment_locked(
     """:func:`augment_dataset` after validation, connected to its engine and holding the output's lock."""
     import aimbot
     from aimbot.datasets.engines import progress_bar, run_tasks
-    from aimbot.datasets.verify import verify_dataset
 
     task_text = task if task is not None else default_task(metadata)
     remove_stale_temporaries(writer)
@@ -720,14 +719,10 @@ def _augment_locked(
         target = output if output is not None else getattr(writer, "root", None) or getattr(writer, "path", None)
         if target is None:
             raise AugmentError("verify: the writer has no root/path; pass output= to verify the written dataset")
-        changed: dict[int, set[str]] = {}
-
-        def expected() -> Iterator[tuple[int, dict[str, np.ndarray]]]:
-            for index, columns, keys in expected_episodes(reader, spec, indices, keep_raw, layout, numbering):
-                changed[index] = keys
-                yield index, columns
-
-        verified = verify_dataset(Path(target), expected(), changed)
+        verified = verify_output(
+            reader, spec, Path(target), indices, numbering, keep_raw, layout,
+            engine=engine, workers=workers, ray=ray, progress=progress,
+        )  # fmt: skip
     cams = list(spec.cameras)
     mean_changed = {c: float(np.mean([r.changed_pixels[c] for r in results])) if results else 0.0 for c in cams}
     return AugmentReport(
@@ -740,6 +735,119 @@ def _augment_locked(
         changed_pixels=mean_changed,
         verified=verified,
     )
+
+
+# --------------------------------------------------------------------------- verification
+
+
+@dataclass(frozen=True)
+class VerifyTask:
+    """One verification task, picklable: consecutive source episodes whose output is read back
+    independently and checked against the source (:func:`aimbot.datasets.verify.check_episodes`).
+
+    Attributes:
+        reader, spec, keep_raw, layout: as in :class:`AugmentTask`.
+        output: the written dataset.
+        indices: the source episode indices, ascending.
+        numbering: source index -> output index for these episodes.
+    """
+
+    reader: Any
+    spec: Any
+    output: Path
+    indices: tuple[int, ...]
+    numbering: Mapping[int, int]
+    keep_raw: bool
+    layout: Layout
+
+
+def verify_episodes(task: VerifyTask) -> Any:
+    """Check one :class:`VerifyTask`'s episodes (the unit of work of the verification on every engine);
+    returns its :class:`~aimbot.datasets.verify.VerifyReport` (problems listed, not raised)."""
+    from aimbot.datasets.verify import check_episodes
+
+    changed: dict[int, set[str]] = {}
+
+    def expected() -> Iterator[tuple[int, dict[str, np.ndarray]]]:
+        for index, columns, keys in expected_episodes(
+            task.reader, task.spec, list(task.indices), task.keep_raw, task.layout, task.numbering
+        ):
+            changed[index] = keys
+            yield index, columns
+
+    return check_episodes(task.output, expected(), changed, episodes=[task.numbering[i] for i in task.indices])
+
+
+def verify_task_name(task: VerifyTask) -> str:
+    """The Ray task name of a verification task (``ray list tasks``)."""
+    first, last = task.indices[0], task.indices[-1]
+    return f"verify_episodes[{first}]" if first == last else f"verify_episodes[{first}-{last}]"
+
+
+#: Verification tasks per task the engine runs at once: enough to balance uneven episodes, few
+#: enough that each task's fixed cost (opening files, seeking into a v3.0 video) stays small.
+VERIFY_TASKS_PER_SLOT = 3
+
+
+def verify_output(
+    reader: DatasetReader,
+    spec: Any,
+    output: Path,
+    indices: list[int],
+    numbering: Mapping[int, int],
+    keep_raw: bool,
+    layout: Layout,
+    *,
+    engine: str = "local",
+    workers: int | None = 1,
+    ray: Any = None,
+    progress: bool = False,
+) -> Any:
+    """Read the written ``output`` back independently and check it against the source, in parallel on
+    the job's engine: the episodes are split into consecutive runs (:class:`VerifyTask`), each checked
+    by :func:`verify_episodes` in a worker (local spawned processes or Ray tasks, as many in flight as
+    the episodes' tasks were); one task in this process with one local worker. Linear in the dataset's
+    size: each file is read once (a v3.0 video by each task from its first episode's keyframe on).
+
+    Returns:
+        The :class:`~aimbot.datasets.verify.VerifyReport`.
+
+    Raises:
+        aimbot.datasets.verify.VerificationError: listing every problem, as
+            :func:`~aimbot.datasets.verify.verify_dataset` words them.
+        AugmentError: a verification task was lost to the engine (the dataset itself is written).
+    """
+    from aimbot.datasets.engines import parallelism, progress_bar, run_tasks
+    from aimbot.datasets.verify import finish_verification
+
+    slots = parallelism(engine, workers, ray) if engine == "ray" or (workers or 1) > 1 else 1
+    count = max(1, min(len(indices), slots * VERIFY_TASKS_PER_SLOT if slots > 1 else 1))
+    runs = [run.tolist() for run in np.array_split(np.asarray(indices, dtype=np.int64), count) if len(run)]
+    tasks = [
+        VerifyTask(reader, spec, output, tuple(run), {i: numbering.get(i, i) for i in run}, keep_raw, layout)
+        for run in runs
+    ]
+    reports: dict[int, Any] = {}
+    with progress_bar(len(indices), progress, "verify") as bar:
+        outcomes = run_tasks(verify_episodes, tasks, engine=engine, workers=workers, ray=ray, name=verify_task_name)
+        try:
+            for outcome in outcomes:
+                error = outcome.error
+                if error is not None and outcome.lost:
+                    raise AugmentError(
+                        f"verification of episodes {list(outcome.task.indices)} did not run: the engine lost its "
+                        f"task ({outcome.traceback})\n(the dataset is written and finalized; run the same command "
+                        "again to verify it)"
+                    ) from error
+                if error is not None:
+                    error.add_note(f"in verification task {verify_task_name(outcome.task)}:\n{outcome.traceback}")
+                    raise error
+                reports[outcome.task.indices[0]] = outcome.result
+                bar.update(len(outcome.task.indices))
+        finally:
+            outcomes.close()  # type: ignore[attr-defined]
+    ordered = [reports[task.indices[0]] for task in tasks]
+    return finish_verification(output, ordered, [numbering.get(i, i) for i in indices])
 
 
 # --------------------------------------------------------------------------- sinks by name

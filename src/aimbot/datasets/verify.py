@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import io
 import json
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Callable, Collection, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -53,13 +53,18 @@ class StoredColumn:
 # --------------------------------------------------------------------------- independent readers
 
 
-def read_hdf5(path: str | Path) -> Iterator[tuple[int, dict[str, StoredColumn]]]:
-    """Yield ``(N, columns)`` for every ``data/demo_N`` of an HDF5 file, read with h5py."""
+def read_hdf5(
+    path: str | Path, episodes: Collection[int] | None = None
+) -> Iterator[tuple[int, dict[str, StoredColumn]]]:
+    """Yield ``(N, columns)`` for every ``data/demo_N`` of an HDF5 file (only those in ``episodes``
+    when given), read with h5py."""
     import h5py
 
     with h5py.File(path, "r") as f:
         names = sorted((int(n.split("_")[1]), n) for n in f["data"] if n.startswith("demo_"))
         for index, name in names:
+            if episodes is not None and index not in episodes:
+                continue
             columns: dict[str, StoredColumn] = {}
 
             def visit(key: str, obj: Any, columns: dict[str, StoredColumn] = columns, name: str = name) -> None:
@@ -106,9 +111,12 @@ def decode_video(path: str | Path, start_s: float | None = None, end_s: float | 
 class SequentialVideo:
     """One mp4 decoded front to back once, its frames handed out by time range (LeRobot v3.0 files
     hold many episodes one after the other): each :meth:`frames` call continues where the previous
-    one stopped, so reading all episodes of a file costs one decode of it, not one per episode. A
-    range before the last one restarts from the beginning (correct, just slower). FFmpeg decodes
-    with its own threads. Frames come as :func:`decode_video` returns them.
+    one stopped, so reading all episodes of a file costs one decode of it, not one per episode. The
+    first range (and a range before the last one) starts at the keyframe at or before its start, so
+    a reader of the file's later episodes (one verification task of several) does not decode the
+    earlier ones; when the container's seek lands past the start, the file is decoded from its
+    beginning instead (correct, just slower). FFmpeg decodes with its own threads. Frames come as
+    :func:`decode_video` returns them.
     """
 
     def __init__(self, path: str | Path) -> None:
@@ -120,7 +128,7 @@ class SequentialVideo:
         self._half = 0.0
         self._gray = False
 
-    def _open(self) -> None:
+    def _open(self, seek_s: float = -np.inf) -> None:
         import av
 
         self.close()
@@ -134,6 +142,18 @@ class SequentialVideo:
             raise DatasetError(f"{self.path}: video cannot be decoded ({error})") from error
         self._gray = str(stream.codec_context.pix_fmt or "").startswith("gray")
         self._half = 0.5 / float(stream.average_rate or 30)
+        if seek_s > 0 and stream.time_base:
+            try:
+                self._container.seek(int(seek_s / stream.time_base), stream=stream, backward=True, any_frame=False)
+                self._frames = iter(self._container.decode(stream))
+                first = next(self._frames, None)
+            except (av.error.FFmpegError, OSError):
+                first = None
+            if first is not None and float(first.time or 0.0) <= seek_s + self._half:
+                self._pending = first
+                return
+            self._open()  # the seek overshot (or failed): from the beginning
+            return
         self._frames = iter(self._container.decode(stream))
 
     def frames(self, start_s: float | None = None, end_s: float | None = None) -> np.ndarray:
@@ -146,7 +166,7 @@ class SequentialVideo:
 
         start = -np.inf if start_s is None else float(start_s)
         if self._frames is None or start < self._last_start:
-            self._open()
+            self._open(seek_s=start)
         self._last_start = start
         out = []
         try:
@@ -212,8 +232,11 @@ def _parquet_columns(table: Any, features: Mapping[str, Any], path: str) -> dict
     return out
 
 
-def read_lerobot(root: str | Path) -> Iterator[tuple[int, dict[str, StoredColumn]]]:
-    """Yield ``(episode_index, columns)`` of a LeRobot v2.1 or v3.0 dataset, read with pyarrow/PyAV.
+def read_lerobot(
+    root: str | Path, episodes: Collection[int] | None = None
+) -> Iterator[tuple[int, dict[str, StoredColumn]]]:
+    """Yield ``(episode_index, columns)`` of a LeRobot v2.1 or v3.0 dataset (only those in ``episodes``
+    when given), read with pyarrow/PyAV.
 
     Raises:
         DatasetError: ``meta/info.json`` is missing or names an unknown ``codebase_version``.
@@ -222,9 +245,9 @@ def read_lerobot(root: str | Path) -> Iterator[tuple[int, dict[str, StoredColumn
     info = lerobot_info(root)
     version = str(info.get("codebase_version"))
     if version == "v2.1":
-        yield from _read_v21(root, info)
+        yield from _read_v21(root, info, episodes)
     elif version == "v3.0":
-        yield from _read_v30(root, info)
+        yield from _read_v30(root, info, episodes)
     else:
         raise DatasetError(f"{root}/meta/info.json: codebase_version {version!r} is not v2.1 or v3.0")
 
@@ -237,14 +260,23 @@ def lerobot_info(root: str | Path) -> dict[str, Any]:
     return dict(json.loads(path.read_text()))
 
 
-def _read_v21(root: Path, info: dict[str, Any]) -> Iterator[tuple[int, dict[str, StoredColumn]]]:
+def _v21_episodes(root: Path) -> list[int]:
+    path = root / "meta" / "episodes.jsonl"
+    if not path.is_file():
+        raise DatasetError(f"{path}: missing; not a finalized LeRobot v2.1 dataset")
+    return [int(json.loads(line)["episode_index"]) for line in path.read_text().splitlines() if line]
+
+
+def _read_v21(
+    root: Path, info: dict[str, Any], episodes: Collection[int] | None
+) -> Iterator[tuple[int, dict[str, StoredColumn]]]:
     import pyarrow.parquet as pq
 
     features = info["features"]
     chunks = int(info.get("chunks_size", 1000))
-    lines = (root / "meta" / "episodes.jsonl").read_text().splitlines()
-    for line in filter(None, lines):
-        index = int(json.loads(line)["episode_index"])
+    for index in _v21_episodes(root):
+        if episodes is not None and index not in episodes:
+            continue
         chunk = index // chunks
         path = root / info["data_path"].format(episode_chunk=chunk, episode_index=index)
         columns = _parquet_columns(pq.read_table(path), features, str(path))
@@ -255,24 +287,38 @@ def _read_v21(root: Path, info: dict[str, Any]) -> Iterator[tuple[int, dict[str,
         yield index, columns
 
 
-def _read_v30(root: Path, info: dict[str, Any]) -> Iterator[tuple[int, dict[str, StoredColumn]]]:
-    """Episodes in index order, each data and video file read once: LeRobot v3.0 files hold
-    consecutive episodes, so one open data table and one :class:`SequentialVideo` per video key suffice."""
+def _v30_rows(root: Path) -> list[dict[str, Any]]:
+    """The ``meta/episodes`` rows of a v3.0 dataset by episode index."""
     import pyarrow.parquet as pq
 
-    features = info["features"]
     rows = []
     for path in sorted((root / "meta" / "episodes").glob("chunk-*/file-*.parquet")):
         rows.extend(pq.read_table(path).to_pylist())
+    return sorted(rows, key=lambda r: r["episode_index"])
+
+
+def _read_v30(
+    root: Path, info: dict[str, Any], episodes: Collection[int] | None
+) -> Iterator[tuple[int, dict[str, StoredColumn]]]:
+    """Episodes in index order, each data and video file read once: LeRobot v3.0 files hold
+    consecutive episodes, so one open data table and one :class:`SequentialVideo` per video key
+    suffice. With ``episodes``, only their rows of a data file are read (the writer stores one row
+    group per episode) and each video is decoded from the keyframe before the first one's start."""
+    import pyarrow.parquet as pq
+
+    features = info["features"]
+    rows = [r for r in _v30_rows(root) if episodes is None or int(r["episode_index"]) in episodes]
+    wanted = [int(r["episode_index"]) for r in rows]
     table: tuple[tuple[int, int], Any] | None = None
     videos: dict[str, tuple[tuple[int, int], SequentialVideo]] = {}  # per key: the file being read
     try:
-        for row in sorted(rows, key=lambda r: r["episode_index"]):
+        for row in rows:
             index = int(row["episode_index"])
             where = (int(row["data/chunk_index"]), int(row["data/file_index"]))
             data_file = root / info["data_path"].format(chunk_index=where[0], file_index=where[1])
             if table is None or table[0] != where:
-                table = (where, pq.read_table(data_file))
+                subset = None if episodes is None else [("episode_index", "in", wanted)]
+                table = (where, pq.read_table(data_file, filters=subset))
             mask = np.asarray(table[1]["episode_index"].to_numpy()) == index
             columns = _parquet_columns(table[1].filter(mask), features, str(data_file))
             for key, feature in features.items():
@@ -293,21 +339,56 @@ def _read_v30(root: Path, info: dict[str, Any]) -> Iterator[tuple[int, dict[str,
             video.close()
 
 
-def read_output(path: str | Path) -> Iterator[tuple[int, dict[str, StoredColumn]]]:
+def read_output(
+    path: str | Path, episodes: Collection[int] | None = None
+) -> Iterator[tuple[int, dict[str, StoredColumn]]]:
     """Independent reader for any output: an ``.hdf5``/``.h5`` file, a LeRobot directory, or a LIBERO-HDF5
-    folder of ``<task>_demo.hdf5`` files (episodes of all files by ascending index)."""
+    folder of ``<task>_demo.hdf5`` files (episodes of all files by ascending index); only the episodes in
+    ``episodes`` when given (one verification task's share)."""
     import heapq
 
     p = Path(path)
+    wanted = None if episodes is None else frozenset(episodes)
     if p.is_file() and p.suffix in (".hdf5", ".h5"):
-        return read_hdf5(p)
+        return read_hdf5(p, wanted)
     if (p / "meta" / "info.json").is_file():
-        return read_lerobot(p)
+        return read_lerobot(p, wanted)
     task_files = sorted(p.glob("*_demo.hdf5")) if p.is_dir() else []
     if task_files:
-        return heapq.merge(*(read_hdf5(f) for f in task_files), key=lambda item: item[0])
-    raise DatasetError(f"{p}: neither an HDF5 file, a finalized LeRobot dataset (meta/info.json) nor a folder of "
-                       "<task>_demo.hdf5 files")  # fmt: skip
+        return heapq.merge(*(read_hdf5(f, wanted) for f in task_files), key=lambda item: item[0])
+    raise _not_an_output(p)
+
+
+def _not_an_output(p: Path) -> DatasetError:
+    return DatasetError(f"{p}: neither an HDF5 file, a finalized LeRobot dataset (meta/info.json) nor a folder of "
+                        "<task>_demo.hdf5 files")  # fmt: skip
+
+
+def output_episodes(path: str | Path) -> list[int]:
+    """The episode indices an output holds, ascending, from its index alone (HDF5 group names, LeRobot
+    ``meta/episodes``): no frame is read.
+
+    Raises:
+        DatasetError: the output is none of the formats of :func:`read_output`, or its index is missing.
+    """
+    import h5py
+
+    p = Path(path)
+    files = [p] if p.is_file() and p.suffix in (".hdf5", ".h5") else sorted(p.glob("*_demo.hdf5")) if p.is_dir() else []
+    if (p / "meta" / "info.json").is_file():
+        version = str(lerobot_info(p).get("codebase_version"))
+        if version == "v2.1":
+            return sorted(_v21_episodes(p))
+        if version == "v3.0":
+            return [int(r["episode_index"]) for r in _v30_rows(p)]
+        raise DatasetError(f"{p}/meta/info.json: codebase_version {version!r} is not v2.1 or v3.0")
+    if not files:
+        raise _not_an_output(p)
+    indices: list[int] = []
+    for file in files:
+        with h5py.File(file, "r") as f:
+            indices.extend(int(n.split("_")[1]) for n in f["data"] if n.startswith("demo_"))
+    return sorted(indices)
 
 
 def output_metadata(path: str | Path) -> dict[str, Any]:
@@ -354,35 +435,34 @@ def _frame_shape(values: np.ndarray) -> tuple[int, ...]:
     return shape[:-1] if len(shape) == 3 and shape[-1] == 1 else shape
 
 
-def verify_dataset(
+def check_episodes(
     output: str | Path,
     expected: Iterable[tuple[int, Mapping[str, np.ndarray]]],
     changed: Mapping[int, Iterable[str]],
     *,
+    episodes: Collection[int] | None = None,
     on_episode: Callable[[int], None] | None = None,
 ) -> VerifyReport:
-    """Check ``output`` against the expected episodes; raise :class:`VerificationError` on any problem.
+    """Check the stored episodes against the expected ones; return what was found (does not raise).
+
+    The unit of work of :func:`verify_dataset` and of one parallel verification task: reads
+    ``output`` (only ``episodes`` when given, the indices ``expected`` yields) and compares each
+    expected episode. Episodes the output holds beyond the expected ones are :func:`finish_verification`'s
+    to report. A file that cannot be read ends the check with its message as the last problem.
 
     Args:
-        output: the written dataset (HDF5 file or LeRobot directory).
-        expected: ``(episode_index, columns)`` with the columns the output must hold, as they would
-            be written *without* augmentation (the source mapped to the output's names); generated
-            lazily, one episode at a time.
-        changed: per episode, the output keys the job changed (augmented images): they are
-            checked for frame count, frame size and decodability, not values.
-        on_episode: called with each verified episode index (progress).
+        output, expected, changed, on_episode: as :func:`verify_dataset`.
+        episodes: the output episodes to read (None: all).
 
     Returns:
-        A :class:`VerifyReport`.
+        A :class:`VerifyReport` whose ``problems`` list every mismatch (episode and key).
     """
     problems: list[str] = []
-    exact = videos = frames = episodes = 0
-    stored_iter = read_output(output)
+    exact = videos = frames = checked = 0
     stored_by_index: dict[int, dict[str, StoredColumn]] = {}
-    expected_indices: list[int] = []
     try:
+        stored_iter = read_output(output, episodes)
         for index, want in expected:
-            expected_indices.append(index)
             while index not in stored_by_index:
                 try:
                     got_index, got_columns = next(stored_iter)
@@ -393,7 +473,7 @@ def verify_dataset(
             if got is None:
                 problems.append(f"episode {index}: missing in the output")
                 continue
-            episodes += 1
+            checked += 1
             changed_keys = set(changed.get(index, ()))
             for key, values in want.items():
                 values = np.asarray(values)
@@ -420,15 +500,78 @@ def verify_dataset(
             frames += len(next(iter(want.values()))) if want else 0
             if on_episode is not None:
                 on_episode(index)
-        for got_index, _ in stored_iter:
-            stored_by_index[got_index] = {}
     except DatasetError as error:
         problems.append(str(error))
-    extra = sorted(set(stored_by_index) - set(expected_indices))
+    return VerifyReport(checked, frames, exact, videos, tuple(problems))
+
+
+def finish_verification(output: str | Path, reports: Sequence[VerifyReport], expected: Iterable[int]) -> VerifyReport:
+    """Merge the reports of :func:`check_episodes` (in episode order; a problem several report is
+    listed once), add the output's episodes that were not expected, and raise
+    :class:`VerificationError` listing every problem.
+
+    Args:
+        output: the written dataset.
+        reports: the checks of all expected episodes, in episode order.
+        expected: every expected episode index.
+
+    Returns:
+        The merged :class:`VerifyReport` (no problems).
+    """
+    # Tasks sharing a v3.0 file that cannot be read each report it: the message counts once.
+    problems = list(dict.fromkeys(problem for report in reports for problem in report.problems))
+    try:
+        extra = sorted(set(output_episodes(output)) - set(expected))
+    except DatasetError as error:
+        extra = []
+        if str(error) not in problems:
+            problems.append(str(error))
     if extra:
         problems.append(f"episodes {extra}: in the output but not expected (stale output from another source?)")
-    report = VerifyReport(episodes, frames, exact, videos, tuple(problems))
+    report = VerifyReport(
+        sum(r.episodes for r in reports),
+        sum(r.frames for r in reports),
+        sum(r.exact_columns for r in reports),
+        sum(r.decoded_videos for r in reports),
+        tuple(problems),
+    )
     if problems:
         listed = "\n  ".join(problems[:50]) + ("\n  ..." if len(problems) > 50 else "")
         raise VerificationError(f"{output}: verification failed ({len(problems)} problems):\n  {listed}")
     return report
+
+
+def verify_dataset(
+    output: str | Path,
+    expected: Iterable[tuple[int, Mapping[str, np.ndarray]]],
+    changed: Mapping[int, Iterable[str]],
+    *,
+    on_episode: Callable[[int], None] | None = None,
+) -> VerifyReport:
+    """Check ``output`` against the expected episodes in this process; raise :class:`VerificationError`
+    on any problem (the job splits the same check into parallel tasks: :func:`check_episodes`).
+
+    Args:
+        output: the written dataset (HDF5 file or LeRobot directory).
+        expected: ``(episode_index, columns)`` with the columns the output must hold, as they would
+            be written *without* augmentation (the source mapped to the output's names); generated
+            lazily, one episode at a time.
+        changed: per episode, the output keys the job changed (augmented images): they are
+            checked for frame count, frame size and decodability, not values.
+        on_episode: called with each verified episode index (progress).
+
+    Returns:
+        A :class:`VerifyReport`.
+    """
+    indices: list[int] = []
+
+    def noted() -> Iterator[tuple[int, Mapping[str, np.ndarray]]]:
+        for index, columns in expected:
+            indices.append(index)
+            yield index, columns
+
+    remaining = noted()
+    report = check_episodes(output, remaining, changed, on_episode=on_episode)
+    for _ in remaining:  # after a file that cannot be read: the rest are expected, not extra
+        pass
+    return finish_verification(output, [report], indices)
