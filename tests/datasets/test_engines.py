@@ -43,6 +43,21 @@ def test_local_engine_runs_every_task_and_returns_errors(workers: int) -> None:
         assert os.getpid() not in pids  # spawned worker processes
 
 
+def test_an_engine_session_keeps_its_worker_processes_for_every_phase() -> None:
+    import psutil
+
+    me = psutil.Process()
+    with engine_session("local", 2):
+        first = {o.result[1] for o in run_tasks(square_or_fail, [1, 2, 3, 4], engine="local", workers=2)}
+        workers = {child.pid for child in me.children() if child.is_running()}
+        second = {o.result[1] for o in run_tasks(square_or_fail, [5, 6, 7], engine="local", workers=2)}
+        failing = list(run_tasks(square_or_fail, [-1, 8], engine="local", workers=2))  # a task's error keeps the pool
+        third = {o.result[1] for o in failing if o.error is None}
+    assert first <= workers and second <= workers and third <= workers  # the same processes, not new ones
+    assert os.getpid() not in first | second
+    assert not [child for child in me.children() if child.pid in first | second | third]  # stopped at the end
+
+
 def test_closing_the_iterator_cancels_the_remaining_tasks() -> None:
     outcomes = run_tasks(square_or_fail, list(range(50)), engine="local", workers=2)
     first = next(outcomes)

@@ -134,21 +134,55 @@ def _run_inline(fn: Callable[[Any], Any], tasks: list[Any]) -> Iterator[Outcome]
         yield _call(fn, task)
 
 
-def _run_processes(fn: Callable[[Any], Any], tasks: list[Any], workers: int) -> Iterator[Outcome]:
+def _new_pool(workers: int) -> Any:
     import multiprocessing
-    from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+    from concurrent.futures import ProcessPoolExecutor
 
     # Workers start in this thread (submit spawns them), so the kernel's parent-death signal, which
     # follows the thread that started a process, is only safe to use from the main thread.
     in_main_thread = threading.current_thread() is threading.main_thread()
-    pool = ProcessPoolExecutor(
+    return ProcessPoolExecutor(
         max_workers=workers,
         mp_context=multiprocessing.get_context("spawn"),
         initializer=_die_with_parent,
         initargs=(os.getpid(), in_main_thread),
     )
+
+
+class _SessionPool:
+    """The worker processes an :func:`engine_session` keeps for all its :func:`run_tasks` calls (a job's
+    episodes, then its verification), started at the first call; a pool a worker death broke is replaced."""
+
+    def __init__(self, workers: int) -> None:
+        self.workers = workers
+        self.pool: Any = None
+
+    def get(self) -> Any:
+        if self.pool is None:
+            self.pool = _new_pool(self.workers)
+        return self.pool
+
+    def discard(self) -> None:
+        if self.pool is not None:
+            self.pool.shutdown(wait=True, cancel_futures=True)
+        self.pool = None
+
+
+_SESSION = threading.local()  # .pools: the open sessions' pools of this thread, innermost last
+
+
+def _session_pool(workers: int) -> _SessionPool | None:
+    return next((p for p in reversed(getattr(_SESSION, "pools", [])) if p.workers == workers), None)
+
+
+def _run_processes(fn: Callable[[Any], Any], tasks: list[Any], workers: int) -> Iterator[Outcome]:
+    from concurrent.futures import FIRST_COMPLETED, Future, wait
+
+    session = _session_pool(workers)
+    pool = session.get() if session is not None else _new_pool(workers)
     futures: dict[Future[Outcome], Any] = {pool.submit(_call, fn, task): task for task in tasks}
     pending = set(futures)
+    broken = False
     try:
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
@@ -157,9 +191,17 @@ def _run_processes(fn: Callable[[Any], Any], tasks: list[Any], workers: int) -> 
                 if error is None:
                     yield future.result()
                 else:  # the worker process died (killed, out of memory) or pickling failed
+                    broken = True
                     yield Outcome(futures[future], error=_explain_pool_error(error), traceback=repr(error), lost=True)
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        if session is None:
+            pool.shutdown(wait=True, cancel_futures=True)
+        elif broken:
+            session.discard()
+        else:  # the session's pool stays: cancel what has not started, wait for what runs
+            for future in pending:
+                future.cancel()
+            wait(pending)
 
 
 #: Seconds between a worker's checks that the process that started it is still alive.
@@ -356,10 +398,22 @@ def ray_session(options: RayOptions, workers: int | None = None) -> Iterator[boo
 
 @contextlib.contextmanager
 def engine_session(engine: str, workers: int | None, ray: RayOptions | None = None) -> Iterator[None]:
-    """Hold the engine's connection for the block: for ``"ray"`` connect (or start a local instance)
-    now, so that a wrong address fails in seconds before anything is written; nothing for ``"local"``."""
+    """Hold the engine for the block: for ``"ray"`` connect (or start a local instance) now, so that a
+    wrong address fails in seconds before anything is written; for ``"local"`` with ``workers > 1``
+    keep one pool of worker processes for every :func:`run_tasks` call of the block in this thread
+    (started at the first call, stopped at the end), so later phases of a job do not start processes again."""
     if engine != "ray":
-        yield
+        if workers is None or workers == 1:
+            yield
+            return
+        session = _SessionPool(workers)
+        pools = _SESSION.__dict__.setdefault("pools", [])
+        pools.append(session)
+        try:
+            yield
+        finally:
+            pools.remove(session)
+            session.discard()
         return
     with ray_session(ray if ray is not None else RayOptions(), workers):
         yield

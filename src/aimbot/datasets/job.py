@@ -103,6 +103,8 @@ class EpisodeResult:
         render_s: seconds spent in the AimBot core (building inputs and drawing).
         total_s: seconds for the whole task (read, augment, encode, write).
         changed_pixels: per camera, the fraction of pixels the cue changed (over all frames).
+        startup_s: seconds the task spent loading the core's compiled kernels (numba's on-disk
+            cache; compiling them when the cache is cold): the first task of each worker process only.
     """
 
     index: int
@@ -110,6 +112,7 @@ class EpisodeResult:
     render_s: float
     total_s: float
     changed_pixels: dict[str, float]
+    startup_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -120,6 +123,8 @@ class AugmentReport:
         written: episodes written in this run; skipped: episodes finished by earlier runs.
         frames: frames written in this run; seconds: wall time of the episode phase.
         render_s, task_s: summed per-task seconds in the AimBot core and in whole tasks.
+        startup_s: summed per-task seconds loading the core's kernels (once per worker process).
+        verify_s: wall seconds of the final verification (0 when not verified).
         changed_pixels: per camera, mean fraction of pixels changed over this run's episodes.
         verified: the :class:`~aimbot.datasets.verify.VerifyReport`, or None when not verified.
     """
@@ -132,6 +137,8 @@ class AugmentReport:
     task_s: float
     changed_pixels: dict[str, float]
     verified: Any = None
+    startup_s: float = 0.0
+    verify_s: float = 0.0
 
     @property
     def frames_per_s(self) -> float:
@@ -246,6 +253,7 @@ def augment_episode(task: AugmentTask) -> EpisodeResult:
     """
     start = time.perf_counter()
     _warm_up(task.style)
+    startup_s = time.perf_counter() - start
     episode = task.reader.read_episode(task.index)
     episode.check_lengths(f"{task.spec.source} (episode {task.index})")
     raw = {camera.rgb: episode.columns.get(camera.rgb) for camera in task.spec.cameras.values()}
@@ -261,7 +269,7 @@ def augment_episode(task: AugmentTask) -> EpisodeResult:
     delay = float(os.environ.get(DELAY_ENV, "0") or 0)
     if delay > 0:
         time.sleep(delay)
-    return EpisodeResult(task.index, episode.length, render_s, time.perf_counter() - start, changed)
+    return EpisodeResult(task.index, episode.length, render_s, time.perf_counter() - start, changed, startup_s)
 
 
 # --------------------------------------------------------------------------- the job
@@ -715,6 +723,7 @@ def _augment_locked(
     }
     writer.finalize({"aimbot": record})
     verified = None
+    verify_start = time.perf_counter()
     if verify:
         target = output if output is not None else getattr(writer, "root", None) or getattr(writer, "path", None)
         if target is None:
@@ -734,6 +743,8 @@ def _augment_locked(
         task_s=sum(r.total_s for r in results),
         changed_pixels=mean_changed,
         verified=verified,
+        startup_s=sum(r.startup_s for r in results),
+        verify_s=time.perf_counter() - verify_start if verify else 0.0,
     )
 
 
