@@ -213,3 +213,33 @@ def test_parallel_verification_names_a_corrupted_video_as_the_serial_one_does(
         verify_in_parallel(copy, *regenerated, layout)
     assert f"{video}: video cannot be decoded" in str(serial.value)
     assert str(parallel.value) == str(serial.value)
+
+
+def test_verification_on_ray_runs_its_tasks_in_parallel_ray_workers(
+    written, regenerated, tmp_path, monkeypatch
+) -> None:
+    import os
+    import sys
+
+    pytest.importorskip("ray", reason="Ray is needed for engine='ray' (pip install aimbot[ray])")
+    from ray import cloudpickle
+
+    from aimbot.datasets.engines import engine_session
+
+    out, layout = written["lerobot-v30"]
+    met = tmp_path / "pids"
+    met.mkdir()
+    monkeypatch.setattr(job, "verify_episodes", MeetInWorkers(met))
+    module = sys.modules[MeetInWorkers.__module__]
+    cloudpickle.register_pickle_by_value(module)  # Ray workers cannot import this test module by name
+    try:
+        reader = Hdf5Reader(regenerated[0])
+        indices = reader.episode_indices()
+        with engine_session("ray", 2):
+            parallel = job.verify_output(reader, load_spec(regenerated[1]), out, indices, output_numbering(indices),
+                                         False, layout, engine="ray", workers=2)  # fmt: skip
+    finally:
+        cloudpickle.unregister_pickle_by_value(module)
+    pids = {int(p.name) for p in met.iterdir()}
+    assert len(pids) == 2 and os.getpid() not in pids  # two Ray workers checked episodes at the same time
+    assert parallel == check(out, *regenerated, layout)
