@@ -5,8 +5,9 @@ Every row runs in a fresh Python process, timed from outside (interpreter start,
 loading, engine start-up, writing, finalizing: what one ``aimbot augment`` command costs), on the same
 source and codec settings (the source of ``bench_dataset_pipeline.py``, its demos repeated):
 
-1. baseline with 1 and 2 processes: read every episode and write it with the same writer, without
-   AimBot (2 processes: a spawned pool, each process writing every other episode);
+1. baseline with 1 and 2 processes, run right before each job row (this machine's load changes from
+   minute to minute): read every episode and write it with the same writer, without AimBot (2
+   processes: a spawned pool, each process writing every other episode);
 2. the job on the local engine with 1 and 2 workers;
 3. the job on a local Ray instance (``--engine ray``, no address) with 1 and 2 CPUs;
 4. the job joining a running Ray cluster on 127.0.0.1 (``ray start --head``, 2 CPUs, started and
@@ -184,34 +185,28 @@ def main() -> None:
             "PYTHONPATH": os.pathsep.join(filter(None, [str(HERE.parent / "src"), os.environ.get("PYTHONPATH")])),
         }
         env.pop("RAY_ADDRESS", None)
-        base: dict[int, float] = {}
-        frames = 0
-        for workers in (1, 2):
-            seconds, done = measure(
-                {**common, "kind": "plain", "workers": workers, "out": str(folder / f"plain{workers}")}, env
-            )
-            base[workers], frames = seconds, done["frames"]
-        print(
-            f"dataset: {frames} frames ({args.episodes * args.repeat} episodes), {args.size}x{args.size}, 2 cameras, "
-            f"sink {args.format}, {os.cpu_count()} CPUs; every row a fresh process",
-            flush=True,
-        )
-        for workers in (1, 2):
-            print(
-                f"{'plain decode + re-encode, ' + str(workers) + ' process(es)':44s} "
-                f"{frames / base[workers]:7.1f} frames/s ({base[workers]:6.2f} s)  (baseline)",
-                flush=True,
-            )
+        count = {"n": 0}
 
         def row(label: str, workers: int, config: dict[str, Any], job_env: dict[str, str]) -> None:
+            # The baseline right before each job: this machine's load changes from minute to minute.
+            count["n"] += 1
+            plain = {**common, "kind": "plain", "workers": workers, "out": str(folder / f"plain{count['n']}")}
+            base_s, base = measure(plain, env)
             seconds, done = measure({**common, "kind": "job", "workers": workers, **config}, job_env)
             job_s = seconds - done["verify_s"]
             print(
-                f"{label:44s} {done['frames'] / job_s:7.1f} frames/s ({job_s:6.2f} s)  job's own share "
-                f"{100 * (1 - base[workers] / job_s):5.1f} % of it (kernel loading {done['startup_s']:.2f} s, "
-                f"drawing {done['render_s']:.2f} s); verification +{done['verify_s']:.2f} s",
+                f"{label:38s} {done['frames'] / job_s:6.1f} frames/s ({job_s:6.2f} s) vs plain decode + re-encode with "
+                f"{workers} process(es) {base['frames'] / base_s:6.1f} frames/s ({base_s:6.2f} s): job's own share "
+                f"{100 * (1 - base_s / job_s):5.1f} % (kernel loading {done['startup_s']:.2f} s, drawing "
+                f"{done['render_s']:.2f} s); verification +{done['verify_s']:.2f} s",
                 flush=True,
             )
+
+        print(
+            f"dataset: {args.episodes * args.repeat} episodes of {args.steps} steps, {args.size}x{args.size}, "
+            f"2 cameras, sink {args.format}, {os.cpu_count()} CPUs; every row a fresh process",
+            flush=True,
+        )
 
         with LoopbackCluster(num_cpus=2) as cluster:
             waited = wait_until_idle(cluster)

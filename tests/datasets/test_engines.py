@@ -20,6 +20,20 @@ from aimbot.errors import InputError
 from .conftest import check_kill_9_ends, killed_at_exit, running
 
 
+def _load_only_in(pid: int) -> int:
+    if os.getpid() != pid:
+        raise ModuleNotFoundError("No module named 'aimbot_only_on_the_driver'")
+    return 0
+
+
+class LoadsOnlyInThisProcess:
+    """A task that unpickles only in the process that made it, as a task whose module the worker
+    nodes cannot import."""
+
+    def __reduce__(self) -> tuple[object, tuple[int]]:
+        return _load_only_in, (os.getpid(),)
+
+
 def square_or_fail(x: int) -> tuple[int, int]:
     """Module-level (picklable) task: (x*x, worker pid); fails on negative input."""
     if x < 0:
@@ -166,6 +180,10 @@ def test_ray_engine_on_a_local_instance(monkeypatch) -> None:
         assert os.getpid() not in {by_task[2].result[1], by_task[6].result[1]}  # ran in Ray workers
         assert "negative input -3" in str(by_task[-3].error) and not by_task[-3].lost  # an input error
         assert ray.util.get_node_ip_address() == "127.0.0.1"
+        # A task its worker cannot load: an engine failure (not an input error) that says what to check.
+        (unloadable,) = run_tasks(square_or_fail, [LoadsOnlyInThisProcess()], engine="ray", workers=2)
+        assert unloadable.lost and "aimbot_only_on_the_driver" in str(unloadable.error)
+        assert "could not run on its worker" in unloadable.traceback and "--ray-runtime-env" in unloadable.traceback
         # A task no node can run fails at once instead of waiting forever.
         with pytest.raises(EngineError, match=r"no node of the Ray cluster can run a task needing.*'ssd'"):
             list(run_tasks(square_or_fail, [1], engine="ray", ray=RayOptions(resources={"ssd": 1})))

@@ -231,7 +231,7 @@ def test_verification_on_ray_runs_its_tasks_in_parallel_ray_workers(
     met.mkdir()
     monkeypatch.setattr(job, "verify_episodes", MeetInWorkers(met))
     module = sys.modules[MeetInWorkers.__module__]
-    cloudpickle.register_pickle_by_value(module)  # Ray workers cannot import this test module by name
+    cloudpickle.register_pickle_by_value(module)  # sent by value: workers need not import this test module
     try:
         reader = Hdf5Reader(regenerated[0])
         indices = reader.episode_indices()

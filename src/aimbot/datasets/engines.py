@@ -472,7 +472,7 @@ def _run_ray(
     name: Callable[[Any], str],
 ) -> Iterator[Outcome]:
     import ray
-    from ray.exceptions import RayError
+    from ray.exceptions import RayError, RayTaskError
 
     with ray_session(options, workers) as started_here:
         request = _per_task_request(options)
@@ -501,6 +501,14 @@ def _run_ray(
                     task = refs.pop(ref)
                     try:
                         yield ray.get(ref)
+                    except RayTaskError as error:  # raised on the worker outside the function: loading the task
+                        cause = getattr(error, "cause", None) or error
+                        message = (
+                            f"Ray task {name(task)!r} could not run on its worker: {type(cause).__name__}: {cause}; "
+                            "check that every node can import aimbot and its dependencies (the shared file system, "
+                            f"or --ray-runtime-env) and read the paths; {WORKER_LOGS_HINT}"
+                        )
+                        yield Outcome(task, error=cause, traceback=message, lost=True)
                     except RayError as error:  # the worker or node died (after the retries), or was cancelled
                         cause = getattr(error, "cause", None) or error
                         message = (
