@@ -831,6 +831,7 @@ def verify_output(
     from aimbot.datasets.engines import parallelism, progress_bar, run_tasks
     from aimbot.datasets.verify import finish_verification
 
+    output = Path(os.path.abspath(output))  # workers run elsewhere (a Ray worker in its raylet's directory)
     slots = parallelism(engine, workers, ray) if engine == "ray" or (workers or 1) > 1 else 1
     count = max(1, min(len(indices), slots * VERIFY_TASKS_PER_SLOT if slots > 1 else 1))
     runs = [run.tolist() for run in np.array_split(np.asarray(indices, dtype=np.int64), count) if len(run)]
