@@ -71,7 +71,7 @@ def test_render_reports_a_bad_file_clearly(frame_files):
 def test_styles_lists_every_preset():
     result = run_cli("styles", "--names")  # core styles first, then the extra cues (tests/test_cues.py)
     assert result.returncode == 0
-    assert result.stdout.split()[:9] == [
+    assert result.stdout.split()[:10] == [
         "default",
         "plain_color",
         "grasp_sense",
@@ -79,6 +79,7 @@ def test_styles_lists_every_preset():
         "small_scale",
         "bullseye",
         "random",
+        "calibration_noise",
         "aimbot_libero",
         "official_libero",
     ]

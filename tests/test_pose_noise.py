@@ -99,3 +99,50 @@ def test_annotate_gives_each_camera_its_own_error_as_augment_does():
     stacked = aimbot.annotate(views, ee, STYLE)
     for name in views:
         np.testing.assert_array_equal(stacked.images[name], core.images[name])
+
+
+# -- the calibration_noise preset --------------------------------------------------------------------------------
+
+
+def test_the_calibration_noise_preset_is_the_default_cue_under_the_documented_camera_noise():
+    preset = aimbot.PRESETS["calibration_noise"]
+    assert preset.jitter == aimbot.Jitter(position_std_m=0.01, rotation_std_deg=1.0, seed=0, frame="camera")
+    assert replace(preset, name="default", jitter=None) == aimbot.DEFAULT_STYLE
+    assert aimbot.Style.resolve("calibration_noise") is preset
+
+
+def test_the_calibration_noise_preset_is_seeded_and_reproducible():
+    ee = gripper_pose()
+    views = two_views()
+    once = aimbot.augment(views, ee, "calibration_noise")
+    again = aimbot.augment(views, ee, "calibration_noise")
+    plain = aimbot.augment(views, ee, "default")
+    preset = aimbot.PRESETS["calibration_noise"]
+    reseeded = replace(preset, jitter=replace(preset.jitter, seed=1))
+    other = aimbot.augment(views, ee, reseeded)
+    for name in views:
+        np.testing.assert_array_equal(once.images[name], again.images[name])
+        assert not np.array_equal(once.images[name], plain.images[name])
+        assert not np.array_equal(once.images[name], other.images[name])
+
+
+def test_the_calibration_noise_preset_moves_the_cue_by_the_first_order_amount_of_its_noise():
+    # The end-effector dot (the cue's start point) of a camera-frame error D = (R, t) moves by J (w x p + t), J the
+    # projection's Jacobian at the camera-frame point p, w the rotation vector (angle N(0, s_r) about a uniform
+    # axis: covariance s_r^2 / 3 I), t ~ N(0, s_t^2 I): the RMS pixel shift is sqrt(trace(J C J^T)) with
+    # C = s_t^2 I + s_r^2 / 3 (|p|^2 I - p p^T).
+    camera = fixed_camera(256, 256)
+    count = 600
+    base = gripper_pose()
+    positions = base.position + np.random.default_rng(0).normal(scale=1e-4, size=(count, 3))  # a key per frame
+    ee = aimbot.EndEffector(positions, np.tile(base.quat, (count, 1)), np.ones(count, bool))
+    moved = jittered(ee, aimbot.PRESETS["calibration_noise"], camera)
+    shift = np.linalg.norm(camera.project(moved.position)[0] - camera.project(ee.position)[0], axis=1)
+    p = camera.cam_from_world[:3, :3] @ base.position + camera.cam_from_world[:3, 3]
+    f = camera.K[0, 0]
+    jacobian = f / p[2] * np.array([[1.0, 0.0, -p[0] / p[2]], [0.0, 1.0, -p[1] / p[2]]])
+    s_t, s_r = 0.01, np.radians(1.0)
+    covariance = s_t**2 * np.eye(3) + s_r**2 / 3 * (p @ p * np.eye(3) - np.outer(p, p))
+    expected_rms = np.sqrt(np.trace(jacobian @ covariance @ jacobian.T))
+    assert 10.0 < expected_rms < 13.0  # pixels at 256x256 for this camera 0.5 m from the gripper
+    assert np.sqrt(np.mean(shift**2)) == pytest.approx(expected_rms, rel=0.1)

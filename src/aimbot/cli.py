@@ -10,9 +10,9 @@ from collections.abc import Sequence
 from aimbot.errors import InputError
 
 STYLE_HELP = (
-    "style preset: default, plain_color, grasp_sense, fixed_length, small_scale, bullseye, random, aimbot_libero, "
-    "official_libero; or core style and extra cues joined with '+', e.g. default+trajectory+chunk "
-    "(aimbot styles lists them)"
+    "style preset: default, plain_color, grasp_sense, fixed_length, small_scale, bullseye, random, "
+    "calibration_noise, aimbot_libero, official_libero; or core style and extra cues joined with '+', e.g. "
+    "default+trajectory+chunk (aimbot styles lists them)"
 )
 
 #: One line per core style preset for ``aimbot styles``.
@@ -24,6 +24,7 @@ STYLE_DESCRIPTIONS = {
     "small_scale": "ablation: every size halved",
     "bullseye": "ablation: concentric circles instead of the crosshair",
     "random": "control: cues drawn from a misaligned pose (3 cm, 15 degrees noise)",
+    "calibration_noise": "training-time robustness: each camera's extrinsics jittered (1 cm, 1 degree std)",
     "aimbot_libero": "the official AimBot LIBERO rendering as far as Style expresses it (docs/sim.md)",
     "official_libero": "the official AimBot LIBERO rendering, exactly (docs/official-libero.md)",
 }

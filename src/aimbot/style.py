@@ -354,6 +354,14 @@ class Style:
 
 DEFAULT_STYLE = Style()
 
+#: Per-axis standard deviation (metres) and rotation-angle standard deviation (degrees) of the
+#: ``calibration_noise`` preset's per-camera extrinsic error: 1 cm / 1 degree, the size of a good hand-eye
+#: calibration's residual. docs/calibration.md measures it moving the agentview cue by 4-5 px at 256x256 (about
+#: the end-effector dot's width) and the wrist reticle by 3 px (rotation) to 13-16 px (translation), and three
+#: standard deviations reach the 3 cm / 3 degrees at the top of that benchmark's range.
+CALIBRATION_NOISE_POSITION_STD_M = 0.01
+CALIBRATION_NOISE_ROTATION_STD_DEG = 1.0
+
 PRESETS: dict[str, Style] = {
     "default": DEFAULT_STYLE,
     "plain_color": replace(
@@ -374,8 +382,19 @@ PRESETS: dict[str, Style] = {
     "small_scale": DEFAULT_STYLE.scaled(0.5, name="small_scale"),
     "bullseye": replace(DEFAULT_STYLE, name="bullseye", reticle_shape="bullseye"),
     "random": replace(DEFAULT_STYLE, name="random", jitter=Jitter()),
+    "calibration_noise": replace(
+        DEFAULT_STYLE,
+        name="calibration_noise",
+        jitter=Jitter(
+            position_std_m=CALIBRATION_NOISE_POSITION_STD_M,
+            rotation_std_deg=CALIBRATION_NOISE_ROTATION_STD_DEG,
+            frame="camera",
+        ),
+    ),
 }
-"""The paper's default style and its Appendix A.2 ablations, plus the "random" misaligned control."""
+"""The paper's default style and its Appendix A.2 ablations, the "random" misaligned control, and
+``calibration_noise``: the default cues drawn through per-camera extrinsic noise (training-time robustness
+to calibration error, docs/calibration.md)."""
 
 #: The official AimBot LIBERO rendering, as far as :class:`Style` expresses it (docs/sim.md lists the facts
 #: and the differences): 1 px lines, green (0, 255, 0) open / magenta (255, 0, 255) closed, EE dot radius 3

@@ -98,29 +98,38 @@ def test_every_preset_draws_the_pixels_of_the_core(batch, kind, name, dtype):
         assert difference.max() <= 2 and (difference > 0).mean() < 1e-4
 
 
+JITTERED_PRESETS = [name for name in PRESETS if PRESETS[name].jitter is not None]
+
+
+def test_the_jittered_presets_are_the_random_control_and_calibration_noise():
+    assert JITTERED_PRESETS == ["random", "calibration_noise"]
+
+
 @pytest.mark.parametrize("kind", ["fixed", "wrist"])
-def test_the_random_preset_draws_the_core_pixels_for_the_same_misaligned_pose(batch, kind):
+@pytest.mark.parametrize("name", JITTERED_PRESETS)
+def test_a_jittered_preset_draws_the_core_pixels_for_the_same_misaligned_pose(batch, kind, name):
     rgb, depth, camera = batch[kind]
-    ee = jittered(batch["ee"], PRESETS["random"])
-    unjittered = replace(PRESETS["random"], jitter=None)
+    ee = jittered(batch["ee"], PRESETS[name], camera)
+    unjittered = replace(PRESETS[name], jitter=None)
     expected = aimbot.render_batch(rgb, depth, camera, ee, kind, unjittered)
     actual = torch_render(rgb, depth, camera, ee, kind, unjittered, dtype=torch.float64)
     assert pixel_difference(actual, expected).max() == 0
 
 
 @pytest.mark.parametrize("kind", ["fixed", "wrist"])
-def test_the_random_preset_is_seeded_per_sample(batch, kind):
+@pytest.mark.parametrize("name", JITTERED_PRESETS)
+def test_a_jittered_preset_is_seeded_per_sample(batch, kind, name):
     rgb, depth, camera = batch[kind]
     ee = batch["ee"]
-    jitter = torch_render(rgb, depth, camera, ee, kind, "random")
-    again = torch_render(rgb, depth, camera, ee, kind, "random")
+    jitter = torch_render(rgb, depth, camera, ee, kind, name)
+    again = torch_render(rgb, depth, camera, ee, kind, name)
     plain = torch_render(rgb, depth, camera, ee, kind, "default")
     assert torch.equal(jitter, again)
     assert (pixel_difference(jitter, plain) > 0).any(axis=(1, 2)).mean() > 0.5
     # A sample's cue does not depend on the batch it comes in.
     one = EndEffector(ee.position[3:4], ee.quat[3:4], ee.is_open[3:4])
     one_camera = Camera(camera.K, camera.cam_from_world[3:4], WIDTH, HEIGHT) if kind == "wrist" else camera
-    alone = torch_render(rgb[3:4], depth[3:4], one_camera, one, kind, "random")
+    alone = torch_render(rgb[3:4], depth[3:4], one_camera, one, kind, name)
     assert torch.equal(alone[0], jitter[3])
 
 
@@ -196,7 +205,8 @@ def test_the_reticle_turns_with_the_roll_as_the_core_draws_it(batch):
 
 @pytest.mark.parametrize("name", PRESETS)
 def test_every_preset_matches_the_core_golden_image(name):
-    """The panels of scripts/make_golden.py, drawn by the tensor engine (random: the core's misaligned pose)."""
+    """The panels of scripts/make_golden.py, drawn by the tensor engine (random, calibration_noise: the core's
+    misaligned pose, per camera for the latter)."""
     width, height = GOLDEN_SIZE
     scene = synthetic.Scene()
     style = PRESETS[name]
@@ -207,13 +217,15 @@ def test_every_preset_matches_the_core_golden_image(name):
         true_ee = synthetic.gripper_pose(is_open=is_open, gripper_width_m=width_m)
         wrist = synthetic.wrist_camera(true_ee, width, height)
         wrist_rgb, wrist_depth = scene.render(wrist)
-        ee = jittered(true_ee, style)
         drawn_style = replace(style, jitter=None)
-        one = EndEffector(ee.position[None], ee.quat[None], np.array([is_open]), gripper_width_m=np.array([width_m]))
-        views = [
-            torch_render(fixed_rgb[None], fixed_depth[None], fixed, one, "fixed", drawn_style)[0],
-            torch_render(wrist_rgb[None], wrist_depth[None], wrist, one, "wrist", drawn_style)[0],
-        ]
+        views = []
+        for kind, rgb, depth, camera in (
+            ("fixed", fixed_rgb, fixed_depth, fixed),
+            ("wrist", wrist_rgb, wrist_depth, wrist),
+        ):
+            ee = jittered(true_ee, style, camera)  # per camera for calibration_noise
+            one = EndEffector(ee.position[None], ee.quat[None], [is_open], gripper_width_m=np.array([width_m]))
+            views.append(torch_render(rgb[None], depth[None], camera, one, kind, drawn_style)[0])
         rows.append(np.concatenate(views, axis=1))
     actual = np.concatenate(rows, axis=0)
     from PIL import Image

@@ -46,7 +46,7 @@ def direct_render(sample, key, style="default"):
     )
 
 
-@pytest.mark.parametrize("style", ["default", "grasp_sense", "bullseye", "random"])
+@pytest.mark.parametrize("style", ["default", "grasp_sense", "bullseye", "random", "calibration_noise"])
 def test_a_batch_gets_the_engine_cues_and_loses_its_depth(style):
     batch = collate([DATASET[i] for i in range(len(DATASET))])
     out = DATASET.draw_cues(style)(batch)
@@ -55,14 +55,15 @@ def test_a_batch_gets_the_engine_cues_and_loses_its_depth(style):
         assert out[key].shape == batch[key].shape and out[key].dtype == batch[key].dtype
         changed = (out[key] != batch[key]).flatten(1).any(1)
         assert changed.sum() >= len(DATASET) // 3
-        if style != "random":
+        if aimbot.PRESETS[style].jitter is None:
             assert (out[key] - direct_render(batch, key, style)).abs().max() < 2 / 255
 
 
-@pytest.mark.parametrize("style", ["default", "random"])
+@pytest.mark.parametrize("style", ["default", "random", "calibration_noise"])
 def test_a_sample_gets_the_cues_of_its_row_in_a_batch(style):
-    # One sample is drawn by the numba core, a batch by the tensor engine: the same cues (for "random",
-    # the same misaligned pose), within the anti-aliasing rounding of the engine's float32 coordinates.
+    # One sample is drawn by the numba core, a batch by the tensor engine: the same cues (for "random" and
+    # "calibration_noise", the same misaligned pose, per camera for the latter), within the anti-aliasing
+    # rounding of the engine's float32 coordinates.
     draw = DATASET.draw_cues(style, drop_depth=False)
     batch = draw(collate([DATASET[i] for i in range(len(DATASET))]))
     for i in range(len(DATASET)):

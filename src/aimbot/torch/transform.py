@@ -236,10 +236,13 @@ class EndEffectorFeatures:
         width = None if width is None else width.to(device, dtype)
         return pose, raw, is_open, width, None if key is None else key.to(device)
 
-    def end_effector(self, sample: Mapping[str, Any], style: Style) -> tuple[EndEffector, EndEffector]:
+    def end_effector(
+        self, sample: Mapping[str, Any], style: Style, cam_from_world: torch.Tensor | None = None
+    ) -> tuple[EndEffector, EndEffector]:
         """The core's end-effector of one sample (no leading axes), as stored and as drawn: misaligned by
         the style's jitter with the tensor engine's per-sample noise (:func:`aimbot.torch.jittered`), so a
-        sample draws the same misaligned pose alone as in a batch."""
+        sample draws the same misaligned pose alone as in a batch. ``cam_from_world`` ``(4, 4)``: the view's
+        camera, which a ``Jitter(frame="camera")`` needs (its values join the noise's key)."""
         raw, gripper, width, key = self.selected(sample, ())
         values = raw[0].double().numpy()
         is_open = bool(self.opened(float(gripper[0])))
@@ -255,7 +258,8 @@ class EndEffectorFeatures:
             ee = EndEffector(values[:3], values[3:], is_open, self.rotation_format[5:], width_m)
         if style.jitter is None:
             return ee, ee
-        pose = jittered(torch.from_numpy(ee.world_from_ee)[None], style.jitter, sample_keys(raw, key))
+        camera = None if cam_from_world is None else cam_from_world.reshape(1, 4, 4).double()
+        pose = jittered(torch.from_numpy(ee.world_from_ee)[None], style.jitter, sample_keys(raw, key), camera)
         return ee, EndEffector.from_matrix(pose[0].numpy(), is_open, width_m)
 
 
@@ -321,11 +325,7 @@ class DrawCues:
             depth = _value(sample, camera.depth).to(device)
             depth = depth.reshape(views.shape[0], *depth.shape[len(leading) :])
             K = self._matrix(sample, camera.K, leading, (3, 3), device, self.dtype)
-            if camera.cam_from_world is not None:
-                cam_from_world = self._matrix(sample, camera.cam_from_world, leading, (4, 4), device, self.dtype)
-            else:
-                ee_from_cam = self._matrix(sample, camera.ee_from_cam, leading, (4, 4), device, self.dtype)
-                cam_from_world = invert_rigid(pose @ ee_from_cam)
+            cam_from_world = self._cam_from_world(sample, camera, leading, pose, device)
             drawn = render(
                 views,
                 depth,
@@ -350,9 +350,13 @@ class DrawCues:
         """:meth:`__call__` for one CPU sample whose images are :func:`_core_canvas`: the numba core draws."""
         out = dict(sample)
         style: Style = self.style  # type: ignore[assignment]
-        ee, drawn_ee = self.ee.end_effector(sample, style)
         core_style = _unjittered(style)
+        per_camera = style.jitter is not None and style.jitter.frame == "camera"
+        ee, drawn_ee = self.ee.end_effector(sample, core_style if per_camera else style)
         cpu = torch.device("cpu")
+        # A camera-frame jitter keys its noise on the view's camera pose as the engine computes it (in the
+        # transform's dtype), so a sample gets the error of its row in a batch.
+        engine_pose = self.ee.read(sample, (), self.dtype, cpu)[0] if per_camera else None
         for camera in self.cameras:
             image = _image(sample, camera.image)
             last = channels_last_of(image[None])
@@ -368,6 +372,9 @@ class DrawCues:
                 ee_from_cam = self._matrix(sample, camera.ee_from_cam, (), (4, 4), cpu, torch.float64)
                 world_from_cam = ee.world_from_ee @ ee_from_cam.numpy().reshape(4, 4)
                 core_camera = Camera.from_world_from_cam(K, world_from_cam, width, height)
+            if engine_pose is not None:
+                key_pose = self._cam_from_world(sample, camera, (), engine_pose, cpu)
+                drawn_ee = self.ee.end_effector(sample, style, key_pose)[1]
             target = image if self.inplace else image.clone()
             canvas = (target if last else target.permute(1, 2, 0)).numpy()
             float_canvas = target.dtype == torch.float32
@@ -386,6 +393,21 @@ class DrawCues:
             if self.drop_depth:
                 out.pop(camera.depth, None)
         return out
+
+    def _cam_from_world(
+        self,
+        sample: Mapping[str, Any],
+        camera: CameraFeatures,
+        leading: tuple[int, ...],
+        pose: torch.Tensor,
+        device: torch.device,
+    ) -> torch.Tensor:
+        """The view's ``cam_from_world`` ``(N, 4, 4)`` (or ``(4, 4)`` from a constant) in the transform's dtype:
+        the camera's own feature, or ``inverse(world_from_ee @ ee_from_cam)`` of the poses ``pose`` ``(N, 4, 4)``."""
+        if camera.cam_from_world is not None:
+            return self._matrix(sample, camera.cam_from_world, leading, (4, 4), device, self.dtype)
+        ee_from_cam = self._matrix(sample, camera.ee_from_cam, leading, (4, 4), device, self.dtype)
+        return invert_rigid(pose @ ee_from_cam)
 
     def _matrix(
         self,
