@@ -104,3 +104,15 @@ def test_libero_eval_refuses_an_unknown_style_before_starting_the_simulator(caps
     )
     assert main(["libero-eval", "--task", "libero_spatial:0", "--style", "default+trajectroy"]) == 2  # a stack
     assert "it names 'trajectroy', neither a style preset nor an extra cue" in capsys.readouterr().err
+
+
+def test_demo_takes_a_stack_and_refuses_an_unknown_one_before_starting_the_simulator(capsys) -> None:
+    from aimbot.cli import main
+
+    args = parser().parse_args(["demo", "--style", "default+trajectory+axes"])
+    assert args.style == "default+trajectory+axes"
+    with pytest.raises(SystemExit):
+        parser().parse_args(["demo", "--help"])
+    assert "joined with '+'" in capsys.readouterr().out
+    assert main(["demo", "--style", "default+trajectroy"]) == 2
+    assert "it names 'trajectroy', neither a style preset nor an extra cue" in capsys.readouterr().err

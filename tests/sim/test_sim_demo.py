@@ -47,6 +47,26 @@ def test_short_demo_writes_video_and_contact_sheet(tmp_path: Path, monkeypatch: 
     assert sheet.shape[0] == 16 + 3 * 48 + 2 * 4  # header strip, 3 time steps
 
 
+def test_a_demo_draws_a_cue_stack(tmp_path: Path) -> None:
+    """``aimbot demo --style default+trajectory+axes``: the wrappers' augmenter draws the extras over the core."""
+    results = {
+        style: run_demo(DemoConfig(width=64, height=48, steps=6, out=tmp_path, sheet_frames=2, style=style), False)
+        for style in ("default", "default+trajectory+axes")
+    }
+    stacked = results["default+trajectory+axes"]
+    assert stacked.video.name == "lift_default+trajectory+axes.mp4" and stacked.video.is_file()
+    plain, extra = (np.asarray(Image.open(result.sheet)).astype(int) for result in results.values())
+    assert plain.shape == extra.shape
+    gap, cell = 4, 64
+    for column in range(4):  # raw | augmented of each camera, in the rows of t = 0 and t = 6 (lossless PNG)
+        left = column * (cell + gap)
+        tile_plain, tile_extra = plain[16:, left : left + cell], extra[16:, left : left + cell]
+        if column % 2 == 0:  # raw: the same deterministic scene
+            assert np.array_equal(tile_plain, tile_extra)
+        else:  # augmented: the axes (and the trajectory after the first frame) beside the core cue
+            assert (np.abs(tile_plain - tile_extra).max(axis=-1) > 40).sum() >= 10  # 64x48: thin strokes
+
+
 @pytest.mark.slow
 def test_default_demo_lifts_the_cube(tmp_path: Path) -> None:
     result = run_demo(DemoConfig(out=tmp_path), progress=False)

@@ -16,6 +16,8 @@ GL_ERROR_WORDS = ("opengl", "egl", "osmesa", "glfw", "mujoco_gl", "display", "gl
 
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     """Register ``demo`` on the ``aimbot`` command's subparsers."""
+    from aimbot.cli import STYLE_HELP  # the one list of style names (aimbot.cli imports the standard library only)
+
     demo = subparsers.add_parser(
         "demo",
         help="scripted robosuite grasp with AimBot cues: writes an mp4 and a contact sheet",
@@ -29,8 +31,7 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     demo.add_argument("--task", default="Lift", help="robosuite environment (Lift, Stack, PickPlaceCan, ...)")
     demo.add_argument("--scene", default=None, help="a LIBERO scene instead, SUITE:TASK_ID (e.g. libero_spatial:0; "
                       "needs LIBERO: pip install 'aimbot[libero]')")  # fmt: skip
-    demo.add_argument("--style", default="default", help="style preset (default, plain_color, grasp_sense, "
-                      "fixed_length, small_scale, bullseye, random, aimbot_libero, official_libero)")  # fmt: skip
+    demo.add_argument("--style", default="default", help=STYLE_HELP)
     demo.add_argument("--width", type=int, default=256, help="render width in pixels (default 256)")
     demo.add_argument("--height", type=int, default=256, help="render height in pixels (default 256)")
     demo.add_argument("--steps", type=int, default=DEFAULT_STEPS, help=f"control steps (default {DEFAULT_STEPS})")

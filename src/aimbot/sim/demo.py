@@ -36,7 +36,10 @@ class DemoConfig:
         task: robosuite environment (``Lift``, ``Stack``, ``PickPlaceCan``, ...); Panda robot.
         scene: a LIBERO scene instead, ``"<suite>:<task_id>"`` (e.g. ``"libero_spatial:0"``; needs LIBERO):
             the task's first benchmark initial state, the script grasps its first object of interest.
-        style: aimbot style preset name.
+        style: a style preset name or ``+``-combination with extra cues (``"default+trajectory+axes"``,
+            ``aimbot styles`` lists them), drawn by the closed-loop wrappers' augmenter: the trajectory cue
+            draws the episode's past end-effector positions; a chunk cue draws nothing (the scripted
+            controller predicts no action chunk).
         width, height: render size of both cameras, pixels.
         steps: control steps (20 Hz).
         out: output folder.
@@ -184,14 +187,14 @@ def contact_sheet(raw: Sequence[Sequence[np.ndarray]], augmented: Sequence[Seque
 
 def run_demo(config: DemoConfig, progress: bool = True) -> DemoResult:
     """Run the scripted episode, augment both cameras every step, write the mp4 and the contact sheet."""
+    from aimbot.cues import CueStack
     from aimbot.io import output_file
-    from aimbot.style import Style
 
     if config.steps < 1:
         raise fail("--steps", f"is {config.steps}", "pass at least 1")
     if config.width < 8 or config.height < 8:
         raise fail("--width/--height", f"is {config.width}x{config.height}", "pass at least 8x8 pixels")
-    style = Style.resolve(config.style)
+    CueStack.resolve(config.style)  # an unknown preset or combination stops here, before the simulator starts
     start = time.perf_counter()
     out = Path(config.out)
     name = config.task if config.scene is None else config.scene.replace(":", "_")
@@ -211,9 +214,9 @@ def run_demo(config: DemoConfig, progress: bool = True) -> DemoResult:
 
     from aimbot.kernels import announce_compilation
     from aimbot.sim.compat import check_success
-    from aimbot.sim.obs import augment_obs
     from aimbot.sim.orientation import robosuite_orientation
     from aimbot.sim.video import VideoWriter, tile, write_png
+    from aimbot.sim.wrappers import AugmentConfig, _Augmenter
 
     out.mkdir(parents=True, exist_ok=True)
     if config.scene is None:
@@ -224,6 +227,12 @@ def run_demo(config: DemoConfig, progress: bool = True) -> DemoResult:
     orientation = robosuite_orientation()
     views = {config.cameras[0]: "fixed", config.cameras[1]: "wrist"}
     controller = ScriptedGrasp(object_key=object_key)
+    # The wrappers' augmenter keeps the episode's pose history for a stack's trajectory cue; the gripper is
+    # drawn as the script last commanded it.
+    augmenter = _Augmenter(
+        AugmentConfig(views=views, style=config.style, orientation=orientation,
+                      open_rule=lambda _obs: controller.gripper_open)
+    )  # fmt: skip
     sheet_steps = set(np.linspace(0, config.steps, max(1, config.sheet_frames)).round().astype(int).tolist())
     sheet_raw: list[list[np.ndarray]] = []
     sheet_aug: list[list[np.ndarray]] = []
@@ -244,8 +253,7 @@ def run_demo(config: DemoConfig, progress: bool = True) -> DemoResult:
             obs = env.set_init_state(initial_state)
         with VideoWriter(video_path, fps=20) as writer:
             for t in range(config.steps + 1):  # frames 0..steps: the first before any step, one after each
-                augmented = augment_obs(env, obs, views, style, orientation=orientation,
-                                        open_rule=OpenAs(controller.gripper_open))  # fmt: skip
+                augmented = augmenter(env, obs)
                 raw = [np.ascontiguousarray(orientation.to_top_down(obs[f"{c}_image"])) for c in config.cameras]
                 aug = [np.ascontiguousarray(orientation.to_top_down(augmented[f"{c}_image"])) for c in config.cameras]
                 writer.write(tile([raw, aug]))
