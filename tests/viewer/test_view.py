@@ -100,6 +100,26 @@ def test_view_logs_images_depth_frustums_and_the_end_effector(dataset: Path, tmp
     assert "drawn by aimbot view with style 'default'" in rrd.text("/description")
 
 
+def test_view_draws_a_cue_stack_frame_by_frame(dataset: Path, tmp_path: Path) -> None:
+    """``aimbot view --style default+trajectory+axes``: each frame's extras from the episode's past positions."""
+    out = tmp_path / "stack.rrd"
+    style = "default+trajectory+axes"
+    assert aimbot_main(["view", str(dataset), "--episode", "2", "--style", style, "--out", str(out)]) == 0
+    episode, ees, fixed = episode_of(2)
+    rrd = read_rrd(out)
+    augmented = rrd.images("/world/cameras/front/image/augmented")
+    upright = reorient(episode.columns["obs/front_image"], "flip_vertical")
+    depth_mm = reorient(episode.columns["obs/front_depth"], "flip_vertical", channels=False)
+    positions = np.stack([e.position for e in ees])
+    for t, ee in enumerate(ees):
+        inputs = aimbot.CueInputs(history=positions[:t])
+        expected = aimbot.draw_cues(upright[t], depth_mm[t], fixed, ee, "fixed", style, inputs, depth_scale=0.001)
+        assert np.array_equal(augmented[t], expected), t
+        core = aimbot.draw_cues(upright[t], depth_mm[t], fixed, ee, "fixed", "default", depth_scale=0.001)
+        assert not np.array_equal(augmented[t], core), t  # the axes (and from frame 1 the trajectory) are drawn
+    assert f"drawn by aimbot view with style {style!r}" in rrd.text("/description")
+
+
 def test_view_defaults_to_the_first_episode_beside_the_dataset(dataset: Path, capsys) -> None:
     assert aimbot_main(["view", str(dataset)]) == 0
     out = dataset.with_name("scene_episode1.rrd")
@@ -115,7 +135,11 @@ def test_view_defaults_to_the_first_episode_beside_the_dataset(dataset: Path, ca
             "aimbot view: error: --episode: 7 is not an episode of {dataset} (it has 1..2); pass one of those",
         ),
         (["--out", "x.png"], "aimbot view: error: --out: x.png has the extension '.png'; name a .rrd file"),
-        (["--style", "nope"], "aimbot view: error: --style: is 'nope', not a preset name; use one of"),
+        (
+            ["--style", "nope"],
+            "aimbot view: error: --style: is 'nope': it names 'nope', neither a style preset nor an extra cue; join",
+        ),
+        (["--style", "default+trajectroy"], "aimbot view: error: --style: is 'default+trajectroy': it names"),
     ],
 )
 def test_view_errors_name_the_argument(dataset: Path, capsys, arguments: list[str], message: str) -> None:

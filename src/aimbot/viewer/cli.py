@@ -20,16 +20,19 @@ def default_output(dataset: str | Path, episode: int) -> Path:
 
 
 def _view(args: argparse.Namespace) -> int:
-    from aimbot.errors import fail
+    from aimbot.cues import CueStack
+    from aimbot.errors import InputError
     from aimbot.io import output_file
-    from aimbot.style import PRESETS
     from aimbot.viewer.episode import dataset_track
     from aimbot.viewer.recording import import_rerun, write_recording
 
     if args.out is not None:
         output_file(args.out, "--out", (".rrd",))  # checked before any work
-    if args.style is not None and args.style not in PRESETS:
-        raise fail("--style", f"is {args.style!r}, not a preset name", f"use one of {', '.join(PRESETS)}")
+    if args.style is not None:
+        try:
+            CueStack.resolve(args.style)
+        except InputError as error:  # "style: is ...": the flag's own name
+            raise type(error)(f"--{error}") from None
     import_rerun()
     start = time.perf_counter()
     track = dataset_track(args.dataset, args.episode, args.spec, args.style)
@@ -58,7 +61,8 @@ def add_commands(subparsers: Any) -> None:
     p.add_argument("dataset", help="robomimic/LIBERO .hdf5 file or LeRobot dataset directory (v2.1 or v3.0)")
     p.add_argument("--episode", type=int, default=None, help="episode index (default: the first)")
     p.add_argument("--spec", default=None, help="TOML spec mapping the dataset's keys to AimBot's inputs")
-    p.add_argument("--style", default=None, help="draw the cues with this style preset (default: the dataset's "
-                   "own augmented frames, else 'default')")  # fmt: skip
+    p.add_argument("--style", default=None, help="draw the cues with this style preset or stack, e.g. "
+                   "default+trajectory+axes (default: the dataset's own augmented frames, else 'default'; "
+                   "aimbot styles lists them)")  # fmt: skip
     p.add_argument("--out", default=None, help="output .rrd (default: <dataset>_episode<N>.rrd beside the dataset)")
     p.set_defaults(func=_view)

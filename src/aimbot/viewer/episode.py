@@ -132,8 +132,11 @@ def dataset_track(
     - the dataset's own augmented frames when it is an ``aimbot augment`` output and ``style`` is None
       (with ``--keep-raw`` the spec's RGB columns are the ``<key>_raw`` copies and ``<key>`` holds the
       augmented frames; without it the RGB columns themselves carry the cues and there is no raw image);
-    - otherwise drawn here with ``style`` (default ``"default"``) as ``aimbot augment`` draws them
-      (:func:`aimbot.render_batch` on the upright images).
+    - otherwise drawn here with ``style`` (default ``"default"``; a core style or a stack such as
+      ``"default+trajectory+axes"``) as ``aimbot augment`` draws them on the upright images: a core style
+      by :func:`aimbot.render_batch`, a stack frame by frame with the episode's past end-effector positions
+      and (a chunk cue, which needs the spec's ``[actions]`` table) its recorded actions
+      (:func:`aimbot.datasets.stacks.draw_stack_columns`).
 
     Without a spec, every RGB image column is logged as a raw image of a camera named after the column, with the
     depth column of the same prefix beside it (as stored: no orientation, no camera, no end-effector).
@@ -146,12 +149,13 @@ def dataset_track(
     from aimbot.datasets.episode import RAW_SUFFIX
     from aimbot.datasets.inspect import open_dataset
     from aimbot.datasets.spec import episode_inputs, reorient, validate_spec
+    from aimbot.datasets.stacks import dataset_stack, draw_stack_columns
 
     path = Path(dataset)
     reader = open_dataset(path)
     metadata = reader.metadata
     found = find_spec(path, spec, metadata)
-    draw_style = aimbot.Style.preset(style) if style is not None else None
+    draw_style = aimbot.CueStack.resolve(style) if style is not None else None
     index = pick_episode(reader.episode_indices(), episode, path)
     if found is not None and found[1] and draw_style is not None:
         raise fail("--style", f"{path}'s RGB columns already carry cues (augmented without --keep-raw)",
@@ -167,6 +171,9 @@ def dataset_track(
     style_record = record.get("style") if isinstance(record, Mapping) else None
     recorded_style = style_record.get("name") if isinstance(style_record, Mapping) else None
     stored = own_spec(metadata) is not None and spec is None and draw_style is None
+    # As the augment job draws it: a chunk cue takes the spec's [actions] mapping (or stops here without one).
+    stack = None if stored else dataset_stack(draw_style or "default", spec_object)
+    stacked = draw_stack_columns(inputs, ee, stack, spec_object, data, metadata) if stack and stack.extras else None
     cameras: dict[str, CameraTrack] = {}
     for camera_name, camera_inputs in inputs.items():
         rgb_key = spec_object.cameras[camera_name].rgb
@@ -177,10 +184,14 @@ def dataset_track(
             augmented_key = rgb_key.removesuffix(RAW_SUFFIX)
             augmented = np.ascontiguousarray(reorient(data.columns[augmented_key], camera_inputs.orientation))
             stored_as = f"raw {rgb_key!r}, augmented {augmented_key!r}"
+        elif stacked is not None:
+            augmented = stacked[camera_name]
+            stored_as = f"raw {rgb_key!r}"
         else:
+            assert stack is not None and stack.style is not None  # a stack without extras is a core style
             augmented = aimbot.render_batch(
                 camera_inputs.rgb, camera_inputs.depth, camera_inputs.camera, ee, camera_inputs.kind,
-                draw_style or "default", depth_scale=camera_inputs.depth_scale,
+                stack.style, depth_scale=camera_inputs.depth_scale,
             )  # fmt: skip
             stored_as = f"raw {rgb_key!r}"
         cameras[camera_name] = CameraTrack(
