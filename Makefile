@@ -19,7 +19,7 @@ LIBERO_PIP := PIP_ROOT_USER_ACTION=ignore PIP_DISABLE_PIP_VERSION_CHECK=1 $(LIBE
 LIBERO_TESTS := tests/sim tests/datasets/test_regenerate_libero.py
 
 .PHONY: demo test test-all test-libero lint typecheck install install-sim install-libero libero-venv system-deps \
-	venv bench bench-libero golden clean-kernels lerobot-venvs .venv-lerobot-v30 .venv-lerobot-v21 .venv-lerobot-v30-cues
+	venv bench bench-libero policy-experiment golden clean-kernels lerobot-venvs .venv-lerobot-v30 .venv-lerobot-v21 .venv-lerobot-v30-cues
 
 # Debian packages: OSMesa for MuJoCo's headless rendering, venv support for the project venv, FFmpeg's libraries
 # for torchcodec (LeRobot's video decoder, in the LeRobot venvs). Installed as root when missing.
@@ -52,7 +52,7 @@ $(VENV)/.installed-sim: pyproject.toml | $(PY)
 # torch==2.13.0 first: that exact pin takes the CPU wheel; the extra's range alone could pull a CUDA build.
 $(VENV)/.installed-all: pyproject.toml | $(PY)
 	$(PIP) install -q "torch==2.13.0"
-	$(PIP) install -q -e ".[all,realsense,dev,torch]"
+	$(PIP) install -q -e ".[all,realsense,dev,torch,bench]"
 	$(PIP) install -q --no-deps "openpi-client==0.1.2"
 	$(PIP) install -q "datasets==3.6.0" "pandas<2.3"  # Hugging Face's reader, the independent check of LeRobot output
 	touch $@ $(VENV)/.installed-sim
@@ -154,6 +154,11 @@ bench: install
 	$(PY) benchmarks/bench_torch.py
 	$(PY) benchmarks/bench_torch_loader.py
 	$(PY) benchmarks/bench_torch_gpu.py
+
+# The learned-policy experiment (benchmarks/policy/README.md): image BC on robosuite Stack, plain vs AimBot vs
+# random cues, 3 seeds each; about 70 min on a loaded 2-core machine, resumable. Writes results.json, plot.png.
+policy-experiment: install
+	MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa $(PY) benchmarks/policy/run.py
 
 # LIBERO figures (its own venv): wrapper overhead on a real LIBERO step, regeneration frames/s, and the scripted
 # expert's success rate over 20 benchmark initial states of two tasks (~15 min on 2 cores).
