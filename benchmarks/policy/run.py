@@ -99,13 +99,18 @@ def load_or_record_demos(config: RunConfig, work: Path, log: Log) -> dict[str, A
     return out
 
 
-def run_cell(condition: str, seed: int, demos: dict[str, Any], env: Any, config: RunConfig, log: Log) -> dict[str, Any]:
+def run_cell(
+    condition: str, seed: int, demos: dict[str, Any], env: Any, config: RunConfig, work: Path, log: Log
+) -> dict[str, Any]:
     """Train the policy of one (condition, seed) and evaluate it closed loop."""
+    import torch
+
     from policy.bc import TrainConfig, actor, train
     from policy.stack import evaluate
 
     log(f"cell {condition} seed {seed}: training on {len(demos['actions'])} frames")
     policy, figures = train(demos["images"][condition], demos["actions"], TrainConfig(epochs=config.epochs), seed, log)
+    torch.save(policy.state_dict(), work / "cells" / f"{condition}_seed{seed}.pt")
     episode_seeds = [EVAL_SEED_BASE + i for i in range(config.episodes)]
     start = time.perf_counter()
     episodes = evaluate(env, condition, config.scene, actor(policy), episode_seeds, log)
@@ -120,6 +125,8 @@ def run_cell(condition: str, seed: int, demos: dict[str, Any], env: Any, config:
         "seconds_per_eval_step": eval_seconds / max(steps, 1),
         "episodes": [asdict(e) for e in episodes],
         "successes": int(sum(e.success for e in episodes)),
+        "grasped": int(sum(e.grasped for e in episodes)),
+        "lifted": int(sum(e.lifted for e in episodes)),
         "n": len(episodes),
     }
     log(f"cell {condition} seed {seed}: {cell['successes']}/{cell['n']} successes "
@@ -146,6 +153,10 @@ def summarise(cells: list[dict[str, Any]], config: RunConfig, demos_meta: dict[s
             for c in mine
         ]
         rates = [p["rate"] for p in per_seed]
+        episodes = [e for c in mine for e in c["episodes"]]
+        lifted = sum(e["lifted"] for e in episodes)
+        grasped = sum(e["grasped"] for e in episodes)
+        distances = [e["min_lifted_xy_m"] for e in episodes if e["min_lifted_xy_m"] is not None]
         by_condition[condition] = {
             "successes": s,
             "n": n,
@@ -153,6 +164,11 @@ def summarise(cells: list[dict[str, Any]], config: RunConfig, demos_meta: dict[s
             "wilson95": stats.wilson_interval(s, n),
             "per_seed": per_seed,
             "seed_rate_std": float(np.std(rates, ddof=1)) if len(rates) > 1 else 0.0,
+            "grasped": grasped,
+            "grasped_wilson95": stats.wilson_interval(grasped, n),
+            "lifted": lifted,
+            "lifted_wilson95": stats.wilson_interval(lifted, n),
+            "min_lifted_xy_m_median": float(np.median(distances)) if distances else None,
         }
         # Episodes in a fixed order (seed, initial state): position i is the same pair in every condition.
         outcomes[condition] = np.array([e["success"] for c in mine for e in c["episodes"]], dtype=np.float64)
@@ -168,6 +184,8 @@ def summarise(cells: list[dict[str, Any]], config: RunConfig, demos_meta: dict[s
             "seed_bootstrap95": stats.seed_bootstrap_interval(
                 [q["rate"] for q in a["per_seed"]], [q["rate"] for q in b["per_seed"]]
             ),
+            "lifted_difference": (a["lifted"] - b["lifted"]) / a["n"],
+            "p_lifted_two_proportion_z": stats.two_proportion_z_test(a["lifted"], a["n"], b["lifted"], b["n"])[1],
         }
     base = by_condition["plain"]["rate"]
     power = {
@@ -200,14 +218,21 @@ def plot(results: dict[str, Any], path: Path) -> None:
     for i, condition in enumerate(CONDITIONS):
         c = results["conditions"][condition]
         low, high = c["wilson95"]
-        ax.bar(i, c["rate"], color=colours[condition], alpha=0.8)
-        ax.errorbar(i, c["rate"], yerr=[[c["rate"] - low], [high - c["rate"]]], color="black", capsize=6)
+        ax.bar(i - 0.2, c["rate"], width=0.4, color=colours[condition], alpha=0.9,
+               label="stacked" if i == 0 else None)  # fmt: skip
+        ax.errorbar(i - 0.2, c["rate"], yerr=[[c["rate"] - low], [high - c["rate"]]], color="black", capsize=5)
         rates = [p["rate"] for p in c["per_seed"]]
-        ax.scatter(i + np.linspace(-0.15, 0.15, len(rates)), rates, color="black", s=12, zorder=3)
+        ax.scatter(i - 0.2 + np.linspace(-0.1, 0.1, len(rates)), rates, color="black", s=10, zorder=3)
+        lift = c["lifted"] / c["n"] if c["n"] else 0.0
+        lift_low, lift_high = c["lifted_wilson95"]
+        ax.bar(i + 0.2, lift, width=0.4, color=colours[condition], alpha=0.35, hatch="//",
+               label="cube A lifted" if i == 0 else None)  # fmt: skip
+        ax.errorbar(i + 0.2, lift, yerr=[[lift - lift_low], [lift_high - lift]], color="black", capsize=5)
     ax.set_xticks(range(len(CONDITIONS)), [f"{k}\n{results['conditions'][k]['successes']}/"
                                          f"{results['conditions'][k]['n']}" for k in CONDITIONS])  # fmt: skip
     ax.set_ylim(0, 1)
-    ax.set_ylabel("success rate (95% Wilson; dots: seeds)")
+    ax.set_ylabel("rate (95% Wilson; dots: seeds)")
+    ax.legend(fontsize=7, loc="upper right")
     cmp = results["comparisons"]["aimbot_vs_plain"]
     ax.set_title(f"Stack, image BC: aimbot - plain = {cmp['difference']:+.2f} (p = {cmp['p_two_proportion_z']:.2f})",
                  fontsize=9)  # fmt: skip
@@ -248,7 +273,7 @@ def main(argv: list[str] | None = None) -> int:
                     from policy.stack import make_scene
 
                     env = make_scene(config.scene)
-                cell = run_cell(condition, seed, demos, env, config, log)
+                cell = run_cell(condition, seed, demos, env, config, work, log)
                 path.write_text(json.dumps(cell, indent=1))
                 cells.append(cell)
     finally:

@@ -291,11 +291,33 @@ def record_demos(
 
 @dataclass(frozen=True)
 class EpisodeResult:
-    """One closed-loop episode: its initial-state seed, whether it stacked, steps run."""
+    """One closed-loop episode.
+
+    Attributes:
+        seed: initial-state seed.
+        success: Stack's success check passed (the episode stops there).
+        steps: control steps run.
+        grasped: cube A was ever held between the fingers (robosuite's grasp check).
+        lifted: cube A was ever more than 4 cm above the table (Stack's lift stage).
+        min_lifted_xy_m: smallest horizontal distance of cube A's centre from cube B's while lifted, metres
+            (None when never lifted): how well the policy aligned the cube above the target.
+    """
 
     seed: int
     success: bool
     steps: int
+    grasped: bool = False
+    lifted: bool = False
+    min_lifted_xy_m: float | None = None
+
+
+def progress(env: Any) -> tuple[bool, bool, float | None]:
+    """``(grasped, lifted, xy distance of A from B if lifted)`` of Stack's current state (its reward stages)."""
+    grasped = bool(env._check_grasp(gripper=env.robots[0].gripper, object_geoms=env.cubeA))
+    cube_a = env.sim.data.body_xpos[env.cubeA_body_id]
+    cube_b = env.sim.data.body_xpos[env.cubeB_body_id]
+    lifted = bool(cube_a[2] > env.table_offset[2] + 0.04)
+    return grasped, lifted, float(np.linalg.norm(cube_a[:2] - cube_b[:2])) if lifted else None
 
 
 def evaluate(
@@ -313,12 +335,18 @@ def evaluate(
     for episode_seed in episode_seeds:
         seed_next_reset(env, episode_seed)
         obs, _ = wrapped.reset()
-        ok, steps = False, 0
+        ok, steps, grasped, lifted, min_xy = False, 0, False, False, None
         for steps in range(1, scene.horizon + 1):  # noqa: B007 - steps is reported
             obs, _, _, _, _ = wrapped.step(env_action(act(stacked_images(obs))))
+            now_grasped, now_lifted, xy = progress(env)
+            grasped, lifted = grasped or now_grasped, lifted or now_lifted
+            if xy is not None:
+                min_xy = xy if min_xy is None else min(min_xy, xy)
             if success(env):
                 ok = True
                 break
-        results.append(EpisodeResult(episode_seed, ok, steps))
-        log(f"  {condition} episode seed {episode_seed}: {'success' if ok else 'fail'} in {steps} steps")
+        results.append(EpisodeResult(episode_seed, ok, steps, grasped, lifted, min_xy))
+        distance = "-" if min_xy is None else f"{min_xy * 100:.1f} cm"
+        log(f"  {condition} episode seed {episode_seed}: {'success' if ok else 'fail'} in {steps} steps "
+            f"(grasped {grasped}, lifted {lifted}, min xy {distance})")  # fmt: skip
     return results
