@@ -46,7 +46,7 @@ class RunConfig:
 
     demos: int = 50
     epochs: int = 20
-    seeds: int = 3
+    seeds: int = 5
     episodes: int = 16
     scene: SceneConfig = field(default_factory=SceneConfig)
     # More than one thread is several times slower on a 2-core machine shared with other work (measured).
@@ -139,6 +139,7 @@ def summarise(cells: list[dict[str, Any]], config: RunConfig, demos_meta: dict[s
     random-vs-plain tests, and the episodes a 10-point gain would need."""
     by_condition: dict[str, Any] = {}
     outcomes: dict[str, np.ndarray] = {}
+    lift_outcomes: dict[str, np.ndarray] = {}
     for condition in CONDITIONS:
         mine = sorted((c for c in cells if c["condition"] == condition), key=lambda c: c["seed"])
         s, n = sum(c["successes"] for c in mine), sum(c["n"] for c in mine)
@@ -171,7 +172,8 @@ def summarise(cells: list[dict[str, Any]], config: RunConfig, demos_meta: dict[s
             "min_lifted_xy_m_median": float(np.median(distances)) if distances else None,
         }
         # Episodes in a fixed order (seed, initial state): position i is the same pair in every condition.
-        outcomes[condition] = np.array([e["success"] for c in mine for e in c["episodes"]], dtype=np.float64)
+        outcomes[condition] = np.array([e["success"] for e in episodes], dtype=np.float64)
+        lift_outcomes[condition] = np.array([e["lifted"] for e in episodes], dtype=np.float64)
     comparisons = {}
     for other in ("aimbot", "random"):
         a, b = by_condition[other], by_condition["plain"]
@@ -186,6 +188,7 @@ def summarise(cells: list[dict[str, Any]], config: RunConfig, demos_meta: dict[s
             ),
             "lifted_difference": (a["lifted"] - b["lifted"]) / a["n"],
             "p_lifted_two_proportion_z": stats.two_proportion_z_test(a["lifted"], a["n"], b["lifted"], b["n"])[1],
+            "p_lifted_paired_permutation": stats.paired_permutation_p(lift_outcomes[other], lift_outcomes["plain"]),
         }
     base = by_condition["plain"]["rate"]
     power = {

@@ -81,6 +81,7 @@ def test_smoke_run_end_to_end(tmp_path, capsys):
         low, high = c["wilson95"]
         assert 0 <= low <= c["rate"] <= high <= 1
         assert [s["seed"] for s in c["per_seed"]] == list(range(config["seeds"]))
+        assert 0 <= c["successes"] <= c["lifted"] <= c["n"] and 0 <= c["grasped"] <= c["n"]
     # Every cell ran the same initial states, episodes within the horizon.
     seeds_per_cell = {(c["condition"], c["seed"]): [e["seed"] for e in c["episodes"]] for c in results["cells"]}
     assert len(seeds_per_cell) == len(CONDITIONS) * config["seeds"]
@@ -89,6 +90,7 @@ def test_smoke_run_end_to_end(tmp_path, capsys):
     assert all(c["train"]["steps"] >= 1 and math.isfinite(c["train"]["final_loss"]) for c in results["cells"])
     cmp = results["comparisons"]["aimbot_vs_plain"]
     assert 0 <= cmp["p_two_proportion_z"] <= 1 and 0 <= cmp["p_paired_permutation"] <= 1
+    assert 0 <= cmp["p_lifted_paired_permutation"] <= 1
     assert results["power"]["episodes_per_condition"] > 0
     assert (out / "plot.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # The demos carry each condition's cues: aimbot and random frames differ from plain and from each other.
