@@ -212,6 +212,15 @@ class Demos:
     seconds: float
 
 
+def begin_episode(augmenter: Any) -> None:
+    """What ``AimBotObservationWrapper.reset`` does to its augmenter: ``new_episode()`` where the wrapper has
+    it (it also clears the trajectory and chunk of the extra cues), else forgetting the last gripper action."""
+    if hasattr(augmenter, "new_episode"):
+        augmenter.new_episode()
+    else:
+        augmenter.last_gripper_action = None
+
+
 def record_demos(
     scene: SceneConfig,
     n_demos: int,
@@ -246,7 +255,7 @@ def record_demos(
             raw, _ = base.reset()
             full = expert_state(env)
             for drawer in drawers.values():
-                drawer.augmenter.last_gripper_action = None
+                begin_episode(drawer.augmenter)
             expert = StackExpert()
             noisy = attempt % 2 == 1
             ep_images: dict[str, list[np.ndarray]] = {c: [] for c in CONDITIONS}
