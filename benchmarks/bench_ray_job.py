@@ -13,10 +13,18 @@ source and codec settings (the source of ``bench_dataset_pipeline.py``, its demo
 4. the job joining a running Ray cluster on 127.0.0.1 (``ray start --head``, 2 CPUs, started and
    settled before the rows: a user's cluster is up before the job) with 1 and 2 tasks in flight.
 
-Each job row prints frames/s without the final verification, the job's own share
+Each job row prints frames/s without the final verification, the job's own share of the wall time
 ``1 - baseline / job`` against the baseline with as many processes (drawing, kernel loading, engine
 start-up and scheduling), and beside it the verification's seconds (a second, independent decode of the
 whole output, in parallel on the job's engine) and the kernels' loading time summed over worker processes.
+
+Wall times of identical runs differ by up to 2x on a shared machine, so each row also prints CPU seconds,
+which other processes' load hardly changes, and the job's own CPU share ``(job - baseline) / baseline``:
+the row's whole process tree (user + system of the fresh process and every local process it started and
+waited for: pool workers, a local Ray instance's daemons), with the job's verification tasks taken out
+and, on Ray, the episode tasks' own CPU added (they run in Ray's worker processes, outside the tree; the
+CPU of those processes outside tasks and of the cluster's daemons is not counted). The verification's
+CPU seconds are printed apart.
 
 5. the v3.0 read-back (the final verification's independent reader) for N and 4N episodes: its
    seconds should grow 4x (linear), not 16x.
@@ -30,6 +38,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -98,18 +107,26 @@ def child(config: dict[str, Any]) -> dict[str, Any]:
     engine = {k: config[k] for k in ("workers", "engine", "ray_address") if config.get(k) is not None}
     report = run_job(source, spec, out, sink, verify=True, **engine)
     return {"frames": report.frames, "verify_s": report.verify_s, "startup_s": report.startup_s,
-            "render_s": report.render_s, "task_s": report.task_s, "episode_s": report.seconds}  # fmt: skip
+            "render_s": report.render_s, "task_s": report.task_s, "episode_s": report.seconds,
+            "cpu_s": report.cpu_s, "verify_cpu_s": report.verify_cpu_s}  # fmt: skip
 
 
-def measure(config: dict[str, Any], env: dict[str, str]) -> tuple[float, dict[str, Any]]:
-    """Run one row in a fresh process; (seconds from outside, what it reported)."""
-    start = time.perf_counter()
+def tree_cpu_s() -> float:
+    """CPU seconds (user + system) of this process's finished and waited-for descendants."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def measure(config: dict[str, Any], env: dict[str, str]) -> tuple[float, float, dict[str, Any]]:
+    """Run one row in a fresh process; (wall seconds from outside, CPU seconds of its process tree,
+    what it reported)."""
+    start, cpu_start = time.perf_counter(), tree_cpu_s()
     done = subprocess.run([sys.executable, __file__, "--child", json.dumps(config)], env=env,
                           capture_output=True, text=True, timeout=3600)  # fmt: skip
-    seconds = time.perf_counter() - start
+    seconds, cpu_s = time.perf_counter() - start, tree_cpu_s() - cpu_start
     if done.returncode != 0:
         raise RuntimeError(f"row {config} failed:\n{done.stderr[-4000:]}")
-    return seconds, json.loads(done.stdout.strip().splitlines()[-1])
+    return seconds, cpu_s, json.loads(done.stdout.strip().splitlines()[-1])
 
 
 def wait_until_idle(cluster: LoopbackCluster, cpu_percent: float = 20.0, timeout_s: float = 120.0) -> float:
@@ -191,14 +208,18 @@ def main() -> None:
             # The baseline right before each job: this machine's load changes from minute to minute.
             count["n"] += 1
             plain = {**common, "kind": "plain", "workers": workers, "out": str(folder / f"plain{count['n']}")}
-            base_s, base = measure(plain, env)
-            seconds, done = measure({**common, "kind": "job", "workers": workers, **config}, job_env)
+            base_s, base_cpu, base = measure(plain, env)
+            seconds, tree_cpu, done = measure({**common, "kind": "job", "workers": workers, **config}, job_env)
             job_s = seconds - done["verify_s"]
+            on_ray = config.get("engine") == "ray"  # tasks in Ray's workers, outside the row's process tree
+            job_cpu = tree_cpu + done["cpu_s"] if on_ray else tree_cpu - done["verify_cpu_s"]
             print(
-                f"{label:38s} {done['frames'] / job_s:6.1f} frames/s ({job_s:6.2f} s) vs plain decode + re-encode with "
-                f"{workers} process(es) {base['frames'] / base_s:6.1f} frames/s ({base_s:6.2f} s): job's own share "
-                f"{100 * (1 - base_s / job_s):5.1f} % (kernel loading {done['startup_s']:.2f} s, drawing "
-                f"{done['render_s']:.2f} s); verification +{done['verify_s']:.2f} s",
+                f"{label:38s} wall: {done['frames'] / job_s:6.1f} frames/s ({job_s:6.2f} s) vs plain decode + "
+                f"re-encode with {workers} process(es) {base['frames'] / base_s:6.1f} frames/s ({base_s:6.2f} s), "
+                f"job's own share {100 * (1 - base_s / job_s):5.1f} %; CPU: {job_cpu:6.2f} s vs {base_cpu:6.2f} s, "
+                f"job's own share {100 * (job_cpu - base_cpu) / base_cpu:5.1f} % (kernel loading "
+                f"{done['startup_s']:.2f} s, drawing {done['render_s']:.2f} s); verification +{done['verify_s']:.2f} s "
+                f"wall, {done['verify_cpu_s']:.2f} s CPU",
                 flush=True,
             )
 

@@ -54,6 +54,7 @@ def test_missing_key_names_episode_and_key_and_keeps_written_episodes(regenerate
     _, report = hdf5_job(regenerated[0], spec, out)
     assert report.skipped == (1,) and report.written == (2, 3)
     assert report.verified.episodes == EPISODES
+    assert report.cpu_s > 0 and report.verify_cpu_s > 0  # what bench_ray_job.py adds up
 
 
 def test_mismatched_lengths_name_the_key(regenerated_copy, tmp_path) -> None:

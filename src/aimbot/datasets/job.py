@@ -105,6 +105,7 @@ class EpisodeResult:
         changed_pixels: per camera, the fraction of pixels the cue changed (over all frames).
         startup_s: seconds the task spent loading the core's compiled kernels (numba's on-disk
             cache; compiling them when the cache is cold): the first task of each worker process only.
+        cpu_s: CPU seconds (user + system, all threads) of the task's process during the task.
     """
 
     index: int
@@ -113,6 +114,7 @@ class EpisodeResult:
     total_s: float
     changed_pixels: dict[str, float]
     startup_s: float = 0.0
+    cpu_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -125,6 +127,8 @@ class AugmentReport:
         render_s, task_s: summed per-task seconds in the AimBot core and in whole tasks.
         startup_s: summed per-task seconds loading the core's kernels (once per worker process).
         verify_s: wall seconds of the final verification (0 when not verified).
+        cpu_s: summed per-task CPU seconds of the episode tasks (in whichever process ran them).
+        verify_cpu_s: summed CPU seconds of the verification's tasks (0 when not verified).
         changed_pixels: per camera, mean fraction of pixels changed over this run's episodes.
         verified: the :class:`~aimbot.datasets.verify.VerifyReport`, or None when not verified.
     """
@@ -139,6 +143,8 @@ class AugmentReport:
     verified: Any = None
     startup_s: float = 0.0
     verify_s: float = 0.0
+    cpu_s: float = 0.0
+    verify_cpu_s: float = 0.0
 
     @property
     def frames_per_s(self) -> float:
@@ -262,7 +268,7 @@ def augment_episode(task: AugmentTask) -> EpisodeResult:
     Raises:
         DatasetError: naming the episode and key (corrupt input, spec mismatch).
     """
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     _warm_up(task.style)
     startup_s = time.perf_counter() - start
     episode = task.reader.read_episode(task.index)
@@ -280,7 +286,8 @@ def augment_episode(task: AugmentTask) -> EpisodeResult:
     delay = float(os.environ.get(DELAY_ENV, "0") or 0)
     if delay > 0:
         time.sleep(delay)
-    return EpisodeResult(task.index, episode.length, render_s, time.perf_counter() - start, changed, startup_s)
+    total_s, cpu_s = time.perf_counter() - start, time.process_time() - cpu_start
+    return EpisodeResult(task.index, episode.length, render_s, total_s, changed, startup_s, cpu_s)
 
 
 # --------------------------------------------------------------------------- the job
@@ -758,6 +765,8 @@ def _augment_locked(
         verified=verified,
         startup_s=sum(r.startup_s for r in results),
         verify_s=time.perf_counter() - verify_start if verify else 0.0,
+        cpu_s=sum(r.cpu_s for r in results),
+        verify_cpu_s=verified.cpu_s if verified is not None else 0.0,
     )
 
 
@@ -790,6 +799,7 @@ def verify_episodes(task: VerifyTask) -> Any:
     returns its :class:`~aimbot.datasets.verify.VerifyReport` (problems listed, not raised)."""
     from aimbot.datasets.verify import check_episodes
 
+    cpu_start = time.process_time()
     changed: dict[int, set[str]] = {}
 
     def expected() -> Iterator[tuple[int, dict[str, np.ndarray]]]:
@@ -799,7 +809,8 @@ def verify_episodes(task: VerifyTask) -> Any:
             changed[index] = keys
             yield index, columns
 
-    return check_episodes(task.output, expected(), changed, episodes=[task.numbering[i] for i in task.indices])
+    report = check_episodes(task.output, expected(), changed, episodes=[task.numbering[i] for i in task.indices])
+    return dataclasses.replace(report, cpu_s=time.process_time() - cpu_start)
 
 
 def verify_task_name(task: VerifyTask) -> str:

@@ -411,6 +411,9 @@ class VerifyReport:
         frames: frames over all episodes.
         exact_columns: (episode, key) pairs compared value by value.
         decoded_videos: number of video streams decoded.
+        problems: what did not match (empty when the output is right).
+        cpu_s: CPU seconds of the checking processes, summed over the verification's tasks (0 when
+            not measured, as in :func:`verify_dataset`).
     """
 
     episodes: int
@@ -418,6 +421,7 @@ class VerifyReport:
     exact_columns: int
     decoded_videos: int
     problems: tuple[str, ...] = field(default=())
+    cpu_s: float = 0.0
 
 
 def _same(a: np.ndarray, b: np.ndarray) -> bool:
@@ -534,6 +538,7 @@ def finish_verification(output: str | Path, reports: Sequence[VerifyReport], exp
         sum(r.exact_columns for r in reports),
         sum(r.decoded_videos for r in reports),
         tuple(problems),
+        sum(r.cpu_s for r in reports),
     )
     if problems:
         listed = "\n  ".join(problems[:50]) + ("\n  ..." if len(problems) > 50 else "")
