@@ -413,7 +413,7 @@ class VerifyReport:
         decoded_videos: number of video streams decoded.
         problems: what did not match (empty when the output is right).
         cpu_s: CPU seconds of the checking processes, summed over the verification's tasks (0 when
-            not measured, as in :func:`verify_dataset`).
+            not measured, as in :func:`verify_dataset`); not compared: equal reports say the same checks.
     """
 
     episodes: int
@@ -421,7 +421,7 @@ class VerifyReport:
     exact_columns: int
     decoded_videos: int
     problems: tuple[str, ...] = field(default=())
-    cpu_s: float = 0.0
+    cpu_s: float = field(default=0.0, compare=False)
 
 
 def _same(a: np.ndarray, b: np.ndarray) -> bool:
