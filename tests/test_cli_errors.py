@@ -285,7 +285,7 @@ SCENARIOS: list[tuple[str, list[str], str]] = [
     ("view-source-text", ["view", "text.hdf5"], "is not an HDF5 file"),
     ("view-episode-missing", ["view", "demo.hdf5", "--spec", "spec.toml", "--episode", "5"], "--episode: 5 is not an"),
     ("view-out-extension", ["view", "demo.hdf5", "--out", "new/episode.png"], "--out: new/episode.png has the ext"),
-    ("view-style-unknown", ["view", "demo.hdf5", "--style", "nope"], "--style: is 'nope', not a preset name"),
+    ("view-style-unknown", ["view", "demo.hdf5", "--style", "nope"], "--style: is 'nope': it names 'nope'"),
     ("view-spec-mismatch", ["view", "demo.hdf5", "--spec", "spec_mismatch.toml"], "key 'obs/agentview_dpth'"),
 ]
 
