@@ -29,7 +29,8 @@ CPU seconds are printed apart.
 5. the v3.0 read-back (the final verification's independent reader) for N and 4N episodes: its
    seconds should grow 4x (linear), not 16x.
 
-Usage: ``python benchmarks/bench_ray_job.py [--size 128] [--steps 40] [--repeat 20] [--format lerobot-v21]``.
+Usage: ``python benchmarks/bench_ray_job.py [--size 128] [--steps 40] [--repeat 20] [--format lerobot-v21]
+[--no-read-back] [--local-only]``.
 Needs robosuite + MUJOCO_GL (osmesa/egl), h5py, pyarrow, PyAV, psutil and ``aimbot[ray]``.
 """
 
@@ -176,6 +177,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=20, help="repeat the regenerated demos this many times")
     parser.add_argument("--format", default="lerobot-v21", help="sink of the throughput runs")
     parser.add_argument("--no-read-back", dest="read_back", action="store_false", help="skip the read-back timing")
+    parser.add_argument("--local-only", action="store_true", help="only the local engine's rows (no Ray)")
     parser.add_argument("--child", help=argparse.SUPPRESS)
     args = parser.parse_args()
     os.environ.setdefault("MUJOCO_GL", "osmesa")
@@ -229,20 +231,21 @@ def main() -> None:
             flush=True,
         )
 
-        with LoopbackCluster(num_cpus=2) as cluster:
-            waited = wait_until_idle(cluster)
-            print(f"Ray cluster on 127.0.0.1 started, settled after {waited:.0f} s", flush=True)
-            for workers in (1, 2):
-                row(
-                    f"Ray cluster on 127.0.0.1, {workers} in flight",
-                    workers,
-                    {"engine": "ray", "ray_address": cluster.address, "out": str(folder / f"rayc{workers}")},
-                    {**env, "RAY_AUTH_TOKEN_PATH": cluster.env["RAY_AUTH_TOKEN_PATH"]},
-                )
-            print(f"cluster sockets off loopback: {cluster.check_loopback() or 'none'}", flush=True)
+        if not args.local_only:
+            with LoopbackCluster(num_cpus=2) as cluster:
+                waited = wait_until_idle(cluster)
+                print(f"Ray cluster on 127.0.0.1 started, settled after {waited:.0f} s", flush=True)
+                for workers in (1, 2):
+                    row(
+                        f"Ray cluster on 127.0.0.1, {workers} in flight",
+                        workers,
+                        {"engine": "ray", "ray_address": cluster.address, "out": str(folder / f"rayc{workers}")},
+                        {**env, "RAY_AUTH_TOKEN_PATH": cluster.env["RAY_AUTH_TOKEN_PATH"]},
+                    )
+                print(f"cluster sockets off loopback: {cluster.check_loopback() or 'none'}", flush=True)
         for workers in (1, 2):
             row(f"local engine, {workers} worker(s)", workers, {"out": str(folder / f"local{workers}")}, env)
-        for workers in (1, 2):
+        for workers in () if args.local_only else (1, 2):
             row(
                 f"Ray, local instance, {workers} CPU(s)",
                 workers,

@@ -21,6 +21,7 @@ from aimbot.datasets.job import (  # noqa: E402
     DELAY_ENV,
     AugmentError,
     augment_dataset,
+    changed_fraction,
     job_manifest_path,
     open_sink,
     style_metadata,
@@ -195,6 +196,19 @@ def test_changed_pixels_are_reported_per_camera(regenerated, tmp_path) -> None:
     assert 0 < report.changed_pixels["agentview"] < 0.2
     assert 0 < report.changed_pixels["robot0_eye_in_hand"] < 0.2
     assert 0 < report.aimbot_share < 1 and np.isfinite(report.frames_per_s)
+
+
+def test_changed_fraction_counts_a_pixel_once_whichever_channels_differ() -> None:
+    rng = np.random.default_rng(3)
+    raw = rng.integers(0, 256, (4, 16, 24, 3), dtype=np.uint8)
+    augmented = raw.copy()
+    augmented[0, 1, 2, 0] ^= 1  # one channel
+    augmented[1, 3, 4, :] ^= 7  # all three channels of one pixel
+    augmented[3, 5, 6, 1:] ^= 255  # two channels
+    assert changed_fraction(augmented, raw) == 3 / (4 * 16 * 24)
+    assert changed_fraction(augmented, raw) == float(np.any(augmented != raw, axis=-1).mean())
+    assert changed_fraction(raw, raw.copy()) == 0.0
+    assert changed_fraction(raw[:0], raw[:0]) == 0.0
 
 
 def test_a_second_job_on_the_same_output_is_refused_and_touches_nothing(regenerated, tmp_path) -> None:
