@@ -188,7 +188,7 @@ def test_camera_frame_roll_is_atan2_of_the_camera_from_ee_rotation():
         camera = Camera(intrinsics, cam_from_world, 320, 240)
         world_from_ee = euler_to_matrix(rng.uniform(-180, 180, 3), degrees=True)
         R = cam_rotation @ world_from_ee
-        angle = camera_frame_roll(camera.projection, np.ascontiguousarray(world_from_ee[:, 0]))
+        angle = camera_frame_roll(camera.cam_from_world, np.ascontiguousarray(world_from_ee[:, 0]))
         assert angle == pytest.approx(np.arctan2(R[1, 0], R[0, 0]), abs=1e-9)
 
 

@@ -161,35 +161,18 @@ def center_gap(length, p):
 
 
 @kernel(inline=True)
-def camera_frame_roll(projection, x_axis):
-    """``atan2(R[1, 0], R[0, 0])`` of ``R = R_cam_from_world @ R_world_from_ee``, from the world x axis of
-    the end-effector and the ``(3, 4)`` projection ``K @ cam_from_world[:3]`` alone.
-
-    ``P = K R_c`` (the first three columns) gives ``P @ x = K (R_c x)`` and ``P P^T = K K^T``, from which
-    ``K``'s upper-triangular entries follow, so ``R_c x`` is recovered without passing ``K``.
-    """
-    q0 = projection[0, 0] * x_axis[0] + projection[0, 1] * x_axis[1] + projection[0, 2] * x_axis[2]
-    q1 = projection[1, 0] * x_axis[0] + projection[1, 1] * x_axis[1] + projection[1, 2] * x_axis[2]
-    q2 = projection[2, 0] * x_axis[0] + projection[2, 1] * x_axis[1] + projection[2, 2] * x_axis[2]
-    m = np.empty((3, 3))
-    for i in range(3):
-        for j in range(3):
-            m[i, j] = (
-                projection[i, 0] * projection[j, 0]
-                + projection[i, 1] * projection[j, 1]
-                + projection[i, 2] * projection[j, 2]
-            )
-    cx, cy = m[0, 2], m[1, 2]
-    fy = np.sqrt(m[1, 1] - cy * cy)
-    skew = (m[0, 1] - cx * cy) / fy
-    fx = np.sqrt(m[0, 0] - skew * skew - cx * cx)
-    r10 = (q1 - cy * q2) / fy
-    r00 = (q0 - skew * r10 - cx * q2) / fx
+def camera_frame_roll(cam_from_world, x_axis):
+    """``atan2(R[1, 0], R[0, 0])`` of ``R = R_cam_from_world @ R_world_from_ee``: the end-effector's world
+    x axis ``x_axis`` ``(3,)`` turned into camera axes by ``cam_from_world`` ``(4, 4)``."""
+    r00 = cam_from_world[0, 0] * x_axis[0] + cam_from_world[0, 1] * x_axis[1] + cam_from_world[0, 2] * x_axis[2]
+    r10 = cam_from_world[1, 0] * x_axis[0] + cam_from_world[1, 1] * x_axis[1] + cam_from_world[1, 2] * x_axis[2]
     return np.arctan2(r10, r00)
 
 
 @kernel
-def _draw_reticle_cue(image, projection, origin, direction, x_axis, last_visible, su, sv, is_open, holding, p):
+def _draw_reticle_cue(
+    image, projection, cam_from_world, origin, direction, x_axis, last_visible, su, sv, is_open, holding, p
+):
     """Crosshair (or bullseye) at the last visible ray point, arms longer the nearer the surface.
 
     With no visible ray point the stop point is the (visible) origin, at distance 0: the gripper touches a
@@ -207,7 +190,7 @@ def _draw_reticle_cue(image, projection, origin, direction, x_axis, last_visible
         length = reticle_length(distance, p)
     angle = 0.0
     if p[ROLL] > 0 and p[ROLL_CAMERA_FRAME] > 0:
-        angle = camera_frame_roll(projection, x_axis)
+        angle = camera_frame_roll(cam_from_world, x_axis)
     elif p[ROLL] > 0:
         centre = origin + distance * direction
         tip_u, tip_v = _ray_uv(projection, centre, x_axis, 0.01)
@@ -272,7 +255,18 @@ def _cue_frame(kind, image, depth, scale, k, cam_from_world, origin, quat, wxyz,
         else:
             x_axis = ee_rotation[:, 0].copy()
             _draw_reticle_cue(
-                image, projection, origin, direction, x_axis, last, ray[0], ray[1], int(is_open), int(holding), p
+                image,
+                projection,
+                cam_from_world,
+                origin,
+                direction,
+                x_axis,
+                last,
+                ray[0],
+                ray[1],
+                int(is_open),
+                int(holding),
+                p,
             )
     return count, last, start_visible
 
