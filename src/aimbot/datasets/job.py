@@ -190,23 +190,46 @@ def augment_columns(
     Raises:
         DatasetError: naming the episode and the key of a missing or malformed input.
     """
-    import aimbot
     from aimbot.datasets.spec import episode_inputs, reorient
-    from aimbot.datasets.stacks import draw_stack_columns
 
     cameras, ee = episode_inputs(spec, episode, metadata)
-    # A cue stack (extra cues) is drawn frame by frame from the episode's poses and actions.
-    stacked = (
-        draw_stack_columns(cameras, ee, style, spec, episode, metadata) if type(style) is aimbot.CueStack else None
-    )
-    out: dict[str, np.ndarray] = {}
-    for name, inputs in cameras.items():
-        drawn = stacked[name] if stacked is not None else aimbot.render_batch(
-            inputs.rgb, inputs.depth, inputs.camera, ee, inputs.kind, style,
-            depth_scale=inputs.depth_scale, inplace=True,
+    drawn = draw_upright(cameras, ee, style, spec, episode, metadata, inplace=True)
+    return {
+        spec.cameras[name].rgb: np.ascontiguousarray(reorient(drawn[name], inputs.orientation))
+        for name, inputs in cameras.items()
+    }
+
+
+def draw_upright(
+    cameras: Mapping[str, Any],
+    ee: Any,
+    style: Any,
+    spec: Any,
+    episode: Episode,
+    metadata: Mapping[str, Any] | None,
+    inplace: bool,
+) -> dict[str, np.ndarray]:
+    """Upright augmented frames ``(T, H, W, 3)`` uint8 per camera name, from the ``cameras`` and ``ee`` of
+    :func:`aimbot.datasets.spec.episode_inputs`: a core style by :func:`aimbot.render_batch` (into the
+    inputs' own RGB when ``inplace``), a cue stack frame by frame from the episode's poses and actions."""
+    import aimbot
+    from aimbot.datasets.stacks import draw_stack_columns
+
+    if type(style) is aimbot.CueStack:
+        return draw_stack_columns(cameras, ee, style, spec, episode, metadata)
+    return {
+        name: aimbot.render_batch(
+            inputs.rgb,
+            inputs.depth,
+            inputs.camera,
+            ee,
+            inputs.kind,
+            style,
+            depth_scale=inputs.depth_scale,
+            inplace=inplace,
         )  # fmt: skip
-        out[spec.cameras[name].rgb] = np.ascontiguousarray(reorient(drawn, inputs.orientation))
-    return out
+        for name, inputs in cameras.items()
+    }
 
 
 _WARM_STYLES: set[int] = set()

@@ -148,8 +148,9 @@ def dataset_track(
     import aimbot
     from aimbot.datasets.episode import RAW_SUFFIX
     from aimbot.datasets.inspect import open_dataset
+    from aimbot.datasets.job import draw_upright
     from aimbot.datasets.spec import episode_inputs, reorient, validate_spec
-    from aimbot.datasets.stacks import dataset_stack, draw_stack_columns
+    from aimbot.datasets.stacks import dataset_stack
 
     path = Path(dataset)
     reader = open_dataset(path)
@@ -173,7 +174,9 @@ def dataset_track(
     stored = own_spec(metadata) is not None and spec is None and draw_style is None
     # As the augment job draws it: a chunk cue takes the spec's [actions] mapping (or stops here without one).
     stack = None if stored else dataset_stack(draw_style or "default", spec_object)
-    stacked = draw_stack_columns(inputs, ee, stack, spec_object, data, metadata) if stack and stack.extras else None
+    drawn = None
+    if stack is not None:  # a stack without extras is its core style, drawn by render_batch
+        drawn = draw_upright(inputs, ee, stack if stack.extras else stack.style, spec_object, data, metadata, False)
     cameras: dict[str, CameraTrack] = {}
     for camera_name, camera_inputs in inputs.items():
         rgb_key = spec_object.cameras[camera_name].rgb
@@ -184,15 +187,9 @@ def dataset_track(
             augmented_key = rgb_key.removesuffix(RAW_SUFFIX)
             augmented = np.ascontiguousarray(reorient(data.columns[augmented_key], camera_inputs.orientation))
             stored_as = f"raw {rgb_key!r}, augmented {augmented_key!r}"
-        elif stacked is not None:
-            augmented = stacked[camera_name]
-            stored_as = f"raw {rgb_key!r}"
         else:
-            assert stack is not None and stack.style is not None  # a stack without extras is a core style
-            augmented = aimbot.render_batch(
-                camera_inputs.rgb, camera_inputs.depth, camera_inputs.camera, ee, camera_inputs.kind,
-                stack.style, depth_scale=camera_inputs.depth_scale,
-            )  # fmt: skip
+            assert drawn is not None
+            augmented = drawn[camera_name]
             stored_as = f"raw {rgb_key!r}"
         cameras[camera_name] = CameraTrack(
             raw=raw,
