@@ -1,36 +1,39 @@
-"""What a user pays for ``aimbot augment`` on each engine, beside a plain decode + re-encode, in one run;
-and the LeRobot v3.0 read-back's growth with size.
+"""What a user pays for ``aimbot augment`` on each engine, beside a plain decode + re-encode on the same
+engine, in one run; and the LeRobot v3.0 read-back's growth with size.
 
-Every row runs in a fresh Python process, timed from outside (interpreter start, imports, kernel
+Every measurement runs in a fresh Python process, timed from outside (interpreter start, imports, kernel
 loading, engine start-up, writing, finalizing: what one ``aimbot augment`` command costs), on the same
-source and codec settings (the source of ``bench_dataset_pipeline.py``, its demos repeated):
+source and codec settings (the source of ``bench_dataset_pipeline.py``, its demos repeated). A row is an
+engine and a number of workers:
 
-1. baseline with 1 and 2 processes, run right before each job row (this machine's load changes from
-   minute to minute): read every episode and write it with the same writer, without AimBot (2
-   processes: a spawned pool, each process writing every other episode);
-2. the job on the local engine with 1 and 2 workers;
-3. the job on a local Ray instance (``--engine ray``, no address) with 1 and 2 CPUs;
-4. the job joining a running Ray cluster on 127.0.0.1 (``ray start --head``, 2 CPUs, started and
-   settled before the rows: a user's cluster is up before the job) with 1 and 2 tasks in flight.
+1. the local engine with 1 and 2 workers;
+2. joining a running two-node Ray cluster on 127.0.0.1 (``LoopbackCluster``: ``ray start --head`` plus a
+   second raylet, 1 CPU each; started and settled before the rows, as a user's cluster is up before the
+   job) with 1 and 2 tasks in flight;
+3. with ``--local-ray``, a local Ray instance started by the job (``--engine ray``, no address), 1 and 2 CPUs.
 
-Each job row prints frames/s without the final verification, the job's own share of the wall time
-``1 - baseline / job`` against the baseline with as many processes (drawing, kernel loading, engine
-start-up and scheduling), and beside it the verification's seconds (a second, independent decode of the
-whole output, in parallel on the job's engine) and the kernels' loading time summed over worker processes.
+Each row pairs the job with its baseline: the same episodes read and written with the same writer on the
+same engine, with as many workers, without AimBot (``run_tasks`` of the job's engine over a plain
+"read, write" function: the same processes, pool, Ray tasks, runtime_env and in-flight cap). So the job's
+own share ``1 - baseline / job`` is what AimBot adds (kernel loading, drawing, the changed-pixel figure,
+its job record, lock and manifest), with the engine's own cost on both sides; a Ray row also prints the
+engine's cost, its baseline against the local baseline with as many processes.
 
-Wall times of identical runs differ by up to 2x on a shared machine, so each row also prints CPU seconds,
-which other processes' load hardly changes, and the job's own CPU share ``(job - baseline) / baseline``:
-the row's whole process tree (user + system of the fresh process and every local process it started and
-waited for: pool workers, a local Ray instance's daemons), with the job's verification tasks taken out
-and, on Ray, the episode tasks' own CPU added (they run in Ray's worker processes, outside the tree; the
-CPU of those processes outside tasks and of the cluster's daemons is not counted). The verification's
-CPU seconds are printed apart.
+Wall times of identical runs differ by tens of percent on a shared machine, so every row runs ``--trials``
+times, job and baseline back to back in alternating order, and prints medians and the range of the
+paired shares; and beside wall time, CPU seconds (other processes' load hardly changes them): the row's
+process tree (user + system of the fresh process and every local process it started and waited for: pool
+workers, a local Ray instance's daemons) with the job's verification tasks taken out and, on a joined
+cluster, the tasks' own CPU added (they run in the cluster's worker processes, outside the tree; the
+baseline's tasks report theirs the same way). The job runs with its final verification (a second,
+independent decode of the whole output on the job's engine), whose wall and CPU seconds are taken out of
+the share and printed apart.
 
-5. the v3.0 read-back (the final verification's independent reader) for N and 4N episodes: its
+4. the v3.0 read-back (the final verification's independent reader) for N and 4N episodes: its
    seconds should grow 4x (linear), not 16x.
 
-Usage: ``python benchmarks/bench_ray_job.py [--size 128] [--steps 40] [--repeat 20] [--format lerobot-v21]
-[--no-read-back] [--local-only]``.
+Usage: ``python benchmarks/bench_ray_job.py [--size 128] [--steps 40] [--repeat 20] [--trials 3]
+[--format lerobot-v21] [--no-read-back] [--local-only] [--local-ray]``.
 Needs robosuite + MUJOCO_GL (osmesa/egl), h5py, pyarrow, PyAV, psutil and ``aimbot[ray]``.
 """
 
@@ -41,6 +44,7 @@ import json
 import os
 import resource
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -53,7 +57,7 @@ sys.path[:0] = [str(HERE), str(HERE.parent / "tests" / "datasets")]
 
 from ray_cluster import LoopbackCluster  # noqa: E402
 
-from bench_dataset_pipeline import make_source, plain_copy, repeat_demos  # noqa: E402
+from bench_dataset_pipeline import make_source, repeat_demos  # noqa: E402
 
 
 def run_job(source: Path, spec: Path, out: Path, sink: str, verify: bool = False, **engine: Any) -> Any:
@@ -66,46 +70,47 @@ def run_job(source: Path, spec: Path, out: Path, sink: str, verify: bool = False
     return augment_dataset(reader, writer, spec, "default", layout=layout, progress=False, verify=verify, **engine)
 
 
-def plain_share(source: Path, out: Path, sink: str, indices: list[int]) -> int:
-    """Decode and re-encode the episodes ``indices`` with the job's writer, without AimBot; frames written."""
+def plain_episode(task: tuple[Any, Any, Any, int]) -> tuple[int, float]:
+    """Read one episode and write it with the job's writer, without AimBot: the baseline's unit of work
+    (as the job's ``augment_episode``); (frames, CPU seconds of this task)."""
+    from aimbot.datasets.job import output_columns
+
+    cpu_start = time.process_time()
+    reader, writer, spec, index = task
+    episode = reader.read_episode(index)
+    writer.write_episode(output_columns(episode, spec, None, keep_raw=False))
+    return episode.length, time.process_time() - cpu_start
+
+
+def run_plain(source: Path, spec_path: Path, out: Path, sink: str, **engine: Any) -> tuple[int, float]:
+    """The baseline on the job's engine (``run_tasks`` with the job's arguments); (frames, tasks' CPU s)."""
+    from aimbot.datasets.engines import RayOptions, run_tasks
     from aimbot.datasets.hdf5 import Hdf5Reader
-    from aimbot.datasets.job import open_sink, output_columns
+    from aimbot.datasets.job import open_sink
     from aimbot.datasets.spec import load_spec
 
     reader = Hdf5Reader(source)
-    spec = load_spec(source.with_name(source.stem + ".aimbot.toml"))
-    writer, layout = open_sink(out, sink, reader.metadata)
-    frames = 0
-    for index in indices:
-        episode = reader.read_episode(index)
-        writer.write_episode(layout(output_columns(episode, spec, None, keep_raw=False)))
-        frames += episode.length
-    return frames
+    spec = load_spec(spec_path)
+    writer, _ = open_sink(out, sink, reader.metadata)
+    tasks = [(reader, writer, spec, index) for index in reader.episode_indices()]
+    ray = RayOptions(address=engine.pop("ray_address", None))
+    frames, cpu_s = 0, 0.0
+    for outcome in run_tasks(plain_episode, tasks, ray=ray, name=lambda t: f"plain_episode[{t[3]}]", **engine):
+        if outcome.error is not None:
+            raise RuntimeError(outcome.traceback)
+        frames += outcome.result[0]
+        cpu_s += outcome.result[1]
+    writer.finalize({})
+    return frames, cpu_s
 
 
 def child(config: dict[str, Any]) -> dict[str, Any]:
-    """One row, in this fresh process: the plain copy or the job; what it did, as JSON."""
+    """One measurement, in this fresh process: the baseline or the job; what it did, as JSON."""
     source, spec, out, sink = Path(config["source"]), Path(config["spec"]), Path(config["out"]), config["format"]
-    if config["kind"] == "plain":
-        workers = int(config["workers"])
-        if workers == 1:
-            frames, _ = plain_copy(source, out, sink, "same")
-            return {"frames": frames}
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-
-        from aimbot.datasets.hdf5 import Hdf5Reader
-        from aimbot.datasets.job import open_sink
-
-        reader = Hdf5Reader(source)
-        indices = reader.episode_indices()
-        writer, _ = open_sink(out, sink, reader.metadata)
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            shares = [indices[k::workers] for k in range(workers)]
-            frames = sum(pool.map(plain_share, [source] * workers, [out] * workers, [sink] * workers, shares))
-        writer.finalize({})
-        return {"frames": frames}
     engine = {k: config[k] for k in ("workers", "engine", "ray_address") if config.get(k) is not None}
+    if config["kind"] == "plain":
+        frames, cpu_s = run_plain(source, spec, out, sink, **engine)
+        return {"frames": frames, "cpu_s": cpu_s, "verify_s": 0.0, "verify_cpu_s": 0.0}
     report = run_job(source, spec, out, sink, verify=True, **engine)
     return {"frames": report.frames, "verify_s": report.verify_s, "startup_s": report.startup_s,
             "render_s": report.render_s, "task_s": report.task_s, "episode_s": report.seconds,
@@ -169,15 +174,67 @@ def read_back_seconds(source: Path, spec: Path, folder: Path, repeat: int) -> tu
     return episodes, time.perf_counter() - start
 
 
+class Row:
+    """One engine and worker count: its paired measurements, trial by trial."""
+
+    def __init__(self, label: str, workers: int, config: dict[str, Any], env: dict[str, str], on_cluster: bool):
+        self.label, self.workers, self.config, self.env, self.on_cluster = label, workers, config, env, on_cluster
+        self.trials: list[dict[str, Any]] = []
+
+    def run(self, common: dict[str, Any], folder: Path, job_first: bool) -> None:
+        """One trial: the baseline and the job back to back, in the given order, each a fresh process."""
+        n = len(self.trials)
+        kinds = ("job", "plain") if job_first else ("plain", "job")
+        trial: dict[str, Any] = {}
+        for kind in kinds:
+            config = {**common, **self.config, "kind": kind, "workers": self.workers,
+                      "out": str(folder / f"{self.label.replace(' ', '_')}-{kind}{n}")}  # fmt: skip
+            seconds, tree_cpu, done = measure(config, self.env)
+            # On a joined cluster the tasks run in the cluster's workers, outside the process tree.
+            cpu = tree_cpu + done["cpu_s"] if self.on_cluster else tree_cpu - done["verify_cpu_s"]
+            trial[kind] = {"wall_s": seconds - done["verify_s"], "cpu_s": cpu, **done}
+            shutil.rmtree(config["out"], ignore_errors=True)
+        self.trials.append(trial)
+
+    def shares(self, measure_key: str) -> list[float]:
+        """The job's own share per trial, percent: wall ``1 - base / job``, CPU ``(job - base) / base``."""
+        if measure_key == "wall_s":
+            return [100 * (1 - t["plain"]["wall_s"] / t["job"]["wall_s"]) for t in self.trials]
+        return [100 * (t["job"]["cpu_s"] - t["plain"]["cpu_s"]) / t["plain"]["cpu_s"] for t in self.trials]
+
+    def median(self, kind: str, key: str) -> float:
+        return statistics.median(t[kind][key] for t in self.trials)
+
+    def report(self, local_plain_wall: dict[int, float]) -> str:
+        frames = self.trials[0]["job"]["frames"]
+        wall, cpu = self.shares("wall_s"), self.shares("cpu_s")
+        job_s, plain_s = self.median("job", "wall_s"), self.median("plain", "wall_s")
+        text = (
+            f"{self.label:32s} job {frames / job_s:6.1f} frames/s ({job_s:5.2f} s), baseline {frames / plain_s:6.1f} "
+            f"frames/s ({plain_s:5.2f} s); job's own share, wall: median {statistics.median(wall):5.1f} % "
+            f"[{min(wall):5.1f}, {max(wall):5.1f}], CPU: median {statistics.median(cpu):5.1f} % "
+            f"[{min(cpu):5.1f}, {max(cpu):5.1f}] ({self.median('job', 'cpu_s'):5.2f} vs "
+            f"{self.median('plain', 'cpu_s'):5.2f} s); kernel loading {self.median('job', 'startup_s'):.2f} s, "
+            f"drawing {self.median('job', 'render_s'):.2f} s; verification +{self.median('job', 'verify_s'):.2f} s "
+            f"wall, {self.median('job', 'verify_cpu_s'):.2f} s CPU"
+        )
+        if self.config.get("engine") == "ray" and self.workers in local_plain_wall:
+            local = local_plain_wall[self.workers]
+            text += f"; engine's own cost: baseline {100 * (1 - local / plain_s):.1f} % slower than locally"
+        return text
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", type=int, default=128, help="square render size")
     parser.add_argument("--episodes", type=int, default=3, help="demos to record and regenerate")
     parser.add_argument("--steps", type=int, default=40, help="steps per demo")
     parser.add_argument("--repeat", type=int, default=20, help="repeat the regenerated demos this many times")
+    parser.add_argument("--trials", type=int, default=3, help="paired job / baseline runs per row")
     parser.add_argument("--format", default="lerobot-v21", help="sink of the throughput runs")
     parser.add_argument("--no-read-back", dest="read_back", action="store_false", help="skip the read-back timing")
     parser.add_argument("--local-only", action="store_true", help="only the local engine's rows (no Ray)")
+    parser.add_argument("--local-ray", action="store_true", help="also rows on a local Ray instance")
     parser.add_argument("--child", help=argparse.SUPPRESS)
     args = parser.parse_args()
     os.environ.setdefault("MUJOCO_GL", "osmesa")
@@ -204,54 +261,46 @@ def main() -> None:
             "PYTHONPATH": os.pathsep.join(filter(None, [str(HERE.parent / "src"), os.environ.get("PYTHONPATH")])),
         }
         env.pop("RAY_ADDRESS", None)
-        count = {"n": 0}
-
-        def row(label: str, workers: int, config: dict[str, Any], job_env: dict[str, str]) -> None:
-            # The baseline right before each job: this machine's load changes from minute to minute.
-            count["n"] += 1
-            plain = {**common, "kind": "plain", "workers": workers, "out": str(folder / f"plain{count['n']}")}
-            base_s, base_cpu, base = measure(plain, env)
-            seconds, tree_cpu, done = measure({**common, "kind": "job", "workers": workers, **config}, job_env)
-            job_s = seconds - done["verify_s"]
-            on_ray = config.get("engine") == "ray"  # tasks in Ray's workers, outside the row's process tree
-            job_cpu = tree_cpu + done["cpu_s"] if on_ray else tree_cpu - done["verify_cpu_s"]
-            print(
-                f"{label:38s} wall: {done['frames'] / job_s:6.1f} frames/s ({job_s:6.2f} s) vs plain decode + "
-                f"re-encode with {workers} process(es) {base['frames'] / base_s:6.1f} frames/s ({base_s:6.2f} s), "
-                f"job's own share {100 * (1 - base_s / job_s):5.1f} %; CPU: {job_cpu:6.2f} s vs {base_cpu:6.2f} s, "
-                f"job's own share {100 * (job_cpu - base_cpu) / base_cpu:5.1f} % (kernel loading "
-                f"{done['startup_s']:.2f} s, drawing {done['render_s']:.2f} s); verification +{done['verify_s']:.2f} s "
-                f"wall, {done['verify_cpu_s']:.2f} s CPU",
-                flush=True,
-            )
-
         print(
             f"dataset: {args.episodes * args.repeat} episodes of {args.steps} steps, {args.size}x{args.size}, "
-            f"2 cameras, sink {args.format}, {os.cpu_count()} CPUs; every row a fresh process",
+            f"2 cameras, sink {args.format}, {os.cpu_count()} CPUs; {args.trials} trials per row, every run a "
+            "fresh process",
             flush=True,
         )
+        local = [Row(f"local engine, {w} worker(s)", w, {}, env, False) for w in (1, 2)]
+        ray_local = [
+            Row(f"Ray, local instance, {w} CPU(s)", w, {"engine": "ray"}, env, False)
+            for w in ((1, 2) if args.local_ray and not args.local_only else ())
+        ]
 
+        def run_trials(rows: list[Row]) -> None:
+            for trial in range(args.trials):
+                for row in rows:
+                    row.run(common, folder, job_first=trial % 2 == 1)
+
+        run_trials(local + ray_local)
+        local_plain = {row.workers: row.median("plain", "wall_s") for row in local}
+        for row in local + ray_local:
+            print(row.report(local_plain), flush=True)
         if not args.local_only:
             with LoopbackCluster(num_cpus=2) as cluster:
                 waited = wait_until_idle(cluster)
                 print(f"Ray cluster on 127.0.0.1 started, settled after {waited:.0f} s", flush=True)
-                for workers in (1, 2):
-                    row(
-                        f"Ray cluster on 127.0.0.1, {workers} in flight",
-                        workers,
-                        {"engine": "ray", "ray_address": cluster.address, "out": str(folder / f"rayc{workers}")},
-                        {**env, "RAY_AUTH_TOKEN_PATH": cluster.env["RAY_AUTH_TOKEN_PATH"]},
-                    )
+                cluster_env = {**env, "RAY_AUTH_TOKEN_PATH": cluster.env["RAY_AUTH_TOKEN_PATH"]}
+                rows = [
+                    Row(
+                        f"Ray cluster, {w} in flight",
+                        w,
+                        {"engine": "ray", "ray_address": cluster.address},
+                        cluster_env,
+                        True,
+                    )  # fmt: skip
+                    for w in (1, 2)
+                ]
+                run_trials(rows)
+                for row in rows:
+                    print(row.report(local_plain), flush=True)
                 print(f"cluster sockets off loopback: {cluster.check_loopback() or 'none'}", flush=True)
-        for workers in (1, 2):
-            row(f"local engine, {workers} worker(s)", workers, {"out": str(folder / f"local{workers}")}, env)
-        for workers in () if args.local_only else (1, 2):
-            row(
-                f"Ray, local instance, {workers} CPU(s)",
-                workers,
-                {"engine": "ray", "out": str(folder / f"rayl{workers}")},
-                env,
-            )
     finally:
         shutil.rmtree(folder, ignore_errors=True)
 

@@ -209,6 +209,12 @@ def test_changed_fraction_counts_a_pixel_once_whichever_channels_differ() -> Non
     assert changed_fraction(augmented, raw) == float(np.any(augmented != raw, axis=-1).mean())
     assert changed_fraction(raw, raw.copy()) == 0.0
     assert changed_fraction(raw[:0], raw[:0]) == 0.0
+    for seed in range(20):  # random pixels and channels, several per row, some rows untouched
+        rng = np.random.default_rng(seed)
+        noisy = raw.copy()
+        hit = rng.random(raw.shape) < rng.choice([0.001, 0.02, 0.3])
+        noisy[hit] ^= rng.integers(1, 256, raw.shape, dtype=np.uint8)[hit]
+        assert changed_fraction(noisy, raw) == float(np.any(noisy != raw, axis=-1).mean())
 
 
 def test_a_second_job_on_the_same_output_is_refused_and_touches_nothing(regenerated, tmp_path) -> None:

@@ -157,7 +157,7 @@ def test_aimbot_libero_preset_and_open_rule_hold_the_official_values() -> None:
 
 def test_official_open_rule_by_name_and_by_style() -> None:
     from aimbot.sim.obs import FINGER_QPOS_OPEN_RULE, aimbot_libero_open_rule, open_rule_for_style
-    from aimbot.sim.wrappers import AugmentConfig, _Augmenter
+    from aimbot.sim.wrappers import AugmentConfig, ObservationAugmenter
 
     assert open_rule_for_style("official_libero") == FINGER_QPOS_OPEN_RULE == "finger_qpos"
     assert open_rule_for_style(aimbot.PRESETS["official_libero"]) == "finger_qpos"
@@ -165,9 +165,9 @@ def test_official_open_rule_by_name_and_by_style() -> None:
     assert open_rule_for_style("official_libero+trajectory") == "finger_qpos"  # a stack: its core style's rule
     assert open_rule_for_style(aimbot.cues.cue_preset("trajectory+official_libero")) == "finger_qpos"
     assert open_rule_for_style("default+trajectory") == "action"
-    _Augmenter(AugmentConfig(open_rule="finger_qpos"))  # accepted
+    ObservationAugmenter(AugmentConfig(open_rule="finger_qpos"))  # accepted
     with pytest.raises(InputError, match='open_rule: is \'fingers\'; pass "action", "finger_qpos"'):
-        _Augmenter(AugmentConfig(open_rule="fingers"))
+        ObservationAugmenter(AugmentConfig(open_rule="fingers"))
     with pytest.raises(InputError, match="gripper_qpos'\\]: has shape \\(3,\\)"):
         aimbot_libero_open_rule({"robot0_gripper_qpos": np.zeros(3)})
     with pytest.raises(InputError, match="obs\\['robot0_gripper_qpos'\\]: missing"):

@@ -289,17 +289,20 @@ def changed_fraction(augmented: np.ndarray, raw: np.ndarray) -> float:
     """Fraction of pixels of ``(T, H, W, C)`` images whose value differs in any channel between
     ``augmented`` and ``raw`` (same shape; 0.0 for no pixels).
 
-    Equals ``np.any(augmented != raw, axis=-1).mean()``, computed by OR-ing the channels' planes:
-    numpy reduces a 3-long last axis slowly (8 ms per 40 frames of 128x128, more than drawing the
-    cue and about 5% of decoding and re-encoding the episode), the planes take under 1 ms.
+    Equals ``np.any(augmented != raw, axis=-1).mean()``. NumPy reduces a 3-long last axis slowly
+    (8 ms per 40 frames of 128x128, more than drawing the cue), so the image rows that differ at all
+    are found first (a reduction over whole rows, fast) and the channels are OR-ed only on those: a
+    cue touches few rows (0.5 ms instead of 1.2 ms with the planes OR-ed everywhere).
     """
-    differs = np.not_equal(augmented, raw)
-    if differs.size == 0:
+    if augmented.size == 0:
         return 0.0
-    pixels = differs[..., 0].copy()
-    for channel in range(1, differs.shape[-1]):
-        pixels |= differs[..., channel]
-    return np.count_nonzero(pixels) / pixels.size
+    width, channels = augmented.shape[-2], augmented.shape[-1]
+    differs = np.not_equal(augmented.reshape(-1, width * channels), raw.reshape(-1, width * channels))
+    rows = differs[differs.any(axis=1)].reshape(-1, width, channels)
+    pixels = rows[..., 0].copy()
+    for channel in range(1, channels):
+        pixels |= rows[..., channel]
+    return np.count_nonzero(pixels) / (augmented.size // channels)
 
 
 def augment_episode(task: AugmentTask) -> EpisodeResult:

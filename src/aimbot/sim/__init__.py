@@ -38,6 +38,7 @@ _LAZY = {
     "AimBotObservationWrapper": "aimbot.sim.wrappers",
     "LiberoAimBotEnv": "aimbot.sim.wrappers",
     "AugmentConfig": "aimbot.sim.wrappers",
+    "ObservationAugmenter": "aimbot.sim.wrappers",
     "EvalConfig": "aimbot.sim.libero",
     "EvalTask": "aimbot.sim.libero",
     "evaluate": "aimbot.sim.libero",

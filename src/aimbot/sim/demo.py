@@ -216,7 +216,7 @@ def run_demo(config: DemoConfig, progress: bool = True) -> DemoResult:
     from aimbot.sim.compat import check_success
     from aimbot.sim.orientation import robosuite_orientation
     from aimbot.sim.video import VideoWriter, tile, write_png
-    from aimbot.sim.wrappers import AugmentConfig, _Augmenter
+    from aimbot.sim.wrappers import AugmentConfig, ObservationAugmenter
 
     out.mkdir(parents=True, exist_ok=True)
     if config.scene is None:
@@ -229,7 +229,7 @@ def run_demo(config: DemoConfig, progress: bool = True) -> DemoResult:
     controller = ScriptedGrasp(object_key=object_key)
     # The wrappers' augmenter keeps the episode's pose history for a stack's trajectory cue; the gripper is
     # drawn as the script last commanded it.
-    augmenter = _Augmenter(
+    augmenter = ObservationAugmenter(
         AugmentConfig(views=views, style=config.style, orientation=orientation,
                       open_rule=lambda _obs: controller.gripper_open)
     )  # fmt: skip

@@ -63,9 +63,18 @@ class AugmentConfig:
 
 
 @dataclass
-class _Augmenter:
-    """Shared state of both wrappers: the config, the resolved cue stack, the last gripper action, the
-    episode's end-effector positions and the action chunk to preview."""
+class ObservationAugmenter:
+    """Augments one robosuite / LIBERO observation dict per call, keeping what a closed loop needs between
+    calls: the config, the resolved cue stack, the last gripper action (for ``open_rule="action"``), the
+    episode's end-effector positions (trajectory cue) and the action chunk to preview (chunk cue).
+
+    Both wrappers use it; use it directly in a loop of your own (``aimbot demo`` does)::
+
+        augmenter = ObservationAugmenter(AugmentConfig(views={"agentview": "fixed", "robot0_eye_in_hand": "wrist"}))
+        augmenter.new_episode()               # after env.reset()
+        drawn = augmenter(env, obs)           # obs with the chosen <camera>_image arrays augmented
+        augmenter.record_action(action)       # before env.step(action)
+    """
 
     config: AugmentConfig
     style: Any = None
@@ -92,6 +101,8 @@ class _Augmenter:
             )
 
     def record_action(self, action: Any) -> None:
+        """Remember the gripper command of ``action`` (its last entry; robosuite: ``< 0`` opens), which
+        ``open_rule="action"`` draws on the next observation."""
         flat = np.asarray(action, dtype=np.float64).reshape(-1)
         self.last_gripper_action = float(flat[-1]) if flat.size else None
 
@@ -108,6 +119,9 @@ class _Augmenter:
         self.chunk = CueInputs(chunk=actions, world_from_base=self._base)
 
     def __call__(self, env: Any, obs: Mapping[str, Any]) -> dict[str, Any]:
+        """``obs`` (robosuite's dict: ``<camera>_image`` / ``_depth``, ``<prefix>eef_pos`` / ``_quat``, ...) with
+        the configured views' images augmented (orientation unchanged; a new dict, the input untouched);
+        the camera poses are read from ``env``'s simulator now."""
         rule = self.config.open_rule
         if rule == FINGER_QPOS_OPEN_RULE:
             rule = aimbot_libero_open_rule
@@ -182,7 +196,7 @@ class AimBotObservationWrapper(gymnasium.ObservationWrapper):
         if getattr(env, "flatten_obs", False):
             raise fail("env", "is a GymWrapper with flatten_obs=True (images flattened into one vector)",
                        "create it with GymWrapper(env, keys=[...], flatten_obs=False)")  # fmt: skip
-        self.augmenter = _Augmenter(config or AugmentConfig())
+        self.augmenter = ObservationAugmenter(config or AugmentConfig())
 
     def _needed_keys(self, obs: Mapping[str, Any]) -> list[str]:
         cfg = self.augmenter.config
@@ -227,7 +241,7 @@ class LiberoAimBotEnv:
 
     def __init__(self, env: Any, config: AugmentConfig | None = None) -> None:
         self.env = env
-        self.augmenter = _Augmenter(config or AugmentConfig())
+        self.augmenter = ObservationAugmenter(config or AugmentConfig())
 
     def reset(self) -> dict[str, Any]:
         """Reset (a new episode: no trajectory, no chunk) and return the augmented observation."""
