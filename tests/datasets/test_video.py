@@ -147,3 +147,30 @@ def test_every_frame_is_found_by_its_timestamp_with_longer_keyframe_intervals(tm
         np.testing.assert_array_equal(got[0], expected[i], err_msg=f"frame {i}")
     clip = decode(path, start_s=7 / fps, end_s=19 / fps)
     assert clip.shape[0] == 12
+
+
+def test_encoders_are_single_threaded_by_default_and_repeat_their_bytes(tmp_path):
+    """``VideoCodec.threads`` reaches both encoders (x264 and x265 write their settings into the stream);
+    one thread by default, the encoder's choice with 0."""
+    import re
+
+    frames = np.random.default_rng(0).integers(0, 256, (6, 128, 128, 3), dtype=np.uint8)
+    depth = np.random.default_rng(1).uniform(0.3, 2.0, (6, 128, 128)).astype(np.float32)
+
+    def settings(path):
+        data = path.read_bytes()
+        return set(re.findall(rb"(?<![-\w])(?:threads|numa-pools|frame-threads)=\w+", data))
+
+    encode_rgb(tmp_path / "a.mp4", frames, 10)
+    encode_rgb(tmp_path / "b.mp4", frames, 10)
+    assert b"threads=1" in settings(tmp_path / "a.mp4")
+    assert (tmp_path / "a.mp4").read_bytes() == (tmp_path / "b.mp4").read_bytes()
+    encode_depth(tmp_path / "d.mp4", depth, 10)
+    assert {b"numa-pools=none", b"frame-threads=1"} <= settings(tmp_path / "d.mp4")
+    encode_rgb(tmp_path / "two.mp4", frames, 10, VideoCodec(threads=2))
+    assert b"threads=2" in settings(tmp_path / "two.mp4")
+    encode_depth(tmp_path / "d2.mp4", depth, 10, threads=2)
+    assert b"numa-pools=2" in settings(tmp_path / "d2.mp4")
+    np.testing.assert_array_equal(decode_depth(tmp_path / "d2.mp4"), decode_depth(tmp_path / "d.mp4"))  # lossless
+    with pytest.raises(ValueError, match="threads"):
+        VideoCodec(threads=-1)

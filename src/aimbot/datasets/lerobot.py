@@ -755,7 +755,8 @@ class LeRobotWriter:
                     path = self._staging(index) / f"{key}.mp4"
                 with replaced_atomically(path) as tmp:
                     if kind == "depth":
-                        encode_depth(tmp, value, fps, self.fmt.depth_quant, gop=self.fmt.codec.gop)
+                        encode_depth(tmp, value, fps, self.fmt.depth_quant, gop=self.fmt.codec.gop,
+                                     threads=self.fmt.codec.threads)  # fmt: skip
                     else:
                         encode_rgb(tmp, value, fps, self.fmt.codec)
             elif feat["dtype"] == "image":

@@ -44,6 +44,13 @@ class VideoCodec:
         gop: keyframe interval in frames (``None``: the encoder's default); small values make
             seeking to an episode inside a long v3.0 file cheaper.
         preset: x264 speed preset.
+        threads: encoder threads per video, for the RGB and the depth encoder (``0``: the encoder's own
+            choice, about one per core). One by default: the dataset job runs episodes in parallel
+            worker processes, and at robot-camera sizes a threaded encoder spends more CPU on its threads
+            than it saves (40 frames at 128x128: libx264 47 ms CPU and 43 ms wall threaded, 29 / 29 ms
+            single-threaded; at 256-512 px single-threaded is still no slower), while N workers with
+            threaded encoders oversubscribe the cores. Single-threaded encoders also give the same
+            bytes on every machine, whatever its core count.
     """
 
     codec: str = "libx264"
@@ -51,6 +58,11 @@ class VideoCodec:
     crf: int = 23
     gop: int | None = None
     preset: str = "medium"
+    threads: int = 1
+
+    def __post_init__(self) -> None:
+        if isinstance(self.threads, bool) or not isinstance(self.threads, int) or self.threads < 0:
+            raise ValueError(f"threads: expected an integer >= 0 (0: the encoder's choice), got {self.threads!r}")
 
     def info(self) -> dict[str, Any]:
         """The ``video.*`` entries LeRobot's ``info.json`` carries for a feature with this codec."""
@@ -164,6 +176,14 @@ def _encode(
         container.close()
 
 
+def _x265_threads(threads: int) -> str:
+    """x265's own threading parameters for ``threads`` (libavcodec's ``threads`` does not reach x265)."""
+    if threads == 0:
+        return ""
+    pool = "none" if threads == 1 else str(threads)
+    return f":pools={pool}:frame-threads=1"
+
+
 def _check_frames(frames: np.ndarray, ndim: int, what: str) -> None:
     if frames.ndim != ndim or frames.shape[0] == 0:
         raise ValueError(f"{what}: expected a non-empty array with {ndim} axes, got shape {frames.shape}")
@@ -180,9 +200,9 @@ def encode_rgb(path: str | Path, frames: np.ndarray, fps: float, codec: VideoCod
     _check_frames(frames, 4, "frames")
     if frames.dtype != np.uint8 or frames.shape[3] != 3:
         raise ValueError(f"frames: expected (T, H, W, 3) uint8 RGB, got {frames.shape} {frames.dtype}")
-    options = {"crf": str(codec.crf), "preset": codec.preset}
+    options = {"crf": str(codec.crf), "preset": codec.preset, "threads": str(codec.threads)}
     if codec.codec == "libx265":
-        options["x265-params"] = "log-level=error"
+        options["x265-params"] = "log-level=error" + _x265_threads(codec.threads)
     _encode(
         Path(path),
         frames,
@@ -203,8 +223,10 @@ def encode_depth(
     fps: float,
     quant: DepthQuantization = DepthQuantization(),
     gop: int | None = None,
+    threads: int = 1,
 ) -> None:
-    """Encode metric depth ``(T, H, W)`` (metres, H and W even) as lossless 12-bit HEVC gray12le."""
+    """Encode metric depth ``(T, H, W)`` (metres, H and W even) as lossless 12-bit HEVC gray12le, with
+    ``threads`` encoder threads (``0``: x265's choice; see :class:`VideoCodec`)."""
     import av
 
     depth_m = np.asarray(depth_m)
@@ -224,7 +246,7 @@ def encode_depth(
         "gray12le",
         # The codes span 0..4095: flagged full range, so decoders that convert to RGB (torchcodec, and so
         # LeRobot's LeRobotDataset) give code / 4095 instead of stretching "limited" 256..3760 and clipping.
-        {"x265-params": "lossless=1:log-level=error:range=full"},
+        {"x265-params": "lossless=1:log-level=error:range=full" + _x265_threads(threads)},
         gop,
         "gray12le",
     )
