@@ -1,9 +1,11 @@
-"""``aimbot augment --engine ray`` on a real Ray cluster on loopback (``ray start --head`` on 127.0.0.1):
-joined with ``--ray-address`` from another working directory with a relative output, submitted with
-``ray job submit`` (``RAY_ADDRESS`` set, no ``--ray-address``) with a Ray worker killed mid-job, and an
+"""``aimbot augment --engine ray`` on a real two-node Ray cluster on loopback (``ray start --head`` on
+127.0.0.1 and a second raylet on 127.0.0.1, 1 CPU each, so two tasks run one on each node; see
+``ray_cluster.py`` for how the second raylet is started without patching Ray): joined with
+``--ray-address`` from another working directory with a relative output (the episode tasks ran on both
+nodes, by Ray's state API), submitted with ``ray job submit`` (``RAY_ADDRESS`` set, no ``--ray-address``)
+with a Ray worker killed mid-job, the second node killed mid-job (its tasks rerun on the head), and an
 address nobody answers at. Every output holds exactly the local engine's data (every HDF5 dataset and
-attribute, no stray files); every socket of the cluster stays on 127.0.0.1 (see ``ray_cluster.py`` for
-why one raylet)."""
+attribute, no stray files); every socket of the cluster stays on 127.0.0.1. One cluster for the module."""
 
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ import signal
 import subprocess
 import sys
 import time
+from datetime import datetime
 from pathlib import Path
 
 import pytest
@@ -21,7 +24,7 @@ pytest.importorskip("h5py", reason="h5py is needed for HDF5 datasets (pip instal
 pytest.importorskip("av", reason="PyAV is needed for LeRobot videos (pip install aimbot[datasets])")
 psutil = pytest.importorskip("psutil", reason="psutil (installed with aimbot[ray]) finds the Ray workers to kill")
 
-from .conftest import EPISODES, Cli  # noqa: E402
+from .conftest import EPISODES, Cli, running  # noqa: E402
 from .ray_cluster import LoopbackCluster, free_port  # noqa: E402
 
 
@@ -50,12 +53,23 @@ def augment_args(source: Path, spec: Path, destination: str | Path) -> list[str]
             "--format", "hdf5", "--quiet"]  # fmt: skip
 
 
+NODES = 2
+
+
 @pytest.fixture(scope="module")
-def cluster():
-    """A one-node Ray cluster on 127.0.0.1 with 2 CPUs; stopped (all its processes) at the end."""
-    with LoopbackCluster(num_cpus=2, env=Cli.env()) as head:
-        yield head
-    assert not head.processes()
+def two_nodes():
+    """A Ray cluster on 127.0.0.1: the head and a second raylet, 1 CPU each; stopped (all its processes) at the end."""
+    with LoopbackCluster(num_cpus=1, nodes=NODES, env=Cli.env()) as started:
+        yield started
+    assert not started.processes()
+
+
+@pytest.fixture
+def cluster(two_nodes):
+    """The module's cluster with both nodes running (a test that killed one leaves a replacement started here)."""
+    while len(two_nodes.nodes) < NODES:
+        two_nodes.add_node()
+    return two_nodes
 
 
 @pytest.fixture(scope="module")
@@ -68,7 +82,27 @@ def local_output(regenerated, tmp_path_factory) -> dict[str, object]:
     return contents(out)
 
 
-def test_joining_with_ray_address_from_another_directory_equals_local(
+def episode_task_nodes(cluster: LoopbackCluster, since: datetime) -> dict[str, set[str]]:
+    """The node ids on which Ray ran each ``augment_episode[i]`` task that started after ``since``
+    (local time, as ``ray list`` prints it) and finished, from Ray's state API (``ray list tasks``).
+    Waits up to 60 s for all :data:`EPISODES` to be reported (workers send task events about once a second)."""
+    command = [cluster.ray(), "list", "tasks", "--address", cluster.address, "--detail", "--format", "json",
+               "--limit", "10000", "--filter", "state=FINISHED"]  # fmt: skip
+    deadline = time.monotonic() + 60
+    while True:
+        listed = subprocess.run(command, env=cluster.env, capture_output=True, text=True, timeout=120)
+        assert listed.returncode == 0, listed.stderr[-3000:]
+        nodes: dict[str, set[str]] = {}
+        for task in json.loads(listed.stdout):
+            started = task.get("start_time_ms")
+            if task["name"].startswith("augment_episode[") and started and datetime.fromisoformat(started) >= since:
+                nodes.setdefault(task["name"], set()).add(task["node_id"])
+        if len(nodes) == EPISODES or time.monotonic() > deadline:
+            return nodes
+        time.sleep(1)
+
+
+def test_joining_with_ray_address_from_another_directory_equals_local_and_uses_both_nodes(
     cluster, local_output, regenerated, tmp_path
 ) -> None:
     source, spec = regenerated
@@ -76,20 +110,34 @@ def test_joining_with_ray_address_from_another_directory_equals_local(
     workdir.mkdir()
     command = [*augment_args(source, spec, "out.hdf5"), "--engine", "ray", "--ray-address", cluster.address,
                "--workers", "2"]  # fmt: skip
-    done = subprocess.run(command, cwd=workdir, env=cluster.env, capture_output=True, text=True, timeout=600)
+    # Each task sleeps 2 s after writing, so the head's worker cannot run every episode before the second
+    # node's worker has started.
+    env = {**cluster.env, "AIMBOT_AUGMENT_EPISODE_DELAY_S": "2"}
+    since = datetime.now()
+    done = subprocess.run(command, cwd=workdir, env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
     assert f"verified {EPISODES} episodes" in done.stdout
     assert contents(workdir / "out.hdf5") == local_output  # relative output resolved before the workers saw it
+    head, second = cluster.nodes
+    ran_on = episode_task_nodes(cluster, since)
+    assert len(ran_on) == EPISODES, ran_on
+    assert set().union(*ran_on.values()) == {head.node_id, second.node_id}  # both raylets ran episodes
     assert cluster.check_loopback() == []
 
 
-def ray_workers_running(name_prefix: str) -> list[psutil.Process]:
-    """Ray worker processes whose title (``ray::<task name>``) starts with ``ray::<name_prefix>``."""
+def ray_workers_running(
+    cluster: LoopbackCluster, name_prefix: str, node: int | None = None
+) -> list[tuple[psutil.Process, str]]:
+    """``(process, title)`` of the cluster's Ray workers (of node ``node`` only, when given) whose title
+    (``ray::<task name>``) starts with ``ray::<name_prefix>``; never another Ray's on the machine."""
     found = []
-    for process in psutil.process_iter(["cmdline"]):
-        cmdline = process.info.get("cmdline") or []
+    for process in cluster.processes() if node is None else cluster.nodes[node].processes():
+        try:
+            cmdline = process.cmdline()
+        except psutil.NoSuchProcess:
+            continue
         if cmdline and cmdline[0].startswith(f"ray::{name_prefix}"):
-            found.append(process)
+            found.append((process, cmdline[0]))
     return found
 
 
@@ -105,8 +153,8 @@ def test_ray_job_submit_with_a_worker_killed_mid_job_completes_identically(
     killed: list[str] = []
     deadline = time.monotonic() + 240
     while not killed and job.poll() is None and time.monotonic() < deadline:
-        for worker in ray_workers_running("augment_episode["):
-            killed.append(worker.cmdline()[0])
+        for worker, title in ray_workers_running(cluster, "augment_episode["):
+            killed.append(title)
             worker.send_signal(signal.SIGKILL)
             break
         time.sleep(0.2)
@@ -115,6 +163,36 @@ def test_ray_job_submit_with_a_worker_killed_mid_job_completes_identically(
     assert job.returncode == 0, log[-4000:]
     assert f"verified {EPISODES} episodes" in log
     assert contents(out) == local_output  # the killed task was retried by Ray; nothing partial left
+    assert cluster.check_loopback() == []
+
+
+def test_killing_the_second_node_mid_job_completes_identically_on_the_head(
+    cluster, local_output, regenerated, tmp_path
+) -> None:
+    source, spec = regenerated
+    out = tmp_path / "out.hdf5"
+    command = [*augment_args(source, spec, out), "--engine", "ray", "--ray-address", cluster.address,
+               "--workers", "2"]  # fmt: skip
+    env = {**cluster.env, "AIMBOT_AUGMENT_EPISODE_DELAY_S": "4"}  # tasks sleep after writing: time to kill
+    head, second = cluster.nodes
+    since = datetime.now()
+    job = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    running_there: list[str] = []
+    deadline = time.monotonic() + 240
+    while not running_there and job.poll() is None and time.monotonic() < deadline:
+        running_there = [title for _, title in ray_workers_running(cluster, "augment_episode[", node=1)]
+        time.sleep(0.2)
+    assert running_there, f"no episode task was seen running on the second node:\n{job.communicate()[1][-3000:]}"
+    second_processes = second.processes()
+    cluster.kill_node(1)  # its raylet, agents and the worker running the episode, at once
+    stdout, stderr = job.communicate(timeout=600)
+    assert job.returncode == 0, stderr[-4000:]
+    assert f"verified {EPISODES} episodes" in stdout
+    assert contents(out) == local_output  # the lost task reran on the head; no lock, temp or partial file left
+    assert not [p.pid for p in second_processes if running(p.pid)]
+    ran_on = episode_task_nodes(cluster, since)
+    lost = running_there[0].removeprefix("ray::").strip()
+    assert ran_on.get(lost) == {head.node_id}, ran_on  # its only finished attempt is the head's
     assert cluster.check_loopback() == []
 
 
@@ -151,7 +229,7 @@ def test_without_retries_a_killed_worker_is_reported_as_lost_not_as_bad_input(
     deadline = time.monotonic() + 240
     killed = []
     while not killed and job.poll() is None and time.monotonic() < deadline:
-        killed = ray_workers_running("augment_episode[")[:1]
+        killed = [worker for worker, _ in ray_workers_running(cluster, "augment_episode[")[:1]]
         for worker in killed:
             worker.send_signal(signal.SIGKILL)
         time.sleep(0.2)
