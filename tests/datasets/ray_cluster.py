@@ -10,18 +10,19 @@ process each: ``ray._private.node.Node(head=False)`` with ``RayParams`` for 127.
 ``ray start --address --block`` runs past its refusal, and what ``ray.cluster_utils.Cluster.add_node``
 (the DeveloperAPI Ray's own test suite uses for several nodes on one machine) runs, with its settings.
 No Ray code is patched. ``Cluster`` itself was not used: it starts its head inside the calling
-process rather than with ``ray start --head`` (what a user runs, with its job server), cannot add a
-node to a head it did not start, and writes the machine-wide ``/tmp/ray/ray_current_cluster`` that
+process, not with ``ray start --head`` (what a user runs, and what the tests should join), cannot add
+a node to a head it did not start, and writes the machine-wide ``/tmp/ray/ray_current_cluster`` that
 ``ray.init("auto")`` of every other Ray user on the machine reads. ``Node`` is not public API, so a
 Ray upgrade may change it; the cluster then fails to start with Ray's error (nothing is skipped).
 
 Token authentication (Ray's default) uses a token made for this cluster only
 (``RAY_AUTH_TOKEN_PATH``; ``~/.ray/auth_token`` is neither read nor written). The cluster has its own
-temp dir and ports. Every node (its starting command and everything below it) is a process group of
-its own, so :meth:`stop` and :meth:`kill_node` reach exactly that node's processes, workers orphaned
-by their raylet's death included, and nothing else on the machine (``ray stop`` would stop every Ray
-on the machine). A killed node is marked dead in about 6 s (GCS health checks every second, dead after
-3 misses; with Ray's defaults, 5 misses 3 s apart, it took 15 s on this machine).
+temp dir and ports. Each node's starting command leads a process group of its own (its raylet and
+agents stay in it; Ray's workers lead their own, below their raylet): :meth:`stop` and
+:meth:`kill_node` collect the node's processes, frozen so that no worker starts meanwhile, and end
+exactly those, nothing else on the machine (``ray stop`` would stop every Ray on the machine). A
+killed node is marked dead in about 6 s (GCS health checks every second, dead after 3 misses; with
+Ray's defaults, 5 misses 3 s apart, it took 15 s on this machine).
 """
 
 from __future__ import annotations
@@ -64,8 +65,8 @@ def _answers(port: int) -> bool:
 
 
 class _Node:
-    """One node's processes: the command that started it (``ray start --head --block`` or ``ray_node.py``),
-    the raylet, agents and workers below it, all in the process group the command leads."""
+    """One node's processes: the command that started it (``ray start --head --block`` or ``ray_node.py``)
+    and the raylet, agents and workers below it."""
 
     def __init__(self, command: list[str], env: dict[str, str], log: Path) -> None:
         self.log = log
@@ -74,7 +75,9 @@ class _Node:
                                             start_new_session=True)  # fmt: skip
 
     def processes(self) -> list[psutil.Process]:
-        """The starting command and all its descendants."""
+        """The starting command and all its descendants; none once :meth:`end` has reaped it."""
+        if self.process.returncode is not None:  # its pid may name another process by now
+            return []
         try:
             root = psutil.Process(self.process.pid)
             return [root, *root.children(recursive=True)]
@@ -99,24 +102,30 @@ class _Node:
 
     def end(self, graceful_s: float) -> None:
         """SIGTERM the starting command (it stops the node's processes) and give it ``graceful_s``
-        seconds (0: none, as when a machine is lost), then SIGKILL the node's process group and any
-        process of the node that left it; reap."""
+        seconds (0: none, as when a machine is lost); then freeze what is left (SIGSTOP to the node's
+        process group: no raylet starts a worker meanwhile), collect it and SIGKILL it; reap."""
         if self.process.returncode is not None:
             return
-        remaining = self.processes()
+        group = self.process.pid  # names this node's process group, and no other, until the command is reaped
+        remaining = {process.pid: process for process in self.processes()}  # before any orphan leaves the tree
         if graceful_s > 0:
-            self.process.send_signal(signal.SIGTERM)
+            os.kill(group, signal.SIGTERM)  # not Popen.send_signal: that may reap the command
             deadline = time.monotonic() + graceful_s
             while not self.exited() and time.monotonic() < deadline:
                 time.sleep(0.1)
-        # The leader is not reaped yet, so its pid still names this node's process group and no other.
-        os.killpg(self.process.pid, signal.SIGKILL)
-        for process in remaining:
+        for sig in (signal.SIGSTOP, signal.SIGKILL):
+            try:
+                os.killpg(group, sig)
+            except ProcessLookupError:  # nothing of the group is left
+                break
+            if sig == signal.SIGSTOP:  # workers lead groups of their own: they are found below their raylet
+                remaining.update({process.pid: process for process in self.processes()})
+        for process in remaining.values():
             try:
                 process.kill()
             except psutil.NoSuchProcess:
                 pass
-        psutil.wait_procs(remaining, timeout=10)
+        psutil.wait_procs([p for p in remaining.values() if p.pid != group], timeout=10)
         self.process.wait()
 
 
