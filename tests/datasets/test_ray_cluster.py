@@ -125,20 +125,23 @@ def test_joining_with_ray_address_from_another_directory_equals_local_and_uses_b
     assert cluster.check_loopback() == []
 
 
-def ray_workers_running(
-    cluster: LoopbackCluster, name_prefix: str, node: int | None = None
-) -> list[tuple[psutil.Process, str]]:
-    """``(process, title)`` of the cluster's Ray workers (of node ``node`` only, when given) whose title
-    (``ray::<task name>``) starts with ``ray::<name_prefix>``; never another Ray's on the machine."""
-    found = []
-    for process in cluster.processes() if node is None else cluster.nodes[node].processes():
-        try:
-            cmdline = process.cmdline()
-        except psutil.NoSuchProcess:
-            continue
-        if cmdline and cmdline[0].startswith(f"ray::{name_prefix}"):
-            found.append((process, cmdline[0]))
-    return found
+def episode_worker(
+    cluster: LoopbackCluster, job: subprocess.Popen[str], node: int | None = None
+) -> tuple[psutil.Process, str] | None:
+    """``(process, title)`` of the first of the cluster's Ray workers (of node ``node`` only, when given;
+    never another Ray's on the machine) seen running an episode task (title ``ray::augment_episode[i]``)
+    while ``job`` runs; None when the job ends or 240 s pass first."""
+    deadline = time.monotonic() + 240
+    while job.poll() is None and time.monotonic() < deadline:
+        for process in cluster.processes() if node is None else cluster.nodes[node].processes():
+            try:
+                title = (process.cmdline() or [""])[0]
+            except psutil.NoSuchProcess:
+                continue
+            if title.startswith("ray::augment_episode["):
+                return process, title
+        time.sleep(0.2)
+    return None
 
 
 def test_ray_job_submit_with_a_worker_killed_mid_job_completes_identically(
@@ -150,14 +153,9 @@ def test_ray_job_submit_with_a_worker_killed_mid_job_completes_identically(
     submit = [cluster.ray(), "job", "submit", "--address", cluster.dashboard, "--runtime-env-json",
               json.dumps(runtime_env), "--", *augment_args(source, spec, out), "--engine", "ray"]  # fmt: skip
     job = subprocess.Popen(submit, env=cluster.env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    killed: list[str] = []
-    deadline = time.monotonic() + 240
-    while not killed and job.poll() is None and time.monotonic() < deadline:
-        for worker, title in ray_workers_running(cluster, "augment_episode["):
-            killed.append(title)
-            worker.send_signal(signal.SIGKILL)
-            break
-        time.sleep(0.2)
+    killed = episode_worker(cluster, job)
+    if killed:
+        killed[0].send_signal(signal.SIGKILL)
     log, _ = job.communicate(timeout=600)
     assert killed, f"no Ray worker running an episode was seen:\n{log[-3000:]}"
     assert job.returncode == 0, log[-4000:]
@@ -177,11 +175,7 @@ def test_killing_the_second_node_mid_job_completes_identically_on_the_head(
     head, second = cluster.nodes
     since = datetime.now()
     job = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    running_there: list[str] = []
-    deadline = time.monotonic() + 240
-    while not running_there and job.poll() is None and time.monotonic() < deadline:
-        running_there = [title for _, title in ray_workers_running(cluster, "augment_episode[", node=1)]
-        time.sleep(0.2)
+    running_there = episode_worker(cluster, job, node=1)
     assert running_there, f"no episode task was seen running on the second node:\n{job.communicate()[1][-3000:]}"
     second_processes = second.processes()
     cluster.kill_node(1)  # its raylet, agents and the worker running the episode, at once
@@ -191,7 +185,7 @@ def test_killing_the_second_node_mid_job_completes_identically_on_the_head(
     assert contents(out) == local_output  # the lost task reran on the head; no lock, temp or partial file left
     assert not [p.pid for p in second_processes if running(p.pid)]
     ran_on = episode_task_nodes(cluster, since)
-    lost = running_there[0].removeprefix("ray::").strip()
+    lost = running_there[1].removeprefix("ray::").strip()
     assert ran_on.get(lost) == {head.node_id}, ran_on  # its only finished attempt is the head's
     assert cluster.check_loopback() == []
 
@@ -226,13 +220,9 @@ def test_without_retries_a_killed_worker_is_reported_as_lost_not_as_bad_input(
                "--ray-retries", "0"]  # fmt: skip
     env = {**cluster.env, "AIMBOT_AUGMENT_EPISODE_DELAY_S": "6"}
     job = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 240
-    killed = []
-    while not killed and job.poll() is None and time.monotonic() < deadline:
-        killed = [worker for worker, _ in ray_workers_running(cluster, "augment_episode[")[:1]]
-        for worker in killed:
-            worker.send_signal(signal.SIGKILL)
-        time.sleep(0.2)
+    killed = episode_worker(cluster, job)
+    if killed:
+        killed[0].send_signal(signal.SIGKILL)
     _, stderr = job.communicate(timeout=600)
     assert killed and job.returncode == 2, stderr[-3000:]
     assert "lost to an infrastructure failure after 0 retries" in stderr and "not an input error" in stderr
