@@ -283,9 +283,12 @@ def main() -> None:
         for row in local + ray_local:
             print(row.report(local_plain), flush=True)
         if not args.local_only:
-            with LoopbackCluster(num_cpus=2) as cluster:
+            with LoopbackCluster(num_cpus=1, nodes=2) as cluster:
                 waited = wait_until_idle(cluster)
-                print(f"Ray cluster on 127.0.0.1 started, settled after {waited:.0f} s", flush=True)
+                print(
+                    f"two-node Ray cluster on 127.0.0.1 (1 CPU per node) started, settled after {waited:.0f} s",
+                    flush=True,
+                )
                 cluster_env = {**env, "RAY_AUTH_TOKEN_PATH": cluster.env["RAY_AUTH_TOKEN_PATH"]}
                 rows = [
                     Row(
