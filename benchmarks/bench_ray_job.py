@@ -209,19 +209,23 @@ class Row:
         frames = self.trials[0]["job"]["frames"]
         wall, cpu = self.shares("wall_s"), self.shares("cpu_s")
         job_s, plain_s = self.median("job", "wall_s"), self.median("plain", "wall_s")
+        # Timed inside the job's tasks, summed over its workers, so against the baseline's CPU seconds.
+        own, plain_cpu = self.median("job", "startup_s") + self.median("job", "render_s"), self.median("plain", "cpu_s")
         text = (
             f"{self.label:32s} job {frames / job_s:6.1f} frames/s ({job_s:5.2f} s), baseline {frames / plain_s:6.1f} "
             f"frames/s ({plain_s:5.2f} s); job's own share, wall: median {statistics.median(wall):5.1f} % "
             f"[{min(wall):5.1f}, {max(wall):5.1f}], CPU: median {statistics.median(cpu):5.1f} % "
             f"[{min(cpu):5.1f}, {max(cpu):5.1f}] ({self.median('job', 'cpu_s'):5.2f} vs "
             f"{self.median('plain', 'cpu_s'):5.2f} s); kernel loading {self.median('job', 'startup_s'):.2f} s, "
-            f"drawing {self.median('job', 'render_s'):.2f} s; verification +{self.median('job', 'verify_s'):.2f} s "
-            f"wall, {self.median('job', 'verify_cpu_s'):.2f} s CPU"
+            f"drawing {self.median('job', 'render_s'):.2f} s (together {100 * own / plain_cpu:.1f} % of the "
+            f"baseline's CPU); verification +{self.median('job', 'verify_s'):.2f} s wall, "
+            f"{self.median('job', 'verify_cpu_s'):.2f} s CPU"
         )
         if self.config.get("engine") == "ray" and self.workers in local_plain_wall:
             local = local_plain_wall[self.workers]
             text += f"; engine's own cost: baseline {100 * (1 - local / plain_s):.1f} % slower than locally"
-        return text
+        pairs = ", ".join(f"{t['job']['wall_s']:.1f}/{t['plain']['wall_s']:.1f}" for t in self.trials)
+        return text + f"\n    trials, job/baseline wall s: {pairs}"
 
 
 def main() -> None:

@@ -30,9 +30,9 @@ from .ray_cluster import LoopbackCluster, free_port  # noqa: E402
 
 def contents(output: Path) -> dict[str, object]:
     """Every dataset (values) and attribute of an HDF5 output, and the names of the files beside it
-    (the job's lock file and temporary files must be gone). HDF5, not mp4: libx264 does not always
-    encode the same frames to the same bytes, even in one process (measured on this machine), so only
-    a lossless sink shows that two engines wrote the same data."""
+    (the job's lock file and temporary files must be gone). An HDF5 sink holds every value as written,
+    so the comparison says the engines wrote the same data whatever the video encoders do (their bytes
+    are the same too since they run single-threaded by default: tests/datasets/test_video.py)."""
     import h5py
 
     out: dict[str, object] = {"files": sorted(p.name for p in output.parent.iterdir())}

@@ -1,5 +1,8 @@
 """PyAV video I/O: RGB (libx264/yuv420p) and 12-bit log-quantised depth (HEVC gray12le)."""
 
+import os
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -174,3 +177,37 @@ def test_encoders_are_single_threaded_by_default_and_repeat_their_bytes(tmp_path
     np.testing.assert_array_equal(decode_depth(tmp_path / "d2.mp4"), decode_depth(tmp_path / "d.mp4"))  # lossless
     with pytest.raises(ValueError, match="threads"):
         VideoCodec(threads=-1)
+
+
+_ENCODE_SCRIPT = """
+import os, sys
+import numpy as np
+from aimbot.datasets.video import VideoCodec, encode_depth, encode_rgb
+out, threads, pin = sys.argv[1], int(sys.argv[2]), sys.argv[3] == "pin"
+if pin:
+    os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+rng = np.random.default_rng(0)
+frames = np.repeat(rng.integers(0, 256, (12, 16, 16, 3), dtype=np.uint8), 8, axis=1).repeat(8, axis=2)
+encode_rgb(out + ".rgb.mp4", frames, 10, VideoCodec(threads=threads))
+encode_depth(out + ".depth.mp4", rng.uniform(0.3, 2.0, (12, 128, 128)), 10, threads=threads)
+"""
+
+
+@pytest.mark.skipif(
+    not hasattr(os, "sched_setaffinity") or len(os.sched_getaffinity(0)) < 2,
+    reason="needs Linux and 2 CPUs to change the cores an encoder may use",
+)
+def test_the_encoded_bytes_do_not_depend_on_the_cores_available(tmp_path):
+    """What a job writes on a 1-core and a many-core node is the same file (one encoder thread by default);
+    with the encoders' own thread choice (``threads=0``) it is not, which shows the comparison can fail."""
+    import subprocess
+    import sys
+
+    def encode(threads: int, pin: bool) -> tuple[bytes, bytes]:
+        out = str(tmp_path / f"t{threads}{'pin' if pin else 'all'}")
+        subprocess.run([sys.executable, "-c", _ENCODE_SCRIPT, out, str(threads), "pin" if pin else "all"],
+                       check=True, timeout=120)  # fmt: skip
+        return Path(out + ".rgb.mp4").read_bytes(), Path(out + ".depth.mp4").read_bytes()
+
+    assert encode(1, pin=True) == encode(1, pin=False)
+    assert encode(0, pin=True)[0] != encode(0, pin=False)[0]
