@@ -53,6 +53,11 @@ def augment_args(source: Path, spec: Path, destination: str | Path) -> list[str]
             "--format", "hdf5", "--quiet"]  # fmt: skip
 
 
+def joining(cluster: LoopbackCluster, source: Path, spec: Path, destination: str | Path, *more: str) -> list[str]:
+    """``aimbot augment`` joining ``cluster`` with ``--ray-address``, plus ``more`` arguments."""
+    return [*augment_args(source, spec, destination), "--engine", "ray", "--ray-address", cluster.address, *more]
+
+
 NODES = 2
 
 
@@ -108,8 +113,7 @@ def test_joining_with_ray_address_from_another_directory_equals_local_and_uses_b
     source, spec = regenerated
     workdir = tmp_path / "sub"
     workdir.mkdir()
-    command = [*augment_args(source, spec, "out.hdf5"), "--engine", "ray", "--ray-address", cluster.address,
-               "--workers", "2"]  # fmt: skip
+    command = joining(cluster, source, spec, "out.hdf5", "--workers", "2")
     # Each task sleeps 2 s after writing, so the head's worker cannot run every episode before the second
     # node's worker has started.
     env = {**cluster.env, "AIMBOT_AUGMENT_EPISODE_DELAY_S": "2"}
@@ -169,8 +173,7 @@ def test_killing_the_second_node_mid_job_completes_identically_on_the_head(
 ) -> None:
     source, spec = regenerated
     out = tmp_path / "out.hdf5"
-    command = [*augment_args(source, spec, out), "--engine", "ray", "--ray-address", cluster.address,
-               "--workers", "2"]  # fmt: skip
+    command = joining(cluster, source, spec, out, "--workers", "2")
     env = {**cluster.env, "AIMBOT_AUGMENT_EPISODE_DELAY_S": "4"}  # tasks sleep after writing: time to kill
     head, second = cluster.nodes
     since = datetime.now()
@@ -216,8 +219,7 @@ def test_without_retries_a_killed_worker_is_reported_as_lost_not_as_bad_input(
 ) -> None:
     source, spec = regenerated
     out = tmp_path / "out.hdf5"
-    command = [*augment_args(source, spec, out), "--engine", "ray", "--ray-address", cluster.address,
-               "--ray-retries", "0"]  # fmt: skip
+    command = joining(cluster, source, spec, out, "--ray-retries", "0")
     env = {**cluster.env, "AIMBOT_AUGMENT_EPISODE_DELAY_S": "6"}
     job = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     killed = episode_worker(cluster, job)
