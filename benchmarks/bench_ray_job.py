@@ -225,7 +225,8 @@ class Row:
             local = local_plain_wall[self.workers]
             text += f"; engine's own cost: baseline {100 * (1 - local / plain_s):.1f} % slower than locally"
         pairs = ", ".join(f"{t['job']['wall_s']:.1f}/{t['plain']['wall_s']:.1f}" for t in self.trials)
-        return text + f"\n    trials, job/baseline wall s: {pairs}"
+        cpu_pairs = ", ".join(f"{t['job']['cpu_s']:.1f}/{t['plain']['cpu_s']:.1f}" for t in self.trials)
+        return text + f"\n    trials, job/baseline wall s: {pairs}\n    trials, job/baseline CPU s: {cpu_pairs}"
 
 
 def main() -> None:
