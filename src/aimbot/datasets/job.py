@@ -211,12 +211,15 @@ def draw_upright(
 ) -> dict[str, np.ndarray]:
     """Upright augmented frames ``(T, H, W, 3)`` uint8 per camera name, from the ``cameras`` and ``ee`` of
     :func:`aimbot.datasets.spec.episode_inputs`: a core style by :func:`aimbot.render_batch` (into the
-    inputs' own RGB when ``inplace``), a cue stack frame by frame from the episode's poses and actions."""
+    inputs' own RGB when ``inplace``), a cue stack with extra cues frame by frame from the episode's poses
+    and actions (a stack without extras is its core style)."""
     import aimbot
     from aimbot.datasets.stacks import draw_stack_columns
 
     if type(style) is aimbot.CueStack:
-        return draw_stack_columns(cameras, ee, style, spec, episode, metadata)
+        if style.extras:
+            return draw_stack_columns(cameras, ee, style, spec, episode, metadata)
+        style = style.style
     return {
         name: aimbot.render_batch(
             inputs.rgb,

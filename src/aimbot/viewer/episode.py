@@ -174,9 +174,7 @@ def dataset_track(
     stored = own_spec(metadata) is not None and spec is None and draw_style is None
     # As the augment job draws it: a chunk cue takes the spec's [actions] mapping (or stops here without one).
     stack = None if stored else dataset_stack(draw_style or "default", spec_object)
-    drawn = None
-    if stack is not None:  # a stack without extras is its core style, drawn by render_batch
-        drawn = draw_upright(inputs, ee, stack if stack.extras else stack.style, spec_object, data, metadata, False)
+    drawn = None if stack is None else draw_upright(inputs, ee, stack, spec_object, data, metadata, inplace=False)
     cameras: dict[str, CameraTrack] = {}
     for camera_name, camera_inputs in inputs.items():
         rgb_key = spec_object.cameras[camera_name].rgb
