@@ -177,8 +177,8 @@ def read_back_seconds(source: Path, spec: Path, folder: Path, repeat: int) -> tu
 class Row:
     """One engine and worker count: its paired measurements, trial by trial."""
 
-    def __init__(self, label: str, workers: int, config: dict[str, Any], env: dict[str, str], on_cluster: bool):
-        self.label, self.workers, self.config, self.env, self.on_cluster = label, workers, config, env, on_cluster
+    def __init__(self, label: str, workers: int, config: dict[str, Any], env: dict[str, str]):
+        self.label, self.workers, self.config, self.env = label, workers, config, env
         self.trials: list[dict[str, Any]] = []
 
     def run(self, common: dict[str, Any], folder: Path, job_first: bool) -> None:
@@ -191,7 +191,8 @@ class Row:
                       "out": str(folder / f"{self.label.replace(' ', '_')}-{kind}{n}")}  # fmt: skip
             seconds, tree_cpu, done = measure(config, self.env)
             # On a joined cluster the tasks run in the cluster's workers, outside the process tree.
-            cpu = tree_cpu + done["cpu_s"] if self.on_cluster else tree_cpu - done["verify_cpu_s"]
+            on_cluster = self.config.get("ray_address") is not None
+            cpu = tree_cpu + done["cpu_s"] if on_cluster else tree_cpu - done["verify_cpu_s"]
             trial[kind] = {"wall_s": seconds - done["verify_s"], "cpu_s": cpu, **done}
             shutil.rmtree(config["out"], ignore_errors=True)
         self.trials.append(trial)
@@ -272,9 +273,9 @@ def main() -> None:
             "fresh process",
             flush=True,
         )
-        local = [Row(f"local engine, {w} worker(s)", w, {}, env, False) for w in (1, 2)]
+        local = [Row(f"local engine, {w} worker(s)", w, {}, env) for w in (1, 2)]
         ray_local = [
-            Row(f"Ray, local instance, {w} CPU(s)", w, {"engine": "ray"}, env, False)
+            Row(f"Ray, local instance, {w} CPU(s)", w, {"engine": "ray"}, env)
             for w in ((1, 2) if args.local_ray and not args.local_only else ())
         ]
 
@@ -295,16 +296,8 @@ def main() -> None:
                     flush=True,
                 )
                 cluster_env = {**env, "RAY_AUTH_TOKEN_PATH": cluster.env["RAY_AUTH_TOKEN_PATH"]}
-                rows = [
-                    Row(
-                        f"Ray cluster, {w} in flight",
-                        w,
-                        {"engine": "ray", "ray_address": cluster.address},
-                        cluster_env,
-                        True,
-                    )  # fmt: skip
-                    for w in (1, 2)
-                ]
+                joined = {"engine": "ray", "ray_address": cluster.address}
+                rows = [Row(f"Ray cluster, {w} in flight", w, joined, cluster_env) for w in (1, 2)]
                 run_trials(rows)
                 for row in rows:
                     print(row.report(local_plain), flush=True)
