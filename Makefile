@@ -158,10 +158,11 @@ bench: install
 	$(PY) benchmarks/bench_torch_gpu.py
 	$(PY) benchmarks/bench_view.py
 
-# The learned-policy experiment (benchmarks/policy/README.md): image BC on robosuite Stack, plain vs AimBot vs
-# random cues, 3 seeds each; about 70 min on a loaded 2-core machine, resumable. Writes results.json, plot.png.
+# The learned-policy experiment (benchmarks/policy/README.md): Stack-place, image-only chunked BC, plain vs AimBot vs
+# misaligned vs single-view cues, 10 paired seeds each, plus the cue-readability probe; hours on 2 cores, resumable
+# by cell (a rerun continues from benchmarks/policy/results/cells). Writes results/, plot.png, loss.png, the READMEs.
 policy-experiment: install
-	MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa $(PY) benchmarks/policy/run.py
+	MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa nice -n 15 $(PY) benchmarks/policy/run.py
 
 # LIBERO figures (its own venv): wrapper overhead on a real LIBERO step, regeneration frames/s, and the scripted
 # expert's success rate over 20 benchmark initial states of two tasks (~15 min on 2 cores).

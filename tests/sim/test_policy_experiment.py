@@ -1,16 +1,18 @@
-"""benchmarks/policy: the learned-policy experiment end to end at a tiny budget (real robosuite Stack, real
-training, the project's wrappers in closed loop), and its statistics against known values."""
+"""benchmarks/policy: the learned-policy experiment end to end at a tiny budget (real robosuite Stack-place, real
+training, the project's wrappers in closed loop, the probe, the analysis), and its parts against known values."""
 
 import json
 import math
 
 import numpy as np
 import pytest
+import torch
 from scipy.stats import binomtest
 
 from policy import stats
-from policy.run import SMOKE, main
-from policy.stack import CONDITIONS, EXPERT_KEYS, SceneConfig, StackExpert, env_action, make_scene, seed_next_reset
+from policy.bc import ChunkPolicy, EnsembleActor, chunk_labels
+from policy.run import CONFIG_PATH, load_config, main
+from policy.stack import CONDITIONS, SceneConfig, make_scene, run_to_handoff, sim_positions
 
 
 def test_wilson_interval_known_values():
@@ -23,46 +25,120 @@ def test_wilson_interval_known_values():
     assert stats.wilson_interval(0, 0) == (0.0, 1.0)
 
 
-def test_two_proportion_test_and_power():
-    z, p = stats.two_proportion_z_test(60, 100, 45, 100)
-    assert z == pytest.approx(2.1239, abs=1e-3) and p == pytest.approx(0.0337, abs=1e-3)
-    assert stats.two_proportion_z_test(0, 5, 0, 5) == (0.0, 1.0)
-    # Fleiss' formula, 0.5 -> 0.6 at alpha 0.05, power 0.8: 388 per group (387.3 rounded up).
-    assert stats.episodes_for_gain(0.5) == 388
-    assert stats.episodes_for_gain(0.2) < stats.episodes_for_gain(0.5)
+def test_seed_permutation_p_exact():
+    # Six seeds all gaining the same: only the all-plus and all-minus flips are as extreme: p = 2 / 2**6.
+    assert stats.seed_permutation_p(np.full(6, 0.1)) == pytest.approx(2 / 64)
+    assert stats.seed_permutation_p(np.zeros(5)) == 1.0
+    # Against a direct enumeration with unequal differences.
+    d = np.array([0.3, -0.1, 0.2, 0.05, 0.0, 0.15])
+    flips = [np.array([(k >> i) & 1 for i in range(6)]) * 2 - 1 for k in range(64)]
+    expected = np.mean([abs((f * d).sum()) >= abs(d.sum()) - 1e-12 for f in flips])
+    assert stats.seed_permutation_p(d) == pytest.approx(expected)
+    # Sampled (2**20 > rounds) for many seeds: a p of the right size, never 0.
+    p = stats.seed_permutation_p(np.full(20, 0.1), rounds=2000)
+    assert 0 < p < 0.01
 
 
-def test_paired_permutation_p():
-    a = np.array([1, 1, 1, 1, 1, 1, 0, 0])
-    b = np.zeros(8)
-    # Six discordant pairs all one way: exact two-sided p = 2 / 2**6.
-    assert stats.paired_permutation_p(a, b) == pytest.approx(2 / 64)
-    assert stats.paired_permutation_p(a, a) == 1.0
+def test_seed_state_bootstrap_matches_a_direct_resample():
+    rng = np.random.default_rng(3)
+    a, b = (rng.random((4, 6)) < 0.6).astype(float), (rng.random((4, 6)) < 0.4).astype(float)
+    low, high = stats.seed_state_bootstrap(a, b, rounds=300, seed=7)
+    draws = np.random.default_rng(7)
+    seeds, states = draws.integers(0, 4, (300, 4)), draws.integers(0, 6, (300, 6))
+    direct = [(a - b)[np.ix_(s, t)].mean() for s, t in zip(seeds, states, strict=True)]
+    assert (low, high) == pytest.approx(tuple(np.percentile(direct, [2.5, 97.5])))
+    assert stats.seed_state_bootstrap(np.ones((3, 5)), np.zeros((3, 5)), rounds=50) == (1.0, 1.0)
+
+
+def test_verdict_readings():
+    ones, zeros = np.ones((10, 40)), np.zeros((10, 40))
+    assert stats.verdict(ones, zeros, 500, 2048).outcome == "cues help"
     rng = np.random.default_rng(0)
-    many = rng.integers(0, 2, 200)
-    assert 0.0 < stats.paired_permutation_p(many, rng.integers(0, 2, 200)) <= 1.0
+    same = (rng.random((10, 40)) < 0.5).astype(float)
+    assert stats.verdict(same, same, 500, 2048).outcome == "no effect of 10 points or more"
+    few = stats.verdict(ones[:2, :3], zeros[:2, :3], 500, 2048)  # all gain, but 2 seeds: p = 0.5
+    assert few.outcome == "inconclusive" and few.p == pytest.approx(0.5)
 
 
-def test_expert_stacks_from_seeded_initial_state():
+def test_estimate_spread_recovers_known_spreads():
+    truth = stats.Spread(base_rate=0.5, state_sd=1.2, seed_sd=0.6)
+    rng = np.random.default_rng(1)
+    outcomes, _ = stats.simulate_outcomes(truth, stats.effect_intercepts(truth, 0.0), 300, 400, rng)
+    estimate = stats.estimate_spread(outcomes)
+    assert estimate.base_rate == pytest.approx(0.5, abs=0.08)
+    # First-order logit conversion: the right size, not exact.
+    assert estimate.state_sd == pytest.approx(1.2, rel=0.3) and estimate.seed_sd == pytest.approx(0.6, rel=0.3)
+
+
+def test_power_curve_grows_with_the_effect():
+    spread = stats.Spread(0.5, 0.5, 0.2)
+    rows = stats.power_curve(spread, [0.0, 0.3], seeds=10, states=40, simulations=30, bootstrap_rounds=200)
+    assert rows[0]["p_cues_help"] <= 0.15 < 0.9 <= rows[1]["p_cues_help"]
+    assert stats.effect_at_power(rows) == pytest.approx(0.3 * (0.8 - rows[0]["p_cues_help"]) /
+                                                        (rows[1]["p_cues_help"] - rows[0]["p_cues_help"]))  # fmt: skip
+    assert stats.effect_at_power([{"effect": 0.1, "p_cues_help": 0.2}]) is None
+
+
+def test_episode_bootstrap():
+    errors = np.array([1.0, 1.0, 4.0, 4.0, 9.0])
+    episodes = np.array([0, 0, 1, 1, 2])
+    rmse, low, high = stats.episode_bootstrap(errors, episodes, rounds=500)
+    assert rmse == pytest.approx(math.sqrt(errors.mean()))
+    assert 1.0 <= low <= rmse <= high <= 3.0
+    diff, low, high = stats.paired_episode_bootstrap(errors, errors, episodes, rounds=100)
+    assert (diff, low, high) == (0.0, 0.0, 0.0)
+
+
+def test_chunk_labels_pad_within_each_episode():
+    actions = np.arange(5 * 4, dtype=np.float32).reshape(5, 4)
+    episode = np.array([0, 0, 0, 1, 1])
+    labels, valid = chunk_labels(actions, episode, 3)
+    np.testing.assert_array_equal(valid, [[1, 1, 1], [1, 1, 0], [1, 0, 0], [1, 1, 0], [1, 0, 0]])
+    # Past its episode's end a frame's chunk repeats the episode's last action, never the next episode's.
+    np.testing.assert_array_equal(labels[1, :, 0], [4, 8, 8])
+    np.testing.assert_array_equal(labels[2, :, 0], [8, 8, 8])
+    np.testing.assert_array_equal(labels[3, :, 0], [12, 16, 16])
+
+
+def test_ensemble_actor_averages_what_each_call_predicted_for_now():
+    policy = ChunkPolicy(16, 3)
+    outputs = iter(torch.tensor(np.random.default_rng(0).normal(size=(3, 1, 3, 4)), dtype=torch.float32))
+    policy.forward = lambda images: next(outputs)  # type: ignore[method-assign]
+    actor = EnsembleActor(policy, ensemble_decay=0.5)
+    actor.reset()
+    images = np.zeros((2, 16, 16, 3), dtype=np.uint8)
+    chunks = []
+    for _ in range(3):
+        action = actor(images)
+        chunks.append(actor.predictions[-1])
+    # Step 2: rows 2, 1, 0 of the chunks of calls 0, 1, 2, weights exp(-0.5 i), i = 0 the oldest.
+    rows = np.stack([chunks[0][2], chunks[1][1], chunks[2][0]])
+    weights = np.exp(-0.5 * np.arange(3)) / np.exp(-0.5 * np.arange(3)).sum()
+    np.testing.assert_allclose(action[:3], weights @ rows[:, :3])
+    assert action[3] == (1.0 if weights @ (1 / (1 + np.exp(-rows[:, 3]))) > 0.5 else -1.0)
+
+
+def test_load_config_rejects_unknown_keys(tmp_path):
+    full, smoke = load_config(CONFIG_PATH, False), load_config(CONFIG_PATH, True)
+    assert full.evaluation.seeds >= 10 and full.evaluation.states >= 40 and smoke.evaluation.seeds == 1
+    assert full.scene == SceneConfig() and smoke.scene.horizon < full.scene.horizon
+    bad = tmp_path / "bad.toml"
+    bad.write_text(CONFIG_PATH.read_text().replace("ema_decay", "ema_decai"))
+    with pytest.raises(ValueError, match="ema_decai"):
+        load_config(bad, False)
+
+
+def test_handoff_is_deterministic_and_holds_cube_a():
     env = make_scene(SceneConfig())
     try:
-        starts = []
-        for _ in range(2):
-            seed_next_reset(env, 123)
-            env.reset()
-            starts.append(np.asarray(env._observables["cubeA_pos"].obs).copy())
-        np.testing.assert_array_equal(starts[0], starts[1])  # seeded resets: identical initial states
-        seed_next_reset(env, 124)
-        env.reset()
-        assert not np.allclose(np.asarray(env._observables["cubeA_pos"].obs), starts[0])
-        seed_next_reset(env, 123)
-        env.reset()
-        expert = StackExpert()
-        for _ in range(90):
-            env.step(env_action(expert({k: env._observables[k].obs for k in EXPERT_KEYS})))
-            if env._check_success() and expert.phase == "retreat":
-                break
-        assert env._check_success(), f"expert ended in phase {expert.phase}"
+        first = run_to_handoff(env, 123)
+        other = run_to_handoff(env, 124)
+        again = run_to_handoff(env, 123)
+        assert first.ok and again.ok and first.expert.phase == "carry"
+        assert first.state_hash == again.state_hash != other.state_hash
+        positions = sim_positions(env)
+        assert positions["cube_a"][2] > positions["cube_b"][2] + 0.05  # carried above cube B's top
+        assert set(first.obs) == {"agentview_image", "robot0_eye_in_hand_image"}
     finally:
         env.close()
 
@@ -71,38 +147,39 @@ def test_expert_stacks_from_seeded_initial_state():
 def test_smoke_run_end_to_end(tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["--smoke", "--out", str(out)]) == 0
-    results = json.loads((out / "results.json").read_text())
-    config = results["config"]
-    per_condition = config["seeds"] * config["episodes"]
-    assert config["demos"] == SMOKE.demos and results["demos"]["kept"] == SMOKE.demos
+    results = out / "results"
+    summary = json.loads((results / "summary.json").read_text())
+    config = load_config(CONFIG_PATH, True)
+    assert summary["status"] == {"cells_done": len(CONDITIONS), "cells_total": len(CONDITIONS), "complete": True}
+    identity = summary["identity"]
+    assert identity["same_training_actions_in_every_cell"] and identity["same_handoff_state_hash_per_state"]
+    assert identity["same_state_seeds_in_every_cell"]
+    assert identity["training_actions_sha256"] == [identity["demos_actions_sha256"]]
     for condition in CONDITIONS:
-        c = results["conditions"][condition]
-        assert c["n"] == per_condition and 0 <= c["successes"] <= c["n"]
-        low, high = c["wilson95"]
-        assert 0 <= low <= c["rate"] <= high <= 1
-        assert [s["seed"] for s in c["per_seed"]] == list(range(config["seeds"]))
-        assert 0 <= c["successes"] <= c["lifted"] <= c["n"] and 0 <= c["grasped"] <= c["n"]
-    # Every cell ran the same initial states, episodes within the horizon.
-    seeds_per_cell = {(c["condition"], c["seed"]): [e["seed"] for e in c["episodes"]] for c in results["cells"]}
-    assert len(seeds_per_cell) == len(CONDITIONS) * config["seeds"]
-    assert len({tuple(v) for v in seeds_per_cell.values()}) == 1
-    assert all(1 <= e["steps"] <= config["scene"]["horizon"] for c in results["cells"] for e in c["episodes"])
-    assert all(c["train"]["steps"] >= 1 and math.isfinite(c["train"]["final_loss"]) for c in results["cells"])
-    cmp = results["comparisons"]["aimbot_vs_plain"]
-    assert 0 <= cmp["p_two_proportion_z"] <= 1 and 0 <= cmp["p_paired_permutation"] <= 1
-    assert 0 <= cmp["p_lifted_paired_permutation"] <= 1
-    assert results["power"]["episodes_per_condition"] > 0
-    assert (out / "plot.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    # The demos carry each condition's cues: aimbot and random frames differ from plain and from each other.
-    demos = np.load(out / "work" / "demos.npz")
-    plain, aimbot, random = (demos[f"images_{c}"] for c in CONDITIONS)
-    assert plain.shape == aimbot.shape == random.shape and plain.shape[1:] == (2, 64, 64, 3)
-    drawn = (aimbot != plain).any(axis=(2, 3, 4))  # (frames, views)
-    assert drawn.mean() > 0.9, "cues missing on most demo frames"
-    assert (random != aimbot).any(axis=(1, 2, 3, 4)).mean() > 0.5, "random cues sit where the true ones do"
-    # A second invocation resumes: every cell and the demos are read back, none is rerun.
+        cell = json.loads((results / "cells" / f"{condition}_seed0.json").read_text())
+        assert cell["n"] == config.evaluation.states and 0 <= cell["successes"] <= cell["n"]
+        assert all(1 <= e["steps"] <= config.scene.horizon for e in cell["episodes"])
+        assert len(cell["train"]["loss_curve"]) >= 1 and math.isfinite(cell["train"]["final_loss"])
+        probe = json.loads((results / "probe" / f"{condition}.json").read_text())
+        assert math.isfinite(probe["train_loss"]) and math.isfinite(probe["held_out_loss"])
+        assert {"carry", "approach"} <= set(probe["held_out"]["phase"])
+    assert set(summary["comparisons"]) == {"aimbot - plain", "random - plain", "aimbot - random",
+                                           "fixed_only - plain", "wrist_only - plain"}  # fmt: skip
+    calibration = json.loads((results / "calibration.json").read_text())
+    assert calibration["enforced"] is False and len(calibration["attempts"]) == 1
+    report = (results / "report.md").read_text()
+    assert "Run complete: 5 of 5 cells" in report and "Reading (pre-registered criteria)" in report
+    for plot in ("plot.png", "loss.png"):
+        assert (out / plot).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # The demos carry each condition's cues, on its views only.
+    demos = json.loads((results / "demos.json").read_text())
+    shares = demos["share_of_frames_with_cues_per_view"]
+    assert shares["plain"] == [0.0, 0.0] and min(shares["aimbot"]) > 0.9
+    assert shares["fixed_only"][1] == 0.0 and shares["wrist_only"][0] == 0.0
+    assert all(demos["ablation_views_equal_aimbot"].values())
+    # A second invocation resumes: nothing is recorded or trained again, the results stay.
     capsys.readouterr()
     assert main(["--smoke", "--out", str(out)]) == 0
     log = capsys.readouterr().out
-    assert log.count("done before") == len(CONDITIONS) * config["seeds"] and "training on" not in log
-    assert json.loads((out / "results.json").read_text())["conditions"] == results["conditions"]
+    assert "training on" not in log and "recording" not in log and "calibration attempt" not in log
+    assert json.loads((results / "summary.json").read_text())["conditions"] == summary["conditions"]
