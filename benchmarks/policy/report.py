@@ -152,6 +152,7 @@ def summarise(config: Any, paths: Any) -> dict[str, Any]:
         + sum(cell_seconds)
         + sum(a["cell"]["cell_seconds"] for a in (calibration or {}).get("attempts", []))
         + sum(p["train_seconds"] for p in probe["table"].values())
+        + (_read(paths.results / "probe_episodes.json") or {}).get("seconds", 0.0)
     )
     return {
         "status": {"cells_done": len(cells), "cells_total": total, "complete": len(cells) == total},
@@ -335,8 +336,9 @@ def markdown(summary: dict[str, Any]) -> str:
                          f"{'matches (interval holds 0)' if s['matches'] else 'DOES NOT match'}")  # fmt: skip
     timing = summary["timing"]
     if timing["cell_seconds_mean"] is not None:
-        lines += ["", f"**Wall time** so far: {timing['wall_seconds_sum'] / 3600:.1f} h summed over stages (demos, "
-                  f"calibration, cells, probe); a cell {timing['cell_seconds_mean'] / 60:.0f} min on average "
+        lines += ["", f"**Wall time** so far: {timing['wall_seconds_sum'] / 3600:.1f} h summed over stages "
+                  f"(demos, probe episodes, calibration, cells, probe); a cell "
+                  f"{timing['cell_seconds_mean'] / 60:.0f} min on average "
                   f"({timing['cell_seconds_range'][0] / 60:.0f}-{timing['cell_seconds_range'][1] / 60:.0f} min; "
                   "cells run two at a time; per-cell times and load averages in results/cells/)."]  # fmt: skip
     lines.append("")

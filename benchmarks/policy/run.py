@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import hashlib
 import json
 import os
@@ -23,6 +24,7 @@ import subprocess
 import sys
 import time
 import traceback
+from collections import deque
 from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
@@ -293,6 +295,18 @@ def run_cell(
     return cell
 
 
+def record_probe_episodes(config: RunConfig, paths: Paths) -> dict[str, Any]:
+    """Record the probe's full expert episodes (approach included, no noise) to the cache."""
+    from policy.stack import record_frames, save_frames
+
+    limit_threads()
+    log = Log(paths.cache / "progress.log")
+    log(f"recording {config.probe.episodes} probe episodes")
+    frames = record_frames(config.scene, config.probe.episodes, config.probe.seed, full_episode=True, log=log)
+    save_frames(frames, paths.probe_frames)
+    return {"frames": len(frames.actions), "seconds": frames.seconds}
+
+
 def probe_targets(phase: np.ndarray, eef: np.ndarray, cube_a: np.ndarray, cube_b: np.ndarray) -> tuple[Any, Any]:
     """The probe's ``(N, 6)`` targets in decimetres, ``[A-to-B offset (B - A), EE-to-object offset (A - EE)]``, and
     ``(N, 6)`` mask: the first three supervised on place frames (carry, lower), the last three on approach frames
@@ -345,45 +359,58 @@ def run_probe(condition: str, config: RunConfig, paths: Paths) -> dict[str, Any]
 
 
 class Runner:
-    """Runs tasks in ``workers`` processes (inline for one) and hands each result to a callback in the main
-    process as it finishes (results are written and committed there, one at a time)."""
+    """Runs queued tasks in ``workers`` processes (in this process for one), in queue order, and hands each result
+    to its callback in the main process as it finishes (results are written and committed there, one at a time); a
+    callback may queue more tasks."""
 
     def __init__(self, workers: int, log: Log) -> None:
         self.log = log
+        self.workers = workers
         self.pool = None
         if workers > 1:
             import multiprocessing
 
             self.pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
-        self.pending: list[tuple[Future[Any], Callable[[Any], None], str]] = []
+        self.queue: deque[tuple[str, Callable[..., Any], tuple[Any, ...], Callable[[Any], None]]] = deque()
+        self.running: dict[Future[Any], tuple[str, Callable[[Any], None]]] = {}
         self.failures: list[str] = []
 
     def submit(
-        self, name: str, function: Callable[..., Any], args: tuple[Any, ...], done: Callable[[Any], None]
+        self,
+        name: str,
+        function: Callable[..., Any],
+        args: tuple[Any, ...],
+        done: Callable[[Any], None],
+        first: bool = False,
     ) -> None:
-        if self.pool is None:
-            try:
-                done(function(*args))
-            except Exception:  # noqa: BLE001 - one failed task must not lose the others; reported at the end
-                self.log(f"FAILED {name}:\n{traceback.format_exc()}")
-                self.failures.append(name)
-            return
-        self.pending.append((self.pool.submit(function, *args), done, name))
+        """Queue ``function(*args)``, at the end or (``first``) at the front; ``done(result)`` when it finishes."""
+        task = (name, function, args, done)
+        self.queue.appendleft(task) if first else self.queue.append(task)
+
+    def _finish(self, name: str, done: Callable[[Any], None], result: Callable[[], Any]) -> None:
+        try:
+            done(result())
+        except Exception:  # noqa: BLE001 - one failed task must not lose the others; reported at the end
+            self.log(f"FAILED {name}:\n{traceback.format_exc()}")
+            self.failures.append(name)
 
     def wait(self) -> None:
+        """Run until the queue is empty and nothing is running."""
         from concurrent.futures import FIRST_COMPLETED
         from concurrent.futures import wait as wait_futures
 
-        while self.pending:
-            finished, _ = wait_futures([f for f, _, _ in self.pending], return_when=FIRST_COMPLETED)
-            for entry in [e for e in self.pending if e[0] in finished]:
-                self.pending.remove(entry)
-                future, done, name = entry
-                try:
-                    done(future.result())
-                except Exception:  # noqa: BLE001 - as above
-                    self.log(f"FAILED {name}:\n{traceback.format_exc()}")
-                    self.failures.append(name)
+        while self.queue or self.running:
+            if self.pool is None:
+                name, function, args, done = self.queue.popleft()
+                self._finish(name, done, functools.partial(function, *args))
+                continue
+            while self.queue and len(self.running) < self.workers:
+                name, function, args, done = self.queue.popleft()
+                self.running[self.pool.submit(function, *args)] = (name, done)
+            finished, _ = wait_futures(list(self.running), return_when=FIRST_COMPLETED)
+            for future in finished:
+                name, done = self.running.pop(future)
+                self._finish(name, done, future.result)
 
     def close(self) -> None:
         if self.pool is not None:
@@ -447,7 +474,7 @@ def analysis_outputs(paths: Paths, readme: bool) -> list[Path]:
 def run(config: RunConfig, paths: Paths, runner: Runner, log: Log, commit: bool, readme: bool) -> int:
     """Every stage in order, each skipped where its results exist: states, demonstrations, probe episodes,
     calibration gate, cells in (plain, aimbot) pairs, the probe, the rest of the cells; analysis after each cell."""
-    from policy.stack import make_scene, record_frames, save_frames, usable_states
+    from policy.stack import make_scene, usable_states
 
     def publish(message: str) -> None:
         report.write_all(config, paths, READMES if readme else None, log)
@@ -492,22 +519,35 @@ def run(config: RunConfig, paths: Paths, runner: Runner, log: Log, commit: bool,
                                "delete the cache's demos_shard*.npz and rerun, or results/ to start over")  # fmt: skip
     write_json(demos_path, demos_meta)
 
-    # 3. Probe episodes (cache).
-    if not paths.probe_frames.exists():
-        log(f"recording {config.probe.episodes} probe episodes")
-        frames = record_frames(config.scene, config.probe.episodes, config.probe.seed, full_episode=True, log=log)
-        save_frames(frames, paths.probe_frames)
-
-    # 4. Calibration gate on the plain condition, calibration states only.
+    # 3. Calibration gate on the plain condition, calibration states only.
     settings = calibrate(config, paths, runner, states["calibration"], log)
     publish("policy run: calibration")
     if settings is None:
         log("calibration gate failed: stopping (results/calibration.json, README)")
         return 3
 
-    # 5. Cells in the configured order ((plain, aimbot) pairs first), the probe after the first group.
+    # 4. The probe: its episodes recorded first (cache), then its five short trainings at the front of the queue.
+    def queue_probes(meta: dict[str, Any] | None = None) -> None:
+        if meta is not None:
+            write_json(paths.results / "probe_episodes.json", meta)
+        for condition in CONDITIONS:
+            if paths.probe(condition).exists():
+                continue
+
+            def probe_done(result: dict[str, Any], condition: str = condition) -> None:
+                write_json(paths.probe(condition), result)
+                publish(f"policy run: probe {condition}")
+
+            runner.submit(f"probe {condition}", run_probe, (condition, config, paths), probe_done, first=True)
+
+    if paths.probe_frames.exists():
+        queue_probes()
+    else:
+        runner.submit("probe episodes", record_probe_episodes, (config, paths), queue_probes)
+
+    # 5. Cells in the configured order: (plain, aimbot) pairs of seeds 0, 1, ... first.
     total = config.evaluation.seeds * len(CONDITIONS)
-    for g, group in enumerate(config.evaluation.condition_order):
+    for group in config.evaluation.condition_order:
         for seed in range(config.evaluation.seeds):
             for condition in group:
                 path = paths.cell(condition, seed)
@@ -522,16 +562,6 @@ def run(config: RunConfig, paths: Paths, runner: Runner, log: Log, commit: bool,
 
                 runner.submit(f"cell {condition} seed {seed}", run_cell,
                               (condition, seed, config, paths, settings, states["evaluation"]), done)  # fmt: skip
-        if g == 0:
-            for condition in CONDITIONS:
-                if paths.probe(condition).exists():
-                    continue
-
-                def probe_done(result: dict[str, Any], condition: str = condition) -> None:
-                    write_json(paths.probe(condition), result)
-                    publish(f"policy run: probe {condition}")
-
-                runner.submit(f"probe {condition}", run_probe, (condition, config, paths), probe_done)
     runner.wait()
     report.write_all(config, paths, READMES if readme else None, log)
     if runner.failures:
