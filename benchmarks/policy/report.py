@@ -141,9 +141,11 @@ def summarise(config: Any, paths: Any) -> dict[str, Any]:
         spread = stats.estimate_spread(outcome_matrix(cells, "plain", plain_seeds))
         source = f"estimated from the {len(plain_seeds)} plain cells"
     else:
-        base = calibration["attempts"][-1]["rate"] if calibration and calibration.get("attempts") else 0.5
+        calibrated = bool(calibration and calibration.get("attempts"))
+        base = calibration["attempts"][-1]["rate"] if calibrated else 0.5
         spread = stats.Spread(float(np.clip(base, 0.05, 0.95)), ASSUMED_STATE_SD, ASSUMED_SEED_SD)
-        source = "assumed (no two plain cells yet): calibration rate, state sd 1.5, seed sd 0.5 (logit)"
+        source = (f"assumed (no two plain cells yet): base rate {'from the calibration' if calibrated else '50%'}, "
+                  f"state sd {ASSUMED_STATE_SD}, seed sd {ASSUMED_SEED_SD} (logit)")  # fmt: skip
     curve = stats.power_curve(spread, list(POWER_EFFECTS), ev.seeds, ev.states, ev.power_simulations)
     cell_seconds = [c["cell_seconds"] for c in cells.values()]
     probe = probe_summary(paths.results, config.probe.bootstrap_rounds)
