@@ -111,7 +111,7 @@ def refinement(size: int, seed: int, trials: int) -> list[dict]:
             action = np.zeros(7)
             action[:3] = np.clip(8.0 * (np.asarray(target) - obs["robot0_eef_pos"]), -1, 1)
             obs, *_ = env.step(action)
-        depths.append(metric_depth(sim, orientation.to_top_down(obs["agentview_depth"])))
+        depths.append(metric_depth(orientation.to_top_down(obs["agentview_depth"]), sim=sim))
         bodies.append(body_surface_points(sim))
         grips.append(ee_from_obs(obs).position)
     camera = camera_from_sim(sim, "agentview", size, size)

@@ -130,12 +130,12 @@ def main() -> None:
         depths[:2],
         fixed,
         aimbot.EndEffector(ee.position[:2], ee.quat[:2], ee.is_open[:2]),
-        "fixed",
+        kind="fixed",
         inplace=True,
     )
     sub = aimbot.EndEffector(ee.position[:1000], ee.quat[:1000], ee.is_open[:1000])
     start = time.perf_counter()
-    aimbot.render_batch(images, depths[:1000], fixed, sub, "fixed", inplace=True)
+    aimbot.render_batch(images, depths[:1000], fixed, sub, kind="fixed", inplace=True)
     seconds = time.perf_counter() - start
     print(f"  render_batch   1000 frames in place in {seconds * 1e3:.1f} ms: {1000 / seconds:,.0f} frames/s")
 

@@ -59,7 +59,7 @@ def main() -> None:
 
             def draw(f, name=name, view=view, kind=kind):
                 inputs = aimbot.CueInputs(history=f[4], chunk=chunk)
-                return aimbot.draw_cues(*view(f), f[0], kind, name, inputs)
+                return aimbot.draw_cues(*view(f), f[0], kind=kind, style=name, inputs=inputs)
 
             seconds = per_view_seconds(warm(draw), frames)
             print(f"  {kind:5s} {name:31s}: {seconds * 1e6:8.1f} us/view  {seconds / core_seconds:5.2f}x the core")

@@ -66,7 +66,7 @@ def record(frames: int, size: int, seed: int = 0, surfaces: bool = False) -> lis
         }
         for name in CAMERAS:
             rgb = np.ascontiguousarray(orientation.to_top_down(obs[f"{name}_image"]))
-            depth = np.ascontiguousarray(metric_depth(sim, orientation.to_top_down(obs[f"{name}_depth"])))
+            depth = np.ascontiguousarray(metric_depth(orientation.to_top_down(obs[f"{name}_depth"]), sim=sim))
             camera = camera_from_sim(sim, name, size, size)
             frame[name] = {"rgb": rgb, "depth": depth, "K": np.array(camera.K), "pose": np.array(camera.cam_from_world)}
             if surfaces:

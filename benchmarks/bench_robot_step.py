@@ -117,7 +117,7 @@ def main() -> None:
         ("  of which: copying the 3 RGB images", _timed(lambda: [rgb[n].copy() for n in names], repeats)),
         ("  of which: Panda FK + EndEffector", _timed(lambda: ee_source(obs, calibration), repeats)),
         ("not in the step: uint16 -> metres, 3 full images",
-         _timed(lambda: [metric_depth(depth[n], 0.001) for n in names], repeats)),
+         _timed(lambda: [metric_depth(depth[n], depth_scale=0.001) for n in names], repeats)),
         ("after the step: resize_with_pad to 224, 3 images",
          _timed(lambda: [resize_with_pad(rgb[n], 224, 224) for n in names], repeats)),
     ]  # fmt: skip

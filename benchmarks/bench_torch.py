@@ -24,6 +24,7 @@ import torch  # noqa: E402
 import aimbot  # noqa: E402
 import aimbot.torch  # noqa: E402
 from aimbot import synthetic  # noqa: E402
+from aimbot.torch import CameraBatch, EndEffectorBatch  # noqa: E402
 from bench_core import poses  # noqa: E402
 
 
@@ -57,7 +58,7 @@ def core_call(data: dict[str, np.ndarray], kind: str, style: aimbot.Style):
     def run() -> None:
         camera = aimbot.Camera(data["K"], pose, size, size)
         ee = aimbot.EndEffector.from_matrix(data["world_from_ee"], data["is_open"])
-        aimbot.render_batch(data["rgb"], data["depth"], camera, ee, kind, style)
+        aimbot.render_batch(data["rgb"], data["depth"], camera, ee, kind=kind, style=style)
 
     return run
 
@@ -69,12 +70,10 @@ def torch_call(data: dict[str, np.ndarray], kind: str, style: aimbot.Style, devi
         aimbot.torch.render(
             tensors["rgb"],
             tensors["depth"],
-            tensors["K"],
-            tensors["cam_from_world"],
-            tensors["world_from_ee"],
-            tensors["is_open"],
-            kind,
-            style,
+            CameraBatch(tensors["K"], tensors["cam_from_world"]),
+            EndEffectorBatch(tensors["world_from_ee"], tensors["is_open"]),
+            kind=kind,
+            style=style,
         )
         if device != "cpu":
             torch.cuda.synchronize()

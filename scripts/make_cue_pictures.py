@@ -31,7 +31,7 @@ def main() -> None:
     args = parser.parse_args()
     from PIL import Image, ImageDraw
 
-    from aimbot import CueInputs, annotate
+    from aimbot import CueInputs, augment
     from aimbot.io import save_png
     from aimbot.sim import make_env
     from aimbot.sim.demo import OpenAs, ScriptedGrasp
@@ -61,7 +61,7 @@ def main() -> None:
     inputs = CueInputs(history=np.array(positions[: args.step]), chunk=np.array(actions[args.step :]))
     rows = []
     for name in ROWS:
-        images = annotate(views, ee, name, inputs).images
+        images = augment(views, ee, style=name, inputs=inputs).images
         tile = Image.fromarray(np.concatenate([images[c] for c in cameras], axis=1))
         ImageDraw.Draw(tile).text((6, 4), name, fill=(255, 255, 255))
         rows.append(np.asarray(tile))

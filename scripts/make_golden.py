@@ -43,8 +43,8 @@ def preset_panel(name: str, width: int, height: int) -> np.ndarray:
         rows.append(
             np.concatenate(
                 [
-                    shooting_line(fixed_rgb, fixed_depth, fixed, ee, style),
-                    reticle(wrist_rgb, wrist_depth, wrist, ee, style),
+                    shooting_line(fixed_rgb, fixed_depth, fixed, ee, style=style),
+                    reticle(wrist_rgb, wrist_depth, wrist, ee, style=style),
                 ],
                 axis=1,
             )
@@ -69,7 +69,7 @@ def cue_panel(name: str, width: int, height: int) -> np.ndarray:
     tiles = []
     for kind, camera in (("fixed", fixed_camera(width, height)), ("wrist", wrist_camera(ee, width, height))):
         rgb, depth = scene.render(camera)
-        tiles.append(draw_cues(rgb, depth, camera, ee, kind, name, inputs))
+        tiles.append(draw_cues(rgb, depth, camera, ee, kind=kind, style=name, inputs=inputs))
     return np.concatenate(tiles, axis=1)
 
 

@@ -73,15 +73,16 @@ def neighbourhood(mask: np.ndarray, row: int, column: int, radius: int = 1) -> b
 def test_a_core_style_alone_draws_exactly_the_core_cue(fixed_view, wrist_view, name):
     ee = gripper_pose(is_open=False, gripper_width_m=0.04)
     for kind, (rgb, depth, camera), core in (("fixed", fixed_view, shooting_line), ("wrist", wrist_view, reticle)):
-        expected = core(rgb, depth, camera, ee, PRESETS[name])
-        assert np.array_equal(draw_cues(rgb, depth, camera, ee, kind, name), expected)
-        assert np.array_equal(draw_cues(rgb, depth, camera, ee, kind, PRESETS[name]), expected)
+        expected = core(rgb, depth, camera, ee, style=PRESETS[name])
+        assert np.array_equal(draw_cues(rgb, depth, camera, ee, kind=kind, style=name), expected)
+        assert np.array_equal(draw_cues(rgb, depth, camera, ee, kind=kind, style=PRESETS[name]), expected)
 
 
-def test_annotate_with_a_core_style_is_augment(fixed_view, wrist_view, ee_open):
+def test_annotate_is_deprecated_into_augment_with_the_same_pixels(fixed_view, wrist_view, ee_open):
     views = {"front": View(*fixed_view, "fixed"), "wrist": View(*wrist_view, "wrist")}
-    expected = augment(views, ee_open, "bullseye")
-    result = annotate(views, ee_open, "bullseye")
+    expected = augment(views, ee_open, style="bullseye")
+    with pytest.warns(DeprecationWarning, match=r"aimbot.annotate\(\) is deprecated; call aimbot.augment"):
+        result = annotate(views, ee_open, "bullseye")
     for name in views:
         assert np.array_equal(result.images[name], expected.images[name])
         assert result.traces[name].last_visible == expected.traces[name].last_visible
@@ -91,8 +92,8 @@ def test_the_core_cue_is_drawn_on_top_of_the_extras_and_unchanged_elsewhere(fixe
     rgb, depth, camera = fixed_view
     inputs = CueInputs(history=approach_history(ee_open), chunk=approach_chunk())
     core = shooting_line(rgb, depth, camera, ee_open)
-    extras = draw_cues(rgb, depth, camera, ee_open, "fixed", "trajectory+axes+chunk", inputs)
-    both = draw_cues(rgb, depth, camera, ee_open, "fixed", "default+trajectory+axes+chunk", inputs)
+    extras = draw_cues(rgb, depth, camera, ee_open, kind="fixed", style="trajectory+axes+chunk", inputs=inputs)
+    both = draw_cues(rgb, depth, camera, ee_open, kind="fixed", style="default+trajectory+axes+chunk", inputs=inputs)
     line = changed(core, rgb)
     style = PRESETS["default"]
     opaque = np.zeros_like(line)
@@ -109,28 +110,32 @@ def test_annotate_draws_every_view_and_leaves_the_inputs_alone(fixed_view, wrist
     views = {"front": View(*fixed_view, "fixed"), "wrist": View(*wrist_view, "wrist")}
     before = {name: view.rgb.copy() for name, view in views.items()}
     inputs = CueInputs(history=approach_history(ee_open), chunk=approach_chunk())
-    result = annotate(views, ee_open, "default+trajectory+chunk", inputs)
+    result = augment(views, ee_open, style="default+trajectory+chunk", inputs=inputs)
     for name, view in views.items():
         assert np.array_equal(view.rgb, before[name])
         alone_view = draw_cues(
-            view.rgb, view.depth, view.camera, ee_open, view.kind, "default+trajectory+chunk", inputs
+            view.rgb, view.depth, view.camera, ee_open, kind=view.kind, style="default+trajectory+chunk", inputs=inputs
         )
         assert np.array_equal(result.images[name], alone_view)
     bad = {"front": views["front"], "broken": View(np.zeros((5, 5, 3), np.uint8), fixed_view[1], fixed_view[2])}
-    lenient = annotate(bad, ee_open, "default+trajectory", inputs, strict=False)
+    lenient = augment(bad, ee_open, style="default+trajectory", inputs=inputs, strict=False)
     assert set(lenient.errors) == {"broken"} and lenient.errors["broken"].startswith("rgb:")
     with pytest.raises(InputError, match=r"^views\['broken'\]: rgb:"):
-        annotate(bad, ee_open, "default+trajectory", inputs)
+        augment(bad, ee_open, style="default+trajectory", inputs=inputs)
 
 
 def test_the_inplace_variant_draws_into_the_image_and_returns_the_core_trace(fixed_view, ee_open):
     rgb, depth, camera = fixed_view
     inputs = CueInputs(history=approach_history(ee_open))
     image = rgb.copy()
-    trace = draw_cues_inplace(image, depth, camera, ee_open, "fixed", "default+trajectory", inputs)
-    assert np.array_equal(image, draw_cues(rgb, depth, camera, ee_open, "fixed", "default+trajectory", inputs))
+    trace = draw_cues_inplace(image, depth, camera, ee_open, kind="fixed", style="default+trajectory", inputs=inputs)
+    assert np.array_equal(
+        image, draw_cues(rgb, depth, camera, ee_open, kind="fixed", style="default+trajectory", inputs=inputs)
+    )
     assert trace is not None and trace.last_visible == aimbot.trace(depth, camera, ee_open).last_visible
-    assert draw_cues_inplace(rgb.copy(), depth, camera, ee_open, "fixed", "trajectory", inputs) is None
+    assert (
+        draw_cues_inplace(rgb.copy(), depth, camera, ee_open, kind="fixed", style="trajectory", inputs=inputs) is None
+    )
 
 
 # -- trajectory ---------------------------------------------------------------------------------------------
@@ -151,9 +156,17 @@ def test_the_trajectory_is_hidden_behind_the_box_unless_occlusion_is_off(fixed_v
     side[0] += 0.2  # 20 cm along +x: beside the box, in free space over the table
     ee = EndEffector(side, [0, 0, 0, 1], True)
     inputs = CueInputs(history=[hidden])
-    occluded = draw_cues(rgb, depth, camera, ee, "fixed", alone(TrajectoryCue(oldest_opacity=1.0)), inputs)
+    occluded = draw_cues(
+        rgb, depth, camera, ee, kind="fixed", style=alone(TrajectoryCue(oldest_opacity=1.0)), inputs=inputs
+    )
     through = draw_cues(
-        rgb, depth, camera, ee, "fixed", alone(TrajectoryCue(oldest_opacity=1.0, occlusion=None)), inputs
+        rgb,
+        depth,
+        camera,
+        ee,
+        kind="fixed",
+        style=alone(TrajectoryCue(oldest_opacity=1.0, occlusion=None)),
+        inputs=inputs,
     )
     row, column = pixel(camera, hidden)
     assert not neighbourhood(changed(occluded, rgb), row, column, 3)
@@ -167,7 +180,9 @@ def test_the_trajectory_fades_with_age_and_keeps_the_last_points(fixed_view, ee_
     oldest, newest = ee_open.position + [0.0, -0.15, 0.08], ee_open.position
     history = np.linspace(oldest, newest, 30)[:-1]
     white = alone(TrajectoryCue(color=WHITE, width_px=4.0))
-    out = draw_cues(rgb, depth, camera, ee_open, "fixed", white, CueInputs(history=history)).astype(int)
+    out = draw_cues(rgb, depth, camera, ee_open, kind="fixed", style=white, inputs=CueInputs(history=history)).astype(
+        int
+    )
 
     def brightness(point) -> int:
         row, column = pixel(camera, point)
@@ -175,7 +190,7 @@ def test_the_trajectory_fades_with_age_and_keeps_the_last_points(fixed_view, ee_
 
     assert brightness(history[2]) < brightness(history[-3]) - 150
     short = alone(TrajectoryCue(color=WHITE, width_px=4.0, max_points=5))
-    cut = draw_cues(rgb, depth, camera, ee_open, "fixed", short, CueInputs(history=history))
+    cut = draw_cues(rgb, depth, camera, ee_open, kind="fixed", style=short, inputs=CueInputs(history=history))
     row, column = pixel(camera, history[2])
     assert not neighbourhood(changed(cut, rgb), row, column, 2)
     assert changed(cut, rgb).any()
@@ -202,7 +217,9 @@ def test_pose_history_keeps_the_latest_positions_oldest_first():
 
 def test_an_empty_history_draws_nothing(fixed_view, ee_open):
     rgb, depth, camera = fixed_view
-    out = draw_cues(rgb, depth, camera, ee_open, "fixed", "trajectory", CueInputs(history=np.empty((0, 3))))
+    out = draw_cues(
+        rgb, depth, camera, ee_open, kind="fixed", style="trajectory", inputs=CueInputs(history=np.empty((0, 3)))
+    )
     assert np.array_equal(out, rgb)
 
 
@@ -215,7 +232,7 @@ def test_the_axes_run_along_the_base_frame_axes_in_their_colours(fixed_view, ee_
     origin = ee_open.position
     for world_from_base in (None, rigid_transform(euler_to_matrix([0.0, 0.0, 90.0], degrees=True), [1.0, 2.0, 3.0])):
         inputs = CueInputs(world_from_base=world_from_base)
-        out = draw_cues(rgb, depth, camera, ee_open, "fixed", alone(cue), inputs)
+        out = draw_cues(rgb, depth, camera, ee_open, kind="fixed", style=alone(cue), inputs=inputs)
         rotation = np.eye(3) if world_from_base is None else world_from_base[:3, :3]
         for axis, color in enumerate(cue.colors):
             row, column = pixel(camera, origin + 0.06 * rotation[:, axis])
@@ -225,7 +242,7 @@ def test_the_axes_run_along_the_base_frame_axes_in_their_colours(fixed_view, ee_
 
 def test_the_axes_are_drawn_on_the_wrist_view_too(wrist_view, ee_open):
     rgb, depth, camera = wrist_view
-    out = draw_cues(rgb, depth, camera, ee_open, "wrist", "default+axes")
+    out = draw_cues(rgb, depth, camera, ee_open, kind="wrist", style="default+axes")
     assert changed(out, reticle(rgb, depth, camera, ee_open)).sum() > 50
 
 
@@ -246,8 +263,12 @@ def test_a_delta_chunk_and_its_absolute_positions_draw_the_same_preview(fixed_vi
     delta = approach_chunk()
     positions = chunk_positions(delta, ee_open.position, ChunkCue())
     for kind, (rgb, depth, camera) in (("fixed", fixed_view), ("wrist", wrist_view)):
-        by_delta = draw_cues(rgb, depth, camera, ee_open, kind, "chunk_osc", CueInputs(chunk=delta / 0.05))
-        by_position = draw_cues(rgb, depth, camera, ee_open, kind, "chunk_absolute", CueInputs(chunk=positions))
+        by_delta = draw_cues(
+            rgb, depth, camera, ee_open, kind=kind, style="chunk_osc", inputs=CueInputs(chunk=delta / 0.05)
+        )
+        by_position = draw_cues(
+            rgb, depth, camera, ee_open, kind=kind, style="chunk_absolute", inputs=CueInputs(chunk=positions)
+        )
         assert changed(by_delta, rgb).sum() > 30
         assert np.abs(by_delta.astype(int) - by_position).max() <= 2  # rounding of the summed positions
 
@@ -256,7 +277,9 @@ def test_the_chunk_ends_fading_with_a_dot_at_each_step(fixed_view, ee_open):
     rgb, depth, camera = fixed_view
     positions = chunk_positions(approach_chunk(), ee_open.position, ChunkCue())
     cue = ChunkCue(actions="absolute", color=WHITE, width_px=0.0, dot_radius_px=3.0, last_opacity=0.2)
-    out = draw_cues(rgb, depth, camera, ee_open, "fixed", alone(cue), CueInputs(chunk=positions)).astype(int)
+    out = draw_cues(
+        rgb, depth, camera, ee_open, kind="fixed", style=alone(cue), inputs=CueInputs(chunk=positions)
+    ).astype(int)
     first, last = pixel(camera, positions[0]), pixel(camera, positions[-1])
     assert out[first].sum() > rgb[first].astype(int).sum() + 150
     assert 0 < out[last].sum() - rgb[last].astype(int).sum() < 200
@@ -327,7 +350,7 @@ def test_two_core_styles_do_not_add():
         (lambda: CueStack("x", "default"), InputTypeError, "^CueStack.style: is a str"),
         (lambda: CueStack("x", None, [TrajectoryCue()]), InputTypeError, "^CueStack.extras: is a list"),
         (lambda: CueStack("x", None, (PRESETS["default"],)), InputTypeError, r"^CueStack.extras\[0\]: is a Style"),
-        (lambda: CueStack.resolve(3), InputTypeError, "^cues: is a int"),
+        (lambda: CueStack.resolve(3), InputTypeError, "^style: is a int"),
     ],
 )
 def test_bad_values_are_rejected_naming_the_argument(make, error, message):
@@ -349,7 +372,13 @@ def test_missing_data_raises_before_any_pixel_changes(fixed_view, ee_open, cues,
     image = rgb.copy()
     with pytest.raises(InputError, match=message):
         draw_cues_inplace(
-            image, depth, camera, EndEffector(ee_open.position, ee_open.quat, True), "fixed", cues, inputs
+            image,
+            depth,
+            camera,
+            EndEffector(ee_open.position, ee_open.quat, True),
+            kind="fixed",
+            style=cues,
+            inputs=inputs,
         )
     assert np.array_equal(image, rgb)
 
@@ -360,16 +389,16 @@ def test_view_checks_are_the_core_ones(fixed_view, ee_open):
     with pytest.raises(InputError, match="^rgb: is read-only"):
         read_only = rgb.copy()
         read_only.setflags(write=False)
-        draw_cues_inplace(read_only, depth, camera, ee_open, "fixed", "trajectory", inputs)
+        draw_cues_inplace(read_only, depth, camera, ee_open, kind="fixed", style="trajectory", inputs=inputs)
     with pytest.raises(InputError, match="^depth: is 319x240"):
-        draw_cues(rgb, depth[:, 1:], camera, ee_open, "fixed", "trajectory", inputs)
+        draw_cues(rgb, depth[:, 1:], camera, ee_open, kind="fixed", style="trajectory", inputs=inputs)
     with pytest.raises(InputError, match="^kind: is 'side'"):
-        draw_cues(rgb, depth, camera, ee_open, "side", "trajectory", inputs)
+        draw_cues(rgb, depth, camera, ee_open, kind="side", style="trajectory", inputs=inputs)
     with pytest.raises(InputTypeError, match="camera and ee are swapped"):
-        draw_cues(rgb, depth, ee_open, camera, "fixed", "trajectory", inputs)
+        draw_cues(rgb, depth, ee_open, camera, kind="fixed", style="trajectory", inputs=inputs)
     two = EndEffector(np.zeros((2, 3)), np.tile([0.0, 0, 0, 1], (2, 1)), np.ones(2, bool))
     with pytest.raises(InputError, match="^camera/ee: carry a frame axis"):
-        draw_cues(rgb, depth, camera, two, "fixed", "trajectory", inputs)
+        draw_cues(rgb, depth, camera, two, kind="fixed", style="trajectory", inputs=inputs)
 
 
 def test_inputs_are_copied_and_read_only():
@@ -382,15 +411,22 @@ def test_inputs_are_copied_and_read_only():
 def test_non_contiguous_and_odd_dtype_inputs_draw_like_canonical_ones(fixed_view, ee_open):
     rgb, depth, camera = fixed_view
     history = approach_history(ee_open)
-    canonical = draw_cues(rgb, depth, camera, ee_open, "fixed", "default+trajectory", CueInputs(history=history))
+    canonical = draw_cues(
+        rgb, depth, camera, ee_open, kind="fixed", style="default+trajectory", inputs=CueInputs(history=history)
+    )
     odd = CueInputs(history=np.asfortranarray(history.astype(">f8")))
-    assert np.array_equal(draw_cues(rgb, depth, camera, ee_open, "fixed", "default+trajectory", odd), canonical)
+    assert np.array_equal(
+        draw_cues(rgb, depth, camera, ee_open, kind="fixed", style="default+trajectory", inputs=odd), canonical
+    )
     strided = np.repeat(rgb, 2, axis=1)[:, ::2]
     assert np.array_equal(
-        draw_cues(strided, depth.astype(np.float64), camera, ee_open, "fixed", "default+trajectory", odd), canonical
+        draw_cues(
+            strided, depth.astype(np.float64), camera, ee_open, kind="fixed", style="default+trajectory", inputs=odd
+        ),
+        canonical,
     )
     image = np.asfortranarray(rgb)
-    draw_cues_inplace(image, depth, camera, ee_open, "fixed", "default+trajectory", odd)
+    draw_cues_inplace(image, depth, camera, ee_open, kind="fixed", style="default+trajectory", inputs=odd)
     assert np.array_equal(image, canonical)
 
 
@@ -438,9 +474,11 @@ def test_draw_cues_returns_or_raises_a_named_input_error(
         cues = CueStack(stack.name, stack.style, tuple(replace(cue, occlusion=None) for cue in stack.extras))
     if inplace:
         image = rgb.copy()
-        call_checked(draw_cues_inplace, image, depth, camera, ee, kind, cues, inputs, drawn_into=image)
+        call_checked(
+            draw_cues_inplace, image, depth, camera, ee, kind=kind, style=cues, inputs=inputs, drawn_into=image
+        )
     else:
-        result = call_checked(draw_cues, rgb, depth, camera, ee, kind, cues, inputs)
+        result = call_checked(draw_cues, rgb, depth, camera, ee, kind=kind, style=cues, inputs=inputs)
         if isinstance(result, InputError):
             assert NAMED.match(str(result))
         else:
@@ -488,9 +526,12 @@ def test_render_draws_a_combined_preset_from_files(tmp_path, fixed_view, ee_open
                      "--out", str(tmp_path / "out.png"))  # fmt: skip
     assert result.returncode == 0, result.stderr
     inputs = CueInputs(history=history, chunk=approach_chunk(), world_from_base=base)
-    expected = draw_cues(rgb, depth, camera, ee_open, "fixed", "default+trajectory+chunk+axes", inputs)
-    assert not np.array_equal(expected, draw_cues(rgb, depth, camera, ee_open, "fixed", "default+trajectory+chunk+axes",
-                                                  CueInputs(history=history, chunk=approach_chunk())))  # fmt: skip
+    expected = draw_cues(
+        rgb, depth, camera, ee_open, kind="fixed", style="default+trajectory+chunk+axes", inputs=inputs
+    )
+    without_base = CueInputs(history=history, chunk=approach_chunk())
+    stack = "default+trajectory+chunk+axes"
+    assert not np.array_equal(expected, draw_cues(rgb, depth, camera, ee_open, style=stack, inputs=without_base))
     assert np.array_equal(np.asarray(Image.open(tmp_path / "out.png").convert("RGB")), expected)
     (tmp_path / "bad.json").write_text(json.dumps([[1, 2], [3, 4]]))
     result = run_cli(

@@ -229,7 +229,7 @@ def test_single_view_functions(function, seed, depth_variant, broken, style, swa
         image = rgb.copy() if function.endswith("inplace") else rgb
         drawn_into = image if function.endswith("inplace") else None
         result = call_checked(
-            SINGLE[function], image, depth, camera, ee, style, depth_scale=scale, drawn_into=drawn_into
+            SINGLE[function], image, depth, camera, ee, style=style, depth_scale=scale, drawn_into=drawn_into
         )
         return image if function.endswith("inplace") and not isinstance(result, InputError) else result
 
@@ -269,7 +269,7 @@ def test_batch_functions(function, seed, frames, moving, depth_variant, kind, st
         if function == "trace_batch":
             return call_checked(aimbot.trace_batch, depth, camera, ee, kind=kind, depth_scale=scale)
         images = rgb.copy() if inplace else rgb
-        out = call_checked(aimbot.render_batch, images, depth, camera, ee, kind, style, depth_scale=scale,
+        out = call_checked(aimbot.render_batch, images, depth, camera, ee, kind=kind, style=style, depth_scale=scale,
                            inplace=inplace, drawn_into=images if inplace else None)  # fmt: skip
         if not isinstance(out, InputError):
             assert (out is images) == inplace
@@ -305,7 +305,7 @@ def test_augment(seed, variants, kinds, style, strict, bad_rgb):
         K, pose = camera_arrays(rng, width, height)
         views[f"v{index}"] = View(rgb, depth, Camera(K, pose, width, height), kinds[index], scale)
     ee = EndEffector(rng.normal(scale=0.2, size=3), rng.normal(size=4), bool(rng.integers(2)))
-    result = call_checked(aimbot.augment, views, ee, style, strict=strict)
+    result = call_checked(aimbot.augment, views, ee, style=style, strict=strict)
     if isinstance(result, InputError):
         assert strict or str(result).startswith("style")
         return
@@ -382,7 +382,7 @@ def constructors():
         "invert_rigid": lambda a, b, c, d: aimbot.invert_rigid(a),
         "rigid_transform": lambda a, b, c, d: aimbot.rigid_transform(a, b),
         "intrinsics_from_fov": lambda a, b, c, d: aimbot.intrinsics_from_fov(a, 8, 8),
-        "metric_depth": lambda a, b, c, d: aimbot.metric_depth(a, d),
+        "metric_depth": lambda a, b, c, d: aimbot.metric_depth(a, depth_scale=d),
         "View": lambda a, b, c, d: View(np.zeros((2, 2, 3), np.uint8), np.ones((2, 2)), a, b),
         "TraceConfig.slack_m": lambda a, b, c, d: aimbot.TraceConfig().slack_m(a),
         "TraceConfig.step_for": lambda a, b, c, d: aimbot.TraceConfig(wrist_step_m=0.003).step_for(a),
@@ -457,9 +457,9 @@ def test_eight_threads_give_the_serial_results():
         camera = Camera(K, pose, width, height)
         ee = EndEffector(position, quat, bool(which % 2), gripper_width_m=0.01 * (which % 2))
         if which == 0:
-            return aimbot.shooting_line(rgb, depth, camera, ee, style, depth_scale=scale)
+            return aimbot.shooting_line(rgb, depth, camera, ee, style=style, depth_scale=scale)
         if which == 1:
-            return aimbot.reticle(rgb, depth, camera, ee, style, depth_scale=scale)
+            return aimbot.reticle(rgb, depth, camera, ee, style=style, depth_scale=scale)
         return aimbot.trace(depth, camera, ee, depth_scale=scale)
 
     serial = [run(case) for case in cases]

@@ -60,8 +60,8 @@ def test_a_style_given_by_name_is_the_preset(wrist_view, ee_open, function, name
 
 def test_style_by_name_in_the_batch_and_frame_functions(wrist_view, ee_open):
     rgb, depth, camera = wrist_view
-    batch = render_batch(rgb[None], depth[None], camera, batch_of(ee_open, 1), "wrist", style="bullseye")
-    assert np.array_equal(batch[0], reticle(rgb, depth, camera, ee_open, PRESETS["bullseye"]))
+    batch = render_batch(rgb[None], depth[None], camera, batch_of(ee_open, 1), kind="wrist", style="bullseye")
+    assert np.array_equal(batch[0], reticle(rgb, depth, camera, ee_open, style=PRESETS["bullseye"]))
     result = augment({"wrist": View(rgb, depth, camera, "wrist")}, ee_open, style="bullseye")
     assert np.array_equal(result.images["wrist"], batch[0])
     assert np.array_equal(reticle(rgb, depth, camera, ee_open, style=None), reticle(rgb, depth, camera, ee_open))
@@ -73,9 +73,9 @@ def test_style_by_name_in_the_batch_and_frame_functions(wrist_view, ee_open):
 def test_unknown_style_names_and_other_types_are_rejected(fixed_view, ee_open, style, error, message):
     rgb, depth, camera = fixed_view
     for call in (
-        lambda: shooting_line(rgb, depth, camera, ee_open, style),
-        lambda: render_batch(rgb[None], depth[None], camera, batch_of(ee_open, 1), "fixed", style),
-        lambda: augment({"v": View(rgb, depth, camera)}, ee_open, style),
+        lambda: shooting_line(rgb, depth, camera, ee_open, style=style),
+        lambda: render_batch(rgb[None], depth[None], camera, batch_of(ee_open, 1), kind="fixed", style=style),
+        lambda: augment({"v": View(rgb, depth, camera)}, ee_open, style=style),
     ):
         with pytest.raises(error, match=message):
             call()
@@ -87,7 +87,7 @@ def test_swapped_camera_and_end_effector_raise_a_type_error_naming_them(fixed_vi
     calls += [
         lambda: trace(depth, ee_open, camera),
         lambda: trace_batch(depth[None], batch_of(ee_open, 1), camera),
-        lambda: render_batch(rgb[None], depth[None], batch_of(ee_open, 1), camera, "fixed"),
+        lambda: render_batch(rgb[None], depth[None], batch_of(ee_open, 1), camera, kind="fixed"),
     ]
     for call in calls:
         with pytest.raises(
@@ -145,8 +145,8 @@ def test_big_endian_depth_in_the_batch_functions(fixed_view, ee_open):
     np.testing.assert_array_equal(native.distance_m, swapped.distance_m)
     images = np.stack([rgb, rgb])
     assert np.array_equal(
-        render_batch(images, np.stack([depth, depth]), camera, ee, "fixed"),
-        render_batch(images, big_endian(np.stack([depth, depth])), camera, ee, "fixed"),
+        render_batch(images, np.stack([depth, depth]), camera, ee, kind="fixed"),
+        render_batch(images, big_endian(np.stack([depth, depth])), camera, ee, kind="fixed"),
     )
 
 

@@ -143,8 +143,8 @@ def test_open_line_covers_the_longest_span_closed_every_span():
     runs = np.diff(np.flatnonzero(np.diff(np.r_[0, result.visible.astype(int), 0])))[::2]
     assert len(runs) >= 2 and runs[0] < runs[1:].max()
     rgb = np.full((SIZE, SIZE, 3), 128, np.uint8)
-    opened = shooting_line(rgb, depth, camera, ee, OFFICIAL)
-    closed = shooting_line(rgb, depth, camera, tilted_ee(False), OFFICIAL)
+    opened = shooting_line(rgb, depth, camera, ee, style=OFFICIAL)
+    closed = shooting_line(rgb, depth, camera, tilted_ee(False), style=OFFICIAL)
     u, v = np.round(result.start_uv).astype(int)
     first_span = (slice(v - 1, v + 2), slice(u + 5, u + 9))  # between the EE dot and the occluder
     beyond = (slice(v - 1, v + 2), slice(u + 16, u + 30))
@@ -214,7 +214,7 @@ def test_reticle_length_reads_the_stop_points_camera_depth():
     ray_style = replace(OFFICIAL, reticle_distance="ray")
     for style, reading in ((OFFICIAL, z), (ray_style, result.distance_m)):
         expected = max((0.4 - reading) * 50, 0) + 20
-        row = arm_mask(reticle(rgb, depth, camera, ee, style), rgb)[int(round(cv))]
+        row = arm_mask(reticle(rgb, depth, camera, ee, style=style), rgb)[int(round(cv))]
         extent = np.abs(np.flatnonzero(row) - cu).max()
         assert extent == pytest.approx(expected, abs=1.0), style.reticle_distance
     assert abs((0.4 - z) * 50 - (0.4 - result.distance_m) * 50) > 3  # the two laws are told apart
@@ -230,7 +230,7 @@ def test_reticle_arms_leave_the_centre_gap():
     gap = int(length // 6)
     assert gap >= 3
     for style, gapped in ((OFFICIAL, True), (replace(OFFICIAL, reticle_gap_divisor=None), False)):
-        arms = arm_mask(reticle(rgb, depth, camera, ee, style), rgb)
+        arms = arm_mask(reticle(rgb, depth, camera, ee, style=style), rgb)
         for sign in (-1, 1):
             inner = [arms[cv, cu + sign * d] or arms[cv + sign * d, cu] for d in range(2, gap)]
             assert not any(inner) if gapped else all(inner)
@@ -241,7 +241,7 @@ def test_reticle_arms_leave_the_centre_gap():
 def test_reticle_turns_by_the_camera_frame_angle(roll_deg):
     camera, ee, depth = wrist_scene(roll_deg)
     rgb = np.zeros((SIZE, SIZE, 3), np.uint8)
-    arms = arm_mask(reticle(rgb, depth, camera, ee, OFFICIAL), rgb)
+    arms = arm_mask(reticle(rgb, depth, camera, ee, style=OFFICIAL), rgb)
     R = camera.cam_from_world[:3, :3] @ ee.rotation
     angle = np.arctan2(R[1, 0], R[0, 0])
     cu, cv = trace(depth, camera, ee, kind="wrist", config=OFFICIAL.trace).stop_uv

@@ -59,13 +59,13 @@ def test_camera_noise_has_the_stated_spread_and_is_reproducible():
 def test_each_camera_gets_its_own_error_in_augment():
     ee = gripper_pose()
     views = two_views()
-    out = aimbot.augment(views, ee, STYLE)
+    out = aimbot.augment(views, ee, style=STYLE)
     for name, view in views.items():
-        expected = aimbot.shooting_line(view.rgb, view.depth, view.camera, ee, STYLE)
+        expected = aimbot.shooting_line(view.rgb, view.depth, view.camera, ee, style=STYLE)
         np.testing.assert_array_equal(out.images[name], expected)
     moved = {name: jittered(ee, STYLE, view.camera).position for name, view in views.items()}
     assert not np.allclose(moved["left"], moved["right"])
-    shared = aimbot.augment(views, ee, replace(STYLE, jitter=replace(NOISE, frame="ee")))
+    shared = aimbot.augment(views, ee, style=replace(STYLE, jitter=replace(NOISE, frame="ee")))
     assert shared.traces["left"].origin.tolist() == shared.traces["right"].origin.tolist()
 
 
@@ -85,20 +85,11 @@ def test_render_batch_of_a_moving_camera_matches_frame_by_frame_calls():
     moving = aimbot.Camera(cameras[0].K, np.stack([c.cam_from_world for c in cameras]), 64, 48)
     batch_ee = aimbot.EndEffector(np.stack([e.position for e in ees]), np.stack([e.quat for e in ees]), [True] * 3)
     rgb, depth = np.stack([f[0] for f in frames]), np.stack([f[1] for f in frames])
-    batch = aimbot.render_batch(rgb, depth, moving, batch_ee, "wrist", STYLE)
+    batch = aimbot.render_batch(rgb, depth, moving, batch_ee, kind="wrist", style=STYLE)
     for t in range(3):
-        single = aimbot.reticle(frames[t][0], frames[t][1], cameras[t], ees[t], STYLE)
+        single = aimbot.reticle(frames[t][0], frames[t][1], cameras[t], ees[t], style=STYLE)
         np.testing.assert_array_equal(batch[t], single)
     assert not np.array_equal(batch[0], aimbot.reticle(frames[0][0], frames[0][1], cameras[0], ees[0]))
-
-
-def test_annotate_gives_each_camera_its_own_error_as_augment_does():
-    ee = gripper_pose()
-    views = two_views()
-    core = aimbot.augment(views, ee, STYLE)
-    stacked = aimbot.annotate(views, ee, STYLE)
-    for name in views:
-        np.testing.assert_array_equal(stacked.images[name], core.images[name])
 
 
 # -- the calibration_noise preset --------------------------------------------------------------------------------
@@ -114,12 +105,12 @@ def test_the_calibration_noise_preset_is_the_default_cue_under_the_documented_ca
 def test_the_calibration_noise_preset_is_seeded_and_reproducible():
     ee = gripper_pose()
     views = two_views()
-    once = aimbot.augment(views, ee, "calibration_noise")
-    again = aimbot.augment(views, ee, "calibration_noise")
-    plain = aimbot.augment(views, ee, "default")
+    once = aimbot.augment(views, ee, style="calibration_noise")
+    again = aimbot.augment(views, ee, style="calibration_noise")
+    plain = aimbot.augment(views, ee, style="default")
     preset = aimbot.PRESETS["calibration_noise"]
     reseeded = replace(preset, jitter=replace(preset.jitter, seed=1))
-    other = aimbot.augment(views, ee, reseeded)
+    other = aimbot.augment(views, ee, style=reseeded)
     for name in views:
         np.testing.assert_array_equal(once.images[name], again.images[name])
         assert not np.array_equal(once.images[name], plain.images[name])

@@ -173,12 +173,12 @@ def test_render_batch_equals_single_views(fixed_view):
     )
     images = np.repeat(rgb[None], 5, axis=0)
     depths = np.repeat(depth[None], 5, axis=0)
-    out = render_batch(images, depths, camera, batch_ee, "fixed")
+    out = render_batch(images, depths, camera, batch_ee, kind="fixed")
     assert np.array_equal(images, np.repeat(rgb[None], 5, axis=0))  # input untouched
     for f, pose in enumerate(poses):
         assert np.array_equal(out[f], shooting_line(rgb, depth, camera, pose))
     inplace = images.copy()
-    assert render_batch(inplace, depths, camera, batch_ee, "fixed", inplace=True) is inplace
+    assert render_batch(inplace, depths, camera, batch_ee, kind="fixed", inplace=True) is inplace
     assert np.array_equal(inplace, out)
 
 
@@ -221,8 +221,8 @@ def test_every_preset_draws_something_different(fixed_view, wrist_view):
     ee = gripper_pose(is_open=False, gripper_width_m=0.04)
     outputs = {}
     for name, style in PRESETS.items():
-        fixed = shooting_line(*fixed_view, ee, style)
-        wrist = reticle(*wrist_view, ee, style)
+        fixed = shooting_line(*fixed_view, ee, style=style)
+        wrist = reticle(*wrist_view, ee, style=style)
         outputs[name] = np.concatenate([fixed, wrist], axis=1)
     names = list(outputs)
     for i, a in enumerate(names):
@@ -231,7 +231,7 @@ def test_every_preset_draws_something_different(fixed_view, wrist_view):
 
 
 def test_plain_color_uses_gray_only(fixed_view):
-    out = shooting_line(*fixed_view, gripper_pose(), PRESETS["plain_color"])
+    out = shooting_line(*fixed_view, gripper_pose(), style=PRESETS["plain_color"])
     drawn = out[changed(out, fixed_view[0])][:, None, :]
     assert len(drawn) > 10
     assert (
@@ -241,25 +241,25 @@ def test_plain_color_uses_gray_only(fixed_view):
 
 def test_grasp_sense_recolours_reticle_only_when_holding(wrist_view):
     style = PRESETS["grasp_sense"]
-    holding = reticle(*wrist_view, gripper_pose(is_open=False, gripper_width_m=0.04), style)
-    empty = reticle(*wrist_view, gripper_pose(is_open=False, gripper_width_m=0.001), style)
-    opened = reticle(*wrist_view, gripper_pose(is_open=True, gripper_width_m=0.08), style)
+    holding = reticle(*wrist_view, gripper_pose(is_open=False, gripper_width_m=0.04), style=style)
+    empty = reticle(*wrist_view, gripper_pose(is_open=False, gripper_width_m=0.001), style=style)
+    opened = reticle(*wrist_view, gripper_pose(is_open=True, gripper_width_m=0.08), style=style)
     assert has_color(holding, YELLOW, 5) and not has_color(empty, YELLOW, 5) and not has_color(opened, YELLOW, 5)
     with pytest.raises(InputError, match="gripper_width_m"):
-        reticle(*wrist_view, EndEffector([0.06, -0.12, 0.22], [1, 0, 0, 0], False), style)
+        reticle(*wrist_view, EndEffector([0.06, -0.12, 0.22], [1, 0, 0, 0], False), style=style)
 
 
 def test_random_style_is_misaligned_and_reproducible(fixed_view, wrist_view):
     ee = gripper_pose()
     style = PRESETS["random"]
-    a = augment({"front": View(*fixed_view), "wrist": View(*wrist_view, kind="wrist")}, ee, style)
-    b = augment({"front": View(*fixed_view), "wrist": View(*wrist_view, kind="wrist")}, ee, style)
+    a = augment({"front": View(*fixed_view), "wrist": View(*wrist_view, kind="wrist")}, ee, style=style)
+    b = augment({"front": View(*fixed_view), "wrist": View(*wrist_view, kind="wrist")}, ee, style=style)
     assert np.array_equal(a.images["front"], b.images["front"])
     aligned = trace(fixed_view[1], fixed_view[2], ee)
     assert np.linalg.norm(a.traces["front"].start_uv - aligned.start_uv) > 0.5
     # Both views see the same misaligned pose.
     np.testing.assert_allclose(a.traces["front"].origin, a.traces["wrist"].origin)
-    other = augment({"front": View(*fixed_view)}, gripper_pose(position=(0.07, -0.12, 0.22)), style)
+    other = augment({"front": View(*fixed_view)}, gripper_pose(position=(0.07, -0.12, 0.22)), style=style)
     assert not np.allclose(
         other.traces["front"].origin - np.array([0.07, -0.12, 0.22]), a.traces["front"].origin - ee.position
     )
@@ -273,7 +273,7 @@ def test_reticle_turns_with_the_gripper_roll_when_asked():
     rgb = np.zeros((H, W, 3), np.uint8)
     rolled = EndEffector.from_euler([0.0, 0.0, 0.1], [180.0, 0.0, 45.0], True, axes="xyz", degrees=True)
     upright = reticle(rgb, depth, camera, rolled)
-    turned = reticle(rgb, depth, camera, rolled, replace(DEFAULT_STYLE, rotate_with_roll=True))
+    turned = reticle(rgb, depth, camera, rolled, style=replace(DEFAULT_STYLE, rotate_with_roll=True))
     centre = trace(depth, camera, rolled).stop_uv.round().astype(int)
     arm = 6
     u, v = centre
@@ -346,7 +346,7 @@ def test_reticle_while_holding_is_largest_at_the_end_effector():
     ee = EndEffector([0.02, 0.01, 0.3], [1.0, 0.0, 0.0, 0.0], False, gripper_width_m=0.04)  # closed on a cube
     depth, ee_uv = held_object(camera, ee, in_front_m=0.02, half_px=15)
     rgb = np.zeros((BIG_H, BIG_W, 3), np.uint8)
-    out = reticle(rgb, depth, camera, ee, style)
+    out = reticle(rgb, depth, camera, ee, style=style)
     length = arm_length_px(out, rgb, ee_uv, color=YELLOW)
     assert length == pytest.approx(style.reticle_max_length_px, abs=1.0)
     assert has_color(out, BLUE, 20)  # the closed gripper's centre dot

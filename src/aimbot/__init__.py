@@ -14,6 +14,7 @@ from aimbot.cues import (
     PoseHistory,
     TrajectoryCue,
     annotate,
+    augment,
     chunk_positions,
     draw_cues,
     draw_cues_inplace,
@@ -34,7 +35,6 @@ from aimbot.geometry import (
 from aimbot.render import (
     Augmented,
     View,
-    augment,
     render_batch,
     reticle,
     reticle_inplace,

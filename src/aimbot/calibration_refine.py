@@ -164,7 +164,7 @@ def refine_extrinsics(
     check_instance(camera, Camera, "camera", "an aimbot.Camera")
     if camera.num_frames is not None:
         raise fail("camera", f"has {camera.num_frames} poses", "pass a fixed camera (one pose)")
-    images = [metric_depth(d, depth_scale) for d in depths]
+    images = [metric_depth(d, depth_scale=depth_scale) for d in depths]
     if len(images) != len(body_points_world) or not images:
         raise fail(
             "body_points_world",

@@ -51,7 +51,7 @@ def _render(args: argparse.Namespace) -> int:
     if (camera.width, camera.height) != (rgb.shape[1], rgb.shape[0]):
         camera = camera.resized(rgb.shape[1], rgb.shape[0]) if args.resize_camera else camera
     announce_compilation()
-    out = draw_cues(rgb, depth, camera, ee, args.kind, stack, inputs, depth_scale=scale)
+    out = draw_cues(rgb, depth, camera, ee, kind=args.kind, style=stack, inputs=inputs, depth_scale=scale)
     print(f"wrote {save_png(args.out, out)}")
     return 0
 

@@ -13,7 +13,7 @@ is sampled every ``Occlusion.step_m`` metres and only its visible runs are drawn
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -21,13 +21,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from aimbot.camera import Camera
+from aimbot.deprecation import old_positional, warn_deprecated
 from aimbot.depth import kernel_depth
 from aimbot.draw import blend_segment, check_rgb
 from aimbot.end_effector import EndEffector
-from aimbot.errors import check_instance, check_integer, check_real, fail
+from aimbot.errors import InputError, check_instance, check_integer, check_real, fail
 from aimbot.geometry import FloatArray, as_float_array, check_rigid, owned_float_array
 from aimbot.kernels import kernel
-from aimbot.render import Augmented, Image, View, _check_frames, _draw_one, augment_views, grasped, jittered
+from aimbot.render import Augmented, Image, View, _check_frames, _draw_one, grasped, jittered
 from aimbot.style import BLUE, DEFAULT_STYLE, PRESETS, RED, Color, Style
 from aimbot.trace import (
     HolePolicy,
@@ -428,7 +429,7 @@ class PoseHistory:
         history = PoseHistory(32)
         for obs in episode:
             inputs = CueInputs(history=history.positions())
-            out = draw_cues(rgb, depth, camera, ee, "fixed", "default+trajectory", inputs)
+            out = draw_cues(rgb, depth, camera, ee, kind="fixed", style="default+trajectory", inputs=inputs)
             history.push(ee)
 
     Convention:
@@ -544,20 +545,21 @@ class CueStack:
         return cached
 
     @staticmethod
-    def resolve(cues: CueStack | Style | str | None) -> CueStack:
-        """``cues`` itself, a stack of a core style alone, a preset (or ``+``-combination) by name, or the default."""
-        if type(cues) is CueStack:
-            return cues
-        if isinstance(cues, str):
-            return cue_preset(cues)
-        if cues is None:
+    def resolve(style: CueStack | Style | str | None) -> CueStack:
+        """``style`` itself, a stack of a core style alone, a preset (or ``+``-combination) by name, or the
+        default."""
+        if type(style) is CueStack:
+            return style
+        if isinstance(style, str):
+            return cue_preset(style)
+        if style is None:
             return CUE_PRESETS["default"]
-        if isinstance(cues, Style):
-            return _core_stack(cues)
+        if isinstance(style, Style):
+            return _core_stack(style)
         check_instance(
-            cues, CueStack, "cues", f"an aimbot.CueStack, a Style, a preset name ({', '.join(CUE_PRESETS)}) or None"
+            style, CueStack, "style", f"an aimbot.CueStack, a Style, a preset name ({', '.join(CUE_PRESETS)}) or None"
         )
-        return cues  # a subclass
+        return style  # a subclass
 
 
 def _param_rows(cue: ExtraCue, shape: tuple[int, int]) -> list[list[float]]:
@@ -754,12 +756,12 @@ def _render_stack(
     depth: ArrayLike,
     camera: Camera,
     ee: EndEffector,
-    cues: CueStack | Style | str | None,
+    style: CueStack | Style | str | None,
     inputs: CueInputs | None,
     depth_scale: float | None,
 ) -> Trace | None:
     check_view_kind(kind)
-    stack = CueStack.resolve(cues)
+    stack = CueStack.resolve(style)
     checked = _check_inputs(inputs)
     check_camera_and_ee(camera, ee)
     check_single_frame(camera, ee, "aimbot.render_batch (core cues only)")
@@ -768,15 +770,16 @@ def _render_stack(
     return _draw_stack(kind, image, depth, camera, ee, stack, checked, depth_scale)
 
 
+@old_positional("kind", "style", "inputs", renamed={"cues": "style"})
 def draw_cues_inplace(
     rgb: Image,
     depth: ArrayLike,
     camera: Camera,
     ee: EndEffector,
-    kind: ViewKind = "fixed",
-    cues: CueStack | Style | str | None = "default",
-    inputs: CueInputs | None = None,
     *,
+    kind: ViewKind = "fixed",
+    style: CueStack | Style | str | None = "default",
+    inputs: CueInputs | None = None,
     depth_scale: float | None = None,
 ) -> Trace | None:
     """Draw a :class:`CueStack` on one view into ``rgb`` itself; returns the core cue's :class:`~aimbot.Trace`
@@ -789,35 +792,91 @@ def draw_cues_inplace(
 
     Args:
         kind: ``"fixed"`` (shooting line) or ``"wrist"`` (reticle): picks the core cue.
-        cues: a :class:`CueStack`, a core :class:`~aimbot.Style`, or a preset name (``"default+trajectory"``).
+        style: what is drawn: a :class:`CueStack`, a core :class:`~aimbot.Style`, a preset name or
+            ``+``-combination (``"default+trajectory"``), or None (the default style).
         inputs: the history / chunk / base pose the extra cues need.
+        depth_scale: metres per unit of integer depth.
     """
     image = check_rgb(rgb)
     if not image.flags.writeable:
         raise fail("rgb", "is read-only", "pass a writable array to the in-place variant (or use the copying one)")
-    return _render_stack(kind, image, depth, camera, ee, cues, inputs, depth_scale)
+    return _render_stack(kind, image, depth, camera, ee, style, inputs, depth_scale)
 
 
+@old_positional("kind", "style", "inputs", renamed={"cues": "style"})
 def draw_cues(
     rgb: ArrayLike,
     depth: ArrayLike,
     camera: Camera,
     ee: EndEffector,
-    kind: ViewKind = "fixed",
-    cues: CueStack | Style | str | None = "default",
-    inputs: CueInputs | None = None,
     *,
+    kind: ViewKind = "fixed",
+    style: CueStack | Style | str | None = "default",
+    inputs: CueInputs | None = None,
     depth_scale: float | None = None,
 ) -> Image:
-    """A copy of ``rgb`` with a :class:`CueStack` drawn on it; ``rgb`` is left untouched.
+    """A copy of ``rgb`` with a :class:`CueStack` drawn on one view; ``rgb`` is left untouched.
+
+    The general one-view form: :func:`aimbot.shooting_line` and :func:`aimbot.reticle` draw a core style's
+    cue alone, this draws any style or stack, its core cue picked by ``kind``; with a core style alone it is
+    :func:`aimbot.shooting_line` (``kind="fixed"``) or :func:`aimbot.reticle` (``kind="wrist"``), pixel for
+    pixel.
 
     Convention:
-        As :func:`draw_cues_inplace`. With a stack of a core style alone this is :func:`aimbot.shooting_line`
-        (``kind="fixed"``) or :func:`aimbot.reticle` (``kind="wrist"``), pixel for pixel.
+        As :func:`draw_cues_inplace`.
     """
     out = check_rgb(rgb).copy()
-    _render_stack(kind, out, depth, camera, ee, cues, inputs, depth_scale)
+    _render_stack(kind, out, depth, camera, ee, style, inputs, depth_scale)
     return out
+
+
+@old_positional("style", "inputs")
+def augment(
+    views: Mapping[str, View],
+    ee: EndEffector,
+    *,
+    style: CueStack | Style | str | None = "default",
+    inputs: CueInputs | None = None,
+    strict: bool = True,
+) -> Augmented:
+    """Augment every view of one frame: shooting lines on fixed views, reticles on wrist views, and the
+    extra cues of a :class:`CueStack` on each.
+
+    The frame form of :func:`draw_cues`: one end-effector pose, several cameras, and one result with each
+    view's image, :class:`~aimbot.Trace` and (with ``strict=False``) the reason a view was left unchanged.
+
+    Convention:
+        As :func:`draw_cues`. The inputs are never modified. With a jittering core style every view sees the
+        same misaligned pose (the extra cues start from it too); a camera-frame jitter gives each camera its
+        own error.
+
+    Args:
+        views: name -> :class:`~aimbot.View`.
+        ee: the end-effector at this frame.
+        style: what is drawn (see :func:`draw_cues`).
+        inputs: the history / chunk / base pose of this frame (for a stack's extra cues).
+        strict: raise :class:`aimbot.InputError` on bad input (default); when False, a bad view is
+            returned unchanged and its reason is put in ``errors`` so one bad frame does not stop a
+            long dataset job.
+    """
+    check_instance(views, Mapping, "views", "a mapping of view name -> aimbot.View")
+    check_instance(ee, EndEffector, "ee", "an aimbot.EndEffector")
+    stack = CueStack.resolve(style)
+    checked = _check_inputs(inputs)
+    check_instance(strict, bool | np.bool_, "strict", "True or False")
+    for name, view in views.items():
+        check_instance(view, View, f"views[{name!r}]", "an aimbot.View")
+    core = stack.style
+    per_camera = core is not None and core.jitter is not None and core.jitter.frame == "camera"
+    drawn_ee = ee if core is None or per_camera else jittered(ee, core)
+
+    def draw(view: View, out: Image) -> Trace | None:
+        check_single_frame(view.camera, drawn_ee, "aimbot.render_batch (core cues only)")
+        # Camera-frame jitter: each camera its own error.
+        view_ee = jittered(ee, core, view.camera) if core is not None and per_camera else drawn_ee
+        return _draw_stack(view.kind, out, view.depth, view.camera, view_ee, stack, checked, view.depth_scale)
+
+    return _augment_views(views, draw, strict)
 
 
 def annotate(
@@ -828,38 +887,34 @@ def annotate(
     *,
     strict: bool = True,
 ) -> Augmented:
-    """:func:`aimbot.augment` with a :class:`CueStack`: every view of one frame gets the extra cues and its core cue.
+    """Deprecated: :func:`augment` draws cue stacks and their inputs itself.
 
-    Convention:
-        As :func:`draw_cues`; the inputs are never modified; with a jittering core style every view sees the
-        same misaligned pose (the extra cues start from it too).
-
-    Args:
-        views: name -> :class:`~aimbot.View`.
-        ee: the end-effector at this frame.
-        cues: what to draw (see :func:`draw_cues`).
-        inputs: the history / chunk / base pose of this frame.
-        strict: raise on bad input (default); when False a bad view is returned unchanged with its reason in
-            ``errors``, as :func:`aimbot.augment`.
+    ``annotate(views, ee, cues, inputs, strict=...)`` is ``augment(views, ee, style=cues, inputs=inputs,
+    strict=...)``, pixel for pixel; it warns with a :class:`DeprecationWarning`.
     """
-    check_instance(views, Mapping, "views", "a mapping of view name -> aimbot.View")
-    check_instance(ee, EndEffector, "ee", "an aimbot.EndEffector")
-    stack = CueStack.resolve(cues)
-    checked = _check_inputs(inputs)
-    check_instance(strict, bool | np.bool_, "strict", "True or False")
+    warn_deprecated("aimbot.annotate()", "call aimbot.augment(views, ee, style=..., inputs=...)")
+    return augment(views, ee, style=cues, inputs=inputs, strict=strict)
+
+
+def _augment_views(views: Mapping[str, View], draw: Callable[[View, Image], Trace | None], strict: bool) -> Augmented:
+    """``draw(view, out)`` into a copy ``out`` of each view's RGB; the :class:`~aimbot.Augmented` of
+    :func:`augment`: a bad view raises naming it, or with ``strict=False`` is returned unchanged with its
+    reason."""
+    images: dict[str, Image] = {}
+    traces: dict[str, Trace | None] = {}
+    errors: dict[str, str] = {}
     for name, view in views.items():
-        check_instance(view, View, f"views[{name!r}]", "an aimbot.View")
-    style = stack.style
-    per_camera = style is not None and style.jitter is not None and style.jitter.frame == "camera"
-    drawn_ee = ee if style is None or per_camera else jittered(ee, style)
-
-    def draw(view: View, out: Image) -> Trace | None:
-        check_single_frame(view.camera, drawn_ee, "aimbot.render_batch (core cues only)")
-        # Camera-frame jitter: each camera its own error.
-        view_ee = jittered(ee, style, view.camera) if style is not None and per_camera else drawn_ee
-        return _draw_stack(view.kind, out, view.depth, view.camera, view_ee, stack, checked, view.depth_scale)
-
-    return augment_views(views, draw, strict)
+        try:
+            out = check_rgb(view.rgb, name=f"views[{name!r}].rgb").copy()
+            traces[name] = draw(view, out)
+            images[name] = out
+        except InputError as error:
+            if strict:
+                raise type(error)(f"views[{name!r}]: {error}") from None
+            images[name] = np.asarray(view.rgb)
+            traces[name] = None
+            errors[name] = str(error)
+    return Augmented(images, traces, errors)
 
 
 __all__ = [
@@ -874,6 +929,7 @@ __all__ = [
     "PoseHistory",
     "TrajectoryCue",
     "annotate",
+    "augment",
     "chunk_positions",
     "cue_preset",
     "draw_cues",

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from aimbot.deprecation import old_positional
 from aimbot.errors import check_real, fail
 
 
@@ -105,7 +106,8 @@ def kernel_depth(
     return array, scale
 
 
-def metric_depth(depth: ArrayLike, depth_scale: float | None = None) -> NDArray[np.float32]:
+@old_positional("depth_scale")
+def metric_depth(depth: ArrayLike, *, depth_scale: float | None = None) -> NDArray[np.float32]:
     """Depth in metres as float32 ``(*, H, W)``, holes (non-finite or ``<= 0``) set to NaN.
 
     Convention:

@@ -165,7 +165,7 @@ def estimator_depth(estimator: DepthEstimator, rgb: ArrayLike, depth_scale: floa
             output = np.asarray(estimator(image))
         except ValueError:  # ragged nested sequences
             raise fail("depth", "is not a rectangular array", "return an (H, W) array") from None
-        depth = metric_depth(output, depth_scale)
+        depth = metric_depth(output, depth_scale=depth_scale)
     except InputError as error:
         raise fail("estimator output", str(error), "return metric depth (H, W) in metres") from None
     if depth.shape != image.shape[:2]:

@@ -4,17 +4,17 @@ RenderOnWristCamera of the paper's Appendix A.1), for one view, several views of
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from aimbot.camera import Camera, projection_into
+from aimbot.deprecation import old_positional
 from aimbot.depth import kernel_depth
 from aimbot.draw import blend_ring, blend_segment, check_rgb
 from aimbot.end_effector import EndEffector, rotation_into
-from aimbot.errors import InputError, check_instance, check_real, fail
+from aimbot.errors import check_instance, check_real, fail
 from aimbot.geometry import axis_angle_to_matrix, invert_rigid, rigid_transform
 from aimbot.kernels import kernel
 from aimbot.style import DEFAULT_STYLE, Style
@@ -554,13 +554,14 @@ def _render_frames(
     )
 
 
+@old_positional("style")
 def shooting_line_inplace(
     rgb: Image,
     depth: ArrayLike,
     camera: Camera,
     ee: EndEffector,
-    style: Style | str | None = DEFAULT_STYLE,
     *,
+    style: Style | str | None = DEFAULT_STYLE,
     depth_scale: float | None = None,
 ) -> Trace:
     """Draw the shooting line of a fixed (global) camera into ``rgb`` itself; returns the :class:`Trace`.
@@ -575,13 +576,14 @@ def shooting_line_inplace(
     return trace
 
 
+@old_positional("style")
 def reticle_inplace(
     rgb: Image,
     depth: ArrayLike,
     camera: Camera,
     ee: EndEffector,
-    style: Style | str | None = DEFAULT_STYLE,
     *,
+    style: Style | str | None = DEFAULT_STYLE,
     depth_scale: float | None = None,
 ) -> Trace:
     """Draw the scope reticle of a wrist camera into ``rgb`` itself; returns the :class:`Trace`.
@@ -594,13 +596,14 @@ def reticle_inplace(
     return trace
 
 
+@old_positional("style")
 def shooting_line(
     rgb: ArrayLike,
     depth: ArrayLike,
     camera: Camera,
     ee: EndEffector,
-    style: Style | str | None = DEFAULT_STYLE,
     *,
+    style: Style | str | None = DEFAULT_STYLE,
     depth_scale: float | None = None,
 ) -> Image:
     """A copy of ``rgb`` with the shooting line of a fixed camera; ``rgb`` is left untouched.
@@ -617,13 +620,14 @@ def shooting_line(
     return out
 
 
+@old_positional("style")
 def reticle(
     rgb: ArrayLike,
     depth: ArrayLike,
     camera: Camera,
     ee: EndEffector,
-    style: Style | str | None = DEFAULT_STYLE,
     *,
+    style: Style | str | None = DEFAULT_STYLE,
     depth_scale: float | None = None,
 ) -> Image:
     """A copy of ``rgb`` with the scope reticle of a wrist camera; ``rgb`` is left untouched.
@@ -642,14 +646,15 @@ def reticle(
     return out
 
 
+@old_positional("kind", "style")
 def render_batch(
     rgb: ArrayLike,
     depth: ArrayLike,
     camera: Camera,
     ee: EndEffector,
-    kind: ViewKind,
-    style: Style | str | None = DEFAULT_STYLE,
     *,
+    kind: ViewKind = "fixed",
+    style: Style | str | None = DEFAULT_STYLE,
     depth_scale: float | None = None,
     inplace: bool = False,
 ) -> Image:
@@ -703,7 +708,7 @@ class View:
 
 @dataclass(frozen=True, eq=False)
 class Augmented:
-    """Result of :func:`augment`: new images, traces, and the reasons views were left unchanged.
+    """Result of :func:`aimbot.augment`: new images, traces, and the reasons views were left unchanged.
 
     Attributes:
         images: view name -> augmented image (the original image object when the view failed).
@@ -714,55 +719,3 @@ class Augmented:
     images: dict[str, Image]
     traces: dict[str, Trace | None] = field(default_factory=dict)
     errors: dict[str, str] = field(default_factory=dict)
-
-
-def augment(
-    views: Mapping[str, View], ee: EndEffector, style: Style | str | None = DEFAULT_STYLE, *, strict: bool = True
-) -> Augmented:
-    """Augment every view of one frame: shooting lines on fixed views, reticles on wrist views.
-
-    Convention:
-        As :func:`shooting_line` / :func:`reticle`. The inputs are never modified. With
-        ``style.jitter`` all views see the same misaligned pose.
-
-    Args:
-        views: name -> :class:`View`.
-        ee: the end-effector at this frame.
-        strict: raise :class:`aimbot.InputError` on bad input (default); when False, a bad view is
-            returned unchanged and its reason is put in ``errors`` so one bad frame does not stop a
-            long dataset job.
-    """
-    check_instance(views, Mapping, "views", "a mapping of view name -> aimbot.View")
-    check_instance(ee, EndEffector, "ee", "an aimbot.EndEffector")
-    style = Style.resolve(style)
-    for name, view in views.items():
-        check_instance(view, View, f"views[{name!r}]", "an aimbot.View")
-    per_camera = style.jitter is not None and style.jitter.frame == "camera"
-    drawn_ee = ee if per_camera else jittered(ee, style)  # once per frame: every view sees the same pose
-
-    def draw(view: View, out: Image) -> Trace | None:
-        view_ee = jittered(ee, style, view.camera) if per_camera else drawn_ee  # each camera its own error
-        return _draw_one(view.kind, out, view.depth, view.camera, view_ee, style, view.depth_scale)
-
-    return augment_views(views, draw, strict)
-
-
-def augment_views(views: Mapping[str, View], draw: Callable[[View, Image], Trace | None], strict: bool) -> Augmented:
-    """``draw(view, out)`` into a copy ``out`` of each view's RGB; the :class:`Augmented` of :func:`augment`
-    (and of :func:`aimbot.annotate`): a bad view raises naming it, or with ``strict=False`` is returned
-    unchanged with its reason."""
-    images: dict[str, Image] = {}
-    traces: dict[str, Trace | None] = {}
-    errors: dict[str, str] = {}
-    for name, view in views.items():
-        try:
-            out = check_rgb(view.rgb, name=f"views[{name!r}].rgb").copy()
-            traces[name] = draw(view, out)
-            images[name] = out
-        except InputError as error:
-            if strict:
-                raise type(error)(f"views[{name!r}]: {error}") from None
-            images[name] = np.asarray(view.rgb)
-            traces[name] = None
-            errors[name] = str(error)
-    return Augmented(images, traces, errors)

@@ -49,7 +49,7 @@ def test_plane_depth_spec_draws_as_the_plane_depth_would():
     expected_depth = plane_depth(camera, Plane.horizontal(0.0))
     assert front.depth.shape == (T, H, W)
     np.testing.assert_array_equal(front.depth[1], expected_depth)  # upright, like the rgb it is used with
-    drawn = aimbot.render_batch(front.rgb, front.depth, front.camera, ee, "fixed")
+    drawn = aimbot.render_batch(front.rgb, front.depth, front.camera, ee, kind="fixed")
     for t in range(T):
         one = aimbot.shooting_line(front.rgb[t], expected_depth, camera, ees[t])
         np.testing.assert_array_equal(drawn[t], one)

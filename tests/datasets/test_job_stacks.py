@@ -53,12 +53,12 @@ def test_trajectory_and_chunk_come_from_the_episode(regenerated, tmp_path) -> No
     for t in (0, 1, STEPS // 2, STEPS - 2):
         views, ee = frame_inputs(spec, episode, t, reader.metadata)
         inputs = aimbot.CueInputs(history=positions[:t], chunk=actions[t : t + HORIZON])
-        expected = aimbot.annotate(views, ee, stack, inputs)
+        expected = aimbot.augment(views, ee, style=stack, inputs=inputs)
         for name, camera in spec.cameras.items():
             stored = drawn.columns[camera.rgb][t]
             assert np.array_equal(stored, reorient(expected.images[name], camera.orientation)), (name, t)
     # Not just the core cue: the extras changed frames where the path and the chunk are in view.
-    core = aimbot.augment(*frame_inputs(spec, episode, STEPS // 2, reader.metadata), "default")
+    core = aimbot.augment(*frame_inputs(spec, episode, STEPS // 2, reader.metadata), style="default")
     camera = spec.cameras["agentview"]
     assert not np.array_equal(
         drawn.columns[camera.rgb][STEPS // 2], reorient(core.images["agentview"], camera.orientation)

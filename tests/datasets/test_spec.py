@@ -186,8 +186,8 @@ def test_episode_inputs_reproduce_direct_core_call(setup):
     np.testing.assert_array_equal(reorient(front.rgb, "flip_vertical"), episode.columns["obs/front_image"])
     scene = synthetic.Scene()
     rgb, depth = scene.render(fixed)
-    out = aimbot.render_batch(front.rgb, front.depth, front.camera, ee, front.kind, depth_scale=front.depth_scale)
-    ref = aimbot.render_batch(np.stack([rgb] * T), np.stack([depth] * T), fixed, ee, "fixed")
+    out = aimbot.render_batch(front.rgb, front.depth, front.camera, ee, kind=front.kind, depth_scale=front.depth_scale)
+    ref = aimbot.render_batch(np.stack([rgb] * T), np.stack([depth] * T), fixed, ee, kind="fixed")
     # the spec path (mm depth, flipped storage) gives the core's result up to depth rounding
     assert np.mean(np.any(out != ref, axis=-1)) < 0.002
     assert np.any(out != front.rgb)  # something was drawn

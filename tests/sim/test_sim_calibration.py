@@ -40,7 +40,7 @@ def lift():
 
 def agentview(env, obs):
     orientation = sim.obs.resolve_orientation(None)
-    depth = sim.metric_depth(sim.sim_of(env), orientation.to_top_down(obs["agentview_depth"]))
+    depth = sim.metric_depth(orientation.to_top_down(obs["agentview_depth"]), sim=sim.sim_of(env))
     return depth, sim.camera_from_sim(sim.sim_of(env), "agentview", SIZE, SIZE)
 
 

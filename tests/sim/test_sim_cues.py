@@ -47,7 +47,7 @@ def test_trajectory_dots_are_drawn_exactly_where_mujoco_rays_see_them() -> None:
                     continue  # within the margin of a surface: not judged
                 # One point per drawing: the history's dot (the end-effector, appended last, gets none).
                 inputs = CueInputs(history=points[index : index + 1])
-                out = aimbot.draw_cues(view.rgb, view.depth, view.camera, ee, view.kind, dots, inputs)
+                out = aimbot.draw_cues(view.rgb, view.depth, view.camera, ee, kind=view.kind, style=dots, inputs=inputs)
                 column, row = np.round(uv[index]).astype(int)
                 assert np.any(out[row, column] != view.rgb[row, column]) == seen, (name, index, hit)
                 assert np.any(out != view.rgb) == seen

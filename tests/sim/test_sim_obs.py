@@ -93,13 +93,17 @@ def test_metric_depth_conversion_clips_and_keeps_holes() -> None:
     z = np.array([[0.5, 1.0], [3.0, 99.0]], dtype=np.float64)
     buffer = (1 - near / z) / (1 - near / far)  # inverse of the OpenGL perspective depth
     buffer = np.concatenate([buffer, [[1.0 + 1e-6, np.nan]]]).astype(np.float32)[..., None]
-    depth = sim.metric_depth((FakeModel(), FakeData()), buffer)
+    depth = sim.metric_depth(buffer, sim=(FakeModel(), FakeData()))
     assert depth.dtype == np.float32 and depth.shape == (3, 2)
     np.testing.assert_allclose(depth[:2], z, rtol=2e-4)
     assert depth[2, 0] == pytest.approx(far, rel=1e-4)  # values just above 1 (EGL) clip to far
     assert np.isnan(depth[2, 1])
     with pytest.raises(InputError, match="depth_buffer"):
-        sim.metric_depth((FakeModel(), FakeData()), np.zeros((4, 4), dtype=np.uint16))
+        sim.metric_depth(np.zeros((4, 4), dtype=np.uint16), sim=(FakeModel(), FakeData()))
+    # The old order, simulation first, still works and says which form replaces it.
+    with pytest.warns(DeprecationWarning, match=r"call metric_depth\(depth_buffer, sim=sim\)"):
+        old = sim.metric_depth((FakeModel(), FakeData()), buffer)
+    np.testing.assert_array_equal(old, depth)
 
 
 def test_sim_argument_errors() -> None:

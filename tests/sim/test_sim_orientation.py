@@ -200,7 +200,7 @@ def test_layout_self_check_finds_where_the_gripper_is(lift_above_cube) -> None:
     env, obs = lift_above_cube
     views = {"agentview": "fixed", "robot0_eye_in_hand": "wrist"}
     camera = sim.camera_from_sim(env.sim, "agentview", WIDTH, HEIGHT)
-    depth = sim.metric_depth(env.sim, obs["agentview_depth"])
+    depth = sim.metric_depth(obs["agentview_depth"], sim=env.sim)
     ee = sim.ee_from_obs(obs)
     errors = layouts_matching_gripper(depth, camera, gripper_points(ee))
     found = check_obs_layout(env, obs, Orientation("opengl"), views)["agentview"]

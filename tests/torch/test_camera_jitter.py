@@ -9,7 +9,7 @@ torch = pytest.importorskip("torch", reason="needs the torch extra: pip install 
 
 import aimbot  # noqa: E402
 from aimbot import Jitter, euler_to_matrix, rigid_transform, synthetic  # noqa: E402
-from aimbot.torch import jittered, render, sample_keys  # noqa: E402
+from aimbot.torch import CameraBatch, EndEffectorBatch, jittered, render, sample_keys  # noqa: E402
 
 NOISE = Jitter(position_std_m=0.01, rotation_std_deg=1.0, seed=2, frame="camera")
 
@@ -49,8 +49,23 @@ def test_render_with_camera_noise_draws_the_jittered_pose():
     K = torch.from_numpy(camera.K)
     keys = torch.tensor([5, 6])
     style = replace(aimbot.DEFAULT_STYLE, jitter=NOISE)
-    noisy = render(images, depths, K, cam, pose, True, style=style, jitter_keys=keys, dtype=torch.float64)
+    noisy = render(
+        images,
+        depths,
+        CameraBatch(K, cam),
+        EndEffectorBatch(pose, True),
+        style=style,
+        jitter_keys=keys,
+        dtype=torch.float64,
+    )
     moved = jittered(pose, NOISE, keys, cam)
-    expected = render(images, depths, K, cam, moved, True, style=aimbot.DEFAULT_STYLE, dtype=torch.float64)
+    expected = render(
+        images,
+        depths,
+        CameraBatch(K, cam),
+        EndEffectorBatch(moved, True),
+        style=aimbot.DEFAULT_STYLE,
+        dtype=torch.float64,
+    )
     assert torch.equal(noisy, expected)
     assert not torch.equal(noisy[0], noisy[1])  # two samples, two errors

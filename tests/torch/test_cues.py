@@ -1,5 +1,6 @@
 """The batched tensor engine against the numba core: same pixels for every preset, both view kinds."""
 
+import inspect
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -12,7 +13,7 @@ torch = pytest.importorskip("torch", reason="needs the torch extra: pip install 
 import aimbot  # noqa: E402
 from aimbot import PRESETS, Camera, EndEffector, InputError, synthetic  # noqa: E402
 from aimbot.render import jittered  # noqa: E402
-from aimbot.torch import render  # noqa: E402
+from aimbot.torch import CameraBatch, EndEffectorBatch, render, trace  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "scripts"))
@@ -63,19 +64,8 @@ def batch():
 
 
 def torch_render(rgb, depth, camera, ee, kind, style, device="cpu", **kwargs):
-    cam_from_world = camera.cam_from_world
-    return render(
-        torch.from_numpy(rgb).to(device),
-        torch.from_numpy(depth).to(device),
-        camera.K,
-        cam_from_world,
-        ee.world_from_ee,
-        ee.is_open,
-        kind,
-        style,
-        gripper_width_m=ee.gripper_width_m,
-        **kwargs,
-    ).cpu()
+    images, depths = torch.from_numpy(rgb).to(device), torch.from_numpy(depth).to(device)
+    return render(images, depths, camera, ee, kind=kind, style=style, **kwargs).cpu()
 
 
 def pixel_difference(actual, expected):
@@ -88,7 +78,7 @@ def pixel_difference(actual, expected):
 def test_every_preset_draws_the_pixels_of_the_core(batch, kind, name, dtype):
     rgb, depth, camera = batch[kind]
     ee = batch["ee"]
-    expected = aimbot.render_batch(rgb, depth, camera, ee, kind, PRESETS[name])
+    expected = aimbot.render_batch(rgb, depth, camera, ee, kind=kind, style=PRESETS[name])
     actual = torch_render(rgb, depth, camera, ee, kind, PRESETS[name], dtype=dtype).numpy()
     assert (expected != rgb).any(axis=-1).any(axis=(1, 2)).sum() >= FRAMES // 3  # most frames have a cue
     difference = pixel_difference(actual, expected)
@@ -111,7 +101,7 @@ def test_a_jittered_preset_draws_the_core_pixels_for_the_same_misaligned_pose(ba
     rgb, depth, camera = batch[kind]
     ee = jittered(batch["ee"], PRESETS[name], camera)
     unjittered = replace(PRESETS[name], jitter=None)
-    expected = aimbot.render_batch(rgb, depth, camera, ee, kind, unjittered)
+    expected = aimbot.render_batch(rgb, depth, camera, ee, kind=kind, style=unjittered)
     actual = torch_render(rgb, depth, camera, ee, kind, unjittered, dtype=torch.float64)
     assert pixel_difference(actual, expected).max() == 0
 
@@ -136,9 +126,9 @@ def test_a_jittered_preset_is_seeded_per_sample(batch, kind, name):
 def test_float_channels_first_images_get_the_same_cues(batch):
     rgb, depth, camera = batch["fixed"]
     ee = batch["ee"]
-    expected = aimbot.render_batch(rgb, depth, camera, ee, "fixed")
+    expected = aimbot.render_batch(rgb, depth, camera, ee, kind="fixed")
     chw = torch.from_numpy(rgb).permute(0, 3, 1, 2).float() / 255
-    out = render(chw, torch.from_numpy(depth), camera.K, camera.cam_from_world, ee.world_from_ee, ee.is_open, "fixed")
+    out = render(chw, torch.from_numpy(depth), camera, ee, kind="fixed")
     assert out.shape == chw.shape and out.dtype == torch.float32
     hwc = (out.permute(0, 2, 3, 1) * 255).round().to(torch.uint8).numpy()
     difference = pixel_difference(hwc, expected)
@@ -148,18 +138,9 @@ def test_float_channels_first_images_get_the_same_cues(batch):
 def test_channels_first_uint8_images_get_the_same_cues(batch):
     rgb, depth, camera = batch["wrist"]
     ee = batch["ee"]
-    expected = aimbot.render_batch(rgb, depth, camera, ee, "wrist")
+    expected = aimbot.render_batch(rgb, depth, camera, ee, kind="wrist")
     chw = torch.from_numpy(rgb).permute(0, 3, 1, 2).contiguous()
-    out = render(
-        chw,
-        torch.from_numpy(depth),
-        camera.K,
-        camera.cam_from_world,
-        ee.world_from_ee,
-        ee.is_open,
-        "wrist",
-        dtype=torch.float64,
-    )
+    out = render(chw, torch.from_numpy(depth), camera, ee, kind="wrist", dtype=torch.float64)
     assert torch.equal(out.permute(0, 2, 3, 1), torch.from_numpy(expected))
 
 
@@ -167,7 +148,7 @@ def test_inputs_are_left_untouched_and_hidden_views_unchanged(batch):
     rgb, depth, camera = batch["fixed"]
     ee = batch["ee"]
     images = torch.from_numpy(rgb.copy())
-    out = render(images, torch.from_numpy(depth), camera.K, camera.cam_from_world, ee.world_from_ee, ee.is_open)
+    out = render(images, torch.from_numpy(depth), camera, ee)
     assert torch.equal(images, torch.from_numpy(rgb))
     hidden = ~aimbot.trace_batch(depth, camera, ee).start_visible
     assert hidden.any()
@@ -184,7 +165,7 @@ def test_open_draws_the_longest_span_closed_draws_every_span():
     depth[:, start_u + 12 : start_u + 15] = 0.5
     rgb = np.full((2, HEIGHT, WIDTH, 3), 255, np.uint8)
     depths = np.stack([depth, depth])
-    expected = aimbot.render_batch(rgb, depths, camera, ee, "fixed")
+    expected = aimbot.render_batch(rgb, depths, camera, ee, kind="fixed")
     assert not np.array_equal(expected[0], expected[1])
     actual = torch_render(rgb, depths, camera, ee, "fixed", None, dtype=torch.float64)
     assert pixel_difference(actual, expected).max() == 0
@@ -197,8 +178,8 @@ def test_the_reticle_turns_with_the_roll_as_the_core_draws_it(batch):
         ee.position, ee.rotation @ aimbot.euler_to_matrix([0.0, 0.0, 30.0], degrees=True), ee.is_open
     )
     style = replace(aimbot.DEFAULT_STYLE, rotate_with_roll=True)
-    expected = aimbot.render_batch(rgb, depth, camera, rolled, "wrist", style)
-    assert not np.array_equal(expected, aimbot.render_batch(rgb, depth, camera, rolled, "wrist"))
+    expected = aimbot.render_batch(rgb, depth, camera, rolled, kind="wrist", style=style)
+    assert not np.array_equal(expected, aimbot.render_batch(rgb, depth, camera, rolled, kind="wrist"))
     actual = torch_render(rgb, depth, camera, rolled, "wrist", style, dtype=torch.float64)
     assert pixel_difference(actual, expected).max() == 0
 
@@ -241,15 +222,7 @@ def test_the_device_of_the_images_is_the_device_of_the_work(batch, device):
     ee = batch["ee"]
     expected = torch_render(rgb, depth, camera, ee, "fixed", "default")
     images = torch.from_numpy(rgb).to(device)
-    out = render(
-        images,
-        torch.from_numpy(depth).to(device),
-        camera.K,
-        camera.cam_from_world,
-        ee.world_from_ee,
-        ee.is_open,
-        "fixed",
-    )
+    out = render(images, torch.from_numpy(depth).to(device), camera, ee, kind="fixed")
     assert out.device == images.device
     assert (pixel_difference(out.cpu(), expected) > 0).mean() < 1e-4
 
@@ -261,11 +234,9 @@ def test_an_empty_batch_comes_back_empty(batch, kind):
     out = render(
         torch.from_numpy(rgb[:0]),
         torch.from_numpy(depth[:0]),
-        camera.K,
-        camera.cam_from_world,
-        ee.world_from_ee[:0],
-        ee.is_open[:0],
-        kind,
+        camera,
+        EndEffectorBatch(ee.world_from_ee[:0], ee.is_open[:0]),
+        kind=kind,
     )
     assert out.shape == (0, HEIGHT, WIDTH, 3)
 
@@ -274,13 +245,13 @@ def test_bad_inputs_name_the_argument(batch):
     rgb, depth, camera = batch["fixed"]
     ee = batch["ee"]
     images, depths = torch.from_numpy(rgb), torch.from_numpy(depth)
-    args = (camera.K, camera.cam_from_world, ee.world_from_ee, ee.is_open)
+    args = (camera, EndEffectorBatch(ee.world_from_ee, ee.is_open))
     with pytest.raises(InputError, match="depth"):
         render(images, depths[:3], *args)
     with pytest.raises(InputError, match="images"):
         render(images[0], depths, *args)
     with pytest.raises(InputError, match="world_from_ee"):
-        render(images, depths, camera.K, camera.cam_from_world, ee.world_from_ee[:3], ee.is_open)
+        render(images, depths, camera, EndEffectorBatch(ee.world_from_ee[:3], ee.is_open))
     with pytest.raises(InputError, match="depth_scale"):
         render(images, (depths * 1000).to(torch.int32), *args)
     with pytest.raises(InputError, match="gripper_width_m"):
@@ -293,15 +264,15 @@ def test_drawing_in_place_draws_the_same_pixels_into_the_images_themselves(batch
     ee = batch["ee"]
     expected = torch_render(rgb, depth, camera, ee, kind, "default")
     images = torch.from_numpy(rgb.copy())
-    geometry = (camera.K, camera.cam_from_world, ee.world_from_ee, ee.is_open, kind)
-    out = render(images, torch.from_numpy(depth), *geometry, inplace=True)
+    geometry = (camera, ee)
+    out = render(images, torch.from_numpy(depth), *geometry, kind=kind, inplace=True)
     assert out is images and torch.equal(images, expected)
     # A channels-first view of channels-last memory (a decoded frame permuted, as LeRobot returns it).
     channels_first = torch.from_numpy(rgb.copy()).permute(0, 3, 1, 2)
-    out = render(channels_first, torch.from_numpy(depth), *geometry, inplace=True)
+    out = render(channels_first, torch.from_numpy(depth), *geometry, kind=kind, inplace=True)
     assert out is channels_first and torch.equal(channels_first.permute(0, 2, 3, 1), expected)
     with pytest.raises(InputError, match="gaps in memory"):
-        render(images[:, :, ::2], torch.from_numpy(depth)[:, :, ::2], *geometry, inplace=True)
+        render(images[:, :, ::2], torch.from_numpy(depth)[:, :, ::2], *geometry, kind=kind, inplace=True)
 
 
 @pytest.mark.parametrize("name", ["default", "official_libero"])
@@ -326,7 +297,7 @@ def test_contact_and_holding_draw_the_pixels_of_the_core(kind, name):
         np.stack([e.position for _, e in rows]), np.stack([e.quat for _, e in rows]), np.zeros(len(rows), bool)
     )
     rgb = np.zeros((len(rows), 240, 320, 3), np.uint8)
-    expected = aimbot.render_batch(rgb, depth, camera, ee, kind, name)
+    expected = aimbot.render_batch(rgb, depth, camera, ee, kind=kind, style=name)
     actual = torch_render(rgb, depth, camera, ee, kind, name, dtype=torch.float64).numpy()
     assert (expected != rgb).any(axis=-1).any(axis=(1, 2)).sum() >= 4
     assert pixel_difference(actual, expected).max() == 0
@@ -350,7 +321,31 @@ def test_each_option_of_the_official_rendering_draws_the_core_pixels(batch, chan
     rgb, depth, camera = batch["wrist"]
     ee = batch["ee"]
     style = replace(PRESETS["default"], **change)
-    expected = aimbot.render_batch(rgb, depth, camera, ee, "wrist", style)
-    assert not np.array_equal(expected, aimbot.render_batch(rgb, depth, camera, ee, "wrist"))  # the option counts
+    expected = aimbot.render_batch(rgb, depth, camera, ee, kind="wrist", style=style)
+    assert not np.array_equal(expected, aimbot.render_batch(rgb, depth, camera, ee, kind="wrist"))  # the option counts
     actual = torch_render(rgb, depth, camera, ee, "wrist", style, dtype=torch.float64).numpy()
     assert pixel_difference(actual, expected).max() == 0
+
+
+def test_the_six_tensor_form_warns_and_draws_the_same_pixels(batch):
+    rgb, depth, camera = batch["wrist"]
+    ee = batch["ee"]
+    images, depths = torch.from_numpy(rgb), torch.from_numpy(depth)
+    new = render(images, depths, camera, ee, kind="wrist", style="grasp_sense")
+    tensors = CameraBatch(torch.from_numpy(camera.K), torch.from_numpy(camera.cam_from_world))
+    assert torch.equal(new, render(images, depths, tensors, EndEffectorBatch.of(ee), kind="wrist", style="grasp_sense"))
+    with pytest.warns(DeprecationWarning, match=r"aimbot.torch.render\(\) with raw K, cam_from_world, world_from_ee"):
+        old = render(images, depths, camera.K, camera.cam_from_world, ee.world_from_ee, ee.is_open, "wrist",
+                     "grasp_sense", gripper_width_m=ee.gripper_width_m)  # fmt: skip
+    assert torch.equal(old, new) and not torch.equal(new, images)
+    with pytest.warns(DeprecationWarning, match=r"aimbot.torch.trace\(\) with raw K"):
+        old_ray = trace(depths, camera.K, camera.cam_from_world, ee.world_from_ee, "wrist")
+    new_ray = trace(depths, camera, ee, kind="wrist")
+    assert torch.equal(old_ray.stop_uv.nan_to_num(-1), new_ray.stop_uv.nan_to_num(-1))
+    with pytest.raises(InputError, match="camera: is a ndarray; pass an aimbot.torch.CameraBatch"):
+        render(images, depths, camera.K, ee)
+    for function in (render, trace):
+        parameters = inspect.signature(function).parameters.values()
+        data = [p.name for p in parameters if p.kind is p.POSITIONAL_OR_KEYWORD]
+        assert data[-2:] == ["camera", "ee"]
+        assert all(p.kind is p.KEYWORD_ONLY for p in parameters if p.name not in data)

@@ -9,7 +9,7 @@ torch = pytest.importorskip("torch", reason="needs the torch extra: pip install 
 
 import aimbot  # noqa: E402
 from aimbot import Camera, EndEffector, InputError, synthetic  # noqa: E402
-from aimbot.torch import trace  # noqa: E402
+from aimbot.torch import CameraBatch, trace  # noqa: E402
 
 WIDTH, HEIGHT, FRAMES = 160, 120, 40
 
@@ -46,7 +46,7 @@ def test_start_and_stop_match_the_core(kind, dtype, holes):
     depth[:, ::7, ::5] = np.nan  # holes on the way
     config = aimbot.TraceConfig(holes=holes)
     expected = aimbot.trace_batch(depth, camera, ee, kind=kind, config=config)
-    ray = trace(torch.from_numpy(depth), camera.K, camera.cam_from_world, ee.world_from_ee, kind, config, dtype=dtype)
+    ray = trace(torch.from_numpy(depth), camera, ee, kind=kind, config=config, dtype=dtype)
     assert np.array_equal(ray.start_visible.numpy(), expected.start_visible)
     assert np.array_equal(ray.num_points.numpy(), expected.num_points)
     marched = ray.visible.shape[1]  # the longest march of the batch
@@ -66,9 +66,7 @@ def test_the_tolerance_counts_invisible_points_in_total(tolerance):
     depth, camera, ee = views("fixed", seed=1)
     config = aimbot.TraceConfig(tolerance=tolerance, step_m=0.01)
     expected = aimbot.trace_batch(depth, camera, ee, config=config)
-    ray = trace(
-        torch.from_numpy(depth), camera.K, camera.cam_from_world, ee.world_from_ee, config=config, dtype=torch.float64
-    )
+    ray = trace(torch.from_numpy(depth), camera, ee, config=config, dtype=torch.float64)
     assert np.array_equal(ray.num_points.numpy(), expected.num_points)
     assert np.array_equal(
         ray.last_visible.numpy(), np.where(np.isnan(expected.distance_m), -1, np.round(expected.distance_m / 0.01) - 1)
@@ -83,7 +81,12 @@ def test_a_ray_on_a_pixel_boundary_reads_the_pixel_after_it_in_float32():
     depth = np.full((HEIGHT, WIDTH), 0.2013, np.float32)
     depth[:, WIDTH // 2 :] = 0.2513  # the pixel after the boundary is 5 cm deeper
     expected = aimbot.trace(depth, camera, ee, kind="wrist")
-    ray = trace(torch.from_numpy(depth[None]), k, camera.cam_from_world, ee.world_from_ee[None], "wrist")
+    ray = trace(
+        torch.from_numpy(depth[None]),
+        CameraBatch(k, camera.cam_from_world),
+        ee,
+        kind="wrist",
+    )
     assert expected.last_visible == 48  # the deeper pixel: 0.2513 m - epsilon
     assert ray.last_visible.item() == expected.last_visible
 
@@ -92,8 +95,8 @@ def test_integer_depth_needs_a_scale():
     depth, camera, ee = views("fixed")
     millimetres = torch.from_numpy(np.nan_to_num(depth * 1000, posinf=0).astype(np.uint16).astype(np.int32))
     with pytest.raises(InputError, match="depth_scale"):
-        trace(millimetres, camera.K, camera.cam_from_world, ee.world_from_ee)
-    ray = trace(millimetres, camera.K, camera.cam_from_world, ee.world_from_ee, depth_scale=0.001, dtype=torch.float64)
+        trace(millimetres, camera, ee)
+    ray = trace(millimetres, camera, ee, depth_scale=0.001, dtype=torch.float64)
     metres = np.nan_to_num(depth * 1000, posinf=0).astype(np.uint16) * 0.001
     expected = aimbot.trace_batch(metres, camera, ee)
     assert np.array_equal(ray.num_points.numpy(), expected.num_points)
@@ -104,9 +107,7 @@ def test_views_march_with_their_own_step_and_tolerance_like_the_core(kind):
     depth, camera, ee = views(kind, seed=2)
     config = aimbot.TraceConfig(step_m=0.01, tolerance=18, wrist_step_m=0.003, wrist_tolerance=12)
     expected = aimbot.trace_batch(depth, camera, ee, kind=kind, config=config)
-    ray = trace(
-        torch.from_numpy(depth), camera.K, camera.cam_from_world, ee.world_from_ee, kind, config, dtype=torch.float64
-    )
+    ray = trace(torch.from_numpy(depth), camera, ee, kind=kind, config=config, dtype=torch.float64)
     assert ray.step_m == config.step_for(kind)
     assert np.array_equal(ray.num_points.numpy(), expected.num_points)
     reached = ray.last_visible.numpy() >= 0  # a point visible beyond the origin
@@ -121,7 +122,7 @@ def test_a_stop_point_at_the_origin_is_at_distance_zero_like_the_core(kind, dtyp
     is the origin's, and ``surface_at_origin`` says whether a surface hid the first point."""
     depth, camera, ee = views(kind, seed=2)
     expected = aimbot.trace_batch(depth, camera, ee, kind=kind)
-    ray = trace(torch.from_numpy(depth), camera.K, camera.cam_from_world, ee.world_from_ee, kind, dtype=dtype)
+    ray = trace(torch.from_numpy(depth), camera, ee, kind=kind, dtype=dtype)
     at_origin = expected.start_visible & (expected.distance_m == 0)
     assert at_origin.any()  # the case under test occurs in these views
     assert np.array_equal(ray.at_origin.numpy(), at_origin)
@@ -140,9 +141,7 @@ def test_an_occlusion_patch_marches_like_the_core(kind, patch, holes):
     expected = aimbot.trace_batch(depth, camera, ee, kind=kind, config=config)
     one_pixel = aimbot.trace_batch(depth, camera, ee, kind=kind, config=replace(config, occlusion_patch_px=1))
     assert not np.array_equal(expected.num_points, one_pixel.num_points)  # the patch changes the marches
-    ray = trace(
-        torch.from_numpy(depth), camera.K, camera.cam_from_world, ee.world_from_ee, kind, config, dtype=torch.float64
-    )
+    ray = trace(torch.from_numpy(depth), camera, ee, kind=kind, config=config, dtype=torch.float64)
     assert np.array_equal(ray.start_visible.numpy(), expected.start_visible)
     assert np.array_equal(ray.num_points.numpy(), expected.num_points)
     assert np.array_equal(ray.visible.numpy(), expected.visible[:, : ray.visible.shape[1]])

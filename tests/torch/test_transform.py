@@ -10,7 +10,15 @@ torch = pytest.importorskip("torch", reason="needs the torch extra: pip install 
 
 import aimbot  # noqa: E402
 from aimbot import InputError  # noqa: E402
-from aimbot.torch import CameraFeatures, DrawCues, EndEffectorFeatures, quat_to_matrix, render  # noqa: E402
+from aimbot.torch import (  # noqa: E402
+    CameraBatch,
+    CameraFeatures,
+    DrawCues,
+    EndEffectorBatch,
+    EndEffectorFeatures,
+    quat_to_matrix,
+    render,
+)
 from aimbot.torch.synthetic import FRONT, WRIST, SyntheticFrames  # noqa: E402
 from aimbot.torch.transform import select  # noqa: E402
 
@@ -36,13 +44,10 @@ def direct_render(sample, key, style="default"):
     return render(
         sample[key],
         sample[key + "_depth"],
-        k,
-        cam_from_world,
-        pose,
-        state[:, 7] > 0.06,
-        kind,
-        style,
-        gripper_width_m=state[:, 7],
+        CameraBatch(k, cam_from_world),
+        EndEffectorBatch(pose, state[:, 7] > 0.06, state[:, 7]),
+        kind=kind,
+        style=style,
     )
 
 

@@ -76,7 +76,7 @@ def test_view_logs_images_depth_frustums_and_the_end_effector(dataset: Path, tmp
     positions, quats = np.stack([e.position for e in ees]), np.stack([e.quat for e in ees])
     is_open = np.array([e.is_open for e in ees])
     ee = aimbot.EndEffector(positions, quats, is_open)
-    expected = aimbot.render_batch(upright, depth_mm, fixed, ee, "fixed", "default", depth_scale=0.001)
+    expected = aimbot.render_batch(upright, depth_mm, fixed, ee, kind="fixed", style="default", depth_scale=0.001)
     assert np.array_equal(augmented, expected) and (augmented != raw).any()
     assert tuple(augmented[2, 10, 20]) == tuple(expected[2, 10, 20])
     # Depth keeps the stored millimetres, with meter = 1000 units per metre.
@@ -113,9 +113,11 @@ def test_view_draws_a_cue_stack_frame_by_frame(dataset: Path, tmp_path: Path) ->
     positions = np.stack([e.position for e in ees])
     for t, ee in enumerate(ees):
         inputs = aimbot.CueInputs(history=positions[:t])
-        expected = aimbot.draw_cues(upright[t], depth_mm[t], fixed, ee, "fixed", style, inputs, depth_scale=0.001)
+        expected = aimbot.draw_cues(
+            upright[t], depth_mm[t], fixed, ee, kind="fixed", style=style, inputs=inputs, depth_scale=0.001
+        )
         assert np.array_equal(augmented[t], expected), t
-        core = aimbot.draw_cues(upright[t], depth_mm[t], fixed, ee, "fixed", "default", depth_scale=0.001)
+        core = aimbot.draw_cues(upright[t], depth_mm[t], fixed, ee, kind="fixed", style="default", depth_scale=0.001)
         assert not np.array_equal(augmented[t], core), t  # the axes (and from frame 1 the trajectory) are drawn
     assert f"drawn by aimbot view with style {style!r}" in rrd.text("/description")
 

@@ -45,7 +45,7 @@ def test_demo_view_writes_a_recording_that_redraws_the_cue(tmp_path: Path, capsy
     is_open = np.array(rrd.scalars("/gripper/open")) > 0.5
     assert is_open[0]  # the script starts with the gripper open
     ee = aimbot.EndEffector.from_rotation_matrix(positions, rotations, is_open)
-    redrawn = aimbot.render_batch(raw, depth, camera, ee, "fixed", "default")
+    redrawn = aimbot.render_batch(raw, depth, camera, ee, kind="fixed", style="default")
     cue = np.any(augmented != raw, axis=-1)
     assert cue.any(axis=(1, 2)).all()  # the shooting line is on every frame
     # float32 in the recording vs float64 in the run could move a pixel at the line's ends

@@ -226,8 +226,8 @@ def draw_upright(
             inputs.depth,
             inputs.camera,
             ee,
-            inputs.kind,
-            style,
+            kind=inputs.kind,
+            style=style,
             depth_scale=inputs.depth_scale,
             inplace=inplace,
         )  # fmt: skip
@@ -252,10 +252,10 @@ def _warm_up(style: Any) -> None:
     for kind in ("fixed", "wrist"):
         rgb, depth = np.zeros((1, 8, 8, 3), np.uint8), np.ones((1, 8, 8), np.float32)
         if stack is None:
-            aimbot.render_batch(rgb, depth, camera, ee, kind, style)
+            aimbot.render_batch(rgb, depth, camera, ee, kind=kind, style=style)
         else:  # the extras' kernel and the core's, on one frame
             empty = aimbot.CueInputs(history=np.zeros((0, 3)), chunk=np.zeros((0, 3)))
-            aimbot.draw_cues(rgb[0], depth[0], camera, ee.frame(0), kind, stack, empty)
+            aimbot.draw_cues(rgb[0], depth[0], camera, ee.frame(0), kind=kind, style=stack, inputs=empty)
     _WARM_STYLES.add(id(style))
 
 

@@ -344,7 +344,7 @@ class _FrameRecorder:
             rgb, buffer = sim.render(width=w, height=h, camera_name=name, depth=True)
             camera = camera_from_sim(sim, name, w, h)
             self._add(f"obs/{name}_image", rgb)  # bottom-up, as MuJoCo renders it ("opengl")
-            self._add(f"obs/{name}_depth", metric_depth(sim, buffer))
+            self._add(f"obs/{name}_depth", metric_depth(buffer, sim=sim))
             self._add(f"obs/{name}_K", camera.K)
             self._add(f"obs/{name}_cam_from_world", camera.cam_from_world)
         for key, value in obs.items():

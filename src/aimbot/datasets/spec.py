@@ -762,7 +762,7 @@ def episode_inputs(
 ) -> tuple[dict[str, CameraInputs], Any]:
     """All AimBot inputs of an episode: per camera :class:`CameraInputs` and the batched EE.
 
-    Feed ``render_batch(c.rgb, c.depth, c.camera, ee, c.kind, style, depth_scale=c.depth_scale)``
+    Feed ``render_batch(c.rgb, c.depth, c.camera, ee, kind=c.kind, style=style, depth_scale=c.depth_scale)``
     and store ``reorient(result, c.orientation)``.
 
     Raises:

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from aimbot.cues import EPISODE_HISTORY_LENGTH, ChunkCue, CueInputs, CueStack, TrajectoryCue, annotate
+from aimbot.cues import EPISODE_HISTORY_LENGTH, ChunkCue, CueInputs, CueStack, TrajectoryCue, augment
 from aimbot.datasets.episode import Episode
 from aimbot.datasets.spec import CameraInputs, Spec, SpecError, episode_actions
 from aimbot.render import View
@@ -54,7 +54,7 @@ def draw_stack_columns(
     metadata: Mapping[str, Any] | None = None,
 ) -> dict[str, np.ndarray]:
     """Per camera the upright frames ``(T, H, W, 3)`` uint8 with ``stack`` drawn, frame by frame with
-    :func:`aimbot.annotate` (every view of a frame sees the same jittered pose, as in the closed loop).
+    :func:`aimbot.augment` (every view of a frame sees the same jittered pose, as in the closed loop).
 
     Convention:
         As :func:`aimbot.datasets.spec.episode_inputs` (upright images); ``ee`` the episode's batched
@@ -81,7 +81,7 @@ def draw_stack_columns(
             )  # fmt: skip
             for name, c in cameras.items()
         }
-        result = annotate(views, ee.frame(t), stack, inputs)
+        result = augment(views, ee.frame(t), style=stack, inputs=inputs)
         for name, image in result.images.items():
             out[name][t] = image
     return out

@@ -288,7 +288,7 @@ def sensor_depth(
     """
     array = np.asarray(raw)
     scale = config.depth_scale if array.dtype.kind in "iu" else None
-    metres = metric_depth(array, scale)
+    metres = metric_depth(array, depth_scale=scale)
     if metres.ndim != 2:
         raise fail("raw", f"has shape {np.shape(raw)}", "pass one (H, W) depth image")
     metres[(metres < config.min_m) | (metres > config.max_m)] = np.nan

@@ -7,10 +7,10 @@ from collections.abc import Mapping
 import numpy as np
 from numpy.typing import ArrayLike
 
-from aimbot.cues import CueInputs, CueStack, annotate
+from aimbot.cues import CueInputs, CueStack, augment
 from aimbot.end_effector import EndEffector
 from aimbot.errors import fail
-from aimbot.render import Augmented, View, augment
+from aimbot.render import Augmented, View
 from aimbot.robot.calibration import Calibration
 from aimbot.robot.sensor import REALSENSE_DEPTH_SCALE
 from aimbot.style import DEFAULT_STYLE, Style
@@ -62,9 +62,4 @@ def augment_robot_frame(
         scale = depth_scale if depth_image.dtype.kind in "iu" else None
         camera = calibration.camera(name, world_from_ee)
         views[name] = View(image, depth_image, camera, calibration.kind(name), scale)
-    if type(style) is Style:
-        return augment(views, ee, style, strict=strict)
-    stack = CueStack.resolve(style)
-    if stack.extras:
-        return annotate(views, ee, stack, inputs, strict=strict)
-    return augment(views, ee, stack.style, strict=strict)
+    return augment(views, ee, style=style, inputs=inputs, strict=strict)

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from aimbot.camera import Camera, intrinsics_from_fov
+from aimbot.deprecation import warn_deprecated
 from aimbot.errors import InputError, fail
 from aimbot.geometry import rigid_transform
 
@@ -79,8 +82,28 @@ def near_far(sim: Any) -> tuple[float, float]:
     return float(model.vis.map.znear) * extent, float(model.vis.map.zfar) * extent
 
 
-def metric_depth(sim: Any, depth_buffer: np.ndarray) -> np.ndarray:
+def _old_sim_first(function: Callable[..., np.ndarray]) -> Callable[..., np.ndarray]:
+    """Accept the old form ``metric_depth(sim, depth_buffer)`` with a DeprecationWarning."""
+
+    @functools.wraps(function)
+    def wrapper(*args: Any, **kwargs: Any) -> np.ndarray:
+        if len(args) == 2:
+            warn_deprecated(
+                "aimbot.sim.metric_depth(sim, depth_buffer)",
+                "call metric_depth(depth_buffer, sim=sim): the depth first, as aimbot.metric_depth",
+            )
+            return function(args[1], sim=args[0], **kwargs)
+        return function(*args, **kwargs)
+
+    return wrapper
+
+
+@_old_sim_first
+def metric_depth(depth_buffer: np.ndarray, *, sim: Any) -> np.ndarray:
     """Metric z-depth ``(H, W)`` (or ``(F, H, W)``) float32 metres from MuJoCo's normalised depth buffer.
+
+    The shape of :func:`aimbot.metric_depth`: the depth positionally, what converts it to metres by keyword
+    (here the simulation whose near and far planes it was rendered with).
 
     ``depth_buffer`` is what ``sim.render(..., depth=True)`` or robosuite's ``<camera>_depth`` observation
     holds: ``(H, W)`` or ``(H, W, 1)`` values in ``[0, 1]`` (a leading frame axis is kept). Values

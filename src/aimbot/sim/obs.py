@@ -216,7 +216,7 @@ def views_from_obs(
         kind = check_view_kind(requested, f"cameras[{name!r}]")
         hint = f"create the env with camera_names including {name!r} and camera_depths=True"
         rgb = orientation.to_top_down(obs_key(obs, f"{name}_image", hint))
-        depth = metric_depth(sim, orientation.to_top_down(obs_key(obs, f"{name}_depth", hint)))
+        depth = metric_depth(orientation.to_top_down(obs_key(obs, f"{name}_depth", hint)), sim=sim)
         height, width = rgb.shape[:2]
         views[name] = View(rgb, depth, camera_from_sim(sim, name, width, height), kind=kind)
     return views
@@ -262,10 +262,7 @@ def augment_obs(
     orientation = resolve_orientation(orientation)
     aim_views = views_from_obs(env, obs, views, orientation)
     end_effector = ee if ee is not None else ee_from_obs(obs, prefix=prefix, open_rule=open_rule)
-    if stack.extras:
-        result = aimbot.annotate(aim_views, end_effector, stack, inputs, strict=strict)
-    else:
-        result = aimbot.augment(aim_views, end_effector, style=stack.style, strict=strict)
+    result = aimbot.augment(aim_views, end_effector, style=stack, inputs=inputs, strict=strict)
     out = dict(obs)
     for name, image in result.images.items():
         out[f"{name}_image"] = np.ascontiguousarray(orientation.from_top_down(image))
@@ -307,7 +304,7 @@ def check_obs_layout(
     for name, kind in cameras.items():
         if kind != "fixed":
             continue
-        depth = metric_depth(sim, obs_key(obs, f"{name}_depth", hint))
+        depth = metric_depth(obs_key(obs, f"{name}_depth", hint), sim=sim)
         camera = camera_from_sim(sim, name, depth.shape[1], depth.shape[0])
         found[name] = check_layout(depth, camera, ee, declared, where=f"obs[{name + '_depth'!r}]")
     return found

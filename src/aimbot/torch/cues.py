@@ -9,19 +9,27 @@ this module to its traces and pixels, and to the golden images in tests/golden/.
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Callable
+from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import torch
 
-from aimbot.errors import fail
+from aimbot.camera import Camera
+from aimbot.deprecation import warn_deprecated
+from aimbot.end_effector import EndEffector
+from aimbot.errors import fail, wrong_type
 from aimbot.style import Style
 from aimbot.torch.jitter import jittered, sample_keys
 from aimbot.torch.march import RayMarch, march, metric_depth, projection_matrices, ray_pixels
 from aimbot.torch.raster import Canvas, dense_elements, draw_capsules, draw_rings
 from aimbot.trace import DEFAULT_TRACE_CONFIG, TraceConfig, ViewKind, check_view_kind
+
+F = TypeVar("F", bound=Callable[..., Any])
 
 
 def channels_last_of(images: torch.Tensor, channels_last: bool | None = None, name: str = "images") -> bool:
@@ -267,6 +275,108 @@ def _draw_reticle(
     _draw_dot(canvas, centre, drawn, radius, _pick(colors["dot"], is_open), largest)
 
 
+@dataclass(frozen=True, eq=False)
+class CameraBatch:
+    """The cameras of ``B`` views as tensors: what :class:`aimbot.Camera` is to the core.
+
+    Convention:
+        ``K`` ``(B, 3, 3)`` or one ``(3, 3)`` shared by all views; ``cam_from_world`` ``(B, 4, 4)`` or one
+        ``(4, 4)``, rigid, metres, OpenCV camera axes. Tensors on any device, NumPy arrays or nested
+        sequences; checked by the function they are passed to.
+    """
+
+    K: Any
+    cam_from_world: Any
+
+    @staticmethod
+    def of(camera: Camera) -> CameraBatch:
+        """The batch of an :class:`aimbot.Camera` (one pose, or ``(F, 4, 4)`` poses of a moving camera)."""
+        return CameraBatch(camera.K, camera.cam_from_world)
+
+
+@dataclass(frozen=True, eq=False)
+class EndEffectorBatch:
+    """The end-effectors of ``B`` views as tensors: what :class:`aimbot.EndEffector` is to the core.
+
+    Convention:
+        ``world_from_ee`` ``(B, 4, 4)`` or one ``(4, 4)``, rigid, metres (the gripper points along
+        ``TraceConfig.pointing_axis`` of its frame); ``is_open`` ``(B,)`` bools or one bool;
+        ``gripper_width_m`` ``(B,)`` finger openings in metres or one, or None (needed by grasp-sensing
+        styles on wrist views).
+    """
+
+    world_from_ee: Any
+    is_open: Any
+    gripper_width_m: Any = None
+
+    @staticmethod
+    def of(ee: EndEffector) -> EndEffectorBatch:
+        """The batch of an :class:`aimbot.EndEffector` (one frame or ``F``)."""
+        return EndEffectorBatch(ee.world_from_ee, ee.is_open, ee.gripper_width_m)
+
+
+def _camera_batch(camera: Any) -> CameraBatch:
+    if type(camera) is CameraBatch:
+        return camera
+    if isinstance(camera, Camera):
+        return CameraBatch.of(camera)
+    raise wrong_type("camera", camera, "an aimbot.torch.CameraBatch or an aimbot.Camera")
+
+
+def _end_effector_batch(ee: Any) -> EndEffectorBatch:
+    if type(ee) is EndEffectorBatch:
+        return ee
+    if isinstance(ee, EndEffector):
+        return EndEffectorBatch.of(ee)
+    raise wrong_type("ee", ee, "an aimbot.torch.EndEffectorBatch or an aimbot.EndEffector")
+
+
+def _six_tensor_form(*options: str) -> Callable[[F], F]:
+    """Accept the old form ``f(images?, depth, K, cam_from_world, world_from_ee[, is_open], *options)`` of
+    :func:`render` / :func:`trace` (raw tensors where the core takes objects), with a DeprecationWarning.
+
+    ``options``: the parameters the old form took positionally after the tensors, now keyword-only.
+    """
+
+    def decorate(function: F) -> F:
+        name = function.__name__
+        leading = 2 if name == "render" else 1  # images and depth, or depth alone
+        tensors = 4 if name == "render" else 3  # K, cam_from_world, world_from_ee(, is_open)
+
+        @functools.wraps(function)
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            if len(args) <= leading + 2:
+                return function(*args, **kwargs)
+            raw, rest = args[leading : leading + tensors], args[leading + tensors :]
+            if len(raw) < tensors or len(rest) > len(options):
+                raise TypeError(
+                    f"{name}() takes {leading + 2} positional arguments ({', '.join(NEW_FORMS[name])}) "
+                    f"({len(args)} given)"
+                )
+            for key, value in zip(options, rest, strict=False):
+                if key in kwargs:
+                    raise TypeError(f"{name}() got multiple values for argument {key!r}")
+                kwargs[key] = value
+            camera = CameraBatch(raw[0], raw[1])
+            if name == "render":
+                ee = EndEffectorBatch(raw[2], raw[3], kwargs.pop("gripper_width_m", None))
+            else:
+                ee = EndEffectorBatch(raw[2], True)  # a march reads the pose alone
+            warn_deprecated(
+                f"aimbot.torch.{name}() with raw K, cam_from_world, world_from_ee tensors",
+                f"call {name}({', '.join(NEW_FORMS[name])}, kind=..., ...) with an aimbot.torch.CameraBatch and "
+                "EndEffectorBatch (or an aimbot.Camera and EndEffector)",
+            )
+            return function(*args[:leading], camera, ee, **kwargs)
+
+        return wrapper  # type: ignore[return-value]
+
+    return decorate
+
+
+NEW_FORMS = {"render": ("images", "depth", "camera", "ee"), "trace": ("depth", "camera", "ee")}
+
+
 def _pose_inputs(
     depth: torch.Tensor, K: Any, cam_from_world: Any, world_from_ee: Any, dtype: torch.dtype
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -279,14 +389,14 @@ def _pose_inputs(
     )
 
 
+@_six_tensor_form("kind", "config")
 def trace(
     depth: torch.Tensor,
-    K: Any,
-    cam_from_world: Any,
-    world_from_ee: Any,
+    camera: CameraBatch | Camera,
+    ee: EndEffectorBatch | EndEffector,
+    *,
     kind: ViewKind = "fixed",
     config: TraceConfig | None = None,
-    *,
     depth_scale: float | None = None,
     dtype: torch.dtype = torch.float32,
 ) -> RayMarch:
@@ -294,9 +404,10 @@ def trace(
 
     Convention:
         ``depth`` ``(B, H, W)`` (or with a singleton channel) metric z-depth, metres (integer with
-        ``depth_scale``); ``K`` ``(B, 3, 3)`` or ``(3, 3)``; ``cam_from_world`` and ``world_from_ee``
-        ``(B, 4, 4)`` (or one ``(4, 4)`` shared by all views), rigid, metres; OpenCV camera axes; pixel
-        centres at integers. The ray runs along ``config.pointing_axis`` of the end-effector frame.
+        ``depth_scale``); ``camera`` and ``ee`` as :class:`CameraBatch` / :class:`EndEffectorBatch` (or an
+        :class:`aimbot.Camera` / :class:`aimbot.EndEffector`) of ``B`` views or one shared by all; OpenCV
+        camera axes; pixel centres at integers. The ray runs along ``config.pointing_axis`` of the
+        end-effector frame.
 
     Args:
         kind: ``"fixed"`` or ``"wrist"``: picks the end-effector occlusion slack.
@@ -308,25 +419,26 @@ def trace(
         A :class:`RayMarch` of tensors on ``depth``'s device.
     """
     check_view_kind(kind)
+    cameras, ees = _camera_batch(camera), _end_effector_batch(ee)
     cfg = config if config is not None else DEFAULT_TRACE_CONFIG
     depth_m = metric_depth(depth, depth_scale, dtype)
-    K, cam_from_world, world_from_ee = _pose_inputs(depth_m, K, cam_from_world, world_from_ee, dtype)
+    K, cam_from_world, world_from_ee = _pose_inputs(
+        depth_m, cameras.K, cameras.cam_from_world, ees.world_from_ee, dtype
+    )
     axis = torch.tensor(cfg.pointing_axis, dtype=dtype, device=depth_m.device)
     direction = world_from_ee[:, :3, :3] @ axis
     return march(depth_m, projection_matrices(K, cam_from_world), world_from_ee[:, :3, 3], direction, cfg, kind)
 
 
+@_six_tensor_form("kind", "style")
 def render(
     images: torch.Tensor,
     depth: torch.Tensor,
-    K: Any,
-    cam_from_world: Any,
-    world_from_ee: Any,
-    is_open: Any,
+    camera: CameraBatch | Camera,
+    ee: EndEffectorBatch | EndEffector,
+    *,
     kind: ViewKind = "fixed",
     style: Style | str | None = None,
-    *,
-    gripper_width_m: Any = None,
     depth_scale: float | None = None,
     jitter_keys: torch.Tensor | None = None,
     channels_last: bool | None = None,
@@ -341,14 +453,15 @@ def render(
     Convention:
         ``images`` ``(B, H, W, 3)`` or ``(B, 3, H, W)``, RGB, uint8 (0..255) or float (``[0, 1]``);
         ``depth`` ``(B, H, W)`` (or with a singleton channel) metric z-depth aligned to the images,
-        metres (integer with ``depth_scale``); ``K`` ``(B, 3, 3)``; ``cam_from_world`` and
-        ``world_from_ee`` ``(B, 4, 4)`` rigid, metres (one ``(3, 3)`` / ``(4, 4)`` is shared by all
-        views); ``is_open`` ``(B,)`` bools. OpenCV camera axes; pixel centres at integers.
+        metres (integer with ``depth_scale``); ``camera`` a :class:`CameraBatch` (``K`` ``(B, 3, 3)``,
+        ``cam_from_world`` ``(B, 4, 4)`` rigid, metres; one ``(3, 3)`` / ``(4, 4)`` is shared by all views)
+        or an :class:`aimbot.Camera`; ``ee`` an :class:`EndEffectorBatch` (``world_from_ee`` ``(B, 4, 4)``,
+        ``is_open`` ``(B,)`` bools, ``gripper_width_m`` ``(B,)`` metres) or an :class:`aimbot.EndEffector`.
+        OpenCV camera axes; pixel centres at integers.
 
     Args:
         kind: ``"fixed"`` (shooting line) or ``"wrist"`` (reticle).
         style: a :class:`aimbot.Style`, a preset name, or None for the default.
-        gripper_width_m: ``(B,)`` finger opening, metres; needed by a grasp-sensing style.
         depth_scale: metres per unit of integer depth.
         jitter_keys: ``(B,)`` per-sample keys of the ``"random"`` control's noise
             (:func:`aimbot.torch.sample_keys`); by default the keys of the poses ``world_from_ee``. Pass
@@ -364,6 +477,8 @@ def render(
         when ``inplace``).
     """
     check_view_kind(kind)
+    cameras, ees = _camera_batch(camera), _end_effector_batch(ee)
+    gripper_width_m = ees.gripper_width_m
     style = Style.resolve(style)
     last = channels_last_of(images, channels_last)
     batch = images.shape[0]
@@ -375,8 +490,8 @@ def render(
             f"is {tuple(depth_m.shape)} for images of {batch} views of {width}x{height} (WxH)",
             "pass one depth image per view, aligned to it",
         )
-    K, cam_from_world, pose = _pose_inputs(depth_m, K, cam_from_world, world_from_ee, dtype)
-    is_open = _flags(is_open, "is_open", batch, images.device)
+    K, cam_from_world, pose = _pose_inputs(depth_m, cameras.K, cameras.cam_from_world, ees.world_from_ee, dtype)
+    is_open = _flags(ees.is_open, "is_open", batch, images.device)
     holding = torch.zeros_like(is_open)
     if style.grasp is not None and kind == "wrist":
         if gripper_width_m is None:

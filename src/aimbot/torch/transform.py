@@ -44,7 +44,7 @@ from aimbot.end_effector import EndEffector
 from aimbot.errors import fail
 from aimbot.render import _draw_one
 from aimbot.style import Style
-from aimbot.torch.cues import channels_last_of, render
+from aimbot.torch.cues import CameraBatch, EndEffectorBatch, channels_last_of, render
 from aimbot.torch.geometry import axis_angle_to_matrix, invert_rigid, quat_to_matrix, rigid_transform
 from aimbot.torch.jitter import jittered, sample_keys
 from aimbot.torch.raster import dense_elements
@@ -329,13 +329,10 @@ class DrawCues:
             drawn = render(
                 views,
                 depth,
-                K,
-                cam_from_world,
-                pose,
-                is_open,
-                camera.kind,
-                style,
-                gripper_width_m=width,
+                CameraBatch(K, cam_from_world),
+                EndEffectorBatch(pose, is_open, width),
+                kind=camera.kind,
+                style=style,
                 depth_scale=camera.depth_scale,
                 jitter_keys=keys,
                 dtype=self.dtype,
