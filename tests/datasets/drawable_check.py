@@ -69,7 +69,7 @@ for name, cam in spec["cameras"].items():
         )
         ee = aimbot.EndEffector(feature(sample, ee_spec["position"]), feature(sample, ee_spec["rotation"]), is_open)
         cue = aimbot.shooting_line if cam["kind"] == "fixed" else aimbot.reticle
-        expected = cue(rgb, depth, camera, ee, "default").astype(np.float64)
+        expected = cue(rgb, depth, camera, ee, style="default").astype(np.float64)
         drawn_frames += bool((expected != rgb).any())
         alone = draw(sample)[cam["rgb"]].permute(1, 2, 0).double().numpy() * 255
         batched = batch[cam["rgb"]][i].permute(1, 2, 0).double().numpy() * 255

@@ -62,7 +62,7 @@ def drawn(view: Any, ee: Any, style: aimbot.Style = DEFAULT_STYLE) -> np.ndarray
     """The view's cue drawn on a black image: ``(H, W, 3)`` uint8."""
     black = np.zeros_like(view.rgb)
     draw = aimbot.shooting_line if view.kind == "fixed" else aimbot.reticle
-    return draw(black, view.depth, view.camera, ee, style)
+    return draw(black, view.depth, view.camera, ee, style=style)
 
 
 def hue_matches(pixels: np.ndarray, color: aimbot.Color, tolerance: float = 0.15) -> np.ndarray:

@@ -110,7 +110,7 @@ def test_one_sample_on_the_cpu_gets_the_core_pixels(layout, inplace):
             rgb = rgb.numpy() if rgb.dtype == torch.uint8 else (rgb * 255).round().to(torch.uint8).numpy()
             depth = sample[key + "_depth"][0].numpy()
             cue = aimbot.shooting_line if kind == "fixed" else aimbot.reticle
-            expected = cue(rgb, depth, camera, ee, "grasp_sense")
+            expected = cue(rgb, depth, camera, ee, style="grasp_sense")
             drawn = out[key]
             hwc = drawn if layout.endswith("3)") else drawn.permute(1, 2, 0)
             if layout == "float (3, H, W)":  # the core's weights blended in float: its levels before rounding
