@@ -315,20 +315,20 @@ class EndEffectorBatch:
         return EndEffectorBatch(ee.world_from_ee, ee.is_open, ee.gripper_width_m)
 
 
-def _camera_batch(camera: Any) -> CameraBatch:
-    if type(camera) is CameraBatch:
-        return camera
-    if isinstance(camera, Camera):
-        return CameraBatch.of(camera)
-    raise wrong_type("camera", camera, "an aimbot.torch.CameraBatch or an aimbot.Camera")
-
-
-def _end_effector_batch(ee: Any) -> EndEffectorBatch:
-    if type(ee) is EndEffectorBatch:
-        return ee
-    if isinstance(ee, EndEffector):
-        return EndEffectorBatch.of(ee)
-    raise wrong_type("ee", ee, "an aimbot.torch.EndEffectorBatch or an aimbot.EndEffector")
+def _batches(camera: Any, ee: Any) -> tuple[CameraBatch, EndEffectorBatch]:
+    """``camera`` and ``ee`` as the tensor batches, from the batches themselves or the core's objects."""
+    batches: list[Any] = []
+    for name, value, batch_type, core_type in (
+        ("camera", camera, CameraBatch, Camera),
+        ("ee", ee, EndEffectorBatch, EndEffector),
+    ):
+        if type(value) is batch_type:
+            batches.append(value)
+        elif isinstance(value, core_type):
+            batches.append(batch_type.of(value))
+        else:
+            raise wrong_type(name, value, f"an aimbot.torch.{batch_type.__name__} or an aimbot.{core_type.__name__}")
+    return batches[0], batches[1]
 
 
 def _six_tensor_form(*options: str) -> Callable[[F], F]:
@@ -419,7 +419,7 @@ def trace(
         A :class:`RayMarch` of tensors on ``depth``'s device.
     """
     check_view_kind(kind)
-    cameras, ees = _camera_batch(camera), _end_effector_batch(ee)
+    cameras, ees = _batches(camera, ee)
     cfg = config if config is not None else DEFAULT_TRACE_CONFIG
     depth_m = metric_depth(depth, depth_scale, dtype)
     K, cam_from_world, world_from_ee = _pose_inputs(
@@ -477,7 +477,7 @@ def render(
         when ``inplace``).
     """
     check_view_kind(kind)
-    cameras, ees = _camera_batch(camera), _end_effector_batch(ee)
+    cameras, ees = _batches(camera, ee)
     gripper_width_m = ees.gripper_width_m
     style = Style.resolve(style)
     last = channels_last_of(images, channels_last)
