@@ -318,10 +318,11 @@ class EndEffectorBatch:
 def _batches(camera: Any, ee: Any) -> tuple[CameraBatch, EndEffectorBatch]:
     """``camera`` and ``ee`` as the tensor batches, from the batches themselves or the core's objects."""
     batches: list[Any] = []
-    for name, value, batch_type, core_type in (
+    roles: tuple[tuple[str, Any, Any, type], ...] = (
         ("camera", camera, CameraBatch, Camera),
         ("ee", ee, EndEffectorBatch, EndEffector),
-    ):
+    )
+    for name, value, batch_type, core_type in roles:
         if type(value) is batch_type:
             batches.append(value)
         elif isinstance(value, core_type):
