@@ -81,6 +81,8 @@ def inputs(tmp_path_factory: pytest.TempPathFactory) -> Path:
     _write_json(root / "camera_degrees_string.json", {**pose6, "degrees": "false"})
     _write_json(root / "camera_axes_number.json", {**pose6, "euler_axes": 3})
     _write_json(root / "camera_list.json", [good_camera])
+    _write_json(root / "camera_typo.json", {**good_camera, "heigth": H})
+    _write_json(root / "camera_axes_without_pose6.json", {**good_camera, "euler_axes": "ZYX"})
     (root / "camera_invalid.json").write_text('{"K": [[1, 0, 0]')
     # end-effector variants
     good_ee = {"position": ee.position.tolist(), "quat": ee.quat.tolist(), "quat_order": "xyzw", "is_open": True}
@@ -100,6 +102,10 @@ def inputs(tmp_path_factory: pytest.TempPathFactory) -> Path:
     euler = {"position": ee.position.tolist(), "euler": [180.0, 0.0, 0.0], "is_open": True}
     _write_json(root / "ee_degrees_string.json", {**euler, "degrees": "false"})
     _write_json(root / "ee_list.json", [good_ee])
+    _write_json(root / "ee_typo.json", {**good_ee, "quat_ordr": "wxyz"})
+    _write_json(root / "ee_matrix_and_position.json", {"matrix": ee.world_from_ee.tolist(), "position": [0, 0, 0],
+                                                        "is_open": True})  # fmt: skip
+    _write_json(root / "ee_no_quat_order.json", {key: value for key, value in good_ee.items() if key != "quat_order"})
     # calibration (check-calibration) and its variants
     cell = {"cameras": {"front": {"intrinsics": {"K": camera.K.tolist(), "width": W, "height": H},
                                   "world_from_cam": camera.world_from_cam.tolist()}}}  # fmt: skip
@@ -117,6 +123,15 @@ def inputs(tmp_path_factory: pytest.TempPathFactory) -> Path:
     euler_pose = {"xyz": [0.0, 0.0, 1.0], "euler": [180.0, 0.0, 0.0], "degrees": "false"}
     _write_json(root / "cell_degrees_string.json",
                 {"cameras": {"front": {"intrinsics": front["intrinsics"], "world_from_cam": euler_pose}}})  # fmt: skip
+    _write_json(root / "cell_typo.json", {"cameras": {"front": {**front, "intrinsics": {**front["intrinsics"],
+                                                                                         "hieght": H}}}})  # fmt: skip
+    _write_json(
+        root / "cell_camera_typo.json", {"cameras": {"front": {**front, "world_from_camera": np.eye(4).tolist()}}}
+    )
+    _write_json(root / "cell_top_typo.json", {**cell, "world_from_bsae": np.eye(4).tolist()})
+    quat_pose = {"xyz": [0.0, 0.0, 1.0], "quat": [1.0, 0.0, 0.0, 0.0], "quat_oder": "wxyz"}
+    _write_json(root / "cell_pose_typo.json",
+                {"cameras": {"front": {"intrinsics": front["intrinsics"], "world_from_cam": quat_pose}}})  # fmt: skip
     (root / "pose.txt").write_text(" ".join(f"{x:.12f}" for x in ee.world_from_ee.reshape(-1)))
     # datasets (inspect, augment, regenerate)
     n = 3
@@ -137,6 +152,13 @@ def inputs(tmp_path_factory: pytest.TempPathFactory) -> Path:
     (root / "spec.toml").write_text(spec)
     (root / "spec_mismatch.toml").write_text(spec.replace("obs/agentview_depth", "obs/agentview_dpth"))
     (root / "spec_invalid.toml").write_text("[cameras.agentview\n")
+    for name, typo in {"kindd": ('kind = "fixed"', 'kindd = "wrist"'),
+                       "rotation": ("rotation_convention =", "rotation_conventoin ="),
+                       "gripperr": ("[gripper]", "[gripperr]")}.items():  # fmt: skip
+        assert typo[0] in spec
+        (root / f"spec_typo_{name}.toml").write_text(spec.replace(*typo))
+    no_order = "\n".join(line for line in spec.splitlines() if not line.startswith("rotation_convention"))
+    (root / "spec_no_rotation_convention.toml").write_text(no_order)
     (root / "text.hdf5").write_text("not HDF5\n")
     for name, info in (("info_list", "[1, 2]"), ("info_no_features", "{}"), ("info_invalid", "{")):
         (root / name / "meta").mkdir(parents=True)
@@ -192,6 +214,8 @@ SCENARIOS: list[tuple[str, list[str], str]] = [
     ("camera-holds-list", render(camera="camera_list.json"), "holds an array, not an object"),
     ("camera-invalid-json", render(camera="camera_invalid.json"), "is not valid JSON"),
     ("camera-empty", render(camera="empty.png"), "is empty"),
+    ("camera-key-typo", render(camera="camera_typo.json"), "camera_typo.json: heigth: unknown key; did you mea"),
+    ("camera-axes-without-pose6", render(camera="camera_axes_without_pose6.json"), "euler_axes: unknown key"),
     # render: --ee
     ("ee-is-open-string", render(ee="ee_is_open_string.json"), '"is_open" is "false" (a string)'),
     ("ee-is-open-number", render(ee="ee_is_open_number.json"), '"is_open" is 0 (a number)'),
@@ -203,6 +227,9 @@ SCENARIOS: list[tuple[str, list[str], str]] = [
     ("ee-width-string", render(ee="ee_width_string.json"), '"gripper_width_m" is "0.08"'),
     ("ee-degrees-string", render(ee="ee_degrees_string.json"), '"degrees" is "false" (a string)'),
     ("ee-holds-list", render(ee="ee_list.json"), "holds an array"),
+    ("ee-key-typo", render(ee="ee_typo.json"), "ee_typo.json: quat_ordr: unknown key; did you mean 'quat_order'?"),
+    ("ee-matrix-and-position", render(ee="ee_matrix_and_position.json"), "position: unknown key"),
+    ("ee-no-quat-order", render(ee="ee_no_quat_order.json"), "ee_no_quat_order.json: quat_order: is missing"),
     ("ee-is-binary", render(ee="binary.bin"), "is not a text file"),
     # render: --depth
     ("depth-text-npy", render(depth="depth_text.npy"), "no .npy header"),
@@ -238,6 +265,31 @@ SCENARIOS: list[tuple[str, list[str], str]] = [
     ("inspect-spec-missing", ["inspect", "demo.hdf5", "--spec", "missing.toml"], "does not exist"),
     ("inspect-spec-invalid", ["inspect", "demo.hdf5", "--spec", "spec_invalid.toml"], "is not valid TOML"),
     ("inspect-spec-mismatch", ["inspect", "demo.hdf5", "--spec", "spec_mismatch.toml"], "key 'obs/agentview_dpth'"),
+    (
+        "inspect-spec-kind-typo",
+        ["inspect", "demo.hdf5", "--spec", "spec_typo_kindd.toml"],
+        "spec_typo_kindd.toml: cameras.agentview.kindd: unknown key; did you mean 'kind'?",
+    ),
+    (
+        "inspect-spec-rotation-typo",
+        ["inspect", "demo.hdf5", "--spec", "spec_typo_rotation.toml"],
+        "spec_typo_rotation.toml: end_effector.rotation_conventoin: unknown key; did you mean 'rotation_convention'?",
+    ),
+    (
+        "inspect-spec-table-typo",
+        ["inspect", "demo.hdf5", "--spec", "spec_typo_gripperr.toml"],
+        "spec_typo_gripperr.toml: gripperr: unknown table; did you mean 'gripper'?",
+    ),
+    (
+        "inspect-spec-no-rotation-convention",
+        ["inspect", "demo.hdf5", "--spec", "spec_no_rotation_convention.toml"],
+        "end_effector.rotation_convention is missing",
+    ),
+    (
+        "augment-spec-kind-typo",
+        ["augment", "demo.hdf5", "new/out", "--spec", "spec_typo_kindd.toml", "--quiet"],
+        "cameras.agentview.kindd: unknown key",
+    ),
     # check-calibration
     ("calibration-image-text", check_calibration(image="text.txt"), "image: "),
     ("calibration-image-directory", check_calibration(image="folder"), "is a directory"),
@@ -252,6 +304,32 @@ SCENARIOS: list[tuple[str, list[str], str]] = [
     ("calibration-width-abc", check_calibration(calibration="cell_width_abc.json"), '"width" is "abc" (a string)'),
     ("calibration-fx-string", check_calibration(calibration="cell_fx_string.json"), '"fx" is "20" (a string)'),
     ("calibration-degrees-string", check_calibration(calibration="cell_degrees_string.json"), '"degrees" is "false"'),
+    (
+        "calibration-quaternion-without-order",
+        "check-calibration rgb.png --calibration cell.json --camera front --ee-frame world "
+        "--ee-pose 0 0 0.5 1 0 0 0 --out new/overlay.png".split(),
+        "--quat-order: is missing for a 7-number --ee-pose",
+    ),
+    (
+        "calibration-intrinsics-typo",
+        check_calibration(calibration="cell_typo.json"),
+        "cell_typo.json: cameras.front.intrinsics.hieght: unknown key; did you mean 'height'?",
+    ),
+    (
+        "calibration-camera-typo",
+        check_calibration(calibration="cell_camera_typo.json"),
+        "cell_camera_typo.json: cameras.front.world_from_camera: unknown key; did you mean 'world_from_cam'?",
+    ),
+    (
+        "calibration-top-typo",
+        check_calibration(calibration="cell_top_typo.json"),
+        "cell_top_typo.json: world_from_bsae: unknown key; did you mean 'world_from_base'?",
+    ),
+    (
+        "calibration-pose-typo",
+        check_calibration(calibration="cell_pose_typo.json"),
+        "cameras.front.world_from_cam.quat_oder: unknown key; did you mean 'quat_order'?",
+    ),
     ("calibration-out-extension", check_calibration(out="new/overlay.jpeg2"), "has the extension"),
     ("calibration-out-directory", check_calibration(out="dir.png"), "is a directory"),
     ("calibration-out-under-file", check_calibration(out="rgb.png/overlay.png"), "which is a file"),

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import difflib
 import math
 import numbers
 import types
+from collections.abc import Callable, Iterable, Mapping
 
 import numpy as np
 
@@ -71,3 +73,44 @@ def check_choice(value: object, choices: tuple[str, ...], argument: str, fix: st
     if isinstance(value, str) and value in choices:
         return value
     raise fail(argument, f"is {value!r}", fix)
+
+
+def key_path(where: str, key: str) -> str:
+    """``where`` and ``key`` joined as a dotted path (``"cameras.front" + "K"`` -> ``"cameras.front.K"``);
+    after a file name ending in ``":"`` (``"cell.json:"``) or an empty ``where`` the key stands alone."""
+    if not where:
+        return key
+    return f"{where} {key}" if where.endswith(":") else f"{where}.{key}"
+
+
+def check_known_keys(
+    data: Mapping[str, object],
+    known: Iterable[str],
+    where: str,
+    error: Callable[[str], Exception] = InputError,
+) -> None:
+    """Raise ``error(message)`` for the first key of ``data`` that is not in ``known``.
+
+    One check for every file a person writes by hand (dataset specs, camera, end-effector and
+    calibration files), at every nesting level: an unknown key is a typo until proven otherwise, and
+    ignoring it would silently fall back to a default (``kindd = "wrist"`` drawing a shooting line).
+    The message names the key path, says whether it is a key or a table, and suggests the closest
+    known name (:func:`difflib.get_close_matches`), e.g.
+    ``spec.toml: cameras.wrist.kindd: unknown key; did you mean 'kind'? (known here: rgb, depth, ...)``.
+
+    Args:
+        data: the parsed mapping (a TOML table, a JSON object).
+        known: the keys that mapping may hold, in the order to list them.
+        where: the path of ``data`` itself, ``"file: dotted.path"`` (``"spec.toml: cameras.wrist"``),
+            ``"file:"`` for a file's top level.
+        error: the exception type to raise, built from the message (``InputError``, ``SpecError``).
+    """
+    names = [str(name) for name in known]
+    for key, value in data.items():
+        if key in names:
+            continue
+        what = "table" if isinstance(value, Mapping) else "key"
+        close = difflib.get_close_matches(str(key), names, n=1, cutoff=0.6)
+        listed = ", ".join(names)
+        fix = f"did you mean {close[0]!r}? (known here: {listed})" if close else f"remove it or use one of: {listed}"
+        raise error(f"{key_path(where, str(key))}: unknown {what}; {fix}")

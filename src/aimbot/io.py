@@ -23,7 +23,7 @@ import numpy as np
 
 from aimbot.camera import Camera
 from aimbot.end_effector import EndEffector
-from aimbot.errors import fail
+from aimbot.errors import check_known_keys, fail, key_path
 
 CAMERA_POSE_KEYS = ("cam_from_world", "world_from_cam", "pose6")
 EE_ROTATION_KEYS = ("quat", "matrix", "rotation", "euler", "axis_angle")
@@ -235,6 +235,11 @@ def json_optional_number(data: Mapping[str, Any], key: str, argument: str) -> fl
     return None if data.get(key) is None else json_number(data, key, argument)
 
 
+def _file_label(argument: str, source: str | os.PathLike[str] | Mapping[str, Any]) -> str:
+    """How errors about a key name where it is: the file (``"cam.json:"``), else the argument (``"camera:"``)."""
+    return f"{argument}:" if isinstance(source, Mapping) else f"{source}:"
+
+
 def camera_from_dict(data: str | os.PathLike[str] | Mapping[str, Any]) -> Camera:
     """A :class:`Camera` from a JSON object (or a path to one).
 
@@ -250,10 +255,13 @@ def camera_from_dict(data: str | os.PathLike[str] | Mapping[str, Any]) -> Camera
         InputError: naming ``camera`` and the key for a missing key or a value of the wrong type or shape.
     """
     d = read_json_object(data, "camera", "a camera JSON file")
+    where = _file_label("camera", data)
+    poses = [key for key in CAMERA_POSE_KEYS if key in d]
+    euler_keys = ("euler_axes", "degrees") if poses == ["pose6"] else ()
+    check_known_keys(d, ("K", "width", "height", *CAMERA_POSE_KEYS, *euler_keys), where)
     missing = [key for key in ("K", "width", "height") if key not in d]
     if missing:
         raise fail("camera", f"lacks {', '.join(missing)}", 'give "K" (3x3), "width" and "height" in pixels')
-    poses = [key for key in CAMERA_POSE_KEYS if key in d]
     if len(poses) != 1:
         raise fail("camera", f"gives poses {poses or 'none'}", f"give exactly one of {', '.join(CAMERA_POSE_KEYS)}")
     K, pose = json_array(d, "K", "camera"), json_array(d, poses[0], "camera")
@@ -271,7 +279,7 @@ def end_effector_from_dict(data: str | os.PathLike[str] | Mapping[str, Any]) -> 
 
     Format: ``{"is_open": bool, "gripper_width_m": optional}`` plus either ``"matrix"``
     (4x4 ``world_from_ee``) or ``"position"`` with exactly one rotation: ``"quat"`` (with
-    ``"quat_order"``, default ``"xyzw"``), ``"rotation"`` (3x3), ``"euler"`` (with ``"axes"``,
+    ``"quat_order"``, ``"xyzw"`` or ``"wxyz"``: required), ``"rotation"`` (3x3), ``"euler"`` (with ``"axes"``,
     ``"degrees"``) or ``"axis_angle"`` (radians). Booleans are JSON booleans (``"false"`` is rejected).
 
     Convention:
@@ -281,10 +289,14 @@ def end_effector_from_dict(data: str | os.PathLike[str] | Mapping[str, Any]) -> 
         InputError: naming ``ee`` and the key for a missing key or a value of the wrong type or shape.
     """
     d = read_json_object(data, "ee", "an end-effector JSON file")
+    where = _file_label("ee", data)
+    rotations = [key for key in EE_ROTATION_KEYS if key in d]
+    form_keys = {"matrix": (), "quat": ("position", "quat_order"), "euler": ("position", "axes", "degrees")}
+    extra = form_keys.get(rotations[0], ("position",)) if len(rotations) == 1 else ("position",)
+    check_known_keys(d, ("is_open", "gripper_width_m", *EE_ROTATION_KEYS, *extra), where)
     if "is_open" not in d:
         raise fail("ee", 'lacks "is_open"', 'give "is_open": true (open) or false (closed)')
     is_open, width = json_boolean(d, "is_open", "ee", True), json_optional_number(d, "gripper_width_m", "ee")
-    rotations = [key for key in EE_ROTATION_KEYS if key in d]
     if len(rotations) != 1:
         raise fail("ee", f"gives rotations {rotations or 'none'}", f"give exactly one of {', '.join(EE_ROTATION_KEYS)}")
     kind = rotations[0]
@@ -295,6 +307,9 @@ def end_effector_from_dict(data: str | os.PathLike[str] | Mapping[str, Any]) -> 
         raise fail("ee", 'lacks "position"', 'give "position": [x, y, z] in metres (world frame)')
     position = json_array(d, "position", "ee")
     if kind == "quat":
+        if "quat_order" not in d:
+            raise fail(key_path(where, "quat_order"), "is missing (a quaternion is read in its stated order only)",
+                       'add "quat_order": "xyzw" (ROS, SciPy, robosuite) or "wxyz" (MuJoCo)')  # fmt: skip
         return EndEffector(position, rotation, is_open, json_string(d, "quat_order", "ee", "xyzw"), width)
     if kind == "rotation":
         return EndEffector.from_rotation_matrix(position, rotation, is_open, width)

@@ -24,6 +24,7 @@ cam_from_world = "obs/agentview_cam_from_world"
 [end_effector]
 position = "obs/robot0_eef_pos"
 rotation = "obs/robot0_eef_quat"
+rotation_convention = "quat_xyzw"
 
 [gripper]
 key = "obs/robot0_gripper_qpos"

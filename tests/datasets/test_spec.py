@@ -174,6 +174,52 @@ def test_parse_errors_name_the_entry():
         parse_spec({**base, "end_effector": {"pose": "p"}})
 
 
+@pytest.mark.parametrize(
+    ("typo", "path", "suggestion"),
+    [
+        (('kind = "wrist"', 'kindd = "wrist"'), "cameras.wrist.kindd: unknown key", "did you mean 'kind'?"),
+        (("rotation_convention =", "rotation_conventoin ="), "end_effector.rotation_conventoin: unknown key",
+         "did you mean 'rotation_convention'?"),
+        (("[gripper]", "[gripperr]"), "gripperr: unknown table", "did you mean 'gripper'?"),
+        (("[cameras.wrist]", "[cameras.wrist.extras]\nnote = 1\n[cameras.wrist]"),
+         "cameras.wrist.extras: unknown table", "remove it or use one of: rgb,"),
+        (("threshold = 0.02", "treshold = 0.02"), "gripper.treshold: unknown key", "did you mean 'threshold'?"),
+        (("[end_effector]", "[actions]\nkey = 'state'\nkind = 'absolute'\nhorizn = 3\n[end_effector]"),
+         "actions.horizn: unknown key", "did you mean 'horizon'?"),
+    ],
+    ids=["camera-kind", "rotation-convention", "gripper-table", "camera-subtable", "gripper-key", "actions-key"],
+)  # fmt: skip
+def test_unknown_keys_and_tables_are_rejected_with_the_closest_name(tmp_path, typo, path, suggestion):
+    """A misspelt key would otherwise fall back to a default (a wrist camera drawn as fixed, xyzw assumed)."""
+    assert typo[0] in SPEC_TOML
+    (tmp_path / "calib.json").write_text(
+        json.dumps({"front": {"K": np.eye(3).tolist()}, "wrist": {"ee_from_cam": np.eye(4).tolist()}})
+    )
+    (tmp_path / "spec.toml").write_text(SPEC_TOML.replace(*typo))
+    with pytest.raises(SpecError) as caught:
+        load_spec(tmp_path / "spec.toml")
+    message = str(caught.value)
+    assert message.startswith(f"{tmp_path / 'spec.toml'}: {path}; {suggestion}"), message
+
+
+def test_conflicting_spec_keys_are_rejected():
+    base = {"cameras": {"a": {"rgb": "x", "depth": "d", "K": "k", "cam_from_world": "c"}}, "gripper": {"key": "g"}}
+    with pytest.raises(SpecError, match=r"end_effector: gives pose and rotation_convention"):
+        parse_spec({**base, "end_effector": {"pose": "p", "rotation_convention": "quat_wxyz"}})
+    camera = {**base["cameras"]["a"], "depth_unit": "mm", "depth_scale": 0.001}
+    with pytest.raises(SpecError, match=r"cameras.a: gives both depth_unit and depth_scale"):
+        parse_spec({**base, "cameras": {"a": camera}, "end_effector": {"pose": "p"}})
+    with pytest.raises(SpecError, match=r"cameras.a: is str 'x', not a table"):
+        parse_spec({**base, "cameras": {"a": "x"}, "end_effector": {"pose": "p"}})
+
+
+def test_a_quaternion_needs_its_order():
+    """No rotation_convention is an error, not quat_xyzw: MuJoCo's wxyz would be misread silently."""
+    base = {"cameras": {"a": {"rgb": "x", "depth": "d", "K": "k", "cam_from_world": "c"}}, "gripper": {"key": "g"}}
+    with pytest.raises(SpecError, match=r"end_effector.rotation_convention is missing; say how rotation is stored"):
+        parse_spec({**base, "end_effector": {"position": "p", "rotation": "r"}})
+
+
 def test_episode_inputs_reproduce_direct_core_call(setup):
     spec, episode, fixed, ees = setup
     cams, ee = episode_inputs(spec, episode, episode.attrs)
@@ -289,7 +335,7 @@ def test_gripper_width_from_finger_positions():
     ep = Episode(0, {"p": np.zeros((3, 3)), "r": np.tile([0.0, 0.0, 0.0, 1.0], (3, 1)), "q": qpos})
     data = {
         "cameras": {"c": {"rgb": "x", "depth": "d", "K": "k", "cam_from_world": "c"}},
-        "end_effector": {"position": "p", "rotation": "r"},
+        "end_effector": {"position": "p", "rotation": "r", "rotation_convention": "quat_xyzw"},
         "gripper": {"key": "q", "reduce": "difference", "threshold": 0.03, "width": "q", "width_reduce": "difference"},
     }
     ee = end_effector_poses(parse_spec(data), ep)
@@ -314,7 +360,7 @@ def test_min_abs_gripper_rule_is_the_official_libero_open_rule():
     ep = Episode(0, {"p": np.zeros((4, 3)), "r": np.tile([0.0, 0.0, 0.0, 1.0], (4, 1)), "q": qpos})
     data = {
         "cameras": {"c": {"rgb": "x", "depth": "d", "K": "k", "cam_from_world": "c"}},
-        "end_effector": {"position": "p", "rotation": "r"},
+        "end_effector": {"position": "p", "rotation": "r", "rotation_convention": "quat_xyzw"},
         "gripper": {"key": "q", "reduce": "min_abs", "open_when": "above", "threshold": 0.035},
     }
     ee = end_effector_poses(parse_spec(data), ep)

@@ -67,7 +67,7 @@ from __future__ import annotations
 import json
 import re
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -75,11 +75,19 @@ import numpy as np
 import tomllib
 
 from aimbot.datasets.episode import DatasetError, Episode, FeatureInfo, dataset_error
+from aimbot.errors import check_known_keys
 
 Orientation = Literal["none", "flip_vertical", "flip_horizontal", "rotate_180"]
 ORIENTATIONS = ("none", "flip_vertical", "flip_horizontal", "rotate_180")
 ROTATIONS = ("quat_xyzw", "quat_wxyz", "axis_angle", "matrix")
 REDUCTIONS = ("first", "mean", "sum", "difference", "min_abs")
+CAMERA_POSE_KEYS = ("cam_from_world", "world_from_cam", "ee_from_cam")
+#: The tables and keys a spec may hold; anything else is rejected with the closest known name.
+SPEC_TABLES = ("cameras", "end_effector", "gripper", "actions")
+CAMERA_KEYS = ("rgb", "depth", "depth_unit", "depth_scale", "kind", "orientation", "K", *CAMERA_POSE_KEYS)
+END_EFFECTOR_KEYS = ("position", "rotation", "rotation_convention", "degrees", "pose")
+GRIPPER_KEYS = ("key", "threshold", "open_when", "reduce", "width", "width_scale", "width_reduce")
+ACTIONS_KEYS = ("key", "kind", "scale_m", "horizon", "world_from_base")
 _REF = re.compile(r"^(?P<key>[^\[\]]+?)(?:\[(?P<a>-?\d*)(?::(?P<b>-?\d*))?\])?$")
 
 #: A reference: a column name (optionally sliced), ``attr:<name>``, or an inline array.
@@ -112,7 +120,7 @@ class EndEffectorSpec:
 
     position: Ref | None = None
     rotation: Ref | None = None
-    rotation_convention: str = "quat_xyzw"
+    rotation_convention: str = ""
     degrees: bool = False
     pose: Ref | None = None
 
@@ -158,7 +166,6 @@ class Spec:
     end_effector: EndEffectorSpec
     gripper: GripperSpec
     source: str = "<spec>"
-    extra: dict[str, Any] = field(default_factory=dict)
     actions: ActionsSpec | None = None
 
 
@@ -209,6 +216,15 @@ def _choice(value: Any, options: tuple[str, ...], where: str) -> str:
     return str(value)
 
 
+def _table(value: Any, known: tuple[str, ...], where: str) -> Mapping[str, Any]:
+    """``value`` checked to be a table whose keys are all ``known`` (:func:`aimbot.errors.check_known_keys`)."""
+    if not isinstance(value, Mapping):
+        table = where.split(": ")[-1]
+        raise SpecError(f"{where}: is {type(value).__name__} {value!r}, not a table; write it as [{table}]")
+    check_known_keys(value, known, where, SpecError)
+    return value
+
+
 def _depth_scale(entry: Mapping[str, Any], where: str) -> float | None:
     if "depth_scale" in entry:
         return float(entry["depth_scale"])
@@ -220,22 +236,34 @@ def _depth_scale(entry: Mapping[str, Any], where: str) -> float | None:
 
 
 def parse_spec(data: Mapping[str, Any], *, source: str = "<spec>", base: Path | None = None) -> Spec:
-    """Build a :class:`Spec` from a parsed TOML document (see the module docstring)."""
+    """Build a :class:`Spec` from a parsed TOML document (see the module docstring).
+
+    Every table and key is checked against the ones the spec knows (:data:`SPEC_TABLES`,
+    :data:`CAMERA_KEYS`, ...): an unknown one is an error suggesting the closest known name, never
+    ignored.
+
+    Raises:
+        SpecError: naming ``source`` and the key path of the first problem.
+    """
+    check_known_keys(data, SPEC_TABLES, f"{source}:", SpecError)
     cams: dict[str, CameraSpec] = {}
     raw_cams = data.get("cameras")
-    if not isinstance(raw_cams, dict) or not raw_cams:
+    if not isinstance(raw_cams, Mapping) or not raw_cams:
         raise SpecError(f"{source}: [cameras.<name>] tables are missing; declare at least one camera")
-    for name, entry in raw_cams.items():
+    for name, raw in raw_cams.items():
         w = f"{source}: cameras.{name}"
+        entry = _table(raw, CAMERA_KEYS, w)
         for req in ("rgb", "depth", "K"):
             if req not in entry:
                 raise SpecError(f"{w}.{req} is missing")
         kind = _choice(entry.get("kind", "fixed"), ("fixed", "wrist"), f"{w}.kind")
-        poses = [k for k in ("cam_from_world", "world_from_cam", "ee_from_cam") if k in entry]
+        poses = [k for k in CAMERA_POSE_KEYS if k in entry]
         if len(poses) != 1:
             raise SpecError(
                 f"{w}: give exactly one of cam_from_world, world_from_cam, ee_from_cam (got {poses or 'none'})"
             )
+        if "depth_unit" in entry and "depth_scale" in entry:
+            raise SpecError(f"{w}: gives both depth_unit and depth_scale; keep one")
         if depth_plane(str(entry["depth"]), f"{w}.depth") is not None and "depth_scale" in entry:
             raise SpecError(f"{w}.depth_scale: a plane's depth is in metres; remove depth_scale")
         cams[name] = CameraSpec(
@@ -248,17 +276,24 @@ def parse_spec(data: Mapping[str, Any], *, source: str = "<spec>", base: Path | 
             orientation=_choice(entry.get("orientation", "none"), ORIENTATIONS, f"{w}.orientation"),  # type: ignore[arg-type]
             **{p: _static(entry[p], f"{w}.{p}", base) for p in poses},
         )
-    ee = data.get("end_effector")
-    if not isinstance(ee, dict):
-        raise SpecError(f"{source}: [end_effector] table is missing")
     w = f"{source}: end_effector"
+    if "end_effector" not in data:
+        raise SpecError(f"{source}: [end_effector] table is missing")
+    ee = _table(data["end_effector"], END_EFFECTOR_KEYS, w)
     if "pose" in ee:
+        alongside = [key for key in ee if key != "pose"]
+        if alongside:
+            raise SpecError(f"{w}: gives pose and {', '.join(alongside)}; pose is the whole (4, 4) world_from_ee, "
+                            "remove the others (or remove pose)")  # fmt: skip
         ee_spec = EndEffectorSpec(pose=_static(ee["pose"], f"{w}.pose", base))
     else:
         for req in ("position", "rotation"):
             if req not in ee:
                 raise SpecError(f"{w}.{req} is missing (or give pose = a (T, 4, 4) world_from_ee column)")
-        conv = str(ee.get("rotation_convention", "quat_xyzw"))
+        if "rotation_convention" not in ee:
+            raise SpecError(f"{w}.rotation_convention is missing; say how rotation is stored: quat_xyzw (ROS, SciPy, "
+                            "robosuite), quat_wxyz (MuJoCo), axis_angle, matrix or euler_<axes>")  # fmt: skip
+        conv = str(ee["rotation_convention"])
         if conv not in ROTATIONS and not re.fullmatch(r"euler_([xyz]{3}|[XYZ]{3})", conv):
             raise SpecError(f"{w}.rotation_convention: {conv!r} is not one of {', '.join(ROTATIONS)} or euler_<axes>")
         ee_spec = EndEffectorSpec(
@@ -267,10 +302,12 @@ def parse_spec(data: Mapping[str, Any], *, source: str = "<spec>", base: Path | 
             rotation_convention=conv,
             degrees=bool(ee.get("degrees", False)),
         )
-    g = data.get("gripper")
-    if not isinstance(g, dict) or "key" not in g:
-        raise SpecError(f"{source}: [gripper] table with key = ... is missing")
     w = f"{source}: gripper"
+    if "gripper" not in data:
+        raise SpecError(f"{source}: [gripper] table with key = ... is missing")
+    g = _table(data["gripper"], GRIPPER_KEYS, w)
+    if "key" not in g:
+        raise SpecError(f'{w}.key is missing; name the value(s) deciding open/closed, e.g. key = "actions[-1]"')
     grip = GripperSpec(
         key=_static(g["key"], f"{w}.key", base),
         threshold=float(g.get("threshold", 0.0)),
@@ -281,8 +318,7 @@ def parse_spec(data: Mapping[str, Any], *, source: str = "<spec>", base: Path | 
         width_reduce=_choice(g.get("width_reduce", "first"), REDUCTIONS, f"{w}.width_reduce"),
     )
     actions = _parse_actions(data.get("actions"), source, base)
-    extra = {k: v for k, v in data.items() if k not in ("cameras", "end_effector", "gripper", "actions")}
-    return Spec(cameras=cams, end_effector=ee_spec, gripper=grip, source=source, extra=extra, actions=actions)
+    return Spec(cameras=cams, end_effector=ee_spec, gripper=grip, source=source, actions=actions)
 
 
 def _parse_actions(entry: Any, source: str, base: Path | None) -> ActionsSpec | None:
@@ -290,7 +326,8 @@ def _parse_actions(entry: Any, source: str, base: Path | None) -> ActionsSpec | 
     if entry is None:
         return None
     w = f"{source}: actions"
-    if not isinstance(entry, dict) or "key" not in entry:
+    entry = _table(entry, ACTIONS_KEYS, w)
+    if "key" not in entry:
         raise SpecError(f'{w}: the [actions] table needs key = the action column (e.g. "actions")')
     if "kind" not in entry:
         raise SpecError(f'{w}.kind is missing; say "delta" (displacement per step) or "absolute" (EE position)')

@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from aimbot.camera import Camera
-from aimbot.errors import InputError, fail
+from aimbot.errors import InputError, check_known_keys, fail
 from aimbot.geometry import check_rigid, euler_to_matrix, invert_rigid, quat_to_matrix, rigid_transform
 
 FIXED_POSE_KEYS = ("world_from_cam", "base_from_cam")
@@ -65,6 +65,8 @@ def pose_from_spec(spec: Any, where: str) -> NDArray[np.float64]:
     try:
         if isinstance(spec, Mapping):
             keys = set(spec)
+            rotation_keys = ("quat", "quat_order") if "quat" in keys else ("euler", "axes", "degrees")
+            check_known_keys(spec, ("matrix",) if "matrix" in keys else ("xyz", *rotation_keys), where)
             if "matrix" in keys:
                 return check_rigid(json_array(spec, "matrix", where), where)
             if "xyz" not in keys:
@@ -113,6 +115,11 @@ def intrinsics_from_spec(spec: Any, where: str) -> tuple[NDArray[np.float64], in
         raise fail(where, f"is {type(spec).__name__}", 'give a dict with "K" or "fx", "fy", "cx", "cy"')
     from aimbot.io import json_array, json_number, json_size
 
+    focal_keys = ("K",) if "K" in spec else ("fx", "fy", "cx", "cy", "ppx", "ppy")
+    check_known_keys(spec, ("width", "height", *focal_keys), where)
+    for names in (("cx", "ppx"), ("cy", "ppy")):
+        if all(name in spec for name in names):
+            raise fail(where, f"gives both {names[0]!r} and {names[1]!r}", "keep one (RealSense's name is the second)")
     for key in ("width", "height"):
         if key not in spec:
             raise fail(f"{where}.{key}", "is missing", "give the image size in pixels the intrinsics belong to")
@@ -221,6 +228,7 @@ def calibration_from_dict(data: Mapping[str, Any], source: str = "calibration") 
     """
     if not isinstance(data, Mapping) or "cameras" not in data or not isinstance(data["cameras"], Mapping):
         raise fail(source, 'has no "cameras" mapping', 'give {"cameras": {"<name>": {...}}} (see docs/robot.md)')
+    check_known_keys(data, ("cameras", "world_from_base"), f"{source}:")
     world_from_base = (
         pose_from_spec(data["world_from_base"], f"{source}: world_from_base")
         if "world_from_base" in data
@@ -232,6 +240,7 @@ def calibration_from_dict(data: Mapping[str, Any], source: str = "calibration") 
         where = f"{source}: cameras.{name}"
         if not isinstance(spec, Mapping) or "intrinsics" not in spec:
             raise fail(where, 'has no "intrinsics"', 'give "intrinsics": {"fx", "fy", "cx", "cy", "width", "height"}')
+        check_known_keys(spec, ("intrinsics", *FIXED_POSE_KEYS, WRIST_POSE_KEY), where)
         K, width, height = intrinsics_from_spec(spec["intrinsics"], f"{where}.intrinsics")
         pose_keys = [key for key in (*FIXED_POSE_KEYS, WRIST_POSE_KEY) if key in spec]
         if len(pose_keys) != 1:

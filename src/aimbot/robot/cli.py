@@ -33,7 +33,10 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     pose = parser.add_mutually_exclusive_group(required=True)
     pose.add_argument("--ee-pose", nargs="+", type=float, metavar="X", help="end-effector pose: 16, 7 or 6 numbers")
     pose.add_argument("--joints", nargs=7, type=float, metavar="Q", help="7 Panda joint angles (radians)")
-    parser.add_argument("--quat-order", choices=("xyzw", "wxyz"), default="xyzw", help="order of a 7-number pose")
+    parser.add_argument(
+        "--quat-order", choices=("xyzw", "wxyz"), default=None,
+        help="order of the quaternion of a 7-number pose (required with one): xyzw (ROS, SciPy) or wxyz (MuJoCo)",
+    )  # fmt: skip
     parser.add_argument("--euler-axes", default="xyz", help="Euler axes of a 6-number pose (lower-case extrinsic)")
     parser.add_argument("--degrees", action="store_true", help="Euler angles of --ee-pose are in degrees")
     parser.add_argument(
@@ -52,7 +55,7 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=check_calibration_command)
 
 
-def _pose_from_numbers(values: list[float], quat_order: str, axes: str, degrees: bool) -> Any:
+def _pose_from_numbers(values: list[float], quat_order: str | None, axes: str, degrees: bool) -> Any:
     import numpy as np
 
     from aimbot.errors import fail
@@ -62,6 +65,9 @@ def _pose_from_numbers(values: list[float], quat_order: str, axes: str, degrees:
     if numbers.size == 16:
         return check_rigid(numbers.reshape(4, 4), "--ee-pose")
     if numbers.size == 7:
+        if quat_order is None:
+            raise fail("--quat-order", "is missing for a 7-number --ee-pose (x y z + quaternion)",
+                       "say --quat-order xyzw (ROS, SciPy, robosuite) or --quat-order wxyz (MuJoCo)")  # fmt: skip
         return rigid_transform(quat_to_matrix(numbers[3:], quat_order), numbers[:3])
     if numbers.size == 6:
         return rigid_transform(euler_to_matrix(numbers[3:], axes, degrees), numbers[:3])
