@@ -83,7 +83,7 @@ def test_check_calibration_command(tmp_path, cell, capsys):
     quat = Rotation.from_matrix(cell.world_from_ee[:3, :3]).as_quat()
     seven = [f"{x:.12f}" for x in (*cell.world_from_ee[:3, 3], *quat)]
     out_quat = tmp_path / "quat.png"
-    assert _run([*base, "--ee-pose", *seven, "--out", str(out_quat)]) == 0
+    assert _run([*base, "--ee-pose", *seven, "--quat-order", "xyzw", "--out", str(out_quat)]) == 0
     got = np.asarray(Image.open(out_quat)).astype(int)
     assert np.abs(got - expected).max() <= 2  # quaternion round trip: sub-pixel differences only
     # The wrist camera follows the pose.
