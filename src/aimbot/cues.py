@@ -22,13 +22,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from aimbot.camera import Camera
 from aimbot.deprecation import old_positional, warn_deprecated
-from aimbot.depth import kernel_depth
 from aimbot.draw import blend_segment, check_rgb
 from aimbot.end_effector import EndEffector
 from aimbot.errors import InputError, check_instance, check_integer, check_real, fail
 from aimbot.geometry import FloatArray, as_float_array, check_rigid, owned_float_array
 from aimbot.kernels import kernel
-from aimbot.render import Augmented, Image, View, _check_frames, _draw_one, grasped, jittered
+from aimbot.render import Augmented, Image, View, check_view, draw_view_trusted, grasped, jittered
 from aimbot.style import BLUE, DEFAULT_STYLE, PRESETS, RED, Color, Style
 from aimbot.trace import (
     HolePolicy,
@@ -711,36 +710,56 @@ def _draw_stack(
     inputs: CueInputs,
     depth_scale: float | None,
 ) -> Trace | None:
-    """Draw ``stack`` on one view into ``image`` in place (``ee`` already jittered); the core's Trace or None.
+    """Check one view once, then draw ``stack`` on it into ``image`` in place; the core's Trace or None.
 
+    ``camera`` and ``ee`` are a single-frame :class:`~aimbot.Camera` and :class:`~aimbot.EndEffector` (checked
+    by the caller; ``ee`` already jittered by the core style), ``kind``, ``stack`` and ``inputs`` resolved.
     Everything is checked before the first pixel changes, so a bad input leaves the image as it was.
     """
-    if not stack.extras:
-        assert stack.style is not None
-        return _draw_one(kind, image, depth, camera, ee, stack.style, depth_scale)
-    check_camera_and_ee(camera, ee)
-    depth_array, scale = kernel_depth(depth, depth_scale)
-    _check_frames(image, depth_array, camera, ee, batched=False)
-    _check_data(stack, inputs)
-    if stack.style is not None and stack.style.grasp is not None:
-        grasped(ee, stack.style)  # raises without the finger opening, before the extras are drawn
-    target = image if image.flags.c_contiguous else np.ascontiguousarray(image)
-    _draw_extras(
-        target,
-        depth_array,
-        scale,
-        camera.projection,
-        ee.position,
-        inputs.history_array,
-        inputs.chunk_array,
-        inputs.base_pose,
-        stack.params(camera.shape),
-    )
-    if target is not image:
-        image[...] = target
+    depth_array, scale = check_view(image, depth, camera, ee, depth_scale, SEVERAL_FRAMES)
+    core = stack.style
+    if stack.extras:
+        _check_data(stack, inputs)
+    holding = core is not None and core.grasp is not None and bool(grasped(ee, core)[0])
+    return _draw_stack_trusted(kind, image, depth_array, scale, camera, ee, stack, inputs, holding)
+
+
+def _draw_stack_trusted(
+    kind: ViewKind,
+    image: Image,
+    depth: NDArray[np.float32],
+    scale: float,
+    camera: Camera,
+    ee: EndEffector,
+    stack: CueStack,
+    inputs: CueInputs,
+    holding: bool,
+) -> Trace | None:
+    """Draw the extras of ``stack``, then its core cue, into ``image``; trusts every input, checks none
+    (:func:`_draw_stack` checked them: :func:`aimbot.render.check_view` for the image, ``depth`` and ``scale``;
+    the data ``inputs`` the extras need; ``holding`` the core style's grasp state)."""
+    if stack.extras:
+        target = image if image.flags.c_contiguous else np.ascontiguousarray(image)
+        _draw_extras(
+            target,
+            depth,
+            scale,
+            camera.projection,
+            ee.position,
+            inputs.history_array,
+            inputs.chunk_array,
+            inputs.base_pose,
+            stack.params(camera.shape),
+        )
+        if target is not image:
+            image[...] = target
     if stack.style is None:
         return None
-    return _draw_one(kind, image, depth, camera, ee, stack.style, depth_scale)
+    return draw_view_trusted(kind, image, depth, scale, camera, ee, stack.style, holding)
+
+
+#: The batch function a single-view error about a frame axis points to.
+SEVERAL_FRAMES = "aimbot.render_batch (core cues only)"
 
 
 def _check_inputs(inputs: CueInputs | None) -> CueInputs:
@@ -760,11 +779,13 @@ def _render_stack(
     inputs: CueInputs | None,
     depth_scale: float | None,
 ) -> Trace | None:
+    """The one-view entry of :func:`draw_cues` / :func:`draw_cues_inplace`: every argument checked once."""
     check_view_kind(kind)
     stack = CueStack.resolve(style)
     checked = _check_inputs(inputs)
     check_camera_and_ee(camera, ee)
-    check_single_frame(camera, ee, "aimbot.render_batch (core cues only)")
+    if camera.num_frames is not None or ee.num_frames is not None:  # before the depth, as the batch hint says
+        check_single_frame(camera, ee, SEVERAL_FRAMES)
     if stack.style is not None and stack.style.jitter is not None:
         ee = jittered(ee, stack.style, camera)
     return _draw_stack(kind, image, depth, camera, ee, stack, checked, depth_scale)
@@ -871,7 +892,8 @@ def augment(
     drawn_ee = ee if core is None or per_camera else jittered(ee, core)
 
     def draw(view: View, out: Image) -> Trace | None:
-        check_single_frame(view.camera, drawn_ee, "aimbot.render_batch (core cues only)")
+        if view.camera.num_frames is not None or drawn_ee.num_frames is not None:
+            check_single_frame(view.camera, drawn_ee, SEVERAL_FRAMES)
         # Camera-frame jitter: each camera its own error.
         view_ee = jittered(ee, core, view.camera) if core is not None and per_camera else drawn_ee
         return _draw_stack(view.kind, out, view.depth, view.camera, view_ee, stack, checked, view.depth_scale)

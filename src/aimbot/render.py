@@ -421,7 +421,29 @@ def jittered(ee: EndEffector, style: Style, camera: Camera | None = None) -> End
     )
 
 
-def _check_frames(images: Image, depth: np.ndarray, camera: Camera, ee: EndEffector, batched: bool) -> None:
+def check_view(
+    image: Image,
+    depth: ArrayLike,
+    camera: Camera,
+    ee: EndEffector,
+    depth_scale: float | None,
+    several_frames: str = "render_batch",
+) -> tuple[NDArray[np.float32], float]:
+    """The one validation of a single view at a public entry point, after the caller's type check of
+    ``camera`` and ``ee`` (:func:`aimbot.trace.check_camera_and_ee`, or a :class:`View` and an
+    :class:`EndEffector` checked once per frame): the depth (:func:`aimbot.depth.kernel_depth`), the sizes
+    of the image and the depth against the camera, a writable image, one pose and one frame (else the error
+    names the ``several_frames`` function). Returns the kernel depth ``(H, W)`` and its scale, which
+    :func:`draw_view_trusted` takes as they are."""
+    depth_array, scale = kernel_depth(depth, depth_scale)
+    _check_sizes(image, depth_array, camera)
+    if camera.num_frames is not None or ee.num_frames is not None:
+        check_single_frame(camera, ee, several_frames)
+    return depth_array, scale
+
+
+def _check_sizes(images: Image, depth: np.ndarray, camera: Camera) -> None:
+    """Raise unless ``depth`` and ``images`` ``(..., H, W, 3)`` match the camera's size and ``images`` is writable."""
     check_depth_size(depth, camera)
     if images.shape[-3:-1] != camera.shape:
         height, width = images.shape[-3:-1]
@@ -432,36 +454,9 @@ def _check_frames(images: Image, depth: np.ndarray, camera: Camera, ee: EndEffec
         )
     if not images.flags.writeable:
         raise fail("rgb", "is read-only", "pass a writable array to the in-place variant (or use the copying one)")
-    if not batched:
-        check_single_frame(camera, ee, "render_batch")
-        return
-    frames = images.shape[0]
-    if depth.shape[0] != frames:
-        raise fail("depth", f"holds {depth.shape[0]} frames for {frames} images", "pass one depth per image")
-    check_frame_counts(frames, camera, ee)
 
 
-def _render_one(
-    kind: ViewKind,
-    rgb: Image,
-    depth: ArrayLike,
-    camera: Camera,
-    ee: EndEffector,
-    style: Style | str | None,
-    depth_scale: float | None,
-    traced: bool = True,
-) -> Trace | None:
-    """Draw one view's cue into ``rgb`` (checked by :func:`aimbot.draw.check_rgb`) in place, the
-    end-effector misaligned first by ``style.jitter``; returns its :class:`Trace` (``None`` unless
-    ``traced``: the copying variants drop it)."""
-    style = Style.resolve(style)
-    if style.jitter is not None:
-        check_camera_and_ee(camera, ee)
-        ee = jittered(ee, style, camera)
-    return _draw_one(kind, rgb, depth, camera, ee, style, depth_scale, traced)
-
-
-def _draw_one(
+def render_view(
     kind: ViewKind,
     image: Image,
     depth: ArrayLike,
@@ -472,31 +467,56 @@ def _draw_one(
     traced: bool = True,
     float_canvas: bool = False,
 ) -> Trace | None:
-    """Draw one view's cue for ``ee`` as given (``style.jitter`` is not applied here) into ``image``
-    (checked by :func:`aimbot.draw.check_rgb`) in place: the single-frame path, kept lean since it runs
-    per observation. Returns the :class:`Trace`, or ``None`` unless ``traced`` (building it is a tenth of
-    a call that then drops it).
+    """The single-view entry below the public functions: check ``camera`` and ``ee`` and the view once
+    (:func:`check_view`), misalign the end-effector by ``style.jitter``, then draw with
+    :func:`draw_view_trusted`. ``image`` is checked by the caller (:func:`aimbot.draw.check_rgb`, or a
+    float canvas, see :func:`draw_view_trusted`); ``style`` is resolved."""
+    check_camera_and_ee(camera, ee)
+    depth_array, scale = check_view(image, depth, camera, ee, depth_scale)
+    holding = style.grasp is not None and bool(grasped(ee, style)[0])
+    if style.jitter is not None:
+        ee = jittered(ee, style, camera)
+    return draw_view_trusted(kind, image, depth_array, scale, camera, ee, style, holding, traced, float_canvas)
+
+
+def draw_view_trusted(
+    kind: ViewKind,
+    image: Image,
+    depth: NDArray[np.float32],
+    scale: float,
+    camera: Camera,
+    ee: EndEffector,
+    style: Style,
+    holding: bool,
+    traced: bool = True,
+    float_canvas: bool = False,
+) -> Trace | None:
+    """Draw one view's cue for ``ee`` as given into ``image`` in place; trusts every input, checks none.
+
+    What the caller has checked once (:func:`check_view` at a public entry point): ``kind`` is
+    ``"fixed"`` or ``"wrist"``; ``image`` a writable ``(H, W, 3)`` uint8 array of the camera's size (any
+    layout: a non-contiguous one is drawn on a copy written back); ``depth`` and ``scale`` what
+    :func:`aimbot.depth.kernel_depth` returned for it; ``camera`` and ``ee`` single-frame; ``style`` a
+    :class:`Style` (its ``jitter`` is not applied here); ``holding`` the grasp state of :func:`grasped`.
+    Returns the :class:`Trace`, or ``None`` unless ``traced`` (building it is a tenth of a call that then
+    drops it).
 
     ``float_canvas``: ``image`` is a float32 ``(H, W, 3)`` array in ``[0, 1]``, in any memory layout,
     drawn where it lies (:mod:`aimbot.torch`'s per-sample route: a tensor's own memory, e.g. a
     ``(3, H, W)`` LeRobot image seen as ``(H, W, 3)``)."""
-    check_camera_and_ee(camera, ee)
-    depth_array, scale = kernel_depth(depth, depth_scale)
-    _check_frames(image, depth_array, camera, ee, batched=False)
     # The kernels take C-contiguous uint8 images: draw on a copy, write it back.
     if not image.flags.c_contiguous and not float_canvas:
         contiguous = np.ascontiguousarray(image)
-        trace = _draw_one(kind, contiguous, depth, camera, ee, style, depth_scale, traced)
+        trace = draw_view_trusted(kind, contiguous, depth, scale, camera, ee, style, holding, traced)
         image[...] = contiguous
         return trace
     settings = _settings(style, camera.shape)
-    holding = style.grasp is not None and bool(grasped(ee, style)[0])
     visible = np.empty(settings.max_steps, dtype=np.bool_)  # the kernel writes the first `count` entries
     ray = np.empty(6)
     count, last, start_visible = _cue_frame(
         LINE if kind == "fixed" else RETICLE,
         image,
-        depth_array,
+        depth,
         scale,
         camera.K,
         camera.cam_from_world,
@@ -524,22 +544,22 @@ def _render_frames(
     style: Style,
     depth_scale: float | None,
 ) -> None:
-    """Draw the cues of ``F`` frames into ``images`` ``(F, H, W, 3)`` in place."""
+    """Check ``F`` frames of one camera once, then draw their cues into ``images`` ``(F, H, W, 3)`` in place."""
     check_camera_and_ee(camera, ee)
     depth_array, scale = kernel_depth(depth, depth_scale, batched=True)
-    _check_frames(images, depth_array, camera, ee, batched=True)
-    if not images.flags.c_contiguous:  # the kernels take C-contiguous images: draw on a copy, write it back
-        contiguous = np.ascontiguousarray(images)
-        _render_frames(kind, contiguous, depth, camera, ee, style, depth_scale)
-        images[...] = contiguous
-        return
+    _check_sizes(images, depth_array, camera)
+    frames = images.shape[0]
+    if depth_array.shape[0] != frames:
+        raise fail("depth", f"holds {depth_array.shape[0]} frames for {frames} images", "pass one depth per image")
+    check_frame_counts(frames, camera, ee)
+    holding = grasped(ee, style) if kind == "wrist" else np.zeros(frames, dtype=np.bool_)
     ee = jittered(ee, style, camera)
+    # The kernels take C-contiguous images: draw on a copy, write it back.
+    target = images if images.flags.c_contiguous else np.ascontiguousarray(images)
     settings = _settings(style, camera.shape)
-    is_open = np.asarray(ee.is_open, dtype=np.bool_)
-    holding = grasped(ee, style) if kind == "wrist" else np.zeros_like(is_open)
     _cue_frames(
         LINE if kind == "fixed" else RETICLE,
-        images,
+        target,
         depth_array,
         scale,
         camera.K,
@@ -548,10 +568,12 @@ def _render_frames(
         np.ascontiguousarray(ee.quat),
         ee.quat_order == "wxyz",
         settings.vector,
-        is_open,
+        np.asarray(ee.is_open, dtype=np.bool_),
         holding,
         settings.max_steps,
     )
+    if target is not images:
+        images[...] = target
 
 
 @old_positional("style")
@@ -571,7 +593,7 @@ def shooting_line_inplace(
         it (metres, or integer with ``depth_scale``); OpenCV camera axes; pixel centres at integers.
         If the end-effector origin is not visible the image is left unchanged.
     """
-    trace = _render_one("fixed", check_rgb(rgb), depth, camera, ee, style, depth_scale)
+    trace = render_view("fixed", check_rgb(rgb), depth, camera, ee, Style.resolve(style), depth_scale)
     assert trace is not None  # traced by default
     return trace
 
@@ -591,7 +613,7 @@ def reticle_inplace(
     Convention:
         As :func:`shooting_line_inplace`; ``camera`` is the wrist camera's pose at this frame.
     """
-    trace = _render_one("wrist", check_rgb(rgb), depth, camera, ee, style, depth_scale)
+    trace = render_view("wrist", check_rgb(rgb), depth, camera, ee, Style.resolve(style), depth_scale)
     assert trace is not None  # traced by default
     return trace
 
@@ -616,7 +638,7 @@ def shooting_line(
         integer with ``depth_scale``); OpenCV camera axes; pixel centres at integers.
     """
     out = check_rgb(rgb).copy()
-    _render_one("fixed", out, depth, camera, ee, style, depth_scale, traced=False)
+    render_view("fixed", out, depth, camera, ee, Style.resolve(style), depth_scale, traced=False)
     return out
 
 
@@ -642,7 +664,7 @@ def reticle(
         As :func:`shooting_line`; ``camera`` is the wrist camera's pose at this frame.
     """
     out = check_rgb(rgb).copy()
-    _render_one("wrist", out, depth, camera, ee, style, depth_scale, traced=False)
+    render_view("wrist", out, depth, camera, ee, Style.resolve(style), depth_scale, traced=False)
     return out
 
 

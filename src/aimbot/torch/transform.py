@@ -42,7 +42,7 @@ from aimbot.camera import Camera
 from aimbot.draw import check_rgb
 from aimbot.end_effector import EndEffector
 from aimbot.errors import fail
-from aimbot.render import _draw_one
+from aimbot.render import render_view
 from aimbot.style import Style
 from aimbot.torch.cues import CameraBatch, EndEffectorBatch, channels_last_of, render
 from aimbot.torch.geometry import axis_angle_to_matrix, invert_rigid, quat_to_matrix, rigid_transform
@@ -375,7 +375,7 @@ class DrawCues:
             target = image if self.inplace else image.clone()
             canvas = (target if last else target.permute(1, 2, 0)).numpy()
             float_canvas = target.dtype == torch.float32
-            _draw_one(
+            render_view(
                 camera.kind,
                 canvas if float_canvas else check_rgb(canvas, name=camera.image),
                 depth.numpy(),
