@@ -1,24 +1,30 @@
-"""Per-view cost from raw arrays on real simulator frames, beside the paper transcription (benchmarks/baseline.py).
+"""Per-view cost from raw arrays on real simulator frames, as a data stream, beside the paper transcription
+(benchmarks/baseline.py) and the copy floor, all timed the same way in one process.
 
 What a user with raw arrays per frame pays: ``Camera(K, cam_from_world, W, H)``, ``EndEffector(position,
 quat, is_open)`` and the cue, every view, for a fixed camera (agentview: shooting line) and a moving wrist
 camera (robot0_eye_in_hand: reticle). Frames: robosuite Lift with a Panda at 256x256, recorded once at the
 start (RGB, metric depth, K, cam_from_world, end-effector position and quaternion, gripper state), the arm
 driven towards the cube and back with noise so rays hit the cube, the table and the gripper's own fingers.
-Each output image is consumed (one pixel read) before the next view; both sides are timed the same way:
-per frame the fastest of ``--repeats`` back-to-back calls, averaged over the frames (see bench_core.py).
-Both start from the raw quaternion: the baseline converts it with the textbook formula in NumPy.
-Two accountings: per view, everything built for each view (strict: the end-effector twice per frame), and
-per frame, the end-effector built once for the frame's two views (what a robot loop does), halved.
+Both sides start from the raw quaternion: the baseline converts it with the textbook formula in NumPy.
 
-    python benchmarks/bench_raw_arrays.py [--frames 200] [--size 256]
+The headline is the stream: ``--calls`` calls cycling over the ``--frames`` recorded frames, every view built
+from that frame's own arrays, each output consumed (one pixel read) and freed before the next call, the median
+over all calls. Beside it, timed the same way: the paper transcription, and the copy floor (``rgb.copy()``:
+the output image a new-image call must write). In place draws into a copy of the frame made before the timer
+(the caller's own image). Then the repeat way of earlier reports (per frame the fastest of ``--repeats``
+back-to-back calls on the same arrays, averaged over the frames: warm caches), and where the time goes.
 
-Target: aimbot >= 20x the baseline per view, construction included.
+    python benchmarks/bench_raw_arrays.py [--frames 40] [--calls 4000] [--size 256]
+
+Targets (issue 21): a new image within 2x of the copy floor, in place within 1x of it (about 13 and 7 us at
+256x256 on idle cores); and >= 20x the baseline per view, construction included.
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import time
 
@@ -27,6 +33,8 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 TARGET = 20.0
+#: Stream targets as multiples of the copy floor: a new image, and drawing into the caller's image.
+FLOOR_TARGETS = {"new image": 2.0, "in place": 1.0}
 CAMERAS = {"agentview": "fixed", "robot0_eye_in_hand": "wrist"}
 
 
@@ -88,7 +96,7 @@ def rotation_from_quat(q: np.ndarray) -> np.ndarray:
 
 
 def per_view_seconds(fn, frames: list[dict], repeats: int) -> float:
-    """Mean over frames of each frame's fastest of ``repeats`` back-to-back calls."""
+    """Mean over frames of each frame's fastest of ``repeats`` back-to-back calls (the repeat way)."""
     total = 0.0
     for frame in frames:
         best = float("inf")
@@ -100,9 +108,31 @@ def per_view_seconds(fn, frames: list[dict], repeats: int) -> float:
     return total / len(frames)
 
 
+def stream_seconds(fn, frames: list, calls: int) -> float:
+    """Median of ``calls`` calls of ``fn(frame)``, cycling over ``frames`` (the stream way).
+
+    ``fn`` consumes its output before it returns, and drops it: each call allocates and frees its own.
+    The garbage collector is paused while timing (it would run inside some calls, and the same in all).
+    """
+    times = np.empty(calls)
+    count = len(frames)
+    gc.collect()
+    gc.disable()
+    try:
+        for call in range(calls):
+            frame = frames[call % count]
+            start = time.perf_counter()
+            fn(frame)
+            times[call] = time.perf_counter() - start
+    finally:
+        gc.enable()
+    return float(np.median(times))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--frames", type=int, default=200)
+    parser.add_argument("--frames", type=int, default=40)
+    parser.add_argument("--calls", type=int, default=4000, help="stream calls per case (the baseline: a tenth)")
     parser.add_argument("--size", type=int, default=256)
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
@@ -116,6 +146,9 @@ def main() -> None:
     frames = record(args.frames, args.size)
     recorded_s = time.perf_counter() - start
     size = args.size
+    draws = {"fixed": aimbot.shooting_line, "wrist": aimbot.reticle}
+    draws_inplace = {"fixed": aimbot.shooting_line_inplace, "wrist": aimbot.reticle_inplace}
+    baselines = {"fixed": render_on_fixed_camera, "wrist": render_on_wrist_camera}
 
     def aimbot_view(name: str, draw):
         def run(f: dict) -> int:
@@ -123,6 +156,16 @@ def main() -> None:
             camera = aimbot.Camera(view["K"], view["pose"], size, size)
             ee = aimbot.EndEffector(f["position"], f["quat"], f["is_open"])
             return int(draw(view["rgb"], view["depth"], camera, ee)[0, 0, 0])
+
+        return run
+
+    def aimbot_inplace(name: str, draw):
+        def run(f: dict) -> int:
+            view = f[name]
+            camera = aimbot.Camera(view["K"], view["pose"], size, size)
+            ee = aimbot.EndEffector(f["position"], f["quat"], f["is_open"])
+            draw(view["scratch"], view["depth"], camera, ee)
+            return int(view["scratch"][0, 0, 0])
 
         return run
 
@@ -135,36 +178,15 @@ def main() -> None:
 
         return run
 
-    def baseline_frame(f: dict) -> int:
-        rotation = rotation_from_quat(f["quat"])
-        total = 0
-        for name, kind in CAMERAS.items():
-            view = f[name]
-            draw = render_on_fixed_camera if kind == "fixed" else render_on_wrist_camera
-            image = draw(view["rgb"], view["depth"], view["pose"], view["K"], f["position"], rotation, f["is_open"])
-            total += int(image[0, 0, 0])
-        return total
+    def copy_floor(name: str):
+        def run(f: dict) -> int:
+            return int(f[name]["rgb"].copy()[0, 0, 0])
 
-    def aimbot_frame(f: dict) -> int:
-        ee = aimbot.EndEffector(f["position"], f["quat"], f["is_open"])
-        total = 0
-        for name, kind in CAMERAS.items():
-            view = f[name]
-            camera = aimbot.Camera(view["K"], view["pose"], size, size)
-            draw = aimbot.shooting_line if kind == "fixed" else aimbot.reticle
-            total += int(draw(view["rgb"], view["depth"], camera, ee)[0, 0, 0])
-        return total
+        return run
 
-    cases = {
-        "agentview (fixed)": (
-            baseline_view("agentview", render_on_fixed_camera),
-            aimbot_view("agentview", aimbot.shooting_line),
-        ),
-        "eye_in_hand (wrist)": (
-            baseline_view("robot0_eye_in_hand", render_on_wrist_camera),
-            aimbot_view("robot0_eye_in_hand", aimbot.reticle),
-        ),
-    }
+    for f in frames:
+        for name in CAMERAS:
+            f[name]["scratch"] = f[name]["rgb"].copy()
     shown = [
         aimbot.trace(f[name]["depth"], aimbot.Camera(f[name]["K"], f[name]["pose"], size, size),
                      aimbot.EndEffector(f["position"], f["quat"], f["is_open"]), kind=kind)
@@ -173,31 +195,48 @@ def main() -> None:
     print(
         f"aimbot from raw arrays: robosuite Lift (Panda) {size}x{size}, {len(frames)} frames recorded in "
         f"{recorded_s:.0f} s; EE visible in {np.mean([t.start_visible for t in shown]):.0%} of views, "
-        f"{np.mean([len(t.visible) for t in shown]):.0f} ray points marched on average; one core"
+        f"{np.mean([len(t.visible) for t in shown]):.0f} ray points marched on average; one core; "
+        f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs"
     )
-    for label, (baseline, ours) in cases.items():
-        for fn in (baseline, ours):
+    print(f"  stream: median of {args.calls} calls cycling over the frames (baseline: {args.calls // 10})")
+    for name, kind in CAMERAS.items():
+        cases = {
+            "baseline (paper transcription)": baseline_view(name, baselines[kind]),
+            "copy floor (rgb.copy())": copy_floor(name),
+            "aimbot, new image": aimbot_view(name, draws[kind]),
+            "aimbot, in place": aimbot_inplace(name, draws_inplace[kind]),
+        }
+        seconds = {}
+        for label, fn in cases.items():
             fn(frames[0])  # warm-up (numba compilation, PIL import)
+            calls = args.calls // 10 if label.startswith("baseline") else args.calls
+            seconds[label] = stream_seconds(fn, frames, calls)
+        baseline_s, floor_s = seconds["baseline (paper transcription)"], seconds["copy floor (rgb.copy())"]
+        for label, value in seconds.items():
+            line = f"    {name:18s} {kind:5s} {label:31s}: {value * 1e6:8.1f} us/view"
+            if label.startswith("aimbot"):
+                form = label.split(", ")[1]
+                within = value / floor_s
+                verdict = "ok" if within <= FLOOR_TARGETS[form] else "ABOVE TARGET"
+                line += (
+                    f"  {baseline_s / value:5.1f}x the baseline, {within:4.2f}x the copy floor "
+                    f"(target <= {FLOOR_TARGETS[form]:.0f}x: {verdict})"
+                )
+            print(line)
+    print(f"  repeat way: per frame the fastest of {args.repeats} back-to-back calls, averaged over the frames")
+    for name, kind in CAMERAS.items():
+        baseline, ours = baseline_view(name, baselines[kind]), aimbot_view(name, draws[kind])
         baseline_s = per_view_seconds(baseline, frames, args.repeats)
         ours_s = per_view_seconds(ours, frames, args.repeats)
         ratio = baseline_s / ours_s
         verdict = "ok" if ratio >= TARGET else "BELOW TARGET"
-        print(f"  per view, {label:20s} baseline (paper transcription): {baseline_s * 1e6:8.1f} us/view")
         print(
-            f"  per view, {label:20s} aimbot, Camera + EndEffector + cue: {ours_s * 1e6:8.1f} us/view  "
-            f"{ratio:6.1f}x faster (target >= {TARGET:.0f}x: {verdict})"
+            f"    {name:18s} {kind:5s} baseline {baseline_s * 1e6:7.1f} us/view, aimbot (new image) "
+            f"{ours_s * 1e6:6.1f} us/view  {ratio:5.1f}x faster (target >= {TARGET:.0f}x: {verdict})"
         )
-    for fn in (baseline_frame, aimbot_frame):
-        fn(frames[0])
-    baseline_s = per_view_seconds(baseline_frame, frames, args.repeats) / len(CAMERAS)
-    ours_s = per_view_seconds(aimbot_frame, frames, args.repeats) / len(CAMERAS)
-    ratio = baseline_s / ours_s
-    verdict = "ok" if ratio >= TARGET else "BELOW TARGET"
-    print(f"  per frame, both views, halved: baseline {baseline_s * 1e6:8.1f} us/view, aimbot {ours_s * 1e6:8.1f} "
-          f"us/view  {ratio:6.1f}x faster (target >= {TARGET:.0f}x: {verdict})")  # fmt: skip
-    # Where the time goes, per view (the same frames, each part timed alone): the wrist view's objects, the
-    # output image (a copy: the caller's image is never drawn on), and each cue given prebuilt objects
-    # (copy included); what the cue adds to the copy is the march, the drawing and the checks around them.
+    # Where the time goes, per view, in the stream way (each part timed alone on the same frames): the wrist
+    # view's objects, the output image, and each cue given prebuilt objects (copy included); what the cue
+    # adds to the copy is the march, the drawing and the checks around them.
     wrist = "robot0_eye_in_hand"
     for f in frames:
         f["prebuilt"] = {name: aimbot.Camera(f[name]["K"], f[name]["pose"], size, size) for name in CAMERAS} | {
@@ -214,13 +253,13 @@ def main() -> None:
     parts = {
         "Camera(K, cam_from_world, W, H)": lambda f: aimbot.Camera(f[wrist]["K"], f[wrist]["pose"], size, size),
         "EndEffector(position, quat, is_open)": lambda f: aimbot.EndEffector(f["position"], f["quat"], f["is_open"]),
-        "rgb.copy() (the output image)": lambda f: f[wrist]["rgb"].copy(),
         "shooting_line, prebuilt objects": prebuilt("agentview", aimbot.shooting_line),
         "reticle, prebuilt objects": prebuilt(wrist, aimbot.reticle),
     }
+    print("  parts (stream way):")
     for label, fn in parts.items():
         fn(frames[0])
-        print(f"    {label:38s}: {per_view_seconds(fn, frames, args.repeats) * 1e6:6.1f} us")
+        print(f"    {label:38s}: {stream_seconds(fn, frames, args.calls) * 1e6:6.1f} us")
 
 
 if __name__ == "__main__":
