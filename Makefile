@@ -19,7 +19,7 @@ LIBERO_PIP := PIP_ROOT_USER_ACTION=ignore PIP_DISABLE_PIP_VERSION_CHECK=1 $(LIBE
 LIBERO_TESTS := tests/sim tests/datasets/test_regenerate_libero.py
 
 .PHONY: demo test test-all test-libero lint typecheck install install-sim install-libero libero-venv system-deps \
-	venv bench bench-libero policy-experiment golden clean-kernels lerobot-venvs .venv-lerobot-v30 .venv-lerobot-v21 .venv-lerobot-v30-cues
+	venv bench bench-libero policy-experiment golden pictures clean-kernels lerobot-venvs .venv-lerobot-v30 .venv-lerobot-v21 .venv-lerobot-v30-cues
 
 # Debian packages: OSMesa for MuJoCo's headless rendering, venv support for the project venv, FFmpeg's libraries
 # for torchcodec (LeRobot's video decoder, in the LeRobot venvs). Installed as root when missing.
@@ -176,3 +176,11 @@ clean-kernels:
 
 golden: clean-kernels install
 	$(PY) scripts/make_golden.py
+
+# The README/docs pictures from robosuite and LIBERO (scripts/make_doc_pictures.py): the viewer screenshot needs
+# Debian's xvfb and xauth (a virtual screen for rerun's own screenshot), installed here as root when missing.
+pictures: install install-libero
+	@command -v xvfb-run >/dev/null || { [ "$$(id -u)" = 0 ] && apt-get update -qq && apt-get install -y -qq xvfb xauth >/dev/null; } \
+		|| { echo "missing Debian packages: xvfb xauth" >&2; exit 1; }
+	$(PY) scripts/make_doc_pictures.py
+	$(LIBERO_PY) scripts/make_doc_pictures.py libero

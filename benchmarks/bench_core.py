@@ -53,25 +53,19 @@ def per_view_seconds(fn, items, repeats: int = 5) -> float:
     return total / len(items)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--frames", type=int, default=200)
-    parser.add_argument("--size", type=int, default=256)
-    parser.add_argument("--batch", type=int, default=20_000)
-    args = parser.parse_args()
-    size = args.size
+def measure(frames: int = 200, size: int = 256) -> dict[str, dict[str, float]]:
+    """Seconds per view of each cue (``shooting_line``, ``reticle``) for the paper transcription
+    (``"baseline"``) and aimbot (``"new image"``, ``"in place"``), timed on the same frames in one run."""
     scene = synthetic.Scene()
     fixed = synthetic.fixed_camera(size, size)
     fixed_rgb, fixed_depth = scene.render(fixed)
-    frames = []
-    for ee in poses(args.frames):
+    items = []
+    for ee in poses(frames):
         wrist = synthetic.wrist_camera(ee, size, size)
-        frames.append((ee, wrist, *scene.render(wrist)))
-    visible = np.mean([aimbot.trace(fixed_depth, fixed, ee).start_visible for ee, *_ in frames])
-    lengths = np.mean([len(aimbot.trace(fixed_depth, fixed, ee).visible) for ee, *_ in frames])
+        items.append((ee, wrist, *scene.render(wrist)))
 
     def warm(fn):
-        fn(frames[0])
+        fn(items[0])
         return fn
 
     scratch = fixed_rgb.copy()
@@ -91,19 +85,37 @@ def main() -> None:
             "in place": lambda f: aimbot.reticle_inplace(scratch, f[3], f[1], f[0]),
         },
     }
+    return {
+        cue: {variant: per_view_seconds(warm(fn), items) for variant, fn in variants.items()}
+        for cue, variants in cases.items()
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--frames", type=int, default=200)
+    parser.add_argument("--size", type=int, default=256)
+    parser.add_argument("--batch", type=int, default=20_000)
+    args = parser.parse_args()
+    size = args.size
+    scene = synthetic.Scene()
+    fixed = synthetic.fixed_camera(size, size)
+    fixed_rgb, fixed_depth = scene.render(fixed)
+    frame_poses = poses(args.frames)
+    visible = np.mean([aimbot.trace(fixed_depth, fixed, ee).start_visible for ee in frame_poses])
+    lengths = np.mean([len(aimbot.trace(fixed_depth, fixed, ee).visible) for ee in frame_poses])
     print(
-        f"aimbot core benchmark: {size}x{size}, {len(frames)} frames, one core; EE visible on the fixed view in "
+        f"aimbot core benchmark: {size}x{size}, {args.frames} frames, one core; EE visible on the fixed view in "
         f"{visible:.0%} of frames, {lengths:.0f} ray points marched on average"
     )
-    for cue, variants in cases.items():
-        baseline = per_view_seconds(warm(variants["baseline"]), frames)
+    for cue, seconds in measure(args.frames, size).items():
+        baseline = seconds["baseline"]
         print(f"  {cue:14s} baseline (paper transcription, Python loop + PIL): {baseline * 1e6:9.1f} us/view")
         for variant in ("new image", "in place"):
-            seconds = per_view_seconds(warm(variants[variant]), frames)
-            ratio = baseline / seconds
+            ratio = baseline / seconds[variant]
             verdict = "ok" if ratio >= TARGETS[variant] else "BELOW TARGET"
             print(
-                f"  {cue:14s} aimbot {variant:9s}: {seconds * 1e6:9.1f} us/view  {ratio:7.1f}x faster "
+                f"  {cue:14s} aimbot {variant:9s}: {seconds[variant] * 1e6:9.1f} us/view  {ratio:7.1f}x faster "
                 f"(target >= {TARGETS[variant]:.0f}x: {verdict})"
             )
 

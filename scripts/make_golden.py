@@ -1,6 +1,6 @@
-"""Regenerate the golden images of every style preset (tests/golden/) and the README gallery (docs/images/).
+"""Regenerate the golden images of every style preset (tests/golden/) and docs/images/cues.png.
 
-    python scripts/make_golden.py            # rewrite tests/golden/*.png and docs/images/presets.png
+    python scripts/make_golden.py            # rewrite tests/golden/*.png and docs/images/cues.png
 
 Each golden image of a core style is the synthetic scene of aimbot.synthetic at 200x150 (non-square): the fixed
 view with its shooting line beside the wrist view with its reticle, open gripper on the top row and closed
@@ -89,20 +89,6 @@ def main() -> None:
         print(f"wrote {path.relative_to(ROOT)}")
     from PIL import Image, ImageDraw
 
-    scene = Scene()
-    fixed_rgb, _ = scene.render(fixed_camera(256, 192))
-    ee = gripper_pose()
-    wrist_rgb, _ = scene.render(wrist_camera(ee, 256, 192))
-    raw = Image.fromarray(np.concatenate([fixed_rgb, wrist_rgb], axis=1))
-    ImageDraw.Draw(raw).text((6, 4), "raw (no cues)", fill=(255, 255, 255))
-    tiles = [np.asarray(raw)]
-    for name in PRESETS:
-        panel = Image.fromarray(preset_panel(name, 256, 192))
-        ImageDraw.Draw(panel).text((6, 4), name, fill=(255, 255, 255))
-        tiles.append(np.asarray(panel))
-    tiles[0] = np.concatenate([tiles[0], np.full_like(tiles[0], 255)], axis=0)  # raw: one row, pad to a panel
-    gallery = two_columns(tiles)
-    print(f"wrote {save_png(ROOT / 'docs' / 'images' / 'presets.png', gallery).relative_to(ROOT)}")
     cue_tiles = []
     for name in CUE_NAMES:
         panel = Image.fromarray(cue_panel(name, 256, 192))
