@@ -19,7 +19,8 @@ from aimbot import (
     trace,
 )
 from aimbot.geometry import euler_to_matrix
-from aimbot.render import _settings, camera_frame_roll, center_gap, center_radius, reticle_length
+from aimbot.render import camera_frame_roll, center_gap, center_radius, reticle_length
+from aimbot.settings import core_settings
 from aimbot.trace import _is_visible
 
 OFFICIAL = PRESETS["official_libero"]
@@ -33,8 +34,9 @@ def changed(a, b):
     return np.any(a != b, axis=-1)
 
 
-def settings_vector(style=OFFICIAL):
-    return _settings(style, (SIZE, SIZE)).vector
+def settings_record(style=OFFICIAL, size=SIZE):
+    """The record of kernel settings the reticle kernels read for ``style`` at ``size x size``."""
+    return core_settings(style, (size, size)).record[0]
 
 
 def official_occluded(depth, u, v, z):
@@ -156,23 +158,23 @@ def test_open_line_covers_the_longest_span_closed_every_span():
 
 @pytest.mark.parametrize("z", [0.0, 0.05, 0.1, 0.2, 0.3, 0.39, 0.4, 0.5, 1.7])
 def test_arm_length_law(z):
-    assert reticle_length(z, settings_vector()) == pytest.approx(max((0.4 - z) * 50, 0) + 20, abs=1e-9)
+    assert reticle_length(z, settings_record()) == pytest.approx(max((0.4 - z) * 50, 0) + 20, abs=1e-9)
 
 
 @pytest.mark.parametrize("length", [12.0, 20.0, 23.9, 24.0, 29.5, 36.0, 40.0, 59.99])
 def test_centre_gap_is_length_floor_divided_by_six(length):
-    assert center_gap(length, settings_vector()) == length // 6
-    assert center_gap(length, settings_vector(PRESETS["default"])) == 0.0
+    assert center_gap(length, settings_record()) == length // 6
+    assert center_gap(length, settings_record(PRESETS["default"])) == 0.0
 
 
 @pytest.mark.parametrize(
     ("length", "radius"), [(20.0, 1.0), (29.9, 1.0), (30.0, 2.0), (40.0, 2.0), (50.0, 2.0), (50.1, 3.0), (80.0, 3.0)]
 )
 def test_centre_dot_steps_with_the_arm_length(length, radius):
-    assert center_radius(length, settings_vector()) == radius
-    half = _settings(OFFICIAL, (SIZE // 2, SIZE // 2)).vector  # 128x128: every pixel size halves
+    assert center_radius(length, settings_record()) == radius
+    half = settings_record(OFFICIAL, SIZE // 2)  # 128x128: every pixel size halves
     assert center_radius(length / 2, half) == radius / 2
-    assert center_radius(length, settings_vector(PRESETS["default"])) == PRESETS["default"].reticle_center_radius_px
+    assert center_radius(length, settings_record(PRESETS["default"])) == PRESETS["default"].reticle_center_radius_px
 
 
 def test_camera_frame_roll_is_atan2_of_the_camera_from_ee_rotation():

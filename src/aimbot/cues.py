@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from aimbot.camera import Camera
 from aimbot.depth import kernel_depth
@@ -51,15 +51,33 @@ ChunkActions = Literal["delta", "absolute"]
 # stays bounded (and so does the work of a pathological input).
 MAX_SAMPLES_PER_SEGMENT = 4096
 
-# Layout of one row of the float64 parameter array the kernel reads, one row per polyline: its look and depth
-# test, then what it draws (KIND) and how.
-(R, G, B, OPACITY_FIRST, OPACITY_LAST, HALF_WIDTH, DOT_RADIUS, DOT_SKIP, STEP, EPSILON, HOLES_BLOCK, OCCLUDE) = range(
-    12
+TRAJECTORY, AXES, CHUNK = 0, 1, 2  # POLYLINE's kind
+_SKIP_FIRST_DOT, _SKIP_LAST_DOT = 0, 1  # POLYLINE's skip_dot: the end-effector point gets no dot
+
+#: One polyline the extras kernel draws, read by name (one record per polyline, a stack's records per image size
+#: in one array; a structured dtype like the core cues' settings, see aimbot.settings for why): its look and
+#: depth test, then what it draws (``kind``) and how.
+POLYLINE = np.dtype(
+    [
+        ("rgb", np.float64, (3,)),  # colour, 0..255
+        ("opacity_first", np.float64),  # opacity at the first point, linear to the last's
+        ("opacity_last", np.float64),
+        ("half_width_px", np.float64),  # 0: the dots alone
+        ("dot_radius_px", np.float64),  # dot at each point (0: none)
+        ("skip_dot", np.int64),  # which point gets no dot: _SKIP_FIRST_DOT or _SKIP_LAST_DOT
+        ("step_m", np.float64),  # depth-test sampling step along each segment, metres
+        ("epsilon_m", np.float64),  # depth margin of a visible point, metres
+        ("holes_block", np.bool_),  # a depth hole hides a point (else free space)
+        ("occlude", np.bool_),  # depth-tested (else drawn through occluders, in front of the camera)
+        ("kind", np.int64),  # TRAJECTORY, AXES or CHUNK
+        ("max_points", np.int64),  # TRAJECTORY: the latest history positions drawn, -1: all
+        ("axis", np.int64),  # AXES: which base-frame axis, 0..2
+        ("length_m", np.float64),  # AXES: axis length, metres
+        ("scale_m", np.float64),  # CHUNK: metres per unit of delta action
+        ("absolute", np.bool_),  # CHUNK: actions are absolute positions (else deltas)
+    ],
+    align=True,
 )
-(KIND, AXIS, MAX_POINTS, LENGTH, SCALE, ABSOLUTE) = range(OCCLUDE + 1, OCCLUDE + 7)
-NUM_PARAMS = ABSOLUTE + 1
-_SKIP_FIRST_DOT, _SKIP_LAST_DOT = 0.0, 1.0  # row[DOT_SKIP]: the end-effector point gets no dot
-TRAJECTORY, AXES, CHUNK = 0, 1, 2  # row[KIND]
 
 # The data of a frame without history or chunk, and the identity base pose: read-only like the given arrays
 # (numba compiles one version of a kernel per read-only flag).
@@ -75,8 +93,8 @@ _IDENTITY.setflags(write=False)
 @kernel(inline=True)
 def _sample_visible(depth, scale, u, v, z, row) -> bool:
     """Whether a sampled point is drawn: CheckVisibility when occlusion-aware, else in front of the camera."""
-    if row[OCCLUDE] > 0:
-        return _is_visible(depth, scale, u, v, z, row[EPSILON], row[HOLES_BLOCK] > 0)
+    if row.occlude:
+        return _is_visible(depth, scale, u, v, z, row.epsilon_m, row.holes_block)
     return z > 0.0
 
 
@@ -84,21 +102,21 @@ def _sample_visible(depth, scale, u, v, z, row) -> bool:
 def _opacity(row, index, count) -> float:
     """Opacity at (fractional) point ``index`` of ``count``: linear from the first point's to the last's."""
     if count < 2:
-        return row[OPACITY_LAST]
-    return row[OPACITY_FIRST] + (row[OPACITY_LAST] - row[OPACITY_FIRST]) * index / (count - 1)
+        return row.opacity_last
+    return row.opacity_first + (row.opacity_last - row.opacity_first) * index / (count - 1)
 
 
 @kernel
 def _draw_path(image, depth, scale, projection, points, row):
     """Draw one polyline ``points`` ``(N, 3)`` (world, metres) with the parameters ``row``.
 
-    Each segment is sampled every ``row[STEP]`` metres (ends included); each run of visible samples is one
+    Each segment is sampled every ``row.step_m`` metres (ends included); each run of visible samples is one
     capsule, drawn at the segment's mid opacity. Then a dot at every visible point (but the skipped one).
     """
     count = points.shape[0]
-    color = row[R : B + 1]
-    step = row[STEP]
-    for i in range(count - 1 if row[HALF_WIDTH] > 0.0 else 0):  # width 0: the dots alone
+    color = row.rgb
+    step = row.step_m
+    for i in range(count - 1 if row.half_width_px > 0.0 else 0):  # width 0: the dots alone
         a, b = points[i], points[i + 1]
         start_h = _homogeneous(projection, a, 1.0)
         end_h = _homogeneous(projection, b, 1.0)
@@ -117,17 +135,17 @@ def _draw_path(image, depth, scale, projection, points, row):
                     in_run = True
                 last_u, last_v = u, v
             if in_run and (not visible or k == samples):
-                blend_segment(image, first_u, first_v, last_u, last_v, row[HALF_WIDTH], color, opacity)
+                blend_segment(image, first_u, first_v, last_u, last_v, row.half_width_px, color, opacity)
                 in_run = False
-    if row[DOT_RADIUS] <= 0.0:
+    if row.dot_radius_px <= 0.0:
         return
-    skip = -1 if row[DOT_SKIP] < 0 else (0 if row[DOT_SKIP] == 0 else count - 1)
+    skip = 0 if row.skip_dot == _SKIP_FIRST_DOT else count - 1
     for i in range(count):
         if i == skip:
             continue
         u, v, z = _ray_pixel(_homogeneous(projection, points[i], 1.0), (0.0, 0.0, 0.0), 0.0)
         if _sample_visible(depth, scale, u, v, z, row):
-            blend_segment(image, u, v, u, v, row[DOT_RADIUS], color, _opacity(row, i, count))
+            blend_segment(image, u, v, u, v, row.dot_radius_px, color, _opacity(row, i, count))
 
 
 @kernel(inline=True)
@@ -153,28 +171,28 @@ def _integrate_chunk_kernel(chunk, origin, world_from_base, absolute, scale_m, o
 
 @kernel
 def _draw_extras(image, depth, scale, projection, origin, history, chunk, world_from_base, params):
-    """Draw the polyline of each row of ``params`` (``(P, NUM_PARAMS)``): the trajectory through ``history``
+    """Draw the polyline of each record of ``params`` (``(P,)`` :data:`POLYLINE`): the trajectory through ``history``
     ``(T, 3)`` to ``origin``, an axis of ``world_from_base`` ``(4, 4)`` from ``origin``, or the chunk preview of
     ``chunk`` ``(T, D)``; world metres."""
     points = np.empty((max(history.shape[0], chunk.shape[0]) + 2, 3))  # an axis takes 2
     for p in range(params.shape[0]):
         row = params[p]
-        kind = int(row[KIND])
+        kind = row.kind
         points[0] = origin
         count = 2
         if kind == TRAJECTORY:
             total = history.shape[0]
-            keep = total if row[MAX_POINTS] < 0 else min(total, int(row[MAX_POINTS]))
+            keep = total if row.max_points < 0 else min(total, row.max_points)
             points[keep] = origin
             for i in range(keep):
                 points[i] = history[total - keep + i]
             count = keep + 1
         elif kind == AXES:
-            axis = int(row[AXIS])
+            axis = row.axis
             for i in range(3):
-                points[1, i] = origin[i] + row[LENGTH] * world_from_base[i, axis]
+                points[1, i] = origin[i] + row.length_m * world_from_base[i, axis]
         else:
-            _integrate_chunk(chunk, origin, world_from_base, row[ABSOLUTE] > 0, row[SCALE], points[1:])
+            _integrate_chunk(chunk, origin, world_from_base, row.absolute, row.scale_m, points[1:])
             count = chunk.shape[0] + 1
         _draw_path(image, depth, scale, projection, points[:count], row)
 
@@ -532,13 +550,16 @@ class CueStack:
             )
         return CueStack(f"{self.name}+{other.name}", self.style or other.style, self.extras + other.extras)
 
-    def params(self, shape: tuple[int, int]) -> NDArray[np.float64]:
-        """``(P, NUM_PARAMS)`` kernel parameters of the extras' polylines for ``(H, W)`` images (cached)."""
-        cache: dict[tuple[int, int], NDArray[np.float64]] = self.__dict__["_params_cache"]
+    def params(self, shape: tuple[int, int]) -> np.ndarray:
+        """``(P,)`` :data:`POLYLINE` records of the extras' polylines for ``(H, W)`` images (cached, read-only)."""
+        cache: dict[tuple[int, int], np.ndarray] = self.__dict__["_params_cache"]
         cached = cache.get(shape)
         if cached is None:
-            rows = [row for cue in self.extras for row in _param_rows(cue, shape)]
-            cached = np.array(rows, dtype=np.float64).reshape(-1, NUM_PARAMS)
+            polylines = [fields for cue in self.extras for fields in _polylines(cue, shape)]
+            cached = np.zeros(len(polylines), POLYLINE)
+            for record, fields in zip(cached, polylines, strict=True):
+                for name, value in fields.items():
+                    record[name] = value
             cached.setflags(write=False)
             cache[shape] = cached
         return cached
@@ -560,32 +581,46 @@ class CueStack:
         return cues  # a subclass
 
 
-def _param_rows(cue: ExtraCue, shape: tuple[int, int]) -> list[list[float]]:
-    """The kernel parameter rows of ``cue`` for ``(H, W)`` images: one per polyline (three for the axes)."""
+def _polylines(cue: ExtraCue, shape: tuple[int, int]) -> list[dict[str, object]]:
+    """The :data:`POLYLINE` fields of ``cue`` for ``(H, W)`` images: one polyline (three for the axes)."""
     scale = min(shape) / cue.reference_size_px
     occlusion = cue.occlusion
-    depth_test = (
-        [0.005, 0.0, 0.0, 0.0]
+    depth_test: dict[str, object] = (
+        {"step_m": 0.005}
         if occlusion is None
-        else [occlusion.step_m, occlusion.depth_epsilon_m, float(occlusion.holes == "block"), 1.0]
+        else {
+            "step_m": occlusion.step_m,
+            "epsilon_m": occlusion.depth_epsilon_m,
+            "holes_block": occlusion.holes == "block",
+            "occlude": True,
+        }
     )
 
-    def row(color: Color, opacities: tuple[float, float], dot: float, skip: float, what: list[float]) -> list[float]:
-        return [*color.as_rgb(), *opacities, cue.width_px / 2 * scale, dot * scale, skip, *depth_test, *what]
+    def polyline(
+        color: Color, opacities: tuple[float, float], dot: float, skip: int, **what: object
+    ) -> dict[str, object]:
+        return {
+            "rgb": color.as_rgb(),
+            "opacity_first": opacities[0],
+            "opacity_last": opacities[1],
+            "half_width_px": cue.width_px / 2 * scale,
+            "dot_radius_px": dot * scale,
+            "skip_dot": skip,
+            **depth_test,
+            **what,
+        }
 
     if isinstance(cue, TrajectoryCue):
-        keep = -1.0 if cue.max_points is None else float(cue.max_points)
-        return [
-            row(cue.color, (cue.oldest_opacity, 1.0), cue.dot_radius_px, _SKIP_LAST_DOT, [TRAJECTORY, 0, keep, 0, 0, 0])
-        ]
+        keep = -1 if cue.max_points is None else cue.max_points
+        opacities = (cue.oldest_opacity, 1.0)
+        return [polyline(cue.color, opacities, cue.dot_radius_px, _SKIP_LAST_DOT, kind=TRAJECTORY, max_points=keep)]
     if isinstance(cue, AxesCue):
         return [
-            row(color, (1.0, 1.0), cue.tip_radius_px, _SKIP_FIRST_DOT, [AXES, axis, 0, cue.length_m, 0, 0])
+            polyline(color, (1.0, 1.0), cue.tip_radius_px, _SKIP_FIRST_DOT, kind=AXES, axis=axis, length_m=cue.length_m)
             for axis, color in enumerate(cue.colors)
         ]
-    absolute = float(cue.actions == "absolute")
-    what = [CHUNK, 0, 0, 0, cue.scale_m, absolute]
-    return [row(cue.color, (1.0, cue.last_opacity), cue.dot_radius_px, _SKIP_FIRST_DOT, what)]
+    what = {"kind": CHUNK, "scale_m": cue.scale_m, "absolute": cue.actions == "absolute"}
+    return [polyline(cue.color, (1.0, cue.last_opacity), cue.dot_radius_px, _SKIP_FIRST_DOT, **what)]
 
 
 #: The extra cues by name, with one line on what each draws (``aimbot styles`` prints them).

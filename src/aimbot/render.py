@@ -17,6 +17,7 @@ from aimbot.end_effector import EndEffector, rotation_into
 from aimbot.errors import InputError, check_instance, check_real, fail
 from aimbot.geometry import axis_angle_to_matrix, invert_rigid, rigid_transform
 from aimbot.kernels import kernel
+from aimbot.settings import core_settings
 from aimbot.style import DEFAULT_STYLE, Style
 from aimbot.trace import (
     Trace,
@@ -34,57 +35,6 @@ LINE, RETICLE = 0, 1
 Image = NDArray[np.uint8]
 
 
-# Layout of the float64 settings vector the kernels read, one per style and image size (see _settings).
-# A flat array rather than a NamedTuple: numba types an array argument in a fraction of the time.
-(
-    STEP,
-    TOLERANCE,
-    EPSILON,
-    SLACK,
-    WRIST_SLACK,
-    HOLES_BLOCK,
-    LINE_HALF_WIDTH,
-    DOT_RADIUS,
-    RETICLE_HALF_WIDTH,
-    CENTER_RADIUS,
-    MIN_LENGTH,
-    MAX_LENGTH,
-    MAX_DISTANCE,
-    FIXED_LENGTH,
-    BULLSEYE,
-    ROLL,
-    AXIS_X,
-    AXIS_Y,
-    AXIS_Z,
-) = range(19)
-# Colours, 3 values each in the image's channel order: two rows per entry, picked by a 0/1 state.
-LINE_RGB = AXIS_Z + 1  # closed, open
-DOT_RGB = LINE_RGB + 6  # closed, open
-ARMS_RGB = DOT_RGB + 6  # not holding, holding (grasp sense)
-# The options of the official LIBERO rendering (see Style and TraceConfig); 0 where a style does not use them.
-(
-    WRIST_STEP,
-    WRIST_TOLERANCE,
-    PATCH,
-    CAMERA_Z_DISTANCE,
-    GAP_DIVISOR,
-    CENTER_STEPS,
-    SHORT_BELOW,
-    LONG_ABOVE,
-    SHORT_RADIUS,
-    LONG_RADIUS,
-    ROLL_CAMERA_FRAME,
-) = range(ARMS_RGB + 6, ARMS_RGB + 17)
-NUM_SETTINGS = ROLL_CAMERA_FRAME + 1
-
-
-@kernel(inline=True)
-def _rgb(p, first, row):
-    """The colour of state ``row`` (0 or 1) of the colour entry at ``first`` of the settings vector."""
-    start = first + 3 * row
-    return p[start : start + 3]
-
-
 @kernel(inline=True)
 def _ray_uv(projection, origin, direction, distance):
     u, v, _ = _project(projection, origin, direction, distance)
@@ -97,7 +47,7 @@ def _draw_line_cue(image, projection, origin, direction, visible, count, su, sv,
 
     Point -1 is the end-effector origin (visible: the caller checked), point i lies (i + 1) * step along.
     """
-    line_color = _rgb(p, LINE_RGB, is_open)
+    line_color = p.line_rgb[is_open]
     best_first, best_last = -1, -1
     run_first = -1
     in_run = True
@@ -115,12 +65,12 @@ def _draw_line_cue(image, projection, origin, direction, visible, count, su, sv,
                 best_first, best_last = run_first, run_last
     if is_open:
         _draw_span(image, projection, origin, direction, best_first, best_last, su, sv, line_color, p)
-    blend_segment(image, su, sv, su, sv, p[DOT_RADIUS], _rgb(p, DOT_RGB, is_open), 1.0)
+    blend_segment(image, su, sv, su, sv, p.dot_radius_px, p.dot_rgb[is_open], 1.0)
 
 
 @kernel
 def _draw_span(image, projection, origin, direction, first, last, su, sv, color, p):
-    step = p[STEP]
+    step = p.step_m
     if first == -1:
         u0, v0 = su, sv
     else:
@@ -129,7 +79,7 @@ def _draw_span(image, projection, origin, direction, first, last, su, sv, color,
         u1, v1 = su, sv
     else:
         u1, v1 = _ray_uv(projection, origin, direction, (last + 1) * step)
-    blend_segment(image, u0, v0, u1, v1, p[LINE_HALF_WIDTH], color, 1.0)
+    blend_segment(image, u0, v0, u1, v1, p.line_half_width_px, color, 1.0)
 
 
 @kernel(inline=True)
@@ -137,27 +87,27 @@ def reticle_length(distance, p):
     """Arm length in pixels (centre to tip) for the surface ``distance`` (metres) the style's law reads:
     ``FIXED_LENGTH`` when set, else from ``MAX_LENGTH`` at 0 m down to ``MIN_LENGTH`` at and beyond
     ``MAX_DISTANCE``, linearly (with 20 / 40 px and 0.4 m: the official ``max((0.4 - z) 50, 0) + 20``)."""
-    if p[FIXED_LENGTH] > 0.0:
-        return p[FIXED_LENGTH]
-    scaling = max((p[MAX_DISTANCE] - distance) / p[MAX_DISTANCE], 0.0)
-    return p[MIN_LENGTH] + scaling * (p[MAX_LENGTH] - p[MIN_LENGTH])
+    if p.fixed_length_px > 0.0:
+        return p.fixed_length_px
+    scaling = max((p.max_distance_m - distance) / p.max_distance_m, 0.0)
+    return p.min_length_px + scaling * (p.max_length_px - p.min_length_px)
 
 
 @kernel(inline=True)
 def center_radius(length, p):
     """Reticle centre-dot radius in pixels for arms of ``length`` pixels (``Style.reticle_center_sizes``)."""
-    if p[CENTER_STEPS] > 0:
-        if length < p[SHORT_BELOW]:
-            return p[SHORT_RADIUS]
-        if length > p[LONG_ABOVE]:
-            return p[LONG_RADIUS]
-    return p[CENTER_RADIUS]
+    if p.center_steps:
+        if length < p.short_below_px:
+            return p.short_radius_px
+        if length > p.long_above_px:
+            return p.long_radius_px
+    return p.center_radius_px
 
 
 @kernel(inline=True)
 def center_gap(length, p):
     """Pixels the crosshair arms leave free around the centre: ``floor(length / GAP_DIVISOR)``, or 0."""
-    return np.floor(length / p[GAP_DIVISOR]) if p[GAP_DIVISOR] > 0 else 0.0
+    return np.floor(length / p.gap_divisor) if p.gap_divisor > 0 else 0.0
 
 
 @kernel(inline=True)
@@ -178,48 +128,52 @@ def _draw_reticle_cue(
     With no visible ray point the stop point is the (visible) origin, at distance 0: the gripper touches a
     surface or holds an object, and the arms are longest (the paper's centre falls back to the origin).
     """
-    distance = (last_visible + 1) * p[WRIST_STEP]  # 0 when last_visible is -1
+    distance = (last_visible + 1) * p.wrist_step_m  # 0 when last_visible is -1
     if last_visible >= 0:
         cu, cv = _ray_uv(projection, origin, direction, distance)
     else:
         cu, cv = su, sv
-    if p[CAMERA_Z_DISTANCE] > 0:
+    if p.camera_z_distance:
         _, _, depth_z = _project(projection, origin, direction, distance)
         length = reticle_length(depth_z, p)
     else:
         length = reticle_length(distance, p)
     angle = 0.0
-    if p[ROLL] > 0 and p[ROLL_CAMERA_FRAME] > 0:
+    if p.roll and p.roll_camera_frame:
         angle = camera_frame_roll(cam_from_world, x_axis)
-    elif p[ROLL] > 0:
+    elif p.roll:
         centre = origin + distance * direction
         tip_u, tip_v = _ray_uv(projection, centre, x_axis, 0.01)
         if np.isfinite(tip_u) and np.isfinite(tip_v) and (tip_u != cu or tip_v != cv):
             angle = np.arctan2(tip_v - cv, tip_u - cu)
-    arm_color = _rgb(p, ARMS_RGB, holding)
-    if p[BULLSEYE] > 0:
-        blend_ring(image, cu, cv, length, p[RETICLE_HALF_WIDTH], arm_color, 1.0)
-        blend_ring(image, cu, cv, length / 2, p[RETICLE_HALF_WIDTH], arm_color, 1.0)
+    arm_color = p.arms_rgb[holding]
+    if p.bullseye:
+        blend_ring(image, cu, cv, length, p.reticle_half_width_px, arm_color, 1.0)
+        blend_ring(image, cu, cv, length / 2, p.reticle_half_width_px, arm_color, 1.0)
     else:
         cos, sin = np.cos(angle), np.sin(angle)
         du, dv = length * cos, length * sin
         gap = center_gap(length, p)
         if gap > 0.0:  # four arms from the gap out, each pair on one side of the centre
             gu, gv = gap * cos, gap * sin
-            half = p[RETICLE_HALF_WIDTH]
+            half = p.reticle_half_width_px
             blend_segment(image, cu + gu, cv + gv, cu + du, cv + dv, half, arm_color, 1.0)
             blend_segment(image, cu - gu, cv - gv, cu - du, cv - dv, half, arm_color, 1.0)
             blend_segment(image, cu - gv, cv + gu, cu - dv, cv + du, half, arm_color, 1.0)
             blend_segment(image, cu + gv, cv - gu, cu + dv, cv - du, half, arm_color, 1.0)
         else:
-            blend_segment(image, cu - du, cv - dv, cu + du, cv + dv, p[RETICLE_HALF_WIDTH], arm_color, 1.0)
-            blend_segment(image, cu + dv, cv - du, cu - dv, cv + du, p[RETICLE_HALF_WIDTH], arm_color, 1.0)
-    blend_segment(image, cu, cv, cu, cv, center_radius(length, p), _rgb(p, DOT_RGB, is_open), 1.0)
+            blend_segment(image, cu - du, cv - dv, cu + du, cv + dv, p.reticle_half_width_px, arm_color, 1.0)
+            blend_segment(image, cu + dv, cv - du, cu - dv, cv + du, p.reticle_half_width_px, arm_color, 1.0)
+    blend_segment(image, cu, cv, cu, cv, center_radius(length, p), p.dot_rgb[is_open], 1.0)
 
 
 @kernel
-def _cue_frame(kind, image, depth, scale, k, cam_from_world, origin, quat, wxyz, p, is_open, holding, visible, ray):
+def _cue_frame(
+    kind, image, depth, scale, k, cam_from_world, origin, quat, wxyz, settings, is_open, holding, visible, ray
+):
     """March one ray and, if the end-effector origin is visible, draw the cue; returns the march result.
+
+    ``settings`` is the style's :class:`aimbot.settings.CoreSettings` ``record`` (its one record is read by name).
 
     The camera is ``k`` ``(3, 3)`` and ``cam_from_world`` ``(4, 4)``, the end-effector ``origin`` ``(3,)``
     and its unit quaternion ``quat`` ``(4,)`` (``wxyz`` or xyzw order): the kernel derives the projection
@@ -230,24 +184,26 @@ def _cue_frame(kind, image, depth, scale, k, cam_from_world, origin, quat, wxyz,
     projection_into(k, cam_from_world, projection)
     ee_rotation = np.empty((3, 3))
     rotation_into(quat, wxyz, ee_rotation)
+    p = settings[0]
+    axis = p.pointing_axis
     direction = ray[3:6]
     for i in range(3):
-        direction[i] = ee_rotation[i, 0] * p[AXIS_X] + ee_rotation[i, 1] * p[AXIS_Y] + ee_rotation[i, 2] * p[AXIS_Z]
+        direction[i] = ee_rotation[i, 0] * axis[0] + ee_rotation[i, 1] * axis[1] + ee_rotation[i, 2] * axis[2]
     count, last, start_visible = march_ray(
         depth,
         scale,
         projection,
         origin,
         direction,
-        p[STEP] if kind == LINE else p[WRIST_STEP],
-        int(p[TOLERANCE] if kind == LINE else p[WRIST_TOLERANCE]),
-        p[EPSILON],
-        p[SLACK] if kind == LINE else p[WRIST_SLACK],
-        p[HOLES_BLOCK] > 0,
+        p.step_m if kind == LINE else p.wrist_step_m,
+        p.tolerance if kind == LINE else p.wrist_tolerance,
+        p.epsilon_m,
+        p.slack_m if kind == LINE else p.wrist_slack_m,
+        p.holes_block,
         visible,
         ray,
         True,
-        int(p[PATCH]),
+        p.patch_px,
     )
     if start_visible:
         if kind == LINE:
@@ -272,7 +228,7 @@ def _cue_frame(kind, image, depth, scale, k, cam_from_world, origin, quat, wxyz,
 
 
 @kernel
-def _cue_frames(kind, images, depth, scale, k, poses, origins, quats, wxyz, p, is_open, holding, max_steps):
+def _cue_frames(kind, images, depth, scale, k, poses, origins, quats, wxyz, settings, is_open, holding, max_steps):
     """:func:`_cue_frame` over ``F`` frames; ``poses`` ``(C, 4, 4)``, C = 1 (static camera) or ``F``."""
     moving = poses.shape[0] > 1
     visible = np.empty(max_steps, dtype=np.bool_)
@@ -288,80 +244,12 @@ def _cue_frames(kind, images, depth, scale, k, poses, origins, quats, wxyz, p, i
             origins[f],
             quats[f],
             wxyz,
-            p,
+            settings,
             is_open[f],
             holding[f],
             visible,
             ray,
         )
-
-
-@dataclass(frozen=True, eq=False)
-class _Settings:
-    """What the kernels need from a style at one image size."""
-
-    vector: np.ndarray  # (NUM_SETTINGS,) float64, read by the kernels
-    max_steps: int  # the longer march of the two view kinds: one buffer serves both
-    step_m: float
-    wrist_step_m: float
-
-
-def _settings(style: Style, shape: tuple[int, int]) -> _Settings:
-    """The kernel settings of ``style`` for images of ``shape`` (H, W), cached on the style (it is per call)."""
-    cached = style.kernel_cache.get(shape)
-    if cached is not None:
-        return cached  # type: ignore[return-value]
-    s = style.scale_for(*shape)
-    t = style.trace
-    vector = np.zeros(NUM_SETTINGS)
-    vector[[STEP, TOLERANCE, EPSILON, SLACK, WRIST_SLACK, HOLES_BLOCK]] = (
-        t.step_m,
-        t.tolerance,
-        t.depth_epsilon_m,
-        t.slack_m("fixed"),
-        t.slack_m("wrist"),
-        t.holes == "block",
-    )
-    vector[[LINE_HALF_WIDTH, DOT_RADIUS, RETICLE_HALF_WIDTH, CENTER_RADIUS, MIN_LENGTH, MAX_LENGTH]] = (
-        np.array(
-            [
-                style.line_width_px / 2,
-                style.dot_radius_px,
-                style.reticle_width_px / 2,
-                style.reticle_center_radius_px,
-                style.reticle_min_length_px,
-                style.reticle_max_length_px,
-            ]
-        )
-        * s
-    )
-    vector[MAX_DISTANCE] = style.max_surface_distance_m
-    vector[FIXED_LENGTH] = -1.0 if style.fixed_length_px is None else style.fixed_length_px * s
-    vector[BULLSEYE] = style.reticle_shape == "bullseye"
-    vector[ROLL] = style.rotate_with_roll
-    vector[[AXIS_X, AXIS_Y, AXIS_Z]] = t.pointing_axis
-    vector[[WRIST_STEP, WRIST_TOLERANCE, PATCH]] = t.step_for("wrist"), t.tolerance_for("wrist"), t.occlusion_patch_px
-    vector[CAMERA_Z_DISTANCE] = style.reticle_distance == "camera_z"
-    vector[GAP_DIVISOR] = style.reticle_gap_divisor or 0
-    vector[ROLL_CAMERA_FRAME] = style.roll_angle == "camera_frame"
-    sizes = style.reticle_center_sizes
-    if sizes is not None:
-        vector[CENTER_STEPS] = 1.0
-        vector[[SHORT_BELOW, LONG_ABOVE, SHORT_RADIUS, LONG_RADIUS]] = (
-            np.array([sizes.short_below_px, sizes.long_above_px, sizes.short_radius_px, sizes.long_radius_px]) * s
-        )
-        vector[CENTER_RADIUS] = sizes.middle_radius_px * s
-    holding = style.reticle_color if style.grasp is None else style.grasp.color
-    for first, rows in (
-        (LINE_RGB, (style.line_closed, style.line_open)),
-        (DOT_RGB, (style.dot_closed, style.dot_open)),
-        (ARMS_RGB, (style.reticle_color, holding)),
-    ):
-        vector[first : first + 6] = np.concatenate([color.as_rgb() for color in rows])
-    max_steps = max(t.max_steps_for("fixed"), t.max_steps_for("wrist"))
-    settings = _Settings(vector, max_steps, t.step_for("fixed"), t.step_for("wrist"))
-    style.kernel_cache[shape] = settings
-    return settings
 
 
 def grasped(ee: EndEffector, style: Style) -> NDArray[np.bool_]:
@@ -489,7 +377,7 @@ def _draw_one(
         trace = _draw_one(kind, contiguous, depth, camera, ee, style, depth_scale, traced)
         image[...] = contiguous
         return trace
-    settings = _settings(style, camera.shape)
+    settings = core_settings(style, camera.shape)
     holding = style.grasp is not None and bool(grasped(ee, style)[0])
     visible = np.empty(settings.max_steps, dtype=np.bool_)  # the kernel writes the first `count` entries
     ray = np.empty(6)
@@ -503,7 +391,7 @@ def _draw_one(
         ee.position,
         ee.quat,
         ee.quat_order == "wxyz",
-        settings.vector,
+        settings.record,
         ee.is_open,
         holding,
         visible,
@@ -534,7 +422,7 @@ def _render_frames(
         images[...] = contiguous
         return
     ee = jittered(ee, style, camera)
-    settings = _settings(style, camera.shape)
+    settings = core_settings(style, camera.shape)
     is_open = np.asarray(ee.is_open, dtype=np.bool_)
     holding = grasped(ee, style) if kind == "wrist" else np.zeros_like(is_open)
     _cue_frames(
@@ -547,7 +435,7 @@ def _render_frames(
         np.ascontiguousarray(ee.position),
         np.ascontiguousarray(ee.quat),
         ee.quat_order == "wxyz",
-        settings.vector,
+        settings.record,
         is_open,
         holding,
         settings.max_steps,
