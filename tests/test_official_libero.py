@@ -19,7 +19,8 @@ from aimbot import (
     trace,
 )
 from aimbot.geometry import euler_to_matrix
-from aimbot.render import _settings, camera_frame_roll, center_gap, center_radius, reticle_length
+from aimbot.render import camera_frame_roll, center_gap, center_radius, reticle_length
+from aimbot.settings import core_settings
 from aimbot.trace import _is_visible
 
 OFFICIAL = PRESETS["official_libero"]
@@ -33,8 +34,9 @@ def changed(a, b):
     return np.any(a != b, axis=-1)
 
 
-def settings_vector(style=OFFICIAL):
-    return _settings(style, (SIZE, SIZE)).vector
+def settings_record(style=OFFICIAL, size=SIZE):
+    """The record of kernel settings the reticle kernels read for ``style`` at ``size x size``."""
+    return core_settings(style, (size, size)).record[0]
 
 
 def official_occluded(depth, u, v, z):
@@ -143,8 +145,8 @@ def test_open_line_covers_the_longest_span_closed_every_span():
     runs = np.diff(np.flatnonzero(np.diff(np.r_[0, result.visible.astype(int), 0])))[::2]
     assert len(runs) >= 2 and runs[0] < runs[1:].max()
     rgb = np.full((SIZE, SIZE, 3), 128, np.uint8)
-    opened = shooting_line(rgb, depth, camera, ee, OFFICIAL)
-    closed = shooting_line(rgb, depth, camera, tilted_ee(False), OFFICIAL)
+    opened = shooting_line(rgb, depth, camera, ee, style=OFFICIAL)
+    closed = shooting_line(rgb, depth, camera, tilted_ee(False), style=OFFICIAL)
     u, v = np.round(result.start_uv).astype(int)
     first_span = (slice(v - 1, v + 2), slice(u + 5, u + 9))  # between the EE dot and the occluder
     beyond = (slice(v - 1, v + 2), slice(u + 16, u + 30))
@@ -156,23 +158,23 @@ def test_open_line_covers_the_longest_span_closed_every_span():
 
 @pytest.mark.parametrize("z", [0.0, 0.05, 0.1, 0.2, 0.3, 0.39, 0.4, 0.5, 1.7])
 def test_arm_length_law(z):
-    assert reticle_length(z, settings_vector()) == pytest.approx(max((0.4 - z) * 50, 0) + 20, abs=1e-9)
+    assert reticle_length(z, settings_record()) == pytest.approx(max((0.4 - z) * 50, 0) + 20, abs=1e-9)
 
 
 @pytest.mark.parametrize("length", [12.0, 20.0, 23.9, 24.0, 29.5, 36.0, 40.0, 59.99])
 def test_centre_gap_is_length_floor_divided_by_six(length):
-    assert center_gap(length, settings_vector()) == length // 6
-    assert center_gap(length, settings_vector(PRESETS["default"])) == 0.0
+    assert center_gap(length, settings_record()) == length // 6
+    assert center_gap(length, settings_record(PRESETS["default"])) == 0.0
 
 
 @pytest.mark.parametrize(
     ("length", "radius"), [(20.0, 1.0), (29.9, 1.0), (30.0, 2.0), (40.0, 2.0), (50.0, 2.0), (50.1, 3.0), (80.0, 3.0)]
 )
 def test_centre_dot_steps_with_the_arm_length(length, radius):
-    assert center_radius(length, settings_vector()) == radius
-    half = _settings(OFFICIAL, (SIZE // 2, SIZE // 2)).vector  # 128x128: every pixel size halves
+    assert center_radius(length, settings_record()) == radius
+    half = settings_record(OFFICIAL, SIZE // 2)  # 128x128: every pixel size halves
     assert center_radius(length / 2, half) == radius / 2
-    assert center_radius(length, settings_vector(PRESETS["default"])) == PRESETS["default"].reticle_center_radius_px
+    assert center_radius(length, settings_record(PRESETS["default"])) == PRESETS["default"].reticle_center_radius_px
 
 
 def test_camera_frame_roll_is_atan2_of_the_camera_from_ee_rotation():
@@ -214,7 +216,7 @@ def test_reticle_length_reads_the_stop_points_camera_depth():
     ray_style = replace(OFFICIAL, reticle_distance="ray")
     for style, reading in ((OFFICIAL, z), (ray_style, result.distance_m)):
         expected = max((0.4 - reading) * 50, 0) + 20
-        row = arm_mask(reticle(rgb, depth, camera, ee, style), rgb)[int(round(cv))]
+        row = arm_mask(reticle(rgb, depth, camera, ee, style=style), rgb)[int(round(cv))]
         extent = np.abs(np.flatnonzero(row) - cu).max()
         assert extent == pytest.approx(expected, abs=1.0), style.reticle_distance
     assert abs((0.4 - z) * 50 - (0.4 - result.distance_m) * 50) > 3  # the two laws are told apart
@@ -230,7 +232,7 @@ def test_reticle_arms_leave_the_centre_gap():
     gap = int(length // 6)
     assert gap >= 3
     for style, gapped in ((OFFICIAL, True), (replace(OFFICIAL, reticle_gap_divisor=None), False)):
-        arms = arm_mask(reticle(rgb, depth, camera, ee, style), rgb)
+        arms = arm_mask(reticle(rgb, depth, camera, ee, style=style), rgb)
         for sign in (-1, 1):
             inner = [arms[cv, cu + sign * d] or arms[cv + sign * d, cu] for d in range(2, gap)]
             assert not any(inner) if gapped else all(inner)
@@ -241,7 +243,7 @@ def test_reticle_arms_leave_the_centre_gap():
 def test_reticle_turns_by_the_camera_frame_angle(roll_deg):
     camera, ee, depth = wrist_scene(roll_deg)
     rgb = np.zeros((SIZE, SIZE, 3), np.uint8)
-    arms = arm_mask(reticle(rgb, depth, camera, ee, OFFICIAL), rgb)
+    arms = arm_mask(reticle(rgb, depth, camera, ee, style=OFFICIAL), rgb)
     R = camera.cam_from_world[:3, :3] @ ee.rotation
     angle = np.arctan2(R[1, 0], R[0, 0])
     cu, cv = trace(depth, camera, ee, kind="wrist", config=OFFICIAL.trace).stop_uv

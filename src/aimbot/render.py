@@ -4,19 +4,20 @@ RenderOnWristCamera of the paper's Appendix A.1), for one view, several views of
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from aimbot.camera import Camera, projection_into
+from aimbot.deprecation import old_positional
 from aimbot.depth import kernel_depth
 from aimbot.draw import blend_ring, blend_segment, check_rgb
 from aimbot.end_effector import EndEffector, rotation_into
-from aimbot.errors import InputError, check_instance, check_real, fail
+from aimbot.errors import check_instance, check_real, fail
 from aimbot.geometry import axis_angle_to_matrix, invert_rigid, rigid_transform
 from aimbot.kernels import kernel
+from aimbot.settings import core_settings
 from aimbot.style import DEFAULT_STYLE, Style
 from aimbot.trace import (
     Trace,
@@ -34,57 +35,6 @@ LINE, RETICLE = 0, 1
 Image = NDArray[np.uint8]
 
 
-# Layout of the float64 settings vector the kernels read, one per style and image size (see _settings).
-# A flat array rather than a NamedTuple: numba types an array argument in a fraction of the time.
-(
-    STEP,
-    TOLERANCE,
-    EPSILON,
-    SLACK,
-    WRIST_SLACK,
-    HOLES_BLOCK,
-    LINE_HALF_WIDTH,
-    DOT_RADIUS,
-    RETICLE_HALF_WIDTH,
-    CENTER_RADIUS,
-    MIN_LENGTH,
-    MAX_LENGTH,
-    MAX_DISTANCE,
-    FIXED_LENGTH,
-    BULLSEYE,
-    ROLL,
-    AXIS_X,
-    AXIS_Y,
-    AXIS_Z,
-) = range(19)
-# Colours, 3 values each in the image's channel order: two rows per entry, picked by a 0/1 state.
-LINE_RGB = AXIS_Z + 1  # closed, open
-DOT_RGB = LINE_RGB + 6  # closed, open
-ARMS_RGB = DOT_RGB + 6  # not holding, holding (grasp sense)
-# The options of the official LIBERO rendering (see Style and TraceConfig); 0 where a style does not use them.
-(
-    WRIST_STEP,
-    WRIST_TOLERANCE,
-    PATCH,
-    CAMERA_Z_DISTANCE,
-    GAP_DIVISOR,
-    CENTER_STEPS,
-    SHORT_BELOW,
-    LONG_ABOVE,
-    SHORT_RADIUS,
-    LONG_RADIUS,
-    ROLL_CAMERA_FRAME,
-) = range(ARMS_RGB + 6, ARMS_RGB + 17)
-NUM_SETTINGS = ROLL_CAMERA_FRAME + 1
-
-
-@kernel(inline=True)
-def _rgb(p, first, row):
-    """The colour of state ``row`` (0 or 1) of the colour entry at ``first`` of the settings vector."""
-    start = first + 3 * row
-    return p[start : start + 3]
-
-
 @kernel(inline=True)
 def _ray_uv(projection, origin, direction, distance):
     u, v, _ = _project(projection, origin, direction, distance)
@@ -97,7 +47,7 @@ def _draw_line_cue(image, projection, origin, direction, visible, count, su, sv,
 
     Point -1 is the end-effector origin (visible: the caller checked), point i lies (i + 1) * step along.
     """
-    line_color = _rgb(p, LINE_RGB, is_open)
+    line_color = p.line_rgb[is_open]
     best_first, best_last = -1, -1
     run_first = -1
     in_run = True
@@ -115,12 +65,12 @@ def _draw_line_cue(image, projection, origin, direction, visible, count, su, sv,
                 best_first, best_last = run_first, run_last
     if is_open:
         _draw_span(image, projection, origin, direction, best_first, best_last, su, sv, line_color, p)
-    blend_segment(image, su, sv, su, sv, p[DOT_RADIUS], _rgb(p, DOT_RGB, is_open), 1.0)
+    blend_segment(image, su, sv, su, sv, p.dot_radius_px, p.dot_rgb[is_open], 1.0)
 
 
 @kernel
 def _draw_span(image, projection, origin, direction, first, last, su, sv, color, p):
-    step = p[STEP]
+    step = p.step_m
     if first == -1:
         u0, v0 = su, sv
     else:
@@ -129,7 +79,7 @@ def _draw_span(image, projection, origin, direction, first, last, su, sv, color,
         u1, v1 = su, sv
     else:
         u1, v1 = _ray_uv(projection, origin, direction, (last + 1) * step)
-    blend_segment(image, u0, v0, u1, v1, p[LINE_HALF_WIDTH], color, 1.0)
+    blend_segment(image, u0, v0, u1, v1, p.line_half_width_px, color, 1.0)
 
 
 @kernel(inline=True)
@@ -137,27 +87,27 @@ def reticle_length(distance, p):
     """Arm length in pixels (centre to tip) for the surface ``distance`` (metres) the style's law reads:
     ``FIXED_LENGTH`` when set, else from ``MAX_LENGTH`` at 0 m down to ``MIN_LENGTH`` at and beyond
     ``MAX_DISTANCE``, linearly (with 20 / 40 px and 0.4 m: the official ``max((0.4 - z) 50, 0) + 20``)."""
-    if p[FIXED_LENGTH] > 0.0:
-        return p[FIXED_LENGTH]
-    scaling = max((p[MAX_DISTANCE] - distance) / p[MAX_DISTANCE], 0.0)
-    return p[MIN_LENGTH] + scaling * (p[MAX_LENGTH] - p[MIN_LENGTH])
+    if p.fixed_length_px > 0.0:
+        return p.fixed_length_px
+    scaling = max((p.max_distance_m - distance) / p.max_distance_m, 0.0)
+    return p.min_length_px + scaling * (p.max_length_px - p.min_length_px)
 
 
 @kernel(inline=True)
 def center_radius(length, p):
     """Reticle centre-dot radius in pixels for arms of ``length`` pixels (``Style.reticle_center_sizes``)."""
-    if p[CENTER_STEPS] > 0:
-        if length < p[SHORT_BELOW]:
-            return p[SHORT_RADIUS]
-        if length > p[LONG_ABOVE]:
-            return p[LONG_RADIUS]
-    return p[CENTER_RADIUS]
+    if p.center_steps:
+        if length < p.short_below_px:
+            return p.short_radius_px
+        if length > p.long_above_px:
+            return p.long_radius_px
+    return p.center_radius_px
 
 
 @kernel(inline=True)
 def center_gap(length, p):
     """Pixels the crosshair arms leave free around the centre: ``floor(length / GAP_DIVISOR)``, or 0."""
-    return np.floor(length / p[GAP_DIVISOR]) if p[GAP_DIVISOR] > 0 else 0.0
+    return np.floor(length / p.gap_divisor) if p.gap_divisor > 0 else 0.0
 
 
 @kernel(inline=True)
@@ -178,48 +128,52 @@ def _draw_reticle_cue(
     With no visible ray point the stop point is the (visible) origin, at distance 0: the gripper touches a
     surface or holds an object, and the arms are longest (the paper's centre falls back to the origin).
     """
-    distance = (last_visible + 1) * p[WRIST_STEP]  # 0 when last_visible is -1
+    distance = (last_visible + 1) * p.wrist_step_m  # 0 when last_visible is -1
     if last_visible >= 0:
         cu, cv = _ray_uv(projection, origin, direction, distance)
     else:
         cu, cv = su, sv
-    if p[CAMERA_Z_DISTANCE] > 0:
+    if p.camera_z_distance:
         _, _, depth_z = _project(projection, origin, direction, distance)
         length = reticle_length(depth_z, p)
     else:
         length = reticle_length(distance, p)
     angle = 0.0
-    if p[ROLL] > 0 and p[ROLL_CAMERA_FRAME] > 0:
+    if p.roll and p.roll_camera_frame:
         angle = camera_frame_roll(cam_from_world, x_axis)
-    elif p[ROLL] > 0:
+    elif p.roll:
         centre = origin + distance * direction
         tip_u, tip_v = _ray_uv(projection, centre, x_axis, 0.01)
         if np.isfinite(tip_u) and np.isfinite(tip_v) and (tip_u != cu or tip_v != cv):
             angle = np.arctan2(tip_v - cv, tip_u - cu)
-    arm_color = _rgb(p, ARMS_RGB, holding)
-    if p[BULLSEYE] > 0:
-        blend_ring(image, cu, cv, length, p[RETICLE_HALF_WIDTH], arm_color, 1.0)
-        blend_ring(image, cu, cv, length / 2, p[RETICLE_HALF_WIDTH], arm_color, 1.0)
+    arm_color = p.arms_rgb[holding]
+    if p.bullseye:
+        blend_ring(image, cu, cv, length, p.reticle_half_width_px, arm_color, 1.0)
+        blend_ring(image, cu, cv, length / 2, p.reticle_half_width_px, arm_color, 1.0)
     else:
         cos, sin = np.cos(angle), np.sin(angle)
         du, dv = length * cos, length * sin
         gap = center_gap(length, p)
         if gap > 0.0:  # four arms from the gap out, each pair on one side of the centre
             gu, gv = gap * cos, gap * sin
-            half = p[RETICLE_HALF_WIDTH]
+            half = p.reticle_half_width_px
             blend_segment(image, cu + gu, cv + gv, cu + du, cv + dv, half, arm_color, 1.0)
             blend_segment(image, cu - gu, cv - gv, cu - du, cv - dv, half, arm_color, 1.0)
             blend_segment(image, cu - gv, cv + gu, cu - dv, cv + du, half, arm_color, 1.0)
             blend_segment(image, cu + gv, cv - gu, cu + dv, cv - du, half, arm_color, 1.0)
         else:
-            blend_segment(image, cu - du, cv - dv, cu + du, cv + dv, p[RETICLE_HALF_WIDTH], arm_color, 1.0)
-            blend_segment(image, cu + dv, cv - du, cu - dv, cv + du, p[RETICLE_HALF_WIDTH], arm_color, 1.0)
-    blend_segment(image, cu, cv, cu, cv, center_radius(length, p), _rgb(p, DOT_RGB, is_open), 1.0)
+            blend_segment(image, cu - du, cv - dv, cu + du, cv + dv, p.reticle_half_width_px, arm_color, 1.0)
+            blend_segment(image, cu + dv, cv - du, cu - dv, cv + du, p.reticle_half_width_px, arm_color, 1.0)
+    blend_segment(image, cu, cv, cu, cv, center_radius(length, p), p.dot_rgb[is_open], 1.0)
 
 
 @kernel
-def _cue_frame(kind, image, depth, scale, k, cam_from_world, origin, quat, wxyz, p, is_open, holding, visible, ray):
+def _cue_frame(
+    kind, image, depth, scale, k, cam_from_world, origin, quat, wxyz, settings, is_open, holding, visible, ray
+):
     """March one ray and, if the end-effector origin is visible, draw the cue; returns the march result.
+
+    ``settings`` is the style's :class:`aimbot.settings.CoreSettings` ``record`` (its one record is read by name).
 
     The camera is ``k`` ``(3, 3)`` and ``cam_from_world`` ``(4, 4)``, the end-effector ``origin`` ``(3,)``
     and its unit quaternion ``quat`` ``(4,)`` (``wxyz`` or xyzw order): the kernel derives the projection
@@ -230,24 +184,26 @@ def _cue_frame(kind, image, depth, scale, k, cam_from_world, origin, quat, wxyz,
     projection_into(k, cam_from_world, projection)
     ee_rotation = np.empty((3, 3))
     rotation_into(quat, wxyz, ee_rotation)
+    p = settings[0]
+    axis = p.pointing_axis
     direction = ray[3:6]
     for i in range(3):
-        direction[i] = ee_rotation[i, 0] * p[AXIS_X] + ee_rotation[i, 1] * p[AXIS_Y] + ee_rotation[i, 2] * p[AXIS_Z]
+        direction[i] = ee_rotation[i, 0] * axis[0] + ee_rotation[i, 1] * axis[1] + ee_rotation[i, 2] * axis[2]
     count, last, start_visible = march_ray(
         depth,
         scale,
         projection,
         origin,
         direction,
-        p[STEP] if kind == LINE else p[WRIST_STEP],
-        int(p[TOLERANCE] if kind == LINE else p[WRIST_TOLERANCE]),
-        p[EPSILON],
-        p[SLACK] if kind == LINE else p[WRIST_SLACK],
-        p[HOLES_BLOCK] > 0,
+        p.step_m if kind == LINE else p.wrist_step_m,
+        p.tolerance if kind == LINE else p.wrist_tolerance,
+        p.epsilon_m,
+        p.slack_m if kind == LINE else p.wrist_slack_m,
+        p.holes_block,
         visible,
         ray,
         True,
-        int(p[PATCH]),
+        p.patch_px,
     )
     if start_visible:
         if kind == LINE:
@@ -272,7 +228,7 @@ def _cue_frame(kind, image, depth, scale, k, cam_from_world, origin, quat, wxyz,
 
 
 @kernel
-def _cue_frames(kind, images, depth, scale, k, poses, origins, quats, wxyz, p, is_open, holding, max_steps):
+def _cue_frames(kind, images, depth, scale, k, poses, origins, quats, wxyz, settings, is_open, holding, max_steps):
     """:func:`_cue_frame` over ``F`` frames; ``poses`` ``(C, 4, 4)``, C = 1 (static camera) or ``F``."""
     moving = poses.shape[0] > 1
     visible = np.empty(max_steps, dtype=np.bool_)
@@ -288,80 +244,12 @@ def _cue_frames(kind, images, depth, scale, k, poses, origins, quats, wxyz, p, i
             origins[f],
             quats[f],
             wxyz,
-            p,
+            settings,
             is_open[f],
             holding[f],
             visible,
             ray,
         )
-
-
-@dataclass(frozen=True, eq=False)
-class _Settings:
-    """What the kernels need from a style at one image size."""
-
-    vector: np.ndarray  # (NUM_SETTINGS,) float64, read by the kernels
-    max_steps: int  # the longer march of the two view kinds: one buffer serves both
-    step_m: float
-    wrist_step_m: float
-
-
-def _settings(style: Style, shape: tuple[int, int]) -> _Settings:
-    """The kernel settings of ``style`` for images of ``shape`` (H, W), cached on the style (it is per call)."""
-    cached = style.kernel_cache.get(shape)
-    if cached is not None:
-        return cached  # type: ignore[return-value]
-    s = style.scale_for(*shape)
-    t = style.trace
-    vector = np.zeros(NUM_SETTINGS)
-    vector[[STEP, TOLERANCE, EPSILON, SLACK, WRIST_SLACK, HOLES_BLOCK]] = (
-        t.step_m,
-        t.tolerance,
-        t.depth_epsilon_m,
-        t.slack_m("fixed"),
-        t.slack_m("wrist"),
-        t.holes == "block",
-    )
-    vector[[LINE_HALF_WIDTH, DOT_RADIUS, RETICLE_HALF_WIDTH, CENTER_RADIUS, MIN_LENGTH, MAX_LENGTH]] = (
-        np.array(
-            [
-                style.line_width_px / 2,
-                style.dot_radius_px,
-                style.reticle_width_px / 2,
-                style.reticle_center_radius_px,
-                style.reticle_min_length_px,
-                style.reticle_max_length_px,
-            ]
-        )
-        * s
-    )
-    vector[MAX_DISTANCE] = style.max_surface_distance_m
-    vector[FIXED_LENGTH] = -1.0 if style.fixed_length_px is None else style.fixed_length_px * s
-    vector[BULLSEYE] = style.reticle_shape == "bullseye"
-    vector[ROLL] = style.rotate_with_roll
-    vector[[AXIS_X, AXIS_Y, AXIS_Z]] = t.pointing_axis
-    vector[[WRIST_STEP, WRIST_TOLERANCE, PATCH]] = t.step_for("wrist"), t.tolerance_for("wrist"), t.occlusion_patch_px
-    vector[CAMERA_Z_DISTANCE] = style.reticle_distance == "camera_z"
-    vector[GAP_DIVISOR] = style.reticle_gap_divisor or 0
-    vector[ROLL_CAMERA_FRAME] = style.roll_angle == "camera_frame"
-    sizes = style.reticle_center_sizes
-    if sizes is not None:
-        vector[CENTER_STEPS] = 1.0
-        vector[[SHORT_BELOW, LONG_ABOVE, SHORT_RADIUS, LONG_RADIUS]] = (
-            np.array([sizes.short_below_px, sizes.long_above_px, sizes.short_radius_px, sizes.long_radius_px]) * s
-        )
-        vector[CENTER_RADIUS] = sizes.middle_radius_px * s
-    holding = style.reticle_color if style.grasp is None else style.grasp.color
-    for first, rows in (
-        (LINE_RGB, (style.line_closed, style.line_open)),
-        (DOT_RGB, (style.dot_closed, style.dot_open)),
-        (ARMS_RGB, (style.reticle_color, holding)),
-    ):
-        vector[first : first + 6] = np.concatenate([color.as_rgb() for color in rows])
-    max_steps = max(t.max_steps_for("fixed"), t.max_steps_for("wrist"))
-    settings = _Settings(vector, max_steps, t.step_for("fixed"), t.step_for("wrist"))
-    style.kernel_cache[shape] = settings
-    return settings
 
 
 def grasped(ee: EndEffector, style: Style) -> NDArray[np.bool_]:
@@ -421,7 +309,29 @@ def jittered(ee: EndEffector, style: Style, camera: Camera | None = None) -> End
     )
 
 
-def _check_frames(images: Image, depth: np.ndarray, camera: Camera, ee: EndEffector, batched: bool) -> None:
+def check_view(
+    image: Image,
+    depth: ArrayLike,
+    camera: Camera,
+    ee: EndEffector,
+    depth_scale: float | None,
+    several_frames: str = "render_batch",
+) -> tuple[NDArray[np.float32], float]:
+    """The one validation of a single view at a public entry point, after the caller's type check of
+    ``camera`` and ``ee`` (:func:`aimbot.trace.check_camera_and_ee`, or a :class:`View` and an
+    :class:`EndEffector` checked once per frame): the depth (:func:`aimbot.depth.kernel_depth`), the sizes
+    of the image and the depth against the camera, a writable image, one pose and one frame (else the error
+    names the ``several_frames`` function). Returns the kernel depth ``(H, W)`` and its scale, which
+    :func:`draw_view_trusted` takes as they are."""
+    depth_array, scale = kernel_depth(depth, depth_scale)
+    _check_sizes(image, depth_array, camera)
+    if camera.num_frames is not None or ee.num_frames is not None:
+        check_single_frame(camera, ee, several_frames)
+    return depth_array, scale
+
+
+def _check_sizes(images: Image, depth: np.ndarray, camera: Camera) -> None:
+    """Raise unless ``depth`` and ``images`` ``(..., H, W, 3)`` match the camera's size and ``images`` is writable."""
     check_depth_size(depth, camera)
     if images.shape[-3:-1] != camera.shape:
         height, width = images.shape[-3:-1]
@@ -432,36 +342,9 @@ def _check_frames(images: Image, depth: np.ndarray, camera: Camera, ee: EndEffec
         )
     if not images.flags.writeable:
         raise fail("rgb", "is read-only", "pass a writable array to the in-place variant (or use the copying one)")
-    if not batched:
-        check_single_frame(camera, ee, "render_batch")
-        return
-    frames = images.shape[0]
-    if depth.shape[0] != frames:
-        raise fail("depth", f"holds {depth.shape[0]} frames for {frames} images", "pass one depth per image")
-    check_frame_counts(frames, camera, ee)
 
 
-def _render_one(
-    kind: ViewKind,
-    rgb: Image,
-    depth: ArrayLike,
-    camera: Camera,
-    ee: EndEffector,
-    style: Style | str | None,
-    depth_scale: float | None,
-    traced: bool = True,
-) -> Trace | None:
-    """Draw one view's cue into ``rgb`` (checked by :func:`aimbot.draw.check_rgb`) in place, the
-    end-effector misaligned first by ``style.jitter``; returns its :class:`Trace` (``None`` unless
-    ``traced``: the copying variants drop it)."""
-    style = Style.resolve(style)
-    if style.jitter is not None:
-        check_camera_and_ee(camera, ee)
-        ee = jittered(ee, style, camera)
-    return _draw_one(kind, rgb, depth, camera, ee, style, depth_scale, traced)
-
-
-def _draw_one(
+def render_view(
     kind: ViewKind,
     image: Image,
     depth: ArrayLike,
@@ -472,38 +355,63 @@ def _draw_one(
     traced: bool = True,
     float_canvas: bool = False,
 ) -> Trace | None:
-    """Draw one view's cue for ``ee`` as given (``style.jitter`` is not applied here) into ``image``
-    (checked by :func:`aimbot.draw.check_rgb`) in place: the single-frame path, kept lean since it runs
-    per observation. Returns the :class:`Trace`, or ``None`` unless ``traced`` (building it is a tenth of
-    a call that then drops it).
+    """The single-view entry below the public functions: check ``camera`` and ``ee`` and the view once
+    (:func:`check_view`), misalign the end-effector by ``style.jitter``, then draw with
+    :func:`draw_view_trusted`. ``image`` is checked by the caller (:func:`aimbot.draw.check_rgb`, or a
+    float canvas, see :func:`draw_view_trusted`); ``style`` is resolved."""
+    check_camera_and_ee(camera, ee)
+    depth_array, scale = check_view(image, depth, camera, ee, depth_scale)
+    holding = style.grasp is not None and bool(grasped(ee, style)[0])
+    if style.jitter is not None:
+        ee = jittered(ee, style, camera)
+    return draw_view_trusted(kind, image, depth_array, scale, camera, ee, style, holding, traced, float_canvas)
+
+
+def draw_view_trusted(
+    kind: ViewKind,
+    image: Image,
+    depth: NDArray[np.float32],
+    scale: float,
+    camera: Camera,
+    ee: EndEffector,
+    style: Style,
+    holding: bool,
+    traced: bool = True,
+    float_canvas: bool = False,
+) -> Trace | None:
+    """Draw one view's cue for ``ee`` as given into ``image`` in place; trusts every input, checks none.
+
+    What the caller has checked once (:func:`check_view` at a public entry point): ``kind`` is
+    ``"fixed"`` or ``"wrist"``; ``image`` a writable ``(H, W, 3)`` uint8 array of the camera's size (any
+    layout: a non-contiguous one is drawn on a copy written back); ``depth`` and ``scale`` what
+    :func:`aimbot.depth.kernel_depth` returned for it; ``camera`` and ``ee`` single-frame; ``style`` a
+    :class:`Style` (its ``jitter`` is not applied here); ``holding`` the grasp state of :func:`grasped`.
+    Returns the :class:`Trace`, or ``None`` unless ``traced`` (building it is a tenth of a call that then
+    drops it).
 
     ``float_canvas``: ``image`` is a float32 ``(H, W, 3)`` array in ``[0, 1]``, in any memory layout,
     drawn where it lies (:mod:`aimbot.torch`'s per-sample route: a tensor's own memory, e.g. a
     ``(3, H, W)`` LeRobot image seen as ``(H, W, 3)``)."""
-    check_camera_and_ee(camera, ee)
-    depth_array, scale = kernel_depth(depth, depth_scale)
-    _check_frames(image, depth_array, camera, ee, batched=False)
     # The kernels take C-contiguous uint8 images: draw on a copy, write it back.
     if not image.flags.c_contiguous and not float_canvas:
         contiguous = np.ascontiguousarray(image)
-        trace = _draw_one(kind, contiguous, depth, camera, ee, style, depth_scale, traced)
+        trace = draw_view_trusted(kind, contiguous, depth, scale, camera, ee, style, holding, traced)
         image[...] = contiguous
         return trace
-    settings = _settings(style, camera.shape)
-    holding = style.grasp is not None and bool(grasped(ee, style)[0])
+    settings = core_settings(style, camera.shape)
     visible = np.empty(settings.max_steps, dtype=np.bool_)  # the kernel writes the first `count` entries
     ray = np.empty(6)
     count, last, start_visible = _cue_frame(
         LINE if kind == "fixed" else RETICLE,
         image,
-        depth_array,
+        depth,
         scale,
         camera.K,
         camera.cam_from_world,
         ee.position,
         ee.quat,
         ee.quat_order == "wxyz",
-        settings.vector,
+        settings.record,
         ee.is_open,
         holding,
         visible,
@@ -524,22 +432,22 @@ def _render_frames(
     style: Style,
     depth_scale: float | None,
 ) -> None:
-    """Draw the cues of ``F`` frames into ``images`` ``(F, H, W, 3)`` in place."""
+    """Check ``F`` frames of one camera once, then draw their cues into ``images`` ``(F, H, W, 3)`` in place."""
     check_camera_and_ee(camera, ee)
     depth_array, scale = kernel_depth(depth, depth_scale, batched=True)
-    _check_frames(images, depth_array, camera, ee, batched=True)
-    if not images.flags.c_contiguous:  # the kernels take C-contiguous images: draw on a copy, write it back
-        contiguous = np.ascontiguousarray(images)
-        _render_frames(kind, contiguous, depth, camera, ee, style, depth_scale)
-        images[...] = contiguous
-        return
+    _check_sizes(images, depth_array, camera)
+    frames = images.shape[0]
+    if depth_array.shape[0] != frames:
+        raise fail("depth", f"holds {depth_array.shape[0]} frames for {frames} images", "pass one depth per image")
+    check_frame_counts(frames, camera, ee)
+    holding = grasped(ee, style) if kind == "wrist" else np.zeros(frames, dtype=np.bool_)
     ee = jittered(ee, style, camera)
-    settings = _settings(style, camera.shape)
-    is_open = np.asarray(ee.is_open, dtype=np.bool_)
-    holding = grasped(ee, style) if kind == "wrist" else np.zeros_like(is_open)
+    # The kernels take C-contiguous images: draw on a copy, write it back.
+    target = images if images.flags.c_contiguous else np.ascontiguousarray(images)
+    settings = core_settings(style, camera.shape)
     _cue_frames(
         LINE if kind == "fixed" else RETICLE,
-        images,
+        target,
         depth_array,
         scale,
         camera.K,
@@ -547,20 +455,23 @@ def _render_frames(
         np.ascontiguousarray(ee.position),
         np.ascontiguousarray(ee.quat),
         ee.quat_order == "wxyz",
-        settings.vector,
-        is_open,
+        settings.record,
+        np.asarray(ee.is_open, dtype=np.bool_),
         holding,
         settings.max_steps,
     )
+    if target is not images:
+        images[...] = target
 
 
+@old_positional("style")
 def shooting_line_inplace(
     rgb: Image,
     depth: ArrayLike,
     camera: Camera,
     ee: EndEffector,
-    style: Style | str | None = DEFAULT_STYLE,
     *,
+    style: Style | str | None = DEFAULT_STYLE,
     depth_scale: float | None = None,
 ) -> Trace:
     """Draw the shooting line of a fixed (global) camera into ``rgb`` itself; returns the :class:`Trace`.
@@ -570,18 +481,19 @@ def shooting_line_inplace(
         it (metres, or integer with ``depth_scale``); OpenCV camera axes; pixel centres at integers.
         If the end-effector origin is not visible the image is left unchanged.
     """
-    trace = _render_one("fixed", check_rgb(rgb), depth, camera, ee, style, depth_scale)
+    trace = render_view("fixed", check_rgb(rgb), depth, camera, ee, Style.resolve(style), depth_scale)
     assert trace is not None  # traced by default
     return trace
 
 
+@old_positional("style")
 def reticle_inplace(
     rgb: Image,
     depth: ArrayLike,
     camera: Camera,
     ee: EndEffector,
-    style: Style | str | None = DEFAULT_STYLE,
     *,
+    style: Style | str | None = DEFAULT_STYLE,
     depth_scale: float | None = None,
 ) -> Trace:
     """Draw the scope reticle of a wrist camera into ``rgb`` itself; returns the :class:`Trace`.
@@ -589,18 +501,19 @@ def reticle_inplace(
     Convention:
         As :func:`shooting_line_inplace`; ``camera`` is the wrist camera's pose at this frame.
     """
-    trace = _render_one("wrist", check_rgb(rgb), depth, camera, ee, style, depth_scale)
+    trace = render_view("wrist", check_rgb(rgb), depth, camera, ee, Style.resolve(style), depth_scale)
     assert trace is not None  # traced by default
     return trace
 
 
+@old_positional("style")
 def shooting_line(
     rgb: ArrayLike,
     depth: ArrayLike,
     camera: Camera,
     ee: EndEffector,
-    style: Style | str | None = DEFAULT_STYLE,
     *,
+    style: Style | str | None = DEFAULT_STYLE,
     depth_scale: float | None = None,
 ) -> Image:
     """A copy of ``rgb`` with the shooting line of a fixed camera; ``rgb`` is left untouched.
@@ -613,17 +526,18 @@ def shooting_line(
         integer with ``depth_scale``); OpenCV camera axes; pixel centres at integers.
     """
     out = check_rgb(rgb).copy()
-    _render_one("fixed", out, depth, camera, ee, style, depth_scale, traced=False)
+    render_view("fixed", out, depth, camera, ee, Style.resolve(style), depth_scale, traced=False)
     return out
 
 
+@old_positional("style")
 def reticle(
     rgb: ArrayLike,
     depth: ArrayLike,
     camera: Camera,
     ee: EndEffector,
-    style: Style | str | None = DEFAULT_STYLE,
     *,
+    style: Style | str | None = DEFAULT_STYLE,
     depth_scale: float | None = None,
 ) -> Image:
     """A copy of ``rgb`` with the scope reticle of a wrist camera; ``rgb`` is left untouched.
@@ -638,18 +552,19 @@ def reticle(
         As :func:`shooting_line`; ``camera`` is the wrist camera's pose at this frame.
     """
     out = check_rgb(rgb).copy()
-    _render_one("wrist", out, depth, camera, ee, style, depth_scale, traced=False)
+    render_view("wrist", out, depth, camera, ee, Style.resolve(style), depth_scale, traced=False)
     return out
 
 
+@old_positional("kind", "style")
 def render_batch(
     rgb: ArrayLike,
     depth: ArrayLike,
     camera: Camera,
     ee: EndEffector,
-    kind: ViewKind,
-    style: Style | str | None = DEFAULT_STYLE,
     *,
+    kind: ViewKind = "fixed",
+    style: Style | str | None = DEFAULT_STYLE,
     depth_scale: float | None = None,
     inplace: bool = False,
 ) -> Image:
@@ -703,7 +618,7 @@ class View:
 
 @dataclass(frozen=True, eq=False)
 class Augmented:
-    """Result of :func:`augment`: new images, traces, and the reasons views were left unchanged.
+    """Result of :func:`aimbot.augment`: new images, traces, and the reasons views were left unchanged.
 
     Attributes:
         images: view name -> augmented image (the original image object when the view failed).
@@ -714,55 +629,3 @@ class Augmented:
     images: dict[str, Image]
     traces: dict[str, Trace | None] = field(default_factory=dict)
     errors: dict[str, str] = field(default_factory=dict)
-
-
-def augment(
-    views: Mapping[str, View], ee: EndEffector, style: Style | str | None = DEFAULT_STYLE, *, strict: bool = True
-) -> Augmented:
-    """Augment every view of one frame: shooting lines on fixed views, reticles on wrist views.
-
-    Convention:
-        As :func:`shooting_line` / :func:`reticle`. The inputs are never modified. With
-        ``style.jitter`` all views see the same misaligned pose.
-
-    Args:
-        views: name -> :class:`View`.
-        ee: the end-effector at this frame.
-        strict: raise :class:`aimbot.InputError` on bad input (default); when False, a bad view is
-            returned unchanged and its reason is put in ``errors`` so one bad frame does not stop a
-            long dataset job.
-    """
-    check_instance(views, Mapping, "views", "a mapping of view name -> aimbot.View")
-    check_instance(ee, EndEffector, "ee", "an aimbot.EndEffector")
-    style = Style.resolve(style)
-    for name, view in views.items():
-        check_instance(view, View, f"views[{name!r}]", "an aimbot.View")
-    per_camera = style.jitter is not None and style.jitter.frame == "camera"
-    drawn_ee = ee if per_camera else jittered(ee, style)  # once per frame: every view sees the same pose
-
-    def draw(view: View, out: Image) -> Trace | None:
-        view_ee = jittered(ee, style, view.camera) if per_camera else drawn_ee  # each camera its own error
-        return _draw_one(view.kind, out, view.depth, view.camera, view_ee, style, view.depth_scale)
-
-    return augment_views(views, draw, strict)
-
-
-def augment_views(views: Mapping[str, View], draw: Callable[[View, Image], Trace | None], strict: bool) -> Augmented:
-    """``draw(view, out)`` into a copy ``out`` of each view's RGB; the :class:`Augmented` of :func:`augment`
-    (and of :func:`aimbot.annotate`): a bad view raises naming it, or with ``strict=False`` is returned
-    unchanged with its reason."""
-    images: dict[str, Image] = {}
-    traces: dict[str, Trace | None] = {}
-    errors: dict[str, str] = {}
-    for name, view in views.items():
-        try:
-            out = check_rgb(view.rgb, name=f"views[{name!r}].rgb").copy()
-            traces[name] = draw(view, out)
-            images[name] = out
-        except InputError as error:
-            if strict:
-                raise type(error)(f"views[{name!r}]: {error}") from None
-            images[name] = np.asarray(view.rgb)
-            traces[name] = None
-            errors[name] = str(error)
-    return Augmented(images, traces, errors)

@@ -42,9 +42,9 @@ from aimbot.camera import Camera
 from aimbot.draw import check_rgb
 from aimbot.end_effector import EndEffector
 from aimbot.errors import fail
-from aimbot.render import _draw_one
+from aimbot.render import render_view
 from aimbot.style import Style
-from aimbot.torch.cues import channels_last_of, render
+from aimbot.torch.cues import CameraBatch, EndEffectorBatch, channels_last_of, render
 from aimbot.torch.geometry import axis_angle_to_matrix, invert_rigid, quat_to_matrix, rigid_transform
 from aimbot.torch.jitter import jittered, sample_keys
 from aimbot.torch.raster import dense_elements
@@ -329,13 +329,10 @@ class DrawCues:
             drawn = render(
                 views,
                 depth,
-                K,
-                cam_from_world,
-                pose,
-                is_open,
-                camera.kind,
-                style,
-                gripper_width_m=width,
+                CameraBatch(K, cam_from_world),
+                EndEffectorBatch(pose, is_open, width),
+                kind=camera.kind,
+                style=style,
                 depth_scale=camera.depth_scale,
                 jitter_keys=keys,
                 dtype=self.dtype,
@@ -378,7 +375,7 @@ class DrawCues:
             target = image if self.inplace else image.clone()
             canvas = (target if last else target.permute(1, 2, 0)).numpy()
             float_canvas = target.dtype == torch.float32
-            _draw_one(
+            render_view(
                 camera.kind,
                 canvas if float_canvas else check_rgb(canvas, name=camera.image),
                 depth.numpy(),
