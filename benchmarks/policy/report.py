@@ -351,6 +351,8 @@ def markdown(summary: dict[str, Any]) -> str:
                      f"permutation p = {main['p_permutation']:.3f}.")  # fmt: skip
     else:
         lines.append("**Reading:** none yet (run in progress).")
+    if summary["conditions"]:  # write_all draws the plots once a cell exists
+        lines += ["", "![success per condition](plot.png)", "", "![training loss](loss.png)"]
     return "\n".join(lines) + "\n"
 
 
@@ -367,7 +369,7 @@ def evidence_paragraph(summary: dict[str, Any]) -> str:
                  f"{_interval(main['interval95'])}, p = {main['p_permutation']:.3f}.")  # fmt: skip
     else:
         text += f"Run in progress: {status['cells_done']} of {status['cells_total']} cells; interim numbers only."
-    return text + "\n\n![policy experiment](benchmarks/policy/plot.png)\n"
+    return text + ("\n\n![policy experiment](benchmarks/policy/plot.png)\n" if summary["conditions"] else "\n")
 
 
 def replace_block(path: Path, name: str, content: str) -> None:
