@@ -8,7 +8,15 @@ from pathlib import Path
 import pytest
 from hypothesis import settings
 
-from aimbot import synthetic
+# The suite tests the compiled kernels (tests/test_kernels.py runs the twins in processes of their own), all
+# compiled (or loaded from numba's cache) before the first test, in this process: no background compile, and the
+# one compile notice is printed before any test captures stderr. Set before aimbot is imported, which reads it.
+os.environ.setdefault("AIMBOT_KERNELS", "compiled")
+
+import aimbot  # noqa: E402
+from aimbot import synthetic  # noqa: E402
+
+aimbot.warmup()
 
 ROOT = Path(__file__).resolve().parents[1]
 # The paper transcription in benchmarks/ is the reference for the compiled march.

@@ -139,6 +139,7 @@ def test_render_prints_the_compile_notice_on_a_cold_cache(frame_files, monkeypat
 
     folder, *_ = frame_files
     monkeypatch.setattr(aimbot.kernels, "compiled_on_disk", lambda *dispatchers: False)
+    monkeypatch.setattr(aimbot.kernels.FIRST_CALLS, "_printed", set())  # not yet said in this process
     assert main(render_args(folder)) == 0
     assert capsys.readouterr().err.startswith("aimbot: compiling the cue kernels once (")
 

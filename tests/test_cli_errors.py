@@ -368,11 +368,12 @@ SCENARIOS: list[tuple[str, list[str], str]] = [
 ]
 
 
-def compile_notice() -> str:
-    """The one line a command prints before compiling the kernels (a cold cache); not an error line."""
-    from aimbot.kernels import COMPILE_NOTICE, COMPILE_SECONDS
+def compile_notices() -> tuple[str, str]:
+    """The one line a command prints before compiling the kernels, or before drawing while they compile in the
+    background (a cold cache); not an error line."""
+    from aimbot.kernels import BACKGROUND_NOTICE, COMPILE_NOTICE, COMPILE_SECONDS
 
-    return COMPILE_NOTICE.format(seconds=COMPILE_SECONDS)
+    return COMPILE_NOTICE.format(seconds=COMPILE_SECONDS), BACKGROUND_NOTICE.format(seconds=COMPILE_SECONDS)
 
 
 def snapshot(root: Path) -> dict[str, tuple[int, int]]:
@@ -406,7 +407,7 @@ def test_error_keeps_the_promise(directories: Path, argv: list[str], expected: s
     before = snapshot(root)
     code = run_in(root, argv, monkeypatch)
     captured = capsys.readouterr()
-    lines = [line for line in captured.err.strip().splitlines() if line != compile_notice()]
+    lines = [line for line in captured.err.strip().splitlines() if line not in compile_notices()]
     assert code == 2, captured.err
     assert "Traceback" not in captured.err + captured.out
     assert len(lines) == 1, captured.err

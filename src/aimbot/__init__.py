@@ -43,6 +43,7 @@ from aimbot.render import (
 )
 from aimbot.style import DEFAULT_STYLE, PRESETS, CenterDotSizes, Color, GraspSense, Jitter, Style
 from aimbot.trace import Trace, TraceBatch, TraceConfig, trace, trace_batch
+from aimbot.warm import warmup
 
 __version__ = "0.1.0"
 
@@ -98,4 +99,5 @@ __all__ = [
     "shooting_line_inplace",
     "trace",
     "trace_batch",
+    "warmup",
 ]

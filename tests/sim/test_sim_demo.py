@@ -31,6 +31,7 @@ def test_short_demo_writes_video_and_contact_sheet(tmp_path: Path, monkeypatch: 
     import aimbot.kernels
 
     monkeypatch.setattr(aimbot.kernels, "compiled_on_disk", lambda *dispatchers: False)  # as on a first run
+    monkeypatch.setattr(aimbot.kernels.FIRST_CALLS, "_printed", set())  # not yet said in this process
     config = DemoConfig(width=64, height=48, steps=12, out=tmp_path, sheet_frames=3)
     result = run_demo(config, progress=True)
     err = capsys.readouterr().err

@@ -48,7 +48,7 @@ def _augment(args: argparse.Namespace) -> int:
         writer, layout = open_sink(args.destination, args.format, reader.metadata, layout=args.layout,
                                    images=args.images, source=args.source)  # fmt: skip
         if not args.quiet:
-            announce_compilation(batched=True)
+            announce_compilation()
         report = augment_dataset(
             reader, writer, args.spec, args.style,
             workers=args.workers, engine=args.engine, ray=_ray_options(args), limit=args.limit,

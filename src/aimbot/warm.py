@@ -1,0 +1,102 @@
+""":func:`warmup`: every kernel the cue calls use, compiled (or loaded from numba's on-disk cache) before the first cue.
+
+``python -m aimbot.warm`` runs it as a program: the background compile :mod:`aimbot.kernels` starts on a cold
+cache (with ``--holding-lock``: it holds the machine's compile lock through a descriptor it inherited).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any
+
+import numpy as np
+
+from aimbot.kernels import FIRST_CALLS, MACHINE_LOCK
+
+
+def warmup() -> float:
+    """Compile every kernel behind aimbot's cue calls now, or load it from numba's on-disk cache, so that no later
+    call of this process waits for a compiler or draws with the slower uncompiled kernels.
+
+    What it compiles: the shooting line and the reticle (one view, and a batch with a contiguous and a strided
+    depth stack), the march of :func:`aimbot.trace` / :func:`aimbot.trace_batch`, the extra cues of
+    :func:`aimbot.draw_cues` and :func:`aimbot.chunk_positions`, the drawing primitives (:func:`aimbot.draw_line`,
+    ``draw_disc``, ``draw_circle``), the float-image route of :class:`aimbot.torch.DrawCues`, and the checks and
+    derived matrices of :class:`aimbot.Camera` and :class:`aimbot.EndEffector` (one frame and many): each for
+    the argument types those calls pass, on tiny 8x8 inputs.
+
+    How long it takes (benchmarks/bench_first_call.py): with an empty cache about 40 s on 2 idle cores, minutes
+    on a busy machine (the machine's one background compile, if one is running, is waited for instead of
+    compiling twice; a notice says so once); with a warm cache a fraction of a second. Nobody needs to call
+    it: without it the first calls draw with the uncompiled kernels while the compile runs in the background
+    (see :mod:`aimbot.kernels`). A loop that must never be slower than compiled, e.g. a robot's control loop,
+    calls it once at start-up.
+
+    Returns:
+        The seconds it took.
+    """
+    start = time.perf_counter()
+    lock = MACHINE_LOCK.acquire()  # waits while another process compiles, then loads what it compiled
+    try:
+        with FIRST_CALLS.compiling():
+            _call_every_kernel()
+    finally:
+        MACHINE_LOCK.release(lock)
+    return time.perf_counter() - start
+
+
+def _call_every_kernel() -> None:
+    """Each public call that runs a kernel, once per argument layout it passes to one (tiny inputs)."""
+    import aimbot
+    from aimbot.render import _draw_one
+
+    size = 8
+    k = np.array([[8.0, 0.0, 3.5], [0.0, 8.0, 3.5], [0.0, 0.0, 1.0]])
+    camera = aimbot.Camera(k, np.eye(4), size, size)
+    moving = aimbot.Camera(k, np.stack([np.eye(4)] * 2), size, size)
+    aimbot.Camera.from_world_from_cam(k, np.eye(4), size, size)
+    ee = aimbot.EndEffector([0.0, 0.0, 0.5], [0.0, 0.0, 0.0, 1.0], True, gripper_width_m=0.08)
+    aimbot.EndEffector([0.0, 0.0, 0.5], [1.0, 0.0, 0.0, 0.0], False, quat_order="wxyz")
+    aimbot.EndEffector.from_rotation_matrix([0.0, 0.0, 0.5], np.eye(3), True)
+    frames = aimbot.EndEffector(
+        np.array([[0.0, 0.0, 0.5]] * 2), np.array([[0.0, 0.0, 0.0, 1.0]] * 2), np.array([True, False]),
+        gripper_width_m=np.array([0.08, 0.04]),
+    )  # fmt: skip
+    for derived in (camera, moving):
+        derived.projection, derived.world_from_cam  # noqa: B018 - computed by kernels on first access
+    ee.rotation, frames.rotation  # noqa: B018
+    rgb, depth = np.zeros((size, size, 3), np.uint8), np.ones((size, size), np.float32)
+    stack, depths = np.zeros((2, size, size, 3), np.uint8), np.ones((2, size, size), np.float32)
+    strided_depths = np.broadcast_to(depth, (2, size, size))  # a static depth, read in place
+    floats: Any = np.zeros((3, size, size), np.float32).transpose(1, 2, 0)  # a (3, H, W) tensor's memory
+    inputs = aimbot.CueInputs(history=np.zeros((2, 3)), chunk=np.zeros((2, 3)))
+    for kind in ("fixed", "wrist"):
+        aimbot.shooting_line(rgb, depth, camera, ee) if kind == "fixed" else aimbot.reticle(rgb, depth, camera, ee)
+        aimbot.trace(depth, camera, ee, kind=kind)
+        aimbot.trace_batch(depths, moving, frames, kind=kind)
+        for cameras in (camera, moving):
+            aimbot.render_batch(stack, depths, cameras, frames, kind=kind)
+            aimbot.render_batch(stack, strided_depths, cameras, frames, kind=kind)
+        aimbot.draw_cues(rgb, depth, camera, ee, kind=kind, style="grasp_sense+trajectory+axes+chunk", inputs=inputs)
+        _draw_one(kind, floats, depth, camera, ee, aimbot.DEFAULT_STYLE, None, traced=False, float_canvas=True)
+    aimbot.chunk_positions(np.zeros((2, 3)), ee.position, aimbot.ChunkCue())
+    aimbot.matrix_to_quat(np.eye(3))
+    image = rgb.copy()
+    aimbot.draw_line(image, (1.0, 1.0), (6.0, 5.0), 2.0, (255, 0, 0))
+    aimbot.draw_disc(image, (4.0, 4.0), 2.0, (0, 255, 0))
+    aimbot.draw_circle(image, (4.0, 4.0), 3.0, 1.0, (0, 0, 255))
+
+
+def main(argv: list[str]) -> int:
+    """``python -m aimbot.warm [--holding-lock]``: compile every kernel; exit 0 when done."""
+    if "--holding-lock" in argv:  # started by aimbot.kernels, which handed this process the machine lock
+        with FIRST_CALLS.compiling():
+            _call_every_kernel()
+    else:
+        warmup()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

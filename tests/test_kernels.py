@@ -1,0 +1,177 @@
+"""aimbot.kernels: the uncompiled twins draw the compiled kernels' pixels, a cold cache draws at once and says so
+once, aimbot.warmup() leaves nothing to compile, and the kernels module depends on no other aimbot module."""
+
+from __future__ import annotations
+
+import ast
+import os
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+
+import aimbot
+from aimbot import PRESETS, synthetic
+from aimbot.kernels import _KERNELS, BACKGROUND_NOTICE, COMPILE_SECONDS, MACHINE_LOCK, MODE_VARIABLE
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "scripts"))
+from make_golden import CUE_NAMES, GOLDEN_SIZE, cue_panel, preset_panel  # noqa: E402
+
+
+def panels() -> dict[str, np.ndarray]:
+    """Every preset's golden panel (fixed and wrist views, open and closed), every extra cue's, the batch path
+    (both kinds, a moving camera, a strided depth stack), the float-image route of aimbot.torch and the traces."""
+    out = {f"preset/{name}": preset_panel(name, *GOLDEN_SIZE) for name in PRESETS}
+    out.update({f"cues/{name}": cue_panel(name, *GOLDEN_SIZE) for name in CUE_NAMES})
+    scene = synthetic.Scene()
+    width, height = GOLDEN_SIZE
+    poses = [synthetic.gripper_pose(is_open=bool(i % 2), gripper_width_m=0.04 + 0.01 * i) for i in range(3)]
+    ee = aimbot.EndEffector.from_rotation_matrix(
+        np.stack([p.position for p in poses]), np.stack([p.rotation for p in poses]), np.array([True, False, True]),
+        gripper_width_m=np.array([0.08, 0.04, 0.06]),
+    )  # fmt: skip
+    fixed = synthetic.fixed_camera(width, height)
+    rgb, depth = scene.render(fixed)
+    wrists = [synthetic.wrist_camera(p, width, height) for p in poses]
+    moving = aimbot.Camera(wrists[0].K, np.stack([c.cam_from_world for c in wrists]), width, height)
+    views = [scene.render(c) for c in wrists]
+    wrist_rgb, wrist_depth = np.stack([v[0] for v in views]), np.stack([v[1] for v in views])
+    for name in ("default", "grasp_sense", "official_libero"):
+        stack = np.stack([rgb] * 3)
+        static_depth = np.broadcast_to(depth, (3, *depth.shape))
+        out[f"batch/fixed/{name}"] = aimbot.render_batch(stack, static_depth, fixed, ee, kind="fixed", style=name)
+        out[f"batch/wrist/{name}"] = aimbot.render_batch(wrist_rgb, wrist_depth, moving, ee, kind="wrist", style=name)
+    from aimbot.render import _draw_one
+
+    for kind, (image, depth_map, camera) in (("fixed", (rgb, depth, fixed)), ("wrist", (*views[0], wrists[0]))):
+        canvas = np.ascontiguousarray((image / 255.0).astype(np.float32).transpose(2, 0, 1)).transpose(1, 2, 0)
+        _draw_one(kind, canvas, depth_map, camera, ee.frame(0), PRESETS["default"], None, traced=False,
+                  float_canvas=True)  # fmt: skip
+        out[f"float/{kind}"] = canvas
+        traced = aimbot.trace(depth_map, camera, ee.frame(0), kind=kind)
+        out[f"trace/{kind}"] = np.concatenate([traced.ray, traced.visible, [traced.last_visible]])
+    batch = aimbot.trace_batch(wrist_depth, moving, ee, kind="wrist")
+    out["trace_batch"] = np.concatenate([batch.start_uv.ravel(), batch.visible.ravel(), batch.num_points])
+    return out
+
+
+def compiled_signatures() -> int:
+    return sum(len(k.signatures) for k in _KERNELS)
+
+
+def run_python(code: str, **env: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-c", code],
+        env={**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "src"), str(ROOT / "tests")]), **env},
+        capture_output=True, text=True, timeout=600, cwd=ROOT,
+    )  # fmt: skip
+
+
+def test_twins_draw_the_pixels_of_the_compiled_kernels(tmp_path):
+    """Every golden scene, the batch path and the float route in a process that runs only twins (4 threads at
+    once for the default panel): byte for byte the compiled images, and nothing compiled there."""
+    code = f"""
+import threading, numpy as np, test_kernels as t
+images = t.panels()
+threaded = [None] * 4
+def draw(i):
+    threaded[i] = t.preset_panel("default", *t.GOLDEN_SIZE)
+threads = [threading.Thread(target=draw, args=(i,)) for i in range(4)]
+[thread.start() for thread in threads]
+[thread.join() for thread in threads]
+images.update({{f"thread/{{i}}": image for i, image in enumerate(threaded)}})
+images["compiled"] = np.array(t.compiled_signatures())
+np.savez({str(tmp_path / "twins.npz")!r}, **images)
+"""
+    result = run_python(code, **{MODE_VARIABLE: "python"})
+    assert result.returncode == 0, result.stderr
+    twins = dict(np.load(tmp_path / "twins.npz"))
+    assert twins.pop("compiled") == 0
+    compiled = panels()
+    for i in range(4):
+        assert np.array_equal(twins.pop(f"thread/{i}"), compiled["preset/default"]), f"thread {i}"
+    assert twins.keys() == compiled.keys()
+    different = [name for name in compiled if not np.array_equal(twins[name], compiled[name])]
+    assert not different, different
+
+
+def test_a_cold_cache_draws_at_once_and_says_so_once(tmp_path, fixed_view, ee_open):
+    """An empty cache: the cues come from the twins, the notice is printed once; a warm cache: silence, compiled.
+
+    The test holds the machine's compile lock, so the cold process finds "another compile running" and starts
+    none (a real one takes tens of seconds). The processes import aimbot alone, not this suite's conftest, whose
+    aimbot.warmup() would wait for that lock."""
+    rgb, depth, camera = fixed_view
+    expected = aimbot.shooting_line(rgb, depth, camera, ee_open)  # compiles (and caches) or loads
+    code = f"""
+import numpy as np, aimbot
+from aimbot import synthetic
+from aimbot.kernels import _KERNELS
+camera = synthetic.fixed_camera({camera.width}, {camera.height})
+rgb, depth = synthetic.Scene().render(camera)
+ee = synthetic.gripper_pose(is_open=True)
+images = [aimbot.shooting_line(rgb, depth, camera, ee) for _ in range(2)]
+np.save({str(tmp_path / "out.npy")!r}, np.stack(images))
+print(sum(len(k.signatures) for k in _KERNELS))
+"""
+    lock = MACHINE_LOCK.try_acquire()  # None: another process compiles right now, which serves as well
+    try:
+        cold = run_python(code, **{MODE_VARIABLE: "auto", "NUMBA_CACHE_DIR": str(tmp_path / "cache")})
+    finally:
+        MACHINE_LOCK.release(lock)
+    assert cold.returncode == 0, cold.stderr
+    assert cold.stderr == BACKGROUND_NOTICE.format(seconds=COMPILE_SECONDS) + "\n"
+    assert cold.stdout.split() == ["0"]  # nothing compiled: twins
+    assert (np.load(tmp_path / "out.npy") == expected).all()
+    warm = run_python(code, **{MODE_VARIABLE: "auto"})
+    assert warm.returncode == 0 and warm.stderr == ""
+    assert int(warm.stdout) > 0  # loaded from the cache
+    assert (np.load(tmp_path / "out.npy") == expected).all()
+
+
+def test_warmup_leaves_nothing_to_compile():
+    """After aimbot.warmup() none of the public cue calls, on any golden scene or the batch path, adds a compiled
+    version of a kernel."""
+    seconds = aimbot.warmup()
+    assert seconds >= 0
+    before = {k: len(k.signatures) for k in _KERNELS}
+    panels()
+    added = [k.py_func.__qualname__ for k in _KERNELS if len(k.signatures) != before[k]]
+    assert not added, added
+
+
+def test_twins_run_in_threads_beside_compiled_kernels(fixed_view, ee_open):
+    """A twin called from several threads while compiled kernels run in others gives the compiled result."""
+    from aimbot.kernels import twin
+    from aimbot.trace import _is_visible
+
+    _, depth, _ = fixed_view
+    points = np.random.default_rng(0).uniform([0, 0, 0.1], [320, 240, 2.0], (500, 3))
+    compiled = [_is_visible(depth, 1.0, u, v, z, 0.005, False) for u, v, z in points]
+    python = twin(_is_visible)
+    results: list[list[bool]] = [[] for _ in range(4)]
+
+    def check(index: int) -> None:
+        results[index] = [bool(python(depth, 1.0, u, v, z, 0.005, False)) for u, v, z in points]
+
+    threads = [threading.Thread(target=check, args=(i,)) for i in range(4)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert all(result == compiled for result in results)
+
+
+def test_the_kernels_module_depends_on_no_other_aimbot_module():
+    """The dependency points one way: every module with kernels imports aimbot.kernels, never the reverse."""
+    tree = ast.parse((ROOT / "src/aimbot/kernels.py").read_text())
+    imported = [
+        node.module if isinstance(node, ast.ImportFrom) else alias.name
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Import | ast.ImportFrom)
+        for alias in node.names
+    ]
+    assert not [name for name in imported if name and name.split(".")[0] == "aimbot"], imported
