@@ -51,7 +51,7 @@ marks["reticle"] = time.time()
 frames = aimbot.EndEffector(np.stack([ee.position] * 4), np.stack([ee.quat] * 4), np.array([True] * 4))
 aimbot.render_batch(np.stack([rgb] * 4), np.stack([depth] * 4), camera, frames, kind="fixed")
 marks["render_batch"] = time.time()
-inputs = aimbot.CueInputs(history=synthetic.approach_history(), chunk=synthetic.approach_chunk())
+inputs = aimbot.CueInputs(history=synthetic.approach_history(ee), chunk=synthetic.approach_chunk())
 aimbot.draw_cues(rgb, depth, camera, ee, style="default+trajectory+axes+chunk", inputs=inputs)
 marks["draw_cues"] = time.time()
 try:
@@ -59,12 +59,11 @@ try:
 except ImportError:
     pass
 else:
-    dataset = SyntheticFrames(width=256, height=256)
-    sample = dataset[0]
-    start = time.time()
+    marks["import aimbot.torch"] = time.time()
+    sample = SyntheticFrames(width=256, height=256)[0]
+    marks["sample"] = time.time()
     SyntheticFrames.draw_cues()(sample)
     marks["torch.DrawCues"] = time.time()
-    marks["(sample built)"] = time.time() - start
 start = time.perf_counter()
 aimbot.shooting_line(rgb, depth, camera, ee)
 marks["(next shooting_line, s)"] = time.perf_counter() - start
@@ -76,7 +75,9 @@ def run(mode: str, cache: str) -> dict[str, float]:
     """One fresh process: its marks as seconds since it was started."""
     env = {**os.environ, MODE_VARIABLE: mode, "NUMBA_CACHE_DIR": cache, "PYTHONPATH": str(ROOT / "src")}
     started = time.time()
-    result = subprocess.run([sys.executable, "-c", CHILD], env=env, capture_output=True, text=True, check=True)
+    result = subprocess.run([sys.executable, "-c", CHILD], env=env, capture_output=True, text=True)
+    if result.returncode != 0:
+        raise SystemExit(f"the {mode} run failed:\n{result.stderr}")
     marks = json.loads(result.stdout.strip().splitlines()[-1])
     return {name: value if name.startswith("(") else value - started for name, value in marks.items()}
 

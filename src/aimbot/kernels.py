@@ -47,8 +47,9 @@ LOCK_PATH = Path(tempfile.gettempdir()) / f"aimbot-kernels-{os.getuid() if hasat
 #: How often a process drawing with twins checks whether the background compile is done, seconds.
 POLL_S = 0.2
 
-#: Measured for :func:`aimbot.warmup` with an empty cache (benchmarks/bench_first_call.py): every kernel.
-COMPILE_SECONDS = "about 40 s on 2 idle cores, minutes on a busy machine"
+#: Every kernel from an empty cache (benchmarks/bench_first_call.py): 289 s on 2 cores under a load of 12-17, where
+#: one ``aimbot render``'s share took 88 s (17.6 s on 2 idle cores, so about 5x less idle).
+COMPILE_SECONDS = "about a minute on 2 idle cores, minutes on a busy machine"
 #: Printed once when a call is about to compile (mode ``compiled``, or a kernel the background one lacks).
 COMPILE_NOTICE = "aimbot: compiling the cue kernels once ({seconds}; cached on disk afterwards)..."
 #: Printed once when a process starts drawing with the twins while the kernels compile in the background.

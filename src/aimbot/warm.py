@@ -26,8 +26,8 @@ def warmup() -> float:
     derived matrices of :class:`aimbot.Camera` and :class:`aimbot.EndEffector` (one frame and many): each for
     the argument types those calls pass, on tiny 8x8 inputs.
 
-    How long it takes (benchmarks/bench_first_call.py): with an empty cache about 40 s on 2 idle cores, minutes
-    on a busy machine (the machine's one background compile, if one is running, is waited for instead of
+    How long it takes (benchmarks/bench_first_call.py): with an empty cache about a minute on 2 idle cores, 289 s
+    on 2 cores under a load of 12-17 (the machine's one background compile, if one is running, is waited for instead of
     compiling twice; a notice says so once); with a warm cache a fraction of a second. Nobody needs to call
     it: without it the first calls draw with the uncompiled kernels while the compile runs in the background
     (see :mod:`aimbot.kernels`). A loop that must never be slower than compiled, e.g. a robot's control loop,
