@@ -175,3 +175,30 @@ def test_the_kernels_module_depends_on_no_other_aimbot_module():
         for alias in node.names
     ]
     assert not [name for name in imported if name and name.split(".")[0] == "aimbot"], imported
+
+
+def test_processes_starting_at_once_start_one_compile(tmp_path, monkeypatch):
+    """Several processes meeting a cold cache at once (data-loader workers, Ray tasks): the first takes the machine
+    lock and hands it to the one background compile it starts; the others see it taken and start none, until the
+    compile ends and frees it. (Each FirstCalls stands for a process: flock locks are per open file.)"""
+    import aimbot.kernels as kernels
+
+    monkeypatch.setattr(kernels, "LOCK_PATH", tmp_path / "compile.lock")
+    children: list[int] = []
+
+    def spawn(lock_fd: int) -> None:  # the child would inherit the descriptor: keep a copy, as it would
+        children.append(os.dup(lock_fd))
+
+    monkeypatch.setattr(kernels, "_spawn_background_compile", spawn)
+    processes = [kernels.FirstCalls("auto") for _ in range(3)]
+    assert all(process._start_background() for process in processes)  # all draw with twins meanwhile
+    assert len(children) == 1
+    monkeypatch.setattr(kernels, "POLL_S", 0.0)
+    for process in processes:
+        process._next_poll = 0.0  # poll now
+    assert not any(process._background_done() for process in processes)  # still compiling
+    os.close(children.pop())  # the compile ends
+    assert all(process._background_done() for process in processes)
+    assert not processes[0]._start_background()  # its own compile ended: it compiles what is left itself
+    assert processes[1]._start_background() and len(children) == 1  # another cache's compile ended: it starts one
+    os.close(children.pop())
