@@ -44,11 +44,11 @@ def panels() -> dict[str, np.ndarray]:
         static_depth = np.broadcast_to(depth, (3, *depth.shape))
         out[f"batch/fixed/{name}"] = aimbot.render_batch(stack, static_depth, fixed, ee, kind="fixed", style=name)
         out[f"batch/wrist/{name}"] = aimbot.render_batch(wrist_rgb, wrist_depth, moving, ee, kind="wrist", style=name)
-    from aimbot.render import _draw_one
+    from aimbot.render import render_view
 
     for kind, (image, depth_map, camera) in (("fixed", (rgb, depth, fixed)), ("wrist", (*views[0], wrists[0]))):
         canvas = np.ascontiguousarray((image / 255.0).astype(np.float32).transpose(2, 0, 1)).transpose(1, 2, 0)
-        _draw_one(kind, canvas, depth_map, camera, ee.frame(0), PRESETS["default"], None, traced=False,
+        render_view(kind, canvas, depth_map, camera, ee.frame(0), PRESETS["default"], None, traced=False,
                   float_canvas=True)  # fmt: skip
         out[f"float/{kind}"] = canvas
         traced = aimbot.trace(depth_map, camera, ee.frame(0), kind=kind)

@@ -49,7 +49,7 @@ def warmup() -> float:
 def _call_every_kernel() -> None:
     """Each public call that runs a kernel, once per argument layout it passes to one (tiny inputs)."""
     import aimbot
-    from aimbot.render import _draw_one
+    from aimbot.render import render_view
 
     size = 8
     k = np.array([[8.0, 0.0, 3.5], [0.0, 8.0, 3.5], [0.0, 0.0, 1.0]])
@@ -79,7 +79,7 @@ def _call_every_kernel() -> None:
             aimbot.render_batch(stack, depths, cameras, frames, kind=kind)
             aimbot.render_batch(stack, strided_depths, cameras, frames, kind=kind)
         aimbot.draw_cues(rgb, depth, camera, ee, kind=kind, style="grasp_sense+trajectory+axes+chunk", inputs=inputs)
-        _draw_one(kind, floats, depth, camera, ee, aimbot.DEFAULT_STYLE, None, traced=False, float_canvas=True)
+        render_view(kind, floats, depth, camera, ee, aimbot.DEFAULT_STYLE, None, traced=False, float_canvas=True)
     aimbot.chunk_positions(np.zeros((2, 3)), ee.position, aimbot.ChunkCue())
     aimbot.matrix_to_quat(np.eye(3))
     image = rgb.copy()
