@@ -251,15 +251,21 @@ def _interval(pair: list[float]) -> str:
 def markdown(summary: dict[str, Any]) -> str:
     """The report: status, gates, identity checks, tables, power, probe, wall time, reading."""
     status = summary["status"]
+    cal = summary["calibration"]
+    stopped = bool(cal and cal.get("enforced") and cal.get("passed") is False)
     lines = []
-    if status["complete"]:
+    if stopped:
+        lines.append(f"**Run stopped at the calibration gate, as pre-registered: {status['cells_done']} of "
+                     f"{status['cells_total']} cells.** The plain policy was outside the 30-70% gate after the one "
+                     "adjustment, so no cell was run and there is no reading of the cues' effect; the probe, which "
+                     "involves no policy, was run.")  # fmt: skip
+    elif status["complete"]:
         lines.append(f"**Run complete: {status['cells_done']} of {status['cells_total']} cells.**")
     else:
         lines.append(f"**Run in progress: {status['cells_done']} of {status['cells_total']} cells.** Every number "
                      "below is INTERIM (the cells finished so far), not the result; the reading is stated only "
                      "once the run is complete.")  # fmt: skip
     lines.append("")
-    cal = summary["calibration"]
     lines.append("**Gates.**")
     if cal:
         for i, a in enumerate(cal["attempts"], 1):
@@ -349,6 +355,11 @@ def markdown(summary: dict[str, Any]) -> str:
         lines.append(f"**Reading (pre-registered criteria): {main['reading']}.** aimbot - plain = "
                      f"{_pts(main['difference'])} points, 95% interval {_interval(main['interval95'])}, seed "
                      f"permutation p = {main['p_permutation']:.3f}.")  # fmt: skip
+    elif stopped:
+        rates = ", ".join(f"{a['successes']}/{a['n']}" for a in cal["attempts"])
+        lines.append(f"**Reading:** none of the three outcomes: the calibration gate failed (plain {rates} on the "
+                     "calibration states). A task the plain policy solves almost always leaves no room for a gain of "
+                     "10 points; the experiment needs a harder placement before it can answer.")  # fmt: skip
     else:
         lines.append("**Reading:** none yet (run in progress).")
     if summary["conditions"]:  # write_all draws the plots once a cell exists
@@ -364,7 +375,13 @@ def evidence_paragraph(summary: dict[str, Any]) -> str:
         "Stack-place on robosuite (the expert grasps cube A, an image-only ACT-style CNN carries, aligns, lowers "
         "and releases), plain vs AimBot vs misaligned cues, paired training seeds on shared held-out states. "
     )
-    if status["complete"] and main:
+    cal = summary["calibration"]
+    if cal and cal.get("enforced") and cal.get("passed") is False:
+        rates = ", ".join(f"{a['successes']}/{a['n']}" for a in cal["attempts"])
+        text += (f"**Stopped at the pre-registered calibration gate**: the plain policy stacked {rates} "
+                 "calibration states (gate 30-70%), a ceiling that leaves no room for the cues to help; no cells "
+                 "were run.")  # fmt: skip
+    elif status["complete"] and main:
         text += (f"Outcome (pre-registered): **{main['reading']}**: aimbot - plain = {_pts(main['difference'])} points "
                  f"{_interval(main['interval95'])}, p = {main['p_permutation']:.3f}.")  # fmt: skip
     else:

@@ -519,12 +519,9 @@ def run(config: RunConfig, paths: Paths, runner: Runner, log: Log, commit: bool,
                                "delete the cache's demos_shard*.npz and rerun, or results/ to start over")  # fmt: skip
     write_json(demos_path, demos_meta)
 
-    # 3. Calibration gate on the plain condition, calibration states only.
+    # 3. Calibration gate on the plain condition, calibration states only (None: failed).
     settings = calibrate(config, paths, runner, states["calibration"], log)
     publish("policy run: calibration")
-    if settings is None:
-        log("calibration gate failed: stopping (results/calibration.json, README)")
-        return 3
 
     # 4. The probe: its episodes recorded first (cache), then its five short trainings at the front of the queue.
     def queue_probes(meta: dict[str, Any] | None = None) -> None:
@@ -544,6 +541,13 @@ def run(config: RunConfig, paths: Paths, runner: Runner, log: Log, commit: bool,
         queue_probes()
     else:
         runner.submit("probe episodes", record_probe_episodes, (config, paths), queue_probes)
+
+    # A failed gate stops the closed-loop part; the probe, which involves no policy, still runs.
+    if settings is None:
+        runner.wait()
+        report.write_all(config, paths, READMES if readme else None, log)
+        log("calibration gate failed: no cells (results/calibration.json, README); the probe ran")
+        return 3
 
     # 5. Cells in the configured order: (plain, aimbot) pairs of seeds 0, 1, ... first.
     total = config.evaluation.seeds * len(CONDITIONS)

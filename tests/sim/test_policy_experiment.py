@@ -128,6 +128,22 @@ def test_load_config_rejects_unknown_keys(tmp_path):
         load_config(bad, False)
 
 
+def test_report_of_a_run_stopped_at_the_gate(tmp_path):
+    from policy import report
+    from policy.run import Paths
+
+    paths = Paths.at(tmp_path)
+    attempt = {"settings": {"train": {"steps": 3000}, "demos_used": 200}, "successes": 20, "n": 20, "rate": 1.0,
+               "wilson95": [0.84, 1.0], "inside_gate": False, "cell": {"cell_seconds": 1.0}}  # fmt: skip
+    report.write_json(paths.results / "calibration.json", {"attempts": [attempt, attempt], "gate": [0.3, 0.7],
+                      "enforced": True, "passed": False, "frozen": None})  # fmt: skip
+    summary = report.summarise(load_config(CONFIG_PATH, True), paths)
+    text = report.markdown(summary)
+    assert "Run stopped at the calibration gate" in text and "Run in progress" not in text
+    assert "none of the three outcomes" in text and "gate: **FAILED" in text
+    assert "Stopped at the pre-registered calibration gate" in report.evidence_paragraph(summary)
+
+
 def test_handoff_is_deterministic_and_holds_cube_a():
     env = make_scene(SceneConfig())
     try:
