@@ -3,7 +3,6 @@ RenderOnWristCamera of the paper's Appendix A.1), for one view, several views of
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
@@ -15,8 +14,9 @@ from aimbot.depth import kernel_depth
 from aimbot.draw import blend_ring, blend_segment, check_rgb
 from aimbot.end_effector import EndEffector, rotation_into
 from aimbot.errors import InputError, check_instance, check_real, fail
-from aimbot.geometry import axis_angle_to_matrix, invert_rigid, rigid_transform
+from aimbot.geometry import invert_rigid, rigid_transform
 from aimbot.kernels import kernel
+from aimbot.noise import camera_values, frame_keys, motions, pose_values
 from aimbot.style import DEFAULT_STYLE, Style
 from aimbot.trace import (
     Trace,
@@ -381,12 +381,14 @@ def grasped(ee: EndEffector, style: Style) -> NDArray[np.bool_]:
 def jittered(ee: EndEffector, style: Style, camera: Camera | None = None) -> EndEffector:
     """The end-effector misaligned by ``style.jitter`` (itself when the style has none).
 
-    The noise is drawn from a generator seeded by the jitter seed and the pose bytes, so one frame
-    is always perturbed the same way; with ``frame="ee"`` all its cameras see the same misaligned pose.
-    With ``frame="camera"`` the noise ``D`` is a camera-frame pose error of ``camera`` (whose pose bytes
-    join the seed) and the end-effector becomes ``world_from_cam @ D @ cam_from_world @ world_from_ee``:
-    projected by the true camera, it lands exactly where the miscalibrated camera ``D @ cam_from_world``
-    would put the true pose, at the same camera-frame depth, so the unchanged trace draws that camera's cue.
+    The noise of a frame is drawn from its key (:mod:`aimbot.noise`): the jitter seed and the pose, its
+    position and rotation matrix rounded to :data:`aimbot.noise.KEY_RESOLUTION`, so one frame is always
+    perturbed the same way, on every machine and by either engine; with ``frame="ee"`` all its cameras see
+    the same misaligned pose. With ``frame="camera"`` the noise ``D`` is a camera-frame pose error of
+    ``camera`` (whose ``cam_from_world``, rounded alike, joins the key) and the end-effector becomes
+    ``world_from_cam @ D @ cam_from_world @ world_from_ee``: projected by the true camera, it lands exactly
+    where the miscalibrated camera ``D @ cam_from_world`` would put the true pose, at the same camera-frame
+    depth, so the unchanged trace draws that camera's cue.
     """
     if style.jitter is None:
         return ee
@@ -395,26 +397,19 @@ def jittered(ee: EndEffector, style: Style, camera: Camera | None = None) -> End
         raise fail("camera", "is needed by Jitter(frame='camera')", "jitter per view, with that view's camera")
     positions = np.atleast_2d(ee.position)
     rotations = ee.rotation.reshape(-1, 3, 3)
-    new_positions = np.empty_like(positions)
-    new_rotations = np.empty_like(rotations)
-    poses = None if camera is None or j.frame == "ee" else camera.cam_from_world.reshape(-1, 4, 4)
-    for f in range(len(positions)):
-        key_bytes = positions[f].tobytes() + rotations[f].tobytes()
-        if poses is not None:
-            cam_from_world = poses[f if len(poses) > 1 else 0]
-            key_bytes += cam_from_world.tobytes()
-        rng = np.random.default_rng([j.seed, *np.frombuffer(key_bytes, dtype=np.uint32).tolist()])
-        axis = rng.normal(size=3)
-        axis /= np.linalg.norm(axis)
-        turn = axis_angle_to_matrix(axis * (math.radians(j.rotation_std_deg) * rng.normal()))
-        shift = rng.normal(scale=j.position_std_m, size=3)
-        if poses is None:
-            new_positions[f] = positions[f] + shift
-            new_rotations[f] = turn @ rotations[f]
-        else:  # world_from_cam @ D @ cam_from_world: a rigid motion of the world about the camera
-            motion = invert_rigid(cam_from_world) @ rigid_transform(turn, shift) @ cam_from_world
-            new_positions[f] = motion[:3, :3] @ positions[f] + motion[:3, 3]
-            new_rotations[f] = motion[:3, :3] @ rotations[f]
+    keys = frame_keys(pose_values(rotations, positions))
+    if j.frame == "camera":
+        assert camera is not None
+        poses = np.broadcast_to(camera.cam_from_world.reshape(-1, 4, 4), (len(positions), 4, 4))
+        keys = frame_keys(camera_values(poses), keys)
+    turns, shifts = motions(keys, j.seed, j.position_std_m, j.rotation_std_deg)
+    if j.frame == "ee":
+        new_positions = positions + shifts
+        new_rotations = turns @ rotations
+    else:  # world_from_cam @ D @ cam_from_world: a rigid motion of the world about the camera
+        motion = invert_rigid(poses) @ rigid_transform(turns, shifts) @ poses
+        new_positions = np.einsum("fij,fj->fi", motion[:, :3, :3], positions) + motion[:, :3, 3]
+        new_rotations = motion[:, :3, :3] @ rotations
     shape = ee.position.shape
     return EndEffector.from_rotation_matrix(
         new_positions.reshape(shape), new_rotations.reshape(shape[:-1] + (3, 3)), ee.is_open, ee.gripper_width_m

@@ -1,11 +1,12 @@
-"""The random control on tensors: seeded per sample, the same on every camera, the core's distribution."""
+"""The random control on tensors: seeded per sample, the same on every camera, the core's noise."""
 
 import numpy as np
 import pytest
 
 torch = pytest.importorskip("torch", reason="needs the torch extra: pip install 'aimbot[torch]'")
 
-from aimbot import Jitter, euler_to_matrix, rigid_transform  # noqa: E402
+from aimbot import PRESETS, Camera, EndEffector, Jitter, euler_to_matrix, rigid_transform  # noqa: E402
+from aimbot.render import jittered as core_jittered  # noqa: E402
 from aimbot.torch import jittered, sample_keys  # noqa: E402
 
 
@@ -15,10 +16,10 @@ def poses(count, seed=0):
     return torch.from_numpy(rigid_transform(rotations, rng.uniform(-0.5, 0.5, (count, 3))))
 
 
-def test_keys_depend_on_the_values_not_their_precision_or_batch():
+def test_keys_depend_on_the_values_not_their_last_bits_or_batch():
     values = poses(64)[:, :3, :]
     keys = sample_keys(values)
-    assert torch.equal(keys, sample_keys(values.float()))
+    assert torch.equal(keys, sample_keys(torch.nextafter(values, torch.tensor(np.inf, dtype=values.dtype))))
     assert torch.equal(keys[10:20], sample_keys(values[10:20]))
     assert len(set(keys.tolist())) == 64
     assert not torch.equal(keys, sample_keys(values, extra=torch.arange(64)))
@@ -58,3 +59,15 @@ def test_the_noise_has_the_core_distribution():
     )
     axes = axes / torch.linalg.vector_norm(axes, dim=1, keepdim=True)
     assert np.abs(axes.mean(0).numpy()).max() < 0.03  # no preferred axis direction
+
+
+@pytest.mark.parametrize("name", ["random", "calibration_noise"])
+def test_the_engine_draws_the_cores_noise_for_the_same_frame(name):
+    pose, cameras = poses(40, seed=3), poses(40, seed=4)
+    style = PRESETS[name]
+    moved = jittered(pose, style.jitter, sample_keys(pose[:, :3, :]), cameras)
+    K = np.array([[100.0, 0.0, 32.0], [0.0, 100.0, 32.0], [0.0, 0.0, 1.0]])
+    for f in range(40):
+        ee = EndEffector.from_matrix(pose[f].numpy(), True)
+        core = core_jittered(ee, style, Camera(K, cameras[f].numpy(), 64, 64))
+        np.testing.assert_allclose(moved[f].numpy(), core.world_from_ee, rtol=0, atol=1e-12)

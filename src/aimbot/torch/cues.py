@@ -351,7 +351,8 @@ def render(
         gripper_width_m: ``(B,)`` finger opening, metres; needed by a grasp-sensing style.
         depth_scale: metres per unit of integer depth.
         jitter_keys: ``(B,)`` per-sample keys of the ``"random"`` control's noise
-            (:func:`aimbot.torch.sample_keys`); by default the keys of the poses ``world_from_ee``. Pass
+            (:func:`aimbot.torch.sample_keys`); by default the keys of the poses ``world_from_ee`` as given,
+            in float64, which are the core's (:func:`aimbot.render.jittered` draws the same noise). Pass
             the same keys for every camera of a sample: they then see the same misaligned pose.
         channels_last: the image layout, inferred from the shape when None.
         dtype: compute precision of the geometry (the images keep their own dtype).
@@ -375,6 +376,12 @@ def render(
             f"is {tuple(depth_m.shape)} for images of {batch} views of {width}x{height} (WxH)",
             "pass one depth image per view, aligned to it",
         )
+    if style.jitter is not None:  # in float64 on the CPU, as the core misaligns the same poses
+        like = torch.empty(0, dtype=torch.float64)
+        given_pose = _batched(world_from_ee, "world_from_ee", (4, 4), batch, like)
+        given_camera = _batched(cam_from_world, "cam_from_world", (4, 4), batch, like)
+        keys = jitter_keys.cpu().expand(batch) if jitter_keys is not None else sample_keys(given_pose[:, :3, :])
+        world_from_ee = jittered(given_pose, style.jitter, keys, given_camera)
     K, cam_from_world, pose = _pose_inputs(depth_m, K, cam_from_world, world_from_ee, dtype)
     is_open = _flags(is_open, "is_open", batch, images.device)
     holding = torch.zeros_like(is_open)
@@ -387,9 +394,6 @@ def render(
             )
         width_m = _batched(gripper_width_m, "gripper_width_m", (), batch, depth_m)
         holding = ~is_open & (width_m > style.grasp.min_width_m)
-    if style.jitter is not None:
-        keys = jitter_keys if jitter_keys is not None else sample_keys(pose[:, :3, :])
-        pose = jittered(pose, style.jitter, keys.to(images.device).expand(batch), cam_from_world)
     axis = torch.tensor(style.trace.pointing_axis, dtype=dtype, device=images.device)
     direction = pose[:, :3, :3] @ axis
     origin = pose[:, :3, 3]

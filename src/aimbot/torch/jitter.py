@@ -1,69 +1,41 @@
-"""The "random" control on tensors: end-effector poses misaligned by a noise seeded per sample.
+"""The "random" control on tensors: end-effector poses misaligned by a noise keyed per sample.
 
-The core (:func:`aimbot.render.jittered`) seeds NumPy's generator with the jitter seed and the pose's
-bytes, one frame at a time. A batch on a GPU cannot afford a generator per frame, so the noise here comes
-from a counter-based hash of the same key material (the seed and the pose's float32 bit patterns, plus an
-optional per-sample key such as the frame index): a given sample is always perturbed the same way, on
-any device and in any batch, and all cameras of a sample see the same misaligned pose. The distribution
-is the core's (Gaussian position noise, a rotation by a Gaussian angle about a uniformly random axis);
-the random stream is not NumPy's, so the noise of a given frame differs from the core's.
+The keys and the noise are the core's (:mod:`aimbot.noise`): a sample's key comes from its pose (position
+and rotation matrix) rounded to :data:`aimbot.noise.KEY_RESOLUTION`, optionally mixed with a per-sample
+key such as the frame index, and the 7 normal draws of a key are the same integer hash and Box-Muller
+transform. So a given sample is misaligned the same way on any device, in any batch, on any machine, and
+as :func:`aimbot.render.jittered` misaligns the same frame. The keys and the draws are computed on the CPU
+(a few microseconds per sample, one transfer per batch); the misaligned poses on the poses' device.
 """
 
 from __future__ import annotations
 
-import math
-
+import numpy as np
 import torch
 
 from aimbot.errors import fail
+from aimbot.noise import camera_values, frame_keys, motions
 from aimbot.style import Jitter
-from aimbot.torch.geometry import axis_angle_to_matrix, invert_rigid, rigid_transform
-
-_MASK32 = 0xFFFFFFFF
+from aimbot.torch.geometry import invert_rigid, rigid_transform
 
 
-def _times(x: torch.Tensor, constant: int) -> torch.Tensor:
-    """``x * constant mod 2**32`` for ``x`` in ``[0, 2**32)`` (int64) without signed overflow."""
-    low = (x & 0xFFFF) * constant
-    high = (((x >> 16) * constant) & 0xFFFF) << 16
-    return (low + high) & _MASK32
-
-
-def _mix(x: torch.Tensor) -> torch.Tensor:
-    """A 32-bit integer hash (the "lowbias32" finaliser) of int64 tensors holding values in ``[0, 2**32)``."""
-    x = x ^ (x >> 16)
-    x = _times(x, 0x7FEB352D)
-    x = x ^ (x >> 15)
-    x = _times(x, 0x846CA68B)
-    return x ^ (x >> 16)
+def _cpu_float64(values: torch.Tensor) -> np.ndarray:
+    return values.detach().to(device="cpu", dtype=torch.float64).numpy()
 
 
 def sample_keys(values: torch.Tensor, extra: torch.Tensor | None = None) -> torch.Tensor:
-    """``(B,)`` int64 keys in ``[0, 2**32)`` from the bit patterns of each sample's ``values`` ``(B, D)``.
+    """``(B,)`` int64 keys in ``[0, 2**32)`` of each sample's key ``values`` ``(B, ...)``, on their device.
 
-    The values are rounded to float32 first, so float64 and float32 copies of the same stored pose give
-    the same key. ``extra`` ``(B,)`` integers (a frame index, an epoch) are mixed in when given.
+    Convention:
+        ``values`` are a pose's top rows ``world_from_ee[:, :3, :]`` ``(B, 3, 4)`` (the core's key
+        values, :func:`aimbot.noise.pose_values`) or any values in metres / unitless, rounded to
+        :data:`aimbot.noise.KEY_RESOLUTION` (compute them in float64: float32 rounding errors reach a tenth
+        of the resolution). ``extra`` ``(B,)`` non-negative integers (a frame index, an epoch) are mixed
+        in when given.
     """
-    bits = (
-        values.reshape(values.shape[0], -1).to(torch.float32).contiguous().view(torch.int32).to(torch.int64) & _MASK32
-    )
-    salt = torch.arange(1, bits.shape[1] + 1, device=values.device, dtype=torch.int64) * 0x9E3779B9 & _MASK32
-    key = _mix(_mix(bits ^ salt).sum(1) & _MASK32)
-    if extra is not None:
-        key = _mix(key ^ (extra.to(device=values.device, dtype=torch.int64) & _MASK32))
-    return key
-
-
-def _normals(keys: torch.Tensor, seed: int, count: int, dtype: torch.dtype) -> torch.Tensor:
-    """``(B, count)`` standard normal draws per key (Box-Muller on hashed counters)."""
-    pairs = (count + 1) // 2
-    counters = torch.arange(2 * pairs, device=keys.device, dtype=torch.int64)
-    state = _mix((keys[:, None] ^ (seed & _MASK32)) & _MASK32)
-    bits = _mix((state + counters * 0x9E3779B9) & _MASK32)
-    uniform = ((bits >> 8).to(dtype) + 0.5) * 2.0**-24  # in (0, 1)
-    radius = torch.sqrt(-2.0 * torch.log(uniform[:, 0::2]))
-    angle = 2.0 * math.pi * uniform[:, 1::2]
-    return torch.cat([radius * torch.cos(angle), radius * torch.sin(angle)], dim=1)[:, :count]
+    extra_values = None if extra is None else extra.detach().cpu().numpy()
+    keys = frame_keys(_cpu_float64(values), extra_values)
+    return torch.from_numpy(keys.astype(np.int64)).to(values.device)
 
 
 def jittered(
@@ -86,11 +58,11 @@ def jittered(
     if jitter.frame == "camera":
         if cam_from_world is None:
             raise fail("cam_from_world", "is needed by Jitter(frame='camera')", "pass each view's camera pose")
-        keys = sample_keys(cam_from_world[:, :3, :], keys)
-    noise = _normals(keys, jitter.seed, 7, world_from_ee.dtype)
-    axis = noise[:, :3] / torch.linalg.vector_norm(noise[:, :3], dim=1, keepdim=True)
-    turn = axis_angle_to_matrix(axis * (math.radians(jitter.rotation_std_deg) * noise[:, 3:4]))
-    shift = jitter.position_std_m * noise[:, 4:7]
+        poses = _cpu_float64(cam_from_world.expand(world_from_ee.shape[0], 4, 4))
+        keys = torch.from_numpy(frame_keys(camera_values(poses), keys.cpu().numpy()).astype(np.int64))
+    turns, shifts = motions(keys.cpu().numpy(), jitter.seed, jitter.position_std_m, jitter.rotation_std_deg)
+    like = {"dtype": world_from_ee.dtype, "device": world_from_ee.device}
+    turn, shift = torch.from_numpy(turns).to(**like), torch.from_numpy(shifts).to(**like)
     if jitter.frame == "ee":
         return rigid_transform(turn @ world_from_ee[:, :3, :3], world_from_ee[:, :3, 3] + shift)
     assert cam_from_world is not None

@@ -236,31 +236,21 @@ class EndEffectorFeatures:
         width = None if width is None else width.to(device, dtype)
         return pose, raw, is_open, width, None if key is None else key.to(device)
 
-    def end_effector(
-        self, sample: Mapping[str, Any], style: Style, cam_from_world: torch.Tensor | None = None
-    ) -> tuple[EndEffector, EndEffector]:
-        """The core's end-effector of one sample (no leading axes), as stored and as drawn: misaligned by
-        the style's jitter with the tensor engine's per-sample noise (:func:`aimbot.torch.jittered`), so a
-        sample draws the same misaligned pose alone as in a batch. ``cam_from_world`` ``(4, 4)``: the view's
-        camera, which a ``Jitter(frame="camera")`` needs (its values join the noise's key)."""
-        raw, gripper, width, key = self.selected(sample, ())
+    def end_effector(self, sample: Mapping[str, Any], style: Style) -> EndEffector:
+        """The core's end-effector of one sample (no leading axes), as stored (the style decides whether
+        the gripper width is read: only grasp sensing needs it)."""
+        raw, gripper, width, _ = self.selected(sample, ())
         values = raw[0].double().numpy()
         is_open = bool(self.opened(float(gripper[0])))
         # Only grasp sensing reads the width; the core takes metres >= 0, the engine compares whatever it is.
         width_m = None if width is None or style.grasp is None else max(float(width[0]), 0.0)
         if self.world_from_ee is not None:
-            ee = EndEffector.from_matrix(values.reshape(4, 4), is_open, width_m)
-        elif self.rotation_format == "axis_angle":
-            ee = EndEffector.from_axis_angle(values[:3], values[3:], is_open, width_m)
-        elif self.rotation_format == "matrix":
-            ee = EndEffector.from_rotation_matrix(values[:3], values[3:].reshape(3, 3), is_open, width_m)
-        else:
-            ee = EndEffector(values[:3], values[3:], is_open, self.rotation_format[5:], width_m)
-        if style.jitter is None:
-            return ee, ee
-        camera = None if cam_from_world is None else cam_from_world.reshape(1, 4, 4).double()
-        pose = jittered(torch.from_numpy(ee.world_from_ee)[None], style.jitter, sample_keys(raw, key), camera)
-        return ee, EndEffector.from_matrix(pose[0].numpy(), is_open, width_m)
+            return EndEffector.from_matrix(values.reshape(4, 4), is_open, width_m)
+        if self.rotation_format == "axis_angle":
+            return EndEffector.from_axis_angle(values[:3], values[3:], is_open, width_m)
+        if self.rotation_format == "matrix":
+            return EndEffector.from_rotation_matrix(values[:3], values[3:].reshape(3, 3), is_open, width_m)
+        return EndEffector(values[:3], values[3:], is_open, self.rotation_format[5:], width_m)
 
 
 def _reduce(values: torch.Tensor) -> torch.Tensor:
@@ -312,9 +302,9 @@ class DrawCues:
             return self._draw_by_core(sample)
         out = dict(sample)
         device = first.device
-        pose, raw, is_open, width, extra = self.ee.read(sample, leading, self.dtype, device)
+        pose, _, is_open, width, _ = self.ee.read(sample, leading, self.dtype, device)
         style: Style = self.style  # type: ignore[assignment]
-        keys = sample_keys(raw, extra) if style.jitter is not None else None
+        core_style = _unjittered(style)
         for camera in self.cameras:
             image = _image(sample, camera.image)
             if tuple(image.shape[:-3]) != leading:
@@ -325,19 +315,19 @@ class DrawCues:
             depth = _value(sample, camera.depth).to(device)
             depth = depth.reshape(views.shape[0], *depth.shape[len(leading) :])
             K = self._matrix(sample, camera.K, leading, (3, 3), device, self.dtype)
-            cam_from_world = self._cam_from_world(sample, camera, leading, pose, device)
+            cam_from_world = self._cam_from_world(sample, camera, leading, pose, device, self.dtype)
+            drawn_pose = pose if style.jitter is None else self._misaligned(sample, camera, leading).to(pose)
             drawn = render(
                 views,
                 depth,
                 K,
                 cam_from_world,
-                pose,
+                drawn_pose,
                 is_open,
                 camera.kind,
-                style,
+                core_style,
                 gripper_width_m=width,
                 depth_scale=camera.depth_scale,
-                jitter_keys=keys,
                 dtype=self.dtype,
                 inplace=self.inplace and dense_elements(views) is not None,
             )
@@ -351,12 +341,8 @@ class DrawCues:
         out = dict(sample)
         style: Style = self.style  # type: ignore[assignment]
         core_style = _unjittered(style)
-        per_camera = style.jitter is not None and style.jitter.frame == "camera"
-        ee, drawn_ee = self.ee.end_effector(sample, core_style if per_camera else style)
+        ee = self.ee.end_effector(sample, style)
         cpu = torch.device("cpu")
-        # A camera-frame jitter keys its noise on the view's camera pose as the engine computes it (in the
-        # transform's dtype), so a sample gets the error of its row in a batch.
-        engine_pose = self.ee.read(sample, (), self.dtype, cpu)[0] if per_camera else None
         for camera in self.cameras:
             image = _image(sample, camera.image)
             last = channels_last_of(image[None])
@@ -372,9 +358,10 @@ class DrawCues:
                 ee_from_cam = self._matrix(sample, camera.ee_from_cam, (), (4, 4), cpu, torch.float64)
                 world_from_cam = ee.world_from_ee @ ee_from_cam.numpy().reshape(4, 4)
                 core_camera = Camera.from_world_from_cam(K, world_from_cam, width, height)
-            if engine_pose is not None:
-                key_pose = self._cam_from_world(sample, camera, (), engine_pose, cpu)
-                drawn_ee = self.ee.end_effector(sample, style, key_pose)[1]
+            drawn_ee = ee
+            if style.jitter is not None:
+                misaligned = self._misaligned(sample, camera, ())[0].numpy()
+                drawn_ee = EndEffector.from_matrix(misaligned, ee.is_open, ee.gripper_width_m)
             target = image if self.inplace else image.clone()
             canvas = (target if last else target.permute(1, 2, 0)).numpy()
             float_canvas = target.dtype == torch.float32
@@ -401,13 +388,27 @@ class DrawCues:
         leading: tuple[int, ...],
         pose: torch.Tensor,
         device: torch.device,
+        dtype: torch.dtype,
     ) -> torch.Tensor:
-        """The view's ``cam_from_world`` ``(N, 4, 4)`` (or ``(4, 4)`` from a constant) in the transform's dtype:
-        the camera's own feature, or ``inverse(world_from_ee @ ee_from_cam)`` of the poses ``pose`` ``(N, 4, 4)``."""
+        """The view's ``cam_from_world`` ``(N, 4, 4)`` (or ``(4, 4)`` from a constant) in ``dtype``: the
+        camera's own feature, or ``inverse(world_from_ee @ ee_from_cam)`` of the poses ``pose`` ``(N, 4, 4)``."""
         if camera.cam_from_world is not None:
-            return self._matrix(sample, camera.cam_from_world, leading, (4, 4), device, self.dtype)
-        ee_from_cam = self._matrix(sample, camera.ee_from_cam, leading, (4, 4), device, self.dtype)
+            return self._matrix(sample, camera.cam_from_world, leading, (4, 4), device, dtype)
+        ee_from_cam = self._matrix(sample, camera.ee_from_cam, leading, (4, 4), device, dtype)
         return invert_rigid(pose @ ee_from_cam)
+
+    def _misaligned(self, sample: Mapping[str, Any], camera: CameraFeatures, leading: tuple[int, ...]) -> torch.Tensor:
+        """The ``N`` poses ``(N, 4, 4)`` float64 on the CPU misaligned by the style's jitter as the core
+        misaligns them (:func:`aimbot.render.jittered`): keyed on the float64 pose, with ``frame="camera"``
+        also on the view's float64 ``cam_from_world``, and on the ``jitter_key`` feature when there is one."""
+        cpu = torch.device("cpu")
+        pose, _, _, _, extra = self.ee.read(sample, leading, torch.float64, cpu)
+        jitter = self.style.jitter  # type: ignore[union-attr]
+        assert jitter is not None
+        cam_from_world = None
+        if jitter.frame == "camera":
+            cam_from_world = self._cam_from_world(sample, camera, leading, pose, cpu, torch.float64)
+        return jittered(pose, jitter, sample_keys(pose[:, :3, :], extra), cam_from_world)
 
     def _matrix(
         self,
