@@ -1,5 +1,7 @@
-"""The official AimBot LIBERO rendering's rules (preset ``official_libero``), each as a general option of
-Style / TraceConfig, against transcriptions of the published formulas."""
+"""The official AimBot LIBERO rendering's rules (presets ``official_libero`` and ``official_libero_regen``), each
+against the source it follows (openvla-mini, experiments/robot/libero/reticle_builder.py, cited by function and
+line) and, where a rule decides the outcome, a probe: a small synthetic scene on which the former reading of
+the rule (``FORMER``: the preset before it followed the source, on the paper's march) draws something else."""
 
 from dataclasses import replace
 
@@ -20,9 +22,14 @@ from aimbot import (
 )
 from aimbot.geometry import euler_to_matrix
 from aimbot.render import _settings, camera_frame_roll, center_gap, center_radius, reticle_length
-from aimbot.trace import _is_visible
+from aimbot.trace import _is_visible, _official_visible
 
 OFFICIAL = PRESETS["official_libero"]
+REGEN = PRESETS["official_libero_regen"]
+# The preset as it read the rules before: the paper's march and cues with the official options on top.
+FORMER = replace(
+    OFFICIAL, reticle_distance="camera_z", trace=replace(OFFICIAL.trace, rules="paper", max_distance_m=2.0)
+)
 # 256x256, the official size: pixel sizes hold unscaled.
 SIZE = 256
 # the principal point on a pixel centre: 1 px strokes through it keep their full colour
@@ -37,23 +44,35 @@ def settings_vector(style=OFFICIAL):
     return _settings(style, (SIZE, SIZE)).vector
 
 
-def official_occluded(depth, u, v, z):
-    """The official test, transcribed: robosuite's rounded pixel index (aimbot's coordinate + 0.5) and
-    ``D[v-1:v+1, u-1:u+1].min() < z``."""
-    col, row = int(np.round(u + 0.5)), int(np.round(v + 0.5))
-    return depth[row - 1 : row + 1, col - 1 : col + 1].min() < z
+def official_visible(depth, u, v, z):
+    """``_check_visibility`` (reticle_builder.py L89-L110) of a point at aimbot pixel ``(u, v)``: robosuite's
+    coordinate is aimbot's + 0.5, truncated by ``int()`` in ``_3d_to_2d`` (L84-L85); visible unless the 2x2
+    slice ending there is empty or holds a depth below ``z``."""
+    if z <= 0:
+        return False
+    col, row = int(u + 0.5), int(v + 0.5)
+    if not (0 <= col < depth.shape[1] and 0 <= row < depth.shape[0]):
+        return False
+    region = depth[row - 1 : row + 1, col - 1 : col + 1]
+    return region.size > 0 and not region.min() < z
 
 
 def test_preset_holds_the_published_values():
     t = OFFICIAL.trace
     assert (t.step_for("fixed"), t.tolerance_for("fixed")) == (0.01, 18)
     assert (t.step_for("wrist"), t.tolerance_for("wrist")) == (0.003, 12)
-    assert t.occlusion_patch_px == 2 and t.depth_epsilon_m == 0.0
+    assert t.occlusion_patch_px == 2 and t.depth_epsilon_m == 0.0 and t.rules == "official_libero"
+    # the regeneration script's constants: tolerance=10 (fixed), render_on_wst_camera's default 15, 0.7 m law
+    assert (REGEN.trace.tolerance_for("fixed"), REGEN.trace.tolerance_for("wrist")) == (10, 15)
+    assert (REGEN.max_surface_distance_m, REGEN.reticle_max_length_px) == (0.7, 55.0)
+    assert replace(REGEN, name="x", max_surface_distance_m=0.4, reticle_max_length_px=40.0, trace=t) == replace(
+        OFFICIAL, name="x"
+    )
     assert (OFFICIAL.line_width_px, OFFICIAL.reticle_width_px, OFFICIAL.dot_radius_px) == (1, 1, 3)
     assert (OFFICIAL.line_open.as_rgb(), OFFICIAL.line_closed.as_rgb()) == ((0, 255, 0), (255, 0, 255))
     assert (OFFICIAL.dot_open.as_rgb(), OFFICIAL.dot_closed.as_rgb()) == ((255, 0, 0), (0, 0, 255))
     assert OFFICIAL.rotate_with_roll and OFFICIAL.roll_angle == "camera_frame"
-    assert OFFICIAL.reticle_distance == "camera_z" and OFFICIAL.reticle_gap_divisor == 6
+    assert OFFICIAL.reticle_distance == "depth_map" and OFFICIAL.reticle_gap_divisor == 6
     assert OFFICIAL.reticle_center_sizes == CenterDotSizes(30, 50, 1, 2, 3)
     # the paper's default keeps one step, one tolerance, one pixel
     default = PRESETS["default"].trace
@@ -61,14 +80,14 @@ def test_preset_holds_the_published_values():
     assert default.occlusion_patch_px == 1
 
 
-def test_2x2_patch_equals_the_official_occlusion_test():
+def test_official_depth_test_equals_the_source_everywhere_in_the_image():
     rng = np.random.default_rng(0)
     depth = rng.uniform(0.5, 1.5, (24, 32)).astype(np.float32)
     for _ in range(3000):
-        u, v = rng.uniform(1.0, 30.0), rng.uniform(1.0, 22.0)
+        u, v = rng.uniform(-2.0, 33.0), rng.uniform(-2.0, 25.0)
         z = rng.uniform(0.4, 1.6)
-        visible = _is_visible(depth, 1.0, u, v, z, 0.0, False, 2)
-        assert visible == (not official_occluded(depth, u, v, z)), (u, v, z)
+        visible = _official_visible(depth, 1.0, u, v, z, 0.0, False, 2)
+        assert visible == official_visible(depth, u, v, z), (u, v, z)
 
 
 def test_patch_reads_the_pixels_whose_centres_are_nearest():
@@ -113,50 +132,23 @@ def test_patch_cuts_a_ray_that_passes_beside_a_thin_occluder():
 
 def test_views_march_with_their_own_step_and_tolerance():
     camera = top_down()
-    ee = EndEffector([0.0, 0.0, 0.3], [1.0, 0.0, 0.0, 0.0], True)  # pointing down at the table, 0.3 m below
+    ee = EndEffector([0.0, 0.0, 0.295], [1.0, 0.0, 0.0, 0.0], True)  # pointing down at the table below
     depth = np.ones((SIZE, SIZE), np.float32)
     fixed = trace(depth, camera, ee, kind="fixed", config=OFFICIAL.trace)
     wrist = trace(depth, camera, ee, kind="wrist", config=OFFICIAL.trace)
-    assert (fixed.step_m, (~fixed.visible).sum()) == (0.01, 18)
-    assert (wrist.step_m, (~wrist.visible).sum()) == (0.003, 12)
-    assert fixed.distance_m == pytest.approx(0.29, abs=1e-9) and wrist.distance_m == pytest.approx(0.297, abs=1e-9)
+    # 29 visible samples, then the invisible ones up to index 2N = 36 (_find_stop_point, L161-L166)
+    assert (fixed.step_m, len(fixed.visible), (~fixed.visible).sum()) == (0.01, 37, 8)
+    # 98 visible samples: past 2N = 24 the first invisible one ends the march
+    assert (wrist.step_m, len(wrist.visible), (~wrist.visible).sum()) == (0.003, 98, 0)
+    assert fixed.distance_m == pytest.approx(0.29, abs=1e-9) and wrist.distance_m == pytest.approx(0.294, abs=1e-9)
     assert TraceConfig(step_m=0.01, wrist_step_m=None).step_for("wrist") == 0.01
 
 
-def tilted_ee(is_open):
-    return EndEffector.from_euler([-0.2, 0.0, 0.3], [0.0, 95.0, 0.0], is_open, degrees=True)
-
-
-def spans_scene():
-    """A top-down camera, a ray along +x with a thin occluder over it: two visible spans."""
-    camera = top_down()
-    ee = tilted_ee(True)
-    depth = np.ones((SIZE, SIZE), np.float32)
-    start_u = trace(depth, camera, ee).start_uv[0]
-    depth[:, int(start_u) + 10 : int(start_u) + 13] = 0.25
-    return camera, depth, ee
-
-
-def test_open_line_covers_the_longest_span_closed_every_span():
-    camera, depth, ee = spans_scene()
-    result = trace(depth, camera, ee, config=OFFICIAL.trace)
-    runs = np.diff(np.flatnonzero(np.diff(np.r_[0, result.visible.astype(int), 0])))[::2]
-    assert len(runs) >= 2 and runs[0] < runs[1:].max()
-    rgb = np.full((SIZE, SIZE, 3), 128, np.uint8)
-    opened = shooting_line(rgb, depth, camera, ee, OFFICIAL)
-    closed = shooting_line(rgb, depth, camera, tilted_ee(False), OFFICIAL)
-    u, v = np.round(result.start_uv).astype(int)
-    first_span = (slice(v - 1, v + 2), slice(u + 5, u + 9))  # between the EE dot and the occluder
-    beyond = (slice(v - 1, v + 2), slice(u + 16, u + 30))
-    assert changed(closed, rgb)[first_span].any() and not changed(opened, rgb)[first_span].any()
-    assert changed(opened, rgb)[beyond].any() and changed(closed, rgb)[beyond].any()
-    assert (opened[beyond][changed(opened, rgb)[beyond]] == (0, 255, 0)).all(axis=-1).any()
-    assert (closed[beyond][changed(closed, rgb)[beyond]] == (255, 0, 255)).all(axis=-1).any()
-
-
-@pytest.mark.parametrize("z", [0.0, 0.05, 0.1, 0.2, 0.3, 0.39, 0.4, 0.5, 1.7])
+@pytest.mark.parametrize("z", [0.0, 0.05, 0.1, 0.2, 0.3, 0.39, 0.4, 0.5, 0.69, 0.7, 1.7])
 def test_arm_length_law(z):
     assert reticle_length(z, settings_vector()) == pytest.approx(max((0.4 - z) * 50, 0) + 20, abs=1e-9)
+    # reticle_builder.py L362 hard-codes 0.7
+    assert reticle_length(z, settings_vector(REGEN)) == pytest.approx(max((0.7 - z) * 50, 0) + 20, abs=1e-9)
 
 
 @pytest.mark.parametrize("length", [12.0, 20.0, 23.9, 24.0, 29.5, 36.0, 40.0, 59.99])
@@ -206,20 +198,6 @@ def arm_mask(out, rgb):
     return (out[..., 1] > 0) & (out[..., 0] == 0) & (out[..., 2] == 0) & changed(out, rgb)
 
 
-def test_reticle_length_reads_the_stop_points_camera_depth():
-    camera, ee, depth = wrist_scene()
-    rgb = np.zeros((SIZE, SIZE, 3), np.uint8)
-    result = trace(depth, camera, ee, kind="wrist", config=OFFICIAL.trace)
-    (cu, cv), z = result.stop_uv, camera.project(result.points_world[result.last_visible])[1][0]
-    ray_style = replace(OFFICIAL, reticle_distance="ray")
-    for style, reading in ((OFFICIAL, z), (ray_style, result.distance_m)):
-        expected = max((0.4 - reading) * 50, 0) + 20
-        row = arm_mask(reticle(rgb, depth, camera, ee, style), rgb)[int(round(cv))]
-        extent = np.abs(np.flatnonzero(row) - cu).max()
-        assert extent == pytest.approx(expected, abs=1.0), style.reticle_distance
-    assert abs((0.4 - z) * 50 - (0.4 - result.distance_m) * 50) > 3  # the two laws are told apart
-
-
 def test_reticle_arms_leave_the_centre_gap():
     camera, ee, depth = wrist_scene()
     rgb = np.zeros((SIZE, SIZE, 3), np.uint8)
@@ -239,23 +217,29 @@ def test_reticle_arms_leave_the_centre_gap():
 
 @pytest.mark.parametrize("roll_deg", [0.0, 20.0, 35.0, -60.0])
 def test_reticle_turns_by_the_camera_frame_angle(roll_deg):
+    """theta = atan2(R[1, 0], R[0, 0]) of R = R_extrinsics @ R_ee (L356-L358); arms from get_rotated_line."""
     camera, ee, depth = wrist_scene(roll_deg)
     rgb = np.zeros((SIZE, SIZE, 3), np.uint8)
     arms = arm_mask(reticle(rgb, depth, camera, ee, OFFICIAL), rgb)
     R = camera.cam_from_world[:3, :3] @ ee.rotation
     angle = np.arctan2(R[1, 0], R[0, 0])
-    cu, cv = trace(depth, camera, ee, kind="wrist", config=OFFICIAL.trace).stop_uv
-    for quarter in range(4):
-        a = angle + quarter * np.pi / 2
-        for r in (8.0, 14.0):
-            assert arms[int(round(cv + r * np.sin(a))), int(round(cu + r * np.cos(a)))], (quarter, r)
-    assert not arms[int(round(cv + 11 * np.sin(angle + np.pi / 4))), int(round(cu + 11 * np.cos(angle + np.pi / 4)))]
+    cu, cv = (trace(depth, camera, ee, kind="wrist", config=OFFICIAL.trace).stop_uv + 0.5).astype(int)
+    length = max((0.4 - depth[cv, cu]) * 50, 0) + 20
+    for a in (angle, angle + np.pi, angle + np.pi / 2, angle - np.pi / 2):
+        start = np.array([int(cu + length // 6 * np.cos(a)), int(cv + length // 6 * np.sin(a))])
+        end = np.array([int(cu + length * np.cos(a)), int(cv + length * np.sin(a))])
+        for t in (0.2, 0.5, 0.8):
+            u, v = np.round(start + t * (end - start)).astype(int)
+            assert arms[v, u], (a, t)
+    diagonal = angle + np.pi / 4
+    assert not arms[int(round(cv + 11 * np.sin(diagonal))), int(round(cu + 11 * np.cos(diagonal)))]
 
 
 def test_existing_presets_keep_the_paper_rules():
     for name, style in PRESETS.items():
-        if name == "official_libero":
+        if name.startswith("official_libero"):
             continue
+        assert style.trace.rules == "paper", name
         assert style.roll_angle == "projected" and style.reticle_distance == "ray", name
         assert style.reticle_gap_divisor is None and style.reticle_center_sizes is None, name
         assert style.trace.wrist_step_m is None and style.trace.wrist_tolerance is None, name
@@ -294,3 +278,185 @@ def test_numpy_scalars_are_accepted_and_scaled_styles_scale_the_dot_sizes():
     assert type(config.occlusion_patch_px) is int
     half = OFFICIAL.scaled(0.5)
     assert half.reticle_center_sizes == CenterDotSizes(15, 25, 0.5, 1, 1.5) and half.reticle_gap_divisor == 6
+
+
+# ---- Probes: one per rule of the source, on a scene where the rule decides what is drawn ----------------------
+
+
+def sideways_ee(x=-0.2, is_open=True):
+    """Below the top-down camera, 0.7 m from it, pointing along +x (the image's +u): 4.3 px per 1 cm sample."""
+    return EndEffector.from_euler([x, 0.0, 0.3], [0.0, 90.0, 0.0], is_open, degrees=True)
+
+
+def samples_uv(camera, ee, config):
+    """Pixels of the ray samples on an empty table (every one visible) and their truncated pixels."""
+    uv = trace(np.ones((SIZE, SIZE), np.float32), camera, ee, config=config).points_uv
+    return uv, (uv + 0.5).astype(int)
+
+
+def gray():
+    return np.full((SIZE, SIZE, 3), 128, np.uint8)
+
+
+def test_probe_a_depth_test_indexes_pixels_by_truncation():
+    """_3d_to_2d truncates (L84-L85): a sample at u = c + 0.1..0.4 reads columns c - 1 and c
+    (``D[v-1:v+1, u-1:u+1]``, L103), where rounding read c and c + 1."""
+    camera, ee = top_down(), sideways_ee()
+    uv, _ = samples_uv(camera, ee, OFFICIAL.trace)
+    i = next(i for i in range(2, 30) if 0.1 <= uv[i, 0] % 1 <= 0.4)
+    depth = np.ones((SIZE, SIZE), np.float32)
+    depth[:, int(uv[i, 0]) - 1] = 0.5  # a near column just left of the sample's pixel
+    official = trace(depth, camera, ee, config=OFFICIAL.trace).visible
+    former = trace(depth, camera, ee, config=FORMER.trace).visible
+    assert official[:i].all() and not official[i]
+    assert former[i]
+
+
+def occlude_samples(depth, columns, indices):
+    """Near columns over the truncated pixels of the given samples (each sample's 2x2 patch contains its own
+    column; the neighbouring samples, 4 px away, read other columns)."""
+    for i in indices:
+        depth[:, columns[i, 0]] = 0.5
+
+
+def test_probe_b_open_line_is_the_first_run_of_three_visible_samples():
+    """render_on_fix_camera draws ``spans[:1]`` of ``_find_span(vis)`` (L277-L286), runs of at least 3
+    (L174-L197), when open; every run of 3 when closed (L289-L298)."""
+    camera = top_down()
+    ee = sideways_ee()
+    uv, columns = samples_uv(camera, ee, OFFICIAL.trace)
+    depth = np.ones((SIZE, SIZE), np.float32)
+    occlude_samples(depth, columns, [2, 7])  # runs: 0-1 (too short), 3-6, 8 on (the longest)
+    visible = trace(depth, camera, ee, config=OFFICIAL.trace).visible
+    assert visible[[0, 1, 3, 4, 5, 6, 8, 9, 10, 11, 12]].all() and not visible[[2, 7]].any()
+    row = int(round(uv[0, 1]))
+    short, second, longest = [(slice(row - 1, row + 2), slice(int(uv[a, 0]) + 1, int(uv[b, 0]))) for a, b in
+                              ((0, 1), (3, 6), (9, 12))]  # fmt: skip
+    opened = changed(shooting_line(gray(), depth, camera, ee, OFFICIAL), gray())
+    closed = changed(shooting_line(gray(), depth, camera, sideways_ee(is_open=False), OFFICIAL), gray())
+    assert opened[second].any() and not opened[longest].any() and not opened[short].any()
+    assert closed[second].any() and closed[longest].any() and not closed[short].any()
+    former = changed(shooting_line(gray(), depth, camera, ee, FORMER), gray())
+    assert former[longest].any() and not former[second].any()  # the former rule: the longest run
+
+
+def test_probe_c_invisible_samples_count_only_within_the_first_2n():
+    """_find_stop_point (L161-L166): past 2N recorded samples the first invisible one ends the march; within
+    them, the march ends once more than N are invisible."""
+    camera, ee = top_down(), sideways_ee()
+    config = replace(OFFICIAL.trace, tolerance=3)  # 2N = 6
+    _, columns = samples_uv(camera, ee, config)
+    late = np.ones((SIZE, SIZE), np.float32)
+    occlude_samples(late, columns, [8])  # one invisible sample after the first 2N
+    assert len(trace(late, camera, ee, config=config).visible) == 8
+    assert len(trace(late, camera, ee, config=replace(config, rules="paper")).visible) > 9
+    early = np.ones((SIZE, SIZE), np.float32)
+    occlude_samples(early, columns, [0, 1, 2, 3])  # N + 1 invisible within the first 2N: recorded, then stop
+    assert len(trace(early, camera, ee, config=config).visible) == 4
+    assert len(trace(early, camera, ee, config=replace(config, rules="paper")).visible) == 3
+    zero = trace(late, camera, ee, config=replace(config, tolerance=0))  # tolerance 0: L154-L159
+    assert len(zero.visible) == 8 and zero.visible.all()
+
+
+def test_probe_d_line_starts_at_the_first_visible_sample():
+    """The line runs from ``points_uv[start_id]`` (L282), a sample, never from the end-effector's pixel."""
+    camera, ee = top_down(), sideways_ee()
+    style = replace(OFFICIAL, trace=replace(OFFICIAL.trace, step_m=0.03))  # 13 px from the EE to sample 0
+    former_style = replace(FORMER, trace=replace(FORMER.trace, step_m=0.03))
+    uv, _ = samples_uv(camera, ee, style.trace)
+    depth = np.ones((SIZE, SIZE), np.float32)
+    start = trace(depth, camera, ee, config=style.trace).start_uv
+    row = int(round(start[1]))
+    between = (slice(row - 1, row + 2), slice(int(start[0]) + 5, int(uv[0, 0]) - 1))
+    assert not changed(shooting_line(gray(), depth, camera, ee, style), gray())[between].any()
+    assert changed(shooting_line(gray(), depth, camera, ee, former_style), gray())[between].any()
+
+
+def test_probe_e_cue_is_drawn_when_the_end_effector_fails_its_depth_test():
+    """render_on_fix_camera returns early only for codes -1 and -2 (L260-L261): an occluded end-effector
+    (-3) still gets its line and dot."""
+    camera, ee = top_down(), sideways_ee()
+    start = trace(np.ones((SIZE, SIZE), np.float32), camera, ee).start_uv
+    depth = np.ones((SIZE, SIZE), np.float32)
+    col, row = (start + 0.5).astype(int)
+    depth[row - 3 : row + 3, col - 3 : col + 3] = 0.3  # 0.4 m in front of the end-effector
+    drawn = shooting_line(gray(), depth, camera, ee, OFFICIAL)
+    assert (drawn[row, col] == (255, 0, 0)).all() and changed(drawn, gray()).sum() > 30
+    assert not changed(shooting_line(gray(), depth, camera, ee, FORMER), gray()).any()
+    assert trace(depth, camera, ee, config=OFFICIAL.trace).start_visible
+
+
+def down_the_wrist(depth_at):
+    """A wrist camera 0.35 m above the table looking straight down along the gripper's ray: every sample
+    projects onto pixel (128, 128); ``depth_at(depth)`` edits the table's depth map."""
+    camera, ee, depth = wrist_scene()
+    depth_at(depth)
+    return camera, ee, depth
+
+
+def arm_extents(image):
+    """Right and left extents of the green arms along the centre row 128, in pixels from column 128."""
+    row = arm_mask(image, np.zeros_like(image))[128]
+    columns = np.flatnonzero(row)
+    return columns.max() - 128, 128 - columns.min()
+
+
+def test_probe_f_arm_law_reads_the_depth_map_at_the_centre_pixel():
+    """``Z_c = wrist_camera_depth[center[1], center[0]]`` (L353) is read at the centre's pixel, not the
+    sample's own depth: a near pixel in the 2x2 patch ends the march at z = 0.30 m while the centre pixel
+    itself sees 1 m (a hole in the table), so the arms are the shortest, 20 px."""
+
+    def edit(depth):
+        depth[127:129, 127] = 0.30
+        depth[128, 128] = 1.0
+
+    camera, ee, depth = down_the_wrist(edit)
+    result = trace(depth, camera, ee, kind="wrist", config=OFFICIAL.trace)
+    assert result.distance_m == pytest.approx(0.198, abs=1e-9)  # EE 0.1 m below the camera: z = 0.298 m
+    rgb = np.zeros((SIZE, SIZE, 3), np.uint8)
+    assert arm_extents(reticle(rgb, depth, camera, ee, OFFICIAL)) == (20, 20)
+    right, left = arm_extents(reticle(rgb, depth, camera, ee, FORMER))  # the stop point's depth, 0.35 m
+    assert right >= 22 and left >= 22
+
+
+def test_probe_g_reticle_arms_split_one_pixel_apart_by_truncation():
+    """get_rotated_line (L201-L206) truncates both ends with ``int()``: at the length 22.5 px the arm towards +u
+    ends at 128 + 22, the arm towards -u at int(105.5) = 105, 23 px away."""
+    camera, ee, depth = wrist_scene()  # the table at 0.35 m: length (0.4 - 0.35) 50 + 20 = 22.5
+    R = camera.cam_from_world[:3, :3] @ ee.rotation
+    assert abs(R[1, 0]) < 1e-12  # the arms lie along the centre row and column
+    rgb = np.zeros((SIZE, SIZE, 3), np.uint8)
+    assert arm_extents(reticle(rgb, depth, camera, ee, OFFICIAL)) == (22, 23)
+    right, left = arm_extents(reticle(rgb, depth, camera, ee, FORMER))  # sub-pixel arms: symmetric
+    assert right == left
+
+
+def official_centre_sample(visible):
+    """The wrist centre's sample by render_on_wst_camera (L345-L352): the last sample of the first run of
+    visible samples, or of the second when it is more than 8 samples longer."""
+    runs = [
+        (start, end - 1)
+        for start, end in zip(*[iter(np.flatnonzero(np.diff(np.r_[0, visible.astype(int), 0])))] * 2, strict=True)
+    ]
+    if len(runs) > 1 and runs[1][1] - runs[1][0] > runs[0][1] - runs[0][0] + 8:
+        return runs[1][1]
+    return runs[0][1]
+
+
+@pytest.mark.parametrize("wall_sample", [14, 34])
+def test_probe_h_reticle_centre_is_the_end_of_the_first_run_unless_the_second_is_much_longer(wall_sample):
+    """A wrist view across a thin occluder (sample 6) and a wall further on: the centre is the first run's
+    end while the second run is at most 8 samples longer, the second's once it is longer."""
+    camera = top_down()
+    ee = sideways_ee()
+    steps = replace(OFFICIAL.trace, step_m=OFFICIAL.trace.wrist_step_m)
+    uv, columns = samples_uv(camera, ee, steps)
+    depth = np.ones((SIZE, SIZE), np.float32)
+    depth[:, columns[6, 0]] = 0.5
+    depth[:, columns[wall_sample, 0] :] = 0.5
+    result = trace(depth, camera, ee, kind="wrist", config=OFFICIAL.trace)
+    centre = official_centre_sample(result.visible)
+    assert (centre < result.last_visible) == (wall_sample == 14)
+    drawn = reticle(np.zeros((SIZE, SIZE, 3), np.uint8), depth, camera, ee, OFFICIAL)
+    red = np.argwhere(np.all(drawn == (255, 0, 0), axis=-1))
+    assert red.tolist() == [[columns[centre, 1], columns[centre, 0]]]

@@ -11,7 +11,8 @@ from aimbot.errors import InputError
 
 STYLE_HELP = (
     "style preset: default, plain_color, grasp_sense, fixed_length, small_scale, bullseye, random, "
-    "calibration_noise, aimbot_libero, official_libero; or core style and extra cues joined with '+', e.g. "
+    "calibration_noise, aimbot_libero, official_libero, official_libero_regen; or core style and extra cues "
+    "joined with '+', e.g. "
     "default+trajectory+chunk (aimbot styles lists them)"
 )
 
@@ -26,7 +27,10 @@ STYLE_DESCRIPTIONS = {
     "random": "control: cues drawn from a misaligned pose (3 cm, 15 degrees noise)",
     "calibration_noise": "training-time robustness: each camera's extrinsics jittered (1 cm, 1 degree std)",
     "aimbot_libero": "the official AimBot LIBERO rendering as far as Style expresses it (docs/sim.md)",
-    "official_libero": "the official AimBot LIBERO rendering, exactly (docs/official-libero.md)",
+    "official_libero": "the official AimBot LIBERO rendering rule by rule, LIBERO evaluation constants "
+    "(0.4 m arm law, tolerance 18 / 12) (docs/official-libero.md)",
+    "official_libero_regen": "official_libero with openvla-mini's regeneration constants (0.7 m arm law, "
+    "tolerance 10 / 15)",
 }
 
 

@@ -28,6 +28,7 @@ from aimbot.trace import (
     check_single_frame,
     check_view_kind,
     march_ray,
+    official_pixel,
 )
 
 LINE, RETICLE = 0, 1
@@ -74,8 +75,14 @@ ARMS_RGB = DOT_RGB + 6  # not holding, holding (grasp sense)
     SHORT_RADIUS,
     LONG_RADIUS,
     ROLL_CAMERA_FRAME,
-) = range(ARMS_RGB + 6, ARMS_RGB + 17)
-NUM_SETTINGS = ROLL_CAMERA_FRAME + 1
+    OFFICIAL_RULES,
+) = range(ARMS_RGB + 6, ARMS_RGB + 18)
+NUM_SETTINGS = OFFICIAL_RULES + 1
+
+# The official LIBERO code's spans (``_find_span``): a fixed view's line spans at least 3 visible samples; the
+# wrist view's centre moves to the second span when it is more than 8 samples longer than the first.
+OFFICIAL_MIN_LINE_SPAN = 3
+OFFICIAL_SECOND_SPAN_MARGIN = 8
 
 
 @kernel(inline=True)
@@ -217,6 +224,94 @@ def _draw_reticle_cue(
     blend_segment(image, cu, cv, cu, cv, center_radius(length, p), _rgb(p, DOT_RGB, is_open), 1.0)
 
 
+@kernel(inline=True)
+def _official_sample_pixel(projection, origin, direction, index, step):
+    """The truncated pixel (:func:`aimbot.trace.official_pixel`) of ray sample ``index``, as floats."""
+    u, v = _ray_uv(projection, origin, direction, (index + 1) * step)
+    col, row = official_pixel(u, v)
+    return float(col), float(row)
+
+
+@kernel
+def _draw_official_line_cue(image, projection, origin, direction, visible, count, su, sv, is_open, p):
+    """The official fixed-view cue (``render_on_fix_camera``): lines over the runs of at least
+    :data:`OFFICIAL_MIN_LINE_SPAN` visible samples, from a run's first sample to its last (the end-effector is
+    no sample), the first such run when open (``spans[:1]``), every run when closed; then the end-effector
+    dot, all at truncated pixels."""
+    line_color = _rgb(p, LINE_RGB, is_open)
+    step = p[STEP]
+    run_first = -1
+    for i in range(count + 1):
+        if i < count and visible[i]:
+            if run_first < 0:
+                run_first = i
+            continue
+        if run_first >= 0 and i - run_first >= OFFICIAL_MIN_LINE_SPAN:
+            u0, v0 = _official_sample_pixel(projection, origin, direction, run_first, step)
+            u1, v1 = _official_sample_pixel(projection, origin, direction, i - 1, step)
+            blend_segment(image, u0, v0, u1, v1, p[LINE_HALF_WIDTH], line_color, 1.0)
+            if is_open:
+                break
+        run_first = -1
+    col, row = official_pixel(su, sv)
+    blend_segment(image, float(col), float(row), float(col), float(row), p[DOT_RADIUS], _rgb(p, DOT_RGB, is_open), 1.0)
+
+
+@kernel
+def _draw_official_reticle_cue(
+    image, depth, scale, projection, cam_from_world, origin, direction, x_axis, visible, count, start, is_open,
+    holding, p
+):  # fmt: skip
+    """The official wrist-view cue (``render_on_wst_camera``): the centre is the last sample of the first
+    visible run, or of the second when it is more than :data:`OFFICIAL_SECOND_SPAN_MARGIN` samples longer,
+    at its truncated pixel, and the arm law reads the depth map there; with no visible sample, the
+    end-effector's pixel and camera-frame depth. Arms ``int(centre + r (cos a, sin a))`` from
+    ``r = length // 6`` to ``length`` at ``a = theta, theta + pi, theta + pi / 2, theta - pi / 2``."""
+    first0, last0, first1, last1 = -1, -1, -1, -1
+    run_first = -1
+    for i in range(count + 1):
+        if i < count and visible[i]:
+            if run_first < 0:
+                run_first = i
+            continue
+        if run_first >= 0:
+            if first0 < 0:
+                first0, last0 = run_first, i - 1
+            elif first1 < 0:
+                first1, last1 = run_first, i - 1
+                break
+        run_first = -1
+    col, row = official_pixel(start[0], start[1])
+    distance = start[2]
+    if first0 >= 0:
+        end = last0
+        if first1 >= 0 and last1 - first1 > last0 - first0 + OFFICIAL_SECOND_SPAN_MARGIN:
+            end = last1
+        u, v = _ray_uv(projection, origin, direction, (end + 1) * p[WRIST_STEP])
+        col, row = official_pixel(u, v)
+        distance = depth[row, col] * scale
+    length = reticle_length(distance, p)
+    theta = camera_frame_roll(cam_from_world, x_axis)
+    gap = center_gap(length, p)
+    arm_color = _rgb(p, ARMS_RGB, holding)
+    for angle in (theta, theta + np.pi, theta + np.pi / 2, theta - np.pi / 2):
+        cos, sin = np.cos(angle), np.sin(angle)
+        blend_segment(
+            image,
+            float(int(col + gap * cos)),
+            float(int(row + gap * sin)),
+            float(int(col + length * cos)),
+            float(int(row + length * sin)),
+            p[RETICLE_HALF_WIDTH],
+            arm_color,
+            1.0,
+        )
+    centre_u, centre_v = float(col), float(row)
+    blend_segment(
+        image, centre_u, centre_v, centre_u, centre_v, center_radius(length, p), _rgb(p, DOT_RGB, is_open), 1.0
+    )
+
+
 @kernel
 def _cue_frame(kind, image, depth, scale, k, cam_from_world, origin, quat, wxyz, p, is_open, holding, visible, ray):
     """March one ray and, if the end-effector origin is visible, draw the cue; returns the march result.
@@ -248,8 +343,20 @@ def _cue_frame(kind, image, depth, scale, k, cam_from_world, origin, quat, wxyz,
         ray,
         True,
         int(p[PATCH]),
+        p[OFFICIAL_RULES] > 0,
     )
-    if start_visible:
+    if start_visible and p[OFFICIAL_RULES] > 0:
+        if kind == LINE:
+            _draw_official_line_cue(
+                image, projection, origin, direction, visible, count, ray[0], ray[1], int(is_open), p
+            )
+        else:
+            x_axis = ee_rotation[:, 0].copy()
+            _draw_official_reticle_cue(
+                image, depth, scale, projection, cam_from_world, origin, direction, x_axis, visible, count, ray,
+                int(is_open), int(holding), p
+            )  # fmt: skip
+    elif start_visible:
         if kind == LINE:
             _draw_line_cue(image, projection, origin, direction, visible, count, ray[0], ray[1], int(is_open), p)
         else:
@@ -344,6 +451,7 @@ def _settings(style: Style, shape: tuple[int, int]) -> _Settings:
     vector[CAMERA_Z_DISTANCE] = style.reticle_distance == "camera_z"
     vector[GAP_DIVISOR] = style.reticle_gap_divisor or 0
     vector[ROLL_CAMERA_FRAME] = style.roll_angle == "camera_frame"
+    vector[OFFICIAL_RULES] = t.rules == "official_libero"
     sizes = style.reticle_center_sizes
     if sizes is not None:
         vector[CENTER_STEPS] = 1.0

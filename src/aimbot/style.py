@@ -92,8 +92,9 @@ class Jitter:
 
     ``frame="ee"`` (the "random" control): the end-effector pose is perturbed before tracing by Gaussian
     noise on position and a rotation about a random axis through the end-effector origin. The noise is
-    seeded by ``seed`` and the pose itself, so a given frame is always perturbed the same way
-    (reproducible datasets) and every camera of a frame sees the same pose.
+    seeded by ``seed`` and the pose itself, rounded to about a micrometre (:mod:`aimbot.noise`), so a given
+    frame is always perturbed the same way, on every machine and by either engine (reproducible datasets),
+    and every camera of a frame sees the same pose.
 
     ``frame="camera"`` (calibration noise, e.g. ``Jitter(0.01, 1.0, frame="camera")``): each camera's
     extrinsics are perturbed instead, independently per camera: Gaussian noise on the camera centre and
@@ -164,7 +165,7 @@ class CenterDotSizes:
 
 
 ReticleShape = Literal["crosshair", "bullseye"]
-ReticleDistance = Literal["ray", "camera_z"]
+ReticleDistance = Literal["ray", "camera_z", "depth_map"]
 RollAngle = Literal["projected", "camera_frame"]
 
 
@@ -196,7 +197,10 @@ class Style:
             axes; no perspective).
         reticle_distance: the distance the arm-length law reads: ``"ray"``, end-effector to stop point
             along the pointing ray (the paper); ``"camera_z"``, the stop point's depth in the wrist
-            camera (the official LIBERO code's ``z``; the end-effector's when no ray point is visible).
+            camera (the end-effector's when no ray point is visible); ``"depth_map"``, the depth image at
+            the reticle centre's pixel (the official LIBERO code's ``Z_c = depth[v, u]``; the
+            end-effector's camera-frame depth when no ray point is visible), needs
+            ``TraceConfig(rules="official_libero")``, whose reticle reads it.
         reticle_gap_divisor: when set, crosshair arms leave a centre gap of ``floor(length / divisor)``
             pixels (the official LIBERO code: 6); None: arms meet at the centre.
         reticle_center_sizes: a centre-dot radius stepping with the arm length (:class:`CenterDotSizes`),
@@ -278,8 +282,11 @@ class Style:
         check_instance(self.trace, TraceConfig, "Style.trace", "an aimbot.TraceConfig")
         if not isinstance(self.roll_angle, str) or self.roll_angle not in ("projected", "camera_frame"):
             raise fail("Style.roll_angle", f"is {self.roll_angle!r}", 'use "projected" or "camera_frame"')
-        if not isinstance(self.reticle_distance, str) or self.reticle_distance not in ("ray", "camera_z"):
-            raise fail("Style.reticle_distance", f"is {self.reticle_distance!r}", 'use "ray" or "camera_z"')
+        if not isinstance(self.reticle_distance, str) or self.reticle_distance not in ("ray", "camera_z", "depth_map"):
+            raise fail(
+                "Style.reticle_distance", f"is {self.reticle_distance!r}", 'use "ray", "camera_z" or "depth_map"'
+            )
+        self._check_official_rules()
         if self.reticle_gap_divisor is not None:
             divisor = check_integer(
                 self.reticle_gap_divisor,
@@ -305,6 +312,25 @@ class Style:
         """Compiled-kernel settings of this style per ``(height, width)``, filled by :mod:`aimbot.render`."""
         cache: dict[tuple[int, int], object] = self.__dict__["_kernel_cache"]
         return cache
+
+    def _check_official_rules(self) -> None:
+        """The official LIBERO rules (``TraceConfig.rules``) draw one reticle: a crosshair turned by the
+        camera-frame roll whose arms read the depth map; refuse a style asking them for another."""
+        official = self.trace.rules == "official_libero"
+        if official != (self.reticle_distance == "depth_map"):
+            raise fail(
+                "Style.reticle_distance",
+                f"is {self.reticle_distance!r} with TraceConfig.rules={self.trace.rules!r}",
+                'pair reticle_distance="depth_map" with rules="official_libero" (docs/official-libero.md)',
+            )
+        if official and not (
+            self.reticle_shape == "crosshair" and self.rotate_with_roll and self.roll_angle == "camera_frame"
+        ):
+            raise fail(
+                "Style.trace.rules",
+                "is 'official_libero', which draws a crosshair turned by the camera-frame roll",
+                'pass reticle_shape="crosshair", rotate_with_roll=True, roll_angle="camera_frame"',
+            )
 
     def scale_for(self, height: int, width: int) -> float:
         """Factor applied to pixel sizes for a ``height x width`` image."""
@@ -422,20 +448,44 @@ AIMBOT_LIBERO_STYLE = replace(
 )
 PRESETS["aimbot_libero"] = AIMBOT_LIBERO_STYLE
 
-#: The official AimBot LIBERO rendering as published in its code (docs/official-libero.md lists every rule
-#: and where it differs from the paper's default): ``aimbot_libero``'s colours and sizes, plus the official
-#: geometry: a 1 cm march with 18 invisible samples on fixed views and 3 mm with 12 on the wrist view,
-#: occlusion over the 2x2 depth patch around each sample, arm length ``max((0.4 - z) 50, 0) + 20`` of the
-#: stop point's wrist-camera depth ``z``, a centre gap of ``length // 6``, a centre dot of 1 / 2 / 3 px
-#: by arm length, and the roll angle ``atan2(R[1, 0], R[0, 0])`` in the camera frame. Pair it with
-#: :func:`aimbot.sim.obs.official_libero_open_rule` (both finger joints ``|qpos| > 0.035``).
+#: The official AimBot LIBERO rendering, rule by rule as its code (openvla-mini's reticle_builder.py) draws it
+#: (docs/official-libero.md lists every rule with the line it follows): ``aimbot_libero``'s colours and sizes,
+#: the official march and cues (``TraceConfig.rules="official_libero"``: truncated pixel indices, the 2x2
+#: depth patch, invisible samples tolerated within the first 2N only, lines over the runs of >= 3 visible
+#: samples, the end-effector's depth test ignored), 1 cm steps on fixed views and 3 mm on the wrist view, a
+#: reticle centred on the first visible run's end, arm length ``max((0.4 - Z) 50, 0) + 20`` of the depth map
+#: ``Z`` there, a centre gap of ``length // 6``, a centre dot of 1 / 2 / 3 px by arm length, and the roll
+#: ``atan2(R[1, 0], R[0, 0])`` in the camera frame. The LIBERO evaluation code's constants: 0.4 m and
+#: 18 / 12 invisible samples (fixed / wrist); ``official_libero_regen`` has the regeneration script's. Pair
+#: both with :func:`aimbot.sim.obs.aimbot_libero_open_rule` (both finger joints ``|qpos| > 0.035``).
 OFFICIAL_LIBERO_STYLE = replace(
     AIMBOT_LIBERO_STYLE,
     name="official_libero",
     roll_angle="camera_frame",
-    reticle_distance="camera_z",
+    reticle_distance="depth_map",
     reticle_gap_divisor=6,
     reticle_center_sizes=CenterDotSizes(),
-    trace=replace(AIMBOT_LIBERO_STYLE.trace, wrist_step_m=0.003, wrist_tolerance=12, occlusion_patch_px=2),
+    # the official march has no length limit: 10 m is past every surface of a LIBERO scene
+    trace=replace(
+        AIMBOT_LIBERO_STYLE.trace,
+        wrist_step_m=0.003,
+        wrist_tolerance=12,
+        occlusion_patch_px=2,
+        max_distance_m=10.0,
+        rules="official_libero",
+    ),
 )
 PRESETS["official_libero"] = OFFICIAL_LIBERO_STYLE
+
+#: ``official_libero`` with the constants openvla-mini's ``regenerate_libero_dataset_reticle.py`` renders its
+#: training data with: tolerance 10 on the fixed view (passed by the script) and 15 on the wrist view
+#: (``render_on_wst_camera``'s default), and ``reticle_builder.py``'s arm law ``max((0.7 - Z) 50, 0) + 20``
+#: (20 px at >= 0.7 m to 55 px at 0 m, so the 3 px centre dot above 50 px shows).
+OFFICIAL_LIBERO_REGEN_STYLE = replace(
+    OFFICIAL_LIBERO_STYLE,
+    name="official_libero_regen",
+    max_surface_distance_m=0.7,
+    reticle_max_length_px=55.0,
+    trace=replace(OFFICIAL_LIBERO_STYLE.trace, tolerance=10, wrist_tolerance=15),
+)
+PRESETS["official_libero_regen"] = OFFICIAL_LIBERO_REGEN_STYLE

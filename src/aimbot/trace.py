@@ -24,6 +24,7 @@ from aimbot.kernels import kernel
 
 HolePolicy = Literal["pass", "block"]
 ViewKind = Literal["fixed", "wrist"]
+MarchRules = Literal["paper", "official_libero"]
 
 # A point on the boundary between two pixels reads the pixel after it, and so does a point up to this
 # many pixels before the boundary: then floating-point noise in the projection never decides which
@@ -74,6 +75,13 @@ class TraceConfig:
             the pixel containing it (the paper); 2 the four whose centres surround it, the official
             LIBERO code's ``D[v-1:v+1, u-1:u+1].min() < z`` (robosuite's pixel index is aimbot's
             ``u + 0.5`` rounded). Holes in the patch count by ``holes``.
+        rules: ``"paper"`` (FindStopPoint and CheckVisibility of the paper, as above) or
+            ``"official_libero"``: the rules of the official AimBot LIBERO code (openvla-mini's
+            ``reticle_builder.py``, docs/official-libero.md), for the march and for the cues drawn from
+            it: pixels indexed by truncation (``int(u + 0.5)``, robosuite's ``int()`` of its coordinate), the
+            ``n x n`` patch ending at that pixel (``D[v-1:v+1, u-1:u+1]`` for 2), visible when its smallest
+            depth is at least ``z + depth_epsilon_m``, invisible samples tolerated only among the first
+            ``2 * tolerance``, the end-effector's own depth test ignored (the slacks are unused).
     """
 
     step_m: float = 0.005
@@ -87,6 +95,7 @@ class TraceConfig:
     wrist_step_m: float | None = None
     wrist_tolerance: int | None = None
     occlusion_patch_px: int = 1
+    rules: MarchRules = "paper"
 
     def __post_init__(self) -> None:
         step = check_real(self.step_m, "step_m", "pass a step length in metres > 0", minimum=0, above=True)
@@ -124,6 +133,8 @@ class TraceConfig:
             values[name] = check_real(getattr(self, name), name, "pass finite metres")
         if not isinstance(self.holes, str) or self.holes not in ("pass", "block"):
             raise fail("holes", f"is {self.holes!r}", 'use "pass" (holes are free space) or "block"')
+        if not isinstance(self.rules, str) or self.rules not in ("paper", "official_libero"):
+            raise fail("rules", f"is {self.rules!r}", 'use "paper" or "official_libero" (docs/official-libero.md)')
         axis = as_float_array(self.pointing_axis, "pointing_axis", (3,))
         if axis.shape != (3,) or not np.any(axis):
             raise fail("pointing_axis", f"is {self.pointing_axis}", "pass a non-zero 3-vector, e.g. (0, 0, 1)")
@@ -233,6 +244,87 @@ def _patch_visible(
     return True
 
 
+@kernel(inline=True)
+def official_pixel(u: float, v: float) -> tuple[int, int]:
+    """The pixel the official LIBERO code reads and draws a point ``(u, v)`` at: robosuite's coordinate is
+    aimbot's plus 0.5, and ``_3d_to_2d`` truncates it with ``int()`` (reticle_builder.py, ``_3d_to_2d``).
+    ``u``, ``v`` must lie in ``(-1.5, 2**31)``; :data:`PIXEL_SNAP` keeps rounding noise from deciding."""
+    return int(u + 0.5 + PIXEL_SNAP), int(v + 0.5 + PIXEL_SNAP)
+
+
+@kernel(inline=True)
+def _official_in_view(depth: np.ndarray, u: float, v: float, z: float, patch: int) -> bool:
+    """The official ``_check_visibility`` up to its depth test (codes -1 and -2): in front of the camera,
+    the truncated pixel inside the image, and its ``patch x patch`` slice ending at that pixel non-empty
+    (``D[v-1:v+1, u-1:u+1]`` is empty in row or column 0)."""
+    if not z > 0.0:
+        return False
+    height, width = depth.shape
+    # int() truncates towards zero: a coordinate in (-1, 0) reads index 0
+    if not (-1.0 < u + 0.5 + PIXEL_SNAP < width and -1.0 < v + 0.5 + PIXEL_SNAP < height):
+        return False
+    col, row = official_pixel(u, v)
+    return col - patch + 1 >= 0 and row - patch + 1 >= 0
+
+
+@kernel(inline=True)
+def _official_visible(
+    depth: np.ndarray, scale: float, u: float, v: float, z: float, epsilon: float, holes_block: bool, patch: int
+) -> bool:
+    """The official ``_check_visibility``: :func:`_official_in_view`, then visible unless a pixel of the
+    patch is nearer than ``z + epsilon`` (``region.min() < Z_c + threshold`` is occluded); holes count by
+    ``holes_block``."""
+    if not _official_in_view(depth, u, v, z, patch):
+        return False
+    col, row = official_pixel(u, v)
+    for r in range(row - patch + 1, row + 1):
+        for c in range(col - patch + 1, col + 1):
+            observed = depth[r, c] * scale
+            if not (observed > 0.0 and observed < np.inf):
+                if holes_block:
+                    return False
+            elif observed < z + epsilon:
+                return False
+    return True
+
+
+@kernel(inline=True)
+def _march_official(
+    depth: np.ndarray,
+    scale: float,
+    origin_h: tuple,
+    direction_h: tuple,
+    step: float,
+    tolerance: int,
+    epsilon: float,
+    holes_block: bool,
+    visible_out: np.ndarray,
+    patch: int,
+) -> tuple[int, int]:
+    """The official ``_find_stop_point`` (``rules="official_libero"``): an invisible sample stops the march
+    once more than ``2 * tolerance`` samples are recorded, and any sample stops it once more than
+    ``tolerance`` of the first ``2 * tolerance`` are invisible; with ``tolerance == 0`` the first invisible
+    sample stops it. Returns ``(count, last_visible)`` as :func:`march_ray`."""
+    window = 2 * tolerance
+    hidden = 0  # invisible samples among the first `window`
+    count = 0
+    last_visible = -1
+    for i in range(visible_out.shape[0]):
+        u, v, z = _ray_pixel(origin_h, direction_h, (i + 1) * step)
+        visible = _official_visible(depth, scale, u, v, z, epsilon, holes_block, patch)
+        if not visible and (tolerance == 0 or i > window):
+            break
+        if hidden > tolerance:
+            break
+        visible_out[i] = visible
+        count += 1
+        if visible:
+            last_visible = i
+        elif i < window:
+            hidden += 1
+    return count, last_visible
+
+
 @kernel(inline=True)  # a call boundary would cost reference counting of six array arguments, ~0.1 us a view
 def march_ray(
     depth: np.ndarray,
@@ -249,11 +341,14 @@ def march_ray(
     start_out: np.ndarray,
     stop_if_hidden: bool = False,
     patch: int = 1,
+    official: bool = False,
 ) -> tuple[int, int, bool]:
     """March one ray; fills ``visible_out[:count]`` and ``start_out = (u, v, z)`` of the origin.
 
     With ``stop_if_hidden`` nothing is marched when the origin is hidden (the renderers draw nothing then).
-    ``patch``: the occlusion patch size in pixels (``TraceConfig.occlusion_patch_px``).
+    ``patch``: the occlusion patch size in pixels (``TraceConfig.occlusion_patch_px``). ``official``: the
+    official LIBERO rules (``TraceConfig.rules``): the origin counts as visible when it is in view, whatever
+    its depth test, and nothing is marched otherwise (the official code returns early).
 
     Returns ``(count, last_visible, start_visible)``: number of marched points, index of the last
     visible one (-1 if none; point ``i`` lies ``(i + 1) * step`` from the origin), and whether the
@@ -265,6 +360,13 @@ def march_ray(
     start_out[0] = su
     start_out[1] = sv
     start_out[2] = sz
+    if official:
+        if not _official_in_view(depth, su, sv, sz, patch):
+            return 0, -1, False
+        count, last_visible = _march_official(
+            depth, scale, origin_h, direction_h, step, tolerance, epsilon, holes_block, visible_out, patch
+        )
+        return count, last_visible, True
     # The origin's own test: the slack replaces the depth epsilon, so it is the whole margin behind the surface.
     start_visible = _is_visible(depth, scale, su, sv, sz, -slack, holes_block, patch)
     if stop_if_hidden and not start_visible:
@@ -305,6 +407,7 @@ def march_rays(
     last_out: np.ndarray,
     start_visible_out: np.ndarray,
     patch: int = 1,
+    official: bool = False,
 ) -> None:
     """:func:`march_ray` over ``F`` frames; ``projections`` ``(C, 3, 4)``, C = 1 (static camera) or ``F``."""
     moving = projections.shape[0] > 1
@@ -324,6 +427,7 @@ def march_rays(
             start_out[f],
             False,
             patch,
+            official,
         )
         counts_out[f] = count
         last_out[f] = last
@@ -341,7 +445,8 @@ class Trace:
     Attributes:
         ray: ``(6,)`` the origin's pixel and camera-frame depth ``(u, v, z)``, then the world pointing
             direction (unit vector), as the compiled march writes them.
-        start_visible: the origin is inside the image and not occluded (CheckVisibility).
+        start_visible: the origin is inside the image and not occluded (CheckVisibility); with
+            ``TraceConfig.rules="official_libero"``, inside the image whatever its depth (the cue is drawn).
         visible: ``(N,)`` visibility of each marched point.
         last_visible: index of the last visible point, -1 when none.
         camera: the camera the ray was marched in.
@@ -542,6 +647,7 @@ def _march(
         cfg.holes == "block",
         *out,
         cfg.occlusion_patch_px,
+        cfg.rules == "official_libero",
     )
     return out
 

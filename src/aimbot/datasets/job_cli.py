@@ -7,7 +7,8 @@ from typing import Any
 
 STYLE_HELP = (
     "style preset: default, plain_color, grasp_sense, fixed_length, small_scale, bullseye, random, "
-    "calibration_noise, aimbot_libero, official_libero; or core style and extra cues joined with '+', e.g. "
+    "calibration_noise, aimbot_libero, official_libero, official_libero_regen; or core style and extra cues "
+    "joined with '+', e.g. "
     "default+trajectory (a chunk cue previews the recorded actions and needs the spec's [actions] table; aimbot "
     "styles lists them)"
 )

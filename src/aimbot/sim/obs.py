@@ -53,12 +53,13 @@ OFFICIAL_OPEN_QPOS_M = 0.035
 ACTION_OPEN_RULE = "action"
 FINGER_QPOS_OPEN_RULE = "finger_qpos"
 #: The open rule each style preset was published with, where it differs from ``"action"``.
-STYLE_OPEN_RULES = {"official_libero": FINGER_QPOS_OPEN_RULE}
+STYLE_OPEN_RULES = {"official_libero": FINGER_QPOS_OPEN_RULE, "official_libero_regen": FINGER_QPOS_OPEN_RULE}
 
 
 def open_rule_for_style(style: Any) -> str:
     """The open rule name to pair with ``style`` (a preset name, ``+``-combination, Style or CueStack):
-    ``"finger_qpos"`` for ``official_libero`` (``official_libero+trajectory`` too), else ``"action"``."""
+    ``"finger_qpos"`` for ``official_libero`` and ``official_libero_regen`` (``official_libero+trajectory`` too),
+    else ``"action"``."""
     name = style if isinstance(style, str) else getattr(style, "name", None)
     rules = [STYLE_OPEN_RULES[part] for part in (name or "").split("+") if part in STYLE_OPEN_RULES]
     return rules[0] if rules else ACTION_OPEN_RULE

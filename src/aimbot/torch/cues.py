@@ -16,7 +16,10 @@ from typing import Any
 import numpy as np
 import torch
 
+from aimbot.camera import Camera
+from aimbot.end_effector import EndEffector
 from aimbot.errors import fail
+from aimbot.render import _draw_one
 from aimbot.style import Style
 from aimbot.torch.jitter import jittered, sample_keys
 from aimbot.torch.march import RayMarch, march, metric_depth, projection_matrices, ray_pixels
@@ -267,6 +270,44 @@ def _draw_reticle(
     _draw_dot(canvas, centre, drawn, radius, _pick(colors["dot"], is_open), largest)
 
 
+def _render_by_core(
+    images: torch.Tensor,
+    depth_m: torch.Tensor,
+    K: Any,
+    cam_from_world: Any,
+    world_from_ee: Any,
+    is_open: Any,
+    kind: ViewKind,
+    style: Style,
+    gripper_width_m: Any,
+    last: bool,
+    inplace: bool,
+) -> torch.Tensor:
+    """:func:`render` for a style with ``TraceConfig.rules="official_libero"``: the numba core draws view by
+    view on the CPU (float64 geometry; the engine has no tensor version of those rules), into a copy of the
+    images (``images`` itself when ``inplace``) on their device. ``world_from_ee`` is already misaligned."""
+    batch = images.shape[0]
+    height, width = depth_m.shape[-2:]
+    like = torch.empty(0, dtype=torch.float64)
+    K64, cameras, poses = (t.numpy() for t in _pose_inputs(depth_m.cpu(), K, cam_from_world, world_from_ee, like.dtype))
+    opened = _flags(is_open, "is_open", batch, torch.device("cpu")).numpy()
+    widths = None
+    if style.grasp is not None and gripper_width_m is not None:
+        widths = _batched(gripper_width_m, "gripper_width_m", (), batch, like).clamp(min=0.0).numpy()
+    out = images if inplace else images.clone()
+    work = out.cpu() if out.dtype in (torch.uint8, torch.float32) else out.cpu().float()
+    depths = depth_m.detach().cpu().double().numpy()
+    for b in range(batch):
+        view = work[b] if last else work[b].permute(1, 2, 0)
+        ee = EndEffector.from_matrix(poses[b], bool(opened[b]), None if widths is None else float(widths[b]))
+        camera = Camera(K64[b], cameras[b], width, height)
+        float_canvas = view.dtype == torch.float32
+        _draw_one(kind, view.numpy(), depths[b], camera, ee, style, None, traced=False, float_canvas=float_canvas)
+    if work.data_ptr() != out.data_ptr():
+        out.copy_(work)
+    return out
+
+
 def _pose_inputs(
     depth: torch.Tensor, K: Any, cam_from_world: Any, world_from_ee: Any, dtype: torch.dtype
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -382,6 +423,9 @@ def render(
         given_camera = _batched(cam_from_world, "cam_from_world", (4, 4), batch, like)
         keys = jitter_keys.cpu().expand(batch) if jitter_keys is not None else sample_keys(given_pose[:, :3, :])
         world_from_ee = jittered(given_pose, style.jitter, keys, given_camera)
+    if style.trace.rules != "paper":
+        return _render_by_core(images, depth_m, K, cam_from_world, world_from_ee, is_open, kind, style,
+                               gripper_width_m, last, inplace)  # fmt: skip
     K, cam_from_world, pose = _pose_inputs(depth_m, K, cam_from_world, world_from_ee, dtype)
     is_open = _flags(is_open, "is_open", batch, images.device)
     holding = torch.zeros_like(is_open)

@@ -182,6 +182,12 @@ def march(
         kind: ``"fixed"`` or ``"wrist"``: picks the end-effector occlusion slack.
     """
     check_view_kind(kind)
+    if config.rules != "paper":
+        raise fail(
+            "config.rules",
+            f"is {config.rules!r}: the tensor engine marches by the paper's rules only",
+            "trace with aimbot.trace / aimbot.trace_batch (aimbot.torch.render draws such styles by the core)",
+        )
     step, tolerance = config.step_for(kind), config.tolerance_for(kind)
     snap = pixel_snap(depth.dtype, *depth.shape[-2:])
     holes_block, patch = config.holes == "block", config.occlusion_patch_px
