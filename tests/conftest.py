@@ -11,8 +11,10 @@ from hypothesis import settings
 from aimbot import synthetic
 
 ROOT = Path(__file__).resolve().parents[1]
-# The paper transcription in benchmarks/ is the reference for the compiled march.
+# The paper transcription in benchmarks/ is the reference for the compiled march; tests/official_source.py, the
+# official LIBERO renderer's, for the official_libero rules (tests/ and tests/sim/ import it).
 sys.path.insert(0, str(ROOT / "benchmarks"))
+sys.path.insert(0, str(ROOT / "tests"))
 
 # The first call of a compiled kernel may compile it (a fresh clone has no numba cache): no per-example deadline.
 settings.register_profile("aimbot", deadline=None)

@@ -23,6 +23,7 @@ from aimbot import (
 from aimbot.geometry import euler_to_matrix
 from aimbot.render import _settings, camera_frame_roll, center_gap, center_radius, reticle_length
 from aimbot.trace import _is_visible, _official_visible
+from official_source import official_centre_sample, official_march, official_visible
 
 OFFICIAL = PRESETS["official_libero"]
 REGEN = PRESETS["official_libero_regen"]
@@ -42,19 +43,6 @@ def changed(a, b):
 
 def settings_vector(style=OFFICIAL):
     return _settings(style, (SIZE, SIZE)).vector
-
-
-def official_visible(depth, u, v, z):
-    """``_check_visibility`` (reticle_builder.py L89-L110) of a point at aimbot pixel ``(u, v)``: robosuite's
-    coordinate is aimbot's + 0.5, truncated by ``int()`` in ``_3d_to_2d`` (L84-L85); visible unless the 2x2
-    slice ending there is empty or holds a depth below ``z``."""
-    if z <= 0:
-        return False
-    col, row = int(u + 0.5), int(v + 0.5)
-    if not (0 <= col < depth.shape[1] and 0 <= row < depth.shape[0]):
-        return False
-    region = depth[row - 1 : row + 1, col - 1 : col + 1]
-    return region.size > 0 and not region.min() < z
 
 
 def test_preset_holds_the_published_values():
@@ -431,18 +419,6 @@ def test_probe_g_reticle_arms_split_one_pixel_apart_by_truncation():
     assert right == left
 
 
-def official_centre_sample(visible):
-    """The wrist centre's sample by render_on_wst_camera (L345-L352): the last sample of the first run of
-    visible samples, or of the second when it is more than 8 samples longer."""
-    runs = [
-        (start, end - 1)
-        for start, end in zip(*[iter(np.flatnonzero(np.diff(np.r_[0, visible.astype(int), 0])))] * 2, strict=True)
-    ]
-    if len(runs) > 1 and runs[1][1] - runs[1][0] > runs[0][1] - runs[0][0] + 8:
-        return runs[1][1]
-    return runs[0][1]
-
-
 @pytest.mark.parametrize("wall_sample", [14, 34])
 def test_probe_h_reticle_centre_is_the_end_of_the_first_run_unless_the_second_is_much_longer(wall_sample):
     """A wrist view across a thin occluder (sample 6) and a wall further on: the centre is the first run's
@@ -460,3 +436,32 @@ def test_probe_h_reticle_centre_is_the_end_of_the_first_run_unless_the_second_is
     drawn = reticle(np.zeros((SIZE, SIZE, 3), np.uint8), depth, camera, ee, OFFICIAL)
     red = np.argwhere(np.all(drawn == (255, 0, 0), axis=-1))
     assert red.tolist() == [[columns[centre, 1], columns[centre, 0]]]
+
+
+@pytest.mark.parametrize("kind", ["fixed", "wrist"])
+def test_march_equals_the_transcribed_source_on_random_scenes(kind):
+    rng = np.random.default_rng(7)
+    camera = top_down()
+    config = replace(OFFICIAL.trace, tolerance=4, wrist_tolerance=3)
+    checked = 0
+    for _ in range(60):
+        depth = np.ones((SIZE, SIZE), np.float32)
+        for _ in range(12):  # near boxes and thin walls the rays run into and past
+            u0, v0 = rng.integers(0, SIZE, 2)
+            depth[v0 : v0 + rng.integers(1, 12), u0 : u0 + rng.integers(1, 12)] = rng.uniform(0.4, 0.9)
+        ee = EndEffector.from_euler(
+            [rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), rng.uniform(0.2, 0.5)],
+            [rng.uniform(60, 120), rng.uniform(-30, 30), rng.uniform(-180, 180)],
+            True,
+            degrees=True,
+        )
+        result = trace(depth, camera, ee, kind=kind, config=config)
+        if not result.start_visible:
+            continue
+        step, tolerance = config.step_for(kind), config.tolerance_for(kind)
+        expected = official_march(
+            depth, camera, ee.position, result.direction, step, tolerance, len(result.visible) + 5
+        )
+        assert result.visible.tolist() == expected.tolist()
+        checked += 1
+    assert checked > 30

@@ -225,6 +225,26 @@ def _draw_reticle_cue(
 
 
 @kernel(inline=True)
+def _official_runs(visible, count, min_length, most, runs):
+    """``_find_span`` (reticle_builder.py L174-L197): the first ``most`` runs of at least ``min_length``
+    visible samples among ``visible[:count]``, as ``(first, last)`` sample indices in ``runs[:n]``; returns n."""
+    found = 0
+    run_first = -1
+    for i in range(count + 1):
+        if i < count and visible[i]:
+            if run_first < 0:
+                run_first = i
+            continue
+        if run_first >= 0 and i - run_first >= min_length:
+            runs[found, 0], runs[found, 1] = run_first, i - 1
+            found += 1
+            if found == most:
+                break
+        run_first = -1
+    return found
+
+
+@kernel(inline=True)
 def _official_sample_pixel(projection, origin, direction, index, step):
     """The truncated pixel (:func:`aimbot.trace.official_pixel`) of ray sample ``index``, as floats."""
     u, v = _ray_uv(projection, origin, direction, (index + 1) * step)
@@ -239,20 +259,11 @@ def _draw_official_line_cue(image, projection, origin, direction, visible, count
     no sample), the first such run when open (``spans[:1]``), every run when closed; then the end-effector
     dot, all at truncated pixels."""
     line_color = _rgb(p, LINE_RGB, is_open)
-    step = p[STEP]
-    run_first = -1
-    for i in range(count + 1):
-        if i < count and visible[i]:
-            if run_first < 0:
-                run_first = i
-            continue
-        if run_first >= 0 and i - run_first >= OFFICIAL_MIN_LINE_SPAN:
-            u0, v0 = _official_sample_pixel(projection, origin, direction, run_first, step)
-            u1, v1 = _official_sample_pixel(projection, origin, direction, i - 1, step)
-            blend_segment(image, u0, v0, u1, v1, p[LINE_HALF_WIDTH], line_color, 1.0)
-            if is_open:
-                break
-        run_first = -1
+    runs = np.empty((count // 2 + 1, 2), dtype=np.int64)
+    for n in range(_official_runs(visible, count, OFFICIAL_MIN_LINE_SPAN, 1 if is_open else len(runs), runs)):
+        u0, v0 = _official_sample_pixel(projection, origin, direction, runs[n, 0], p[STEP])
+        u1, v1 = _official_sample_pixel(projection, origin, direction, runs[n, 1], p[STEP])
+        blend_segment(image, u0, v0, u1, v1, p[LINE_HALF_WIDTH], line_color, 1.0)
     col, row = official_pixel(su, sv)
     blend_segment(image, float(col), float(row), float(col), float(row), p[DOT_RADIUS], _rgb(p, DOT_RGB, is_open), 1.0)
 
@@ -267,26 +278,14 @@ def _draw_official_reticle_cue(
     at its truncated pixel, and the arm law reads the depth map there; with no visible sample, the
     end-effector's pixel and camera-frame depth. Arms ``int(centre + r (cos a, sin a))`` from
     ``r = length // 6`` to ``length`` at ``a = theta, theta + pi, theta + pi / 2, theta - pi / 2``."""
-    first0, last0, first1, last1 = -1, -1, -1, -1
-    run_first = -1
-    for i in range(count + 1):
-        if i < count and visible[i]:
-            if run_first < 0:
-                run_first = i
-            continue
-        if run_first >= 0:
-            if first0 < 0:
-                first0, last0 = run_first, i - 1
-            elif first1 < 0:
-                first1, last1 = run_first, i - 1
-                break
-        run_first = -1
+    runs = np.empty((2, 2), dtype=np.int64)
+    found = _official_runs(visible, count, 1, 2, runs)
     col, row = official_pixel(start[0], start[1])
     distance = start[2]
-    if first0 >= 0:
-        end = last0
-        if first1 >= 0 and last1 - first1 > last0 - first0 + OFFICIAL_SECOND_SPAN_MARGIN:
-            end = last1
+    if found:
+        end = runs[0, 1]
+        if found == 2 and runs[1, 1] - runs[1, 0] > runs[0, 1] - runs[0, 0] + OFFICIAL_SECOND_SPAN_MARGIN:
+            end = runs[1, 1]
         u, v = _ray_uv(projection, origin, direction, (end + 1) * p[WRIST_STEP])
         col, row = official_pixel(u, v)
         distance = depth[row, col] * scale

@@ -7,6 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from official_source import official_centre_sample, official_march
+
 pytestmark = pytest.mark.libero
 
 RESOLUTION = 256
@@ -26,13 +28,6 @@ def libero_frame():
         yield env, obs
     finally:
         env.close()
-
-
-def official_occluded(depth, u, v, z):
-    """The official occlusion test, transcribed: robosuite's rounded pixel (aimbot's u + 0.5) and the 2x2
-    patch ``D[v-1:v+1, u-1:u+1].min() < z``."""
-    col, row = int(np.round(u + 0.5)), int(np.round(v + 0.5))
-    return depth[row - 1 : row + 1, col - 1 : col + 1].min() < z
 
 
 def test_gripper_state_is_both_finger_joints_beyond_0_035(libero_frame):
@@ -56,21 +51,21 @@ def test_marches_follow_the_official_rules_on_real_depth(libero_frame):
     env, obs = libero_frame
     views = views_from_obs(env, obs, LIBERO_CAMERAS)
     ee = ee_from_obs(obs, open_rule=aimbot_libero_open_rule)
-    config = aimbot.PRESETS["official_libero"].trace
     checked = 0
-    for name, kind, step, tolerance in (("agentview", "fixed", 0.01, 18), ("robot0_eye_in_hand", "wrist", 0.003, 12)):
-        view = views[name]
-        result = aimbot.trace(view.depth, view.camera, ee, kind=kind, config=config)
-        assert result.start_visible, name
-        assert result.step_m == step and (~result.visible).sum() <= tolerance
-        uv, z = view.camera.project(result.points_world)
-        depth = np.asarray(view.depth, dtype=np.float64)
-        for (u, v), zi, visible in zip(uv, z, result.visible, strict=True):
-            if not (1.0 <= u < RESOLUTION - 1.5 and 1.0 <= v < RESOLUTION - 1.5 and zi > 0):
-                continue  # the patch's border handling is aimbot's (pixels outside are left out)
-            assert visible == (not official_occluded(depth, u, v, zi)), (name, u, v, zi)
-            checked += 1
-    assert checked > 20
+    for preset in ("official_libero", "official_libero_regen"):
+        config = aimbot.PRESETS[preset].trace
+        for name, kind in (("agentview", "fixed"), ("robot0_eye_in_hand", "wrist")):
+            view = views[name]
+            result = aimbot.trace(view.depth, view.camera, ee, kind=kind, config=config)
+            assert result.start_visible, name
+            step, tolerance = config.step_for(kind), config.tolerance_for(kind)
+            assert result.step_m == (0.01 if kind == "fixed" else 0.003)
+            depth = np.asarray(view.depth, dtype=np.float64)
+            limit = len(result.visible) + 5
+            expected = official_march(depth, view.camera, ee.position, result.direction, step, tolerance, limit)
+            assert result.visible.tolist() == expected.tolist(), (preset, name)
+            checked += len(expected)
+    assert checked > 80
 
 
 def test_official_cues_on_the_libero_frame(libero_frame):
@@ -91,14 +86,15 @@ def test_official_cues_on_the_libero_frame(libero_frame):
     assert line.sum() > 5 and not other.any(), is_open  # the 1 px line blends towards its colour
     dot = (255, 0, 0) if is_open else (0, 0, 255)
     assert np.all(fixed == dot, axis=-1).sum() >= 9  # the end-effector dot, radius 3
-    # the wrist reticle: its arm length from the stop point's wrist-camera depth, as the official law
+    # the wrist reticle: its arm length from the depth map at the centre's pixel, as the official law
     views = views_from_obs(env, obs, LIBERO_CAMERAS)
     wrist = views["robot0_eye_in_hand"]
     ee = ee_from_obs(obs, open_rule=aimbot_libero_open_rule)
     result = aimbot.trace(wrist.depth, wrist.camera, ee, kind="wrist", config=aimbot.PRESETS["official_libero"].trace)
-    stop = result.points_world[result.last_visible] if result.last_visible >= 0 else ee.position
-    z = float(wrist.camera.project(stop[None])[1][0])
-    assert 0.0 < z < 0.4  # the table is within the law's range: the arms are longer than their 20 px minimum
+    centre = official_centre_sample(result.visible)
+    assert centre is not None
+    col, row = (result.points_uv[centre] + 0.5).astype(int)
+    assert 0.0 < float(np.asarray(wrist.depth)[row, col]) < 0.4  # the table is within the law's range
     # the wrapper with open_rule="finger_qpos" draws exactly the same images
     wrapped = LiberoAimBotEnv(
         env, AugmentConfig(views=dict(LIBERO_CAMERAS), style="official_libero", open_rule="finger_qpos")

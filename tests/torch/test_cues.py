@@ -354,3 +354,21 @@ def test_each_option_of_the_official_rendering_draws_the_core_pixels(batch, chan
     assert not np.array_equal(expected, aimbot.render_batch(rgb, depth, camera, ee, "wrist"))  # the option counts
     actual = torch_render(rgb, depth, camera, ee, "wrist", style, dtype=torch.float64).numpy()
     assert pixel_difference(actual, expected).max() == 0
+
+
+@pytest.mark.parametrize("name", ["official_libero", "official_libero_regen"])
+@pytest.mark.parametrize("kind", ["fixed", "wrist"])
+def test_official_rules_are_drawn_by_the_core_in_every_layout(batch, kind, name):
+    """A style with TraceConfig.rules="official_libero" is drawn by the core view by view: the same pixels in
+    uint8 and float32, channels last and first; the tensor march refuses those rules."""
+    rgb, depth, camera = batch[kind]
+    ee = batch["ee"]
+    expected = aimbot.render_batch(rgb, depth, camera, ee, kind, name)
+    assert np.array_equal(torch_render(rgb, depth, camera, ee, kind, name).numpy(), expected)
+    first = torch.from_numpy(rgb).permute(0, 3, 1, 2).float() / 255
+    drawn = render(first, torch.from_numpy(depth), camera.K, camera.cam_from_world, ee.world_from_ee, ee.is_open,
+                   kind, name, gripper_width_m=ee.gripper_width_m)  # fmt: skip
+    assert pixel_difference((drawn.permute(0, 2, 3, 1) * 255).round().byte().numpy(), expected).max() <= 1
+    with pytest.raises(InputError, match="config.rules"):
+        aimbot.torch.trace(torch.from_numpy(depth), camera.K, camera.cam_from_world, ee.world_from_ee, kind,
+                           PRESETS[name].trace)  # fmt: skip

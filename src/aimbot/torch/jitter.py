@@ -61,8 +61,8 @@ def jittered(
         poses = _cpu_float64(cam_from_world.expand(world_from_ee.shape[0], 4, 4))
         keys = torch.from_numpy(frame_keys(camera_values(poses), keys.cpu().numpy()).astype(np.int64))
     turns, shifts = motions(keys.cpu().numpy(), jitter.seed, jitter.position_std_m, jitter.rotation_std_deg)
-    like = {"dtype": world_from_ee.dtype, "device": world_from_ee.device}
-    turn, shift = torch.from_numpy(turns).to(**like), torch.from_numpy(shifts).to(**like)
+    turn = torch.from_numpy(turns).to(world_from_ee)
+    shift = torch.from_numpy(shifts).to(world_from_ee)
     if jitter.frame == "ee":
         return rigid_transform(turn @ world_from_ee[:, :3, :3], world_from_ee[:, :3, 3] + shift)
     assert cam_from_world is not None
