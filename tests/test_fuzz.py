@@ -350,7 +350,7 @@ STYLE_FIELDS = ["line_width_px", "dot_radius_px", "reticle_width_px", "reticle_c
                 "reticle_center_sizes"]  # fmt: skip
 CONFIG_FIELDS = ["step_m", "tolerance", "max_distance_m", "depth_epsilon_m", "ee_occlusion_slack_m",
                  "wrist_ee_occlusion_slack_m", "holes", "pointing_axis", "wrist_step_m", "wrist_tolerance",
-                 "occlusion_patch_px"]  # fmt: skip
+                 "occlusion_patch_px", "rules"]  # fmt: skip
 
 
 def constructors():

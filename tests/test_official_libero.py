@@ -465,3 +465,18 @@ def test_march_equals_the_transcribed_source_on_random_scenes(kind):
         assert result.visible.tolist() == expected.tolist()
         checked += 1
     assert checked > 30
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda: TraceConfig(rules="official"), "rules: is 'official'"),
+        (lambda: Style(reticle_distance="depth_map"), "Style.reticle_distance: is 'depth_map' with TraceConfig.rules"),
+        (lambda: replace(OFFICIAL, reticle_distance="camera_z"), 'pair reticle_distance="depth_map"'),
+        (lambda: replace(OFFICIAL, roll_angle="projected"), "Style.trace.rules: is 'official_libero'"),
+        (lambda: replace(OFFICIAL, rotate_with_roll=False), "draws a crosshair turned by the camera-frame roll"),
+    ],
+)
+def test_official_rules_refuse_what_they_do_not_draw(make, message):
+    with pytest.raises(InputError, match=message):
+        make()
