@@ -21,7 +21,8 @@ from aimbot import (
     trace,
 )
 from aimbot.geometry import euler_to_matrix
-from aimbot.render import _settings, camera_frame_roll, center_gap, center_radius, reticle_length
+from aimbot.render import camera_frame_roll, center_gap, center_radius, reticle_length
+from aimbot.settings import core_settings
 from aimbot.trace import _is_visible, _official_visible
 from official_source import official_centre_sample, official_march, official_visible
 
@@ -41,8 +42,9 @@ def changed(a, b):
     return np.any(a != b, axis=-1)
 
 
-def settings_vector(style=OFFICIAL):
-    return _settings(style, (SIZE, SIZE)).vector
+def settings_record(style=OFFICIAL, size=SIZE):
+    """The record of kernel settings the reticle kernels read for ``style`` at ``size x size``."""
+    return core_settings(style, (size, size)).record[0]
 
 
 def test_preset_holds_the_published_values():
@@ -134,25 +136,25 @@ def test_views_march_with_their_own_step_and_tolerance():
 
 @pytest.mark.parametrize("z", [0.0, 0.05, 0.1, 0.2, 0.3, 0.39, 0.4, 0.5, 0.69, 0.7, 1.7])
 def test_arm_length_law(z):
-    assert reticle_length(z, settings_vector()) == pytest.approx(max((0.4 - z) * 50, 0) + 20, abs=1e-9)
+    assert reticle_length(z, settings_record()) == pytest.approx(max((0.4 - z) * 50, 0) + 20, abs=1e-9)
     # reticle_builder.py L362 hard-codes 0.7
-    assert reticle_length(z, settings_vector(REGEN)) == pytest.approx(max((0.7 - z) * 50, 0) + 20, abs=1e-9)
+    assert reticle_length(z, settings_record(REGEN)) == pytest.approx(max((0.7 - z) * 50, 0) + 20, abs=1e-9)
 
 
 @pytest.mark.parametrize("length", [12.0, 20.0, 23.9, 24.0, 29.5, 36.0, 40.0, 59.99])
 def test_centre_gap_is_length_floor_divided_by_six(length):
-    assert center_gap(length, settings_vector()) == length // 6
-    assert center_gap(length, settings_vector(PRESETS["default"])) == 0.0
+    assert center_gap(length, settings_record()) == length // 6
+    assert center_gap(length, settings_record(PRESETS["default"])) == 0.0
 
 
 @pytest.mark.parametrize(
     ("length", "radius"), [(20.0, 1.0), (29.9, 1.0), (30.0, 2.0), (40.0, 2.0), (50.0, 2.0), (50.1, 3.0), (80.0, 3.0)]
 )
 def test_centre_dot_steps_with_the_arm_length(length, radius):
-    assert center_radius(length, settings_vector()) == radius
-    half = _settings(OFFICIAL, (SIZE // 2, SIZE // 2)).vector  # 128x128: every pixel size halves
+    assert center_radius(length, settings_record()) == radius
+    half = settings_record(OFFICIAL, SIZE // 2)  # 128x128: every pixel size halves
     assert center_radius(length / 2, half) == radius / 2
-    assert center_radius(length, settings_vector(PRESETS["default"])) == PRESETS["default"].reticle_center_radius_px
+    assert center_radius(length, settings_record(PRESETS["default"])) == PRESETS["default"].reticle_center_radius_px
 
 
 def test_camera_frame_roll_is_atan2_of_the_camera_from_ee_rotation():
@@ -196,7 +198,7 @@ def test_reticle_arms_leave_the_centre_gap():
     gap = int(length // 6)
     assert gap >= 3
     for style, gapped in ((OFFICIAL, True), (replace(OFFICIAL, reticle_gap_divisor=None), False)):
-        arms = arm_mask(reticle(rgb, depth, camera, ee, style), rgb)
+        arms = arm_mask(reticle(rgb, depth, camera, ee, style=style), rgb)
         for sign in (-1, 1):
             inner = [arms[cv, cu + sign * d] or arms[cv + sign * d, cu] for d in range(2, gap)]
             assert not any(inner) if gapped else all(inner)
@@ -208,7 +210,7 @@ def test_reticle_turns_by_the_camera_frame_angle(roll_deg):
     """theta = atan2(R[1, 0], R[0, 0]) of R = R_extrinsics @ R_ee (L356-L358); arms from get_rotated_line."""
     camera, ee, depth = wrist_scene(roll_deg)
     rgb = np.zeros((SIZE, SIZE, 3), np.uint8)
-    arms = arm_mask(reticle(rgb, depth, camera, ee, OFFICIAL), rgb)
+    arms = arm_mask(reticle(rgb, depth, camera, ee, style=OFFICIAL), rgb)
     R = camera.cam_from_world[:3, :3] @ ee.rotation
     angle = np.arctan2(R[1, 0], R[0, 0])
     cu, cv = (trace(depth, camera, ee, kind="wrist", config=OFFICIAL.trace).stop_uv + 0.5).astype(int)
@@ -320,11 +322,11 @@ def test_probe_b_open_line_is_the_first_run_of_three_visible_samples():
     row = int(round(uv[0, 1]))
     short, second, longest = [(slice(row - 1, row + 2), slice(int(uv[a, 0]) + 1, int(uv[b, 0]))) for a, b in
                               ((0, 1), (3, 6), (9, 12))]  # fmt: skip
-    opened = changed(shooting_line(gray(), depth, camera, ee, OFFICIAL), gray())
-    closed = changed(shooting_line(gray(), depth, camera, sideways_ee(is_open=False), OFFICIAL), gray())
+    opened = changed(shooting_line(gray(), depth, camera, ee, style=OFFICIAL), gray())
+    closed = changed(shooting_line(gray(), depth, camera, sideways_ee(is_open=False), style=OFFICIAL), gray())
     assert opened[second].any() and not opened[longest].any() and not opened[short].any()
     assert closed[second].any() and closed[longest].any() and not closed[short].any()
-    former = changed(shooting_line(gray(), depth, camera, ee, FORMER), gray())
+    former = changed(shooting_line(gray(), depth, camera, ee, style=FORMER), gray())
     assert former[longest].any() and not former[second].any()  # the former rule: the longest run
 
 
@@ -356,8 +358,8 @@ def test_probe_d_line_starts_at_the_first_visible_sample():
     start = trace(depth, camera, ee, config=style.trace).start_uv
     row = int(round(start[1]))
     between = (slice(row - 1, row + 2), slice(int(start[0]) + 5, int(uv[0, 0]) - 1))
-    assert not changed(shooting_line(gray(), depth, camera, ee, style), gray())[between].any()
-    assert changed(shooting_line(gray(), depth, camera, ee, former_style), gray())[between].any()
+    assert not changed(shooting_line(gray(), depth, camera, ee, style=style), gray())[between].any()
+    assert changed(shooting_line(gray(), depth, camera, ee, style=former_style), gray())[between].any()
 
 
 def test_probe_e_cue_is_drawn_when_the_end_effector_fails_its_depth_test():
@@ -368,9 +370,9 @@ def test_probe_e_cue_is_drawn_when_the_end_effector_fails_its_depth_test():
     depth = np.ones((SIZE, SIZE), np.float32)
     col, row = (start + 0.5).astype(int)
     depth[row - 3 : row + 3, col - 3 : col + 3] = 0.3  # 0.4 m in front of the end-effector
-    drawn = shooting_line(gray(), depth, camera, ee, OFFICIAL)
+    drawn = shooting_line(gray(), depth, camera, ee, style=OFFICIAL)
     assert (drawn[row, col] == (255, 0, 0)).all() and changed(drawn, gray()).sum() > 30
-    assert not changed(shooting_line(gray(), depth, camera, ee, FORMER), gray()).any()
+    assert not changed(shooting_line(gray(), depth, camera, ee, style=FORMER), gray()).any()
     assert trace(depth, camera, ee, config=OFFICIAL.trace).start_visible
 
 
@@ -402,8 +404,8 @@ def test_probe_f_arm_law_reads_the_depth_map_at_the_centre_pixel():
     result = trace(depth, camera, ee, kind="wrist", config=OFFICIAL.trace)
     assert result.distance_m == pytest.approx(0.198, abs=1e-9)  # EE 0.1 m below the camera: z = 0.298 m
     rgb = np.zeros((SIZE, SIZE, 3), np.uint8)
-    assert arm_extents(reticle(rgb, depth, camera, ee, OFFICIAL)) == (20, 20)
-    right, left = arm_extents(reticle(rgb, depth, camera, ee, FORMER))  # the stop point's depth, 0.35 m
+    assert arm_extents(reticle(rgb, depth, camera, ee, style=OFFICIAL)) == (20, 20)
+    right, left = arm_extents(reticle(rgb, depth, camera, ee, style=FORMER))  # the stop point's depth, 0.35 m
     assert right >= 22 and left >= 22
 
 
@@ -414,8 +416,8 @@ def test_probe_g_reticle_arms_split_one_pixel_apart_by_truncation():
     R = camera.cam_from_world[:3, :3] @ ee.rotation
     assert abs(R[1, 0]) < 1e-12  # the arms lie along the centre row and column
     rgb = np.zeros((SIZE, SIZE, 3), np.uint8)
-    assert arm_extents(reticle(rgb, depth, camera, ee, OFFICIAL)) == (22, 23)
-    right, left = arm_extents(reticle(rgb, depth, camera, ee, FORMER))  # sub-pixel arms: symmetric
+    assert arm_extents(reticle(rgb, depth, camera, ee, style=OFFICIAL)) == (22, 23)
+    right, left = arm_extents(reticle(rgb, depth, camera, ee, style=FORMER))  # sub-pixel arms: symmetric
     assert right == left
 
 
@@ -433,7 +435,7 @@ def test_probe_h_reticle_centre_is_the_end_of_the_first_run_unless_the_second_is
     result = trace(depth, camera, ee, kind="wrist", config=OFFICIAL.trace)
     centre = official_centre_sample(result.visible)
     assert (centre < result.last_visible) == (wall_sample == 14)
-    drawn = reticle(np.zeros((SIZE, SIZE, 3), np.uint8), depth, camera, ee, OFFICIAL)
+    drawn = reticle(np.zeros((SIZE, SIZE, 3), np.uint8), depth, camera, ee, style=OFFICIAL)
     red = np.argwhere(np.all(drawn == (255, 0, 0), axis=-1))
     assert red.tolist() == [[columns[centre, 1], columns[centre, 0]]]
 
