@@ -12,7 +12,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import Any, TypeVar
 
@@ -23,7 +23,7 @@ from aimbot.camera import Camera
 from aimbot.deprecation import warn_deprecated
 from aimbot.end_effector import EndEffector
 from aimbot.errors import fail, wrong_type
-from aimbot.render import _draw_one
+from aimbot.render import render_view
 from aimbot.style import Style
 from aimbot.torch.jitter import jittered, sample_keys
 from aimbot.torch.march import RayMarch, march, metric_depth, projection_matrices, ray_pixels
@@ -276,6 +276,12 @@ def _draw_reticle(
     _draw_dot(canvas, centre, drawn, radius, _pick(colors["dot"], is_open), largest)
 
 
+@lru_cache(maxsize=64)
+def unjittered(style: Style) -> Style:
+    """``style`` without its jitter, cached (its kernel settings with it): for a pose misaligned already."""
+    return replace(style, jitter=None)
+
+
 def _render_by_core(
     images: torch.Tensor,
     depth_m: torch.Tensor,
@@ -308,7 +314,10 @@ def _render_by_core(
         ee = EndEffector.from_matrix(poses[b], bool(opened[b]), None if widths is None else float(widths[b]))
         camera = Camera(K64[b], cameras[b], width, height)
         float_canvas = view.dtype == torch.float32
-        _draw_one(kind, view.numpy(), depths[b], camera, ee, style, None, traced=False, float_canvas=float_canvas)
+        canvas = view.numpy()
+        render_view(
+            kind, canvas, depths[b], camera, ee, unjittered(style), None, traced=False, float_canvas=float_canvas
+        )
     if work.data_ptr() != out.data_ptr():
         out.copy_(work)
     return out

@@ -31,8 +31,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, replace
-from functools import lru_cache
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
@@ -44,7 +43,7 @@ from aimbot.end_effector import EndEffector
 from aimbot.errors import fail
 from aimbot.render import render_view
 from aimbot.style import Style
-from aimbot.torch.cues import CameraBatch, EndEffectorBatch, channels_last_of, render
+from aimbot.torch.cues import CameraBatch, EndEffectorBatch, channels_last_of, render, unjittered
 from aimbot.torch.geometry import axis_angle_to_matrix, invert_rigid, quat_to_matrix, rigid_transform
 from aimbot.torch.jitter import jittered, sample_keys
 from aimbot.torch.raster import dense_elements
@@ -304,7 +303,7 @@ class DrawCues:
         device = first.device
         pose, _, is_open, width, _ = self.ee.read(sample, leading, self.dtype, device)
         style: Style = self.style  # type: ignore[assignment]
-        core_style = _unjittered(style)
+        core_style = unjittered(style)
         for camera in self.cameras:
             image = _image(sample, camera.image)
             if tuple(image.shape[:-3]) != leading:
@@ -337,7 +336,7 @@ class DrawCues:
         """:meth:`__call__` for one CPU sample whose images are :func:`_core_canvas`: the numba core draws."""
         out = dict(sample)
         style: Style = self.style  # type: ignore[assignment]
-        core_style = _unjittered(style)
+        core_style = unjittered(style)
         ee = self.ee.end_effector(sample, style)
         cpu = torch.device("cpu")
         for camera in self.cameras:
@@ -433,12 +432,6 @@ def _core_canvas(image: torch.Tensor) -> bool:
         and image.dtype in (torch.uint8, torch.float32)
         and not image.requires_grad
     )
-
-
-@lru_cache(maxsize=64)
-def _unjittered(style: Style) -> Style:
-    """``style`` without its jitter: the transform misaligns the pose itself, as the tensor engine does."""
-    return replace(style, jitter=None)
 
 
 def _value(sample: Mapping[str, Any], key: str) -> torch.Tensor:
