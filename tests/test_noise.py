@@ -81,9 +81,9 @@ def test_render_batch_misaligns_each_frame_as_a_single_view_does():
         np.tile(synthetic.gripper_pose().quat, (3, 1)),
         np.ones(3, bool),
     )
-    batch = aimbot.render_batch(np.stack([rgb] * 3), np.stack([depth] * 3), camera, frames, "fixed", style)
+    batch = aimbot.render_batch(np.stack([rgb] * 3), np.stack([depth] * 3), camera, frames, kind="fixed", style=style)
     for f in range(3):
-        np.testing.assert_array_equal(batch[f], aimbot.shooting_line(rgb, depth, camera, frames.frame(f), style))
+        np.testing.assert_array_equal(batch[f], aimbot.shooting_line(rgb, depth, camera, frames.frame(f), style=style))
 
 
 def test_keys_round_values_to_the_stated_resolution():
