@@ -58,18 +58,29 @@ def _render(args: argparse.Namespace) -> int:
 
 def _styles(args: argparse.Namespace) -> int:
     from aimbot.cues import COMBINED_PRESETS, CUE_PRESETS, EXTRA_CUES
+    from aimbot.describe import settings_lines
     from aimbot.style import PRESETS
 
     if args.names:
         print("\n".join([*PRESETS, *EXTRA_CUES, *COMBINED_PRESETS]))
         return 0
     width = max(map(len, [*PRESETS, *EXTRA_CUES, *COMBINED_PRESETS])) + 2
+
+    def settings(lines: list[str]) -> None:
+        if args.verbose:
+            print("\n".join(f"  {'':{width}s}  {line}" for line in lines))
+
     print("core styles (shooting line on fixed views, reticle on wrist views):")
     for name, style in PRESETS.items():
-        print(f"  {name:{width}s}{style if args.verbose else STYLE_DESCRIPTIONS.get(name, 'a core style preset')}")
+        print(f"  {name:{width}s}{STYLE_DESCRIPTIONS.get(name, 'a core style preset')}")
+        if name == "default":
+            settings(["every setting:", *settings_lines(style, every=True)])
+        else:
+            settings(["settings that differ from default:", *settings_lines(style, PRESETS["default"])[1:]])
     print("extra cues (alone they draw no shooting line or reticle; join to a core style with '+', e.g. default+axes):")
     for name, (cue, description) in EXTRA_CUES.items():
-        print(f"  {name:{width}s}{cue if args.verbose else description}")
+        print(f"  {name:{width}s}{description}")
+        settings([f"{type(cue).__name__}, every setting:", *settings_lines(cue, every=True)])
     print("combined presets:")
     for name in COMBINED_PRESETS:
         stack = CUE_PRESETS[name]
@@ -120,7 +131,12 @@ def build_parser() -> argparse.ArgumentParser:
     render.set_defaults(func=_render)
 
     styles = commands.add_parser("styles", help="list the style presets and extra cues")
-    styles.add_argument("--verbose", action="store_true", help="print every field")
+    styles.add_argument(
+        "--verbose",
+        action="store_true",
+        help="also print the settings, one a line: all of default's and of each extra cue's, "
+        "what differs from default for the other styles",
+    )
     styles.add_argument("--names", action="store_true", help="print the names only, one per line")
     styles.set_defaults(func=_styles)
 

@@ -22,6 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from aimbot.camera import Camera
 from aimbot.depth import kernel_depth
+from aimbot.describe import PresetTable, did_you_mean, settings_repr
 from aimbot.draw import blend_segment, check_rgb
 from aimbot.end_effector import EndEffector
 from aimbot.errors import check_instance, check_integer, check_real, fail
@@ -196,6 +197,8 @@ class Occlusion:
     depth_epsilon_m: float = 0.005
     holes: HolePolicy = "pass"
 
+    __repr__ = settings_repr
+
     def __post_init__(self) -> None:
         step = check_real(self.step_m, "Occlusion.step_m", "pass a sampling step in metres >= 1e-4", minimum=1e-4)
         epsilon = check_real(self.depth_epsilon_m, "Occlusion.depth_epsilon_m", "pass finite metres")
@@ -250,6 +253,8 @@ class TrajectoryCue:
     occlusion: Occlusion | None = field(default_factory=Occlusion)
     reference_size_px: int = 256
 
+    __repr__ = settings_repr
+
     def __post_init__(self) -> None:
         check_instance(self.color, Color, "TrajectoryCue.color", "an aimbot.Color")
         _check_path_look(self, "TrajectoryCue", ("width_px", "dot_radius_px"), ("oldest_opacity",))
@@ -282,6 +287,8 @@ class AxesCue:
     tip_radius_px: float = 0.0
     occlusion: Occlusion | None = field(default_factory=Occlusion)
     reference_size_px: int = 256
+
+    __repr__ = settings_repr
 
     def __post_init__(self) -> None:
         length = check_real(
@@ -325,6 +332,8 @@ class ChunkCue:
     last_opacity: float = 0.3
     occlusion: Occlusion | None = field(default_factory=Occlusion)
     reference_size_px: int = 256
+
+    __repr__ = settings_repr
 
     def __post_init__(self) -> None:
         if not isinstance(self.actions, str) or self.actions not in ("delta", "absolute"):
@@ -503,6 +512,9 @@ class CueStack:
     style: Style | None = DEFAULT_STYLE
     extras: tuple[ExtraCue, ...] = ()
 
+    always_shown = ("name",)  # as Style's: the preset a stack is
+    __repr__ = settings_repr
+
     def __post_init__(self) -> None:
         # Kernel parameters per image size, as Style.kernel_cache: derived data, not a field.
         object.__setattr__(self, "_params_cache", {})
@@ -621,6 +633,7 @@ def _combine(name: str) -> CueStack:
     if unknown or len(styles) > 1 or len(parts) != len(set(parts)):
         problem = (
             f"names {unknown[0]!r}, neither a style preset nor an extra cue"
+            f"{did_you_mean(unknown[0], [*PRESETS, *EXTRA_CUES])}"
             if unknown
             else "names more than one core style"
             if len(styles) > 1
@@ -629,34 +642,41 @@ def _combine(name: str) -> CueStack:
         raise fail(
             "style",
             f"is {name!r}: it {problem}",
-            f"join with '+' at most one of {', '.join(PRESETS)} and any of {', '.join(EXTRA_CUES)}",
+            f"join with '+' at most one of {', '.join(PRESETS)} and any of {', '.join(EXTRA_CUES)}"
+            f" (named stacks: {', '.join(COMBINED_PRESETS)})",
         )
     style = PRESETS[styles[0]] if styles else None
     return CueStack(name, style, tuple(EXTRA_CUES[part][0] for part in parts if part in EXTRA_CUES))
 
 
 #: Named stacks: each core style alone, each extra cue alone, and the default style with each extra cue.
-#: Any other ``+``-combination resolves too (:func:`cue_preset`), and is then cached here.
-CUE_PRESETS: dict[str, CueStack] = {name: _core_stack(style) for name, style in PRESETS.items()}
-for _name in [
-    *EXTRA_CUES,
+#: Any other ``+``-combination resolves too (:func:`cue_preset`). A missing name raises
+#: :class:`aimbot.describe.UnknownNameError` (a ``KeyError``) naming the nearest names and listing them all.
+CUE_PRESETS: PresetTable[CueStack] = PresetTable(
+    "aimbot.CUE_PRESETS",
+    "a cue stack (drawn by aimbot.draw_cues / aimbot.annotate)",
+    {name: _core_stack(style) for name, style in PRESETS.items()},
+)
+#: The combined presets beyond the core styles (``aimbot styles`` lists them).
+COMBINED_PRESETS: tuple[str, ...] = (
     *(f"default+{cue}" for cue in ("trajectory", "axes", "chunk")),
     "default+trajectory+axes+chunk",
-]:
-    CUE_PRESETS[_name] = _combine(_name)
-#: The combined presets beyond the core styles (``aimbot styles`` lists them).
-COMBINED_PRESETS: tuple[str, ...] = tuple(
-    name for name in CUE_PRESETS if name not in PRESETS and name not in EXTRA_CUES
 )
+for _name in [*EXTRA_CUES, *COMBINED_PRESETS]:
+    CUE_PRESETS[_name] = _combine(_name)
+# A style name that is a stack's is met where only core styles are drawn: their errors list the stacks too.
+PRESETS.related.append(CUE_PRESETS)
+#: Stacks of other ``+``-combinations, built once per name by :func:`cue_preset`.
+_COMBINED_CACHE: dict[str, CueStack] = {}
 
 
 def cue_preset(name: str) -> CueStack:
     """The stack of a preset name or ``+``-combination (``"bullseye+trajectory+axes"``), cached per name."""
     check_instance(name, str, "style", "a preset name")
-    stack = CUE_PRESETS.get(name)
+    stack = CUE_PRESETS.get(name) or _COMBINED_CACHE.get(name)
     if stack is None:
         stack = _combine(name)
-        CUE_PRESETS[name] = stack
+        _COMBINED_CACHE[name] = stack
     return stack
 
 

@@ -7,6 +7,7 @@ from typing import Literal
 
 import numpy as np
 
+from aimbot.describe import PresetTable, settings_repr
 from aimbot.errors import check_instance, check_integer, check_real, fail
 from aimbot.trace import TraceConfig
 
@@ -77,6 +78,8 @@ class GraspSense:
     min_width_m: float = 0.005
     color: Color = YELLOW
 
+    __repr__ = settings_repr
+
     def __post_init__(self) -> None:
         fix = "pass the finger opening in metres, >= 0"
         object.__setattr__(self, "min_width_m", check_real(self.min_width_m, "GraspSense.min_width_m", fix, minimum=0))
@@ -113,6 +116,8 @@ class Jitter:
     seed: int = 0
     frame: JitterFrame = "ee"
 
+    __repr__ = settings_repr
+
     def __post_init__(self) -> None:
         if not isinstance(self.frame, str) or self.frame not in ("ee", "camera"):
             raise fail("Jitter.frame", f"is {self.frame!r}", 'use "ee" (the random control) or "camera"')
@@ -144,6 +149,8 @@ class CenterDotSizes:
     short_radius_px: float = 1.0
     middle_radius_px: float = 2.0
     long_radius_px: float = 3.0
+
+    __repr__ = settings_repr
 
     def __post_init__(self) -> None:
         for name in ("short_below_px", "long_above_px", "short_radius_px", "middle_radius_px", "long_radius_px"):
@@ -231,6 +238,10 @@ class Style:
     reticle_distance: ReticleDistance = "ray"
     reticle_gap_divisor: int | None = None
     reticle_center_sizes: CenterDotSizes | None = None
+
+    #: Shown in the text of every style, default or not: it says which preset a style is.
+    always_shown = ("name",)
+    __repr__ = settings_repr
 
     def __post_init__(self) -> None:
         # Compiled-kernel settings per image size, filled by aimbot.render: derived data, so an attribute
@@ -346,10 +357,12 @@ class Style:
 
     @staticmethod
     def preset(name: str) -> Style:
-        """One of :data:`PRESETS` by name."""
-        if name not in PRESETS:
-            raise fail("style", f"is {name!r}, not a preset name", f"use one of {', '.join(PRESETS)}")
-        return PRESETS[name]
+        """One of :data:`PRESETS` by name; an unknown name raises :class:`aimbot.describe.UnknownNameError`
+        naming the nearest names and listing every style and cue-stack name."""
+        style = PRESETS.get(name)
+        if style is None:
+            raise PRESETS.unknown(name, "style")
+        return style
 
 
 DEFAULT_STYLE = Style()
@@ -362,39 +375,44 @@ DEFAULT_STYLE = Style()
 CALIBRATION_NOISE_POSITION_STD_M = 0.01
 CALIBRATION_NOISE_ROTATION_STD_DEG = 1.0
 
-PRESETS: dict[str, Style] = {
-    "default": DEFAULT_STYLE,
-    "plain_color": replace(
-        DEFAULT_STYLE,
-        name="plain_color",
-        line_open=GRAY,
-        line_closed=GRAY,
-        dot_open=GRAY,
-        dot_closed=GRAY,
-        reticle_color=GRAY,
-    ),
-    "grasp_sense": replace(DEFAULT_STYLE, name="grasp_sense", grasp=GraspSense()),
-    "fixed_length": replace(
-        DEFAULT_STYLE,
-        name="fixed_length",
-        fixed_length_px=(DEFAULT_STYLE.reticle_min_length_px + DEFAULT_STYLE.reticle_max_length_px) / 2,
-    ),
-    "small_scale": DEFAULT_STYLE.scaled(0.5, name="small_scale"),
-    "bullseye": replace(DEFAULT_STYLE, name="bullseye", reticle_shape="bullseye"),
-    "random": replace(DEFAULT_STYLE, name="random", jitter=Jitter()),
-    "calibration_noise": replace(
-        DEFAULT_STYLE,
-        name="calibration_noise",
-        jitter=Jitter(
-            position_std_m=CALIBRATION_NOISE_POSITION_STD_M,
-            rotation_std_deg=CALIBRATION_NOISE_ROTATION_STD_DEG,
-            frame="camera",
+PRESETS: PresetTable[Style] = PresetTable(
+    "aimbot.PRESETS",
+    "a core style preset",
+    {
+        "default": DEFAULT_STYLE,
+        "plain_color": replace(
+            DEFAULT_STYLE,
+            name="plain_color",
+            line_open=GRAY,
+            line_closed=GRAY,
+            dot_open=GRAY,
+            dot_closed=GRAY,
+            reticle_color=GRAY,
         ),
-    ),
-}
+        "grasp_sense": replace(DEFAULT_STYLE, name="grasp_sense", grasp=GraspSense()),
+        "fixed_length": replace(
+            DEFAULT_STYLE,
+            name="fixed_length",
+            fixed_length_px=(DEFAULT_STYLE.reticle_min_length_px + DEFAULT_STYLE.reticle_max_length_px) / 2,
+        ),
+        "small_scale": DEFAULT_STYLE.scaled(0.5, name="small_scale"),
+        "bullseye": replace(DEFAULT_STYLE, name="bullseye", reticle_shape="bullseye"),
+        "random": replace(DEFAULT_STYLE, name="random", jitter=Jitter()),
+        "calibration_noise": replace(
+            DEFAULT_STYLE,
+            name="calibration_noise",
+            jitter=Jitter(
+                position_std_m=CALIBRATION_NOISE_POSITION_STD_M,
+                rotation_std_deg=CALIBRATION_NOISE_ROTATION_STD_DEG,
+                frame="camera",
+            ),
+        ),
+    },
+)
 """The paper's default style and its Appendix A.2 ablations, the "random" misaligned control, and
 ``calibration_noise``: the default cues drawn through per-camera extrinsic noise (training-time robustness
-to calibration error, docs/calibration.md)."""
+to calibration error, docs/calibration.md). A missing name raises :class:`aimbot.describe.UnknownNameError`
+(a ``KeyError``) naming the nearest names and listing every style and cue-stack name."""
 
 #: The official AimBot LIBERO rendering, as far as :class:`Style` expresses it (docs/sim.md lists the facts
 #: and the differences): 1 px lines, green (0, 255, 0) open / magenta (255, 0, 255) closed, EE dot radius 3

@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from aimbot.camera import Camera
 from aimbot.depth import kernel_depth
+from aimbot.describe import settings_repr
 from aimbot.end_effector import EndEffector
 from aimbot.errors import InputTypeError, check_instance, check_integer, check_real, fail, wrong_type
 from aimbot.geometry import FloatArray, as_float_array, unit_vectors
@@ -87,6 +88,8 @@ class TraceConfig:
     wrist_step_m: float | None = None
     wrist_tolerance: int | None = None
     occlusion_patch_px: int = 1
+
+    __repr__ = settings_repr
 
     def __post_init__(self) -> None:
         step = check_real(self.step_m, "step_m", "pass a step length in metres > 0", minimum=0, above=True)
@@ -371,6 +374,30 @@ class Trace:
     camera: Camera = field(repr=False)
     origin: FloatArray = field(repr=False)
     step_m: float = field(repr=False)
+
+    def __repr__(self) -> str:
+        """Every stored and derived value, the marched visibility summed up and the camera by its size."""
+
+        def text(value: object) -> str:
+            if isinstance(value, np.ndarray):
+                return "(" + ", ".join(f"{x:.6g}" for x in value.tolist()) + ")"
+            return f"{value:.6g}" if isinstance(value, float) else repr(value)
+
+        shown = {
+            "start_uv": self.start_uv,
+            "start_visible": self.start_visible,
+            "stop_uv": self.stop_uv,
+            "distance_m": self.distance_m,
+            "surface_at_origin": self.surface_at_origin,
+            "last_visible": self.last_visible,
+            "origin": self.origin,
+            "direction": self.direction,
+            "step_m": self.step_m,
+        }
+        visible = f"{int(np.count_nonzero(self.visible))} of {len(self.visible)} marched points"
+        camera = f"{self.camera.width}x{self.camera.height} (WxH)"
+        body = ", ".join([*(f"{name}={text(value)}" for name, value in shown.items()), f"visible={visible}"])
+        return f"Trace({body}, camera={camera}, origin_depth_m={text(float(self.ray[2]))})"
 
     @property
     def start_uv(self) -> FloatArray | None:
