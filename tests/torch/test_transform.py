@@ -214,3 +214,48 @@ def test_drawing_in_place_reuses_a_permuted_sample_image():
     expected = DATASET.draw_cues()(DATASET[0])
     out = replace(DATASET.draw_cues(), inplace=True)(sample)
     assert out[FRONT].data_ptr() == front.data_ptr() and torch.equal(front, expected[FRONT])
+
+
+def _error(draw, sample) -> str:
+    with pytest.raises(InputError) as raised:
+        draw(sample)
+    return str(raised.value)
+
+
+def test_a_non_finite_pose_raises_alone_and_in_a_batch_naming_the_feature_and_row():
+    draw = DATASET.draw_cues()
+    sample = DATASET[0]
+    sample["observation.state"][0] = float("nan")
+    assert _error(draw, sample).startswith("observation.state[0:3]: holds NaN or infinity; ")
+    batch = collate([DATASET[i] for i in range(4)])
+    batch["observation.state"][2, 1] = float("inf")
+    assert _error(draw, batch).startswith("observation.state[0:3]: row 2 of 4 holds NaN or infinity; ")
+    batch = collate([DATASET[i] for i in range(4)])
+    batch["observation.state"][1, 3:7] = 0.0  # finite, but no rotation
+    assert _error(draw, batch).startswith("observation.state[3:7]: row 1 of 4 is no rotation")
+    batch = collate([DATASET[i] for i in range(4)])
+    batch["observation.front.K"][3, 0, 0] = float("nan")
+    assert _error(draw, batch).startswith("observation.front.K: row 3 of 4 holds NaN")
+    stacked = {key: torch.stack([value, value], dim=1) for key, value in batch.items()}  # (B, T) time steps
+    assert _error(draw, stacked).startswith("observation.front.K: row (3, 0) of (4, 2) holds NaN")
+
+
+def test_the_engine_rejects_a_non_finite_pose_row():
+    batch = collate([DATASET[i] for i in range(4)])
+    pose = torch.eye(4).repeat(4, 1, 1)
+    pose[1, 0, 3] = float("nan")
+    k = batch["observation.front.K"]
+    with pytest.raises(InputError, match=r"^world_from_ee: row 1 of 4 holds NaN or infinity"):
+        render(batch[FRONT], batch[FRONT + "_depth"], k, batch["observation.front.cam_from_world"], pose, True)
+
+
+@pytest.mark.parametrize("batched", [False, True])
+def test_a_wrong_depth_names_its_feature_and_camera(batched):
+    draw = DATASET.draw_cues()
+    sample = collate([DATASET[i] for i in range(4)]) if batched else DATASET[0]
+    sample[WRIST + "_depth"] = sample[WRIST + "_depth"][..., :10, :]
+    message = _error(draw, sample)
+    assert message.startswith(f"{WRIST}_depth (the depth of camera {WRIST!r}): is "), message
+    sample = collate([DATASET[i] for i in range(4)]) if batched else DATASET[0]
+    sample[FRONT] = sample[FRONT][..., :2, :, :]
+    assert _error(draw, sample).startswith(f"{FRONT}: ")

@@ -55,6 +55,31 @@ def _batched(value: Any, name: str, tail: tuple[int, ...], batch: int, like: tor
     return tensor
 
 
+def row_text(row: int, leading: tuple[int, ...]) -> str:
+    """Row ``row`` of ``N = prod(leading)`` flattened rows as a user indexes it: ``"row 2"``, ``"row (1, 3)"``."""
+    index = np.unravel_index(row, leading)
+    return f"row {int(index[0])}" if len(leading) == 1 else f"row {tuple(int(i) for i in index)}"
+
+
+def check_finite_rows(
+    values: torch.Tensor, name: str, leading: tuple[int, ...], fix: str, problem: str = "holds NaN or infinity"
+) -> None:
+    """Raise naming ``name`` and the first row of ``values`` ``(N, ...)`` holding NaN or infinity (``problem``).
+
+    ``leading`` is the shape the ``N = prod(leading)`` rows come from (``()``: one sample, no row to name).
+    A non-finite pose or camera matrix would draw no cue on its row and say nothing, where the core raises.
+    """
+    bad = ~torch.isfinite(values.reshape(values.shape[0], -1)).all(1)
+    if not bool(bad.any()):
+        return
+    rows = bad.nonzero()[:, 0].tolist()
+    if not leading:
+        raise fail(name, problem, fix)
+    others = f" (and {len(rows) - 1} more rows)" if len(rows) > 1 else ""
+    total = leading[0] if len(leading) == 1 else leading
+    raise fail(name, f"{row_text(rows[0], leading)} of {total} {problem}{others}", fix)
+
+
 def _flags(value: Any, name: str, batch: int, device: torch.device) -> torch.Tensor:
     tensor = value.to(device) if isinstance(value, torch.Tensor) else torch.from_numpy(np.array(value)).to(device)
     if tensor.ndim == 0:
@@ -272,11 +297,14 @@ def _pose_inputs(
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     batch = depth.shape[0]
     like = torch.empty(0, dtype=dtype, device=depth.device)
-    return (
+    inputs = (
         _batched(K, "K", (3, 3), batch, like),
         _batched(cam_from_world, "cam_from_world", (4, 4), batch, like),
         _batched(world_from_ee, "world_from_ee", (4, 4), batch, like),
     )
+    for tensor, name in zip(inputs, ("K", "cam_from_world", "world_from_ee"), strict=True):
+        check_finite_rows(tensor, name, (batch,), "pass finite values (repair or drop that view)")
+    return inputs
 
 
 def trace(
@@ -386,6 +414,7 @@ def render(
                 "pass the finger opening in metres (robosuite: sum of robot0_gripper_qpos magnitudes)",
             )
         width_m = _batched(gripper_width_m, "gripper_width_m", (), batch, depth_m)
+        check_finite_rows(width_m, "gripper_width_m", (batch,), "pass finite finger openings in metres")
         holding = ~is_open & (width_m > style.grasp.min_width_m)
     if style.jitter is not None:
         keys = jitter_keys if jitter_keys is not None else sample_keys(pose[:, :3, :])

@@ -30,7 +30,8 @@ constants (nested sequences) for cameras that never move.
 from __future__ import annotations
 
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from typing import Any, Literal
@@ -41,10 +42,10 @@ import torch
 from aimbot.camera import Camera
 from aimbot.draw import check_rgb
 from aimbot.end_effector import EndEffector
-from aimbot.errors import fail
+from aimbot.errors import InputError, fail
 from aimbot.render import _draw_one
 from aimbot.style import Style
-from aimbot.torch.cues import channels_last_of, render
+from aimbot.torch.cues import channels_last_of, check_finite_rows, render
 from aimbot.torch.geometry import axis_angle_to_matrix, invert_rigid, quat_to_matrix, rigid_transform
 from aimbot.torch.jitter import jittered, sample_keys
 from aimbot.torch.raster import dense_elements
@@ -63,6 +64,8 @@ def _matrix_or_key(value: Any, name: str, shape: tuple[int, int]) -> FeatureOrMa
     array = np.asarray(value, dtype=np.float64)
     if array.shape != shape:
         raise fail(name, f"has shape {array.shape}", f"pass a feature key or a constant {shape} matrix")
+    if not np.isfinite(array).all():
+        raise fail(name, "holds NaN or infinity", "pass a feature key or a constant matrix of finite values")
     return tuple(tuple(float(x) for x in row) for row in array)
 
 
@@ -190,7 +193,9 @@ class EndEffectorFeatures:
 
         def values(reference: str) -> torch.Tensor:
             selected = select(sample, reference, leading)
-            return selected.reshape(-1, selected.shape[-1])
+            flat = selected.reshape(-1, selected.shape[-1])
+            check_finite_rows(flat, reference, leading, _FINITE_FIX)
+            return flat
 
         if self.world_from_ee is not None:
             raw = values(self.world_from_ee)
@@ -232,6 +237,10 @@ class EndEffectorFeatures:
             else:
                 matrix = quat_to_matrix(rotation, self.rotation_format[5:])
             pose = rigid_transform(matrix, raw[:, :3].to(dtype))
+            # Finite values can still make no rotation: a zero quaternion normalises to NaN.
+            check_finite_rows(
+                pose, self.rotation or "", leading, "store a rotation of norm > 0", "is no rotation (zero norm)"
+            )
         is_open = self.opened(gripper.to(device=device, dtype=dtype))
         width = None if width is None else width.to(device, dtype)
         return pose, raw, is_open, width, None if key is None else key.to(device)
@@ -261,6 +270,9 @@ class EndEffectorFeatures:
         camera = None if cam_from_world is None else cam_from_world.reshape(1, 4, 4).double()
         pose = jittered(torch.from_numpy(ee.world_from_ee)[None], style.jitter, sample_keys(raw, key), camera)
         return ee, EndEffector.from_matrix(pose[0].numpy(), is_open, width_m)
+
+
+_FINITE_FIX = "store finite values (repair or drop that sample)"
 
 
 def _reduce(values: torch.Tensor) -> torch.Tensor:
@@ -312,39 +324,101 @@ class DrawCues:
             return self._draw_by_core(sample)
         out = dict(sample)
         device = first.device
-        pose, raw, is_open, width, extra = self.ee.read(sample, leading, self.dtype, device)
+        with self._naming_features():
+            pose, raw, is_open, width, extra = self.ee.read(sample, leading, self.dtype, device)
         style: Style = self.style  # type: ignore[assignment]
         keys = sample_keys(raw, extra) if style.jitter is not None else None
         for camera in self.cameras:
-            image = _image(sample, camera.image)
-            if tuple(image.shape[:-3]) != leading:
-                raise fail(
-                    camera.image, f"has shape {tuple(image.shape)}", f"pass leading axes {leading} as the others"
-                )
-            views = image.reshape(-1, *image.shape[-3:])
-            depth = _value(sample, camera.depth).to(device)
-            depth = depth.reshape(views.shape[0], *depth.shape[len(leading) :])
-            K = self._matrix(sample, camera.K, leading, (3, 3), device, self.dtype)
-            cam_from_world = self._cam_from_world(sample, camera, leading, pose, device)
-            drawn = render(
-                views,
-                depth,
-                K,
-                cam_from_world,
-                pose,
-                is_open,
-                camera.kind,
-                style,
-                gripper_width_m=width,
-                depth_scale=camera.depth_scale,
-                jitter_keys=keys,
-                dtype=self.dtype,
-                inplace=self.inplace and dense_elements(views) is not None,
-            )
-            out[camera.image] = drawn.reshape(image.shape)
+            with self._naming_features(camera):
+                out[camera.image] = self._draw_by_engine(sample, camera, leading, pose, is_open, width, keys)
             if self.drop_depth:
                 out.pop(camera.depth, None)
         return out
+
+    def _draw_by_engine(
+        self,
+        sample: Mapping[str, Any],
+        camera: CameraFeatures,
+        leading: tuple[int, ...],
+        pose: torch.Tensor,
+        is_open: torch.Tensor,
+        width: torch.Tensor | None,
+        keys: torch.Tensor | None,
+    ) -> torch.Tensor:
+        """One camera's images ``(*leading, ...)`` with cues drawn by the tensor engine, for the poses
+        ``(N, 4, 4)`` and gripper states ``(N,)`` of the ``N = prod(leading)`` frames."""
+        image = _image(sample, camera.image)
+        if tuple(image.shape[:-3]) != leading:
+            raise fail(camera.image, f"has shape {tuple(image.shape)}", f"pass leading axes {leading} as the others")
+        views = image.reshape(-1, *image.shape[-3:])
+        depth = _value(sample, camera.depth).to(pose.device)
+        depth = depth.reshape(views.shape[0], *depth.shape[len(leading) :])
+        K = self._matrix(sample, camera.K, leading, (3, 3), pose.device, self.dtype)
+        cam_from_world = self._cam_from_world(sample, camera, leading, pose, pose.device)
+        drawn = render(
+            views,
+            depth,
+            K,
+            cam_from_world,
+            pose,
+            is_open,
+            camera.kind,
+            self.style,
+            gripper_width_m=width,
+            depth_scale=camera.depth_scale,
+            jitter_keys=keys,
+            dtype=self.dtype,
+            inplace=self.inplace and dense_elements(views) is not None,
+        )
+        return drawn.reshape(image.shape)
+
+    @contextmanager
+    def _naming_features(self, camera: CameraFeatures | None = None) -> Iterator[None]:
+        """Errors raised inside, naming an input by its role (``depth: ...``, as the engine and the core name
+        them), name the sample's feature instead, and the camera (``... (depth of camera '...'): ...``)."""
+        try:
+            yield
+        except InputError as error:
+            role, separator, rest = str(error).partition(": ")
+            label = self._feature_labels(camera).get(role) if separator else None
+            if label is None:
+                raise
+            raise type(error)(f"{label}: {rest}") from None
+
+    def _feature_labels(self, camera: CameraFeatures | None) -> dict[str, str]:
+        """Role of an input in the engine and the core -> the feature it comes from, as a user wrote it."""
+        ee = self.ee
+        pose = ee.world_from_ee or f"{ee.position} / {ee.rotation}"
+        labels = {
+            "world_from_ee": f"{pose} (the end-effector pose)",
+            "position": f"{ee.world_from_ee or ee.position} (the end-effector position)",
+            "quat": f"{ee.world_from_ee or ee.rotation} (the end-effector rotation)",
+            "rotation": f"{ee.world_from_ee or ee.rotation} (the end-effector rotation)",
+            "is_open": f"{ee.is_open} (the gripper state)",
+            "gripper_width_m": f"{ee.gripper_width_m} (the finger opening)",
+        }
+        if camera is None:
+            return labels
+        of_camera = f"of camera {camera.image!r}"
+
+        def feature(value: FeatureOrMatrix, name: str) -> str:
+            return value if isinstance(value, str) else f"the constant CameraFeatures.{name}"
+
+        geometry = (
+            feature(camera.cam_from_world, "cam_from_world")
+            if camera.cam_from_world is not None
+            else f"{feature(camera.ee_from_cam, 'ee_from_cam')} and the end-effector pose"
+        )
+        labels.update(
+            images=camera.image,
+            rgb=camera.image,
+            depth=f"{camera.depth} (the depth {of_camera})",
+            depth_scale=f"CameraFeatures.depth_scale {of_camera}",
+            K=f"{feature(camera.K, 'K')} (the intrinsics {of_camera})",
+            cam_from_world=f"{geometry} (the pose {of_camera})",
+            world_from_cam=f"{geometry} (the pose {of_camera})",
+        )
+        return labels
 
     def _draw_by_core(self, sample: Mapping[str, Any]) -> dict[str, Any]:
         """:meth:`__call__` for one CPU sample whose images are :func:`_core_canvas`: the numba core draws."""
@@ -352,47 +426,64 @@ class DrawCues:
         style: Style = self.style  # type: ignore[assignment]
         core_style = _unjittered(style)
         per_camera = style.jitter is not None and style.jitter.frame == "camera"
-        ee, drawn_ee = self.ee.end_effector(sample, core_style if per_camera else style)
         cpu = torch.device("cpu")
-        # A camera-frame jitter keys its noise on the view's camera pose as the engine computes it (in the
-        # transform's dtype), so a sample gets the error of its row in a batch.
-        engine_pose = self.ee.read(sample, (), self.dtype, cpu)[0] if per_camera else None
+        with self._naming_features():
+            ee, drawn_ee = self.ee.end_effector(sample, core_style if per_camera else style)
+            # A camera-frame jitter keys its noise on the view's camera pose as the engine computes it (in the
+            # transform's dtype), so a sample gets the error of its row in a batch.
+            engine_pose = self.ee.read(sample, (), self.dtype, cpu)[0] if per_camera else None
         for camera in self.cameras:
-            image = _image(sample, camera.image)
-            last = channels_last_of(image[None])
-            height, width = (image.shape[0], image.shape[1]) if last else (image.shape[1], image.shape[2])
-            depth = _value(sample, camera.depth).cpu()
-            if depth.ndim == 3 and depth.shape[0] == 1:  # LeRobot's (1, H, W)
-                depth = depth[0]
-            K = self._matrix(sample, camera.K, (), (3, 3), cpu, torch.float64).numpy().reshape(3, 3)
-            if camera.cam_from_world is not None:
-                pose = self._matrix(sample, camera.cam_from_world, (), (4, 4), cpu, torch.float64)
-                core_camera = Camera(K, pose.numpy().reshape(4, 4), width, height)
-            else:
-                ee_from_cam = self._matrix(sample, camera.ee_from_cam, (), (4, 4), cpu, torch.float64)
-                world_from_cam = ee.world_from_ee @ ee_from_cam.numpy().reshape(4, 4)
-                core_camera = Camera.from_world_from_cam(K, world_from_cam, width, height)
-            if engine_pose is not None:
-                key_pose = self._cam_from_world(sample, camera, (), engine_pose, cpu)
-                drawn_ee = self.ee.end_effector(sample, style, key_pose)[1]
-            target = image if self.inplace else image.clone()
-            canvas = (target if last else target.permute(1, 2, 0)).numpy()
-            float_canvas = target.dtype == torch.float32
-            _draw_one(
-                camera.kind,
-                canvas if float_canvas else check_rgb(canvas, name=camera.image),
-                depth.numpy(),
-                core_camera,
-                drawn_ee,
-                core_style,
-                camera.depth_scale,
-                traced=False,
-                float_canvas=float_canvas,
-            )
-            out[camera.image] = target
+            with self._naming_features(camera):
+                out[camera.image] = self._draw_sample_view(sample, camera, ee, drawn_ee, core_style, engine_pose)
             if self.drop_depth:
                 out.pop(camera.depth, None)
         return out
+
+    def _draw_sample_view(
+        self,
+        sample: Mapping[str, Any],
+        camera: CameraFeatures,
+        ee: EndEffector,
+        drawn_ee: EndEffector,
+        core_style: Style,
+        engine_pose: torch.Tensor | None,
+    ) -> torch.Tensor:
+        """One camera's image of one CPU sample with its cue drawn by the numba core, for the end-effector
+        ``ee`` as stored and ``drawn_ee`` as drawn (misaligned by the style's jitter); ``engine_pose``
+        ``(1, 4, 4)``: the pose in the engine's dtype, given where a camera-frame jitter keys on it."""
+        cpu = torch.device("cpu")
+        image = _image(sample, camera.image)
+        last = channels_last_of(image[None])
+        height, width = (image.shape[0], image.shape[1]) if last else (image.shape[1], image.shape[2])
+        depth = _value(sample, camera.depth).cpu()
+        if depth.ndim == 3 and depth.shape[0] == 1:  # LeRobot's (1, H, W)
+            depth = depth[0]
+        K = self._matrix(sample, camera.K, (), (3, 3), cpu, torch.float64).numpy().reshape(3, 3)
+        if camera.cam_from_world is not None:
+            pose = self._matrix(sample, camera.cam_from_world, (), (4, 4), cpu, torch.float64)
+            core_camera = Camera(K, pose.numpy().reshape(4, 4), width, height)
+        else:
+            ee_from_cam = self._matrix(sample, camera.ee_from_cam, (), (4, 4), cpu, torch.float64)
+            world_from_cam = ee.world_from_ee @ ee_from_cam.numpy().reshape(4, 4)
+            core_camera = Camera.from_world_from_cam(K, world_from_cam, width, height)
+        if engine_pose is not None:
+            key_pose = self._cam_from_world(sample, camera, (), engine_pose, cpu)
+            drawn_ee = self.ee.end_effector(sample, self.style, key_pose)[1]  # type: ignore[arg-type]
+        target = image if self.inplace else image.clone()
+        canvas = (target if last else target.permute(1, 2, 0)).numpy()
+        float_canvas = target.dtype == torch.float32
+        _draw_one(
+            camera.kind,
+            canvas if float_canvas else check_rgb(canvas, name=camera.image),
+            depth.numpy(),
+            core_camera,
+            drawn_ee,
+            core_style,
+            camera.depth_scale,
+            traced=False,
+            float_canvas=float_canvas,
+        )
+        return target
 
     def _cam_from_world(
         self,
@@ -423,6 +514,7 @@ class DrawCues:
             values = select(sample, value, leading)
             if values.shape[-1] != shape[0] * shape[1]:
                 raise fail(value, f"holds {values.shape[-1]} values per frame", f"store {shape[0]}x{shape[1]} values")
+            check_finite_rows(values.reshape(-1, values.shape[-1]), value, leading, _FINITE_FIX)
             return values.reshape(-1, *shape).to(device=device, dtype=dtype)
         return torch.tensor(value, dtype=dtype, device=device)
 
