@@ -15,12 +15,13 @@ from aimbot.cues import (
     TrajectoryCue,
     annotate,
     chunk_positions,
+    cue_layer,
     draw_cues,
     draw_cues_inplace,
 )
 from aimbot.depth import metric_depth
 from aimbot.depth_free import Plane, depth_from, estimator_depth, plane_depth
-from aimbot.draw import draw_circle, draw_disc, draw_line
+from aimbot.draw import composite, draw_circle, draw_disc, draw_line
 from aimbot.end_effector import EndEffector
 from aimbot.errors import InputError, InputTypeError
 from aimbot.geometry import (
@@ -35,6 +36,7 @@ from aimbot.render import (
     Augmented,
     View,
     augment,
+    cue_layer_batch,
     render_batch,
     reticle,
     reticle_inplace,
@@ -76,6 +78,9 @@ __all__ = [
     "augment",
     "axis_angle_to_matrix",
     "chunk_positions",
+    "composite",
+    "cue_layer",
+    "cue_layer_batch",
     "depth_from",
     "draw_circle",
     "draw_cues",

@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 from aimbot.camera import Camera
 from aimbot.depth import kernel_depth
 from aimbot.describe import PresetTable, did_you_mean, settings_repr
-from aimbot.draw import blend_segment, check_rgb
+from aimbot.draw import blend_segment, check_rgb, new_layers
 from aimbot.end_effector import EndEffector
 from aimbot.errors import check_instance, check_integer, check_real, fail
 from aimbot.geometry import FloatArray, as_float_array, check_rigid, owned_float_array
@@ -840,6 +840,43 @@ def draw_cues(
     return out
 
 
+def cue_layer(
+    depth: ArrayLike,
+    camera: Camera,
+    ee: EndEffector,
+    *,
+    kind: ViewKind = "fixed",
+    style: CueStack | Style | str | None = "default",
+    inputs: CueInputs | None = None,
+    depth_scale: float | None = None,
+) -> NDArray[np.float32]:
+    """One view's cues as a layer of their own, beside the image rather than in it (e.g. AxisGuide's extra
+    input channels).
+
+    The shapes :func:`draw_cues` draws, drawn by the same kernels onto a transparent layer: premultiplied
+    RGBA, zero wherever nothing is drawn (the whole layer when the end-effector origin is hidden).
+    Concatenate it to the image as extra channels, or blend it over later: :func:`aimbot.composite` gives
+    :func:`draw_cues`'s pixels within 1 level (``composite``'s docstring says where and why).
+
+    Convention:
+        As :func:`draw_cues`: depth ``(H, W)`` metric z-depth (metres, or integer with ``depth_scale``) of
+        the camera's image; OpenCV camera axes; pixel centres at integers; world metres.
+
+    Args:
+        kind: ``"fixed"`` (shooting line) or ``"wrist"`` (reticle): picks the core cue.
+        style: a :class:`CueStack`, a core :class:`~aimbot.Style`, or a preset name (``"default+trajectory"``).
+        inputs: the history / chunk / base pose the extra cues need.
+
+    Returns:
+        ``(H, W, 4)`` float32 in ``[0, 1]``: premultiplied RGB (colour times coverage), then alpha (the
+        coverage; the straight colour is ``rgb / alpha`` where alpha > 0).
+    """
+    check_instance(camera, Camera, "camera", "an aimbot.Camera")
+    layer = new_layers(camera.shape)
+    _render_stack(kind, layer, depth, camera, ee, style, inputs, depth_scale)
+    return layer
+
+
 def annotate(
     views: Mapping[str, View],
     ee: EndEffector,
@@ -895,6 +932,7 @@ __all__ = [
     "TrajectoryCue",
     "annotate",
     "chunk_positions",
+    "cue_layer",
     "cue_preset",
     "draw_cues",
     "draw_cues_inplace",

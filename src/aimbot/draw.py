@@ -2,9 +2,12 @@
 
 Convention:
     Images ``(H, W, 3)`` uint8 (the kernels also blend float images in ``[0, 1]`` with the same weights,
-    for :mod:`aimbot.torch`), drawn in place; coordinates ``(u, v)`` in pixels with pixel centres at
-    integer coordinates. Coverage of a pixel is ``clip(half_width + 0.5 - distance, 0, 1)``, the
-    distance taken from the pixel centre to the shape, applied in steps of 1/256. Colours are 3 values
+    for :mod:`aimbot.torch`), drawn in place; an ``(H, W, 4)`` image is a cue layer, premultiplied RGBA:
+    its fourth channel, alpha, is blended towards opaque by the same weights as the colour, so a layer
+    drawn from zeros composites over an image as the same shapes drawn into it (see :func:`composite`);
+    coordinates ``(u, v)`` in pixels with pixel centres at integer coordinates. Coverage of a pixel is
+    ``clip(half_width + 0.5 - distance, 0, 1)``, the distance taken from the pixel centre to the shape,
+    applied in steps of 1/256. Colours are 3 values
     in the image's channel order, rounded to integers. Shapes are clipped to the image: pixels outside
     are never touched and geometry is never moved onto the border.
 """
@@ -81,6 +84,16 @@ def _blend_pixel(row: np.ndarray, u: int, red: np.int32, green: np.int32, blue: 
     row[u, 0] = _mix(row[u, 0], red, weight)
     row[u, 1] = _mix(row[u, 1], green, weight)
     row[u, 2] = _mix(row[u, 2], blue, weight)
+    if row.shape[1] > 3:  # a cue layer's alpha: "over" adds the coverage to what the pixel holds
+        row[u, 3] = _mix(row[u, 3], 255, weight)
+
+
+@kernel(inline=True)
+def _fill_pixel(row: np.ndarray, u: int, red: np.int32, green: np.int32, blue: np.int32) -> None:
+    """Set pixel ``u`` of an image row to an integer colour, opaque (a cue layer's alpha to 1)."""
+    row[u, 0], row[u, 1], row[u, 2] = _level(row[u, 0], red), _level(row[u, 1], green), _level(row[u, 2], blue)
+    if row.shape[1] > 3:
+        row[u, 3] = _level(row[u, 3], 255)
 
 
 @kernel(inline=True)
@@ -225,11 +238,7 @@ def _blend_capsule_rows(image, x0, y0, x1, y1, half_width, color, opacity):
                 distance2 = ex * ex + ey * ey
                 coverage = 1.0 if distance2 <= inner2 else outer - np.sqrt(distance2)
             if coverage >= 1.0 and opaque:  # the common case inside the shape: skip the blend
-                row[u, 0], row[u, 1], row[u, 2] = (
-                    _level(row[u, 0], red),
-                    _level(row[u, 1], green),
-                    _level(row[u, 2], blue),
-                )
+                _fill_pixel(row, u, red, green, blue)
             elif coverage > 0.0:
                 _blend_pixel(row, u, red, green, blue, min(coverage, 1.0) * opacity)
             dot += dx
@@ -347,3 +356,41 @@ def draw_circle(image: np.ndarray, center_uv: ArrayLike, radius_px: float, width
     radius = check_real(radius_px, "radius_px", "pass a radius in pixels >= 0", minimum=0)
     width = check_real(width_px, "width_px", "pass a width in pixels >= 0", minimum=0)
     _draw(blend_ring, image, x, y, radius, width / 2, _color_array(color), 1.0)
+
+
+#: A cue layer's dtype: premultiplied RGBA in ``[0, 1]``.
+LAYER_DTYPE = np.dtype(np.float32)
+
+
+def new_layers(shape: tuple[int, ...]) -> NDArray[np.float32]:
+    """Transparent cue layers ``(*shape, 4)`` (zeros) for the kernels to draw into."""
+    return np.zeros((*shape, 4), dtype=LAYER_DTYPE)
+
+
+def composite(rgb: ArrayLike, layer: ArrayLike) -> NDArray[np.uint8]:
+    """``layer`` blended over ``rgb``: a new image, what drawing the same cues into ``rgb`` gives.
+
+    Premultiplied "over": ``out = 255 * layer_rgb + rgb * (1 - alpha)``, rounded half up to uint8. The
+    drawing path rounds each blend to whole levels where the layer keeps the fractions, so the two agree
+    within 1 level, exactly where one opaque or partly covering shape touches a pixel, and may differ by 1
+    where partly covering shapes overlap or a blend lands on a half level.
+
+    Convention:
+        ``rgb`` ``(..., H, W, 3)`` uint8 RGB; ``layer`` ``(..., H, W, 4)`` premultiplied RGBA in ``[0, 1]``
+        (float), as :func:`aimbot.cue_layer` / :func:`aimbot.cue_layer_batch` return; leading axes broadcast.
+
+    Raises:
+        InputError: naming ``rgb`` or ``layer`` (wrong shape or dtype, sizes that differ).
+    """
+    image = np.asarray(rgb)
+    check_rgb(image[(0,) * (image.ndim - 3)] if image.ndim > 3 else image)
+    cues = np.asarray(layer)
+    if cues.ndim < 3 or cues.shape[-1] != 4 or cues.dtype.kind != "f":
+        raise fail(
+            "layer", f"is {cues.shape} {cues.dtype}", "pass a cue layer (..., H, W, 4) float, premultiplied RGBA"
+        )
+    if cues.shape[-3:-1] != image.shape[-3:-1]:
+        raise fail("layer", f"is {cues.shape[-2]}x{cues.shape[-3]} (WxH) for an image of "
+                   f"{image.shape[-2]}x{image.shape[-3]}", "pass the layer drawn for this image's camera")  # fmt: skip
+    blended = cues[..., :3] * np.float32(255.0) + image * (np.float32(1.0) - cues[..., 3:])
+    return np.floor(blended + np.float32(0.5)).clip(0, 255).astype(np.uint8)

@@ -12,7 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from aimbot.camera import Camera, projection_into
 from aimbot.depth import kernel_depth
-from aimbot.draw import blend_ring, blend_segment, check_rgb
+from aimbot.draw import blend_ring, blend_segment, check_rgb, new_layers
 from aimbot.end_effector import EndEffector, rotation_into
 from aimbot.errors import InputError, check_instance, check_real, fail
 from aimbot.geometry import axis_angle_to_matrix, invert_rigid, rigid_transform
@@ -674,6 +674,43 @@ def render_batch(
     out = images if inplace else images.copy()
     _render_frames(kind, out, depth, camera, ee, style, depth_scale)
     return out
+
+
+def cue_layer_batch(
+    depth: ArrayLike,
+    camera: Camera,
+    ee: EndEffector,
+    *,
+    kind: ViewKind = "fixed",
+    style: Style | str | None = DEFAULT_STYLE,
+    depth_scale: float | None = None,
+) -> NDArray[np.float32]:
+    """The cues of ``F`` frames of one camera as layers of their own, beside the images rather than in them.
+
+    The shapes :func:`render_batch` draws, drawn by the same kernels onto transparent layers: premultiplied
+    RGBA, zero wherever nothing is drawn. Concatenate them to the images as extra channels, or blend them
+    over later with :func:`aimbot.composite`, which gives :func:`render_batch`'s pixels within 1 level.
+
+    Convention:
+        As :func:`render_batch`: ``depth`` ``(F, H, W)`` metric z-depth (metres, or integer with
+        ``depth_scale``); ``camera.cam_from_world`` ``(4, 4)`` or ``(F, 4, 4)``; ``ee`` holds ``F`` frames;
+        OpenCV camera axes; pixel centres at integers.
+
+    Args:
+        kind: ``"fixed"`` (shooting line) or ``"wrist"`` (reticle).
+        style: a :class:`~aimbot.Style` or a preset name (core styles).
+
+    Returns:
+        ``(F, H, W, 4)`` float32 in ``[0, 1]``: premultiplied RGB (colour times coverage), then alpha (the
+        coverage; the straight colour is ``rgb / alpha`` where alpha > 0).
+    """
+    check_view_kind(kind)
+    style = Style.resolve(style)
+    check_camera_and_ee(camera, ee)
+    frames = np.shape(depth)[0] if np.ndim(depth) == 3 else 0
+    layers = new_layers((frames, *camera.shape))
+    _render_frames(kind, layers, depth, camera, ee, style, depth_scale)
+    return layers
 
 
 @dataclass(frozen=True, eq=False)

@@ -4,7 +4,8 @@ Convention:
     Coordinates ``(u, v)`` in pixels with pixel centres at integer coordinates; a pixel's coverage is
     ``clip(half_width + 0.5 - distance, 0, 1)``, the distance taken from the pixel centre to the shape,
     applied in steps of 1/256 (uint8 images blend in the core's fixed point, float images in ``[0, 1]``
-    with the same weights). Shapes are clipped to the image.
+    with the same weights). Shapes are clipped to the image. Four-channel images are cue layers,
+    premultiplied RGBA, whose alpha is blended towards opaque by the same weights (as :mod:`aimbot.draw`).
 
 Each shape of each view is rasterised over a window of candidate pixels that holds every pixel it can
 touch: ``major`` columns (rows, for a steep segment) along the segment times a few pixels across it,
@@ -43,6 +44,7 @@ class Canvas:
     """
 
     def __init__(self, images: torch.Tensor, channels_last: bool, inplace: bool = False) -> None:
+        """``images`` ``(B, H, W, C)`` (``channels_last``) or ``(B, C, H, W)``: C = 3 (RGB) or 4 (a cue layer)."""
         self.shape = images.shape
         self.dtype = images.dtype
         self.is_float = images.is_floating_point()
@@ -62,7 +64,8 @@ class Canvas:
             (batch_stride, rest[0], rest[1], rest[2]) if channels_last else (batch_stride, *rest[1:], rest[0])
         )
         self.height, self.width = (self.shape[1], self.shape[2]) if channels_last else (self.shape[2], self.shape[3])
-        self.channel_offsets = torch.arange(3, device=images.device) * self.strides[3]
+        self.channels = self.shape[3] if channels_last else self.shape[1]
+        self.channel_offsets = torch.arange(self.channels, device=images.device) * self.strides[3]
 
     def blend(
         self,
@@ -73,7 +76,10 @@ class Canvas:
         colors: list[torch.Tensor],
     ) -> None:
         """Blend pixels ``(rows, cols)`` ``(B, P)`` (integers) where ``keep``, by each coverage ``(B, P)``
-        towards its colour ``(B, 3)`` (0..255), in order."""
+        towards its colour ``(B, 3)`` (0..255), in order (a cue layer's alpha towards 255: opaque)."""
+        if self.channels == 4:
+            opaque = {id(color): torch.nn.functional.pad(color, (0, 1), value=255.0) for color in colors}
+            colors = [opaque[id(color)] for color in colors]
         batch = torch.arange(rows.shape[0], device=rows.device)[:, None] * self.strides[0]
         base = batch + rows * self.strides[1] + cols * self.strides[2]
         if self.spare is None:
