@@ -17,6 +17,9 @@ STYLED_FUNCTIONS = [
     aimbot.reticle_inplace,
     aimbot.render_batch,
     aimbot.augment,
+    aimbot.draw_cues,
+    aimbot.cue_layer,
+    aimbot.cue_layer_batch,
 ]
 EVERY_NAME = [*PRESETS, *CUE_PRESETS]
 
@@ -24,7 +27,8 @@ EVERY_NAME = [*PRESETS, *CUE_PRESETS]
 @pytest.mark.parametrize("function", STYLED_FUNCTIONS, ids=lambda f: f.__name__)
 def test_help_shows_a_short_signature_naming_the_default_preset(function):
     signature = str(inspect.signature(function))
-    assert "Style(name='default')" in signature
+    default = inspect.signature(function).parameters["style"].default
+    assert repr(default) in ("Style(name='default')", "'default'") and repr(default) in signature
     assert len(signature) < 250, signature
     assert max(map(len, pydoc.render_doc(function, renderer=pydoc.plaintext).splitlines())) < 250
 
@@ -100,10 +104,10 @@ def test_a_mistyped_preset_key_says_what_was_meant_and_lists_every_name():
 
 def test_functions_taking_a_style_name_say_what_was_meant(fixed_view, ee_open):
     rgb, depth, camera = fixed_view
-    message = _message(lambda: aimbot.shooting_line(rgb, depth, camera, ee_open, "bulleye"))
+    message = _message(lambda: aimbot.shooting_line(rgb, depth, camera, ee_open, style="bulleye"))
     assert message.startswith("style: is 'bulleye', not a core style preset (did you mean 'bullseye'?)")
     assert all(name in message for name in EVERY_NAME)
-    stack = _message(lambda: aimbot.reticle(rgb, depth, camera, ee_open, "default+axes"))
+    stack = _message(lambda: aimbot.reticle(rgb, depth, camera, ee_open, style="default+axes"))
     assert stack.startswith("style: is 'default+axes', a cue stack (drawn by aimbot.draw_cues")
     combined = _message(lambda: CueStack.resolve("default+trajectroy"))
     assert "it names 'trajectroy', neither a style preset nor an extra cue (did you mean 'trajectory'" in combined

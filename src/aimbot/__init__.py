@@ -14,6 +14,7 @@ from aimbot.cues import (
     PoseHistory,
     TrajectoryCue,
     annotate,
+    augment,
     chunk_positions,
     cue_layer,
     draw_cues,
@@ -35,7 +36,6 @@ from aimbot.geometry import (
 from aimbot.render import (
     Augmented,
     View,
-    augment,
     cue_layer_batch,
     render_batch,
     reticle,

@@ -10,7 +10,15 @@ torch = pytest.importorskip("torch", reason="needs the torch extra: pip install 
 
 import aimbot  # noqa: E402
 from aimbot import InputError  # noqa: E402
-from aimbot.torch import CameraFeatures, DrawCues, EndEffectorFeatures, quat_to_matrix, render  # noqa: E402
+from aimbot.torch import (  # noqa: E402
+    CameraBatch,
+    CameraFeatures,
+    DrawCues,
+    EndEffectorBatch,
+    EndEffectorFeatures,
+    quat_to_matrix,
+    render,
+)
 from aimbot.torch.synthetic import FRONT, WRIST, SyntheticFrames  # noqa: E402
 from aimbot.torch.transform import select  # noqa: E402
 
@@ -36,13 +44,10 @@ def direct_render(sample, key, style="default"):
     return render(
         sample[key],
         sample[key + "_depth"],
-        k,
-        cam_from_world,
-        pose,
-        state[:, 7] > 0.06,
-        kind,
-        style,
-        gripper_width_m=state[:, 7],
+        CameraBatch(k, cam_from_world),
+        EndEffectorBatch(pose, state[:, 7] > 0.06, state[:, 7]),
+        kind=kind,
+        style=style,
     )
 
 
@@ -105,7 +110,7 @@ def test_one_sample_on_the_cpu_gets_the_core_pixels(layout, inplace):
             rgb = rgb.numpy() if rgb.dtype == torch.uint8 else (rgb * 255).round().to(torch.uint8).numpy()
             depth = sample[key + "_depth"][0].numpy()
             cue = aimbot.shooting_line if kind == "fixed" else aimbot.reticle
-            expected = cue(rgb, depth, camera, ee, "grasp_sense")
+            expected = cue(rgb, depth, camera, ee, style="grasp_sense")
             drawn = out[key]
             hwc = drawn if layout.endswith("3)") else drawn.permute(1, 2, 0)
             if layout == "float (3, H, W)":  # the core's weights blended in float: its levels before rounding
@@ -244,9 +249,9 @@ def test_the_engine_rejects_a_non_finite_pose_row():
     batch = collate([DATASET[i] for i in range(4)])
     pose = torch.eye(4).repeat(4, 1, 1)
     pose[1, 0, 3] = float("nan")
-    k = batch["observation.front.K"]
+    camera = CameraBatch(batch["observation.front.K"], batch["observation.front.cam_from_world"])
     with pytest.raises(InputError, match=r"^world_from_ee: row 1 of 4 holds NaN or infinity"):
-        render(batch[FRONT], batch[FRONT + "_depth"], k, batch["observation.front.cam_from_world"], pose, True)
+        render(batch[FRONT], batch[FRONT + "_depth"], camera, EndEffectorBatch(pose, True))
 
 
 @pytest.mark.parametrize("batched", [False, True])

@@ -45,7 +45,7 @@ from aimbot.end_effector import EndEffector
 from aimbot.errors import InputError, fail
 from aimbot.render import _draw_one
 from aimbot.style import Style
-from aimbot.torch.cues import channels_last_of, check_finite_rows, render
+from aimbot.torch.cues import CameraBatch, EndEffectorBatch, channels_last_of, check_finite_rows, cue_layer, render
 from aimbot.torch.geometry import axis_angle_to_matrix, invert_rigid, quat_to_matrix, rigid_transform
 from aimbot.torch.jitter import jittered, sample_keys
 from aimbot.torch.raster import dense_elements
@@ -273,6 +273,8 @@ class EndEffectorFeatures:
 
 
 _FINITE_FIX = "store finite values (repair or drop that sample)"
+#: The key of a camera's cue layer beside its image's key (``DrawCues(output="layer")``).
+LAYER_SUFFIX = "_cues"
 
 
 def _reduce(values: torch.Tensor) -> torch.Tensor:
@@ -294,6 +296,10 @@ class DrawCues:
             use it where the sample or batch is fresh, as a dataset's ``__getitem__`` or a collate function
             makes it, and nothing else holds it).
         dtype: compute precision of the geometry.
+        output: ``"drawn"``: the cues drawn into each camera's image; ``"layer"``: the images left as they
+            are and each camera's cues added as a layer of their own under ``image + "_cues"``
+            (:data:`LAYER_SUFFIX`): premultiplied RGBA float32 in ``[0, 1]``, four channels in the image's
+            layout and leading axes, zero where nothing is drawn (:func:`aimbot.torch.cue_layer`).
     """
 
     cameras: tuple[CameraFeatures, ...]
@@ -302,6 +308,7 @@ class DrawCues:
     drop_depth: bool = False
     inplace: bool = False
     dtype: torch.dtype = torch.float32
+    output: Literal["drawn", "layer"] = "drawn"
 
     def __post_init__(self) -> None:
         cameras = tuple(self.cameras) if isinstance(self.cameras, Sequence) else (self.cameras,)
@@ -309,6 +316,12 @@ class DrawCues:
             raise fail("DrawCues.cameras", f"is {self.cameras!r}", "pass a tuple of CameraFeatures")
         object.__setattr__(self, "cameras", cameras)
         object.__setattr__(self, "style", Style.resolve(self.style))
+        if self.output not in ("drawn", "layer"):
+            raise fail("DrawCues.output", f"is {self.output!r}", 'use "drawn" (cues in the images) or "layer"')
+
+    def _output_key(self, camera: CameraFeatures) -> str:
+        """Where a camera's result goes: its image's key, or the layer's beside it."""
+        return camera.image + LAYER_SUFFIX if self.output == "layer" else camera.image
 
     def __call__(self, sample: Mapping[str, Any]) -> dict[str, Any]:
         """The sample with cues drawn on every camera's image (same shapes, dtypes and devices).
@@ -330,7 +343,9 @@ class DrawCues:
         keys = sample_keys(raw, extra) if style.jitter is not None else None
         for camera in self.cameras:
             with self._naming_features(camera):
-                out[camera.image] = self._draw_by_engine(sample, camera, leading, pose, is_open, width, keys)
+                out[self._output_key(camera)] = self._draw_by_engine(
+                    sample, camera, leading, pose, is_open, width, keys
+                )
             if self.drop_depth:
                 out.pop(camera.depth, None)
         return out
@@ -355,16 +370,26 @@ class DrawCues:
         depth = depth.reshape(views.shape[0], *depth.shape[len(leading) :])
         K = self._matrix(sample, camera.K, leading, (3, 3), pose.device, self.dtype)
         cam_from_world = self._cam_from_world(sample, camera, leading, pose, pose.device)
+        if self.output == "layer":
+            layers = cue_layer(
+                depth,
+                CameraBatch(K, cam_from_world),
+                EndEffectorBatch(pose, is_open, width),
+                kind=camera.kind,
+                style=self.style,
+                depth_scale=camera.depth_scale,
+                jitter_keys=keys,
+                channels_last=channels_last_of(views),
+                dtype=self.dtype,
+            )
+            return layers.reshape(*leading, *layers.shape[1:])
         drawn = render(
             views,
             depth,
-            K,
-            cam_from_world,
-            pose,
-            is_open,
-            camera.kind,
-            self.style,
-            gripper_width_m=width,
+            CameraBatch(K, cam_from_world),
+            EndEffectorBatch(pose, is_open, width),
+            kind=camera.kind,
+            style=self.style,
             depth_scale=camera.depth_scale,
             jitter_keys=keys,
             dtype=self.dtype,
@@ -434,7 +459,9 @@ class DrawCues:
             engine_pose = self.ee.read(sample, (), self.dtype, cpu)[0] if per_camera else None
         for camera in self.cameras:
             with self._naming_features(camera):
-                out[camera.image] = self._draw_sample_view(sample, camera, ee, drawn_ee, core_style, engine_pose)
+                out[self._output_key(camera)] = self._draw_sample_view(
+                    sample, camera, ee, drawn_ee, core_style, engine_pose
+                )
             if self.drop_depth:
                 out.pop(camera.depth, None)
         return out
@@ -469,7 +496,10 @@ class DrawCues:
         if engine_pose is not None:
             key_pose = self._cam_from_world(sample, camera, (), engine_pose, cpu)
             drawn_ee = self.ee.end_effector(sample, self.style, key_pose)[1]  # type: ignore[arg-type]
-        target = image if self.inplace else image.clone()
+        if self.output == "layer":
+            target = torch.zeros((height, width, 4) if last else (4, height, width), dtype=torch.float32)
+        else:
+            target = image if self.inplace else image.clone()
         canvas = (target if last else target.permute(1, 2, 0)).numpy()
         float_canvas = target.dtype == torch.float32
         _draw_one(
