@@ -392,5 +392,13 @@ def composite(rgb: ArrayLike, layer: ArrayLike) -> NDArray[np.uint8]:
     if cues.shape[-3:-1] != image.shape[-3:-1]:
         raise fail("layer", f"is {cues.shape[-2]}x{cues.shape[-3]} (WxH) for an image of "
                    f"{image.shape[-2]}x{image.shape[-3]}", "pass the layer drawn for this image's camera")  # fmt: skip
-    blended = cues[..., :3] * np.float32(255.0) + image * (np.float32(1.0) - cues[..., 3:])
-    return np.floor(blended + np.float32(0.5)).clip(0, 255).astype(np.uint8)
+    try:
+        out = np.array(np.broadcast_to(image, (*cues.shape[:-1], 3)))
+    except ValueError:
+        raise fail("layer", f"has leading axes {cues.shape[:-3]} for images {image.shape[:-3]}",
+                   "pass one layer per image (or one image for all layers)") from None  # fmt: skip
+    covered = cues[..., 3] > 0  # the cues are sparse: blend only the pixels they touch
+    colour, alpha = cues[covered, :3], cues[covered, 3:]
+    blended = colour * np.float32(255.0) + out[covered] * (np.float32(1.0) - alpha)
+    out[covered] = np.floor(blended + np.float32(0.5)).clip(0, 255).astype(np.uint8)
+    return out
