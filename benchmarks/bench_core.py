@@ -35,6 +35,19 @@ def poses(count: int, seed: int = 0) -> list[aimbot.EndEffector]:
     return out
 
 
+def scene_frames(size: int, count: int) -> tuple[aimbot.Camera, np.ndarray, np.ndarray, list[tuple]]:
+    """The fixed camera, its RGB and depth, and ``count`` wrist frames ``(ee, wrist camera, rgb, depth)`` of
+    the synthetic scene at ``size x size``, one per pose of :func:`poses`."""
+    scene = synthetic.Scene()
+    fixed = synthetic.fixed_camera(size, size)
+    fixed_rgb, fixed_depth = scene.render(fixed)
+    frames = []
+    for ee in poses(count):
+        wrist = synthetic.wrist_camera(ee, size, size)
+        frames.append((ee, wrist, *scene.render(wrist)))
+    return fixed, fixed_rgb, fixed_depth, frames
+
+
 def per_view_seconds(fn, items, repeats: int = 5) -> float:
     """Mean over frames of each frame's fastest of ``repeats`` back-to-back calls.
 
@@ -60,13 +73,7 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=20_000)
     args = parser.parse_args()
     size = args.size
-    scene = synthetic.Scene()
-    fixed = synthetic.fixed_camera(size, size)
-    fixed_rgb, fixed_depth = scene.render(fixed)
-    frames = []
-    for ee in poses(args.frames):
-        wrist = synthetic.wrist_camera(ee, size, size)
-        frames.append((ee, wrist, *scene.render(wrist)))
+    fixed, fixed_rgb, fixed_depth, frames = scene_frames(size, args.frames)
     visible = np.mean([aimbot.trace(fixed_depth, fixed, ee).start_visible for ee, *_ in frames])
     lengths = np.mean([len(aimbot.trace(fixed_depth, fixed, ee).visible) for ee, *_ in frames])
 

@@ -23,8 +23,7 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 import aimbot  # noqa: E402
-from aimbot import synthetic  # noqa: E402
-from bench_core import per_view_seconds, poses  # noqa: E402
+from bench_core import per_view_seconds, scene_frames  # noqa: E402
 
 
 def batch_seconds(run: Callable[[], object], repeats: int = 5) -> float:
@@ -52,13 +51,7 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=64)
     args = parser.parse_args()
     size = args.size
-    scene = synthetic.Scene()
-    fixed = synthetic.fixed_camera(size, size)
-    fixed_rgb, fixed_depth = scene.render(fixed)
-    frames = []
-    for ee in poses(args.frames):
-        wrist = synthetic.wrist_camera(ee, size, size)
-        frames.append((ee, wrist, *scene.render(wrist)))
+    fixed, fixed_rgb, fixed_depth, frames = scene_frames(size, args.frames)
     print(
         f"aimbot cue-layer benchmark: {size}x{size}, {len(frames)} poses, one core; drawn-in path and layer path "
         "timed side by side in this run"

@@ -30,7 +30,7 @@ constants (nested sequences) for cameras that never move.
 from __future__ import annotations
 
 import re
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
@@ -324,7 +324,8 @@ class DrawCues:
         return camera.image + LAYER_SUFFIX if self.output == "layer" else camera.image
 
     def __call__(self, sample: Mapping[str, Any]) -> dict[str, Any]:
-        """The sample with cues drawn on every camera's image (same shapes, dtypes and devices).
+        """The sample with cues drawn on every camera's image (same shapes, dtypes and devices), or with
+        ``output="layer"`` the images as they are and each camera's cue layer beside them.
 
         One sample on the CPU (uint8 or float32 images) is drawn by the numba core, view by view into
         the images' own memory (tens of microseconds a view, where the tensor engine's hundreds of small
@@ -335,17 +336,22 @@ class DrawCues:
         leading = tuple(first.shape[:-3])
         if not leading and all(_core_canvas(_image(sample, camera.image)) for camera in self.cameras):
             return self._draw_by_core(sample)
-        out = dict(sample)
         device = first.device
         with self._naming_features():
             pose, raw, is_open, width, extra = self.ee.read(sample, leading, self.dtype, device)
         style: Style = self.style  # type: ignore[assignment]
         keys = sample_keys(raw, extra) if style.jitter is not None else None
+        return self._per_camera(
+            sample, lambda camera: self._draw_by_engine(sample, camera, leading, pose, is_open, width, keys)
+        )
+
+    def _per_camera(self, sample: Mapping[str, Any], draw: Callable[[CameraFeatures], torch.Tensor]) -> dict[str, Any]:
+        """A copy of ``sample`` with ``draw(camera)`` (an image with cues, or a cue layer) put under each
+        camera's output key, and its depth dropped when asked; errors inside name the camera's features."""
+        out = dict(sample)
         for camera in self.cameras:
             with self._naming_features(camera):
-                out[self._output_key(camera)] = self._draw_by_engine(
-                    sample, camera, leading, pose, is_open, width, keys
-                )
+                out[self._output_key(camera)] = draw(camera)
             if self.drop_depth:
                 out.pop(camera.depth, None)
         return out
@@ -447,7 +453,6 @@ class DrawCues:
 
     def _draw_by_core(self, sample: Mapping[str, Any]) -> dict[str, Any]:
         """:meth:`__call__` for one CPU sample whose images are :func:`_core_canvas`: the numba core draws."""
-        out = dict(sample)
         style: Style = self.style  # type: ignore[assignment]
         core_style = _unjittered(style)
         per_camera = style.jitter is not None and style.jitter.frame == "camera"
@@ -457,14 +462,9 @@ class DrawCues:
             # A camera-frame jitter keys its noise on the view's camera pose as the engine computes it (in the
             # transform's dtype), so a sample gets the error of its row in a batch.
             engine_pose = self.ee.read(sample, (), self.dtype, cpu)[0] if per_camera else None
-        for camera in self.cameras:
-            with self._naming_features(camera):
-                out[self._output_key(camera)] = self._draw_sample_view(
-                    sample, camera, ee, drawn_ee, core_style, engine_pose
-                )
-            if self.drop_depth:
-                out.pop(camera.depth, None)
-        return out
+        return self._per_camera(
+            sample, lambda camera: self._draw_sample_view(sample, camera, ee, drawn_ee, core_style, engine_pose)
+        )
 
     def _draw_sample_view(
         self,
