@@ -77,7 +77,7 @@ def check_finite_rows(
     ``leading`` is the shape the ``N = prod(leading)`` rows come from (``()``: one sample, no row to name).
     A non-finite pose or camera matrix would draw no cue on its row and say nothing, where the core raises.
     """
-    bad = ~torch.isfinite(values.reshape(values.shape[0], -1)).all(1)
+    bad = ~torch.isfinite(values.reshape(len(values), math.prod(values.shape[1:]))).all(1)
     if not bool(bad.any()):
         return
     rows = bad.nonzero()[:, 0].tolist()
