@@ -23,7 +23,8 @@ from make_golden import CUE_NAMES, GOLDEN_SIZE, cue_panel, preset_panel  # noqa:
 
 def panels() -> dict[str, np.ndarray]:
     """Every preset's golden panel (fixed and wrist views, open and closed), every extra cue's, the batch path
-    (both kinds, a moving camera, a strided depth stack), the float-image route of aimbot.torch and the traces."""
+    (both kinds, a moving camera, a strided depth stack), the cue layers (one view, a batch, DrawCues' layer
+    canvas), the float-image route of aimbot.torch and the traces."""
     out = {f"preset/{name}": preset_panel(name, *GOLDEN_SIZE) for name in PRESETS}
     out.update({f"cues/{name}": cue_panel(name, *GOLDEN_SIZE) for name in CUE_NAMES})
     scene = synthetic.Scene()
@@ -44,6 +45,8 @@ def panels() -> dict[str, np.ndarray]:
         static_depth = np.broadcast_to(depth, (3, *depth.shape))
         out[f"batch/fixed/{name}"] = aimbot.render_batch(stack, static_depth, fixed, ee, kind="fixed", style=name)
         out[f"batch/wrist/{name}"] = aimbot.render_batch(wrist_rgb, wrist_depth, moving, ee, kind="wrist", style=name)
+        out[f"layers/fixed/{name}"] = aimbot.cue_layer_batch(static_depth, fixed, ee, kind="fixed", style=name)
+        out[f"layers/wrist/{name}"] = aimbot.cue_layer_batch(wrist_depth, moving, ee, kind="wrist", style=name)
     from aimbot.render import render_view
 
     for kind, (image, depth_map, camera) in (("fixed", (rgb, depth, fixed)), ("wrist", (*views[0], wrists[0]))):
@@ -51,6 +54,11 @@ def panels() -> dict[str, np.ndarray]:
         render_view(kind, canvas, depth_map, camera, ee.frame(0), PRESETS["default"], None, traced=False,
                   float_canvas=True)  # fmt: skip
         out[f"float/{kind}"] = canvas
+        out[f"layer/{kind}"] = aimbot.cue_layer(depth_map, camera, ee.frame(0), kind=kind, style="default+axes")
+        layer_canvas = np.zeros((4, height, width), np.float32).transpose(1, 2, 0)  # DrawCues(output="layer")
+        render_view(kind, layer_canvas, depth_map, camera, ee.frame(0), PRESETS["default"], None, traced=False,
+                    float_canvas=True)  # fmt: skip
+        out[f"layer_canvas/{kind}"] = layer_canvas
         traced = aimbot.trace(depth_map, camera, ee.frame(0), kind=kind)
         out[f"trace/{kind}"] = np.concatenate([traced.ray, traced.visible, [traced.last_visible]])
     batch = aimbot.trace_batch(wrist_depth, moving, ee, kind="wrist")

@@ -21,7 +21,8 @@ def warmup() -> float:
 
     What it compiles: the shooting line and the reticle (one view, and a batch with a contiguous and a strided
     depth stack), the march of :func:`aimbot.trace` / :func:`aimbot.trace_batch`, the extra cues of
-    :func:`aimbot.draw_cues` and :func:`aimbot.chunk_positions`, the drawing primitives (:func:`aimbot.draw_line`,
+    :func:`aimbot.draw_cues` and :func:`aimbot.chunk_positions`, the cue layers of :func:`aimbot.cue_layer` and
+    :func:`aimbot.cue_layer_batch`, the drawing primitives (:func:`aimbot.draw_line`,
     ``draw_disc``, ``draw_circle``), the float-image route of :class:`aimbot.torch.DrawCues`, and the checks and
     derived matrices of :class:`aimbot.Camera` and :class:`aimbot.EndEffector` (one frame and many): each for
     the argument types those calls pass, on tiny 8x8 inputs.
@@ -70,6 +71,7 @@ def _call_every_kernel() -> None:
     stack, depths = np.zeros((2, size, size, 3), np.uint8), np.ones((2, size, size), np.float32)
     strided_depths = np.broadcast_to(depth, (2, size, size))  # a static depth, read in place
     floats: Any = np.zeros((3, size, size), np.float32).transpose(1, 2, 0)  # a (3, H, W) tensor's memory
+    layer_canvas: Any = np.zeros((4, size, size), np.float32).transpose(1, 2, 0)  # DrawCues(output="layer")
     inputs = aimbot.CueInputs(history=np.zeros((2, 3)), chunk=np.zeros((2, 3)))
     for kind in ("fixed", "wrist"):
         aimbot.shooting_line(rgb, depth, camera, ee) if kind == "fixed" else aimbot.reticle(rgb, depth, camera, ee)
@@ -79,7 +81,12 @@ def _call_every_kernel() -> None:
             aimbot.render_batch(stack, depths, cameras, frames, kind=kind)
             aimbot.render_batch(stack, strided_depths, cameras, frames, kind=kind)
         aimbot.draw_cues(rgb, depth, camera, ee, kind=kind, style="grasp_sense+trajectory+axes+chunk", inputs=inputs)
-        render_view(kind, floats, depth, camera, ee, aimbot.DEFAULT_STYLE, None, traced=False, float_canvas=True)
+        aimbot.cue_layer(depth, camera, ee, kind=kind, style="grasp_sense+trajectory+axes+chunk", inputs=inputs)
+        for cameras in (camera, moving):
+            aimbot.cue_layer_batch(depths, cameras, frames, kind=kind)
+            aimbot.cue_layer_batch(strided_depths, cameras, frames, kind=kind)
+        for canvas in (floats, layer_canvas):
+            render_view(kind, canvas, depth, camera, ee, aimbot.DEFAULT_STYLE, None, traced=False, float_canvas=True)
     aimbot.chunk_positions(np.zeros((2, 3)), ee.position, aimbot.ChunkCue())
     aimbot.matrix_to_quat(np.eye(3))
     image = rgb.copy()
