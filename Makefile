@@ -19,7 +19,8 @@ LIBERO_PIP := PIP_ROOT_USER_ACTION=ignore PIP_DISABLE_PIP_VERSION_CHECK=1 $(LIBE
 LIBERO_TESTS := tests/sim tests/datasets/test_regenerate_libero.py
 
 .PHONY: demo test test-all test-libero lint typecheck install install-sim install-libero libero-venv system-deps \
-	venv bench bench-libero policy-experiment golden clean-kernels lerobot-venvs .venv-lerobot-v30 .venv-lerobot-v21 .venv-lerobot-v30-cues
+	venv bench bench-libero policy-experiment golden clean-kernels lerobot-venvs .venv-lerobot-v30 .venv-lerobot-v21 .venv-lerobot-v30-cues \
+	.venv-lerobot-v07 .venv-py312
 
 # Debian packages: OSMesa for MuJoCo's headless rendering, venv support for the project venv, FFmpeg's libraries
 # for torchcodec (LeRobot's video decoder, in the LeRobot venvs). Installed as root when missing.
@@ -100,6 +101,20 @@ $(TOOL_VENVS)/lerobot-%/.installed: | $(LEROBOT_TORCH_VENV)/.installed
 .venv-lerobot-v21: $(LEROBOT_V21_VENV)/.installed
 	ln -sfn $(LEROBOT_V21_VENV) $@
 lerobot-venvs: .venv-lerobot-v30 .venv-lerobot-v21
+
+# Today's LeRobot (0.7.x, requirements/lerobot-v07.txt) needs Python >= 3.12, so it cannot share the 3.11 torch
+# venv above: its own torch (2.11, the smallest wheel LeRobot admits) goes in with it. Built and cached the same
+# way, from a python3.12 found on the machine: the system's, else pyenv's (this machine image has pyenv's 3.12.1,
+# whose shim on PATH refuses to run while pyenv's global version is another one).
+PYTHON312 ?= $(firstword $(wildcard /usr/bin/python3.12 /usr/local/bin/python3.12 $(HOME)/.pyenv/versions/3.12*/bin/python3.12) python3.12)
+LEROBOT_V07_VENV := $(TOOL_VENVS)/lerobot-v07-$(call pins_of,requirements/lerobot-v07.txt)
+$(LEROBOT_V07_VENV)/.installed: | system-deps
+	rm -rf $(@D) && $(PYTHON312) -m venv $(@D)
+	$(call LEROBOT_PIP,$(@D)) -r requirements/lerobot-v07.txt
+	touch $@
+.venv-lerobot-v07: $(LEROBOT_V07_VENV)/.installed
+	ln -sfn $(LEROBOT_V07_VENV) $@
+lerobot-venvs: .venv-lerobot-v07
 
 install-sim: system-deps $(VENV)/.installed-sim
 install-libero libero-venv: system-deps $(LIBERO_VENV)/.installed

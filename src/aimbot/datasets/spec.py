@@ -27,6 +27,13 @@ A spec is a small TOML file::
                                          # euler_<axes> (SciPy axes, e.g. euler_xyz, euler_XYZ)
     degrees = false                      # Euler angles in degrees
     # or: pose = "obs/ee_pose"           # (T, 4, 4) world_from_ee
+    # or, for joint angles only: forward kinematics (aimbot.robot.kinematics.kinematic_model)
+    # joints = "observation.state[0:7]"  # (T, J) radians, in the model's joint order
+    # robot = "panda"                    # "panda" (flange) | "robosuite:UR5e" (robosuite's end effector) |
+    #                                    # "urdf:arm.urdf" with link = "tool0" (that URDF link)
+    # link_from_ee = [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0.1034], [0, 0, 0, 1]]  # required: the tool
+    #                                    # centre in the end link (here 10.34 cm along its z axis)
+    # world_from_base = [[...]]          # optional (identity): the robot base in the world
 
     [gripper]
     key = "obs/robot0_gripper_qpos"      # value(s) deciding open/closed, e.g. "actions[6]"
@@ -108,13 +115,37 @@ class CameraSpec:
 
 @dataclass(frozen=True, eq=False)
 class EndEffectorSpec:
-    """End-effector pose: ``pose`` (4x4 world_from_ee) or ``position`` + ``rotation``."""
+    """End-effector pose: ``pose`` (4x4 world_from_ee), ``position`` + ``rotation``, or ``joints`` through the
+    forward kinematics of ``robot`` (:class:`JointsSpec`)."""
 
     position: Ref | None = None
     rotation: Ref | None = None
     rotation_convention: str = "quat_xyzw"
     degrees: bool = False
     pose: Ref | None = None
+    joints: JointsSpec | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class JointsSpec:
+    """The end-effector pose from joint angles: ``world_from_base @ base_from_link(joints) @ link_from_ee``.
+
+    Attributes:
+        key: the ``(T, J)`` joint column (radians; metres for prismatic joints), optionally sliced, in the model's
+            joint order.
+        robot: the kinematic model (:func:`aimbot.robot.kinematics.kinematic_model`): ``"panda"``,
+            ``"robosuite:<Robot>"`` or ``"urdf:<path>"`` (made absolute against the spec's folder).
+        link_from_ee: the tool-centre offset, ``(4, 4)``, required: the end-effector frame (+z where the gripper
+            points) in the model's end-link frame.
+        link: the URDF link the model ends at (URDF robots only).
+        world_from_base: static ``(4, 4)`` robot base in the world; None: the world is the base frame.
+    """
+
+    key: Ref
+    robot: str
+    link_from_ee: Ref
+    link: str | None = None
+    world_from_base: Ref | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -252,7 +283,9 @@ def parse_spec(data: Mapping[str, Any], *, source: str = "<spec>", base: Path | 
     if not isinstance(ee, dict):
         raise SpecError(f"{source}: [end_effector] table is missing")
     w = f"{source}: end_effector"
-    if "pose" in ee:
+    if "joints" in ee:
+        ee_spec = EndEffectorSpec(joints=_parse_joints(ee, w, base))
+    elif "pose" in ee:
         ee_spec = EndEffectorSpec(pose=_static(ee["pose"], f"{w}.pose", base))
     else:
         for req in ("position", "rotation"):
@@ -283,6 +316,40 @@ def parse_spec(data: Mapping[str, Any], *, source: str = "<spec>", base: Path | 
     actions = _parse_actions(data.get("actions"), source, base)
     extra = {k: v for k, v in data.items() if k not in ("cameras", "end_effector", "gripper", "actions")}
     return Spec(cameras=cams, end_effector=ee_spec, gripper=grip, source=source, extra=extra, actions=actions)
+
+
+#: The ``[end_effector]`` keys of the joint form (:class:`JointsSpec`).
+JOINT_KEYS = ("joints", "robot", "link", "link_from_ee", "world_from_base")
+
+
+def _parse_joints(ee: Mapping[str, Any], w: str, base: Path | None) -> JointsSpec:
+    """The joint form of ``[end_effector]``: ``joints`` + ``robot`` + ``link_from_ee`` (+ ``link``, ``world_from_base``)."""
+    others = sorted(set(ee) - set(JOINT_KEYS))
+    if others:
+        raise SpecError(f"{w}: gives joints and {', '.join(others)}; the pose comes from the joints by forward "
+                        "kinematics, remove the others (or remove joints)")  # fmt: skip
+    if "robot" not in ee:
+        raise SpecError(f'{w}.robot is missing; name the kinematic model of the joints: "panda", '
+                        '"robosuite:<Robot>" (e.g. "robosuite:UR5e") or "urdf:<path.urdf>"')  # fmt: skip
+    if "link_from_ee" not in ee:
+        raise SpecError(f"{w}.link_from_ee is missing; state the tool-centre offset, the end-effector frame in the "
+                        "model's end link as a 4x4 transform (the identity when the end link is the tool centre)")  # fmt: skip
+    robot = ee["robot"]
+    if not isinstance(robot, str):
+        raise SpecError(f"{w}.robot: {robot!r} is not a model name such as \"panda\"")
+    if robot.startswith("urdf:") and base is not None and not Path(robot[5:]).is_absolute():
+        robot = f"urdf:{(base / robot[5:]).absolute()}"
+    link = ee.get("link")
+    if link is not None and not isinstance(link, str):
+        raise SpecError(f"{w}.link: {link!r} is not a URDF link name")
+    pose = ee.get("world_from_base")
+    return JointsSpec(
+        key=_static(ee["joints"], f"{w}.joints", base),
+        robot=robot,
+        link_from_ee=_static(ee["link_from_ee"], f"{w}.link_from_ee", base),
+        link=link,
+        world_from_base=None if pose is None else _static(pose, f"{w}.world_from_base", base),
+    )
 
 
 def _parse_actions(entry: Any, source: str, base: Path | None) -> ActionsSpec | None:
@@ -352,8 +419,15 @@ def spec_document(
                 entry[pose] = ref(getattr(cam, pose))
         cameras[name] = entry
     ee = spec.end_effector
-    if ee.pose is not None:
-        end_effector: dict[str, Any] = {"pose": ref(ee.pose)}
+    if ee.joints is not None:
+        j = ee.joints
+        end_effector: dict[str, Any] = {"joints": ref(j.key), "robot": j.robot, "link_from_ee": ref(j.link_from_ee)}
+        if j.link is not None:
+            end_effector["link"] = j.link
+        if j.world_from_base is not None:
+            end_effector["world_from_base"] = ref(j.world_from_base)
+    elif ee.pose is not None:
+        end_effector = {"pose": ref(ee.pose)}
     else:
         end_effector = {
             "position": ref(ee.position),
@@ -552,7 +626,9 @@ def check_spec(spec: Spec, features: Mapping[str, FeatureInfo], metadata: Mappin
         for pose in ("cam_from_world", "world_from_cam", "ee_from_cam"):
             _expect(errors, f"{w}.{pose}", getattr(cam, pose), features, metadata, ((4, 4), (16,)))
     ee = spec.end_effector
-    if ee.pose is not None:
+    if ee.joints is not None:
+        errors += _check_joints(ee.joints, features, metadata)
+    elif ee.pose is not None:
         _expect(errors, "end_effector.pose", ee.pose, features, metadata, ((4, 4), (16,)))
     else:
         _expect(errors, "end_effector.position", ee.position, features, metadata, ((3,),))
@@ -580,6 +656,22 @@ def check_spec(spec: Spec, features: Mapping[str, FeatureInfo], metadata: Mappin
         _expect(errors, "actions.world_from_base", a.world_from_base, features, metadata, ((4, 4), (16,)))
     if metadata is not None:
         errors += check_recorded_layouts(spec, metadata)
+    return errors
+
+
+def _check_joints(j: JointsSpec, features: Mapping[str, FeatureInfo], metadata: Mapping[str, Any] | None) -> list[str]:
+    """Problems of the joint form: the model cannot be built, or the joint column does not fit it."""
+    from aimbot.errors import InputError
+    from aimbot.robot.kinematics import kinematic_model
+
+    errors: list[str] = []
+    try:
+        model = kinematic_model(j.robot, link=j.link)
+    except InputError as error:
+        return [f"end_effector.{error}"]
+    _expect(errors, "end_effector.joints", j.key, features, metadata, ((len(model.joint_names),),))
+    _expect(errors, "end_effector.link_from_ee", j.link_from_ee, features, metadata, ((4, 4), (16,)))
+    _expect(errors, "end_effector.world_from_base", j.world_from_base, features, metadata, ((4, 4), (16,)))
     return errors
 
 
@@ -718,6 +810,29 @@ def _resolve_per_frame(
     return _per_frame(value, shape, episode.length, where, episode.index, _label(ref))
 
 
+def _joint_poses(j: JointsSpec, episode: Episode, metadata: Mapping[str, Any] | None, where: str) -> np.ndarray:
+    """``world_from_ee`` ``(T, 4, 4)`` of the episode's joint column through the spec's robot model."""
+    from aimbot.errors import InputError
+    from aimbot.robot.kinematics import joint_forward_kinematics, kinematic_model
+
+    try:
+        model = kinematic_model(j.robot, link=j.link)
+    except InputError as error:
+        raise SpecError(f"{where}: end_effector.{error}") from None
+    joints = np.asarray(resolve(j.key, episode, metadata, what=where), dtype=np.float64)
+    if joints.ndim != 2 or joints.shape != (episode.length, len(model.joint_names)):
+        raise dataset_error(
+            where, episode.index, _label(j.key),
+            f"has shape {joints.shape}, expected ({episode.length}, {len(model.joint_names)}): {model.name}'s joints "
+            f"{', '.join(model.joint_names)}",
+        )  # fmt: skip
+    link_from_ee = _resolve_per_frame(j.link_from_ee, (4, 4), episode, metadata, where)[0]
+    world_from_base = (
+        None if j.world_from_base is None else _resolve_per_frame(j.world_from_base, (4, 4), episode, metadata, where)[0]
+    )
+    return joint_forward_kinematics(model, joints, link_from_ee, world_from_base)
+
+
 def end_effector_poses(spec: Spec, episode: Episode, metadata: Mapping[str, Any] | None = None) -> Any:
     """The episode's end-effector states as a batched :class:`aimbot.EndEffector` (``T`` frames).
 
@@ -729,8 +844,12 @@ def end_effector_poses(spec: Spec, episode: Episode, metadata: Mapping[str, Any]
 
     n, where, i = episode.length, spec.source, episode.index
     ee = spec.end_effector
-    if ee.pose is not None:
-        pose = _resolve_per_frame(ee.pose, (4, 4), episode, metadata, where)
+    if ee.joints is not None or ee.pose is not None:
+        pose = (
+            _joint_poses(ee.joints, episode, metadata, where)
+            if ee.joints is not None
+            else _resolve_per_frame(ee.pose, (4, 4), episode, metadata, where)
+        )
         position, rotation = pose[:, :3, 3], pose[:, :3, :3]
     else:
         assert ee.position is not None and ee.rotation is not None

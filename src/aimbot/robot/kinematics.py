@@ -6,7 +6,10 @@ pose that AimBot needs is recomputed here from the published kinematic parameter
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -151,3 +154,195 @@ def panda_forward_kinematics(
             raise fail("world_from_base", f"shape {base.shape} is not (4, 4)", "pass a 4x4 rigid transform")
         pose = base @ pose
     return pose[0] if single else pose
+
+
+# ----------------------------------------------------------------------------------------------
+# any arm: a kinematic model by name, for datasets that record joint angles only
+
+#: The model names :func:`kinematic_model` takes, as written in a spec's ``robot`` entry.
+ROBOT_MODEL_FORMS = ('"panda"', '"robosuite:<Robot>" (e.g. "robosuite:UR5e")', '"urdf:<path.urdf>"')
+
+
+@dataclass(frozen=True, eq=False)
+class KinematicModel:
+    """An arm's forward kinematics: joint angles -> the pose of its end link in its base frame.
+
+    Attributes:
+        name: the model as named in a spec (``"panda"``, ``"robosuite:UR5e"``, ``"urdf:arm.urdf"``).
+        joint_names: the arm joints in the order the joint vector lists them.
+        end_link: what the end-link frame is (the flange, robosuite's end-effector, a URDF link).
+        forward: ``(B, J)`` radians (metres for prismatic joints) -> ``(B, 4, 4)`` ``base_from_link``.
+    """
+
+    name: str
+    joint_names: tuple[str, ...]
+    end_link: str
+    forward: Any
+
+    def base_from_link(self, joints: np.ndarray) -> np.ndarray:
+        """``base_from_link`` ``(B, 4, 4)`` of joint vectors ``(B, J)``; raises naming ``joints`` on a wrong shape.
+
+        Convention: metres and radians; the base is the model's root frame (link 0 / the root body).
+        """
+        q = np.asarray(joints, dtype=np.float64)
+        if q.ndim != 2 or q.shape[1] != len(self.joint_names):
+            raise fail(
+                "joints",
+                f"per-frame shape {q.shape[1:]} does not fit {self.name}'s {len(self.joint_names)} joints "
+                f"({', '.join(self.joint_names)})",
+                "slice the joint columns in that order, e.g. joints = \"observation.state[0:"
+                f"{len(self.joint_names)}]\"",
+            )
+        if not np.all(np.isfinite(q)):
+            raise fail("joints", "contains NaN or inf", "pass finite joint angles in radians")
+        return np.asarray(self.forward(q), dtype=np.float64)
+
+
+def _panda_model() -> KinematicModel:
+    return KinematicModel(
+        name="panda",
+        joint_names=tuple(f"joint{i}" for i in range(1, 8)),
+        end_link="the Panda flange (Franka's published DH parameters, 0.107 m past joint 7)",
+        forward=lambda q: panda_forward_kinematics(q, hand=FLANGE),
+    )
+
+
+def _pose_of(position: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+    out = np.eye(4)
+    out[:3, :3] = np.asarray(rotation).reshape(3, 3)
+    out[:3, 3] = position
+    return out
+
+
+def _robosuite_model(robot: str) -> KinematicModel:
+    """robosuite's MJCF of ``robot`` with its default gripper, run by MuJoCo (extra ``sim``)."""
+    try:
+        import mujoco
+        import robosuite.models.robots as robots
+        from robosuite.models.grippers import gripper_factory
+    except ImportError as e:
+        raise fail("robot", f"robosuite:{robot} needs robosuite and mujoco ({e})", 'pip install "aimbot[sim]"') from e
+    known = sorted(n for n in getattr(robots, "__all__", dir(robots)) if n[:1].isupper() and not n.endswith("Model"))
+    arm_class = getattr(robots, robot, None)
+    if not isinstance(arm_class, type):
+        raise fail("robot", f"robosuite ships no robot {robot!r}", f"use one of {', '.join(known)}")
+    arm = arm_class()
+    grippers = getattr(arm, "default_gripper", {}) or {}
+    if len(grippers) != 1:
+        raise fail("robot", f"robosuite:{robot} has {len(grippers)} arms", "name a single-arm robot (UR5e, Kinova3 ...)")
+    arm_name, gripper = next(iter(grippers.items()))
+    arm.add_gripper(gripper_factory(gripper, idn=f"0_{arm_name}"))
+    model = arm.get_model(mode="mujoco")
+    data = mujoco.MjData(model)
+    joints = [name for name in arm.joints]
+    joint_ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name) for name in joints]
+    addresses = model.jnt_qposadr[joint_ids]
+    # robosuite's robot0_eef_pos is the gripper's grip site, robot0_eef_quat the arm's hand body (robosuite
+    # 1.5 keeps that body orientation for robosuite <= 1.4 datasets): this frame is that pair.
+    site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, f"gripper0_{arm_name}_grip_site")
+    hand = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, arm.eef_name[arm_name])
+    root = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, arm.root_body)
+
+    def forward(q: np.ndarray) -> np.ndarray:
+        out = np.empty((len(q), 4, 4))
+        for row, values in enumerate(q):
+            data.qpos[addresses] = values
+            mujoco.mj_kinematics(model, data)
+            world_from_root = _pose_of(data.xpos[root], data.xmat[root])
+            world_from_link = _pose_of(data.site_xpos[site], data.xmat[hand])
+            out[row] = np.linalg.inv(world_from_root) @ world_from_link
+        return out
+
+    return KinematicModel(
+        name=f"robosuite:{robot}",
+        joint_names=tuple(joints),
+        end_link=f"robosuite's end effector of {robot} + {gripper} (robot0_eef_pos: grip site; robot0_eef_quat: "
+        f"{arm.eef_name[arm_name]} body)",
+        forward=forward,
+    )
+
+
+def _urdf_model(path: Path, link: str | None) -> KinematicModel:
+    """A URDF's kinematic tree through pinocchio (PyPI ``pin``, extra ``urdf``)."""
+    if link is None:
+        raise fail("link", f"a URDF robot ({path}) needs the end link named", 'add link = "<the URDF link>" (e.g. "tool0")')
+    if not path.is_file():
+        raise fail("robot", f"URDF file {path} not found", "give the path relative to the spec file")
+    try:
+        import pinocchio
+    except ImportError as e:
+        raise fail("robot", f"a URDF robot needs pinocchio ({e})", 'pip install "aimbot[urdf]"') from e
+    try:
+        model = pinocchio.buildModelFromUrdf(str(path))
+    except (RuntimeError, ValueError) as e:
+        raise fail("robot", f"{path} is not a URDF pinocchio can read ({e})", "check the file") from e
+    if not model.existFrame(link):
+        frames = sorted({frame.name for frame in model.frames if frame.name not in ("universe", "root_joint")})
+        raise fail("link", f"{path} has no link {link!r}", f"use one of {', '.join(frames)}")
+    frame = model.getFrameId(link)
+    data = model.createData()
+    joints = tuple(name for name in model.names[1:])
+    if model.nq != len(joints):
+        raise fail("robot", f"{path} has joints with several coordinates (nq {model.nq})", "use revolute or prismatic joints")
+
+    def forward(q: np.ndarray) -> np.ndarray:
+        out = np.empty((len(q), 4, 4))
+        for row, values in enumerate(q):
+            pinocchio.framesForwardKinematics(model, data, values)
+            out[row] = data.oMf[frame].homogeneous
+        return out
+
+    return KinematicModel(name=f"urdf:{path}", joint_names=joints, end_link=f"URDF link {link!r}", forward=forward)
+
+
+@functools.lru_cache(maxsize=8)  # a robosuite model takes seconds to build; every episode of a job reuses it
+def kinematic_model(robot: str, *, link: str | None = None, base: Path | None = None) -> KinematicModel:
+    """The kinematic model named ``robot`` (:data:`ROBOT_MODEL_FORMS`), built once per process.
+
+    Args:
+        robot: ``"panda"`` (built in, Franka's DH parameters; end link: the flange), ``"robosuite:<Robot>"``
+            (robosuite's MJCF with its default gripper, through MuJoCo; end link: the frame robosuite reports as
+            ``robot0_eef_pos`` / ``robot0_eef_quat``) or ``"urdf:<path>"`` (pinocchio; end link: ``link``).
+        link: the URDF link whose pose is computed (URDF models only).
+        base: folder a relative URDF path is relative to (the spec file's).
+
+    Raises:
+        aimbot.InputError: naming ``robot`` or ``link`` for an unknown model, a missing library or link.
+    """
+    if link is not None and not robot.startswith("urdf:"):
+        raise fail("link", f"is for URDF robots, not {robot!r}", "remove link (the end link of this model is fixed)")
+    if robot == "panda":
+        return _panda_model()
+    if robot.startswith("robosuite:"):
+        return _robosuite_model(robot[len("robosuite:") :])
+    if robot.startswith("urdf:"):
+        path = Path(robot[len("urdf:") :])
+        return _urdf_model(path if path.is_absolute() or base is None else base / path, link)
+    raise fail("robot", f"is {robot!r}", f"use one of {', '.join(ROBOT_MODEL_FORMS)}")
+
+
+def joint_forward_kinematics(
+    model: KinematicModel,
+    joints: np.ndarray,
+    link_from_ee: np.ndarray,
+    world_from_base: np.ndarray | None = None,
+) -> np.ndarray:
+    """End-effector poses ``world_from_ee`` ``(B, 4, 4)`` of joint vectors ``(B, J)``.
+
+    Args:
+        model: from :func:`kinematic_model`.
+        joints: ``(B, J)`` in ``model.joint_names`` order, radians (metres for prismatic joints).
+        link_from_ee: ``(4, 4)`` the end-effector (tool centre) frame in the model's end-link frame; its +z is
+            where the gripper points. Identity when the end link already is the tool centre.
+        world_from_base: ``(4, 4)`` the robot base in the world; None: the world is the base frame.
+
+    Convention:
+        ``world_from_ee = world_from_base @ base_from_link(joints) @ link_from_ee``; metres and radians.
+    """
+    offset = np.asarray(link_from_ee, dtype=np.float64)
+    if offset.shape != (4, 4):
+        raise fail("link_from_ee", f"shape {offset.shape} is not (4, 4)", "give the tool-centre offset as a 4x4 transform")
+    pose = model.base_from_link(joints) @ offset
+    if world_from_base is not None:
+        pose = np.asarray(world_from_base, dtype=np.float64) @ pose
+    return pose
