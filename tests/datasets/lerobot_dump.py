@@ -1,6 +1,6 @@
 """Load datasets with LeRobot's own ``LeRobotDataset`` and dump what it returns, for the tests to compare.
 
-Runs inside an isolated LeRobot venv (``make .venv-lerobot-v30`` / ``make .venv-lerobot-v21``), never in
+Runs inside an isolated LeRobot venv (``make .venv-lerobot-v30`` / ``-v21`` / ``-v07``), never in
 aimbot's own environment: it imports nothing from aimbot. Usage::
 
     python lerobot_dump.py ROOT OUT_DIR [ROOT OUT_DIR ...] [--delta KEY=N]
@@ -28,6 +28,8 @@ import numpy as np  # noqa: E402
 
 
 def _jsonable(value: Any) -> Any:
+    if hasattr(value, "to_dict") and not isinstance(value, dict):  # LeRobot 0.6+'s DatasetInfo
+        return _jsonable(value.to_dict())
     if hasattr(value, "tolist"):
         return value.tolist()
     if isinstance(value, dict):
@@ -82,7 +84,7 @@ def dump(root: Path, out: Path, delta: str | None) -> None:
     stats = {key: {name: _jsonable(v) for name, v in st.items()} for key, st in (dataset.meta.stats or {}).items()}
     report = {
         "lerobot_version": lerobot.__version__,
-        "codebase_version": dataset.meta.info["codebase_version"],
+        "codebase_version": _jsonable(dataset.meta.info)["codebase_version"],
         "fps": dataset.fps,
         "num_frames": dataset.num_frames,
         "num_episodes": dataset.num_episodes,

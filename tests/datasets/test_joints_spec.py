@@ -16,26 +16,28 @@ H, W, T = 60, 80, 4
 HOME = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 1.9, 0.785])
 
 
-def joint_episode():
+def joint_episode(height=H, width=W, frames=T, start=0):
     """A joint-only episode of the synthetic scene: the Panda's base placed so that its Franka Hand TCP sits above
-    the box; a fixed and a wrist camera; per frame the 7 joint angles, the gripper width, and nothing else."""
+    the box; a fixed and a wrist camera; per frame the 7 joint angles, the gripper width, and nothing else.
+    ``start``: the first frame's step along the episode's joint motion. Returns the episode, the fixed camera,
+    the TCP poses ``(frames, 4, 4)`` and the base pose."""
     target = synthetic.gripper_pose(position=(0.04, -0.1, 0.22), is_open=True).world_from_ee
     world_from_base = target @ np.linalg.inv(panda_forward_kinematics(HOME, hand=FRANKA_HAND_TCP))
-    joints = HOME + np.outer(np.arange(T), [0.03, 0.02, 0.0, 0.02, 0.0, -0.02, 0.05])
+    joints = HOME + np.outer(start + np.arange(frames), [0.03, 0.02, 0.0, 0.02, 0.0, -0.02, 0.05])
     poses = panda_forward_kinematics(joints, hand=FRANKA_HAND_TCP, world_from_base=world_from_base)
-    scene, fixed = synthetic.Scene(), synthetic.fixed_camera(W, H)
+    scene, fixed = synthetic.Scene(), synthetic.fixed_camera(width, height)
     rgbs, depths, wrgbs, wdepths = [], [], [], []
     for pose in poses:
         ee = aimbot.EndEffector.from_rotation_matrix(pose[:3, 3], pose[:3, :3], True)
         rgb, depth = scene.render(fixed)
-        wrgb, wdepth = scene.render(synthetic.wrist_camera(ee, W, H))
+        wrgb, wdepth = scene.render(synthetic.wrist_camera(ee, width, height))
         rgbs.append(rgb), depths.append(depth), wrgbs.append(wrgb), wdepths.append(wdepth)
     columns = {
         "front": np.stack(rgbs),
         "front_depth": np.stack(depths),
         "wrist": np.stack(wrgbs),
         "wrist_depth": np.stack(wdepths),
-        "observation.state": np.concatenate([joints, np.full((T, 1), 0.08)], axis=1),
+        "observation.state": np.concatenate([joints, np.full((frames, 1), 0.08)], axis=1),
     }
     return Episode(0, columns), fixed, poses, world_from_base
 

@@ -343,14 +343,23 @@ def _spec_record(spec: Any) -> dict[str, Any]:
     return {name: {"rgb": cam.rgb, "depth": cam.depth, "kind": cam.kind} for name, cam in spec.cameras.items()}
 
 
-def drawable_record(spec: Any, metadata: Mapping[str, Any], keep_raw: bool) -> dict[str, Any]:
+def drawable_record(
+    spec: Any, metadata: Mapping[str, Any], keep_raw: bool, layout: Layout = same_layout
+) -> dict[str, Any] | None:
     """What the output needs to be drawn on again later (training-time cues): the spec of its own columns
     (:func:`aimbot.datasets.spec.spec_document`; RGB = the unaugmented ``_raw`` copies with ``keep_raw``)
-    and whether those RGB columns already carry cues. Only for the ``same`` layout, which keeps the keys."""
-    from aimbot.datasets.spec import spec_document
+    and whether those RGB columns already carry cues. For the ``same`` layout, which keeps the keys, and LeRobot's
+    naming (:class:`aimbot.datasets.lerobot.LeRobotNames`, references renamed); None for other layouts."""
+    from aimbot.datasets.lerobot import LeRobotNames
+    from aimbot.datasets.spec import renamed_document, spec_document
 
     raw = {cam.rgb: cam.rgb + RAW_SUFFIX for cam in spec.cameras.values()} if keep_raw else None
-    return {"spec": spec_document(spec, metadata, rgb_keys=raw), "rgb_has_cues": not keep_raw}
+    document = spec_document(spec, metadata, rgb_keys=raw)
+    if isinstance(layout, LeRobotNames):
+        document = renamed_document(document, layout.rename)
+    elif layout is not same_layout:
+        return None
+    return {"spec": document, "rgb_has_cues": not keep_raw}
 
 
 def output_image_layouts(spec: Any, layout: Layout, keep_raw: bool) -> dict[str, str]:
@@ -365,9 +374,13 @@ def output_image_layouts(spec: Any, layout: Layout, keep_raw: bool) -> dict[str,
 
     source = {cam.rgb: orientation_layout(cam.orientation) for cam in spec.cameras.values()}
     libero = {LIBERO_OBS_NAMES.get(key, key): value for key, value in source.items()}
+    from aimbot.datasets.lerobot import LeRobotNames
+
     name = getattr(layout, "__name__", "")
     if layout is same_layout:
         out = source
+    elif isinstance(layout, LeRobotNames):
+        out = {layout.names[key]: value for key, value in source.items()}
     elif name == "to_libero_layout":
         out = libero
     elif name == "to_openpi_libero":
@@ -487,6 +500,24 @@ def _new_folders(writer: Any) -> list[Path]:
                 break
             candidates.append(folder)
     return sorted(set(candidates), key=lambda p: len(p.parts), reverse=True)
+
+
+def check_keep_raw(keep_raw: bool, layout: Layout) -> None:
+    """Refuse ``keep_raw`` with LeRobot's naming (:class:`aimbot.datasets.lerobot.LeRobotNames`).
+
+    LeRobot's policies take every image or video feature as an input camera, whatever its name, so a raw copy
+    beside the augmented images would be a second camera of the same view.
+
+    Raises:
+        aimbot.InputError: naming ``keep_raw``.
+    """
+    from aimbot.datasets.lerobot import LeRobotNames
+    from aimbot.errors import fail
+
+    if keep_raw and isinstance(layout, LeRobotNames):
+        raise fail("keep_raw", "LeRobot takes every image feature as a policy input camera, so the raw copy would be "
+                   "a second camera of each view", "drop --keep-raw (for cues drawn at training time write the "
+                   "uncued dataset with aimbot regenerate --format lerobot-v30) or use --layout same")  # fmt: skip
 
 
 def check_limit(limit: int | None) -> None:
@@ -670,6 +701,7 @@ def augment_dataset(
     check_limit(limit)
     if not isinstance(spec, Spec):
         spec = load_spec(spec)
+    check_keep_raw(keep_raw, layout)
     stack = dataset_stack(style, spec)  # a chunk cue without the spec's [actions] stops here
     style = stack if stack.extras else stack.style
     metadata = reader.metadata
@@ -783,7 +815,7 @@ def _augment_locked(
         "keep_raw": keep_raw,
         "raw_suffix": RAW_SUFFIX if keep_raw else None,
         "source_format": metadata.get("format"),
-        "drawable": drawable_record(spec, metadata, keep_raw) if layout is same_layout else None,
+        "drawable": drawable_record(spec, metadata, keep_raw, layout),
         "image_layout": output_image_layouts(spec, layout, keep_raw),
         **dict(extra_metadata or {}),
     }
@@ -937,7 +969,7 @@ def verify_output(
 #: Sink formats of ``aimbot augment --format``.
 SINK_FORMATS: tuple[str, ...] = ("lerobot-v21", "lerobot-v30", "libero-hdf5", "hdf5")
 #: Output layouts of ``aimbot augment --layout``.
-LAYOUTS: tuple[str, ...] = ("same", "openpi-libero")
+LAYOUTS: tuple[str, ...] = ("same", "lerobot", "openpi-libero")
 
 
 def open_sink(
@@ -949,6 +981,7 @@ def open_sink(
     images: str | None = None,
     source: str | os.PathLike[str] | None = None,
     libero_image_size: tuple[int, int] | None = (256, 256),
+    spec: Any = None,
 ) -> tuple[DatasetWriter, Layout]:
     """The writer and layout function for a sink named as on the command line.
 
@@ -957,11 +990,15 @@ def open_sink(
         sink_format: ``"lerobot-v21"``, ``"lerobot-v30"``, ``"libero-hdf5"`` (LIBERO keys, 256x256, one
             file per task, as OpenVLA's RLDS builders read them) or ``"hdf5"`` (robomimic keys, unchanged).
         source_metadata: the reader's metadata (``fps``, ``tasks``, HDF5 attributes to carry over).
-        layout: ``"same"`` (keep the source's keys) or ``"openpi-libero"`` (openpi's LIBERO
-            features ``image``, ``wrist_image``, ``state``, ``actions``; LeRobot sinks only).
+        layout: ``"same"`` (keep the source's keys), ``"lerobot"`` (LeRobot's feature names
+            ``observation.images.<cam>``, ``observation.images.<cam>_depth``, ``observation.state``, ``action``:
+            :class:`aimbot.datasets.lerobot.LeRobotNames`; needs ``spec``) or ``"openpi-libero"`` (openpi's LIBERO
+            features ``image``, ``wrist_image``, ``state``, ``actions``); the last two for LeRobot sinks only.
         images: LeRobot image storage, ``"video"`` or ``"image"`` (PNG); default ``"video"``, and
             ``"image"`` for ``openpi-libero`` (what openpi's LIBERO conversion writes).
         source: the input dataset's path; the output may not be it.
+        spec: the source's :class:`aimbot.datasets.spec.Spec` (or its path), which names the cameras for
+            ``layout="lerobot"``.
         libero_image_size: ``(height, width)`` the libero-hdf5 sink requires (OpenVLA's RLDS builders
             declare 256x256); None accepts any size.
 
@@ -976,6 +1013,8 @@ def open_sink(
         raise fail("format", f"is {sink_format!r}", f"use one of {', '.join(SINK_FORMATS)}")
     if layout not in LAYOUTS:
         raise fail("layout", f"is {layout!r}", f"use one of {', '.join(LAYOUTS)}")
+    if layout == "lerobot" and spec is None:
+        raise fail("spec", "layout 'lerobot' names features after the spec's cameras", "pass the source's spec")
     if images not in (None, "video", "image"):
         raise fail("images", f"is {images!r}", "use video or image")
     if images is not None and not sink_format.startswith("lerobot"):
@@ -990,9 +1029,11 @@ def open_sink(
         from aimbot.datasets.lerobot import (
             OPENPI_LIBERO_FORMAT,
             LeRobotFormat,
+            LeRobotNames,
             LeRobotWriter,
             to_openpi_libero,
         )
+        from aimbot.datasets.spec import Spec, load_spec
 
         version = "v2.1" if sink_format == "lerobot-v21" else "v3.0"
         if layout == "openpi-libero":
@@ -1001,6 +1042,8 @@ def open_sink(
         else:
             fmt = LeRobotFormat(version=version, fps=fps, images=images or "video")  # type: ignore[arg-type]
             function = same_layout
+            if layout == "lerobot":
+                function = LeRobotNames.for_spec(spec if isinstance(spec, Spec) else load_spec(spec))
         return LeRobotWriter(Path(path), fmt, tasks=list(source_metadata.get("tasks") or ())), function
     if layout != "same":
         raise fail("layout", f"{layout!r} needs a LeRobot format", "use --format lerobot-v21 or lerobot-v30")

@@ -44,9 +44,9 @@ def _augment(args: argparse.Namespace) -> int:
 
     try:
         reader = open_dataset(args.source, "source")
-        load_spec(args.spec)  # a missing or unreadable spec fails before the sink is created
+        spec = load_spec(args.spec)  # a missing or unreadable spec fails before the sink is created
         writer, layout = open_sink(args.destination, args.format, reader.metadata, layout=args.layout,
-                                   images=args.images, source=args.source)  # fmt: skip
+                                   images=args.images, source=args.source, spec=spec)  # fmt: skip
         if not args.quiet:
             announce_compilation(batched=True)
         report = augment_dataset(
@@ -135,9 +135,11 @@ def add_commands(subparsers: Any) -> None:
     augment.add_argument("--style", default="default", help=STYLE_HELP)
     augment.add_argument("--format", choices=("lerobot-v21", "lerobot-v30", "libero-hdf5", "hdf5"),
                          default="lerobot-v21", help="sink format (default lerobot-v21)")  # fmt: skip
-    augment.add_argument("--layout", choices=("same", "openpi-libero"), default="same",
-                         help="same: keep the source's keys; openpi-libero: openpi's LIBERO features "
-                         "image, wrist_image, state, actions (LeRobot sinks)")  # fmt: skip
+    augment.add_argument("--layout", choices=("same", "lerobot", "openpi-libero"), default="same",
+                         help="same: keep the source's keys; lerobot: LeRobot's feature names (observation.images."
+                         "<cam>, observation.images.<cam>_depth, observation.state, action; what LeRobot's policies "
+                         "and editing tools expect); openpi-libero: openpi's LIBERO features image, wrist_image, "
+                         "state, actions (LeRobot sinks)")  # fmt: skip
     augment.add_argument(
         "--images",
         choices=("video", "image"),

@@ -99,6 +99,24 @@ def _write_text(path: Path, text: str) -> None:
         tmp.write_text(text)
 
 
+#: Where a v3.0 output keeps its dataset-level metadata (the ``aimbot`` record): in the ``info`` of its first
+#: feature, under this key. LeRobot 0.6+ reads ``info.json`` into a fixed set of fields, warning about any other
+#: top-level key and dropping it when it rewrites the file (``modify_tasks``, ``delete_episodes``), but keeps
+#: every feature's ``info`` whole.
+FEATURE_METADATA_KEY = "dataset_metadata"
+
+
+def with_feature_metadata(info: Mapping[str, Any]) -> dict[str, Any]:
+    """``info.json`` plus the dataset-level entries kept under :data:`FEATURE_METADATA_KEY` in its features' ``info``
+    (a top-level entry of the same name wins)."""
+    out = dict(info)
+    for feature in (info.get("features") or {}).values():
+        kept = (feature.get("info") or {}).get(FEATURE_METADATA_KEY) if isinstance(feature, Mapping) else None
+        if isinstance(kept, Mapping):
+            out = {**kept, **out}
+    return out
+
+
 def is_depth_feature(feature: Mapping[str, Any]) -> bool:
     """LeRobot's depth marker: ``info.is_depth_map`` or the legacy ``video.is_depth_map``."""
     info = feature.get("info") or {}
@@ -364,7 +382,7 @@ class LeRobotReader:
     @property
     def metadata(self) -> dict[str, Any]:
         """``info.json`` plus ``format``, ``tasks`` (by task index) and ``stats`` (if stored)."""
-        meta = dict(self.info)
+        meta = with_feature_metadata(self.info)
         meta["format"] = f"lerobot-{self.version}"
         meta["tasks"] = [self._tasks[i] for i in sorted(self._tasks)]
         stats_path = self.root / "meta/stats.json"
@@ -589,6 +607,91 @@ def to_openpi_libero(episode: Episode, *, rotate_180: bool = True) -> Episode:
     return Episode(index=episode.index, columns=cols, task=episode.task, attrs=dict(episode.attrs))
 
 
+#: LeRobot's own feature names (``lerobot.utils.constants``): what its policies classify as camera, state, action.
+LEROBOT_IMAGES = "observation.images."
+LEROBOT_STATE = "observation.state"
+LEROBOT_ACTION = "action"
+
+
+@dataclass(frozen=True, eq=False)
+class LeRobotNames:
+    """Layout ``lerobot``: an episode's columns named the way LeRobot names features, whatever the source layout.
+
+    - a spec camera ``<cam>``: RGB -> ``observation.images.<cam>``, depth -> ``observation.images.<cam>_depth``
+      (LeRobot's depth naming; a depth feature is flagged ``is_depth_map``), a whole-column ``K`` / pose ->
+      ``camera.<cam>.K`` / ``camera.<cam>.<pose>`` (outside ``observation.``: no policy takes them as state);
+    - ``state`` -> ``observation.state``; without one, ``observation.state`` is the float32 concatenation of
+      the columns the spec's end effector and gripper read (each also kept under its own name);
+      ``actions`` -> ``action``;
+    - every other column: ``obs/<x>`` -> ``observation.<x>``, other ``/`` -> ``.`` (LeRobot refuses ``/`` in a
+      feature name); robomimic's ``next_obs/*`` (the next frame's observation, a copy) is dropped;
+    - per-frame arrays of 2 or more axes (``K`` 3x3, poses 4x4) are stored flat (``(9,)``, ``(16,)``, row-major:
+      LeRobot's statistics take one axis per frame); the spec reads either shape.
+
+    Attributes:
+        names: source column -> output feature, for the spec's columns (:meth:`for_spec`).
+        state: source columns concatenated into ``observation.state`` when the source has no state column.
+    """
+
+    names: Mapping[str, str]
+    state: tuple[str, ...] = ()
+    __name__ = "to_lerobot_names"  # what a job's manifest records of its layout
+
+    @classmethod
+    def for_spec(cls, spec: Any) -> LeRobotNames:
+        """The layout of a source described by ``spec`` (:class:`aimbot.datasets.spec.Spec`)."""
+        from aimbot.datasets.spec import column_of
+
+        names: dict[str, str] = {}
+        for name, camera in spec.cameras.items():
+            names[camera.rgb] = LEROBOT_IMAGES + name
+            if not camera.depth.startswith("plane:"):
+                names[camera.depth] = f"{LEROBOT_IMAGES}{name}_depth"
+            for field_name in ("K", "cam_from_world", "world_from_cam", "ee_from_cam"):
+                key = column_of(getattr(camera, field_name), whole=True)
+                if key is not None:
+                    names[key] = f"camera.{name}.{field_name}"
+        ee, gripper = spec.end_effector, spec.gripper
+        refs = [ee.position, ee.rotation, ee.pose, None if ee.joints is None else ee.joints.key, gripper.key, gripper.width]
+        state = tuple(dict.fromkeys(k for k in (column_of(r) for r in refs) if k is not None))
+        return cls(names=names, state=state)
+
+    def rename(self, key: str) -> str | None:
+        """The output name of source column ``key``; None for a column the layout drops."""
+        if key in self.names:
+            return self.names[key]
+        if key.startswith("next_obs/"):
+            return None
+        if key in ("state", LEROBOT_STATE):
+            return LEROBOT_STATE
+        if key in ("actions", LEROBOT_ACTION):
+            return LEROBOT_ACTION
+        if key.startswith("obs/"):
+            key = "observation." + key[len("obs/") :]
+        return key.replace("/", ".")
+
+    def __call__(self, episode: Episode) -> Episode:
+        from aimbot.datasets.hdf5 import classify
+
+        columns: dict[str, np.ndarray] = {}
+        sources: dict[str, str] = {}
+        for key, value in episode.columns.items():
+            name = self.rename(key)
+            if name is None:
+                continue
+            if name in columns:
+                raise dataset_error("layout lerobot", episode.index, key,
+                                    f"and {sources[name]!r} would both be named {name!r}; rename one in the source")  # fmt: skip
+            value = np.asarray(value)
+            flat = value.ndim > 2 and classify(name, value.dtype, tuple(value.shape[1:])) == "numeric"
+            columns[name] = value.reshape(len(value), -1) if flat else value
+            sources[name] = key
+        if LEROBOT_STATE not in columns and self.state:
+            parts = [np.asarray(episode.columns[k], dtype=np.float32).reshape(episode.length, -1) for k in self.state]
+            columns[LEROBOT_STATE] = np.concatenate(parts, axis=1)
+        return Episode(index=episode.index, columns=columns, task=episode.task, attrs=dict(episode.attrs))
+
+
 class LeRobotWriter:
     """Write a LeRobot v2.1 or v3.0 dataset; one writer per worker process, same arguments.
 
@@ -598,7 +701,7 @@ class LeRobotWriter:
     features, statistics) that marks the episode finished. :meth:`finalize` (in one process) writes
     ``meta/``: task indices in order of first appearance, global frame ``index`` offsets (rewriting
     an episode's ``index``/``task_index`` columns where a worker could not know them), aggregated
-    statistics, ``extra_metadata`` as top-level ``info.json`` keys; v3.0 additionally packs
+    statistics, ``extra_metadata`` (:meth:`finalize`); v3.0 additionally packs
     the staged episodes into multi-episode parquet and mp4 files (videos concatenated without
     re-encoding).
 
@@ -691,11 +794,14 @@ class LeRobotWriter:
             storage = self.fmt.images
             info: dict[str, Any] = {}
             if storage == "video":
+                # LeRobot 0.6+ writes the canonical is_depth_map (and migrates the legacy video.is_depth_map with a
+                # warning); 0.3.x, which reads v2.1, wrote the legacy one.
+                marker = "video.is_depth_map" if self.fmt.version == "v2.1" else "is_depth_map"
                 info = {
                     "video.height": shape[0],
                     "video.width": shape[1],
                     **self.fmt.codec.info(),
-                    "video.is_depth_map": False,
+                    marker: False,
                     "video.fps": self.fmt.fps,
                     "video.channels": 3,
                     "has_audio": False,
@@ -704,7 +810,9 @@ class LeRobotWriter:
             return {**out, "info": info} if info else out
         if kind == "depth":
             shape = [*shape[:2], 1]
-            info = {"is_depth_map": True}
+            # Stored in metres (float32 TIFF, or quantised from metres): LeRobot 0.6+ converts to the unit a reader
+            # asks for (millimetres by default) only where the unit is recorded.
+            info = {"is_depth_map": True, "depth_unit": "m"}
             if self.fmt.depth == "video":
                 info = {
                     "video.height": shape[0],
@@ -715,6 +823,7 @@ class LeRobotWriter:
                     "video.channels": 1,
                     "has_audio": False,
                     **self.fmt.depth_quant.info(),
+                    "depth_unit": "m",
                 }
             return {
                 "dtype": self.fmt.depth,
@@ -748,6 +857,10 @@ class LeRobotWriter:
             feat = features[key] = self._feature(key, value, kind)
             if value.dtype != object:
                 stats[key] = frame_stats(value, kind)
+                if kind == "depth" and self.fmt.version == "v2.1" and "image" in key:
+                    # LeRobot 0.3.x asserts (3, 1, 1) statistics on every feature whose name holds "image"
+                    # (observation.images.<cam>_depth); it returns depth videos as 3 equal channels too.
+                    stats[key] = {n: v if n == "count" else np.repeat(v, 3, axis=0) for n, v in stats[key].items()}
             if feat["dtype"] == "video":
                 if self.fmt.version == "v2.1":
                     path = self.root / V21_VIDEO_PATH.format(episode_chunk=chunk, video_key=key, episode_index=index)
@@ -907,17 +1020,25 @@ class LeRobotWriter:
                 "data_path": V30_DATA_PATH,
                 "video_path": V30_VIDEO_PATH if n_videos else None,
             }
-        info["features"] = features
-        reserved = sorted(set(extra) & set(info))
+        reserved = sorted(set(extra) & (set(info) | {"features"}))
         if reserved:
             raise DatasetError(f"extra_metadata: keys {reserved} are LeRobot's own info.json keys; rename them")
-        return info | extra
+        if self.fmt.version == "v2.1" or not extra:
+            return info | {"features": features} | extra
+        anchor = next((k for k in features if k not in FRAME_COLUMNS), next(iter(features)))
+        features = dict(features)
+        feature = dict(features[anchor])
+        feature["info"] = {**(feature.get("info") or {}), FEATURE_METADATA_KEY: extra}
+        features[anchor] = feature
+        return info | {"features": features}
 
     def finalize(self, extra_metadata: dict[str, Any]) -> None:
         """Write ``meta/`` for all finished episodes (and, v3.0, pack the staged episodes).
 
-        ``extra_metadata`` (JSON-able) entries are stored verbatim as top-level ``info.json`` keys, as
-        :class:`Hdf5Writer` stores them as ``data`` attributes (the job writes ``{"aimbot": {style, ...}}``).
+        ``extra_metadata`` (JSON-able) entries are stored verbatim, as :class:`Hdf5Writer` stores them as ``data``
+        attributes (the job writes ``{"aimbot": {style, ...}}``): v2.1 as top-level ``info.json`` keys (LeRobot
+        0.3.x keeps them); v3.0 in the ``info`` of the first feature under :data:`FEATURE_METADATA_KEY`, where
+        LeRobot 0.6+ keeps them (:func:`with_feature_metadata` reads both).
         Idempotent: running it again after a kill completes the job.
         """
         recs = self._load_records()

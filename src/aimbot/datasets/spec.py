@@ -477,6 +477,43 @@ def _split(ref: str) -> tuple[str, slice | int | None]:
     return key, slice(int(a) if a else None, int(b) if b else None)
 
 
+def column_of(ref: Ref | None, *, whole: bool = False) -> str | None:
+    """The dataset column a reference reads (``"state[0:3]"`` -> ``"state"``); None for an inline value, an
+    ``attr:`` / ``file:`` / ``plane:`` entry, or (with ``whole``) a sliced reference."""
+    if not isinstance(ref, str) or ref.startswith(("attr:", "file:", "plane:")):
+        return None
+    key, index = _split(ref)
+    return None if whole and index is not None else key
+
+
+#: The entries of each spec table that hold references (columns, ``attr:``, inline values), by table.
+REFERENCE_ENTRIES = {
+    "cameras": ("rgb", "depth", "K", "cam_from_world", "world_from_cam", "ee_from_cam"),
+    "end_effector": ("position", "rotation", "pose", "joints", "link_from_ee", "world_from_base"),
+    "gripper": ("key", "width"),
+    "actions": ("key", "world_from_base"),
+}
+
+
+def renamed_document(document: Mapping[str, Any], rename: Any) -> dict[str, Any]:
+    """A :func:`spec_document` whose column references go through ``rename`` (source column -> output column, e.g.
+    :meth:`aimbot.datasets.lerobot.LeRobotNames.rename`), slices kept: ``"state[0:3]"`` -> ``"observation.state[0:3]"``."""
+
+    def ref(value: Any) -> Any:
+        key = column_of(value)
+        return value if key is None else rename(key) + value[len(key) :]
+
+    def table(entry: Mapping[str, Any], refs: tuple[str, ...]) -> dict[str, Any]:
+        return {k: ref(v) if k in refs else v for k, v in entry.items()}
+
+    out = dict(document)
+    out["cameras"] = {n: table(c, REFERENCE_ENTRIES["cameras"]) for n, c in document["cameras"].items()}
+    for name in ("end_effector", "gripper", "actions"):
+        if name in document:
+            out[name] = table(document[name], REFERENCE_ENTRIES[name])
+    return out
+
+
 def ref_shape(
     ref: Ref, features: Mapping[str, FeatureInfo], metadata: Mapping[str, Any] | None = None
 ) -> tuple[tuple[int, ...], bool] | None:

@@ -392,11 +392,14 @@ def output_episodes(path: str | Path) -> list[int]:
 
 
 def output_metadata(path: str | Path) -> dict[str, Any]:
-    """The output's dataset-level metadata: HDF5 ``data`` attributes or LeRobot ``info.json``."""
+    """The output's dataset-level metadata: HDF5 ``data`` attributes or LeRobot ``info.json`` (with what v3.0 keeps
+    in its features' ``info``: :func:`aimbot.datasets.lerobot.with_feature_metadata`)."""
+    from aimbot.datasets.lerobot import with_feature_metadata
+
     p = Path(path)
     if p.is_dir() and (task_files := sorted(p.glob("*_demo.hdf5"))):
         return hdf5_attrs(task_files[0])  # LIBERO-HDF5 folder: every file has the same data attributes
-    return hdf5_attrs(p) if p.is_file() else lerobot_info(p)
+    return hdf5_attrs(p) if p.is_file() else with_feature_metadata(lerobot_info(p))
 
 
 # --------------------------------------------------------------------------- the check
