@@ -36,7 +36,9 @@ def main() -> int:
         feature["shape"] = tuple(feature["shape"])
     data = np.load(args.frames)
     episodes, tasks = data["episode_index"], [str(t) for t in data["task"]]
-    dataset = LeRobotDataset.create("aimbot/recorded", fps=args.fps, features=features, root=args.root, robot_type="panda")
+    dataset = LeRobotDataset.create(
+        "aimbot/recorded", fps=args.fps, features=features, root=args.root, robot_type="panda"
+    )
     for episode in np.unique(episodes):
         for t in np.flatnonzero(episodes == episode):
             frame = {key: data[key][t] for key in features}

@@ -63,8 +63,8 @@ def spec_document_for(fixed, world_from_base, **end_effector):
 
 
 def features_of(episode):
-    from aimbot.datasets.hdf5 import classify
     from aimbot.datasets.episode import FeatureInfo
+    from aimbot.datasets.hdf5 import classify
 
     return {
         k: FeatureInfo(str(v.dtype), tuple(v.shape[1:]), classify(k, v.dtype, tuple(v.shape[1:])))  # type: ignore[arg-type]
@@ -112,6 +112,9 @@ def test_joint_form_requires_robot_and_tool_offset_and_rejects_mixed_forms():
         "end_effector.joints: 'observation.state[0:6]' has per-frame shape (6,), expected (7,)"
     ]
     unknown = parse_spec(spec_document_for(fixed, world_from_base, robot="robosuite:NoSuchArm"))
-    assert check_spec(unknown, features_of(episode))[0].startswith(
-        "end_effector.robot: robosuite ships no robot 'NoSuchArm'"
-    ) or "needs robosuite" in check_spec(unknown, features_of(episode))[0]
+    assert (
+        check_spec(unknown, features_of(episode))[0].startswith(
+            "end_effector.robot: robosuite ships no robot 'NoSuchArm'"
+        )
+        or "needs robosuite" in check_spec(unknown, features_of(episode))[0]
+    )

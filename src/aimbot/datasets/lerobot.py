@@ -652,7 +652,14 @@ class LeRobotNames:
                 if key is not None:
                     names[key] = f"camera.{name}.{field_name}"
         ee, gripper = spec.end_effector, spec.gripper
-        refs = [ee.position, ee.rotation, ee.pose, None if ee.joints is None else ee.joints.key, gripper.key, gripper.width]
+        refs = [
+            ee.position,
+            ee.rotation,
+            ee.pose,
+            None if ee.joints is None else ee.joints.key,
+            gripper.key,
+            gripper.width,
+        ]
         state = tuple(dict.fromkeys(k for k in (column_of(r) for r in refs) if k is not None))
         return cls(names=names, state=state)
 
@@ -680,8 +687,8 @@ class LeRobotNames:
             if name is None:
                 continue
             if name in columns:
-                raise dataset_error("layout lerobot", episode.index, key,
-                                    f"and {sources[name]!r} would both be named {name!r}; rename one in the source")  # fmt: skip
+                problem = f"and {sources[name]!r} would both be named {name!r}; rename one in the source"
+                raise dataset_error("layout lerobot", episode.index, key, problem)
             value = np.asarray(value)
             flat = value.ndim > 2 and classify(name, value.dtype, tuple(value.shape[1:])) == "numeric"
             columns[name] = value.reshape(len(value), -1) if flat else value

@@ -190,8 +190,7 @@ class KinematicModel:
                 "joints",
                 f"per-frame shape {q.shape[1:]} does not fit {self.name}'s {len(self.joint_names)} joints "
                 f"({', '.join(self.joint_names)})",
-                "slice the joint columns in that order, e.g. joints = \"observation.state[0:"
-                f"{len(self.joint_names)}]\"",
+                f'slice the joint columns in that order, e.g. joints = "observation.state[0:{len(self.joint_names)}]"',
             )
         if not np.all(np.isfinite(q)):
             raise fail("joints", "contains NaN or inf", "pass finite joint angles in radians")
@@ -229,7 +228,9 @@ def _robosuite_model(robot: str) -> KinematicModel:
     arm = arm_class()
     grippers = getattr(arm, "default_gripper", {}) or {}
     if len(grippers) != 1:
-        raise fail("robot", f"robosuite:{robot} has {len(grippers)} arms", "name a single-arm robot (UR5e, Kinova3 ...)")
+        raise fail(
+            "robot", f"robosuite:{robot} has {len(grippers)} arms", "name a single-arm robot (UR5e, Kinova3 ...)"
+        )
     arm_name, gripper = next(iter(grippers.items()))
     arm.add_gripper(gripper_factory(gripper, idn=f"0_{arm_name}"))
     model = arm.get_model(mode="mujoco")
@@ -265,7 +266,9 @@ def _robosuite_model(robot: str) -> KinematicModel:
 def _urdf_model(path: Path, link: str | None) -> KinematicModel:
     """A URDF's kinematic tree through pinocchio (PyPI ``pin``, extra ``urdf``)."""
     if link is None:
-        raise fail("link", f"a URDF robot ({path}) needs the end link named", 'add link = "<the URDF link>" (e.g. "tool0")')
+        raise fail(
+            "link", f"a URDF robot ({path}) needs the end link named", 'add link = "<the URDF link>" (e.g. "tool0")'
+        )
     if not path.is_file():
         raise fail("robot", f"URDF file {path} not found", "give the path relative to the spec file")
     try:
@@ -283,7 +286,9 @@ def _urdf_model(path: Path, link: str | None) -> KinematicModel:
     data = model.createData()
     joints = tuple(name for name in model.names[1:])
     if model.nq != len(joints):
-        raise fail("robot", f"{path} has joints with several coordinates (nq {model.nq})", "use revolute or prismatic joints")
+        raise fail(
+            "robot", f"{path} has joints with several coordinates (nq {model.nq})", "use revolute or prismatic joints"
+        )
 
     def forward(q: np.ndarray) -> np.ndarray:
         out = np.empty((len(q), 4, 4))
@@ -341,7 +346,9 @@ def joint_forward_kinematics(
     """
     offset = np.asarray(link_from_ee, dtype=np.float64)
     if offset.shape != (4, 4):
-        raise fail("link_from_ee", f"shape {offset.shape} is not (4, 4)", "give the tool-centre offset as a 4x4 transform")
+        raise fail(
+            "link_from_ee", f"shape {offset.shape} is not (4, 4)", "give the tool-centre offset as a 4x4 transform"
+        )
     pose = model.base_from_link(joints) @ offset
     if world_from_base is not None:
         pose = np.asarray(world_from_base, dtype=np.float64) @ pose
