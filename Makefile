@@ -20,7 +20,7 @@ LIBERO_TESTS := tests/sim tests/datasets/test_regenerate_libero.py
 
 .PHONY: demo test test-all test-libero lint typecheck install install-sim install-libero libero-venv system-deps \
 	venv bench bench-libero policy-experiment golden clean-kernels lerobot-venvs .venv-lerobot-v30 .venv-lerobot-v21 .venv-lerobot-v30-cues \
-	.venv-lerobot-v07 .venv-py312
+	.venv-lerobot-v07 test-py312
 
 # Debian packages: OSMesa for MuJoCo's headless rendering, venv support for the project venv, FFmpeg's libraries
 # for torchcodec (LeRobot's video decoder, in the LeRobot venvs). Installed as root when missing.
@@ -56,6 +56,8 @@ $(VENV)/.installed-all: pyproject.toml | $(PY)
 	$(PIP) install -q -e ".[all,realsense,dev,torch,bench]"
 	$(PIP) install -q --no-deps "openpi-client==0.1.2"
 	$(PIP) install -q "datasets==3.6.0" "pandas<2.3"  # Hugging Face's reader, the independent check of LeRobot output
+	# pinocchio (extra urdf) with the numpy the rest resolved: pin >= 3 would pull numpy 2 under the other pins
+	$(PIP) install -q -e ".[urdf]" "numpy==$$($(PY) -c 'import numpy; print(numpy.__version__)')"
 	touch $@ $(VENV)/.installed-sim
 
 $(LIBERO_PY): | system-deps
@@ -134,6 +136,23 @@ $(LEROBOT_V30_CUES_VENV)/.installed: | $(LEROBOT_V30_VENV)/.installed
 	ln -sfn $(LEROBOT_V30_CUES_VENV) $@
 install: .venv-lerobot-v30-cues
 
+# The package on Python 3.12 too (LeRobot 0.7 needs >= 3.12, so users who train with it run aimbot there):
+# a venv with the core, datasets and robot extras and the test tools, running a representative core + datasets
+# subset of the tests (`make test-py312`, part of `make test`). The checkout is installed editable, like $(VENV).
+PY312_VENV ?= .venv-py312
+PY312_TESTS := tests/test_render.py tests/test_trace.py tests/test_geometry.py tests/test_golden.py \
+	tests/test_camera.py tests/datasets/test_spec.py tests/datasets/test_joints_spec.py tests/datasets/test_lerobot.py \
+	tests/datasets/test_hdf5.py tests/datasets/test_video.py tests/robot/test_kinematics.py
+$(PY312_VENV)/.installed: pyproject.toml | system-deps
+	rm -rf $(@D) && $(PYTHON312) -m venv $(@D)
+	PIP_ROOT_USER_ACTION=ignore PIP_DISABLE_PIP_VERSION_CHECK=1 $(@D)/bin/python -m pip install -q \
+		-e ".[datasets,robot,dev]"
+	touch $@
+install: $(PY312_VENV)/.installed
+
+test-py312: $(PY312_VENV)/.installed
+	$(PY312_VENV)/bin/python -m pytest $(PY312_TESTS) -m "not slow" -q -p no:cacheprovider
+
 demo: install-sim
 	$(VENV)/bin/aimbot demo
 
@@ -149,6 +168,7 @@ typecheck: install
 test: install lint typecheck
 	$(PY) -m pytest -m "not slow and not libero" -q
 	$(MAKE) test-libero
+	$(MAKE) test-py312
 
 test-libero: install-libero
 	$(LIBERO_PY) -m pytest $(LIBERO_TESTS) -m "(libero or sim_both) and not slow" -q -p no:cacheprovider \
