@@ -20,10 +20,11 @@ import torch
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 import aimbot
+from aimbot.datasets.lerobot import with_feature_metadata
 from aimbot.torch import CameraFeatures, DrawCues, EndEffectorFeatures
 
 root, out = Path(sys.argv[1]), Path(sys.argv[2])
-spec = json.loads((root / "meta/info.json").read_text())["aimbot"]["drawable"]["spec"]
+spec = with_feature_metadata(json.loads((root / "meta/info.json").read_text()))["aimbot"]["drawable"]["spec"]
 gripper, ee_spec = spec["gripper"], spec["end_effector"]
 draw = DrawCues(
     cameras=tuple(

@@ -30,10 +30,10 @@ def drawable(recorded_demos: Path, tmp_path_factory: pytest.TempPathFactory) -> 
 
 def test_the_drawable_dataset_holds_the_regenerated_frames_upright(drawable, regenerated):
     from aimbot.datasets.hdf5 import Hdf5Reader
-    from aimbot.datasets.lerobot import LeRobotReader
+    from aimbot.datasets.lerobot import LeRobotReader, with_feature_metadata
     from aimbot.datasets.spec import episode_inputs, load_spec, parse_spec
 
-    info = json.loads((drawable / "meta/info.json").read_text())
+    info = with_feature_metadata(json.loads((drawable / "meta/info.json").read_text()))
     record = info["aimbot"]["drawable"]
     assert record["rgb_has_cues"] is False
     spec = parse_spec(record["spec"], source="info.json")
@@ -72,14 +72,15 @@ def test_lerobot_reads_it_and_draw_cues_draws_the_core_pixels(drawable, tmp_path
 def test_the_finger_qpos_rule_travels_into_the_drawable_dataset(recorded_demos: Path, tmp_path: Path):
     """``--open-rule finger_qpos`` with ``--format lerobot-v30``: the spec in info.json keeps the official
     LIBERO gripper rule and reads it from the dataset's own columns."""
-    from aimbot.datasets.lerobot import LeRobotReader
+    from aimbot.datasets.lerobot import LeRobotReader, with_feature_metadata
     from aimbot.datasets.regenerate import RegenerateConfig, regenerate_dataset
     from aimbot.datasets.spec import end_effector_poses, parse_spec, resolve
 
     out = tmp_path / "official"
     config = RegenerateConfig(CAMERAS, WIDTH, HEIGHT, "states", open_rule="finger_qpos")
     regenerate_dataset(recorded_demos, out, config, progress=False, limit=1, sink_format="lerobot-v30")
-    spec = parse_spec(json.loads((out / "meta/info.json").read_text())["aimbot"]["drawable"]["spec"])
+    info = with_feature_metadata(json.loads((out / "meta/info.json").read_text()))
+    spec = parse_spec(info["aimbot"]["drawable"]["spec"])
     assert (spec.gripper.reduce, spec.gripper.open_when, spec.gripper.threshold) == ("min_abs", "above", 0.035)
     episode = LeRobotReader(out).read_episode(0)
     qpos = np.abs(resolve(spec.gripper.key, episode))

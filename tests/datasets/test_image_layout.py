@@ -18,6 +18,7 @@ pytest.importorskip("pyarrow", reason="pyarrow is needed for LeRobot datasets (p
 from aimbot.cli import main  # noqa: E402
 from aimbot.datasets.hdf5 import Hdf5Reader  # noqa: E402
 from aimbot.datasets.job import augment_dataset, open_sink  # noqa: E402
+from aimbot.datasets.lerobot import with_feature_metadata  # noqa: E402
 from aimbot.datasets.spec import layout_orientation, orientation_layout  # noqa: E402
 from aimbot.sim.orientation import IMAGE_LAYOUTS, rotated_180  # noqa: E402
 
@@ -106,13 +107,13 @@ def _augment(source: Path, spec: Path, out: Path, fmt: str, layout_name: str = "
 def test_lerobot_outputs_record_the_layout(regenerated, tmp_path, version) -> None:
     source, spec = regenerated
     _augment(source, spec, tmp_path / "same", version, keep_raw=True)
-    info = json.loads((tmp_path / "same" / "meta" / "info.json").read_text())
+    info = with_feature_metadata(json.loads((tmp_path / "same" / "meta" / "info.json").read_text()))
     assert info["aimbot"]["image_layout"] == {
         "obs/agentview_image": "opengl", "obs/robot0_eye_in_hand_image": "opengl",
         "obs/agentview_image_raw": "opengl", "obs/robot0_eye_in_hand_image_raw": "opengl",
     }  # fmt: skip
     _augment(source, spec, tmp_path / "openpi", version, "openpi-libero")
-    info = json.loads((tmp_path / "openpi" / "meta" / "info.json").read_text())
+    info = with_feature_metadata(json.loads((tmp_path / "openpi" / "meta" / "info.json").read_text()))
     # openpi's LIBERO conversion turns the bottom-up render by 180 degrees: "rot180"
     assert info["aimbot"]["image_layout"] == {"image": "rot180", "wrist_image": "rot180"}
 
@@ -122,7 +123,7 @@ def test_openpi_layout_of_a_top_down_source_is_recorded_as_turned(regenerated_co
     rewrite_images(source, lambda a: a[:, ::-1], drop_record=True)  # top-down source ("flipud")
     spec.write_text(spec.read_text().replace('orientation = "flip_vertical"', 'orientation = "none"'))
     _augment(source, spec, tmp_path / "openpi", "lerobot-v30", "openpi-libero")
-    info = json.loads((tmp_path / "openpi" / "meta" / "info.json").read_text())
+    info = with_feature_metadata(json.loads((tmp_path / "openpi" / "meta" / "info.json").read_text()))
     assert info["aimbot"]["image_layout"] == {"image": "flipud_rot180", "wrist_image": "flipud_rot180"}
 
 
@@ -153,8 +154,9 @@ def test_inspect_checks_an_augmented_output_against_its_own_spec(augmented_v30, 
     shutil.copytree(augmented_v30, copy)
     info_path = copy / "meta" / "info.json"
     info = json.loads(info_path.read_text())
-    info["aimbot"]["image_layout"] = dict.fromkeys(info["aimbot"]["image_layout"], "flipud")
-    for camera in info["aimbot"]["drawable"]["spec"]["cameras"].values():
+    record = with_feature_metadata(info)["aimbot"]  # the record inside info, edited in place
+    record["image_layout"] = dict.fromkeys(record["image_layout"], "flipud")
+    for camera in record["drawable"]["spec"]["cameras"].values():
         camera["orientation"] = "none"
     info_path.write_text(json.dumps(info))
     assert main(["inspect", str(copy)]) == 2

@@ -28,6 +28,7 @@ from aimbot.datasets.lerobot import (  # noqa: E402
     LeRobotReader,
     LeRobotWriter,
     frame_stats,
+    with_feature_metadata,
 )
 from aimbot.datasets.video import DepthQuantization, VideoCodec  # noqa: E402
 
@@ -287,7 +288,7 @@ def test_drawable_output_loads_in_lerobot_and_gives_back_every_input(regenerated
     reader = Hdf5Reader(source)
     out = augmented_v30
     info = json.loads((out / "meta/info.json").read_text())
-    drawable = info["aimbot"]["drawable"]
+    drawable = with_feature_metadata(info)["aimbot"]["drawable"]
     assert drawable["rgb_has_cues"] is False
     spec = parse_spec(drawable["spec"], source="info.json")
     source_spec = load_spec(spec_path)
@@ -312,7 +313,7 @@ def test_drawable_output_loads_in_lerobot_and_gives_back_every_input(regenerated
         np.testing.assert_array_equal(got_ee.is_open, want_ee.is_open)
     ((meta, frames),) = lerobot_dump("v3.0", [out], tmp_path)
     n = sum(reader.episode_length(i) for i in reader.episode_indices())
-    assert meta["num_frames"] == n and meta["info"]["aimbot"]["drawable"] == drawable
+    assert meta["num_frames"] == n and with_feature_metadata(meta["info"])["aimbot"]["drawable"] == drawable
     for cam in spec.cameras.values():
         assert meta["features"][cam.depth]["info"]["is_depth_map"] is True
         assert frames[cam.depth].shape[0] == frames[cam.rgb].shape[0] == n
