@@ -1,4 +1,4 @@
-"""aimbot's LeRobot outputs loaded by LeRobot's own ``LeRobotDataset``: lerobot 0.4.x reads v3.0, 0.3.x reads v2.1.
+"""aimbot's LeRobot outputs loaded by LeRobot's own ``LeRobotDataset``: lerobot 0.7.x and 0.4.x read v3.0, 0.3.x v2.1.
 
 LeRobot pins torch < 2.11 and its own datasets/pandas versions, so each version lives in an isolated venv built by
 ``make .venv-lerobot-v30`` / ``make .venv-lerobot-v21`` (``make install`` and ``make test`` build both). A dataset is
@@ -34,8 +34,10 @@ from aimbot.datasets.video import DepthQuantization, VideoCodec  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 DUMP = Path(__file__).with_name("lerobot_dump.py")
-VENVS = {"v3.0": ".venv-lerobot-v30", "v2.1": ".venv-lerobot-v21"}
-LEROBOT = {"v3.0": "0.4.", "v2.1": "0.3."}
+# Each reader by label: the format written, LeRobot's venv, its version. "v3.0@0.7" is today's LeRobot (PyPI's newest,
+# Python 3.12), which returns depth in millimetres (its default unit) where the feature records depth_unit.
+VENVS = {"v3.0": ".venv-lerobot-v30", "v2.1": ".venv-lerobot-v21", "v3.0@0.7": ".venv-lerobot-v07"}
+LEROBOT = {"v3.0": "0.4.", "v2.1": "0.3.", "v3.0@0.7": "0.7."}
 H, W = 32, 48
 LENGTHS = {0: 6, 1: 4, 2: 5}
 TASKS = ["pick up the black bowl and place it on the plate", "open the top drawer"]
@@ -104,7 +106,7 @@ def lerobot_dump(version: str, roots: list[Path], base: Path) -> list[tuple[dict
     for out in outs:
         meta = json.loads((out / "meta.json").read_text())
         assert meta["lerobot_version"].startswith(LEROBOT[version]), meta["lerobot_version"]
-        assert meta["codebase_version"] == version
+        assert meta["codebase_version"] == version.split("@")[0]
         loaded.append((meta, np.load(out / "frames.npz")))
     return loaded
 
@@ -119,7 +121,7 @@ def lerobot_loads(tmp_path_factory: pytest.TempPathFactory) -> Any:
             if not (REPO / VENVS[version] / ".installed").is_file():
                 lerobot_dump(version, [], REPO)  # skips, naming the make target
             base = tmp_path_factory.mktemp(f"lerobot-{version}")
-            cases = write_datasets(version, base)
+            cases = write_datasets(version.split("@")[0], base)
             dumps = lerobot_dump(version, [root for root, *_ in cases.values()], base)
             cache[version] = {name: (*dump, *case) for (name, case), dump in zip(cases.items(), dumps, strict=True)}
         return cache[version]
@@ -146,7 +148,10 @@ def expected_frames(episodes: list[Episode], fps: float) -> dict[str, np.ndarray
     return cols
 
 
-def check_dataset(meta: dict, frames: Any, root: Path, episodes: list[Episode], fps: float, *, video: bool) -> None:
+def check_dataset(
+    meta: dict, frames: Any, root: Path, episodes: list[Episode], fps: float, *, video: bool, millimetres: bool
+) -> None:
+    """``millimetres``: the reader returns depth (and its statistics) in millimetres, as LeRobot 0.6+ does."""
     want = expected_frames(episodes, fps)
     reader = LeRobotReader(root)
     n = sum(e.length for e in episodes)
@@ -172,7 +177,11 @@ def check_dataset(meta: dict, frames: Any, root: Path, episodes: list[Episode], 
         else:  # PNG: exact
             assert err.max() < 1e-3, (key, err.max())
     depth = frames["depth"]
-    if video:  # LeRobot decodes the 12-bit gray video to RGB: 3 equal channels holding code / 4095 at 8 bits
+    if millimetres:  # LeRobot 0.6+ dequantises depth videos itself; either storage comes back in millimetres
+        assert depth.shape == (n, 1, H, W)
+        metres = QUANT.dequantize(QUANT.quantize(want["depth"]), zero_is_hole=False) if video else want["depth"]
+        np.testing.assert_allclose(depth[:, 0], np.float32(metres) * 1000.0, atol=0.51 if video else 1e-3)
+    elif video:  # LeRobot decodes the 12-bit gray video to RGB: 3 equal channels holding code / 4095 at 8 bits
         assert depth.shape == (n, 3, H, W)
         np.testing.assert_array_equal(depth[:, 0], depth[:, 2])
         codes = QUANT.quantize(want["depth"]).astype(np.float64)
@@ -193,9 +202,10 @@ def check_dataset(meta: dict, frames: Any, root: Path, episodes: list[Episode], 
         assert {"min", "max", "mean", "std", "count"} <= set(stats[key]), key
         kind = "depth" if key == "depth" else "image" if "image" in key else "numeric"
         ref = frame_stats(want[key], kind)
+        scale = 1000.0 if millimetres and key == "depth" else 1.0
         for name in ("min", "max", "mean", "std"):
             np.testing.assert_allclose(
-                np.asarray(stats[key][name], dtype=np.float64).ravel(), ref[name].ravel(), rtol=1e-5, atol=1e-6,
+                np.asarray(stats[key][name], dtype=np.float64).ravel(), scale * ref[name].ravel(), rtol=1e-5, atol=1e-6,
                 err_msg=f"{key} {name}",
             )  # fmt: skip
         assert np.asarray(stats[key]["count"]).ravel()[0] == n
@@ -213,11 +223,11 @@ def check_action_chunks(frames: Any, episodes: list[Episode]) -> None:
         start += e.length
 
 
-@pytest.mark.parametrize("version", ["v3.0", "v2.1"])
+@pytest.mark.parametrize("version", ["v3.0", "v3.0@0.7", "v2.1"])
 @pytest.mark.parametrize("case", ["video", "png"])
 def test_lerobot_loads_every_value(lerobot_loads, version, case):
     meta, frames, root, episodes, fps, video = lerobot_loads(version)[case]
-    check_dataset(meta, frames, root, episodes, fps, video=video)
+    check_dataset(meta, frames, root, episodes, fps, video=video, millimetres=version == "v3.0@0.7")
 
 
 def libero_like_episode(i: int) -> Episode:
@@ -249,12 +259,13 @@ def write_openpi_libero(root: Path, version: str) -> list[Episode]:
     return episodes
 
 
-@pytest.mark.parametrize("version", ["v3.0", "v2.1"])
+@pytest.mark.parametrize("version", ["v3.0", "v3.0@0.7", "v2.1"])
 def test_openpi_libero_layout_is_written_at_the_source_rate_and_loads_as_openpi_does(lerobot_loads, version):
     """LIBERO's HDF5 data are 20 Hz, and the layout says so. openpi asks LeRobot for action chunks as
     ``t / fps`` offsets, so the chunk is the next frames at any rate; the true rate keeps time-based uses
     (video playback, replay, mixing with other datasets) right."""
     meta, frames, root, episodes, fps, _ = lerobot_loads(version)["openpi"]
+    version = version.split("@")[0]
     assert OPENPI_LIBERO_FORMAT.fps == fps == 20.0  # the layout's own default is LIBERO's rate too
     info = json.loads((root / "meta/info.json").read_text())
     assert info["fps"] == 20.0 and info["robot_type"] == "panda"

@@ -1,0 +1,107 @@
+"""``--layout lerobot`` from a robomimic-style source: LeRobot's feature names, flat calibration columns, a state
+vector, the drawable spec renamed with them, and ``--keep-raw`` refused (it would be a second input camera)."""
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("h5py", reason="h5py is needed for HDF5 datasets (pip install aimbot[datasets])")
+pytest.importorskip("pyarrow", reason="pyarrow is needed for LeRobot datasets (pip install aimbot[datasets])")
+pytest.importorskip("av", reason="PyAV is needed for LeRobot videos (pip install aimbot[datasets])")
+
+from aimbot.datasets.episode import Episode  # noqa: E402
+from aimbot.datasets.hdf5 import Hdf5Reader, Hdf5Writer  # noqa: E402
+from aimbot.datasets.job import augment_dataset, open_sink  # noqa: E402
+from aimbot.datasets.lerobot import LeRobotNames, LeRobotReader  # noqa: E402
+from aimbot.datasets.spec import check_spec, episode_inputs, load_spec, parse_spec  # noqa: E402
+from aimbot.errors import InputError  # noqa: E402
+
+from .test_spec import SPEC_TOML, scene_episode  # noqa: E402
+
+
+@pytest.fixture
+def robomimic_source(tmp_path):
+    """The spec tests' synthetic episode as a robomimic HDF5 file (``obs/...`` keys, a 4x4 pose per frame, a
+    ``next_obs`` copy, actions), its spec and calibration file beside it."""
+    episode, fixed, _, ee_from_cam = scene_episode()
+    columns = dict(episode.columns)
+    columns["next_obs/front_image"] = columns["obs/front_image"]
+    columns["actions"] = np.zeros((episode.length, 7), np.float32)
+    Hdf5Writer(tmp_path / "src.hdf5").write_episode(Episode(0, columns, attrs=episode.attrs))
+    writer = Hdf5Writer(tmp_path / "src.hdf5", data_attrs={"wrist_K": episode.attrs["wrist_K"]})
+    writer.finalize({})
+    (tmp_path / "calib.json").write_text(
+        json.dumps({"front": {"K": fixed.K.tolist()}, "wrist": {"ee_from_cam": ee_from_cam.tolist()}})
+    )
+    (tmp_path / "spec.toml").write_text(SPEC_TOML)
+    return tmp_path / "src.hdf5", tmp_path / "spec.toml"
+
+
+def test_lerobot_layout_names_features_as_lerobot_does(robomimic_source, tmp_path):
+    source, spec_path = robomimic_source
+    reader = Hdf5Reader(source)
+    spec = load_spec(spec_path)
+    writer, layout = open_sink(tmp_path / "out", "lerobot-v30", reader.metadata, layout="lerobot", spec=spec)
+    assert isinstance(layout, LeRobotNames)
+    augment_dataset(reader, writer, spec, "default", layout=layout, progress=False)
+    out = LeRobotReader(tmp_path / "out")
+    features = out.features()
+    assert {
+        "observation.images.front", "observation.images.front_depth", "observation.images.wrist",
+        "observation.images.wrist_depth", "camera.front.cam_from_world", "observation.state",
+        "observation.gripper_qpos", "action",
+    } <= set(features)  # fmt: skip
+    assert not any("/" in name for name in features) and not any(n.startswith("next_obs") for n in features)
+    assert features["camera.front.cam_from_world"].shape == (16,)  # flat: LeRobot's statistics take one axis
+    assert features["observation.images.front_depth"].kind == "depth"
+    src = reader.read_episode(reader.episode_indices()[0])
+    got = out.read_episode(0)
+    np.testing.assert_array_equal(got.columns["observation.state"], src.columns["state"])  # `state` is the state
+    np.testing.assert_array_equal(
+        got.columns["camera.front.cam_from_world"], src.columns["obs/front_cam_from_world"].reshape(-1, 16)
+    )
+    # The output's own spec names its renamed features and gives back the source's inputs.
+    own = parse_spec(out.metadata["aimbot"]["drawable"]["spec"], source="output")
+    assert own.cameras["front"].rgb == "observation.images.front"
+    assert own.end_effector.position == "observation.state[0:3]"
+    assert check_spec(own, features) == []
+    want_cams, want_ee = episode_inputs(spec, src, reader.metadata)
+    got_cams, got_ee = episode_inputs(own, got)
+    np.testing.assert_array_equal(got_cams["front"].camera.cam_from_world, want_cams["front"].camera.cam_from_world)
+    np.testing.assert_array_equal(got_cams["wrist"].camera.K, want_cams["wrist"].camera.K)
+    np.testing.assert_array_equal(got_ee.position, want_ee.position)
+    assert out.metadata["aimbot"]["image_layout"]["observation.images.front"] == "opengl"
+
+
+def test_lerobot_layout_builds_a_state_and_refuses_keep_raw(robomimic_source, tmp_path):
+    source, spec_path = robomimic_source
+    reader = Hdf5Reader(source)
+    spec = load_spec(spec_path)
+    layout = LeRobotNames.for_spec(spec)
+    # A source without a `state` column: observation.state is what the spec's end effector and gripper read.
+    episode = reader.read_episode(reader.episode_indices()[0])
+    columns = {("obs/ee" if k == "state" else k): v for k, v in episode.columns.items()}
+    renamed = LeRobotNames.for_spec(parse_spec(_moved_state(spec_path)))(Episode(0, columns))
+    np.testing.assert_array_equal(
+        renamed.columns["observation.state"],
+        np.concatenate([columns["obs/ee"], columns["obs/gripper_qpos"]], axis=1).astype(np.float32),
+    )
+    with pytest.raises(InputError, match=r"^keep_raw: LeRobot takes every image feature as a policy input camera"):
+        augment_dataset(reader, open_sink(tmp_path / "raw", "lerobot-v30", reader.metadata, layout="lerobot",
+                                          spec=spec)[0], spec, layout=layout, keep_raw=True, progress=False)  # fmt: skip
+    assert not (tmp_path / "raw").exists()
+    with pytest.raises(InputError, match=r"^spec: layout 'lerobot' names features after the spec's cameras"):
+        open_sink(tmp_path / "x", "lerobot-v30", reader.metadata, layout="lerobot")
+
+
+def _moved_state(spec_path):
+    import tomllib
+
+    document = tomllib.loads(spec_path.read_text())
+    document["end_effector"] |= {"position": "obs/ee[0:3]", "rotation": "obs/ee[3:7]"}
+    for camera in document["cameras"].values():
+        for key, value in camera.items():
+            if isinstance(value, str) and value.startswith("file:"):
+                camera[key] = value.replace("file:", f"file:{spec_path.parent}/")
+    return document
