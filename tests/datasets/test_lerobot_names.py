@@ -87,9 +87,9 @@ def test_lerobot_layout_builds_a_state_and_refuses_keep_raw(robomimic_source, tm
         renamed.columns["observation.state"],
         np.concatenate([columns["obs/ee"], columns["obs/gripper_qpos"]], axis=1).astype(np.float32),
     )
+    writer, _ = open_sink(tmp_path / "raw", "lerobot-v30", reader.metadata, layout="lerobot", spec=spec)
     with pytest.raises(InputError, match=r"^keep_raw: LeRobot takes every image feature as a policy input camera"):
-        augment_dataset(reader, open_sink(tmp_path / "raw", "lerobot-v30", reader.metadata, layout="lerobot",
-                                          spec=spec)[0], spec, layout=layout, keep_raw=True, progress=False)  # fmt: skip
+        augment_dataset(reader, writer, spec, layout=layout, keep_raw=True, progress=False)
     assert not (tmp_path / "raw").exists()
     with pytest.raises(InputError, match=r"^spec: layout 'lerobot' names features after the spec's cameras"):
         open_sink(tmp_path / "x", "lerobot-v30", reader.metadata, layout="lerobot")
