@@ -19,8 +19,8 @@ LIBERO_PIP := PIP_ROOT_USER_ACTION=ignore PIP_DISABLE_PIP_VERSION_CHECK=1 $(LIBE
 LIBERO_TESTS := tests/sim tests/datasets/test_regenerate_libero.py
 
 .PHONY: demo test test-all test-libero lint typecheck install install-sim install-libero libero-venv system-deps \
-	venv bench bench-libero policy-experiment golden clean-kernels lerobot-venvs .venv-lerobot-v30 .venv-lerobot-v21 .venv-lerobot-v30-cues \
-	.venv-lerobot-v07 test-py312
+	venv bench bench-libero policy-experiment golden pictures clean-kernels lerobot-venvs .venv-lerobot-v30 .venv-lerobot-v21 \
+	.venv-lerobot-v30-cues .venv-lerobot-v07 test-py312
 
 # Debian packages: OSMesa for MuJoCo's headless rendering, venv support for the project venv, FFmpeg's libraries
 # for torchcodec (LeRobot's video decoder, in the LeRobot venvs). Installed as root when missing.
@@ -151,8 +151,8 @@ $(PY312_VENV)/.installed: pyproject.toml | system-deps
 install: $(PY312_VENV)/.installed
 
 # Deselected, a known difference (numpy 2.5 there, 1.26 in $(VENV)): calibration_noise seeds its noise from the exact
-# bytes of each frame's poses, and numpy 2 computes the synthetic scene's poses to other last bits, so other noise is
-# drawn (660 of 120000 golden pixels differ). Every other golden image matches.
+# bytes of each frame's poses and camera pose, and there it draws other noise (660 of 120000 golden pixels differ,
+# as if some pose came out to other last bits). Every other golden image matches, the seeded `random` one included.
 PY312_KNOWN := --deselect "tests/test_golden.py::test_preset_matches_golden_image[calibration_noise]"
 test-py312: $(PY312_VENV)/.installed
 	$(PY312_VENV)/bin/python -m pytest $(PY312_TESTS) $(PY312_KNOWN) -m "not slow" -q -p no:cacheprovider
@@ -215,3 +215,11 @@ clean-kernels:
 
 golden: clean-kernels install
 	$(PY) scripts/make_golden.py
+
+# The README/docs pictures from robosuite and LIBERO (scripts/make_doc_pictures.py): the viewer screenshot needs
+# Debian's xvfb and xauth (a virtual screen for rerun's own screenshot), installed here as root when missing.
+pictures: install install-libero
+	@command -v xvfb-run >/dev/null || { [ "$$(id -u)" = 0 ] && apt-get update -qq && apt-get install -y -qq xvfb xauth >/dev/null; } \
+		|| { echo "missing Debian packages: xvfb xauth" >&2; exit 1; }
+	$(PY) scripts/make_doc_pictures.py
+	$(LIBERO_PY) scripts/make_doc_pictures.py libero
