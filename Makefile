@@ -20,7 +20,7 @@ LIBERO_TESTS := tests/sim tests/datasets/test_regenerate_libero.py
 
 .PHONY: demo test test-all test-libero lint typecheck install install-sim install-libero libero-venv system-deps \
 	venv bench bench-libero policy-experiment golden pictures clean-kernels lerobot-venvs .venv-lerobot-v30 .venv-lerobot-v21 \
-	.venv-lerobot-v30-cues .venv-lerobot-v07 test-py312
+	.venv-lerobot-v30-cues .venv-lerobot-v07 .venv-py312 test-py312
 
 # Debian packages: OSMesa for MuJoCo's headless rendering, venv support for the project venv, FFmpeg's libraries
 # for torchcodec (LeRobot's video decoder, in the LeRobot venvs). Installed as root when missing.
@@ -137,25 +137,30 @@ $(LEROBOT_V30_CUES_VENV)/.installed: | $(LEROBOT_V30_VENV)/.installed
 install: .venv-lerobot-v30-cues
 
 # The package on Python 3.12 too (LeRobot 0.7 needs >= 3.12, so users who train with it run aimbot there):
-# a venv with the core, datasets and robot extras and the test tools, running a representative core + datasets
-# subset of the tests (`make test-py312`, part of `make test`). The checkout is installed editable, like $(VENV).
-PY312_VENV ?= .venv-py312
+# a venv with the dependencies of the core, datasets and robot extras and the test tools (aimbot itself runs from
+# src/ on PYTHONPATH), cached like the tool venvs above by the hash of pyproject.toml and linked as .venv-py312;
+# it runs a representative core + datasets subset of the tests (`make test-py312`, part of `make test`).
+PY312_VENV := $(TOOL_VENVS)/py312-$(call pins_of,pyproject.toml)
 PY312_TESTS := tests/test_render.py tests/test_trace.py tests/test_geometry.py tests/test_golden.py \
 	tests/test_camera.py tests/datasets/test_spec.py tests/datasets/test_joints_spec.py tests/datasets/test_lerobot.py \
 	tests/datasets/test_hdf5.py tests/datasets/test_video.py tests/robot/test_kinematics.py
-$(PY312_VENV)/.installed: pyproject.toml | system-deps
+$(PY312_VENV)/.installed: | system-deps
 	rm -rf $(@D) && $(PYTHON312) -m venv $(@D)
-	PIP_ROOT_USER_ACTION=ignore PIP_DISABLE_PIP_VERSION_CHECK=1 $(@D)/bin/python -m pip install -q \
-		-e ".[datasets,robot,dev]"
+	$(call LEROBOT_PIP,$(@D)) ".[datasets,robot,dev]"
+	$(@D)/bin/python -m pip uninstall -q -y aimbot  # its dependencies stay; the tests import this checkout's src/
+	rm -rf build
 	touch $@
-install: $(PY312_VENV)/.installed
+.venv-py312: $(PY312_VENV)/.installed
+	ln -sfn $(PY312_VENV) $@
+install: .venv-py312
 
 # Deselected, a known difference (numpy 2.5 there, 1.26 in $(VENV)): calibration_noise seeds its noise from the exact
 # bytes of each frame's poses and camera pose, and there it draws other noise (660 of 120000 golden pixels differ,
 # as if some pose came out to other last bits). Every other golden image matches, the seeded `random` one included.
 PY312_KNOWN := --deselect "tests/test_golden.py::test_preset_matches_golden_image[calibration_noise]"
-test-py312: $(PY312_VENV)/.installed
-	$(PY312_VENV)/bin/python -m pytest $(PY312_TESTS) $(PY312_KNOWN) -m "not slow" -q -p no:cacheprovider
+test-py312: .venv-py312
+	PYTHONPATH=$(CURDIR)/src .venv-py312/bin/python -m pytest $(PY312_TESTS) $(PY312_KNOWN) -m "not slow" -q \
+		-p no:cacheprovider
 
 demo: install-sim
 	$(VENV)/bin/aimbot demo
