@@ -3,8 +3,8 @@ LeRobot's own ``LeRobotDataset``, by the DrawCues transform, against the numba c
 
     python drawable_check.py ROOT OUT.json
 
-DrawCues is configured from the dataset's own ``info.json["aimbot"]["drawable"]["spec"]``. Each sample is drawn
-alone (the transform's per-sample route) and in a collated batch (the tensor engine, float32 and float64
+DrawCues is configured from the dataset's own ``aimbot["drawable"]["spec"]`` record (in meta/info.json). Each
+sample is drawn alone (the transform's per-sample route) and in a collated batch (the tensor engine, float32 and float64
 coordinates); the core draws the same
 frames from the same features (uint8 RGB, metres, ``aimbot.Camera`` / ``aimbot.EndEffector``). Writes the pixel
 differences (in 8-bit levels) and counts to OUT.json.

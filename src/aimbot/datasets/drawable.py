@@ -2,7 +2,7 @@
 
 ``aimbot regenerate SRC OUT --format lerobot-v30`` ends here: the regenerated demos (RGB, metric depth,
 per-frame ``K`` / ``cam_from_world``, end-effector and gripper columns, actions) are written as a LeRobot
-dataset whose ``info.json["aimbot"]["drawable"]`` holds the spec of its own features, so that
+dataset whose ``aimbot["drawable"]`` record (``meta/info.json``) holds the spec of its own features, so that
 :class:`aimbot.torch.DrawCues` (or ``aimbot augment``) draws any style later, e.g. per epoch at training time.
 
 Convention:

@@ -96,7 +96,9 @@ def _regenerate(args: argparse.Namespace) -> int:
         from aimbot.cli import report_error
 
         return report_error("regenerate", error)
-    spec = spec_path_for(args.destination) if args.format == "hdf5" else 'its meta/info.json["aimbot"]["drawable"]'
+    spec = (
+        spec_path_for(args.destination) if args.format == "hdf5" else 'its aimbot["drawable"] record (meta/info.json)'
+    )
     print(
         f"regenerated {len(report.written)} demos ({report.frames} frames), skipped {len(report.skipped)} "
         f"finished, dropped {len(report.failed_replays)} failed replays {list(report.failed_replays)}, "

@@ -424,7 +424,7 @@ def spec_document(
 ) -> dict[str, Any]:
     """The spec as a JSON-able document that :func:`parse_spec` reads back unchanged in meaning.
 
-    What a written dataset stores (``info.json["aimbot"]["drawable"]["spec"]`` for LeRobot, the
+    What a written dataset stores (``aimbot["drawable"]["spec"]`` in LeRobot's ``meta/info.json``, the
     ``aimbot`` attribute for HDF5) so that the cues can be drawn later from its own columns: per
     camera the RGB, depth, ``K`` and pose columns, ``kind``, ``orientation`` (the image layout) and
     depth scale; the end-effector and gripper columns. Inline and ``file:`` values become inline
