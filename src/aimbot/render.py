@@ -11,7 +11,7 @@ from numpy.typing import ArrayLike, NDArray
 from aimbot.camera import Camera, projection_into
 from aimbot.deprecation import old_positional
 from aimbot.depth import kernel_depth
-from aimbot.draw import blend_ring, blend_segment, check_rgb
+from aimbot.draw import blend_ring, blend_segment, check_rgb, new_layers
 from aimbot.end_effector import EndEffector, rotation_into
 from aimbot.errors import check_instance, check_real, fail
 from aimbot.geometry import invert_rigid, rigid_transform
@@ -34,6 +34,8 @@ from aimbot.trace import (
 
 LINE, RETICLE = 0, 1
 Image = NDArray[np.uint8]
+#: What the kernels draw into: uint8 RGB, float32 RGB in [0, 1], or a float32 cue layer (premultiplied RGBA).
+Canvas = np.ndarray
 
 # The official LIBERO code's spans (``_find_span``): a fixed view's line spans at least 3 visible samples; the
 # wrist view's centre moves to the second span when it is more than 8 samples longer than the first.
@@ -408,7 +410,7 @@ def jittered(ee: EndEffector, style: Style, camera: Camera | None = None) -> End
 
 
 def check_view(
-    image: Image,
+    image: Canvas,
     depth: ArrayLike,
     camera: Camera,
     ee: EndEffector,
@@ -428,7 +430,7 @@ def check_view(
     return depth_array, scale
 
 
-def _check_sizes(images: Image, depth: np.ndarray, camera: Camera) -> None:
+def _check_sizes(images: Canvas, depth: np.ndarray, camera: Camera) -> None:
     """Raise unless ``depth`` and ``images`` ``(..., H, W, 3)`` match the camera's size and ``images`` is writable."""
     check_depth_size(depth, camera)
     if images.shape[-3:-1] != camera.shape:
@@ -444,7 +446,7 @@ def _check_sizes(images: Image, depth: np.ndarray, camera: Camera) -> None:
 
 def render_view(
     kind: ViewKind,
-    image: Image,
+    image: Canvas,
     depth: ArrayLike,
     camera: Camera,
     ee: EndEffector,
@@ -523,14 +525,15 @@ def draw_view_trusted(
 
 def _render_frames(
     kind: ViewKind,
-    images: Image,
+    images: Canvas,
     depth: ArrayLike,
     camera: Camera,
     ee: EndEffector,
     style: Style,
     depth_scale: float | None,
 ) -> None:
-    """Check ``F`` frames of one camera once, then draw their cues into ``images`` ``(F, H, W, 3)`` in place."""
+    """Check ``F`` frames of one camera once, then draw their cues into ``images`` ``(F, H, W, 3)`` (or cue
+    layers ``(F, H, W, 4)``) in place."""
     check_camera_and_ee(camera, ee)
     depth_array, scale = kernel_depth(depth, depth_scale, batched=True)
     _check_sizes(images, depth_array, camera)
@@ -687,6 +690,43 @@ def render_batch(
     out = images if inplace else images.copy()
     _render_frames(kind, out, depth, camera, ee, style, depth_scale)
     return out
+
+
+def cue_layer_batch(
+    depth: ArrayLike,
+    camera: Camera,
+    ee: EndEffector,
+    *,
+    kind: ViewKind = "fixed",
+    style: Style | str | None = DEFAULT_STYLE,
+    depth_scale: float | None = None,
+) -> NDArray[np.float32]:
+    """The cues of ``F`` frames of one camera as layers of their own, beside the images rather than in them.
+
+    The shapes :func:`render_batch` draws, drawn by the same kernels onto transparent layers: premultiplied
+    RGBA, zero wherever nothing is drawn. Concatenate them to the images as extra channels, or blend them
+    over later with :func:`aimbot.composite`, which gives :func:`render_batch`'s pixels within 1 level.
+
+    Convention:
+        As :func:`render_batch`: ``depth`` ``(F, H, W)`` metric z-depth (metres, or integer with
+        ``depth_scale``); ``camera.cam_from_world`` ``(4, 4)`` or ``(F, 4, 4)``; ``ee`` holds ``F`` frames;
+        OpenCV camera axes; pixel centres at integers.
+
+    Args:
+        kind: ``"fixed"`` (shooting line) or ``"wrist"`` (reticle).
+        style: a :class:`~aimbot.Style` or a preset name (core styles).
+
+    Returns:
+        ``(F, H, W, 4)`` float32 in ``[0, 1]``: premultiplied RGB (colour times coverage), then alpha (the
+        coverage; the straight colour is ``rgb / alpha`` where alpha > 0).
+    """
+    check_view_kind(kind)
+    style = Style.resolve(style)
+    check_camera_and_ee(camera, ee)
+    frames = np.shape(depth)[0] if np.ndim(depth) == 3 else 0
+    layers = new_layers((frames, *camera.shape))
+    _render_frames(kind, layers, depth, camera, ee, style, depth_scale)
+    return layers
 
 
 @dataclass(frozen=True, eq=False)
