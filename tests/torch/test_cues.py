@@ -363,5 +363,8 @@ def test_official_rules_are_drawn_by_the_core_in_every_layout(batch, kind, name)
     first = torch.from_numpy(rgb).permute(0, 3, 1, 2).float() / 255
     drawn = render(first, torch.from_numpy(depth), camera, ee, kind=kind, style=name)
     assert pixel_difference((drawn.permute(0, 2, 3, 1) * 255).round().byte().numpy(), expected).max() <= 1
+    layers = aimbot.torch.cue_layer(torch.from_numpy(depth), camera, ee, kind=kind, style=name, channels_last=True)
+    over = aimbot.torch.composite(torch.from_numpy(rgb), layers, channels_last=True)
+    assert pixel_difference(over.numpy(), expected).max() <= 1
     with pytest.raises(InputError, match="config.rules"):
         trace(torch.from_numpy(depth), camera, ee, kind=kind, config=PRESETS[name].trace)
