@@ -373,7 +373,7 @@ class DrawCues:
         cam_from_world = self._cam_from_world(sample, camera, leading, pose, pose.device, self.dtype)
         if self.style.jitter is not None:  # type: ignore[union-attr]
             pose = self._misaligned(sample, camera, leading).to(pose)
-        style = unjittered(self.style)  # type: ignore[arg-type]
+        style = unjittered(self.style)
         if self.output == "layer":
             layers = cue_layer(
                 depth,
