@@ -22,12 +22,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from aimbot.camera import Camera
 from aimbot.deprecation import old_positional, warn_deprecated
-from aimbot.draw import blend_segment, check_rgb
+from aimbot.describe import PresetTable, did_you_mean, settings_repr
+from aimbot.draw import blend_segment, check_rgb, new_layers
 from aimbot.end_effector import EndEffector
 from aimbot.errors import InputError, check_instance, check_integer, check_real, fail
 from aimbot.geometry import FloatArray, as_float_array, check_rigid, owned_float_array
 from aimbot.kernels import kernel
-from aimbot.render import Augmented, Image, View, check_view, draw_view_trusted, grasped, jittered
+from aimbot.render import Augmented, Canvas, Image, View, check_view, draw_view_trusted, grasped, jittered
 from aimbot.style import BLUE, DEFAULT_STYLE, PRESETS, RED, Color, Style
 from aimbot.trace import (
     HolePolicy,
@@ -214,6 +215,8 @@ class Occlusion:
     depth_epsilon_m: float = 0.005
     holes: HolePolicy = "pass"
 
+    __repr__ = settings_repr
+
     def __post_init__(self) -> None:
         step = check_real(self.step_m, "Occlusion.step_m", "pass a sampling step in metres >= 1e-4", minimum=1e-4)
         epsilon = check_real(self.depth_epsilon_m, "Occlusion.depth_epsilon_m", "pass finite metres")
@@ -268,6 +271,8 @@ class TrajectoryCue:
     occlusion: Occlusion | None = field(default_factory=Occlusion)
     reference_size_px: int = 256
 
+    __repr__ = settings_repr
+
     def __post_init__(self) -> None:
         check_instance(self.color, Color, "TrajectoryCue.color", "an aimbot.Color")
         _check_path_look(self, "TrajectoryCue", ("width_px", "dot_radius_px"), ("oldest_opacity",))
@@ -300,6 +305,8 @@ class AxesCue:
     tip_radius_px: float = 0.0
     occlusion: Occlusion | None = field(default_factory=Occlusion)
     reference_size_px: int = 256
+
+    __repr__ = settings_repr
 
     def __post_init__(self) -> None:
         length = check_real(
@@ -343,6 +350,8 @@ class ChunkCue:
     last_opacity: float = 0.3
     occlusion: Occlusion | None = field(default_factory=Occlusion)
     reference_size_px: int = 256
+
+    __repr__ = settings_repr
 
     def __post_init__(self) -> None:
         if not isinstance(self.actions, str) or self.actions not in ("delta", "absolute"):
@@ -521,6 +530,9 @@ class CueStack:
     style: Style | None = DEFAULT_STYLE
     extras: tuple[ExtraCue, ...] = ()
 
+    always_shown = ("name",)  # as Style's: the preset a stack is
+    __repr__ = settings_repr
+
     def __post_init__(self) -> None:
         # Kernel parameters per image size, as Style.kernel_cache: derived data, not a field.
         object.__setattr__(self, "_params_cache", {})
@@ -657,6 +669,7 @@ def _combine(name: str) -> CueStack:
     if unknown or len(styles) > 1 or len(parts) != len(set(parts)):
         problem = (
             f"names {unknown[0]!r}, neither a style preset nor an extra cue"
+            f"{did_you_mean(unknown[0], [*PRESETS, *EXTRA_CUES])}"
             if unknown
             else "names more than one core style"
             if len(styles) > 1
@@ -665,34 +678,41 @@ def _combine(name: str) -> CueStack:
         raise fail(
             "style",
             f"is {name!r}: it {problem}",
-            f"join with '+' at most one of {', '.join(PRESETS)} and any of {', '.join(EXTRA_CUES)}",
+            f"join with '+' at most one of {', '.join(PRESETS)} and any of {', '.join(EXTRA_CUES)}"
+            f" (named stacks: {', '.join(COMBINED_PRESETS)})",
         )
     style = PRESETS[styles[0]] if styles else None
     return CueStack(name, style, tuple(EXTRA_CUES[part][0] for part in parts if part in EXTRA_CUES))
 
 
 #: Named stacks: each core style alone, each extra cue alone, and the default style with each extra cue.
-#: Any other ``+``-combination resolves too (:func:`cue_preset`), and is then cached here.
-CUE_PRESETS: dict[str, CueStack] = {name: _core_stack(style) for name, style in PRESETS.items()}
-for _name in [
-    *EXTRA_CUES,
+#: Any other ``+``-combination resolves too (:func:`cue_preset`). A missing name raises
+#: :class:`aimbot.describe.UnknownNameError` (a ``KeyError``) naming the nearest names and listing them all.
+CUE_PRESETS: PresetTable[CueStack] = PresetTable(
+    "aimbot.CUE_PRESETS",
+    "a cue stack (drawn by aimbot.draw_cues / aimbot.annotate)",
+    {name: _core_stack(style) for name, style in PRESETS.items()},
+)
+#: The combined presets beyond the core styles (``aimbot styles`` lists them).
+COMBINED_PRESETS: tuple[str, ...] = (
     *(f"default+{cue}" for cue in ("trajectory", "axes", "chunk")),
     "default+trajectory+axes+chunk",
-]:
-    CUE_PRESETS[_name] = _combine(_name)
-#: The combined presets beyond the core styles (``aimbot styles`` lists them).
-COMBINED_PRESETS: tuple[str, ...] = tuple(
-    name for name in CUE_PRESETS if name not in PRESETS and name not in EXTRA_CUES
 )
+for _name in [*EXTRA_CUES, *COMBINED_PRESETS]:
+    CUE_PRESETS[_name] = _combine(_name)
+# A style name that is a stack's is met where only core styles are drawn: their errors list the stacks too.
+PRESETS.related.append(CUE_PRESETS)
+#: Stacks of other ``+``-combinations, built once per name by :func:`cue_preset`.
+_COMBINED_CACHE: dict[str, CueStack] = {}
 
 
 def cue_preset(name: str) -> CueStack:
     """The stack of a preset name or ``+``-combination (``"bullseye+trajectory+axes"``), cached per name."""
     check_instance(name, str, "style", "a preset name")
-    stack = CUE_PRESETS.get(name)
+    stack = CUE_PRESETS.get(name) or _COMBINED_CACHE.get(name)
     if stack is None:
         stack = _combine(name)
-        CUE_PRESETS[name] = stack
+        _COMBINED_CACHE[name] = stack
     return stack
 
 
@@ -737,7 +757,7 @@ def _check_data(stack: CueStack, inputs: CueInputs) -> None:
 
 def _draw_stack(
     kind: ViewKind,
-    image: Image,
+    image: Canvas,
     depth: ArrayLike,
     camera: Camera,
     ee: EndEffector,
@@ -806,7 +826,7 @@ def _check_inputs(inputs: CueInputs | None) -> CueInputs:
 
 def _render_stack(
     kind: ViewKind,
-    image: Image,
+    image: Canvas,
     depth: ArrayLike,
     camera: Camera,
     ee: EndEffector,
@@ -884,6 +904,43 @@ def draw_cues(
     out = check_rgb(rgb).copy()
     _render_stack(kind, out, depth, camera, ee, style, inputs, depth_scale)
     return out
+
+
+def cue_layer(
+    depth: ArrayLike,
+    camera: Camera,
+    ee: EndEffector,
+    *,
+    kind: ViewKind = "fixed",
+    style: CueStack | Style | str | None = "default",
+    inputs: CueInputs | None = None,
+    depth_scale: float | None = None,
+) -> NDArray[np.float32]:
+    """One view's cues as a layer of their own, beside the image rather than in it (e.g. AxisGuide's extra
+    input channels).
+
+    The shapes :func:`draw_cues` draws, drawn by the same kernels onto a transparent layer: premultiplied
+    RGBA, zero wherever nothing is drawn (the whole layer when the end-effector origin is hidden).
+    Concatenate it to the image as extra channels, or blend it over later: :func:`aimbot.composite` gives
+    :func:`draw_cues`'s pixels within 1 level (``composite``'s docstring says where and why).
+
+    Convention:
+        As :func:`draw_cues`: depth ``(H, W)`` metric z-depth (metres, or integer with ``depth_scale``) of
+        the camera's image; OpenCV camera axes; pixel centres at integers; world metres.
+
+    Args:
+        kind: ``"fixed"`` (shooting line) or ``"wrist"`` (reticle): picks the core cue.
+        style: a :class:`CueStack`, a core :class:`~aimbot.Style`, or a preset name (``"default+trajectory"``).
+        inputs: the history / chunk / base pose the extra cues need.
+
+    Returns:
+        ``(H, W, 4)`` float32 in ``[0, 1]``: premultiplied RGB (colour times coverage), then alpha (the
+        coverage; the straight colour is ``rgb / alpha`` where alpha > 0).
+    """
+    check_instance(camera, Camera, "camera", "an aimbot.Camera")
+    layer = new_layers(camera.shape)
+    _render_stack(kind, layer, depth, camera, ee, style, inputs, depth_scale)
+    return layer
 
 
 @old_positional("style", "inputs")
@@ -988,6 +1045,7 @@ __all__ = [
     "annotate",
     "augment",
     "chunk_positions",
+    "cue_layer",
     "cue_preset",
     "draw_cues",
     "draw_cues_inplace",

@@ -46,6 +46,7 @@ CORE_SETTINGS = np.dtype(
         ("wrist_slack_m", np.float64),  # the same on wrist views
         ("holes_block", np.bool_),  # a depth hole hides a ray point (else it is free space)
         ("patch_px", np.int64),  # occlusion patch side, pixels
+        ("official_rules", np.bool_),  # TraceConfig.rules == "official_libero": the source's march and cues
         ("pointing_axis", np.float64, (3,)),  # the pointing direction in the end-effector frame (unit)
         # Sizes, pixels at this image size.
         ("line_half_width_px", np.float64),
@@ -105,6 +106,7 @@ def core_settings(style: Style, shape: tuple[int, int]) -> CoreSettings:
     p["tolerance"], p["wrist_tolerance"] = t.tolerance_for("fixed"), t.tolerance_for("wrist")
     p["epsilon_m"], p["slack_m"], p["wrist_slack_m"] = t.depth_epsilon_m, t.slack_m("fixed"), t.slack_m("wrist")
     p["holes_block"], p["patch_px"], p["pointing_axis"] = t.holes == "block", t.occlusion_patch_px, t.pointing_axis
+    p["official_rules"] = t.rules == "official_libero"
     p["line_half_width_px"] = style.line_width_px / 2 * scale
     p["dot_radius_px"] = style.dot_radius_px * scale
     p["reticle_half_width_px"] = style.reticle_width_px / 2 * scale

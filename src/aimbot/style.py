@@ -7,6 +7,7 @@ from typing import Literal
 
 import numpy as np
 
+from aimbot.describe import PresetTable, settings_repr
 from aimbot.errors import check_instance, check_integer, check_real, fail
 from aimbot.trace import TraceConfig
 
@@ -77,6 +78,8 @@ class GraspSense:
     min_width_m: float = 0.005
     color: Color = YELLOW
 
+    __repr__ = settings_repr
+
     def __post_init__(self) -> None:
         fix = "pass the finger opening in metres, >= 0"
         object.__setattr__(self, "min_width_m", check_real(self.min_width_m, "GraspSense.min_width_m", fix, minimum=0))
@@ -92,8 +95,9 @@ class Jitter:
 
     ``frame="ee"`` (the "random" control): the end-effector pose is perturbed before tracing by Gaussian
     noise on position and a rotation about a random axis through the end-effector origin. The noise is
-    seeded by ``seed`` and the pose itself, so a given frame is always perturbed the same way
-    (reproducible datasets) and every camera of a frame sees the same pose.
+    seeded by ``seed`` and the pose itself, rounded to about a micrometre (:mod:`aimbot.noise`), so a given
+    frame is always perturbed the same way, on every machine and by either engine (reproducible datasets),
+    and every camera of a frame sees the same pose.
 
     ``frame="camera"`` (calibration noise, e.g. ``Jitter(0.01, 1.0, frame="camera")``): each camera's
     extrinsics are perturbed instead, independently per camera: Gaussian noise on the camera centre and
@@ -112,6 +116,8 @@ class Jitter:
     rotation_std_deg: float = 15.0
     seed: int = 0
     frame: JitterFrame = "ee"
+
+    __repr__ = settings_repr
 
     def __post_init__(self) -> None:
         if not isinstance(self.frame, str) or self.frame not in ("ee", "camera"):
@@ -145,6 +151,8 @@ class CenterDotSizes:
     middle_radius_px: float = 2.0
     long_radius_px: float = 3.0
 
+    __repr__ = settings_repr
+
     def __post_init__(self) -> None:
         for name in ("short_below_px", "long_above_px", "short_radius_px", "middle_radius_px", "long_radius_px"):
             value = check_real(getattr(self, name), f"CenterDotSizes.{name}", "pass pixels > 0", minimum=0, above=True)
@@ -164,7 +172,7 @@ class CenterDotSizes:
 
 
 ReticleShape = Literal["crosshair", "bullseye"]
-ReticleDistance = Literal["ray", "camera_z"]
+ReticleDistance = Literal["ray", "camera_z", "depth_map"]
 RollAngle = Literal["projected", "camera_frame"]
 
 
@@ -196,7 +204,10 @@ class Style:
             axes; no perspective).
         reticle_distance: the distance the arm-length law reads: ``"ray"``, end-effector to stop point
             along the pointing ray (the paper); ``"camera_z"``, the stop point's depth in the wrist
-            camera (the official LIBERO code's ``z``; the end-effector's when no ray point is visible).
+            camera (the end-effector's when no ray point is visible); ``"depth_map"``, the depth image at
+            the reticle centre's pixel (the official LIBERO code's ``Z_c = depth[v, u]``; the
+            end-effector's camera-frame depth when no ray point is visible), needs
+            ``TraceConfig(rules="official_libero")``, whose reticle reads it.
         reticle_gap_divisor: when set, crosshair arms leave a centre gap of ``floor(length / divisor)``
             pixels (the official LIBERO code: 6); None: arms meet at the centre.
         reticle_center_sizes: a centre-dot radius stepping with the arm length (:class:`CenterDotSizes`),
@@ -231,6 +242,10 @@ class Style:
     reticle_distance: ReticleDistance = "ray"
     reticle_gap_divisor: int | None = None
     reticle_center_sizes: CenterDotSizes | None = None
+
+    #: Shown in the text of every style, default or not: it says which preset a style is.
+    always_shown = ("name",)
+    __repr__ = settings_repr
 
     def __post_init__(self) -> None:
         # Compiled-kernel settings per image size, filled by aimbot.render: derived data, so an attribute
@@ -278,8 +293,11 @@ class Style:
         check_instance(self.trace, TraceConfig, "Style.trace", "an aimbot.TraceConfig")
         if not isinstance(self.roll_angle, str) or self.roll_angle not in ("projected", "camera_frame"):
             raise fail("Style.roll_angle", f"is {self.roll_angle!r}", 'use "projected" or "camera_frame"')
-        if not isinstance(self.reticle_distance, str) or self.reticle_distance not in ("ray", "camera_z"):
-            raise fail("Style.reticle_distance", f"is {self.reticle_distance!r}", 'use "ray" or "camera_z"')
+        if not isinstance(self.reticle_distance, str) or self.reticle_distance not in ("ray", "camera_z", "depth_map"):
+            raise fail(
+                "Style.reticle_distance", f"is {self.reticle_distance!r}", 'use "ray", "camera_z" or "depth_map"'
+            )
+        self._check_official_rules()
         if self.reticle_gap_divisor is not None:
             divisor = check_integer(
                 self.reticle_gap_divisor,
@@ -305,6 +323,25 @@ class Style:
         """Compiled-kernel settings of this style per ``(height, width)``, filled by :mod:`aimbot.render`."""
         cache: dict[tuple[int, int], object] = self.__dict__["_kernel_cache"]
         return cache
+
+    def _check_official_rules(self) -> None:
+        """The official LIBERO rules (``TraceConfig.rules``) draw one reticle: a crosshair turned by the
+        camera-frame roll whose arms read the depth map; refuse a style asking them for another."""
+        official = self.trace.rules == "official_libero"
+        if official != (self.reticle_distance == "depth_map"):
+            raise fail(
+                "Style.reticle_distance",
+                f"is {self.reticle_distance!r} with TraceConfig.rules={self.trace.rules!r}",
+                'pair reticle_distance="depth_map" with rules="official_libero" (docs/official-libero.md)',
+            )
+        if official and not (
+            self.reticle_shape == "crosshair" and self.rotate_with_roll and self.roll_angle == "camera_frame"
+        ):
+            raise fail(
+                "Style.trace.rules",
+                "is 'official_libero', which draws a crosshair turned by the camera-frame roll",
+                'pass reticle_shape="crosshair", rotate_with_roll=True, roll_angle="camera_frame"',
+            )
 
     def scale_for(self, height: int, width: int) -> float:
         """Factor applied to pixel sizes for a ``height x width`` image."""
@@ -346,10 +383,12 @@ class Style:
 
     @staticmethod
     def preset(name: str) -> Style:
-        """One of :data:`PRESETS` by name."""
-        if name not in PRESETS:
-            raise fail("style", f"is {name!r}, not a preset name", f"use one of {', '.join(PRESETS)}")
-        return PRESETS[name]
+        """One of :data:`PRESETS` by name; an unknown name raises :class:`aimbot.describe.UnknownNameError`
+        naming the nearest names and listing every style and cue-stack name."""
+        style = PRESETS.get(name)
+        if style is None:
+            raise PRESETS.unknown(name, "style")
+        return style
 
 
 DEFAULT_STYLE = Style()
@@ -362,39 +401,44 @@ DEFAULT_STYLE = Style()
 CALIBRATION_NOISE_POSITION_STD_M = 0.01
 CALIBRATION_NOISE_ROTATION_STD_DEG = 1.0
 
-PRESETS: dict[str, Style] = {
-    "default": DEFAULT_STYLE,
-    "plain_color": replace(
-        DEFAULT_STYLE,
-        name="plain_color",
-        line_open=GRAY,
-        line_closed=GRAY,
-        dot_open=GRAY,
-        dot_closed=GRAY,
-        reticle_color=GRAY,
-    ),
-    "grasp_sense": replace(DEFAULT_STYLE, name="grasp_sense", grasp=GraspSense()),
-    "fixed_length": replace(
-        DEFAULT_STYLE,
-        name="fixed_length",
-        fixed_length_px=(DEFAULT_STYLE.reticle_min_length_px + DEFAULT_STYLE.reticle_max_length_px) / 2,
-    ),
-    "small_scale": DEFAULT_STYLE.scaled(0.5, name="small_scale"),
-    "bullseye": replace(DEFAULT_STYLE, name="bullseye", reticle_shape="bullseye"),
-    "random": replace(DEFAULT_STYLE, name="random", jitter=Jitter()),
-    "calibration_noise": replace(
-        DEFAULT_STYLE,
-        name="calibration_noise",
-        jitter=Jitter(
-            position_std_m=CALIBRATION_NOISE_POSITION_STD_M,
-            rotation_std_deg=CALIBRATION_NOISE_ROTATION_STD_DEG,
-            frame="camera",
+PRESETS: PresetTable[Style] = PresetTable(
+    "aimbot.PRESETS",
+    "a core style preset",
+    {
+        "default": DEFAULT_STYLE,
+        "plain_color": replace(
+            DEFAULT_STYLE,
+            name="plain_color",
+            line_open=GRAY,
+            line_closed=GRAY,
+            dot_open=GRAY,
+            dot_closed=GRAY,
+            reticle_color=GRAY,
         ),
-    ),
-}
+        "grasp_sense": replace(DEFAULT_STYLE, name="grasp_sense", grasp=GraspSense()),
+        "fixed_length": replace(
+            DEFAULT_STYLE,
+            name="fixed_length",
+            fixed_length_px=(DEFAULT_STYLE.reticle_min_length_px + DEFAULT_STYLE.reticle_max_length_px) / 2,
+        ),
+        "small_scale": DEFAULT_STYLE.scaled(0.5, name="small_scale"),
+        "bullseye": replace(DEFAULT_STYLE, name="bullseye", reticle_shape="bullseye"),
+        "random": replace(DEFAULT_STYLE, name="random", jitter=Jitter()),
+        "calibration_noise": replace(
+            DEFAULT_STYLE,
+            name="calibration_noise",
+            jitter=Jitter(
+                position_std_m=CALIBRATION_NOISE_POSITION_STD_M,
+                rotation_std_deg=CALIBRATION_NOISE_ROTATION_STD_DEG,
+                frame="camera",
+            ),
+        ),
+    },
+)
 """The paper's default style and its Appendix A.2 ablations, the "random" misaligned control, and
 ``calibration_noise``: the default cues drawn through per-camera extrinsic noise (training-time robustness
-to calibration error, docs/calibration.md)."""
+to calibration error, docs/calibration.md). A missing name raises :class:`aimbot.describe.UnknownNameError`
+(a ``KeyError``) naming the nearest names and listing every style and cue-stack name."""
 
 #: The official AimBot LIBERO rendering, as far as :class:`Style` expresses it (docs/sim.md lists the facts
 #: and the differences): 1 px lines, green (0, 255, 0) open / magenta (255, 0, 255) closed, EE dot radius 3
@@ -422,20 +466,44 @@ AIMBOT_LIBERO_STYLE = replace(
 )
 PRESETS["aimbot_libero"] = AIMBOT_LIBERO_STYLE
 
-#: The official AimBot LIBERO rendering as published in its code (docs/official-libero.md lists every rule
-#: and where it differs from the paper's default): ``aimbot_libero``'s colours and sizes, plus the official
-#: geometry: a 1 cm march with 18 invisible samples on fixed views and 3 mm with 12 on the wrist view,
-#: occlusion over the 2x2 depth patch around each sample, arm length ``max((0.4 - z) 50, 0) + 20`` of the
-#: stop point's wrist-camera depth ``z``, a centre gap of ``length // 6``, a centre dot of 1 / 2 / 3 px
-#: by arm length, and the roll angle ``atan2(R[1, 0], R[0, 0])`` in the camera frame. Pair it with
-#: :func:`aimbot.sim.obs.official_libero_open_rule` (both finger joints ``|qpos| > 0.035``).
+#: The official AimBot LIBERO rendering, rule by rule as its code (openvla-mini's reticle_builder.py) draws it
+#: (docs/official-libero.md lists every rule with the line it follows): ``aimbot_libero``'s colours and sizes,
+#: the official march and cues (``TraceConfig.rules="official_libero"``: truncated pixel indices, the 2x2
+#: depth patch, invisible samples tolerated within the first 2N only, lines over the runs of >= 3 visible
+#: samples, the end-effector's depth test ignored), 1 cm steps on fixed views and 3 mm on the wrist view, a
+#: reticle centred on the first visible run's end, arm length ``max((0.4 - Z) 50, 0) + 20`` of the depth map
+#: ``Z`` there, a centre gap of ``length // 6``, a centre dot of 1 / 2 / 3 px by arm length, and the roll
+#: ``atan2(R[1, 0], R[0, 0])`` in the camera frame. The LIBERO evaluation code's constants: 0.4 m and
+#: 18 / 12 invisible samples (fixed / wrist); ``official_libero_regen`` has the regeneration script's. Pair
+#: both with :func:`aimbot.sim.obs.aimbot_libero_open_rule` (both finger joints ``|qpos| > 0.035``).
 OFFICIAL_LIBERO_STYLE = replace(
     AIMBOT_LIBERO_STYLE,
     name="official_libero",
     roll_angle="camera_frame",
-    reticle_distance="camera_z",
+    reticle_distance="depth_map",
     reticle_gap_divisor=6,
     reticle_center_sizes=CenterDotSizes(),
-    trace=replace(AIMBOT_LIBERO_STYLE.trace, wrist_step_m=0.003, wrist_tolerance=12, occlusion_patch_px=2),
+    # the official march has no length limit: 10 m is past every surface of a LIBERO scene
+    trace=replace(
+        AIMBOT_LIBERO_STYLE.trace,
+        wrist_step_m=0.003,
+        wrist_tolerance=12,
+        occlusion_patch_px=2,
+        max_distance_m=10.0,
+        rules="official_libero",
+    ),
 )
 PRESETS["official_libero"] = OFFICIAL_LIBERO_STYLE
+
+#: ``official_libero`` with the constants openvla-mini's ``regenerate_libero_dataset_reticle.py`` renders its
+#: training data with: tolerance 10 on the fixed view (passed by the script) and 15 on the wrist view
+#: (``render_on_wst_camera``'s default), and ``reticle_builder.py``'s arm law ``max((0.7 - Z) 50, 0) + 20``
+#: (20 px at >= 0.7 m to 55 px at 0 m, so the 3 px centre dot above 50 px shows).
+OFFICIAL_LIBERO_REGEN_STYLE = replace(
+    OFFICIAL_LIBERO_STYLE,
+    name="official_libero_regen",
+    max_surface_distance_m=0.7,
+    reticle_max_length_px=55.0,
+    trace=replace(OFFICIAL_LIBERO_STYLE.trace, tolerance=10, wrist_tolerance=15),
+)
+PRESETS["official_libero_regen"] = OFFICIAL_LIBERO_REGEN_STYLE

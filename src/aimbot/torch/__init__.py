@@ -8,7 +8,7 @@ numba core; the transform applies it to the samples or collated batches of a dat
                     kind="fixed", style="default")
 """
 
-from aimbot.torch.cues import CameraBatch, EndEffectorBatch, render, trace
+from aimbot.torch.cues import CameraBatch, EndEffectorBatch, composite, cue_layer, render, trace
 from aimbot.torch.geometry import axis_angle_to_matrix, invert_rigid, quat_to_matrix, rigid_transform
 from aimbot.torch.jitter import jittered, sample_keys
 from aimbot.torch.march import RayMarch
@@ -22,6 +22,8 @@ __all__ = [
     "EndEffectorFeatures",
     "RayMarch",
     "axis_angle_to_matrix",
+    "composite",
+    "cue_layer",
     "invert_rigid",
     "jittered",
     "quat_to_matrix",
