@@ -157,15 +157,14 @@ class EndEffector:
             width = float(width_array) if not batch else width_array
         position.setflags(write=False)
         quat.setflags(write=False)
-        # One dict update rather than a frozen-dataclass __setattr__ per attribute (this runs per frame).
-        self.__dict__.update(
-            position=position,
-            quat=quat,
-            is_open=is_open,
-            quat_order=quat_order,
-            gripper_width_m=width,
-            num_frames=batch[0] if batch else None,
-        )
+        # Straight into the instance dict, as Camera does (this runs per frame).
+        attributes = self.__dict__
+        attributes["position"] = position
+        attributes["quat"] = quat
+        attributes["is_open"] = is_open
+        attributes["quat_order"] = quat_order
+        attributes["gripper_width_m"] = width
+        attributes["num_frames"] = batch[0] if batch else None
 
     @classmethod
     def from_rotation_matrix(

@@ -228,6 +228,32 @@ def _cue_frame(
 
 
 @kernel
+def _untraced_cue_frame(
+    kind, image, depth, scale, k, cam_from_world, origin, quat, wxyz, settings, is_open, holding, max_steps
+):
+    """:func:`_cue_frame` for a call that drops the trace (a new image, a float canvas): the march's buffers
+    (``max_steps`` visibility flags, the ray) are allocated here. Allocating them in Python and passing them
+    in cost more: two ``np.empty`` calls and two more arguments for the dispatcher to type per view
+    (benchmarks/bench_raw_arrays.py, "parts")."""
+    _cue_frame(
+        kind,
+        image,
+        depth,
+        scale,
+        k,
+        cam_from_world,
+        origin,
+        quat,
+        wxyz,
+        settings,
+        is_open,
+        holding,
+        np.empty(max_steps, dtype=np.bool_),
+        np.empty(6),
+    )
+
+
+@kernel
 def _cue_frames(kind, images, depth, scale, k, poses, origins, quats, wxyz, settings, is_open, holding, max_steps):
     """:func:`_cue_frame` over ``F`` frames; ``poses`` ``(C, 4, 4)``, C = 1 (static camera) or ``F``."""
     moving = poses.shape[0] > 1
@@ -399,9 +425,7 @@ def draw_view_trusted(
         image[...] = contiguous
         return trace
     settings = core_settings(style, camera.shape)
-    visible = np.empty(settings.max_steps, dtype=np.bool_)  # the kernel writes the first `count` entries
-    ray = np.empty(6)
-    count, last, start_visible = _cue_frame(
+    view = (
         LINE if kind == "fixed" else RETICLE,
         image,
         depth,
@@ -414,11 +438,13 @@ def draw_view_trusted(
         settings.record,
         ee.is_open,
         holding,
-        visible,
-        ray,
     )
     if not traced:
+        _untraced_cue_frame(*view, settings.max_steps)
         return None
+    visible = np.empty(settings.max_steps, dtype=np.bool_)  # the kernel writes the first `count` entries
+    ray = np.empty(6)
+    count, last, start_visible = _cue_frame(*view, visible, ray)
     step_m = settings.step_m if kind == "fixed" else settings.wrist_step_m
     return Trace(ray, start_visible, visible[:count], last, camera, ee.position, step_m)
 
