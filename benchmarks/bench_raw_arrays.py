@@ -250,16 +250,49 @@ def main() -> None:
 
         return run
 
+    # The compiled call alone: the single-view kernel a new-image call runs, given its arguments as the
+    # public function passes them (so the march, the drawing and numba's dispatch), into a scratch image;
+    # and a compiled function of the same argument types that returns at once (numba's dispatch alone).
+    import numba
+
+    from aimbot.depth import kernel_depth
+    from aimbot.render import LINE, RETICLE, _untraced_cue_frame
+    from aimbot.settings import core_settings
+
+    settings = core_settings(aimbot.DEFAULT_STYLE, (size, size))
+
+    @numba.njit(nogil=True)
+    def returns_at_once(*arguments):  # noqa: ARG001 - only its dispatch is timed
+        return 0
+
+    def kernel_arguments(f: dict, name: str, code: int) -> tuple:
+        view, ee = f[name], f["prebuilt"]["ee"]
+        camera = f["prebuilt"][name]
+        depth, scale = kernel_depth(view["depth"], None)
+        return (code, view["scratch"], depth, scale, camera.K, camera.cam_from_world, ee.position, ee.quat,
+                False, settings.record, ee.is_open, False, settings.max_steps)  # fmt: skip
+
+    for f in frames:
+        f["kernel"] = {"agentview": kernel_arguments(f, "agentview", LINE), wrist: kernel_arguments(f, wrist, RETICLE)}
     parts = {
         "Camera(K, cam_from_world, W, H)": lambda f: aimbot.Camera(f[wrist]["K"], f[wrist]["pose"], size, size),
         "EndEffector(position, quat, is_open)": lambda f: aimbot.EndEffector(f["position"], f["quat"], f["is_open"]),
         "shooting_line, prebuilt objects": prebuilt("agentview", aimbot.shooting_line),
         "reticle, prebuilt objects": prebuilt(wrist, aimbot.reticle),
+        "shooting_line kernel alone": lambda f: _untraced_cue_frame(*f["kernel"]["agentview"]),
+        "reticle kernel alone": lambda f: _untraced_cue_frame(*f["kernel"][wrist]),
+        "dispatch alone (same argument types)": lambda f: returns_at_once(*f["kernel"]["agentview"]),
     }
     print("  parts (stream way):")
+    part_s = {}
     for label, fn in parts.items():
         fn(frames[0])
-        print(f"    {label:38s}: {stream_seconds(fn, frames, args.calls) * 1e6:6.1f} us")
+        part_s[label] = stream_seconds(fn, frames, args.calls)
+        print(f"    {label:38s}: {part_s[label] * 1e6:6.1f} us")
+    floor_s = stream_seconds(copy_floor("agentview"), frames, args.calls)
+    for cue in ("shooting_line", "reticle"):
+        python_s = part_s[f"{cue}, prebuilt objects"] - part_s[f"{cue} kernel alone"] - floor_s
+        print(f"    {cue}: Python around the kernel (prebuilt - kernel alone - copy floor): {python_s * 1e6:5.1f} us")
 
 
 if __name__ == "__main__":
