@@ -19,6 +19,12 @@ back-to-back calls on the same arrays, averaged over the frames: warm caches), a
 
 Targets (issue 21): a new image within 2x of the copy floor, in place within 1x of it (about 13 and 7 us at
 256x256 on idle cores); and >= 20x the baseline per view, construction included.
+
+Last run (2026-12-23, 2 CPUs at load 4.3 from other work, ``--calls 3000``): fixed view 27.6 us new image /
+16.3 us in place against a copy floor of 8.7 us and a baseline of 400 us (14.5x / 24.5x); wrist 31.2 / 17.6 us
+against 7.6 and 453 us (14.5x / 25.7x): not within the targets. Parts: Camera() 3.4 us, EndEffector() 2.9 us,
+the kernel alone 3.1 (line) / 4.6 us (reticle) of which numba's dispatch is 1.1 us, and 5-7 us of Python
+around it in the public call (README, Speed).
 """
 
 from __future__ import annotations
