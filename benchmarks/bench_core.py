@@ -35,6 +35,19 @@ def poses(count: int, seed: int = 0) -> list[aimbot.EndEffector]:
     return out
 
 
+def scene_frames(size: int, count: int) -> tuple[aimbot.Camera, np.ndarray, np.ndarray, list[tuple]]:
+    """The fixed camera, its RGB and depth, and ``count`` wrist frames ``(ee, wrist camera, rgb, depth)`` of
+    the synthetic scene at ``size x size``, one per pose of :func:`poses`."""
+    scene = synthetic.Scene()
+    fixed = synthetic.fixed_camera(size, size)
+    fixed_rgb, fixed_depth = scene.render(fixed)
+    frames = []
+    for ee in poses(count):
+        wrist = synthetic.wrist_camera(ee, size, size)
+        frames.append((ee, wrist, *scene.render(wrist)))
+    return fixed, fixed_rgb, fixed_depth, frames
+
+
 def per_view_seconds(fn, items, repeats: int = 5) -> float:
     """Mean over frames of each frame's fastest of ``repeats`` back-to-back calls.
 
@@ -56,13 +69,7 @@ def per_view_seconds(fn, items, repeats: int = 5) -> float:
 def measure(frames: int = 200, size: int = 256) -> dict[str, dict[str, float]]:
     """Seconds per view of each cue (``shooting_line``, ``reticle``) for the paper transcription
     (``"baseline"``) and aimbot (``"new image"``, ``"in place"``), timed on the same frames in one run."""
-    scene = synthetic.Scene()
-    fixed = synthetic.fixed_camera(size, size)
-    fixed_rgb, fixed_depth = scene.render(fixed)
-    items = []
-    for ee in poses(frames):
-        wrist = synthetic.wrist_camera(ee, size, size)
-        items.append((ee, wrist, *scene.render(wrist)))
+    fixed, fixed_rgb, fixed_depth, items = scene_frames(size, frames)
 
     def warm(fn):
         fn(items[0])

@@ -27,6 +27,13 @@ A spec is a small TOML file::
                                          # euler_<axes> (SciPy axes, e.g. euler_xyz, euler_XYZ)
     degrees = false                      # Euler angles in degrees
     # or: pose = "obs/ee_pose"           # (T, 4, 4) world_from_ee
+    # or, for joint angles only: forward kinematics (aimbot.robot.kinematics.kinematic_model)
+    # joints = "observation.state[0:7]"  # (T, J) radians, in the model's joint order
+    # robot = "panda"                    # "panda" (flange) | "robosuite:UR5e" (robosuite's end effector) |
+    #                                    # "urdf:arm.urdf" with link = "tool0" (that URDF link)
+    # link_from_ee = [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0.1034], [0, 0, 0, 1]]  # required: the tool
+    #                                    # centre in the end link (here 10.34 cm along its z axis)
+    # world_from_base = [[...]]          # optional (identity): the robot base in the world
 
     [gripper]
     key = "obs/robot0_gripper_qpos"      # value(s) deciding open/closed, e.g. "actions[6]"
@@ -85,7 +92,9 @@ CAMERA_POSE_KEYS = ("cam_from_world", "world_from_cam", "ee_from_cam")
 #: The tables and keys a spec may hold; anything else is rejected with the closest known name.
 SPEC_TABLES = ("cameras", "end_effector", "gripper", "actions")
 CAMERA_KEYS = ("rgb", "depth", "depth_unit", "depth_scale", "kind", "orientation", "K", *CAMERA_POSE_KEYS)
-END_EFFECTOR_KEYS = ("position", "rotation", "rotation_convention", "degrees", "pose")
+#: The ``[end_effector]`` keys of the joint form (:class:`JointsSpec`).
+JOINT_KEYS = ("joints", "robot", "link", "link_from_ee", "world_from_base")
+END_EFFECTOR_KEYS = ("position", "rotation", "rotation_convention", "degrees", "pose", *JOINT_KEYS)
 GRIPPER_KEYS = ("key", "threshold", "open_when", "reduce", "width", "width_scale", "width_reduce")
 ACTIONS_KEYS = ("key", "kind", "scale_m", "horizon", "world_from_base")
 _REF = re.compile(r"^(?P<key>[^\[\]]+?)(?:\[(?P<a>-?\d*)(?::(?P<b>-?\d*))?\])?$")
@@ -116,13 +125,37 @@ class CameraSpec:
 
 @dataclass(frozen=True, eq=False)
 class EndEffectorSpec:
-    """End-effector pose: ``pose`` (4x4 world_from_ee) or ``position`` + ``rotation``."""
+    """End-effector pose: ``pose`` (4x4 world_from_ee), ``position`` + ``rotation``, or ``joints`` through the
+    forward kinematics of ``robot`` (:class:`JointsSpec`)."""
 
     position: Ref | None = None
     rotation: Ref | None = None
     rotation_convention: str = ""
     degrees: bool = False
     pose: Ref | None = None
+    joints: JointsSpec | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class JointsSpec:
+    """The end-effector pose from joint angles: ``world_from_base @ base_from_link(joints) @ link_from_ee``.
+
+    Attributes:
+        key: the ``(T, J)`` joint column (radians; metres for prismatic joints), optionally sliced, in the model's
+            joint order.
+        robot: the kinematic model (:func:`aimbot.robot.kinematics.kinematic_model`): ``"panda"``,
+            ``"robosuite:<Robot>"`` or ``"urdf:<path>"`` (made absolute against the spec's folder).
+        link_from_ee: the tool-centre offset, ``(4, 4)``, required: the end-effector frame (+z where the gripper
+            points) in the model's end-link frame.
+        link: the URDF link the model ends at (URDF robots only).
+        world_from_base: static ``(4, 4)`` robot base in the world; None: the world is the base frame.
+    """
+
+    key: Ref
+    robot: str
+    link_from_ee: Ref
+    link: str | None = None
+    world_from_base: Ref | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -280,7 +313,9 @@ def parse_spec(data: Mapping[str, Any], *, source: str = "<spec>", base: Path | 
     if "end_effector" not in data:
         raise SpecError(f"{source}: [end_effector] table is missing")
     ee = _table(data["end_effector"], END_EFFECTOR_KEYS, w)
-    if "pose" in ee:
+    if "joints" in ee:
+        ee_spec = EndEffectorSpec(joints=_parse_joints(ee, w, base))
+    elif "pose" in ee:
         alongside = [key for key in ee if key != "pose"]
         if alongside:
             raise SpecError(f"{w}: gives pose and {', '.join(alongside)}; pose is the whole (4, 4) world_from_ee, "
@@ -321,6 +356,38 @@ def parse_spec(data: Mapping[str, Any], *, source: str = "<spec>", base: Path | 
     return Spec(cameras=cams, end_effector=ee_spec, gripper=grip, source=source, actions=actions)
 
 
+def _parse_joints(ee: Mapping[str, Any], w: str, base: Path | None) -> JointsSpec:
+    """The joint form of ``[end_effector]``: ``joints`` + ``robot`` + ``link_from_ee`` (+ ``link``,
+    ``world_from_base``)."""
+    others = sorted(set(ee) - set(JOINT_KEYS))
+    if others:
+        raise SpecError(f"{w}: gives joints and {', '.join(others)}; the pose comes from the joints by forward "
+                        "kinematics, remove the others (or remove joints)")  # fmt: skip
+    if "robot" not in ee:
+        raise SpecError(f'{w}.robot is missing; name the kinematic model of the joints: "panda", '
+                        '"robosuite:<Robot>" (e.g. "robosuite:UR5e") or "urdf:<path.urdf>"')  # fmt: skip
+    if "link_from_ee" not in ee:
+        raise SpecError(f"{w}.link_from_ee is missing; state the tool-centre offset, the end-effector frame in the "
+                        "model's end link as a 4x4 transform (the identity when the end link is the tool "
+                        "centre)")  # fmt: skip
+    robot = ee["robot"]
+    if not isinstance(robot, str):
+        raise SpecError(f'{w}.robot: {robot!r} is not a model name such as "panda"')
+    if robot.startswith("urdf:") and base is not None and not Path(robot[5:]).is_absolute():
+        robot = f"urdf:{(base / robot[5:]).absolute()}"
+    link = ee.get("link")
+    if link is not None and not isinstance(link, str):
+        raise SpecError(f"{w}.link: {link!r} is not a URDF link name")
+    pose = ee.get("world_from_base")
+    return JointsSpec(
+        key=_static(ee["joints"], f"{w}.joints", base),
+        robot=robot,
+        link_from_ee=_static(ee["link_from_ee"], f"{w}.link_from_ee", base),
+        link=link,
+        world_from_base=None if pose is None else _static(pose, f"{w}.world_from_base", base),
+    )
+
+
 def _parse_actions(entry: Any, source: str, base: Path | None) -> ActionsSpec | None:
     """The ``[actions]`` table, or None when the spec has none."""
     if entry is None:
@@ -357,7 +424,7 @@ def spec_document(
 ) -> dict[str, Any]:
     """The spec as a JSON-able document that :func:`parse_spec` reads back unchanged in meaning.
 
-    What a written dataset stores (``info.json["aimbot"]["drawable"]["spec"]`` for LeRobot, the
+    What a written dataset stores (``aimbot["drawable"]["spec"]`` in LeRobot's ``meta/info.json``, the
     ``aimbot`` attribute for HDF5) so that the cues can be drawn later from its own columns: per
     camera the RGB, depth, ``K`` and pose columns, ``kind``, ``orientation`` (the image layout) and
     depth scale; the end-effector and gripper columns. Inline and ``file:`` values become inline
@@ -389,8 +456,15 @@ def spec_document(
                 entry[pose] = ref(getattr(cam, pose))
         cameras[name] = entry
     ee = spec.end_effector
-    if ee.pose is not None:
-        end_effector: dict[str, Any] = {"pose": ref(ee.pose)}
+    if ee.joints is not None:
+        j = ee.joints
+        end_effector: dict[str, Any] = {"joints": ref(j.key), "robot": j.robot, "link_from_ee": ref(j.link_from_ee)}
+        if j.link is not None:
+            end_effector["link"] = j.link
+        if j.world_from_base is not None:
+            end_effector["world_from_base"] = ref(j.world_from_base)
+    elif ee.pose is not None:
+        end_effector = {"pose": ref(ee.pose)}
     else:
         end_effector = {
             "position": ref(ee.position),
@@ -438,6 +512,44 @@ def _split(ref: str) -> tuple[str, slice | int | None]:
     if ":" not in ref[len(key) :]:
         return key, int(a or 0)
     return key, slice(int(a) if a else None, int(b) if b else None)
+
+
+def column_of(ref: Ref | None, *, whole: bool = False) -> str | None:
+    """The dataset column a reference reads (``"state[0:3]"`` -> ``"state"``); None for an inline value, an
+    ``attr:`` / ``file:`` / ``plane:`` entry, or (with ``whole``) a sliced reference."""
+    if not isinstance(ref, str) or ref.startswith(("attr:", "file:", "plane:")):
+        return None
+    key, index = _split(ref)
+    return None if whole and index is not None else key
+
+
+#: The entries of each spec table that hold references (columns, ``attr:``, inline values), by table.
+REFERENCE_ENTRIES = {
+    "cameras": ("rgb", "depth", "K", "cam_from_world", "world_from_cam", "ee_from_cam"),
+    "end_effector": ("position", "rotation", "pose", "joints", "link_from_ee", "world_from_base"),
+    "gripper": ("key", "width"),
+    "actions": ("key", "world_from_base"),
+}
+
+
+def renamed_document(document: Mapping[str, Any], rename: Any) -> dict[str, Any]:
+    """A :func:`spec_document` whose column references go through ``rename`` (source column -> output column, e.g.
+    :meth:`aimbot.datasets.lerobot.LeRobotNames.rename`), slices kept: ``"state[0:3]"`` ->
+    ``"observation.state[0:3]"``."""
+
+    def ref(value: Any) -> Any:
+        key = column_of(value)
+        return value if key is None else rename(key) + value[len(key) :]
+
+    def table(entry: Mapping[str, Any], refs: tuple[str, ...]) -> dict[str, Any]:
+        return {k: ref(v) if k in refs else v for k, v in entry.items()}
+
+    out = dict(document)
+    out["cameras"] = {n: table(c, REFERENCE_ENTRIES["cameras"]) for n, c in document["cameras"].items()}
+    for name in ("end_effector", "gripper", "actions"):
+        if name in document:
+            out[name] = table(document[name], REFERENCE_ENTRIES[name])
+    return out
 
 
 def ref_shape(
@@ -589,7 +701,9 @@ def check_spec(spec: Spec, features: Mapping[str, FeatureInfo], metadata: Mappin
         for pose in ("cam_from_world", "world_from_cam", "ee_from_cam"):
             _expect(errors, f"{w}.{pose}", getattr(cam, pose), features, metadata, ((4, 4), (16,)))
     ee = spec.end_effector
-    if ee.pose is not None:
+    if ee.joints is not None:
+        errors += _check_joints(ee.joints, features, metadata)
+    elif ee.pose is not None:
         _expect(errors, "end_effector.pose", ee.pose, features, metadata, ((4, 4), (16,)))
     else:
         _expect(errors, "end_effector.position", ee.position, features, metadata, ((3,),))
@@ -617,6 +731,22 @@ def check_spec(spec: Spec, features: Mapping[str, FeatureInfo], metadata: Mappin
         _expect(errors, "actions.world_from_base", a.world_from_base, features, metadata, ((4, 4), (16,)))
     if metadata is not None:
         errors += check_recorded_layouts(spec, metadata)
+    return errors
+
+
+def _check_joints(j: JointsSpec, features: Mapping[str, FeatureInfo], metadata: Mapping[str, Any] | None) -> list[str]:
+    """Problems of the joint form: the model cannot be built, or the joint column does not fit it."""
+    from aimbot.errors import InputError
+    from aimbot.robot.kinematics import kinematic_model
+
+    errors: list[str] = []
+    try:
+        model = kinematic_model(j.robot, link=j.link)
+    except InputError as error:
+        return [f"end_effector.{error}"]
+    _expect(errors, "end_effector.joints", j.key, features, metadata, ((len(model.joint_names),),))
+    _expect(errors, "end_effector.link_from_ee", j.link_from_ee, features, metadata, ((4, 4), (16,)))
+    _expect(errors, "end_effector.world_from_base", j.world_from_base, features, metadata, ((4, 4), (16,)))
     return errors
 
 
@@ -755,6 +885,31 @@ def _resolve_per_frame(
     return _per_frame(value, shape, episode.length, where, episode.index, _label(ref))
 
 
+def _joint_poses(j: JointsSpec, episode: Episode, metadata: Mapping[str, Any] | None, where: str) -> np.ndarray:
+    """``world_from_ee`` ``(T, 4, 4)`` of the episode's joint column through the spec's robot model."""
+    from aimbot.errors import InputError
+    from aimbot.robot.kinematics import joint_forward_kinematics, kinematic_model
+
+    try:
+        model = kinematic_model(j.robot, link=j.link)
+    except InputError as error:
+        raise SpecError(f"{where}: end_effector.{error}") from None
+    joints = np.asarray(resolve(j.key, episode, metadata, what=where), dtype=np.float64)
+    if joints.ndim != 2 or joints.shape != (episode.length, len(model.joint_names)):
+        raise dataset_error(
+            where, episode.index, _label(j.key),
+            f"has shape {joints.shape}, expected ({episode.length}, {len(model.joint_names)}): {model.name}'s joints "
+            f"{', '.join(model.joint_names)}",
+        )  # fmt: skip
+    link_from_ee = _resolve_per_frame(j.link_from_ee, (4, 4), episode, metadata, where)[0]
+    world_from_base = (
+        None
+        if j.world_from_base is None
+        else _resolve_per_frame(j.world_from_base, (4, 4), episode, metadata, where)[0]
+    )
+    return joint_forward_kinematics(model, joints, link_from_ee, world_from_base)
+
+
 def end_effector_poses(spec: Spec, episode: Episode, metadata: Mapping[str, Any] | None = None) -> Any:
     """The episode's end-effector states as a batched :class:`aimbot.EndEffector` (``T`` frames).
 
@@ -766,7 +921,10 @@ def end_effector_poses(spec: Spec, episode: Episode, metadata: Mapping[str, Any]
 
     n, where, i = episode.length, spec.source, episode.index
     ee = spec.end_effector
-    if ee.pose is not None:
+    if ee.joints is not None:
+        pose = _joint_poses(ee.joints, episode, metadata, where)
+        position, rotation = pose[:, :3, 3], pose[:, :3, :3]
+    elif ee.pose is not None:
         pose = _resolve_per_frame(ee.pose, (4, 4), episode, metadata, where)
         position, rotation = pose[:, :3, 3], pose[:, :3, :3]
     else:

@@ -63,6 +63,31 @@ def _batched(value: Any, name: str, tail: tuple[int, ...], batch: int, like: tor
     return tensor
 
 
+def row_text(row: int, leading: tuple[int, ...]) -> str:
+    """Row ``row`` of ``N = prod(leading)`` flattened rows as a user indexes it: ``"row 2"``, ``"row (1, 3)"``."""
+    index = np.unravel_index(row, leading)
+    return f"row {int(index[0])}" if len(leading) == 1 else f"row {tuple(int(i) for i in index)}"
+
+
+def check_finite_rows(
+    values: torch.Tensor, name: str, leading: tuple[int, ...], fix: str, problem: str = "holds NaN or infinity"
+) -> None:
+    """Raise naming ``name`` and the first row of ``values`` ``(N, ...)`` holding NaN or infinity (``problem``).
+
+    ``leading`` is the shape the ``N = prod(leading)`` rows come from (``()``: one sample, no row to name).
+    A non-finite pose or camera matrix would draw no cue on its row and say nothing, where the core raises.
+    """
+    bad = ~torch.isfinite(values.reshape(len(values), math.prod(values.shape[1:]))).all(1)
+    if not bool(bad.any()):
+        return
+    rows = bad.nonzero()[:, 0].tolist()
+    if not leading:
+        raise fail(name, problem, fix)
+    others = f" (and {len(rows) - 1} more rows)" if len(rows) > 1 else ""
+    total = leading[0] if len(leading) == 1 else leading
+    raise fail(name, f"{row_text(rows[0], leading)} of {total} {problem}{others}", fix)
+
+
 def _flags(value: Any, name: str, batch: int, device: torch.device) -> torch.Tensor:
     tensor = value.to(device) if isinstance(value, torch.Tensor) else torch.from_numpy(np.array(value)).to(device)
     if tensor.ndim == 0:
@@ -383,11 +408,14 @@ def _pose_inputs(
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     batch = depth.shape[0]
     like = torch.empty(0, dtype=dtype, device=depth.device)
-    return (
+    inputs = (
         _batched(K, "K", (3, 3), batch, like),
         _batched(cam_from_world, "cam_from_world", (4, 4), batch, like),
         _batched(world_from_ee, "world_from_ee", (4, 4), batch, like),
     )
+    for tensor, name in zip(inputs, ("K", "cam_from_world", "world_from_ee"), strict=True):
+        check_finite_rows(tensor, name, (batch,), "pass finite values (repair or drop that view)")
+    return inputs
 
 
 @_six_tensor_form("kind", "config")
@@ -477,11 +505,96 @@ def render(
         The images with cues: a new tensor of the input's shape, dtype and device (``images`` itself
         when ``inplace``).
     """
+    last = channels_last_of(images, channels_last)
+    return _draw(images, last, inplace, depth, camera, ee, kind, style, depth_scale, jitter_keys, dtype)
+
+
+def cue_layer(
+    depth: torch.Tensor,
+    camera: CameraBatch | Camera,
+    ee: EndEffectorBatch | EndEffector,
+    *,
+    kind: ViewKind = "fixed",
+    style: Style | str | None = None,
+    depth_scale: float | None = None,
+    jitter_keys: torch.Tensor | None = None,
+    channels_last: bool = False,
+    dtype: torch.dtype = torch.float32,
+) -> torch.Tensor:
+    """The cues of ``B`` views as layers of their own, beside the images rather than in them (e.g. as extra
+    input channels, AxisGuide's way).
+
+    The shapes :func:`render` draws, drawn by the same operations onto transparent layers: premultiplied
+    RGBA, zero wherever nothing is drawn. ``torch.cat([images, layers], dim=1)`` feeds them to a model;
+    :func:`composite` blends them over later, giving :func:`render`'s pixels within 1 level (uint8) or
+    float rounding (float images).
+
+    Convention:
+        As :func:`render`, without the images: ``depth`` ``(B, H, W)`` (or with a singleton channel) metric
+        z-depth, metres (integer with ``depth_scale``); ``camera`` / ``ee`` batches or core objects; OpenCV
+        camera axes; pixel centres at integers.
+
+    Args:
+        channels_last: the layers' layout, ``(B, H, W, 4)`` (True) or ``(B, 4, H, W)`` (False, PyTorch's).
+        kind, style, depth_scale, jitter_keys, dtype: as :func:`render`.
+
+    Returns:
+        ``(B, 4, H, W)`` (or ``(B, H, W, 4)``) float32 in ``[0, 1]`` on ``depth``'s device: premultiplied RGB
+        (colour times coverage), then alpha (the coverage; the straight colour is ``rgb / alpha`` where
+        alpha > 0).
+    """
+    depth_m = metric_depth(depth, depth_scale, dtype)
+    batch, height, width = depth_m.shape
+    shape = (batch, height, width, 4) if channels_last else (batch, 4, height, width)
+    layers = torch.zeros(shape, dtype=torch.float32, device=depth_m.device)
+    return _draw(layers, channels_last, True, depth_m, camera, ee, kind, style, None, jitter_keys, dtype)
+
+
+def composite(images: torch.Tensor, layers: torch.Tensor, channels_last: bool | None = None) -> torch.Tensor:
+    """``layers`` blended over ``images``: new images, what :func:`render` draws into them.
+
+    Premultiplied "over", ``images * (1 - alpha) + rgb``, in the images' scale and dtype (uint8 rounded half
+    up: within 1 level of :func:`render`, which rounds each blend to whole levels).
+
+    Convention:
+        ``images`` ``(B, 3, H, W)`` or ``(B, H, W, 3)``, uint8 or float in ``[0, 1]``; ``layers`` in the same
+        layout with 4 channels, premultiplied RGBA in ``[0, 1]`` (:func:`cue_layer`).
+    """
+    last = channels_last_of(images, channels_last)
+    channel = 3 if last else 1
+    if layers.ndim != 4 or layers.shape[channel] != 4 or not layers.is_floating_point():
+        raise fail("layers", f"is {tuple(layers.shape)} {layers.dtype}", "pass cue_layer's float layers in the "
+                   "images' layout")  # fmt: skip
+    expected = list(images.shape)
+    expected[channel] = 4
+    if list(layers.shape) != expected:
+        raise fail("layers", f"has shape {tuple(layers.shape)} for images {tuple(images.shape)}",
+                   f"pass layers of shape {tuple(expected)}")  # fmt: skip
+    colour, alpha = layers.narrow(channel, 0, 3), layers.narrow(channel, 3, 1)
+    if images.is_floating_point():
+        return (images * (1 - alpha) + colour).to(images.dtype)
+    blended = images.to(torch.float32) * (1 - alpha) + colour * 255.0
+    return torch.floor(blended + 0.5).clamp(0, 255).to(images.dtype)
+
+
+def _draw(
+    images: torch.Tensor,
+    last: bool,
+    inplace: bool,
+    depth: torch.Tensor,
+    camera: CameraBatch | Camera,
+    ee: EndEffectorBatch | EndEffector,
+    kind: ViewKind,
+    style: Style | str | None,
+    depth_scale: float | None,
+    jitter_keys: torch.Tensor | None,
+    dtype: torch.dtype,
+) -> torch.Tensor:
+    """:func:`render`'s work on ``images`` (channels ``last`` or first; RGB, or 4-channel cue layers)."""
     check_view_kind(kind)
     cameras, ees = _batches(camera, ee)
     gripper_width_m = ees.gripper_width_m
     style = Style.resolve(style)
-    last = channels_last_of(images, channels_last)
     batch = images.shape[0]
     height, width = (images.shape[1], images.shape[2]) if last else (images.shape[2], images.shape[3])
     depth_m = metric_depth(depth.to(images.device), depth_scale, dtype)
@@ -502,6 +615,7 @@ def render(
                 "pass the finger opening in metres (robosuite: sum of robot0_gripper_qpos magnitudes)",
             )
         width_m = _batched(gripper_width_m, "gripper_width_m", (), batch, depth_m)
+        check_finite_rows(width_m, "gripper_width_m", (batch,), "pass finite finger openings in metres")
         holding = ~is_open & (width_m > style.grasp.min_width_m)
     if style.jitter is not None:
         keys = jitter_keys if jitter_keys is not None else sample_keys(pose[:, :3, :])
