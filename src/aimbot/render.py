@@ -3,7 +3,6 @@ RenderOnWristCamera of the paper's Appendix A.1), for one view, several views of
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -15,8 +14,9 @@ from aimbot.depth import kernel_depth
 from aimbot.draw import blend_ring, blend_segment, check_rgb, new_layers
 from aimbot.end_effector import EndEffector, rotation_into
 from aimbot.errors import check_instance, check_real, fail
-from aimbot.geometry import axis_angle_to_matrix, invert_rigid, rigid_transform
+from aimbot.geometry import invert_rigid, rigid_transform
 from aimbot.kernels import kernel
+from aimbot.noise import camera_values, frame_keys, motions, pose_values
 from aimbot.settings import core_settings
 from aimbot.style import DEFAULT_STYLE, Style
 from aimbot.trace import (
@@ -29,12 +29,18 @@ from aimbot.trace import (
     check_single_frame,
     check_view_kind,
     march_ray,
+    official_pixel,
 )
 
 LINE, RETICLE = 0, 1
 Image = NDArray[np.uint8]
 #: What the kernels draw into: uint8 RGB, float32 RGB in [0, 1], or a float32 cue layer (premultiplied RGBA).
 Canvas = np.ndarray
+
+# The official LIBERO code's spans (``_find_span``): a fixed view's line spans at least 3 visible samples; the
+# wrist view's centre moves to the second span when it is more than 8 samples longer than the first.
+OFFICIAL_MIN_LINE_SPAN = 3
+OFFICIAL_SECOND_SPAN_MARGIN = 8
 
 
 @kernel(inline=True)
@@ -169,6 +175,91 @@ def _draw_reticle_cue(
     blend_segment(image, cu, cv, cu, cv, center_radius(length, p), p.dot_rgb[is_open], 1.0)
 
 
+@kernel(inline=True)
+def _official_runs(visible, count, min_length, most, runs):
+    """``_find_span`` (reticle_builder.py L174-L197): the first ``most`` runs of at least ``min_length``
+    visible samples among ``visible[:count]``, as ``(first, last)`` sample indices in ``runs[:n]``; returns n."""
+    found = 0
+    run_first = -1
+    for i in range(count + 1):
+        if i < count and visible[i]:
+            if run_first < 0:
+                run_first = i
+            continue
+        if run_first >= 0 and i - run_first >= min_length:
+            runs[found, 0], runs[found, 1] = run_first, i - 1
+            found += 1
+            if found == most:
+                break
+        run_first = -1
+    return found
+
+
+@kernel(inline=True)
+def _official_sample_pixel(projection, origin, direction, index, step):
+    """The truncated pixel (:func:`aimbot.trace.official_pixel`) of ray sample ``index``, as floats."""
+    u, v = _ray_uv(projection, origin, direction, (index + 1) * step)
+    col, row = official_pixel(u, v)
+    return float(col), float(row)
+
+
+@kernel
+def _draw_official_line_cue(image, projection, origin, direction, visible, count, su, sv, is_open, p):
+    """The official fixed-view cue (``render_on_fix_camera``): lines over the runs of at least
+    :data:`OFFICIAL_MIN_LINE_SPAN` visible samples, from a run's first sample to its last (the end-effector is
+    no sample), the first such run when open (``spans[:1]``), every run when closed; then the end-effector
+    dot, all at truncated pixels."""
+    line_color = p.line_rgb[is_open]
+    runs = np.empty((count // 2 + 1, 2), dtype=np.int64)
+    for n in range(_official_runs(visible, count, OFFICIAL_MIN_LINE_SPAN, 1 if is_open else len(runs), runs)):
+        u0, v0 = _official_sample_pixel(projection, origin, direction, runs[n, 0], p.step_m)
+        u1, v1 = _official_sample_pixel(projection, origin, direction, runs[n, 1], p.step_m)
+        blend_segment(image, u0, v0, u1, v1, p.line_half_width_px, line_color, 1.0)
+    col, row = official_pixel(su, sv)
+    blend_segment(image, float(col), float(row), float(col), float(row), p.dot_radius_px, p.dot_rgb[is_open], 1.0)
+
+
+@kernel
+def _draw_official_reticle_cue(
+    image, depth, scale, projection, cam_from_world, origin, direction, x_axis, visible, count, start, is_open,
+    holding, p
+):  # fmt: skip
+    """The official wrist-view cue (``render_on_wst_camera``): the centre is the last sample of the first
+    visible run, or of the second when it is more than :data:`OFFICIAL_SECOND_SPAN_MARGIN` samples longer,
+    at its truncated pixel, and the arm law reads the depth map there; with no visible sample, the
+    end-effector's pixel and camera-frame depth. Arms ``int(centre + r (cos a, sin a))`` from
+    ``r = length // 6`` to ``length`` at ``a = theta, theta + pi, theta + pi / 2, theta - pi / 2``."""
+    runs = np.empty((2, 2), dtype=np.int64)
+    found = _official_runs(visible, count, 1, 2, runs)
+    col, row = official_pixel(start[0], start[1])
+    distance = start[2]
+    if found:
+        end = runs[0, 1]
+        if found == 2 and runs[1, 1] - runs[1, 0] > runs[0, 1] - runs[0, 0] + OFFICIAL_SECOND_SPAN_MARGIN:
+            end = runs[1, 1]
+        u, v = _ray_uv(projection, origin, direction, (end + 1) * p.wrist_step_m)
+        col, row = official_pixel(u, v)
+        distance = depth[row, col] * scale
+    length = reticle_length(distance, p)
+    theta = camera_frame_roll(cam_from_world, x_axis)
+    gap = center_gap(length, p)
+    arm_color = p.arms_rgb[holding]
+    for angle in (theta, theta + np.pi, theta + np.pi / 2, theta - np.pi / 2):
+        cos, sin = np.cos(angle), np.sin(angle)
+        blend_segment(
+            image,
+            float(int(col + gap * cos)),
+            float(int(row + gap * sin)),
+            float(int(col + length * cos)),
+            float(int(row + length * sin)),
+            p.reticle_half_width_px,
+            arm_color,
+            1.0,
+        )
+    centre_u, centre_v = float(col), float(row)
+    blend_segment(image, centre_u, centre_v, centre_u, centre_v, center_radius(length, p), p.dot_rgb[is_open], 1.0)
+
+
 @kernel
 def _cue_frame(
     kind, image, depth, scale, k, cam_from_world, origin, quat, wxyz, settings, is_open, holding, visible, ray
@@ -206,8 +297,20 @@ def _cue_frame(
         ray,
         True,
         p.patch_px,
+        p.official_rules,
     )
-    if start_visible:
+    if start_visible and p.official_rules:
+        if kind == LINE:
+            _draw_official_line_cue(
+                image, projection, origin, direction, visible, count, ray[0], ray[1], int(is_open), p
+            )
+        else:
+            x_axis = ee_rotation[:, 0].copy()
+            _draw_official_reticle_cue(
+                image, depth, scale, projection, cam_from_world, origin, direction, x_axis, visible, count, ray,
+                int(is_open), int(holding), p
+            )  # fmt: skip
+    elif start_visible:
         if kind == LINE:
             _draw_line_cue(image, projection, origin, direction, visible, count, ray[0], ray[1], int(is_open), p)
         else:
@@ -297,12 +400,14 @@ def grasped(ee: EndEffector, style: Style) -> NDArray[np.bool_]:
 def jittered(ee: EndEffector, style: Style, camera: Camera | None = None) -> EndEffector:
     """The end-effector misaligned by ``style.jitter`` (itself when the style has none).
 
-    The noise is drawn from a generator seeded by the jitter seed and the pose bytes, so one frame
-    is always perturbed the same way; with ``frame="ee"`` all its cameras see the same misaligned pose.
-    With ``frame="camera"`` the noise ``D`` is a camera-frame pose error of ``camera`` (whose pose bytes
-    join the seed) and the end-effector becomes ``world_from_cam @ D @ cam_from_world @ world_from_ee``:
-    projected by the true camera, it lands exactly where the miscalibrated camera ``D @ cam_from_world``
-    would put the true pose, at the same camera-frame depth, so the unchanged trace draws that camera's cue.
+    The noise of a frame is drawn from its key (:mod:`aimbot.noise`): the jitter seed and the pose, its
+    position and rotation matrix rounded to :data:`aimbot.noise.KEY_RESOLUTION`, so one frame is always
+    perturbed the same way, on every machine and by either engine; with ``frame="ee"`` all its cameras see
+    the same misaligned pose. With ``frame="camera"`` the noise ``D`` is a camera-frame pose error of
+    ``camera`` (whose ``cam_from_world``, rounded alike, joins the key) and the end-effector becomes
+    ``world_from_cam @ D @ cam_from_world @ world_from_ee``: projected by the true camera, it lands exactly
+    where the miscalibrated camera ``D @ cam_from_world`` would put the true pose, at the same camera-frame
+    depth, so the unchanged trace draws that camera's cue.
     """
     if style.jitter is None:
         return ee
@@ -311,26 +416,19 @@ def jittered(ee: EndEffector, style: Style, camera: Camera | None = None) -> End
         raise fail("camera", "is needed by Jitter(frame='camera')", "jitter per view, with that view's camera")
     positions = np.atleast_2d(ee.position)
     rotations = ee.rotation.reshape(-1, 3, 3)
-    new_positions = np.empty_like(positions)
-    new_rotations = np.empty_like(rotations)
-    poses = None if camera is None or j.frame == "ee" else camera.cam_from_world.reshape(-1, 4, 4)
-    for f in range(len(positions)):
-        key_bytes = positions[f].tobytes() + rotations[f].tobytes()
-        if poses is not None:
-            cam_from_world = poses[f if len(poses) > 1 else 0]
-            key_bytes += cam_from_world.tobytes()
-        rng = np.random.default_rng([j.seed, *np.frombuffer(key_bytes, dtype=np.uint32).tolist()])
-        axis = rng.normal(size=3)
-        axis /= np.linalg.norm(axis)
-        turn = axis_angle_to_matrix(axis * (math.radians(j.rotation_std_deg) * rng.normal()))
-        shift = rng.normal(scale=j.position_std_m, size=3)
-        if poses is None:
-            new_positions[f] = positions[f] + shift
-            new_rotations[f] = turn @ rotations[f]
-        else:  # world_from_cam @ D @ cam_from_world: a rigid motion of the world about the camera
-            motion = invert_rigid(cam_from_world) @ rigid_transform(turn, shift) @ cam_from_world
-            new_positions[f] = motion[:3, :3] @ positions[f] + motion[:3, 3]
-            new_rotations[f] = motion[:3, :3] @ rotations[f]
+    keys = frame_keys(pose_values(rotations, positions))
+    if j.frame == "camera":
+        assert camera is not None
+        poses = np.broadcast_to(camera.cam_from_world.reshape(-1, 4, 4), (len(positions), 4, 4))
+        keys = frame_keys(camera_values(poses), keys)
+    turns, shifts = motions(keys, j.seed, j.position_std_m, j.rotation_std_deg)
+    if j.frame == "ee":
+        new_positions = positions + shifts
+        new_rotations = turns @ rotations
+    else:  # world_from_cam @ D @ cam_from_world: a rigid motion of the world about the camera
+        motion = invert_rigid(poses) @ rigid_transform(turns, shifts) @ poses
+        new_positions = np.einsum("fij,fj->fi", motion[:, :3, :3], positions) + motion[:, :3, 3]
+        new_rotations = motion[:, :3, :3] @ rotations
     shape = ee.position.shape
     return EndEffector.from_rotation_matrix(
         new_positions.reshape(shape), new_rotations.reshape(shape[:-1] + (3, 3)), ee.is_open, ee.gripper_width_m

@@ -349,3 +349,22 @@ def test_the_six_tensor_form_warns_and_draws_the_same_pixels(batch):
         data = [p.name for p in parameters if p.kind is p.POSITIONAL_OR_KEYWORD]
         assert data[-2:] == ["camera", "ee"]
         assert all(p.kind is p.KEYWORD_ONLY for p in parameters if p.name not in data)
+
+
+@pytest.mark.parametrize("name", ["official_libero", "official_libero_regen"])
+@pytest.mark.parametrize("kind", ["fixed", "wrist"])
+def test_official_rules_are_drawn_by_the_core_in_every_layout(batch, kind, name):
+    """A style with TraceConfig.rules="official_libero" is drawn by the core view by view: the same pixels in
+    uint8 and float32, channels last and first; the tensor march refuses those rules."""
+    rgb, depth, camera = batch[kind]
+    ee = batch["ee"]
+    expected = aimbot.render_batch(rgb, depth, camera, ee, kind=kind, style=name)
+    assert np.array_equal(torch_render(rgb, depth, camera, ee, kind, name).numpy(), expected)
+    first = torch.from_numpy(rgb).permute(0, 3, 1, 2).float() / 255
+    drawn = render(first, torch.from_numpy(depth), camera, ee, kind=kind, style=name)
+    assert pixel_difference((drawn.permute(0, 2, 3, 1) * 255).round().byte().numpy(), expected).max() <= 1
+    layers = aimbot.torch.cue_layer(torch.from_numpy(depth), camera, ee, kind=kind, style=name, channels_last=True)
+    over = aimbot.torch.composite(torch.from_numpy(rgb), layers, channels_last=True)
+    assert pixel_difference(over.numpy(), expected).max() <= 1
+    with pytest.raises(InputError, match="config.rules"):
+        trace(torch.from_numpy(depth), camera, ee, kind=kind, config=PRESETS[name].trace)
