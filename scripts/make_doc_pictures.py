@@ -138,7 +138,7 @@ def preset_row(frames: Sequence[Frame], name: str | None) -> np.ndarray:
         images = (
             {c: v.rgb for c, v in frame.views.items()}
             if name is None
-            else augment(frame.views, frame.ee, PRESETS[name]).images
+            else augment(frame.views, frame.ee, style=PRESETS[name]).images
         )
         tiles += [np.asarray(images[c]) for c in CAMERAS]
     return np.concatenate(tiles, axis=1)
