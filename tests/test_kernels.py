@@ -210,3 +210,17 @@ def test_processes_starting_at_once_start_one_compile(tmp_path, monkeypatch):
     assert not processes[0]._start_background()  # its own compile ended: it compiles what is left itself
     assert processes[1]._start_background() and len(children) == 1  # another cache's compile ended: it starts one
     os.close(children.pop())
+
+
+def test_installs_filling_different_caches_take_different_compile_locks(tmp_path) -> None:
+    """The compile lock is the cache's: a process whose numba cache lies elsewhere never waits for this one."""
+
+    def lock_path(cache_dir: str | None) -> str:
+        env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+        if cache_dir is not None:
+            env["NUMBA_CACHE_DIR"] = cache_dir
+        code = "import aimbot.kernels as k; print(k.LOCK_PATH)"
+        return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
+
+    assert lock_path(None) == lock_path(None)
+    assert lock_path(str(tmp_path / "a")) != lock_path(None) != lock_path(str(tmp_path / "b"))

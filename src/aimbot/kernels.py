@@ -20,6 +20,7 @@ busy machine). What it runs depends on ``AIMBOT_KERNELS`` (read at import):
 
 from __future__ import annotations
 
+import hashlib
 import math
 import os
 import subprocess
@@ -42,8 +43,13 @@ F = TypeVar("F", bound=Callable[..., Any])
 #: The environment variable choosing what a call without compiled code runs: ``auto``, ``compiled``, ``python``.
 MODE_VARIABLE = "AIMBOT_KERNELS"
 MODES = ("auto", "compiled", "python")
-#: At most one compilation per machine (and user) at a time: the background compile holds this file locked.
-LOCK_PATH = Path(tempfile.gettempdir()) / f"aimbot-kernels-{os.getuid() if hasattr(os, 'getuid') else 0}.lock"
+#: At most one compilation per cache at a time: the background compile holds this file locked. Keyed by user and by
+#: the cache it fills (numba's cache sits beside this package's sources unless NUMBA_CACHE_DIR moves it), so two
+#: checkouts or installs on one machine, which fill different caches, never wait for each other.
+_CACHE_KEY = hashlib.sha256(f"{Path(__file__).resolve().parent}|{os.environ.get('NUMBA_CACHE_DIR', '')}".encode())
+LOCK_PATH = Path(tempfile.gettempdir()) / (
+    f"aimbot-kernels-{os.getuid() if hasattr(os, 'getuid') else 0}-{_CACHE_KEY.hexdigest()[:12]}.lock"
+)
 #: How often a process drawing with twins checks whether the background compile is done, seconds.
 POLL_S = 0.2
 
