@@ -164,7 +164,7 @@ def main() -> None:
     def traces(name: str, kind: str, camera_of, depth_of) -> list[dict]:
         out = []
         for index, f in enumerate(frames):
-            ee = aimbot.EndEffector(f["position"], f["quat"], f["is_open"])
+            ee = aimbot.EndEffector(f["position"], f["quat"], f["is_open"], "xyzw")
             out.append(cue(aimbot.trace(depth_of(index, f[name]), camera_of(f[name]), ee, kind=kind)))
         return out
 

@@ -112,9 +112,12 @@ def main() -> None:
         np.stack([p.position for p in batch_poses]),
         np.stack([p.quat for p in batch_poses]),
         np.array([p.is_open for p in batch_poses]),
+        "xyzw",
     )
     depths = np.broadcast_to(fixed_depth, (args.batch, size, size))
-    aimbot.trace_batch(depths[:10], fixed, aimbot.EndEffector(ee.position[:10], ee.quat[:10], ee.is_open[:10]))
+    aimbot.trace_batch(
+        depths[:10], fixed, aimbot.EndEffector(ee.position[:10], ee.quat[:10], ee.is_open[:10], ee.quat_order)
+    )
     start = time.perf_counter()
     batch = aimbot.trace_batch(depths, fixed, ee)
     seconds = time.perf_counter() - start
@@ -129,11 +132,11 @@ def main() -> None:
         images[:2],
         depths[:2],
         fixed,
-        aimbot.EndEffector(ee.position[:2], ee.quat[:2], ee.is_open[:2]),
+        aimbot.EndEffector(ee.position[:2], ee.quat[:2], ee.is_open[:2], ee.quat_order),
         "fixed",
         inplace=True,
     )
-    sub = aimbot.EndEffector(ee.position[:1000], ee.quat[:1000], ee.is_open[:1000])
+    sub = aimbot.EndEffector(ee.position[:1000], ee.quat[:1000], ee.is_open[:1000], ee.quat_order)
     start = time.perf_counter()
     aimbot.render_batch(images, depths[:1000], fixed, sub, "fixed", inplace=True)
     seconds = time.perf_counter() - start

@@ -1,7 +1,7 @@
 """Per-view cost from raw arrays on real simulator frames, beside the paper transcription (benchmarks/baseline.py).
 
 What a user with raw arrays per frame pays: ``Camera(K, cam_from_world, W, H)``, ``EndEffector(position,
-quat, is_open)`` and the cue, every view, for a fixed camera (agentview: shooting line) and a moving wrist
+quat, is_open, "xyzw")`` and the cue, every view, for a fixed camera (agentview: shooting line) and a moving wrist
 camera (robot0_eye_in_hand: reticle). Frames: robosuite Lift with a Panda at 256x256, recorded once at the
 start (RGB, metric depth, K, cam_from_world, end-effector position and quaternion, gripper state), the arm
 driven towards the cube and back with noise so rays hit the cube, the table and the gripper's own fingers.
@@ -121,7 +121,7 @@ def main() -> None:
         def run(f: dict) -> int:
             view = f[name]
             camera = aimbot.Camera(view["K"], view["pose"], size, size)
-            ee = aimbot.EndEffector(f["position"], f["quat"], f["is_open"])
+            ee = aimbot.EndEffector(f["position"], f["quat"], f["is_open"], "xyzw")
             return int(draw(view["rgb"], view["depth"], camera, ee)[0, 0, 0])
 
         return run
@@ -146,7 +146,7 @@ def main() -> None:
         return total
 
     def aimbot_frame(f: dict) -> int:
-        ee = aimbot.EndEffector(f["position"], f["quat"], f["is_open"])
+        ee = aimbot.EndEffector(f["position"], f["quat"], f["is_open"], "xyzw")
         total = 0
         for name, kind in CAMERAS.items():
             view = f[name]
@@ -167,7 +167,7 @@ def main() -> None:
     }
     shown = [
         aimbot.trace(f[name]["depth"], aimbot.Camera(f[name]["K"], f[name]["pose"], size, size),
-                     aimbot.EndEffector(f["position"], f["quat"], f["is_open"]), kind=kind)
+                     aimbot.EndEffector(f["position"], f["quat"], f["is_open"], "xyzw"), kind=kind)
         for f in frames for name, kind in CAMERAS.items()
     ]  # fmt: skip
     print(
@@ -201,7 +201,7 @@ def main() -> None:
     wrist = "robot0_eye_in_hand"
     for f in frames:
         f["prebuilt"] = {name: aimbot.Camera(f[name]["K"], f[name]["pose"], size, size) for name in CAMERAS} | {
-            "ee": aimbot.EndEffector(f["position"], f["quat"], f["is_open"])
+            "ee": aimbot.EndEffector(f["position"], f["quat"], f["is_open"], "xyzw")
         }
 
     def prebuilt(name: str, draw):
@@ -213,7 +213,9 @@ def main() -> None:
 
     parts = {
         "Camera(K, cam_from_world, W, H)": lambda f: aimbot.Camera(f[wrist]["K"], f[wrist]["pose"], size, size),
-        "EndEffector(position, quat, is_open)": lambda f: aimbot.EndEffector(f["position"], f["quat"], f["is_open"]),
+        "EndEffector(position, quat, is_open, order)": lambda f: aimbot.EndEffector(
+            f["position"], f["quat"], f["is_open"], "xyzw"
+        ),
         "rgb.copy() (the output image)": lambda f: f[wrist]["rgb"].copy(),
         "shooting_line, prebuilt objects": prebuilt("agentview", aimbot.shooting_line),
         "reticle, prebuilt objects": prebuilt(wrist, aimbot.reticle),

@@ -2,7 +2,7 @@
 
     python scripts/train_lerobot_with_cues.py ROOT [--steps 5] [--style random] [--device cpu|cuda]
         [--camera fixed:IMAGE:DEPTH:K:CAM_FROM_WORLD] [--camera wrist:IMAGE:DEPTH:K:EE_FROM_CAM]
-        [--position observation.state[0:3]] [--rotation observation.state[3:7]] [--rotation-format quat_xyzw]
+        [--position observation.state[0:3]] [--rotation observation.state[3:7]] --rotation-format quat_xyzw
         [--gripper observation.state[7]] [--open-threshold 0.06] [--depth-scale S]
 
 ROOT is a "drawable" LeRobot dataset (v3.0 for lerobot 0.4): per camera RGB, depth, and the camera's
@@ -117,7 +117,10 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--depth-scale", type=float, default=None, help="metres per unit of integer depth")
     parser.add_argument("--position", default="observation.state[0:3]")
     parser.add_argument("--rotation", default="observation.state[3:7]")
-    parser.add_argument("--rotation-format", default="quat_xyzw")
+    parser.add_argument(
+        "--rotation-format", required=True, choices=("quat_xyzw", "quat_wxyz", "axis_angle", "matrix"),
+        help="how --rotation is stored (required: no quaternion order is assumed)",
+    )  # fmt: skip
     parser.add_argument("--gripper", default="observation.state[7]", help="gripper state feature (open above)")
     parser.add_argument("--open-threshold", type=float, default=0.06)
     parser.add_argument("--action", default="action", help="the feature the policy regresses")

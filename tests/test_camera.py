@@ -91,7 +91,7 @@ def test_camera_rejects_bad_arguments(kwargs, message):
 def test_end_effector_constructors_agree():
     r = Rotation.from_euler("xyz", [3.0, 0.2, -0.4])
     position = np.array([0.1, 0.2, 0.3])
-    from_quat = EndEffector(position, r.as_quat(), True)
+    from_quat = EndEffector(position, r.as_quat(), True, "xyzw")
     from_wxyz = EndEffector(position, r.as_quat()[[3, 0, 1, 2]], True, quat_order="wxyz")
     from_matrix = EndEffector.from_matrix(rigid_transform(r.as_matrix(), position), True)
     from_euler = EndEffector.from_euler(position, [3.0, 0.2, -0.4], True)
@@ -103,7 +103,7 @@ def test_end_effector_constructors_agree():
 
 def test_end_effector_batch():
     quats = Rotation.random(5, random_state=0).as_quat()
-    ee = EndEffector(np.zeros((5, 3)), quats, np.array([True, False, True, True, False]))
+    ee = EndEffector(np.zeros((5, 3)), quats, np.array([True, False, True, True, False]), "xyzw")
     assert ee.num_frames == 5 and ee.rotation.shape == (5, 3, 3)
     assert ee.frame(1).is_open is False
     np.testing.assert_allclose(ee.frame(3).rotation, Rotation.from_quat(quats[3]).as_matrix(), atol=1e-12)
@@ -121,4 +121,4 @@ def test_end_effector_batch():
 )
 def test_end_effector_rejects_bad_pose(args, message):
     with pytest.raises(InputError, match=message):
-        EndEffector(*args)
+        EndEffector(*args, "xyzw")

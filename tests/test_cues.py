@@ -149,7 +149,7 @@ def test_the_trajectory_is_hidden_behind_the_box_unless_occlusion_is_off(fixed_v
     hidden = behind_the_box(camera)
     side = np.array([0.0, 0.0, 0.0]) + hidden
     side[0] += 0.2  # 20 cm along +x: beside the box, in free space over the table
-    ee = EndEffector(side, [0, 0, 0, 1], True)
+    ee = EndEffector(side, [0, 0, 0, 1], True, "xyzw")
     inputs = CueInputs(history=[hidden])
     occluded = draw_cues(rgb, depth, camera, ee, "fixed", alone(TrajectoryCue(oldest_opacity=1.0)), inputs)
     through = draw_cues(
@@ -185,7 +185,7 @@ def test_pose_history_keeps_the_latest_positions_oldest_first():
     history = aimbot.PoseHistory(3)
     assert history.positions().shape == (0, 3) and len(history) == 0
     for x in range(5):
-        history.push(EndEffector([float(x), 0.0, 0.0], [0, 0, 0, 1], True))
+        history.push(EndEffector([float(x), 0.0, 0.0], [0, 0, 0, 1], True, "xyzw"))
         kept = history.positions()[:, 0]
         assert list(kept) == [float(i) for i in range(max(0, x - 2), x + 1)]
     history.positions()[0, 0] = 99.0  # a copy
@@ -195,7 +195,7 @@ def test_pose_history_keeps_the_latest_positions_oldest_first():
     with pytest.raises(InputError, match="^length: is 0"):
         aimbot.PoseHistory(0)
     with pytest.raises(InputError, match="^ee: holds 2 frames"):
-        history.push(EndEffector(np.zeros((2, 3)), np.tile([0.0, 0, 0, 1], (2, 1)), np.ones(2, bool)))
+        history.push(EndEffector(np.zeros((2, 3)), np.tile([0.0, 0, 0, 1], (2, 1)), np.ones(2, bool), "xyzw"))
     with pytest.raises(InputTypeError, match="^ee: is a ndarray"):
         history.push(np.zeros(3))
 
@@ -349,7 +349,13 @@ def test_missing_data_raises_before_any_pixel_changes(fixed_view, ee_open, cues,
     image = rgb.copy()
     with pytest.raises(InputError, match=message):
         draw_cues_inplace(
-            image, depth, camera, EndEffector(ee_open.position, ee_open.quat, True), "fixed", cues, inputs
+            image,
+            depth,
+            camera,
+            EndEffector(ee_open.position, ee_open.quat, True, ee_open.quat_order),
+            "fixed",
+            cues,
+            inputs,
         )
     assert np.array_equal(image, rgb)
 
@@ -367,7 +373,7 @@ def test_view_checks_are_the_core_ones(fixed_view, ee_open):
         draw_cues(rgb, depth, camera, ee_open, "side", "trajectory", inputs)
     with pytest.raises(InputTypeError, match="camera and ee are swapped"):
         draw_cues(rgb, depth, ee_open, camera, "fixed", "trajectory", inputs)
-    two = EndEffector(np.zeros((2, 3)), np.tile([0.0, 0, 0, 1], (2, 1)), np.ones(2, bool))
+    two = EndEffector(np.zeros((2, 3)), np.tile([0.0, 0, 0, 1], (2, 1)), np.ones(2, bool), "xyzw")
     with pytest.raises(InputError, match="^camera/ee: carry a frame axis"):
         draw_cues(rgb, depth, camera, two, "fixed", "trajectory", inputs)
 
@@ -420,7 +426,9 @@ def test_draw_cues_returns_or_raises_a_named_input_error(
     rgb = rng.integers(0, 256, size=(height, width, 3), dtype=np.uint8)
     depth, scale = make_depth(rng, height, width, None, "float32")
     camera = Camera(*camera_arrays(rng, width, height), width, height)
-    ee = EndEffector(rng.normal(scale=0.2, size=3), rng.normal(size=4), bool(rng.integers(2)), gripper_width_m=0.01)
+    ee = EndEffector(
+        rng.normal(scale=0.2, size=3), rng.normal(size=4), bool(rng.integers(2)), "xyzw", gripper_width_m=0.01
+    )
     arrays = {
         "history": rng.normal(scale=0.3, size=(int(rng.integers(0, 40)), 3))
         if history == "good"

@@ -262,7 +262,7 @@ def test_batch_functions(function, seed, frames, moving, depth_variant, kind, st
     K, pose = camera_arrays(rng, width, height)
     poses = np.stack([camera_arrays(rng, width, height)[1] for _ in range(frames)]) if moving else pose
     q = rng.normal(size=(frames, 4))
-    ee = EndEffector(rng.normal(scale=0.2, size=(frames, 3)), q, rng.integers(2, size=frames).astype(bool))
+    ee = EndEffector(rng.normal(scale=0.2, size=(frames, 3)), q, rng.integers(2, size=frames).astype(bool), "xyzw")
     camera = Camera(K, poses, width, height)
 
     def run(depth):
@@ -304,7 +304,7 @@ def test_augment(seed, variants, kinds, style, strict, bad_rgb):
         depth, scale = make_depth(rng, height, width, None, variant)
         K, pose = camera_arrays(rng, width, height)
         views[f"v{index}"] = View(rgb, depth, Camera(K, pose, width, height), kinds[index], scale)
-    ee = EndEffector(rng.normal(scale=0.2, size=3), rng.normal(size=4), bool(rng.integers(2)))
+    ee = EndEffector(rng.normal(scale=0.2, size=3), rng.normal(size=4), bool(rng.integers(2)), "xyzw")
     result = call_checked(aimbot.augment, views, ee, style, strict=strict)
     if isinstance(result, InputError):
         assert strict or str(result).startswith("style")
@@ -359,7 +359,7 @@ def constructors():
         "Camera": lambda a, b, c, d: Camera(a, b, c, d),
         "Camera.look_at": lambda a, b, c, d: Camera.look_at(np.eye(3) * 10 + np.diag([0, 0, -9]), a, b, 8, 8),
         "Camera.from_pose6": lambda a, b, c, d: Camera.from_pose6(np.diag([10.0, 10, 1]), a, 8, 8, degrees=b),
-        "EndEffector": lambda a, b, c, d: EndEffector(a, b, c),
+        "EndEffector": lambda a, b, c, d: EndEffector(a, b, c, "xyzw"),
         "EndEffector(order)": lambda a, b, c, d: EndEffector(np.zeros(3), [0, 0, 0, 1], True, quat_order=a),
         "EndEffector.from_matrix": lambda a, b, c, d: EndEffector.from_matrix(a, b),
         "EndEffector.from_euler": lambda a, b, c, d: EndEffector.from_euler(a, b, c),
@@ -455,7 +455,7 @@ def test_eight_threads_give_the_serial_results():
         rgb, depth, scale, K, pose, position, quat, style, which = case
         height, width = rgb.shape[:2]
         camera = Camera(K, pose, width, height)
-        ee = EndEffector(position, quat, bool(which % 2), gripper_width_m=0.01 * (which % 2))
+        ee = EndEffector(position, quat, bool(which % 2), "xyzw", gripper_width_m=0.01 * (which % 2))
         if which == 0:
             return aimbot.shooting_line(rgb, depth, camera, ee, style, depth_scale=scale)
         if which == 1:

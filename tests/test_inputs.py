@@ -32,7 +32,9 @@ SINGLE_VIEW = [shooting_line, reticle, shooting_line_inplace, reticle_inplace]
 
 
 def batch_of(ee, frames=2):
-    return EndEffector(np.tile(ee.position, (frames, 1)), np.tile(ee.quat, (frames, 1)), np.full(frames, ee.is_open))
+    return EndEffector(
+        np.tile(ee.position, (frames, 1)), np.tile(ee.quat, (frames, 1)), np.full(frames, ee.is_open), "xyzw"
+    )
 
 
 def big_endian(array):
@@ -249,8 +251,8 @@ def test_unknown_trace_override_names_itself(fixed_view, ee_open):
 @pytest.mark.parametrize("scale", [1e200, 1e-200, 1e-13])
 def test_quaternions_of_any_finite_scale_normalise(scale):
     q = np.array([0.1, -0.2, 0.3, 0.9])
-    reference = EndEffector([0, 0, 0], q, True)
-    scaled = EndEffector([0, 0, 0], q * scale, True)
+    reference = EndEffector([0, 0, 0], q, True, "xyzw")
+    scaled = EndEffector([0, 0, 0], q * scale, True, "xyzw")
     np.testing.assert_allclose(scaled.rotation, reference.rotation, atol=1e-12)
     np.testing.assert_allclose(scaled.quat, reference.quat, atol=1e-12)
     np.testing.assert_allclose(aimbot.quat_to_matrix(q * scale), reference.rotation, atol=1e-12)
@@ -261,7 +263,7 @@ def test_quaternions_of_any_finite_scale_normalise(scale):
 def test_constructors_never_touch_the_callers_arrays():
     position, quat = np.array([0.1, 0.2, 0.3]), np.array([0.0, 0.0, 0.0, 2.0])
     K, pose = np.array([[100.0, 0, 3.5], [0, 100, 3.5], [0, 0, 1]]), np.eye(4)
-    ee = EndEffector(position, quat, True)
+    ee = EndEffector(position, quat, True, "xyzw")
     camera = Camera(K, pose, 8, 8)
     for array in (position, quat, K, pose):
         assert array.flags.writeable
@@ -272,7 +274,7 @@ def test_constructors_never_touch_the_callers_arrays():
 
 def test_non_numeric_arrays_are_rejected_naming_the_argument():
     with pytest.raises(InputError, match="position: has dtype <U3"):
-        EndEffector(["0.1", "0.2", "0.3"], [0, 0, 0, 1], True)
+        EndEffector(["0.1", "0.2", "0.3"], [0, 0, 0, 1], True, "xyzw")
     with pytest.raises(InputError, match="K: has dtype complex128"):
         Camera(np.eye(3) + 0j, np.eye(4), 8, 8)
     with pytest.raises(InputError, match="cam_from_world: has shape \\(3, 3\\)"):

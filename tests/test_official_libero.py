@@ -113,7 +113,7 @@ def test_patch_cuts_a_ray_that_passes_beside_a_thin_occluder():
 
 def test_views_march_with_their_own_step_and_tolerance():
     camera = top_down()
-    ee = EndEffector([0.0, 0.0, 0.3], [1.0, 0.0, 0.0, 0.0], True)  # pointing down at the table, 0.3 m below
+    ee = EndEffector([0.0, 0.0, 0.3], [1.0, 0.0, 0.0, 0.0], True, "xyzw")  # pointing down at the table, 0.3 m below
     depth = np.ones((SIZE, SIZE), np.float32)
     fixed = trace(depth, camera, ee, kind="fixed", config=OFFICIAL.trace)
     wrist = trace(depth, camera, ee, kind="wrist", config=OFFICIAL.trace)

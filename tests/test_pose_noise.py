@@ -83,7 +83,9 @@ def test_render_batch_of_a_moving_camera_matches_frame_by_frame_calls():
     cameras = [wrist_camera(ee, 64, 48) for ee in ees]
     frames = [Scene().render(cam) for cam in cameras]
     moving = aimbot.Camera(cameras[0].K, np.stack([c.cam_from_world for c in cameras]), 64, 48)
-    batch_ee = aimbot.EndEffector(np.stack([e.position for e in ees]), np.stack([e.quat for e in ees]), [True] * 3)
+    batch_ee = aimbot.EndEffector(
+        np.stack([e.position for e in ees]), np.stack([e.quat for e in ees]), [True] * 3, "xyzw"
+    )
     rgb, depth = np.stack([f[0] for f in frames]), np.stack([f[1] for f in frames])
     batch = aimbot.render_batch(rgb, depth, moving, batch_ee, "wrist", STYLE)
     for t in range(3):
@@ -135,7 +137,7 @@ def test_the_calibration_noise_preset_moves_the_cue_by_the_first_order_amount_of
     count = 600
     base = gripper_pose()
     positions = base.position + np.random.default_rng(0).normal(scale=1e-4, size=(count, 3))  # a key per frame
-    ee = aimbot.EndEffector(positions, np.tile(base.quat, (count, 1)), np.ones(count, bool))
+    ee = aimbot.EndEffector(positions, np.tile(base.quat, (count, 1)), np.ones(count, bool), "xyzw")
     moved = jittered(ee, aimbot.PRESETS["calibration_noise"], camera)
     shift = np.linalg.norm(camera.project(moved.position)[0] - camera.project(ee.position)[0], axis=1)
     p = camera.cam_from_world[:3, :3] @ base.position + camera.cam_from_world[:3, 3]

@@ -81,7 +81,7 @@ def test_hidden_end_effector_leaves_the_image_unchanged(fixed_view):
     inside_box = gripper_pose(position=(0.06, 0.0, 0.04))  # the origin is inside the box: occluded
     assert not trace(depth, camera, inside_box).start_visible
     assert np.array_equal(shooting_line(rgb, depth, camera, inside_box), rgb)
-    behind = EndEffector([0.3, -0.7, 0.5], [0, 0, 0, 1], True)  # behind the fixed camera
+    behind = EndEffector([0.3, -0.7, 0.5], [0, 0, 0, 1], True, "xyzw")  # behind the fixed camera
     assert np.array_equal(shooting_line(rgb, depth, camera, behind), rgb)
 
 
@@ -169,7 +169,10 @@ def test_render_batch_equals_single_views(fixed_view):
     rgb, depth, camera = fixed_view
     poses = [gripper_pose(position=(0.02 * i, -0.12, 0.22), is_open=i % 2 == 0) for i in range(5)]
     batch_ee = EndEffector(
-        np.stack([p.position for p in poses]), np.stack([p.quat for p in poses]), np.array([p.is_open for p in poses])
+        np.stack([p.position for p in poses]),
+        np.stack([p.quat for p in poses]),
+        np.array([p.is_open for p in poses]),
+        "xyzw",
     )
     images = np.repeat(rgb[None], 5, axis=0)
     depths = np.repeat(depth[None], 5, axis=0)
@@ -246,7 +249,7 @@ def test_grasp_sense_recolours_reticle_only_when_holding(wrist_view):
     opened = reticle(*wrist_view, gripper_pose(is_open=True, gripper_width_m=0.08), style)
     assert has_color(holding, YELLOW, 5) and not has_color(empty, YELLOW, 5) and not has_color(opened, YELLOW, 5)
     with pytest.raises(InputError, match="gripper_width_m"):
-        reticle(*wrist_view, EndEffector([0.06, -0.12, 0.22], [1, 0, 0, 0], False), style)
+        reticle(*wrist_view, EndEffector([0.06, -0.12, 0.22], [1, 0, 0, 0], False, "xyzw"), style)
 
 
 def test_random_style_is_misaligned_and_reproducible(fixed_view, wrist_view):
@@ -322,7 +325,7 @@ def test_reticle_is_largest_at_contact():
     rgb = np.zeros((BIG_H, BIG_W, 3), np.uint8)
     lengths = {}
     for height in (0.009, 0.012, 0.2):
-        ee = EndEffector([0.02, 0.01, height], [1.0, 0.0, 0.0, 0.0], True)
+        ee = EndEffector([0.02, 0.01, height], [1.0, 0.0, 0.0, 0.0], True, "xyzw")
         result = trace(depth, camera, ee, kind="wrist")
         lengths[height] = arm_length_px(reticle(rgb, depth, camera, ee), rgb, result.stop_uv)
     contact, five_mm, far = lengths[0.009], lengths[0.012], lengths[0.2]
@@ -343,7 +346,7 @@ def held_object(camera, ee, in_front_m, half_px):
 def test_reticle_while_holding_is_largest_at_the_end_effector():
     style = PRESETS["grasp_sense"]
     camera = top_down_camera()
-    ee = EndEffector([0.02, 0.01, 0.3], [1.0, 0.0, 0.0, 0.0], False, gripper_width_m=0.04)  # closed on a cube
+    ee = EndEffector([0.02, 0.01, 0.3], [1.0, 0.0, 0.0, 0.0], False, "xyzw", gripper_width_m=0.04)  # closed on a cube
     depth, ee_uv = held_object(camera, ee, in_front_m=0.02, half_px=15)
     rgb = np.zeros((BIG_H, BIG_W, 3), np.uint8)
     out = reticle(rgb, depth, camera, ee, style)

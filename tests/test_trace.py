@@ -19,7 +19,7 @@ def top_down_camera(height_m: float = 1.0) -> Camera:
 
 
 def pointing_down(position, is_open=True) -> EndEffector:
-    return EndEffector(np.asarray(position, float), [1.0, 0.0, 0.0, 0.0], is_open)  # 180 deg about x: +z down
+    return EndEffector(np.asarray(position, float), [1.0, 0.0, 0.0, 0.0], is_open, "xyzw")  # 180 deg about x: +z down
 
 
 def test_point_on_optical_axis_lands_at_principal_point():
@@ -118,7 +118,7 @@ def test_integer_depth_with_scale_equals_metres():
 
 def random_pose(rng: np.random.Generator) -> EndEffector:
     position = rng.uniform([-0.15, -0.25, 0.05], [0.2, 0.1, 0.35])
-    return EndEffector(position, rng.normal(size=4), bool(rng.integers(2)))
+    return EndEffector(position, rng.normal(size=4), bool(rng.integers(2)), "xyzw")
 
 
 @given(st.integers(0, 10_000))
@@ -150,7 +150,10 @@ def test_batch_equals_single_frames(fixed_view):
     rng = np.random.default_rng(3)
     poses = [random_pose(rng) for _ in range(12)] + [gripper_pose()]
     batch_ee = EndEffector(
-        np.stack([p.position for p in poses]), np.stack([p.quat for p in poses]), np.array([p.is_open for p in poses])
+        np.stack([p.position for p in poses]),
+        np.stack([p.quat for p in poses]),
+        np.array([p.is_open for p in poses]),
+        "xyzw",
     )
     batch = trace_batch(np.broadcast_to(depth, (len(poses),) + depth.shape), camera, batch_ee)
     for f, pose in enumerate(poses):
@@ -173,7 +176,9 @@ def test_batch_with_moving_camera(scene):
     cameras = [wrist_camera(p, W, H) for p in poses]
     depths = np.stack([scene.render(c)[1] for c in cameras])
     moving = Camera(K=cameras[0].K, cam_from_world=np.stack([c.cam_from_world for c in cameras]), width=W, height=H)
-    batch_ee = EndEffector(np.stack([p.position for p in poses]), np.stack([p.quat for p in poses]), np.ones(4, bool))
+    batch_ee = EndEffector(
+        np.stack([p.position for p in poses]), np.stack([p.quat for p in poses]), np.ones(4, bool), "xyzw"
+    )
     batch = trace_batch(depths, moving, batch_ee)
     for f in range(4):
         assert batch.distance_m[f] == pytest.approx(trace(depths[f], cameras[f], poses[f]).distance_m)
@@ -199,7 +204,7 @@ def test_unknown_view_kind_is_rejected():
     with pytest.raises(InputError, match="kind: is 'wirst'"):
         trace(depth, top_down_camera(), pointing_down([0, 0, 0.3]), kind="wirst")  # type: ignore[arg-type]
     with pytest.raises(InputError, match="kind: is 'wirst'"):
-        ee = EndEffector([[0, 0, 0.3]], [[1.0, 0, 0, 0]], [True])
+        ee = EndEffector([[0, 0, 0.3]], [[1.0, 0, 0, 0]], [True], "xyzw")
         trace_batch(depth[None], top_down_camera(), ee, kind="wirst")  # type: ignore[arg-type]
 
 
@@ -296,7 +301,7 @@ def test_batch_reports_contact_like_single_frames():
     depth = np.full((H, W), 1.0, np.float32)
     depths = np.stack([depth, depth, np.full((H, W), 0.5, np.float32)])  # the last origin hidden by a wall
     positions = np.array([[0.02, 0.01, 0.009], [0.02, 0.01, 0.3], [0.0, 0.0, 0.3]])  # contact, free, hidden
-    ee = EndEffector(positions, np.tile([1.0, 0.0, 0.0, 0.0], (3, 1)), np.ones(3, bool))
+    ee = EndEffector(positions, np.tile([1.0, 0.0, 0.0, 0.0], (3, 1)), np.ones(3, bool), "xyzw")
     batch = trace_batch(depths, camera, ee)
     assert batch.distance_m[0] == 0.0 and batch.surface_at_origin.tolist() == [True, False, False]
     np.testing.assert_allclose(batch.stop_uv[0], batch.start_uv[0])

@@ -102,7 +102,8 @@ class EndEffector:
         position: ``(3,)`` or ``(F, 3)`` metres.
         quat: ``(4,)`` or ``(F, 4)``, normalised on construction, kept in ``quat_order``.
         is_open: gripper open (True) or closed; a bool, or ``(F,)`` bools for a batch.
-        quat_order: ``"xyzw"`` or ``"wxyz"``.
+        quat_order: ``"xyzw"`` or ``"wxyz"``, required: no order is assumed, since reading MuJoCo's
+            ``wxyz`` as ``xyzw`` gives a plausible but wrong pose without any error.
         gripper_width_m: finger opening in metres (scalar or ``(F,)``), needed by the grasp-sense style.
         rotation: ``(3, 3)`` or ``(F, 3, 3)`` rotation of ``world_from_ee`` (derived on first access).
         num_frames: ``F`` for a batch, ``None`` for a single pose (derived).
@@ -111,7 +112,7 @@ class EndEffector:
     position: FloatArray
     quat: FloatArray
     is_open: bool | np.ndarray
-    quat_order: str = "xyzw"
+    quat_order: str
     gripper_width_m: float | np.ndarray | None = None
     num_frames: int | None = field(init=False, repr=False)
 
@@ -120,7 +121,7 @@ class EndEffector:
         position: ArrayLike,
         quat: ArrayLike,
         is_open: bool | ArrayLike,
-        quat_order: str = "xyzw",
+        quat_order: str,
         gripper_width_m: float | ArrayLike | None = None,
     ) -> None:
         # Runs once per frame in a robot loop or a dataset job: the checks are one compiled call

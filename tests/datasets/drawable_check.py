@@ -67,7 +67,12 @@ for name, cam in spec["cameras"].items():
         is_open = bool(
             command < gripper["threshold"] if gripper["open_when"] == "below" else command > gripper["threshold"]
         )
-        ee = aimbot.EndEffector(feature(sample, ee_spec["position"]), feature(sample, ee_spec["rotation"]), is_open)
+        ee = aimbot.EndEffector(
+            feature(sample, ee_spec["position"]),
+            feature(sample, ee_spec["rotation"]),
+            is_open,
+            ee_spec["rotation_convention"].removeprefix("quat_"),
+        )
         cue = aimbot.shooting_line if cam["kind"] == "fixed" else aimbot.reticle
         expected = cue(rgb, depth, camera, ee, "default").astype(np.float64)
         drawn_frames += bool((expected != rgb).any())

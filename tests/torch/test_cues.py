@@ -37,6 +37,7 @@ def random_poses(count, seed=0):
         np.stack([p.position for p in poses]),
         np.stack([p.quat for p in poses]),
         np.array([p.is_open for p in poses]),
+        "xyzw",
         gripper_width_m=np.full(count, 0.04),
     )
 
@@ -127,7 +128,7 @@ def test_a_jittered_preset_is_seeded_per_sample(batch, kind, name):
     assert torch.equal(jitter, again)
     assert (pixel_difference(jitter, plain) > 0).any(axis=(1, 2)).mean() > 0.5
     # A sample's cue does not depend on the batch it comes in.
-    one = EndEffector(ee.position[3:4], ee.quat[3:4], ee.is_open[3:4])
+    one = EndEffector(ee.position[3:4], ee.quat[3:4], ee.is_open[3:4], ee.quat_order)
     one_camera = Camera(camera.K, camera.cam_from_world[3:4], WIDTH, HEIGHT) if kind == "wrist" else camera
     alone = torch_render(rgb[3:4], depth[3:4], one_camera, one, kind, name)
     assert torch.equal(alone[0], jitter[3])
@@ -224,7 +225,9 @@ def test_every_preset_matches_the_core_golden_image(name):
             ("wrist", wrist_rgb, wrist_depth, wrist),
         ):
             ee = jittered(true_ee, style, camera)  # per camera for calibration_noise
-            one = EndEffector(ee.position[None], ee.quat[None], [is_open], gripper_width_m=np.array([width_m]))
+            one = EndEffector(
+                ee.position[None], ee.quat[None], [is_open], ee.quat_order, gripper_width_m=np.array([width_m])
+            )
             views.append(torch_render(rgb[None], depth[None], camera, one, kind, drawn_style)[0])
         rows.append(np.concatenate(views, axis=1))
     actual = np.concatenate(rows, axis=0)
@@ -323,7 +326,7 @@ def test_contact_and_holding_draw_the_pixels_of_the_core(kind, name):
         rows.append((depth, ee))
     depth = np.stack([d for d, _ in rows])
     ee = EndEffector(
-        np.stack([e.position for _, e in rows]), np.stack([e.quat for _, e in rows]), np.zeros(len(rows), bool)
+        np.stack([e.position for _, e in rows]), np.stack([e.quat for _, e in rows]), np.zeros(len(rows), bool), "xyzw"
     )
     rgb = np.zeros((len(rows), 240, 320, 3), np.uint8)
     expected = aimbot.render_batch(rgb, depth, camera, ee, kind, name)

@@ -58,7 +58,22 @@ def test_the_lerobot_example_trains_a_few_steps_on_lerobots_own_dataset(tmp_path
     root = tmp_path / "drawable"
     make_drawable_dataset(root)
     out = tmp_path / "losses.json"
-    run_in_lerobot([str(SCRIPT), str(root), "--steps", "3", "--style", "random", "--device", "cpu", "--json", str(out)])
+    run_in_lerobot(
+        [
+            str(SCRIPT),
+            str(root),
+            "--steps",
+            "3",
+            "--style",
+            "random",
+            "--rotation-format",
+            "quat_xyzw",
+            "--device",
+            "cpu",
+            "--json",
+            str(out),
+        ]
+    )
     result = json.loads(out.read_text())
     assert result["torch"].startswith("2.7"), result["torch"]  # LeRobot's torch, not aimbot's venv's
     assert len(result["losses"]) == 3 and all(np.isfinite(result["losses"]))

@@ -23,7 +23,10 @@ def random_poses(count, seed):
         for _ in range(count)
     ]
     return EndEffector(
-        np.stack([p.position for p in poses]), np.stack([p.quat for p in poses]), np.array([p.is_open for p in poses])
+        np.stack([p.position for p in poses]),
+        np.stack([p.quat for p in poses]),
+        np.array([p.is_open for p in poses]),
+        "xyzw",
     )
 
 

@@ -94,7 +94,7 @@ def test_one_sample_on_the_cpu_gets_the_core_pixels(layout, inplace):
             assert (out[key] is given[key]) == inplace
             assert torch.equal(given[key], out[key] if inplace else before[key])
             state = sample["observation.state"].double().numpy()
-            ee = aimbot.EndEffector(state[:3], state[3:7], state[7] > 0.06, gripper_width_m=float(state[7]))
+            ee = aimbot.EndEffector(state[:3], state[3:7], state[7] > 0.06, "xyzw", gripper_width_m=float(state[7]))
             K = sample[key.replace("images.", "") + ".K"].double().numpy()
             if key == FRONT:
                 camera = aimbot.Camera(K, sample["observation.front.cam_from_world"].double().numpy(), 96, 72)

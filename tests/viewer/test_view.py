@@ -75,7 +75,7 @@ def test_view_logs_images_depth_frustums_and_the_end_effector(dataset: Path, tmp
     depth_mm = reorient(episode.columns["obs/front_depth"], "flip_vertical", channels=False)
     positions, quats = np.stack([e.position for e in ees]), np.stack([e.quat for e in ees])
     is_open = np.array([e.is_open for e in ees])
-    ee = aimbot.EndEffector(positions, quats, is_open)
+    ee = aimbot.EndEffector(positions, quats, is_open, "xyzw")
     expected = aimbot.render_batch(upright, depth_mm, fixed, ee, "fixed", "default", depth_scale=0.001)
     assert np.array_equal(augmented, expected) and (augmented != raw).any()
     assert tuple(augmented[2, 10, 20]) == tuple(expected[2, 10, 20])

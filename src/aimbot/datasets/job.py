@@ -246,7 +246,7 @@ def _warm_up(style: Any) -> None:
     if id(style) in _WARM_STYLES:
         return
     camera = aimbot.Camera(np.array([[8.0, 0, 3.5], [0, 8.0, 3.5], [0, 0, 1]]), np.eye(4), 8, 8)
-    ee = aimbot.EndEffector(np.array([[0.0, 0.0, 0.5]]), np.array([[0.0, 0.0, 0.0, 1.0]]), np.array([True]),
+    ee = aimbot.EndEffector(np.array([[0.0, 0.0, 0.5]]), np.array([[0.0, 0.0, 0.0, 1.0]]), np.array([True]), "xyzw",
                             gripper_width_m=np.array([0.08]))  # fmt: skip
     stack = style if type(style) is aimbot.CueStack else None
     for kind in ("fixed", "wrist"):
@@ -353,6 +353,14 @@ def drawable_record(spec: Any, metadata: Mapping[str, Any], keep_raw: bool) -> d
     return {"spec": spec_document(spec, metadata, rgb_keys=raw), "rgb_has_cues": not keep_raw}
 
 
+def output_cue_columns(spec: Any, layout: Layout) -> list[str]:
+    """The output RGB columns that carry the cues (the spec's cameras as ``layout`` names them, without
+    ``_raw`` copies), recorded as ``aimbot["cue_columns"]`` so that a later augment refuses to draw on
+    them again (:func:`check_source_without_cues`). Empty for a layout function this module does not
+    know, as :func:`output_image_layouts`."""
+    return sorted(output_image_layouts(spec, layout, keep_raw=False))
+
+
 def output_image_layouts(spec: Any, layout: Layout, keep_raw: bool) -> dict[str, str]:
     """Per output RGB column, the named image layout (:data:`aimbot.sim.orientation.IMAGE_LAYOUTS`) its
     images are in: the spec's ``orientation`` of the source column (:func:`aimbot.datasets.spec.orientation_layout`),
@@ -440,6 +448,77 @@ def job_lock_path(writer: Any) -> Path | None:
     """The lock file of a job on this output, beside :func:`job_manifest_path` (``.aimbot_job.lock``)."""
     manifest = job_manifest_path(writer)
     return None if manifest is None else manifest.with_suffix(".lock")
+
+
+def check_destination_is_new_or_ours(writer: Any, *, allow_nonempty: bool = False) -> None:
+    """Refuse a destination that already holds something no ``aimbot augment`` of this output started.
+
+    The output is this job's own, and may be resumed, when its job manifest or lock file
+    (:func:`job_manifest_path`, :func:`job_lock_path`) exists: a run of it started there, was killed
+    or finished. Otherwise an existing HDF5 file, or a folder holding anything, is someone else's:
+    writing there would count its demos as finished, merge them into the output, or replace and delete
+    its files (a LeRobot dataset's episode files) while reporting success.
+
+    Args:
+        writer: the sink (its ``root`` or ``path`` is the destination).
+        allow_nonempty: write into a non-empty folder anyway (``--allow-nonempty``); files at the output's
+            own paths are then replaced. An HDF5 file is never taken over.
+
+    Raises:
+        aimbot.InputError: naming ``destination``, before anything is written.
+    """
+    from aimbot.errors import fail
+
+    manifest, lock = job_manifest_path(writer), job_lock_path(writer)
+    if any(path is not None and path.exists() for path in (manifest, lock)):
+        return
+    out = Path(getattr(writer, "root", None) or writer.path)
+    mark = manifest.name if manifest is not None else "job record"
+    if out.is_file():
+        raise fail("destination", f"{out} already exists and no aimbot augment of this output started it (no {mark})",
+                   "name a new file, or delete that one first")  # fmt: skip
+    if out.is_dir() and not allow_nonempty and any(out.iterdir()):
+        raise fail("destination", f"{out} is a folder that already holds files, and no aimbot augment of this output "
+                   f"started it (no {mark})",
+                   "name a new or empty folder, or pass --allow-nonempty to write into it anyway")  # fmt: skip
+
+
+def columns_with_cues(metadata: Mapping[str, Any]) -> list[str]:
+    """The RGB columns of a dataset that already carry AimBot cues: those an ``aimbot augment`` output
+    records as drawn (``aimbot["cue_columns"]``); empty for a dataset no augment wrote.
+
+    Outputs written before ``cue_columns`` existed give it through ``aimbot["image_layout"]``: its
+    columns without their ``_raw`` copies.
+    """
+    record = metadata.get("aimbot")
+    if not isinstance(record, Mapping):
+        return []
+    if isinstance(record.get("cue_columns"), list):
+        return [str(key) for key in record["cue_columns"]]
+    layouts = record.get("image_layout")
+    keys = list(layouts) if isinstance(layouts, Mapping) else []
+    suffix = record.get("raw_suffix") or RAW_SUFFIX
+    return [
+        key for key in keys if not (record.get("keep_raw") and key.endswith(suffix) and key[: -len(suffix)] in keys)
+    ]
+
+
+def check_source_without_cues(spec: Any, metadata: Mapping[str, Any]) -> None:
+    """Refuse a spec whose RGB columns already carry AimBot cues (:func:`columns_with_cues`): drawing on
+    them would stack a second set of cues on the first.
+
+    Raises:
+        aimbot.InputError: naming ``source``, the camera and the column.
+    """
+    from aimbot.errors import fail
+
+    drawn = set(columns_with_cues(metadata))
+    for name, cam in spec.cameras.items():
+        if cam.rgb in drawn:
+            raise fail("source", f"camera {name}'s column {cam.rgb!r} already carries AimBot cues (the dataset is an "
+                       "aimbot augment output), and drawing again would stack a second set on them",
+                       f"augment the original dataset, or its unaugmented copy {cam.rgb + RAW_SUFFIX!r} "
+                       "(written with --keep-raw)")  # fmt: skip
 
 
 def episode_task_name(task: AugmentTask) -> str:
@@ -619,6 +698,7 @@ def augment_dataset(
     output: str | os.PathLike[str] | None = None,
     extra_metadata: Mapping[str, Any] | None = None,
     task: str | None = None,
+    allow_nonempty: bool = False,
 ) -> AugmentReport:
     """Augment every episode of ``reader`` into ``writer``; resumable, verified.
 
@@ -645,13 +725,18 @@ def augment_dataset(
         extra_metadata: more entries for the ``"aimbot"`` metadata record.
         task: language instruction for episodes whose source has none (default: the source's
             environment name, e.g. ``"Lift"``); episodes with their own instruction keep it.
+        allow_nonempty: write into a destination folder that already holds files no augment of this
+            output wrote (:func:`check_destination_is_new_or_ours`); a destination this job started is
+            resumed either way.
 
     Returns:
         An :class:`AugmentReport`.
 
     Raises:
         aimbot.InputError: an argument is invalid (named; ``engine``, ``workers``, ``ray_address``,
-            ``limit``, ``style``), checked before anything is written.
+            ``limit``, ``style``), the destination holds something no augment of this output started,
+            or the spec's RGB columns already carry cues (:func:`check_source_without_cues`); all checked
+            before anything is written.
         AugmentError: an episode failed (named with its key); finished episodes are kept, and a run
             that wrote no episode removes its job record, so it leaves nothing behind.
         aimbot.datasets.lock.OutputLockedError: another job is writing this output.
@@ -674,6 +759,8 @@ def augment_dataset(
     style = stack if stack.extras else stack.style
     metadata = reader.metadata
     validate_spec(spec, reader.features(), metadata)
+    check_source_without_cues(spec, metadata)
+    check_destination_is_new_or_ours(writer, allow_nonempty=allow_nonempty)
     indices = reader.episode_indices()
     # LeRobot numbers episodes 0..N-1; HDF5 sinks keep the source's demo numbers.
     numbering = output_numbering(indices) if writer_numbers_from_zero(writer) else {i: i for i in indices}
@@ -785,6 +872,7 @@ def _augment_locked(
         "source_format": metadata.get("format"),
         "drawable": drawable_record(spec, metadata, keep_raw) if layout is same_layout else None,
         "image_layout": output_image_layouts(spec, layout, keep_raw),
+        "cue_columns": output_cue_columns(spec, layout),
         **dict(extra_metadata or {}),
     }
     writer.finalize({"aimbot": record})

@@ -77,6 +77,7 @@ class SyntheticFrames(torch.utils.data.Dataset):
             ee=EndEffectorFeatures(
                 position="observation.state[0:3]",
                 rotation="observation.state[3:7]",
+                rotation_format="quat_xyzw",
                 is_open="observation.state[7]",
                 open_threshold=0.06,
                 gripper_width_m="observation.state[7]",

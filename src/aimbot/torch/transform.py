@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import Any, Literal
 
@@ -152,7 +152,7 @@ class EndEffectorFeatures:
 
     Attributes:
         position, rotation: feature references, e.g. ``"observation.state[0:3]"``.
-        rotation_format: how ``rotation`` is stored.
+        rotation_format: how ``rotation`` is stored; required with ``rotation`` (no order is assumed).
         world_from_ee: feature reference of the whole pose (then position and rotation are unused).
         is_open: feature reference of the gripper state.
         open_threshold, open_if: the open rule.
@@ -164,7 +164,7 @@ class EndEffectorFeatures:
 
     position: str | None = "observation.state[0:3]"
     rotation: str | None = "observation.state[3:7]"
-    rotation_format: RotationFormat = "quat_xyzw"
+    rotation_format: RotationFormat | None = None
     world_from_ee: str | None = None
     is_open: str = "observation.state[7]"
     open_threshold: float = 0.5
@@ -174,12 +174,21 @@ class EndEffectorFeatures:
 
     def __post_init__(self) -> None:
         formats = ("quat_xyzw", "quat_wxyz", "axis_angle", "matrix")
-        if self.rotation_format not in formats:
+        if self.rotation_format is None and self.world_from_ee is None:
+            raise fail("EndEffectorFeatures.rotation_format", "is missing (no quaternion order is assumed)",
+                       f"say how rotation is stored: one of {formats}")  # fmt: skip
+        if self.rotation_format is not None and self.rotation_format not in formats:
             raise fail("EndEffectorFeatures.rotation_format", f"is {self.rotation_format!r}", f"use one of {formats}")
         if self.open_if not in ("above", "below"):
             raise fail("EndEffectorFeatures.open_if", f"is {self.open_if!r}", 'use "above" or "below"')
         if self.world_from_ee is None and (self.position is None or self.rotation is None):
             raise fail("EndEffectorFeatures", "has no pose", "give position and rotation, or world_from_ee")
+
+    @property
+    def stored_rotation(self) -> RotationFormat:
+        """``rotation_format``, which construction checked is given wherever ``rotation`` is read."""
+        assert self.rotation_format is not None
+        return self.rotation_format
 
     def selected(
         self, sample: Mapping[str, Any], leading: tuple[int, ...]
@@ -199,7 +208,7 @@ class EndEffectorFeatures:
         else:
             assert self.position is not None and self.rotation is not None
             position, rotation = values(self.position), values(self.rotation)
-            size = {"quat_xyzw": 4, "quat_wxyz": 4, "axis_angle": 3, "matrix": 9}[self.rotation_format]
+            size = {"quat_xyzw": 4, "quat_wxyz": 4, "axis_angle": 3, "matrix": 9}[self.stored_rotation]
             if position.shape[-1] != 3 or rotation.shape[-1] != size:
                 raise fail(
                     f"{self.position} / {self.rotation}",
@@ -230,7 +239,7 @@ class EndEffectorFeatures:
             elif self.rotation_format == "matrix":
                 matrix = rotation.reshape(-1, 3, 3)
             else:
-                matrix = quat_to_matrix(rotation, self.rotation_format[5:])
+                matrix = quat_to_matrix(rotation, self.stored_rotation[5:])
             pose = rigid_transform(matrix, raw[:, :3].to(dtype))
         is_open = self.opened(gripper.to(device=device, dtype=dtype))
         width = None if width is None else width.to(device, dtype)
@@ -255,7 +264,7 @@ class EndEffectorFeatures:
         elif self.rotation_format == "matrix":
             ee = EndEffector.from_rotation_matrix(values[:3], values[3:].reshape(3, 3), is_open, width_m)
         else:
-            ee = EndEffector(values[:3], values[3:], is_open, self.rotation_format[5:], width_m)
+            ee = EndEffector(values[:3], values[3:], is_open, self.stored_rotation[5:], width_m)
         if style.jitter is None:
             return ee, ee
         camera = None if cam_from_world is None else cam_from_world.reshape(1, 4, 4).double()
@@ -285,7 +294,7 @@ class DrawCues:
     """
 
     cameras: tuple[CameraFeatures, ...]
-    ee: EndEffectorFeatures = field(default_factory=EndEffectorFeatures)
+    ee: EndEffectorFeatures
     style: Style | str = "default"
     drop_depth: bool = False
     inplace: bool = False
