@@ -4,6 +4,7 @@ LeRobot sources (depth from 12-bit HEVC video); the spec is checked before any w
 from __future__ import annotations
 
 import json
+import os
 import shutil
 from pathlib import Path
 
@@ -328,3 +329,63 @@ def test_failure_with_two_workers_lists_every_written_episode(regenerated_copy, 
     written = open_sink(out, "hdf5", reader.metadata)[0].finished_episodes()
     assert 1 in written and 2 not in written
     assert f"episodes {sorted(written)} are written and kept" in str(info.value)
+
+
+def test_an_unrelated_destination_is_refused_unless_allowed(regenerated, tmp_path) -> None:
+    """A folder or file no augment of this output started is someone else's: refused before any write."""
+    source, spec = regenerated
+    reader = Hdf5Reader(source)
+    folder = tmp_path / "someone_elses"
+    folder.mkdir()
+    (folder / "notes.txt").write_text("mine")
+    writer, layout = open_sink(folder, "lerobot-v21", reader.metadata)
+    with pytest.raises(InputError, match=r"destination: .*someone_elses is a folder that already holds files.*"
+                       r"pass --allow-nonempty"):  # fmt: skip
+        augment_dataset(reader, writer, spec, "default", layout=layout, progress=False, limit=1)
+    assert [p.name for p in folder.iterdir()] == ["notes.txt"]  # nothing written, no lock left
+    report = augment_dataset(reader, writer, spec, "default", layout=layout, progress=False, limit=1,
+                             allow_nonempty=True)  # fmt: skip
+    assert report.written == (1,) and (folder / "notes.txt").read_text() == "mine"
+    # Now it is this job's output (its manifest is there): the same run resumes without the flag.
+    again = augment_dataset(reader, writer, spec, "default", layout=layout, progress=False, limit=1)
+    assert again.written == () and again.skipped == (1,)
+    other = tmp_path / "other.hdf5"
+    shutil.copy(source, other)  # an HDF5 file with demos that would count as finished and be merged in
+    writer, layout = open_sink(other, "hdf5", reader.metadata)
+    for allow in (False, True):
+        with pytest.raises(InputError, match=r"other.hdf5 already exists and no aimbot augment of this output"):
+            augment_dataset(reader, writer, spec, "default", layout=layout, progress=False, allow_nonempty=allow)
+
+
+def test_a_killed_run_that_left_only_its_lock_resumes(regenerated, tmp_path) -> None:
+    """Killed right after taking the lock (no manifest yet): the folder is this job's, not someone else's."""
+    source, spec = regenerated
+    reader = Hdf5Reader(source)
+    out = tmp_path / "out"
+    writer, layout = open_sink(out, "lerobot-v21", reader.metadata)
+    lock = job_manifest_path(writer).with_suffix(".lock")
+    lock.parent.mkdir(parents=True)
+    lock.write_text(json.dumps({"host": "elsewhere", "pid": 1, "started": 0.0, "token": "dead"}))
+    os.utime(lock, (0, 0))  # untouched for decades: stale
+    report = augment_dataset(reader, writer, spec, "default", layout=layout, progress=False, limit=1)
+    assert report.written == (1,)
+
+
+def test_augmenting_images_that_already_carry_cues_is_refused(regenerated, tmp_path, cli) -> None:
+    source, spec = regenerated
+    first = tmp_path / "first.hdf5"
+    hdf5_job(source, spec, first, limit=1, keep_raw=True)
+    reader = Hdf5Reader(first)
+    assert reader.metadata["aimbot"]["cue_columns"] == ["obs/agentview_image", "obs/robot0_eye_in_hand_image"]
+    writer, layout = open_sink(tmp_path / "second.hdf5", "hdf5", reader.metadata)
+    with pytest.raises(InputError, match=r"source: camera agentview's column 'obs/agentview_image' already carries "
+                       r"AimBot cues.*'obs/agentview_image_raw'"):  # fmt: skip
+        augment_dataset(reader, writer, spec, "default", layout=layout, progress=False)
+    # Its unaugmented copies (the spec the output records of its own columns) may be drawn on again.
+    own = parse_spec(reader.metadata["aimbot"]["drawable"]["spec"])
+    report = augment_dataset(reader, writer, own, "bullseye", layout=layout, progress=False)
+    assert report.written == (1,)
+    done = cli.run("augment", str(first), str(tmp_path / "third"), "--spec", str(spec), "--quiet")
+    assert done.returncode == 2 and done.stderr.count("\n") == 1
+    assert done.stderr.startswith("aimbot augment: error: source: camera agentview's column 'obs/agentview_image'")
+    assert not (tmp_path / "third").exists()

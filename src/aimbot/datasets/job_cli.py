@@ -53,7 +53,7 @@ def _augment(args: argparse.Namespace) -> int:
             reader, writer, args.spec, args.style,
             workers=args.workers, engine=args.engine, ray=_ray_options(args), limit=args.limit,
             keep_raw=args.keep_raw, layout=layout, progress=not args.quiet, verify=not args.no_verify,
-            output=args.destination, task=args.task,
+            output=args.destination, task=args.task, allow_nonempty=args.allow_nonempty,
         )  # fmt: skip
     except (DatasetError, InputError, EngineError, OSError) as error:
         from aimbot.cli import report_error
@@ -147,6 +147,12 @@ def add_commands(subparsers: Any) -> None:
     augment.add_argument("--keep-raw", action="store_true", help="also keep the unaugmented images as <key>_raw")
     augment.add_argument("--task", default=None,
                          help="language instruction for episodes without one (default: the env name)")  # fmt: skip
+    augment.add_argument(
+        "--allow-nonempty", action="store_true",
+        help="write into a destination folder that already holds files no augment of this output wrote "
+        "(files at the output's own paths are replaced); by default such a folder is refused. A destination "
+        "this job started (its meta/.aimbot_job.json or lock file) is always resumed",
+    )  # fmt: skip
     augment.add_argument("--no-verify", action="store_true", help="skip the final verification")
     _engine_arguments(augment)
     ray = augment.add_argument_group("Ray (--engine ray)")
