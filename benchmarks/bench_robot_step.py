@@ -100,13 +100,13 @@ def main() -> None:
 
     def step() -> None:
         ee = ee_source(obs, calibration)
-        augment_robot_frame(calibration, rgb, depth, ee)
+        augment_robot_frame(calibration, rgb, depth, ee, depth_scale=0.001)
 
     def step_given_ee() -> None:
-        augment_robot_frame(calibration, rgb, depth, fixed_ee)
+        augment_robot_frame(calibration, rgb, depth, fixed_ee, depth_scale=0.001)
 
     fixed_ee = EndEffector.from_matrix(ee_pose, True)
-    check = augment_robot_frame(calibration, rgb, depth, fixed_ee)
+    check = augment_robot_frame(calibration, rgb, depth, fixed_ee, depth_scale=0.001)
     drawn = {name: int((check.images[name] != rgb[name]).any(axis=-1).sum()) for name in names}
     assert all(count > 0 for count in drawn.values()), f"a cue is missing: {drawn}"
 

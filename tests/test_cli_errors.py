@@ -157,6 +157,11 @@ def inputs(tmp_path_factory: pytest.TempPathFactory) -> Path:
                        "gripperr": ("[gripper]", "[gripperr]")}.items():  # fmt: skip
         assert typo[0] in spec
         (root / f"spec_typo_{name}.toml").write_text(spec.replace(*typo))
+    from_cell = spec.replace('K = "obs/agentview_K"', 'K = "file:cell_invalid.json#cameras.front.intrinsics"')
+    assert from_cell != spec
+    (root / "spec_calibration_invalid.toml").write_text(from_cell)
+    (root / "spec_calibration_camera.toml").write_text(from_cell.replace("cell_invalid.json#cameras.front",
+                                                                         "cell.json#cameras.frnt"))  # fmt: skip
     no_order = "\n".join(line for line in spec.splitlines() if not line.startswith("rotation_convention"))
     (root / "spec_no_rotation_convention.toml").write_text(no_order)
     (root / "text.hdf5").write_text("not HDF5\n")
@@ -284,6 +289,16 @@ SCENARIOS: list[tuple[str, list[str], str]] = [
         "inspect-spec-no-rotation-convention",
         ["inspect", "demo.hdf5", "--spec", "spec_no_rotation_convention.toml"],
         "end_effector.rotation_convention is missing",
+    ),
+    (
+        "inspect-spec-calibration-invalid-json",
+        ["inspect", "demo.hdf5", "--spec", "spec_calibration_invalid.toml"],
+        "spec_calibration_invalid.toml: cameras.agentview.K: cell_invalid.json is not valid JSON",
+    ),
+    (
+        "inspect-spec-calibration-camera-typo",
+        ["inspect", "demo.hdf5", "--spec", "spec_calibration_camera.toml"],
+        "cameras.agentview.K: cell.json cameras.frnt: unknown key; did you mean 'front'?",
     ),
     (
         "augment-spec-kind-typo",

@@ -219,7 +219,7 @@ def test_single_view_functions(function, seed, depth_variant, broken, style, swa
 
     def run(depth):
         camera = call_checked(Camera, K, cam_from_world, width, height)
-        ee = call_checked(EndEffector, *pose)
+        ee = call_checked(EndEffector, *pose, "xyzw")
         if isinstance(ee, InputError):
             return ee
         if swap_arguments:

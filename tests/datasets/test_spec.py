@@ -1,6 +1,7 @@
 """The declarative spec: parsing, validation against features, and building core inputs."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -366,3 +367,45 @@ def test_min_abs_gripper_rule_is_the_official_libero_open_rule():
     ee = end_effector_poses(parse_spec(data), ep)
     np.testing.assert_array_equal(ee.is_open, [True, False, False, False])
     np.testing.assert_array_equal(ee.is_open, aimbot_libero_open_rule({"robot0_gripper_qpos": qpos}))
+
+
+@pytest.mark.parametrize(
+    ("entry", "scale"),
+    [({"depth_unit": "m"}, None), ({"depth_unit": "mm"}, 0.001), ({"depth_unit": "cm"}, 0.01),
+     ({"depth_unit": "100um"}, 1e-4), ({"depth_unit": "0.1mm"}, 1e-4), ({"depth_unit": "250 µm"}, 2.5e-4),
+     ({"depth_scale": 0.0001}, 1e-4), ({}, None)],
+)  # fmt: skip
+def test_depth_units_per_camera(entry, scale):
+    camera = {"rgb": "x", "depth": "d", "K": "k", "cam_from_world": "c", **entry}
+    spec = parse_spec({"cameras": {"a": camera}, "end_effector": {"pose": "p"}, "gripper": {"key": "g"}})
+    assert spec.cameras["a"].depth_scale == pytest.approx(scale)
+
+
+@pytest.mark.parametrize(
+    ("entry", "message"),
+    [({"depth_unit": "furlong"}, "depth_unit: 'furlong' is not a depth unit"),
+     ({"depth_unit": "-1mm"}, "depth_unit: '-1mm' is not a depth unit"),
+     ({"depth_scale": -0.001}, "depth_scale: -0.001 is not metres per unit > 0"),
+     ({"depth_scale": "0.001"}, "depth_scale: '0.001' is not metres per unit > 0")],
+)  # fmt: skip
+def test_bad_depth_units_name_the_entry(entry, message):
+    camera = {"rgb": "x", "depth": "d", "K": "k", "cam_from_world": "c", **entry}
+    with pytest.raises(SpecError, match=re.escape(message)):
+        parse_spec({"cameras": {"a": camera}, "end_effector": {"pose": "p"}, "gripper": {"key": "g"}})
+
+
+def test_a_tenth_of_a_millimetre_depth_draws_as_millimetres(setup):
+    """A D405's 100 um counts with depth_unit = "100um" give the cues of the same depth in mm."""
+    spec, episode, _, _ = setup
+    tenth = Episode(episode.index, dict(episode.columns), episode.task, episode.attrs)
+    tenth.columns["obs/front_depth"] = episode.columns["obs/front_depth"] * np.uint16(10)
+    document = spec_document(spec, episode.attrs)
+    document["cameras"]["front"]["depth_scale"] = 0.0001
+    document["cameras"]["front"]["depth"] = "obs/front_depth"
+    counted = parse_spec(document)
+    assert counted.cameras["front"].depth_scale == 0.0001
+    want, ee = episode_inputs(spec, episode, episode.attrs)
+    got, _ = episode_inputs(counted, tenth, episode.attrs)
+    drawn = [aimbot.render_batch(c["front"].rgb, c["front"].depth, c["front"].camera, ee, "fixed",
+                                 depth_scale=c["front"].depth_scale) for c in (want, got)]  # fmt: skip
+    np.testing.assert_array_equal(drawn[1], drawn[0])

@@ -77,6 +77,10 @@ def test_wire_format_matches_openpi_client():
         packb({"bad": np.array([object()])})
 
 
+#: Metres per depth count of the paper's cell: D435 shoulder cameras, a D405 on the wrist.
+DEPTH_SCALES = {"left_shoulder": 0.001, "right_shoulder": 0.001, "wrist": 0.0001}
+
+
 def _observation(cell, calibration, step: int) -> dict:
     """A DROID-style observation at the cell's home pose (joint 1 nudged per step)."""
     joints = cell.joints + np.array([0.01 * step, 0, 0, 0, 0, 0, 0])
@@ -92,7 +96,8 @@ def _observation(cell, calibration, step: int) -> dict:
         camera = calibration.camera(slot.camera, world_from_ee)
         depth = plane_depth(camera)
         obs[slot.key] = np.full((camera.height, camera.width, 3), 90, dtype=np.uint8)
-        obs[slot.depth_key] = np.nan_to_num(depth / 0.001).astype(np.uint16)  # RealSense-style counts
+        counts = np.nan_to_num(depth / DEPTH_SCALES[slot.camera])  # RealSense-style counts, the camera's own unit
+        obs[slot.depth_key] = counts.astype(np.uint16)
     return obs
 
 
@@ -112,7 +117,7 @@ def test_wrapper_transform_augments_before_resize(cell):
             return {"actions": np.zeros((10, 8))}
 
     inner = Recorder()
-    policy = AimbotPolicy(inner, calibration)
+    policy = AimbotPolicy(inner, calibration, depth_scale=DEPTH_SCALES)
     obs = _observation(cell, calibration, 0)
     original = {key: np.array(value) for key, value in obs.items() if isinstance(value, np.ndarray)}
     result = policy.infer(obs)
@@ -154,7 +159,7 @@ def test_wrapper_errors_name_keys_and_cameras(cell):
     calibration = _cell_calibration(cell)
     with pytest.raises(InputError, match="'front' is not in the calibration"):
         AimbotPolicy(object(), calibration, slots=[ImageSlot("observation/front", "front")])
-    policy = AimbotPolicy(object(), calibration)
+    policy = AimbotPolicy(object(), calibration, depth_scale=DEPTH_SCALES)
     obs = _observation(cell, calibration, 0)
     del obs["observation/wrist_image_left_depth"]
     with pytest.raises(InputError, match="observation/wrist_image_left_depth"):
@@ -177,7 +182,7 @@ def test_client_loop_over_websocket(cell, client):
         else:
             remote = connect_policy("127.0.0.1", server.port)
             assert type(remote).__name__ == "WebsocketClientPolicy"
-        policy = AimbotPolicy(remote, calibration)
+        policy = AimbotPolicy(remote, calibration, depth_scale=DEPTH_SCALES)
         assert policy.get_server_metadata() == {"action_horizon": 10}
         actions = []
         for step in range(STEPS):
@@ -215,7 +220,8 @@ def test_depth_images_baseline_over_websocket(cell):
     calibration = _cell_calibration(cell)
     with FakePolicyServer(max_requests=1) as server:
         remote = WebsocketPolicyClient(server.uri)
-        policy = AimbotPolicy(remote, calibration, cues=False, depth_images=DepthImageConfig(near_m=0.2, far_m=1.2))
+        policy = AimbotPolicy(remote, calibration, depth_scale=DEPTH_SCALES, cues=False,
+                              depth_images=DepthImageConfig(near_m=0.2, far_m=1.2))  # fmt: skip
         obs = _observation(cell, calibration, 0)
         result = policy.infer(obs)
         assert result["actions"].shape == (10, 8)
@@ -241,3 +247,36 @@ def test_server_is_bounded_and_stops():
         port = server.port
     with pytest.raises(OSError):
         WebsocketPolicyClient(f"ws://127.0.0.1:{port}", open_timeout_s=2.0)  # stopped: nothing listens
+
+
+def test_each_camera_reads_integer_depth_in_its_own_unit(cell):
+    """A D405 wrist counts 0.1 mm, a D435 1 mm: per camera scales (numbers or the sensor itself) give the
+    metric depth's cues; one scale for all, or none, is not taken silently."""
+    calibration = _cell_calibration(cell)
+    obs = _observation(cell, calibration, 0)
+    metric = dict(obs)
+    for slot in DROID_SLOTS:
+        metric[slot.depth_key] = obs[slot.depth_key] * np.float32(DEPTH_SCALES[slot.camera])
+    reference = AimbotPolicy(object(), calibration, resize_to=None)
+    reference.transform(metric)
+
+    class Sensor:  # what a started RealSenseCapture answers
+        def __init__(self, scale):
+            self.depth_scale = scale
+
+    for scales in (DEPTH_SCALES, {name: Sensor(scale) for name, scale in DEPTH_SCALES.items()}):
+        policy = AimbotPolicy(object(), calibration, depth_scale=scales, resize_to=None)
+        policy.transform(obs)
+        for name in DEPTH_SCALES:
+            assert policy.last.traces[name].distance_m == pytest.approx(reference.last.traces[name].distance_m,
+                                                                       abs=0.005)  # fmt: skip
+    one_for_all = AimbotPolicy(object(), calibration, depth_scale=0.001, resize_to=None)
+    one_for_all.transform(obs)  # the wrist's 0.1 mm counts read as mm: ten times too far
+    assert one_for_all.last.traces["wrist"].distance_m != pytest.approx(reference.last.traces["wrist"].distance_m,
+                                                                       abs=0.05)  # fmt: skip
+    with pytest.raises(InputError, match=r"depth_scale: is missing for camera 'left_shoulder', whose depth is uint16"):
+        AimbotPolicy(object(), calibration).transform(obs)
+    with pytest.raises(InputError, match=r"depth_scale: is missing for camera 'wrist'"):
+        AimbotPolicy(object(), calibration, depth_scale={"left_shoulder": 0.001, "right_shoulder": 0.001}).transform(
+            obs
+        )

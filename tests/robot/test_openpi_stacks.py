@@ -9,7 +9,7 @@ from aimbot.errors import InputError
 from aimbot.robot.openpi import DROID_SLOTS, AimbotPolicy
 from aimbot.robot.step import augment_robot_frame
 
-from .test_openpi import _cell_calibration, _observation
+from .test_openpi import DEPTH_SCALES, _cell_calibration, _observation
 
 
 class ZeroPolicy:
@@ -23,12 +23,12 @@ def frames(policy, calibration, obs, style, inputs):
     ee = policy.ee_source(obs, calibration)
     rgb = {slot.camera: obs[slot.key] for slot in DROID_SLOTS}
     depth = {slot.camera: obs[slot.depth_key] for slot in DROID_SLOTS}
-    return augment_robot_frame(calibration, rgb, depth, ee, style=style, inputs=inputs).images
+    return augment_robot_frame(calibration, rgb, depth, ee, style=style, inputs=inputs, depth_scale=DEPTH_SCALES).images
 
 
 def test_trajectory_follows_earlier_calls_and_resets(cell):
     calibration = _cell_calibration(cell)
-    policy = AimbotPolicy(ZeroPolicy(), calibration, style="trajectory", resize_to=None)
+    policy = AimbotPolicy(ZeroPolicy(), calibration, style="trajectory", resize_to=None, depth_scale=DEPTH_SCALES)
     observations = [_observation(cell, calibration, step) for step in range(3)]
     positions = [policy.ee_source(obs, calibration).position for obs in observations]
     assert np.linalg.norm(positions[2] - positions[0]) > 0.005
@@ -51,7 +51,7 @@ def test_trajectory_follows_earlier_calls_and_resets(cell):
 
 def test_chunk_cue_draws_the_chunk_given(cell):
     calibration = _cell_calibration(cell)
-    policy = AimbotPolicy(ZeroPolicy(), calibration, style="default+chunk", resize_to=None)
+    policy = AimbotPolicy(ZeroPolicy(), calibration, style="default+chunk", resize_to=None, depth_scale=DEPTH_SCALES)
     obs = _observation(cell, calibration, 0)
     plain = policy.transform(obs)
     np.testing.assert_array_equal(plain["observation/exterior_image_1_left"],

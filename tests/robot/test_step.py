@@ -21,7 +21,7 @@ def test_step_matches_core_calls_and_reads_uint16(cell):
         rgb[name] = np.full((camera.height, camera.width, 3), 70, dtype=np.uint8)
         depth_m[name] = plane_depth(camera).astype(np.float32)
         depth_u16[name] = np.nan_to_num(np.round(depth_m[name] / 0.001)).astype(np.uint16)
-    out = augment_robot_frame(calibration, rgb, depth_u16, ee)
+    out = augment_robot_frame(calibration, rgb, depth_u16, ee, depth_scale=0.001)
     assert set(out.images) == set(calibration.names) and not out.errors
     for name in calibration.names:
         camera = calibration.camera(name, ee.world_from_ee)  # the pose the step function uses
@@ -38,7 +38,9 @@ def test_step_matches_core_calls_and_reads_uint16(cell):
     height = cell.world_from_ee[2, 3] / -cell.world_from_ee[2, 2]
     assert out.traces["wrist"].distance_m == pytest.approx(height, abs=0.011)
     with pytest.raises(InputError, match="wrist"):
-        augment_robot_frame(calibration, rgb, {k: v for k, v in depth_u16.items() if k != "wrist"}, ee)
+        augment_robot_frame(
+            calibration, rgb, {k: v for k, v in depth_u16.items() if k != "wrist"}, ee, depth_scale=0.001
+        )
 
 
 def test_depth_to_gray_ramp_and_holes():

@@ -195,8 +195,11 @@ def test_misconfigured_features_are_rejected():
         CameraFeatures("image", "depth", K=np.eye(4), cam_from_world=np.eye(4))
     with pytest.raises(InputError, match="rotation_format"):
         EndEffectorFeatures(rotation_format="euler")
+    with pytest.raises(InputError, match=r"EndEffectorFeatures.rotation_format: is missing \(no quaternion order"):
+        EndEffectorFeatures(position="observation.state[0:3]", rotation="observation.state[3:7]")
+    EndEffectorFeatures(world_from_ee="observation.pose")  # a whole pose needs no rotation format
     with pytest.raises(InputError, match="cameras"):
-        DrawCues(cameras=())
+        DrawCues(cameras=(), ee=EndEffectorFeatures(rotation_format="quat_xyzw"))
 
 
 def test_drawing_in_place_reuses_the_batch_tensors():

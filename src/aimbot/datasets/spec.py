@@ -6,7 +6,8 @@ A spec is a small TOML file::
     rgb = "obs/agentview_image"          # (T, H, W, 3) uint8 column
     depth = "obs/agentview_depth"        # (T, H, W) or (T, H, W, 1) column, or "plane:z=0.8" for a camera
                                          # without depth: a plane's depth (docs/depth-free.md)
-    depth_unit = "m"                     # "m", "mm", or depth_scale = <metres per unit>
+    depth_unit = "m"                     # "m", "mm", "cm", "um", with a count: "100um" / "0.1mm"
+                                         # (D405), or depth_scale = <metres per unit> (e.g. 0.0001)
     kind = "fixed"                       # "fixed" (shooting line) or "wrist" (reticle)
     orientation = "flip_vertical"        # how the stored image differs from upright:
                                          # "none", "flip_vertical", "flip_horizontal", "rotate_180"
@@ -64,7 +65,6 @@ Convention:
 
 from __future__ import annotations
 
-import json
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -112,6 +112,9 @@ class CameraSpec:
     cam_from_world: Ref | None = None
     world_from_cam: Ref | None = None
     ee_from_cam: Ref | None = None
+    #: ``(width, height)`` of the images ``K`` was calibrated for, when its file says (a calibration
+    #: file's ``intrinsics``); :func:`check_spec` compares it with the RGB column's.
+    calibrated_size: tuple[int, int] | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -177,7 +180,7 @@ def _static(value: Any, where: str, base: Path | None) -> Ref:
     """An inline TOML array -> float array; strings stay references (``file:`` resolved)."""
     if isinstance(value, str):
         if value.startswith("file:"):
-            return _load_file_ref(value, where, base)
+            return _file_value(value, where, base)[0]
         if not (value.startswith("attr:") or _REF.match(value)):
             raise SpecError(f"{where}: {value!r} is not a column reference like 'key' or 'key[0:3]'")
         return value
@@ -188,7 +191,36 @@ def _static(value: Any, where: str, base: Path | None) -> Ref:
     return arr
 
 
-def _load_file_ref(ref: str, where: str, base: Path | None) -> np.ndarray:
+#: Spec entries that hold a rigid transform: a ``file:`` reference to one reads every pose form of a
+#: calibration file (:func:`aimbot.robot.calibration.pose_from_spec`).
+POSE_ENTRIES = (*CAMERA_POSE_KEYS, "pose", "world_from_base")
+#: What a camera entry of a calibration file holds -> the spec entry that may reference it.
+CALIBRATION_ITEMS = {"intrinsics": "K", "world_from_cam": "world_from_cam", "base_from_cam": "world_from_cam",
+                     "ee_from_cam": "ee_from_cam"}  # fmt: skip
+
+
+def _file_value(ref: str, where: str, base: Path | None) -> tuple[np.ndarray, tuple[int, int] | None]:
+    """The value of a ``file:<path>#<dotted.key>`` reference for the spec entry ``where`` names last
+    (``"spec.toml: cameras.front.K"`` -> ``K``), and the ``(width, height)`` its intrinsics belong to
+    (None unless it is intrinsics with a size).
+
+    ``.npy`` / ``.npz`` files hold arrays. JSON or YAML files are read as :func:`aimbot.robot.load_calibration`
+    reads them; a key ``cameras.<name>.<item>`` into a calibration file (one with ``"cameras"``) is
+    parsed by :func:`aimbot.robot.calibration_from_dict` as a whole, so every form it accepts means the
+    same here: ``intrinsics`` (``K`` or ``fx``/``fy``/``cx``/``cy``/``ppx``/``ppy``) for ``K``,
+    ``world_from_cam`` or ``base_from_cam`` (then ``world_from_base @ base_from_cam``, as the file
+    means it) for ``world_from_cam``, ``ee_from_cam`` for ``ee_from_cam``; its ``world_from_base`` for
+    ``world_from_base``. Any other key: intrinsics for ``K``, a pose form for the pose entries
+    (:data:`POSE_ENTRIES`), else an array of numbers.
+
+    Raises:
+        SpecError: naming ``where``: a missing file or key, a file that does not parse, a calibration
+            item the entry cannot take, or a value of the wrong form.
+    """
+    from aimbot.errors import InputError
+    from aimbot.robot.calibration import intrinsics_from_spec, pose_from_spec, read_calibration_file
+
+    entry = where.rsplit(".", 1)[-1]
     path_part, _, key = ref[len("file:") :].partition("#")
     path = Path(path_part)
     if not path.is_absolute() and base is not None:
@@ -196,18 +228,66 @@ def _load_file_ref(ref: str, where: str, base: Path | None) -> np.ndarray:
     if not path.is_file():
         raise SpecError(f"{where}: calibration file {path} not found")
     if path.suffix == ".npy":
-        return np.asarray(np.load(path), dtype=np.float64)
+        return np.asarray(np.load(path), dtype=np.float64), None
     if path.suffix == ".npz":
         with np.load(path) as data:
             if key not in data:
                 raise SpecError(f"{where}: {path} has no array {key!r} (has {sorted(data.files)})")
-            return np.asarray(data[key], dtype=np.float64)
-    node: Any = json.loads(path.read_text())
-    for part in filter(None, key.split(".")):
-        if not isinstance(node, dict) or part not in node:
-            raise SpecError(f"{where}: {path} has no entry {key!r} (stopped at {part!r})")
-        node = node[part]
-    return np.asarray(node, dtype=np.float64)
+            return np.asarray(data[key], dtype=np.float64), None
+    label = f"{where} ({path.name}#{key})"
+    parts = [part for part in key.split(".") if part]
+    try:
+        document = read_calibration_file(path, argument=where)
+        if isinstance(document, Mapping) and "cameras" in document and parts[:1] in (["cameras"], ["world_from_base"]):
+            return _calibration_value(document, parts, entry, where, path)
+        node: Any = document
+        for part in parts:
+            if not isinstance(node, Mapping) or part not in node:
+                raise SpecError(f"{where}: {path} has no entry {key!r} (stopped at {part!r})")
+            node = node[part]
+        if entry == "K" and isinstance(node, Mapping):
+            K, width, height = intrinsics_from_spec(node, label)
+            return K, (width, height)
+        if entry in POSE_ENTRIES and (isinstance(node, Mapping) or np.size(node) == 6):
+            return pose_from_spec(node, label), None
+        from aimbot.io import numbers_array
+
+        value = numbers_array(node, label, "the value", np.shape(node)) if isinstance(node, list) else node
+        return np.asarray(value, dtype=np.float64), None
+    except InputError as error:
+        raise SpecError(str(error)) from None
+    except (TypeError, ValueError) as error:
+        raise SpecError(f"{label}: is not an array of numbers ({error}); point at a numeric entry") from None
+
+
+def _calibration_value(
+    document: Mapping[str, Any], parts: list[str], entry: str, where: str, path: Path
+) -> tuple[np.ndarray, tuple[int, int] | None]:
+    """:func:`_file_value` of a key into a calibration file's parsed ``document``."""
+    from aimbot.robot.calibration import calibration_from_dict
+
+    calibration = calibration_from_dict(document, source=path.name)  # the whole file, as check-calibration reads it
+    if parts == ["world_from_base"] and entry == "world_from_base":
+        return calibration.world_from_base, None
+    if len(parts) != 3 or parts[0] != "cameras":
+        raise SpecError(f"{where}: {path.name}#{'.'.join(parts)} is not an entry {entry} can take; point at "
+                        "cameras.<name>.intrinsics (K), .world_from_cam or .base_from_cam (world_from_cam), "
+                        ".ee_from_cam (ee_from_cam), or world_from_base (world_from_base)")  # fmt: skip
+    name, item = parts[1], parts[2]
+    check_known_keys({name: None}, calibration.names, f"{where}: {path.name} cameras", SpecError)
+    if item not in document["cameras"][name]:
+        raise SpecError(f"{where}: {path.name}'s camera {name!r} has no {item!r} (it has "
+                        f"{', '.join(document['cameras'][name])}); point at one of those")  # fmt: skip
+    wanted = CALIBRATION_ITEMS.get(item)
+    if wanted != entry:
+        fix = f'write {wanted} = "file:{path.name}#cameras.{name}.{item}"' if wanted else "point at another item"
+        raise SpecError(f"{where}: {path.name}'s cameras.{name}.{item} is not a value for {entry}; {fix}")
+    if item == "intrinsics":
+        camera = calibration.fixed[name] if name in calibration.fixed else calibration.wrist[name]
+        return np.asarray(camera.K, dtype=np.float64), (camera.width, camera.height)
+    if item == "ee_from_cam":
+        return calibration.wrist[name].ee_from_cam, None
+    return calibration.fixed[name].world_from_cam, None  # base_from_cam: world_from_base @ base_from_cam
 
 
 def _choice(value: Any, options: tuple[str, ...], where: str) -> str:
@@ -225,14 +305,38 @@ def _table(value: Any, known: tuple[str, ...], where: str) -> Mapping[str, Any]:
     return value
 
 
+#: Metres per unit of the depth units a spec's ``depth_unit`` may name (with an optional count before it).
+DEPTH_UNITS_M = {"m": 1.0, "cm": 0.01, "mm": 0.001, "um": 1e-6, "µm": 1e-6}
+_DEPTH_UNIT = re.compile(r"^(?P<count>\d+(?:\.\d*)?|\.\d+)?\s*(?P<unit>m|cm|mm|um|µm)$")
+
+
+def depth_scale_of_unit(unit: str) -> float | None:
+    """Metres per stored depth unit of a ``depth_unit``: ``"m"`` (None: already metres), ``"mm"`` (0.001),
+    ``"cm"``, ``"um"``/``"µm"``, each optionally after a count: ``"100um"`` or ``"0.1mm"`` is 0.0001
+    (a RealSense D405's unit), ``"0.25mm"`` 0.00025. None also for a unit of exactly one metre.
+
+    Raises:
+        ValueError: ``unit`` is not of that form.
+    """
+    found = _DEPTH_UNIT.match(unit.strip()) if isinstance(unit, str) else None
+    if found is None:
+        raise ValueError(f"{unit!r} is not a depth unit like 'm', 'mm', '100um' or '0.1mm'")
+    scale = float(found["count"] or 1.0) * DEPTH_UNITS_M[found["unit"]]
+    return None if scale == 1.0 else scale
+
+
 def _depth_scale(entry: Mapping[str, Any], where: str) -> float | None:
+    """Metres per stored depth unit of a camera entry (``depth_scale``, or ``depth_unit``, default metres)."""
     if "depth_scale" in entry:
-        return float(entry["depth_scale"])
-    unit = entry.get("depth_unit", "m")
-    scales = {"m": None, "mm": 0.001}
-    if unit not in scales:
-        raise SpecError(f"{where}.depth_unit: {unit!r} is not 'm' or 'mm'; or give depth_scale (metres per unit)")
-    return scales[unit]
+        scale = entry["depth_scale"]
+        if isinstance(scale, bool) or not isinstance(scale, int | float) or not np.isfinite(scale) or scale <= 0:
+            raise SpecError(f"{where}.depth_scale: {scale!r} is not metres per unit > 0 (RealSense D435: 0.001, D405: "
+                            "0.0001)")  # fmt: skip
+        return float(scale)
+    try:
+        return depth_scale_of_unit(entry.get("depth_unit", "m"))
+    except ValueError as error:
+        raise SpecError(f"{where}.depth_unit: {error}; or give depth_scale (metres per unit)") from None
 
 
 def parse_spec(data: Mapping[str, Any], *, source: str = "<spec>", base: Path | None = None) -> Spec:
@@ -266,11 +370,18 @@ def parse_spec(data: Mapping[str, Any], *, source: str = "<spec>", base: Path | 
             raise SpecError(f"{w}: gives both depth_unit and depth_scale; keep one")
         if depth_plane(str(entry["depth"]), f"{w}.depth") is not None and "depth_scale" in entry:
             raise SpecError(f"{w}.depth_scale: a plane's depth is in metres; remove depth_scale")
+        K_ref = entry["K"]
+        K, calibrated_size = (
+            _file_value(K_ref, f"{w}.K", base)
+            if isinstance(K_ref, str) and K_ref.startswith("file:")
+            else (_static(K_ref, f"{w}.K", base), None)
+        )
         cams[name] = CameraSpec(
             name=name,
             rgb=str(entry["rgb"]),
             depth=str(entry["depth"]),
-            K=_static(entry["K"], f"{w}.K", base),
+            K=K,
+            calibrated_size=calibrated_size,
             kind=kind,  # type: ignore[arg-type]
             depth_scale=_depth_scale(entry, w),
             orientation=_choice(entry.get("orientation", "none"), ORIENTATIONS, f"{w}.orientation"),  # type: ignore[arg-type]
@@ -567,6 +678,12 @@ def check_spec(spec: Spec, features: Mapping[str, FeatureInfo], metadata: Mappin
             errors.append(f"{w}.rgb: {cam.rgb!r} is {rgb.kind} {rgb.dtype} {rgb.shape}, expected uint8 RGB (H, W, 3)")
         else:
             hw = rgb.shape[:2]
+            size = cam.calibrated_size
+            if size is not None and (hw[1], hw[0]) != size:
+                errors.append(
+                    f"{w}.K: the intrinsics are for {size[0]}x{size[1]} images, but rgb {cam.rgb!r} is "
+                    f"{hw[1]}x{hw[0]}; scale them to the stored images (or point at the matching calibration)"
+                )
         depth = features.get(cam.depth)
         if depth_plane(cam.depth, f"{w}.depth") is not None:
             pass  # made from the camera, not read

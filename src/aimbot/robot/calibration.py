@@ -263,29 +263,37 @@ def calibration_from_dict(data: Mapping[str, Any], source: str = "calibration") 
     return Calibration(fixed=fixed, wrist=wrist, world_from_base=world_from_base)
 
 
+def read_calibration_file(path: str | Path, argument: str = "calibration") -> Any:
+    """The parsed document of a calibration file: ``.json``, or ``.yaml``/``.yml`` (needs PyYAML, extra
+    ``robot``). What :func:`load_calibration` and a spec's ``file:`` references read (one reader).
+
+    Raises:
+        InputError: naming ``argument``: the file is missing, unreadable, or not valid JSON/YAML.
+    """
+    from aimbot.io import read_text
+
+    path = Path(path)
+    text = read_text(path, argument, "a .json or .yaml calibration file (see docs/robot.md)")
+    if path.suffix.lower() in (".yaml", ".yml"):
+        try:
+            import yaml
+        except ImportError:
+            raise fail(argument, f"{path.name} is YAML but PyYAML is not installed",
+                       "pip install 'aimbot[robot]' (or pyyaml), or use JSON") from None  # fmt: skip
+        try:
+            return yaml.safe_load(text)
+        except yaml.YAMLError as error:
+            problem = " ".join(str(error).split())
+            raise fail(argument, f"{path.name} is not valid YAML ({problem})", "fix the file") from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as error:
+        raise fail(argument, f"{path.name} is not valid JSON ({error})", "fix the file") from None
+
+
 def load_calibration(path: str | Path) -> Calibration:
     """Read a calibration file: ``.json``, or ``.yaml``/``.yml`` (needs PyYAML, extra ``robot``).
 
     The format is described in ``docs/robot.md`` and in :func:`calibration_from_dict`.
     """
-    from aimbot.io import read_text
-
-    path = Path(path)
-    text = read_text(path, "calibration", "a .json or .yaml calibration file (see docs/robot.md)")
-    if path.suffix.lower() in (".yaml", ".yml"):
-        try:
-            import yaml
-        except ImportError:
-            raise fail("calibration", f"{path.name} is YAML but PyYAML is not installed",
-                       "pip install 'aimbot[robot]' (or pyyaml), or use JSON") from None  # fmt: skip
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as error:
-            problem = " ".join(str(error).split())
-            raise fail("calibration", f"{path.name} is not valid YAML ({problem})", "fix the file") from None
-    else:
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as error:
-            raise fail("calibration", f"{path.name} is not valid JSON ({error})", "fix the file") from None
-    return calibration_from_dict(data, source=path.name)
+    return calibration_from_dict(read_calibration_file(path), source=Path(path).name)

@@ -30,8 +30,7 @@ from aimbot.render import Augmented
 from aimbot.robot.calibration import Calibration
 from aimbot.robot.depth_images import DepthImageConfig, add_depth_views
 from aimbot.robot.kinematics import ROBOSUITE_GRIP_SITE, HandOffset, panda_forward_kinematics
-from aimbot.robot.sensor import REALSENSE_DEPTH_SCALE
-from aimbot.robot.step import augment_robot_frame
+from aimbot.robot.step import DepthScales, augment_robot_frame, camera_depth_scale
 from aimbot.style import DEFAULT_STYLE, Style
 
 FRANKA_MAX_GRIPPER_WIDTH_M = 0.08
@@ -189,7 +188,10 @@ class AimbotPolicy:
             and wrist).
         ee_source: end-effector from the observation (default: Panda joint angles, :class:`JointStateEE`).
         style: the cue style, or a cue stack or its name (``"default+trajectory+chunk"``, :mod:`aimbot.cues`).
-        depth_scale: metres per unit of integer depth (RealSense 0.001).
+        depth_scale: metres per count of integer depth, one for every camera or per calibration camera
+            name (a number, or the camera's started :class:`~aimbot.robot.RealSenseCapture`, which reports
+            its own); required for integer depth (a D435 counts 0.001 m, a D405 0.0001 m), unused for
+            float metres (:func:`aimbot.robot.step.camera_depth_scale`).
         resize_to: ``(height, width)`` of the images sent, ``None`` to send them at sensor resolution.
         cues: draw the AimBot cues (False: only the depth-images baseline, if configured).
         depth_images: when set, add each slot's depth as a grayscale view ``key + suffix`` (the paper's
@@ -207,7 +209,7 @@ class AimbotPolicy:
     slots: Sequence[ImageSlot] = DROID_SLOTS
     ee_source: EESource = field(default_factory=JointStateEE)
     style: Style | CueStack | str = DEFAULT_STYLE
-    depth_scale: float = REALSENSE_DEPTH_SCALE
+    depth_scale: DepthScales = None
     resize_to: tuple[int, int] | None = (224, 224)
     cues: bool = True
     depth_images: DepthImageConfig | None = None
@@ -264,9 +266,11 @@ class AimbotPolicy:
                 out[slot.key] = augmented.images[slot.camera]
         image_keys = [slot.key for slot in self.slots]
         if self.depth_images is not None:
-            config = replace(self.depth_images, depth_scale=self.depth_scale)
-            out = add_depth_views(out, {slot.key: slot.depth_key for slot in self.slots}, config)
-            image_keys += [slot.key + config.suffix for slot in self.slots]
+            for slot in self.slots:
+                scale = camera_depth_scale(self.depth_scale, slot.camera, np.asarray(obs[slot.depth_key]))
+                config = self.depth_images if scale is None else replace(self.depth_images, depth_scale=scale)
+                out = add_depth_views(out, {slot.key: slot.depth_key}, config)
+                image_keys.append(slot.key + config.suffix)
         for slot in self.slots:
             out.pop(slot.depth_key, None)
         if self.resize_to is not None:
