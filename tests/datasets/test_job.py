@@ -389,3 +389,27 @@ def test_augmenting_images_that_already_carry_cues_is_refused(regenerated, tmp_p
     assert done.returncode == 2 and done.stderr.count("\n") == 1
     assert done.stderr.startswith("aimbot augment: error: source: camera agentview's column 'obs/agentview_image'")
     assert not (tmp_path / "third").exists()
+
+
+def test_the_same_job_from_two_folders_writes_the_same_bytes(regenerated, tmp_path, cli) -> None:
+    """Every file of the output, info.json and the lossless depth videos included, is the same whether
+    the job runs from the spec's folder or from another with other relative paths."""
+    import subprocess
+    import sys
+
+    source, spec = regenerated
+    outputs = []
+    for name, cwd in (("one", spec.parent), ("two", tmp_path)):
+        out = tmp_path / name / "v30"
+        relative_spec = spec.name if cwd == spec.parent else str(spec)
+        done = subprocess.run([sys.executable, "-m", "aimbot.cli", "augment", str(source), str(out), "--spec",
+                               relative_spec, "--format", "lerobot-v30", "--limit", "2", "--quiet"],
+                              cwd=cwd, env=cli.env(), capture_output=True, text=True, timeout=600)  # fmt: skip
+        assert done.returncode == 0, done.stderr
+        outputs.append({str(p.relative_to(out)): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()})
+    assert sorted(outputs[0]) == sorted(outputs[1])
+    assert any(name.endswith(".mp4") and "depth" in name for name in outputs[0])
+    differ = [name for name in outputs[0] if outputs[0][name] != outputs[1][name]]
+    assert differ == []
+    info = json.loads(outputs[0]["meta/info.json"])
+    assert info["aimbot"]["spec"] == str(spec.resolve())

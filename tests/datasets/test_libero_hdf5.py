@@ -109,3 +109,21 @@ def test_size_task_and_folder_are_checked(tmp_path: Path) -> None:
         LiberoHdf5Writer(tmp_path / "out.hdf5")
     LiberoHdf5Writer(tmp_path / "any", image_size=None).write_episode(robomimic_episode(0, 2, "lift", size=64))
     assert libero_file_name("pick up  the/cup") == "pick_up_the-cup_demo.hdf5"
+
+
+def test_files_are_named_after_the_benchmark_task_where_the_source_records_it(tmp_path: Path) -> None:
+    """OpenVLA's regeneration names a file ``f"{task.name}_demo.hdf5"`` (the BDDL file's stem) and its RLDS
+    builders read the instruction from that name; problem_info's wording (parsed from the BDDL) may differ."""
+    folder = tmp_path / "libero_10"
+    attrs = {"bddl_file_name": "chiliocosm/bddl_files/libero_10/KITCHEN_SCENE3_turn_on_the_stove.bddl",
+             "problem_info": {"language_instruction": "Turn on the stove."}, "num_demos": 50}  # fmt: skip
+    writer = LiberoHdf5Writer(folder, data_attrs=attrs)
+    writer.write_episode(robomimic_episode(0, 3, "Turn on the stove."))
+    writer.write_episode(robomimic_episode(1, 4, "put the bowl on the plate"))  # another task: its own words
+    writer.finalize({})
+    names = sorted(p.name for p in folder.iterdir())
+    assert names == ["KITCHEN_SCENE3_turn_on_the_stove_demo.hdf5", "put_the_bowl_on_the_plate_demo.hdf5"]
+    assert [e["instruction"] for e in parse_like_rlds_builder(folder / names[0])] == ["turn on the stove"]
+    for name in names:
+        with h5py.File(folder / name) as f:
+            assert f["data"].attrs["num_demos"] == 1  # the count in this file, not the source's 50

@@ -127,7 +127,11 @@ def test_is_noop_follows_openvla() -> None:
 
 def test_cli_regenerates_with_limit_and_resumes(recorded_demos: Path, tmp_path: Path, cli) -> None:
     out = tmp_path / "cli.hdf5"
-    done = cli.run("regenerate", str(recorded_demos), str(out), "--cameras", "agentview", "--size", "40x32",
+    source = tmp_path / "demos.hdf5"
+    shutil.copy(recorded_demos, source)
+    with h5py.File(source, "r+") as f:
+        f["data"].attrs["num_demos"] = len(f["data"])  # as LIBERO's files count their demos
+    done = cli.run("regenerate", str(source), str(out), "--cameras", "agentview", "--size", "40x32",
                    "--limit", "1", "--quiet", "--open-rule", "finger_qpos")  # fmt: skip
     assert done.returncode == 0, done.stderr
     spec = spec_path_for(out).read_text()
@@ -137,10 +141,11 @@ def test_cli_regenerates_with_limit_and_resumes(recorded_demos: Path, tmp_path: 
         assert sorted(f["data"]) == ["demo_1"]
         assert f["data/demo_1/obs/agentview_image"].shape == (STEPS, 32, 40, 3)
         assert "obs/robot0_eye_in_hand_image" not in f["data/demo_1"]
-    report = regenerate_dataset(recorded_demos, out, RegenerateConfig(("agentview",), 40, 32), limit=2, progress=False)
+        assert f["data"].attrs["num_demos"] == 1  # the demos this file holds, not the source's 3
+    report = regenerate_dataset(source, out, RegenerateConfig(("agentview",), 40, 32), limit=2, progress=False)
     assert report.skipped == (1,) and report.written == (2,)
     with h5py.File(out) as f:
-        assert sorted(f["data"]) == ["demo_1", "demo_2"]
+        assert sorted(f["data"]) == ["demo_1", "demo_2"] and f["data"].attrs["num_demos"] == 2
 
 
 def test_errors_name_the_key(recorded_demos: Path, tmp_path: Path) -> None:

@@ -211,3 +211,24 @@ def test_the_encoded_bytes_do_not_depend_on_the_cores_available(tmp_path):
 
     assert encode(1, pin=True) == encode(1, pin=False)
     assert encode(0, pin=True)[0] != encode(0, pin=False)[0]
+
+
+def test_lossless_depth_repeats_its_bytes_across_processes(tmp_path):
+    """Eight encodes of one array, each in its own process, write one file (the docs promise it)."""
+    import hashlib
+    import subprocess
+    import sys
+
+    np.save(tmp_path / "depth.npy", np.random.default_rng(2).uniform(0.2, 3.0, (20, 64, 64)).astype(np.float32))
+    script = ("import sys, numpy as np; from aimbot.datasets.video import encode_depth; "
+              "encode_depth(sys.argv[2], np.load(sys.argv[1]), 10)")  # fmt: skip
+    import aimbot
+
+    env = {**os.environ, "PYTHONPATH": str(Path(aimbot.__file__).resolve().parents[1])}  # this checkout
+    digests = set()
+    for i in range(8):
+        out = tmp_path / f"depth_{i}.mp4"
+        subprocess.run([sys.executable, "-c", script, str(tmp_path / "depth.npy"), str(out)], check=True,
+                       timeout=120, env=env)  # fmt: skip
+        digests.add(hashlib.sha256(out.read_bytes()).hexdigest())
+    assert len(digests) == 1

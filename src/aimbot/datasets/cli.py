@@ -11,9 +11,14 @@ from typing import Any
 
 
 def _inspect(args: argparse.Namespace) -> int:
-    from aimbot.datasets.inspect import inspect_dataset
+    from aimbot.datasets.inspect import inspect_dataset, write_spec_template
     from aimbot.errors import fail
 
+    if args.write_spec is not None:
+        if args.spec is not None:
+            raise fail("--write-spec", "writes a template from the dataset alone", "drop --spec (or --write-spec)")
+        print(write_spec_template(args.dataset, args.write_spec))
+        return 0
     text, problems = inspect_dataset(args.dataset, args.spec)
     print(text)
     if problems:
@@ -38,6 +43,11 @@ def add_commands(subparsers: Any) -> None:
     )
     p.add_argument("dataset", help="robomimic/LIBERO .hdf5 file or LeRobot dataset directory (v2.1 or v3.0)")
     p.add_argument("--spec", default=None, help="TOML spec mapping the dataset's keys to AimBot's inputs")
+    p.add_argument(
+        "--write-spec", default=None, metavar="SPEC.toml",
+        help="write a spec template guessed from the dataset's features (cameras, depth, K, poses, EE, gripper); "
+        'values only a person can know are "TODO: ..." and refused until filled in',
+    )  # fmt: skip
     p.set_defaults(func=_inspect)
     if importlib.util.find_spec("aimbot.datasets.job_cli") is not None:
         from aimbot.datasets import job_cli

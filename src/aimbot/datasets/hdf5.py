@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import json
 import shutil
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from typing import Any, Literal
 
 import numpy as np
@@ -378,16 +378,31 @@ class LiberoHdf5Writer:
                     f"images: regenerate at --size {width} (OpenVLA's protocol)",
                 )  # fmt: skip
         self.directory.mkdir(parents=True, exist_ok=True)
-        self._writer(self.directory / libero_file_name(episode.task)).write_episode(episode)
+        self._writer(self.directory / self.file_name(episode.task)).write_episode(episode)
+
+    def file_name(self, task: str) -> str:
+        """The ``<task>_demo.hdf5`` an episode with language instruction ``task`` goes to.
+
+        Named after the benchmark's task where the source says which it is: the stem of its
+        ``bddl_file_name`` (LIBERO's task name, what OpenVLA's regeneration names its files after,
+        ``f"{task.name}_demo.hdf5"``), for the episodes with the source's own instruction
+        (``problem_info["language_instruction"]``, which LIBERO parses from the BDDL and may word
+        differently). Otherwise (no BDDL file recorded, a LeRobot source, another instruction) after
+        the instruction itself (:func:`libero_file_name`).
+        """
+        bddl = self.data_attrs.get("bddl_file_name")
+        info = self.data_attrs.get("problem_info")
+        own = info.get("language_instruction") if isinstance(info, dict) else None
+        if isinstance(bddl, str) and bddl.strip() and task == own:
+            return PurePosixPath(bddl.replace("\\", "/")).stem + "_demo.hdf5"
+        return libero_file_name(task)
 
     def finalize(self, extra_metadata: dict[str, Any]) -> None:
         """Merge each task's parts into its ``<task>_demo.hdf5`` (``num_demos`` and ``total`` per file)."""
-        import h5py
-
         for path in self._task_files():
-            self._writer(path).finalize(extra_metadata)
-            with h5py.File(path, "r+") as f:
-                f["data"].attrs["num_demos"] = len(f["data"])
+            writer = self._writer(path)
+            writer.data_attrs.setdefault("num_demos", 0)  # every LIBERO file has one: the count written
+            writer.finalize(extra_metadata)
 
 
 class Hdf5Writer:
@@ -455,7 +470,9 @@ class Hdf5Writer:
         """Merge all part files (and demos of an earlier output) into ``path`` atomically.
 
         ``data`` attributes: ``data_attrs``, then each ``extra_metadata`` entry (dicts as JSON),
-        and ``total`` (frames over all demos). The part folder is removed afterwards.
+        and ``total`` (frames over all demos); a ``num_demos`` among them (LIBERO's) becomes the number
+        of demos this file holds, not the source's (``--limit 1`` writes one). The part folder is removed
+        afterwards.
         """
         import h5py
 
@@ -482,4 +499,6 @@ class Hdf5Writer:
             for key, value in {**self.data_attrs, **extra_metadata}.items():
                 data.attrs[key] = _encode_attr(value)
             data.attrs["total"] = total
+            if "num_demos" in data.attrs:  # a LIBERO source's count; this file holds its own (--limit: fewer)
+                data.attrs["num_demos"] = len(data)
         shutil.rmtree(self.parts, ignore_errors=True)

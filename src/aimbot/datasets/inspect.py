@@ -127,18 +127,16 @@ def inspect_dataset(path: str | Path, spec_path: str | Path | None = None) -> tu
     Returns the report text and the problems (empty when the spec fits or none was given); a layout
     problem starts with ``cameras.<name>.orientation:`` and names the layout found.
     """
-    from aimbot.datasets.spec import check_spec, load_spec, parse_spec
+    from aimbot.datasets.spec import check_spec, load_spec, own_spec
 
     reader = open_dataset(path)
     text = describe(reader)
     problems: list[str] = []
-    record = reader.metadata.get("aimbot")
-    drawable = record.get("drawable") if isinstance(record, dict) else None
-    own = drawable.get("spec") if isinstance(drawable, dict) else None
-    if spec_path is not None or isinstance(own, dict):
+    own = own_spec(reader.metadata) if spec_path is None else None
+    if spec_path is not None or own is not None:
         # without --spec, an `aimbot augment` output is checked against the spec of its own columns
-        name = str(spec_path) if spec_path is not None else 'aimbot["drawable"]["spec"] (the dataset\'s own)'
-        spec = load_spec(spec_path) if spec_path is not None else parse_spec(own, source=name)  # type: ignore[arg-type]
+        spec = load_spec(spec_path) if spec_path is not None else own[0]  # type: ignore[index]
+        name = spec.source
         problems = check_spec(spec, reader.features(), reader.metadata)
         text += f"\n\nspec {name}: " + ("OK" if not problems else f"{len(problems)} problem(s)")
         text += "".join(f"\n  {p}" for p in problems)
@@ -146,3 +144,32 @@ def inspect_dataset(path: str | Path, spec_path: str | Path | None = None) -> tu
             lines, problems = check_image_layouts(reader, spec)
             text += "\n\n" + "\n".join(lines) + "".join(f"\n  {p}" for p in problems)
     return text, problems
+
+
+def write_spec_template(dataset: str | Path, out: str | Path) -> str:
+    """Write the spec template of ``dataset`` (:func:`aimbot.datasets.template.spec_template`) to ``out``
+    (a new ``.toml`` file, written atomically) and return the line that says so.
+
+    Raises:
+        InputError: naming ``--write-spec``: ``out`` exists, is not ``.toml`` or cannot be written.
+    """
+    from aimbot.datasets.template import spec_template
+    from aimbot.errors import fail
+    from aimbot.io import writable_location, write_output
+
+    reader = open_dataset(dataset)
+    path = Path(out)
+    if path.suffix.lower() != ".toml":
+        raise fail("--write-spec", f"{path} has the extension {path.suffix or '(none)'!r}", "name a .toml file")
+    if path.exists():
+        raise fail("--write-spec", f"{path} already exists", "name a new file (a template never overwrites a spec)")
+    writable_location(path, "--write-spec")
+    text, todos = spec_template(reader.features(), reader.metadata)
+
+    def write(temporary: Path) -> None:
+        temporary.write_text(text, encoding="utf-8")
+
+    write_output(path, write, "--write-spec")
+    todo_line = f"{todos} value(s) to fill in (TODO)" if todos else "nothing left to fill in"
+    return f"wrote {path}: a spec template of {dataset}, {todo_line}; check the values marked guessed, then run " \
+           f"aimbot inspect {dataset} --spec {path}"  # fmt: skip

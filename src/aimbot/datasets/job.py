@@ -865,7 +865,7 @@ def _augment_locked(
     record = {
         "version": aimbot.__version__,
         "style": style_metadata(style),
-        "spec": spec.source,
+        "spec": str(spec.path) if spec.path is not None else spec.source,
         "cameras": _spec_record(spec),
         "keep_raw": keep_raw,
         "raw_suffix": RAW_SUFFIX if keep_raw else None,

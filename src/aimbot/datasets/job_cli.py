@@ -38,19 +38,25 @@ def _augment(args: argparse.Namespace) -> int:
     from aimbot.datasets.episode import DatasetError
     from aimbot.datasets.inspect import open_dataset
     from aimbot.datasets.job import augment_dataset, open_sink
-    from aimbot.datasets.spec import load_spec
-    from aimbot.errors import InputError
+    from aimbot.datasets.spec import dataset_spec
+    from aimbot.errors import InputError, fail
     from aimbot.kernels import announce_compilation
 
     try:
         reader = open_dataset(args.source, "source")
-        load_spec(args.spec)  # a missing or unreadable spec fails before the sink is created
+        # --spec, else the one the source carries; read before the sink is created
+        found = dataset_spec(args.source, args.spec, reader.metadata)
+        if found is None:
+            raise fail("--spec", f"is missing, and {args.source} carries no spec of its own (no "
+                       'aimbot["drawable"]["spec"], no <stem>.aimbot.toml beside it)',
+                       f"pass --spec, or write one: aimbot inspect {args.source} --write-spec spec.toml")  # fmt: skip
+        spec = found[0]
         writer, layout = open_sink(args.destination, args.format, reader.metadata, layout=args.layout,
                                    images=args.images, source=args.source)  # fmt: skip
         if not args.quiet:
             announce_compilation(batched=True)
         report = augment_dataset(
-            reader, writer, args.spec, args.style,
+            reader, writer, spec, args.style,
             workers=args.workers, engine=args.engine, ray=_ray_options(args), limit=args.limit,
             keep_raw=args.keep_raw, layout=layout, progress=not args.quiet, verify=not args.no_verify,
             output=args.destination, task=args.task, allow_nonempty=args.allow_nonempty,
@@ -131,7 +137,11 @@ def add_commands(subparsers: Any) -> None:
     )
     augment.add_argument("source", help="robomimic/LIBERO .hdf5 file or LeRobot dataset directory")
     augment.add_argument("destination", help="output: LeRobot directory or .hdf5 file")
-    augment.add_argument("--spec", required=True, help="TOML spec mapping the source's keys (see aimbot inspect)")
+    augment.add_argument(
+        "--spec", default=None,
+        help="TOML spec mapping the source's keys (see aimbot inspect --write-spec); default: the spec the source "
+        'carries (an augment output\'s aimbot["drawable"]["spec"], or <stem>.aimbot.toml beside a regenerated file)',
+    )  # fmt: skip
     augment.add_argument("--style", default="default", help=STYLE_HELP)
     augment.add_argument("--format", choices=("lerobot-v21", "lerobot-v30", "libero-hdf5", "hdf5"),
                          default="lerobot-v21", help="sink format (default lerobot-v21)")  # fmt: skip

@@ -67,7 +67,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -163,13 +163,19 @@ class ActionsSpec:
 
 @dataclass(frozen=True, eq=False)
 class Spec:
-    """A whole spec: cameras by name, the end effector, the gripper and (optionally) the actions."""
+    """A whole spec: cameras by name, the end effector, the gripper and (optionally) the actions.
+
+    ``source`` names it in messages (the path as given); ``path`` is the absolute path of the file it
+    was read from (None for a spec built from a document), what an output records, so that the same job
+    run from another folder writes the same metadata.
+    """
 
     cameras: dict[str, CameraSpec]
     end_effector: EndEffectorSpec
     gripper: GripperSpec
     source: str = "<spec>"
     actions: ActionsSpec | None = None
+    path: Path | None = None
 
 
 # ----------------------------------------------------------------------------------------------
@@ -339,6 +345,16 @@ def _depth_scale(entry: Mapping[str, Any], where: str) -> float | None:
         raise SpecError(f"{where}.depth_unit: {error}; or give depth_scale (metres per unit)") from None
 
 
+def _reject_unfilled(value: Any, source: str, path: str) -> None:
+    """Raise naming the first value still holding a template's ``"TODO: ..."`` (:mod:`aimbot.datasets.template`)."""
+    if isinstance(value, Mapping):
+        for key, item in value.items():
+            _reject_unfilled(item, source, f"{path}.{key}" if path else str(key))
+    elif isinstance(value, str) and value.startswith("TODO"):
+        raise SpecError(f"{source}: {path}: is still the template's {value!r}; fill it in (the template cannot "
+                        "know it, and no default is assumed)")  # fmt: skip
+
+
 def parse_spec(data: Mapping[str, Any], *, source: str = "<spec>", base: Path | None = None) -> Spec:
     """Build a :class:`Spec` from a parsed TOML document (see the module docstring).
 
@@ -350,6 +366,7 @@ def parse_spec(data: Mapping[str, Any], *, source: str = "<spec>", base: Path | 
         SpecError: naming ``source`` and the key path of the first problem.
     """
     check_known_keys(data, SPEC_TABLES, f"{source}:", SpecError)
+    _reject_unfilled(data, source, "")
     cams: dict[str, CameraSpec] = {}
     raw_cams = data.get("cameras")
     if not isinstance(raw_cams, Mapping) or not raw_cams:
@@ -532,7 +549,44 @@ def load_spec(path: str | Path) -> Spec:
         data = tomllib.loads(read_text(path, "spec", "a TOML spec file (see aimbot inspect)"))
     except tomllib.TOMLDecodeError as e:
         raise SpecError(f"spec: {path} is not valid TOML ({e}); fix the file") from e
-    return parse_spec(data, source=str(path), base=path.parent)
+    return replace(parse_spec(data, source=str(path), base=path.parent), path=path.resolve())
+
+
+#: How messages name the spec a dataset records of its own columns.
+OWN_SPEC_SOURCE = 'aimbot["drawable"]["spec"] (the dataset\'s own)'
+
+
+def own_spec(metadata: Mapping[str, Any]) -> tuple[Spec, bool] | None:
+    """The spec an ``aimbot augment`` output records of its own columns (``aimbot["drawable"]``) and whether
+    its RGB columns already carry cues; None when the dataset records none."""
+    record = metadata.get("aimbot")
+    drawable = record.get("drawable") if isinstance(record, Mapping) else None
+    document = drawable.get("spec") if isinstance(drawable, Mapping) else None
+    if not isinstance(document, Mapping):
+        return None
+    assert isinstance(drawable, Mapping)
+    return parse_spec(document, source=OWN_SPEC_SOURCE), bool(drawable.get("rgb_has_cues", False))
+
+
+def dataset_spec(
+    dataset: str | Path, spec_path: str | Path | None, metadata: Mapping[str, Any]
+) -> tuple[Spec, bool] | None:
+    """The spec to use with ``dataset`` and whether its RGB columns already carry cues, as ``aimbot view``,
+    ``inspect`` and ``augment`` look for it, in this order: ``spec_path`` (``--spec``); the dataset's own
+    (an ``aimbot augment`` output, :func:`own_spec`); the ``<stem>.aimbot.toml`` that ``aimbot regenerate``
+    writes beside an HDF5 file; None when there is none.
+    """
+    from aimbot.datasets.regenerate import spec_path_for
+
+    if spec_path is not None:
+        return load_spec(spec_path), False
+    own = own_spec(metadata)
+    if own is not None:
+        return own
+    beside = spec_path_for(dataset)
+    if Path(dataset).is_file() and beside.is_file():
+        return load_spec(beside), False
+    return None
 
 
 # ----------------------------------------------------------------------------------------------

@@ -70,41 +70,6 @@ class EpisodeTrack:
     index: int | None = None
 
 
-def own_spec(metadata: Mapping[str, Any]) -> tuple[Any, bool] | None:
-    """The spec an ``aimbot augment`` output records of its own columns (``aimbot["drawable"]``) and whether
-    its RGB columns already carry cues; None when the dataset records none."""
-    from aimbot.datasets.spec import parse_spec
-
-    record = metadata.get("aimbot")
-    drawable = record.get("drawable") if isinstance(record, Mapping) else None
-    document = drawable.get("spec") if isinstance(drawable, Mapping) else None
-    if not isinstance(document, Mapping):
-        return None
-    spec = parse_spec(document, source='aimbot["drawable"]["spec"] (the dataset\'s own)')
-    return spec, bool(drawable.get("rgb_has_cues", False))  # type: ignore[union-attr]
-
-
-def find_spec(dataset: Path, spec_path: str | Path | None, metadata: Mapping[str, Any]) -> tuple[Any, bool] | None:
-    """The spec to view ``dataset`` with and whether its RGB columns already carry cues.
-
-    In this order: ``spec_path`` (``--spec``); the dataset's own (an ``aimbot augment`` output,
-    :func:`own_spec`); the ``<stem>.aimbot.toml`` that ``aimbot regenerate`` writes beside an HDF5 file;
-    None (images and depth are logged as stored, without cameras or end-effector).
-    """
-    from aimbot.datasets.regenerate import spec_path_for
-    from aimbot.datasets.spec import load_spec
-
-    if spec_path is not None:
-        return load_spec(spec_path), False
-    own = own_spec(metadata)
-    if own is not None:
-        return own
-    beside = spec_path_for(dataset)
-    if dataset.is_file() and beside.is_file():
-        return load_spec(beside), False
-    return None
-
-
 def pick_episode(indices: list[int], episode: int | None, dataset: Path) -> int:
     """``episode`` if the dataset has it (default: its first episode).
 
@@ -126,8 +91,8 @@ def dataset_track(
 ) -> EpisodeTrack:
     """One episode of a dataset aimbot reads (robomimic/LIBERO HDF5, LeRobot v2.1/v3.0) as an :class:`EpisodeTrack`.
 
-    With a spec (:func:`find_spec`) every spec camera gets its upright raw images, depth and camera, and
-    the episode its end-effector; the augmented images are
+    With a spec (:func:`aimbot.datasets.spec.dataset_spec`) every spec camera gets its upright raw images,
+    depth and camera, and the episode its end-effector; the augmented images are
 
     - the dataset's own augmented frames when it is an ``aimbot augment`` output and ``style`` is None
       (with ``--keep-raw`` the spec's RGB columns are the ``<key>_raw`` copies and ``<key>`` holds the
@@ -149,13 +114,13 @@ def dataset_track(
     from aimbot.datasets.episode import RAW_SUFFIX
     from aimbot.datasets.inspect import open_dataset
     from aimbot.datasets.job import draw_upright
-    from aimbot.datasets.spec import episode_inputs, reorient, validate_spec
+    from aimbot.datasets.spec import dataset_spec, episode_inputs, own_spec, reorient, validate_spec
     from aimbot.datasets.stacks import dataset_stack
 
     path = Path(dataset)
     reader = open_dataset(path)
     metadata = reader.metadata
-    found = find_spec(path, spec, metadata)
+    found = dataset_spec(path, spec, metadata)
     draw_style = aimbot.CueStack.resolve(style) if style is not None else None
     index = pick_episode(reader.episode_indices(), episode, path)
     if found is not None and found[1] and draw_style is not None:
