@@ -52,8 +52,14 @@ References (``K``, ``cam_from_world``, ``world_from_cam``, ``ee_from_cam``, ``po
   (the slice applies to the per-frame axis); a column whose frame values are all equal is a static
   value in effect;
 - ``"attr:<name>"``: an episode attribute, else a dataset-level metadata entry (HDF5 attributes);
-- ``"file:<path>#<dotted.key>"``: a value inside a JSON calibration file (``path`` relative to the
-  spec file), or ``"file:<path>.npz#<name>"`` / ``"file:<path>.npy"``; resolved when loading.
+- ``"file:<path>#<dotted.key>"``: a value inside a JSON or YAML file (``path`` relative to the
+  spec file), or ``"file:<path>.npz#<name>"`` / ``"file:<path>.npy"``; resolved when loading. Into the
+  project's calibration file (``file:cell.json#cameras.<name>.intrinsics`` for ``K``, ``.world_from_cam``
+  / ``.base_from_cam`` for ``world_from_cam``, ``.ee_from_cam``, ``#world_from_base``) it means what
+  ``aimbot check-calibration`` reads there, every form (see :func:`_file_value`).
+
+Every table and key is checked: an unknown one (``kindd``) is an error naming the closest known name, and
+a value still holding a template's ``"TODO: ..."`` (:mod:`aimbot.datasets.template`) is refused.
 
 Convention:
     ``K`` and the camera pose describe the *upright* image, i.e. the stored image after undoing
