@@ -13,7 +13,7 @@ is sampled every ``Occlusion.step_m`` metres and only its visible runs are drawn
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -21,13 +21,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from aimbot.camera import Camera
-from aimbot.depth import kernel_depth
+from aimbot.deprecation import old_positional, warn_deprecated
 from aimbot.draw import blend_segment, check_rgb
 from aimbot.end_effector import EndEffector
-from aimbot.errors import check_instance, check_integer, check_real, fail
+from aimbot.errors import InputError, check_instance, check_integer, check_real, fail
 from aimbot.geometry import FloatArray, as_float_array, check_rigid, owned_float_array
 from aimbot.kernels import kernel
-from aimbot.render import Augmented, Image, View, _check_frames, _draw_one, augment_views, grasped, jittered
+from aimbot.render import Augmented, Image, View, check_view, draw_view_trusted, grasped, jittered
 from aimbot.style import BLUE, DEFAULT_STYLE, PRESETS, RED, Color, Style
 from aimbot.trace import (
     HolePolicy,
@@ -51,15 +51,33 @@ ChunkActions = Literal["delta", "absolute"]
 # stays bounded (and so does the work of a pathological input).
 MAX_SAMPLES_PER_SEGMENT = 4096
 
-# Layout of one row of the float64 parameter array the kernel reads, one row per polyline: its look and depth
-# test, then what it draws (KIND) and how.
-(R, G, B, OPACITY_FIRST, OPACITY_LAST, HALF_WIDTH, DOT_RADIUS, DOT_SKIP, STEP, EPSILON, HOLES_BLOCK, OCCLUDE) = range(
-    12
+TRAJECTORY, AXES, CHUNK = 0, 1, 2  # POLYLINE's kind
+_SKIP_FIRST_DOT, _SKIP_LAST_DOT = 0, 1  # POLYLINE's skip_dot: the end-effector point gets no dot
+
+#: One polyline the extras kernel draws, read by name (one record per polyline, a stack's records per image size
+#: in one array; a structured dtype like the core cues' settings, see aimbot.settings for why): its look and
+#: depth test, then what it draws (``kind``) and how.
+POLYLINE = np.dtype(
+    [
+        ("rgb", np.float64, (3,)),  # colour, 0..255
+        ("opacity_first", np.float64),  # opacity at the first point, linear to the last's
+        ("opacity_last", np.float64),
+        ("half_width_px", np.float64),  # 0: the dots alone
+        ("dot_radius_px", np.float64),  # dot at each point (0: none)
+        ("skip_dot", np.int64),  # which point gets no dot: _SKIP_FIRST_DOT or _SKIP_LAST_DOT
+        ("step_m", np.float64),  # depth-test sampling step along each segment, metres
+        ("epsilon_m", np.float64),  # depth margin of a visible point, metres
+        ("holes_block", np.bool_),  # a depth hole hides a point (else free space)
+        ("occlude", np.bool_),  # depth-tested (else drawn through occluders, in front of the camera)
+        ("kind", np.int64),  # TRAJECTORY, AXES or CHUNK
+        ("max_points", np.int64),  # TRAJECTORY: the latest history positions drawn, -1: all
+        ("axis", np.int64),  # AXES: which base-frame axis, 0..2
+        ("length_m", np.float64),  # AXES: axis length, metres
+        ("scale_m", np.float64),  # CHUNK: metres per unit of delta action
+        ("absolute", np.bool_),  # CHUNK: actions are absolute positions (else deltas)
+    ],
+    align=True,
 )
-(KIND, AXIS, MAX_POINTS, LENGTH, SCALE, ABSOLUTE) = range(OCCLUDE + 1, OCCLUDE + 7)
-NUM_PARAMS = ABSOLUTE + 1
-_SKIP_FIRST_DOT, _SKIP_LAST_DOT = 0.0, 1.0  # row[DOT_SKIP]: the end-effector point gets no dot
-TRAJECTORY, AXES, CHUNK = 0, 1, 2  # row[KIND]
 
 # The data of a frame without history or chunk, and the identity base pose: read-only like the given arrays
 # (numba compiles one version of a kernel per read-only flag).
@@ -75,8 +93,8 @@ _IDENTITY.setflags(write=False)
 @kernel(inline=True)
 def _sample_visible(depth, scale, u, v, z, row) -> bool:
     """Whether a sampled point is drawn: CheckVisibility when occlusion-aware, else in front of the camera."""
-    if row[OCCLUDE] > 0:
-        return _is_visible(depth, scale, u, v, z, row[EPSILON], row[HOLES_BLOCK] > 0)
+    if row.occlude:
+        return _is_visible(depth, scale, u, v, z, row.epsilon_m, row.holes_block)
     return z > 0.0
 
 
@@ -84,21 +102,21 @@ def _sample_visible(depth, scale, u, v, z, row) -> bool:
 def _opacity(row, index, count) -> float:
     """Opacity at (fractional) point ``index`` of ``count``: linear from the first point's to the last's."""
     if count < 2:
-        return row[OPACITY_LAST]
-    return row[OPACITY_FIRST] + (row[OPACITY_LAST] - row[OPACITY_FIRST]) * index / (count - 1)
+        return row.opacity_last
+    return row.opacity_first + (row.opacity_last - row.opacity_first) * index / (count - 1)
 
 
 @kernel
 def _draw_path(image, depth, scale, projection, points, row):
     """Draw one polyline ``points`` ``(N, 3)`` (world, metres) with the parameters ``row``.
 
-    Each segment is sampled every ``row[STEP]`` metres (ends included); each run of visible samples is one
+    Each segment is sampled every ``row.step_m`` metres (ends included); each run of visible samples is one
     capsule, drawn at the segment's mid opacity. Then a dot at every visible point (but the skipped one).
     """
     count = points.shape[0]
-    color = row[R : B + 1]
-    step = row[STEP]
-    for i in range(count - 1 if row[HALF_WIDTH] > 0.0 else 0):  # width 0: the dots alone
+    color = row.rgb
+    step = row.step_m
+    for i in range(count - 1 if row.half_width_px > 0.0 else 0):  # width 0: the dots alone
         a, b = points[i], points[i + 1]
         start_h = _homogeneous(projection, a, 1.0)
         end_h = _homogeneous(projection, b, 1.0)
@@ -117,17 +135,17 @@ def _draw_path(image, depth, scale, projection, points, row):
                     in_run = True
                 last_u, last_v = u, v
             if in_run and (not visible or k == samples):
-                blend_segment(image, first_u, first_v, last_u, last_v, row[HALF_WIDTH], color, opacity)
+                blend_segment(image, first_u, first_v, last_u, last_v, row.half_width_px, color, opacity)
                 in_run = False
-    if row[DOT_RADIUS] <= 0.0:
+    if row.dot_radius_px <= 0.0:
         return
-    skip = -1 if row[DOT_SKIP] < 0 else (0 if row[DOT_SKIP] == 0 else count - 1)
+    skip = 0 if row.skip_dot == _SKIP_FIRST_DOT else count - 1
     for i in range(count):
         if i == skip:
             continue
         u, v, z = _ray_pixel(_homogeneous(projection, points[i], 1.0), (0.0, 0.0, 0.0), 0.0)
         if _sample_visible(depth, scale, u, v, z, row):
-            blend_segment(image, u, v, u, v, row[DOT_RADIUS], color, _opacity(row, i, count))
+            blend_segment(image, u, v, u, v, row.dot_radius_px, color, _opacity(row, i, count))
 
 
 @kernel(inline=True)
@@ -153,28 +171,28 @@ def _integrate_chunk_kernel(chunk, origin, world_from_base, absolute, scale_m, o
 
 @kernel
 def _draw_extras(image, depth, scale, projection, origin, history, chunk, world_from_base, params):
-    """Draw the polyline of each row of ``params`` (``(P, NUM_PARAMS)``): the trajectory through ``history``
+    """Draw the polyline of each record of ``params`` (``(P,)`` :data:`POLYLINE`): the trajectory through ``history``
     ``(T, 3)`` to ``origin``, an axis of ``world_from_base`` ``(4, 4)`` from ``origin``, or the chunk preview of
     ``chunk`` ``(T, D)``; world metres."""
     points = np.empty((max(history.shape[0], chunk.shape[0]) + 2, 3))  # an axis takes 2
     for p in range(params.shape[0]):
         row = params[p]
-        kind = int(row[KIND])
+        kind = row.kind
         points[0] = origin
         count = 2
         if kind == TRAJECTORY:
             total = history.shape[0]
-            keep = total if row[MAX_POINTS] < 0 else min(total, int(row[MAX_POINTS]))
+            keep = total if row.max_points < 0 else min(total, row.max_points)
             points[keep] = origin
             for i in range(keep):
                 points[i] = history[total - keep + i]
             count = keep + 1
         elif kind == AXES:
-            axis = int(row[AXIS])
+            axis = row.axis
             for i in range(3):
-                points[1, i] = origin[i] + row[LENGTH] * world_from_base[i, axis]
+                points[1, i] = origin[i] + row.length_m * world_from_base[i, axis]
         else:
-            _integrate_chunk(chunk, origin, world_from_base, row[ABSOLUTE] > 0, row[SCALE], points[1:])
+            _integrate_chunk(chunk, origin, world_from_base, row.absolute, row.scale_m, points[1:])
             count = chunk.shape[0] + 1
         _draw_path(image, depth, scale, projection, points[:count], row)
 
@@ -428,7 +446,7 @@ class PoseHistory:
         history = PoseHistory(32)
         for obs in episode:
             inputs = CueInputs(history=history.positions())
-            out = draw_cues(rgb, depth, camera, ee, "fixed", "default+trajectory", inputs)
+            out = draw_cues(rgb, depth, camera, ee, kind="fixed", style="default+trajectory", inputs=inputs)
             history.push(ee)
 
     Convention:
@@ -532,60 +550,78 @@ class CueStack:
             )
         return CueStack(f"{self.name}+{other.name}", self.style or other.style, self.extras + other.extras)
 
-    def params(self, shape: tuple[int, int]) -> NDArray[np.float64]:
-        """``(P, NUM_PARAMS)`` kernel parameters of the extras' polylines for ``(H, W)`` images (cached)."""
-        cache: dict[tuple[int, int], NDArray[np.float64]] = self.__dict__["_params_cache"]
+    def params(self, shape: tuple[int, int]) -> np.ndarray:
+        """``(P,)`` :data:`POLYLINE` records of the extras' polylines for ``(H, W)`` images (cached, read-only)."""
+        cache: dict[tuple[int, int], np.ndarray] = self.__dict__["_params_cache"]
         cached = cache.get(shape)
         if cached is None:
-            rows = [row for cue in self.extras for row in _param_rows(cue, shape)]
-            cached = np.array(rows, dtype=np.float64).reshape(-1, NUM_PARAMS)
+            polylines = [fields for cue in self.extras for fields in _polylines(cue, shape)]
+            cached = np.zeros(len(polylines), POLYLINE)
+            for record, fields in zip(cached, polylines, strict=True):
+                for name, value in fields.items():
+                    record[name] = value
             cached.setflags(write=False)
             cache[shape] = cached
         return cached
 
     @staticmethod
-    def resolve(cues: CueStack | Style | str | None) -> CueStack:
-        """``cues`` itself, a stack of a core style alone, a preset (or ``+``-combination) by name, or the default."""
-        if type(cues) is CueStack:
-            return cues
-        if isinstance(cues, str):
-            return cue_preset(cues)
-        if cues is None:
+    def resolve(style: CueStack | Style | str | None) -> CueStack:
+        """``style`` itself, a stack of a core style alone, a preset (or ``+``-combination) by name, or the
+        default."""
+        if type(style) is CueStack:
+            return style
+        if isinstance(style, str):
+            return cue_preset(style)
+        if style is None:
             return CUE_PRESETS["default"]
-        if isinstance(cues, Style):
-            return _core_stack(cues)
+        if isinstance(style, Style):
+            return _core_stack(style)
         check_instance(
-            cues, CueStack, "cues", f"an aimbot.CueStack, a Style, a preset name ({', '.join(CUE_PRESETS)}) or None"
+            style, CueStack, "style", f"an aimbot.CueStack, a Style, a preset name ({', '.join(CUE_PRESETS)}) or None"
         )
-        return cues  # a subclass
+        return style  # a subclass
 
 
-def _param_rows(cue: ExtraCue, shape: tuple[int, int]) -> list[list[float]]:
-    """The kernel parameter rows of ``cue`` for ``(H, W)`` images: one per polyline (three for the axes)."""
+def _polylines(cue: ExtraCue, shape: tuple[int, int]) -> list[dict[str, object]]:
+    """The :data:`POLYLINE` fields of ``cue`` for ``(H, W)`` images: one polyline (three for the axes)."""
     scale = min(shape) / cue.reference_size_px
     occlusion = cue.occlusion
-    depth_test = (
-        [0.005, 0.0, 0.0, 0.0]
+    depth_test: dict[str, object] = (
+        {"step_m": 0.005}
         if occlusion is None
-        else [occlusion.step_m, occlusion.depth_epsilon_m, float(occlusion.holes == "block"), 1.0]
+        else {
+            "step_m": occlusion.step_m,
+            "epsilon_m": occlusion.depth_epsilon_m,
+            "holes_block": occlusion.holes == "block",
+            "occlude": True,
+        }
     )
 
-    def row(color: Color, opacities: tuple[float, float], dot: float, skip: float, what: list[float]) -> list[float]:
-        return [*color.as_rgb(), *opacities, cue.width_px / 2 * scale, dot * scale, skip, *depth_test, *what]
+    def polyline(
+        color: Color, opacities: tuple[float, float], dot: float, skip: int, **what: object
+    ) -> dict[str, object]:
+        return {
+            "rgb": color.as_rgb(),
+            "opacity_first": opacities[0],
+            "opacity_last": opacities[1],
+            "half_width_px": cue.width_px / 2 * scale,
+            "dot_radius_px": dot * scale,
+            "skip_dot": skip,
+            **depth_test,
+            **what,
+        }
 
     if isinstance(cue, TrajectoryCue):
-        keep = -1.0 if cue.max_points is None else float(cue.max_points)
-        return [
-            row(cue.color, (cue.oldest_opacity, 1.0), cue.dot_radius_px, _SKIP_LAST_DOT, [TRAJECTORY, 0, keep, 0, 0, 0])
-        ]
+        keep = -1 if cue.max_points is None else cue.max_points
+        opacities = (cue.oldest_opacity, 1.0)
+        return [polyline(cue.color, opacities, cue.dot_radius_px, _SKIP_LAST_DOT, kind=TRAJECTORY, max_points=keep)]
     if isinstance(cue, AxesCue):
         return [
-            row(color, (1.0, 1.0), cue.tip_radius_px, _SKIP_FIRST_DOT, [AXES, axis, 0, cue.length_m, 0, 0])
+            polyline(color, (1.0, 1.0), cue.tip_radius_px, _SKIP_FIRST_DOT, kind=AXES, axis=axis, length_m=cue.length_m)
             for axis, color in enumerate(cue.colors)
         ]
-    absolute = float(cue.actions == "absolute")
-    what = [CHUNK, 0, 0, 0, cue.scale_m, absolute]
-    return [row(cue.color, (1.0, cue.last_opacity), cue.dot_radius_px, _SKIP_FIRST_DOT, what)]
+    what = {"kind": CHUNK, "scale_m": cue.scale_m, "absolute": cue.actions == "absolute"}
+    return [polyline(cue.color, (1.0, cue.last_opacity), cue.dot_radius_px, _SKIP_FIRST_DOT, **what)]
 
 
 #: The extra cues by name, with one line on what each draws (``aimbot styles`` prints them).
@@ -709,36 +745,56 @@ def _draw_stack(
     inputs: CueInputs,
     depth_scale: float | None,
 ) -> Trace | None:
-    """Draw ``stack`` on one view into ``image`` in place (``ee`` already jittered); the core's Trace or None.
+    """Check one view once, then draw ``stack`` on it into ``image`` in place; the core's Trace or None.
 
+    ``camera`` and ``ee`` are a single-frame :class:`~aimbot.Camera` and :class:`~aimbot.EndEffector` (checked
+    by the caller; ``ee`` already jittered by the core style), ``kind``, ``stack`` and ``inputs`` resolved.
     Everything is checked before the first pixel changes, so a bad input leaves the image as it was.
     """
-    if not stack.extras:
-        assert stack.style is not None
-        return _draw_one(kind, image, depth, camera, ee, stack.style, depth_scale)
-    check_camera_and_ee(camera, ee)
-    depth_array, scale = kernel_depth(depth, depth_scale)
-    _check_frames(image, depth_array, camera, ee, batched=False)
-    _check_data(stack, inputs)
-    if stack.style is not None and stack.style.grasp is not None:
-        grasped(ee, stack.style)  # raises without the finger opening, before the extras are drawn
-    target = image if image.flags.c_contiguous else np.ascontiguousarray(image)
-    _draw_extras(
-        target,
-        depth_array,
-        scale,
-        camera.projection,
-        ee.position,
-        inputs.history_array,
-        inputs.chunk_array,
-        inputs.base_pose,
-        stack.params(camera.shape),
-    )
-    if target is not image:
-        image[...] = target
+    depth_array, scale = check_view(image, depth, camera, ee, depth_scale, SEVERAL_FRAMES)
+    core = stack.style
+    if stack.extras:
+        _check_data(stack, inputs)
+    holding = core is not None and core.grasp is not None and bool(grasped(ee, core)[0])
+    return _draw_stack_trusted(kind, image, depth_array, scale, camera, ee, stack, inputs, holding)
+
+
+def _draw_stack_trusted(
+    kind: ViewKind,
+    image: Image,
+    depth: NDArray[np.float32],
+    scale: float,
+    camera: Camera,
+    ee: EndEffector,
+    stack: CueStack,
+    inputs: CueInputs,
+    holding: bool,
+) -> Trace | None:
+    """Draw the extras of ``stack``, then its core cue, into ``image``; trusts every input, checks none
+    (:func:`_draw_stack` checked them: :func:`aimbot.render.check_view` for the image, ``depth`` and ``scale``;
+    the data ``inputs`` the extras need; ``holding`` the core style's grasp state)."""
+    if stack.extras:
+        target = image if image.flags.c_contiguous else np.ascontiguousarray(image)
+        _draw_extras(
+            target,
+            depth,
+            scale,
+            camera.projection,
+            ee.position,
+            inputs.history_array,
+            inputs.chunk_array,
+            inputs.base_pose,
+            stack.params(camera.shape),
+        )
+        if target is not image:
+            image[...] = target
     if stack.style is None:
         return None
-    return _draw_one(kind, image, depth, camera, ee, stack.style, depth_scale)
+    return draw_view_trusted(kind, image, depth, scale, camera, ee, stack.style, holding)
+
+
+#: The batch function a single-view error about a frame axis points to.
+SEVERAL_FRAMES = "aimbot.render_batch (core cues only)"
 
 
 def _check_inputs(inputs: CueInputs | None) -> CueInputs:
@@ -754,29 +810,32 @@ def _render_stack(
     depth: ArrayLike,
     camera: Camera,
     ee: EndEffector,
-    cues: CueStack | Style | str | None,
+    style: CueStack | Style | str | None,
     inputs: CueInputs | None,
     depth_scale: float | None,
 ) -> Trace | None:
+    """The one-view entry of :func:`draw_cues` / :func:`draw_cues_inplace`: every argument checked once."""
     check_view_kind(kind)
-    stack = CueStack.resolve(cues)
+    stack = CueStack.resolve(style)
     checked = _check_inputs(inputs)
     check_camera_and_ee(camera, ee)
-    check_single_frame(camera, ee, "aimbot.render_batch (core cues only)")
+    if camera.num_frames is not None or ee.num_frames is not None:  # before the depth, as the batch hint says
+        check_single_frame(camera, ee, SEVERAL_FRAMES)
     if stack.style is not None and stack.style.jitter is not None:
         ee = jittered(ee, stack.style, camera)
     return _draw_stack(kind, image, depth, camera, ee, stack, checked, depth_scale)
 
 
+@old_positional("kind", "style", "inputs", renamed={"cues": "style"})
 def draw_cues_inplace(
     rgb: Image,
     depth: ArrayLike,
     camera: Camera,
     ee: EndEffector,
-    kind: ViewKind = "fixed",
-    cues: CueStack | Style | str | None = "default",
-    inputs: CueInputs | None = None,
     *,
+    kind: ViewKind = "fixed",
+    style: CueStack | Style | str | None = "default",
+    inputs: CueInputs | None = None,
     depth_scale: float | None = None,
 ) -> Trace | None:
     """Draw a :class:`CueStack` on one view into ``rgb`` itself; returns the core cue's :class:`~aimbot.Trace`
@@ -789,35 +848,92 @@ def draw_cues_inplace(
 
     Args:
         kind: ``"fixed"`` (shooting line) or ``"wrist"`` (reticle): picks the core cue.
-        cues: a :class:`CueStack`, a core :class:`~aimbot.Style`, or a preset name (``"default+trajectory"``).
+        style: what is drawn: a :class:`CueStack`, a core :class:`~aimbot.Style`, a preset name or
+            ``+``-combination (``"default+trajectory"``), or None (the default style).
         inputs: the history / chunk / base pose the extra cues need.
+        depth_scale: metres per unit of integer depth.
     """
     image = check_rgb(rgb)
     if not image.flags.writeable:
         raise fail("rgb", "is read-only", "pass a writable array to the in-place variant (or use the copying one)")
-    return _render_stack(kind, image, depth, camera, ee, cues, inputs, depth_scale)
+    return _render_stack(kind, image, depth, camera, ee, style, inputs, depth_scale)
 
 
+@old_positional("kind", "style", "inputs", renamed={"cues": "style"})
 def draw_cues(
     rgb: ArrayLike,
     depth: ArrayLike,
     camera: Camera,
     ee: EndEffector,
-    kind: ViewKind = "fixed",
-    cues: CueStack | Style | str | None = "default",
-    inputs: CueInputs | None = None,
     *,
+    kind: ViewKind = "fixed",
+    style: CueStack | Style | str | None = "default",
+    inputs: CueInputs | None = None,
     depth_scale: float | None = None,
 ) -> Image:
-    """A copy of ``rgb`` with a :class:`CueStack` drawn on it; ``rgb`` is left untouched.
+    """A copy of ``rgb`` with a :class:`CueStack` drawn on one view; ``rgb`` is left untouched.
+
+    The general one-view form: :func:`aimbot.shooting_line` and :func:`aimbot.reticle` draw a core style's
+    cue alone, this draws any style or stack, its core cue picked by ``kind``; with a core style alone it is
+    :func:`aimbot.shooting_line` (``kind="fixed"``) or :func:`aimbot.reticle` (``kind="wrist"``), pixel for
+    pixel.
 
     Convention:
-        As :func:`draw_cues_inplace`. With a stack of a core style alone this is :func:`aimbot.shooting_line`
-        (``kind="fixed"``) or :func:`aimbot.reticle` (``kind="wrist"``), pixel for pixel.
+        As :func:`draw_cues_inplace`.
     """
     out = check_rgb(rgb).copy()
-    _render_stack(kind, out, depth, camera, ee, cues, inputs, depth_scale)
+    _render_stack(kind, out, depth, camera, ee, style, inputs, depth_scale)
     return out
+
+
+@old_positional("style", "inputs")
+def augment(
+    views: Mapping[str, View],
+    ee: EndEffector,
+    *,
+    style: CueStack | Style | str | None = "default",
+    inputs: CueInputs | None = None,
+    strict: bool = True,
+) -> Augmented:
+    """Augment every view of one frame: shooting lines on fixed views, reticles on wrist views, and the
+    extra cues of a :class:`CueStack` on each.
+
+    The frame form of :func:`draw_cues`: one end-effector pose, several cameras, and one result with each
+    view's image, :class:`~aimbot.Trace` and (with ``strict=False``) the reason a view was left unchanged.
+
+    Convention:
+        As :func:`draw_cues`. The inputs are never modified. With a jittering core style every view sees the
+        same misaligned pose (the extra cues start from it too); a camera-frame jitter gives each camera its
+        own error.
+
+    Args:
+        views: name -> :class:`~aimbot.View`.
+        ee: the end-effector at this frame.
+        style: what is drawn (see :func:`draw_cues`).
+        inputs: the history / chunk / base pose of this frame (for a stack's extra cues).
+        strict: raise :class:`aimbot.InputError` on bad input (default); when False, a bad view is
+            returned unchanged and its reason is put in ``errors`` so one bad frame does not stop a
+            long dataset job.
+    """
+    check_instance(views, Mapping, "views", "a mapping of view name -> aimbot.View")
+    check_instance(ee, EndEffector, "ee", "an aimbot.EndEffector")
+    stack = CueStack.resolve(style)
+    checked = _check_inputs(inputs)
+    check_instance(strict, bool | np.bool_, "strict", "True or False")
+    for name, view in views.items():
+        check_instance(view, View, f"views[{name!r}]", "an aimbot.View")
+    core = stack.style
+    per_camera = core is not None and core.jitter is not None and core.jitter.frame == "camera"
+    drawn_ee = ee if core is None or per_camera else jittered(ee, core)
+
+    def draw(view: View, out: Image) -> Trace | None:
+        if view.camera.num_frames is not None or drawn_ee.num_frames is not None:
+            check_single_frame(view.camera, drawn_ee, SEVERAL_FRAMES)
+        # Camera-frame jitter: each camera its own error.
+        view_ee = jittered(ee, core, view.camera) if core is not None and per_camera else drawn_ee
+        return _draw_stack(view.kind, out, view.depth, view.camera, view_ee, stack, checked, view.depth_scale)
+
+    return _augment_views(views, draw, strict)
 
 
 def annotate(
@@ -828,38 +944,34 @@ def annotate(
     *,
     strict: bool = True,
 ) -> Augmented:
-    """:func:`aimbot.augment` with a :class:`CueStack`: every view of one frame gets the extra cues and its core cue.
+    """Deprecated: :func:`augment` draws cue stacks and their inputs itself.
 
-    Convention:
-        As :func:`draw_cues`; the inputs are never modified; with a jittering core style every view sees the
-        same misaligned pose (the extra cues start from it too).
-
-    Args:
-        views: name -> :class:`~aimbot.View`.
-        ee: the end-effector at this frame.
-        cues: what to draw (see :func:`draw_cues`).
-        inputs: the history / chunk / base pose of this frame.
-        strict: raise on bad input (default); when False a bad view is returned unchanged with its reason in
-            ``errors``, as :func:`aimbot.augment`.
+    ``annotate(views, ee, cues, inputs, strict=...)`` is ``augment(views, ee, style=cues, inputs=inputs,
+    strict=...)``, pixel for pixel; it warns with a :class:`DeprecationWarning`.
     """
-    check_instance(views, Mapping, "views", "a mapping of view name -> aimbot.View")
-    check_instance(ee, EndEffector, "ee", "an aimbot.EndEffector")
-    stack = CueStack.resolve(cues)
-    checked = _check_inputs(inputs)
-    check_instance(strict, bool | np.bool_, "strict", "True or False")
+    warn_deprecated("aimbot.annotate()", "call aimbot.augment(views, ee, style=..., inputs=...)")
+    return augment(views, ee, style=cues, inputs=inputs, strict=strict)
+
+
+def _augment_views(views: Mapping[str, View], draw: Callable[[View, Image], Trace | None], strict: bool) -> Augmented:
+    """``draw(view, out)`` into a copy ``out`` of each view's RGB; the :class:`~aimbot.Augmented` of
+    :func:`augment`: a bad view raises naming it, or with ``strict=False`` is returned unchanged with its
+    reason."""
+    images: dict[str, Image] = {}
+    traces: dict[str, Trace | None] = {}
+    errors: dict[str, str] = {}
     for name, view in views.items():
-        check_instance(view, View, f"views[{name!r}]", "an aimbot.View")
-    style = stack.style
-    per_camera = style is not None and style.jitter is not None and style.jitter.frame == "camera"
-    drawn_ee = ee if style is None or per_camera else jittered(ee, style)
-
-    def draw(view: View, out: Image) -> Trace | None:
-        check_single_frame(view.camera, drawn_ee, "aimbot.render_batch (core cues only)")
-        # Camera-frame jitter: each camera its own error.
-        view_ee = jittered(ee, style, view.camera) if style is not None and per_camera else drawn_ee
-        return _draw_stack(view.kind, out, view.depth, view.camera, view_ee, stack, checked, view.depth_scale)
-
-    return augment_views(views, draw, strict)
+        try:
+            out = check_rgb(view.rgb, name=f"views[{name!r}].rgb").copy()
+            traces[name] = draw(view, out)
+            images[name] = out
+        except InputError as error:
+            if strict:
+                raise type(error)(f"views[{name!r}]: {error}") from None
+            images[name] = np.asarray(view.rgb)
+            traces[name] = None
+            errors[name] = str(error)
+    return Augmented(images, traces, errors)
 
 
 __all__ = [
@@ -874,6 +986,7 @@ __all__ = [
     "PoseHistory",
     "TrajectoryCue",
     "annotate",
+    "augment",
     "chunk_positions",
     "cue_preset",
     "draw_cues",

@@ -8,10 +8,10 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import ArrayLike
 
-from aimbot.cues import CueInputs, CueStack, annotate
+from aimbot.cues import CueInputs, CueStack, augment
 from aimbot.end_effector import EndEffector
 from aimbot.errors import check_real, fail
-from aimbot.render import Augmented, View, augment
+from aimbot.render import Augmented, View
 from aimbot.robot.calibration import Calibration
 from aimbot.style import DEFAULT_STYLE, Style
 
@@ -97,9 +97,4 @@ def augment_robot_frame(
         scale = camera_depth_scale(depth_scale, name, depth_image)
         camera = calibration.camera(name, world_from_ee)
         views[name] = View(image, depth_image, camera, calibration.kind(name), scale)
-    if type(style) is Style:
-        return augment(views, ee, style, strict=strict)
-    stack = CueStack.resolve(style)
-    if stack.extras:
-        return annotate(views, ee, stack, inputs, strict=strict)
-    return augment(views, ee, stack.style, strict=strict)
+    return augment(views, ee, style=style, inputs=inputs, strict=strict)
