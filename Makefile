@@ -19,7 +19,8 @@ LIBERO_PIP := PIP_ROOT_USER_ACTION=ignore PIP_DISABLE_PIP_VERSION_CHECK=1 $(LIBE
 LIBERO_TESTS := tests/sim tests/datasets/test_regenerate_libero.py
 
 .PHONY: demo test test-all test-libero lint typecheck install install-sim install-libero libero-venv system-deps \
-	venv bench bench-libero policy-experiment golden pictures clean-kernels lerobot-venvs .venv-lerobot-v30 .venv-lerobot-v21 .venv-lerobot-v30-cues
+	venv bench bench-libero policy-experiment golden pictures clean-kernels lerobot-venvs .venv-lerobot-v30 .venv-lerobot-v21 \
+	.venv-lerobot-v30-cues .venv-lerobot-v07 .venv-py312 test-py312
 
 # Debian packages: OSMesa for MuJoCo's headless rendering, venv support for the project venv, FFmpeg's libraries
 # for torchcodec (LeRobot's video decoder, in the LeRobot venvs). Installed as root when missing.
@@ -55,6 +56,8 @@ $(VENV)/.installed-all: pyproject.toml | $(PY)
 	$(PIP) install -q -e ".[all,realsense,dev,torch,bench]"
 	$(PIP) install -q --no-deps "openpi-client==0.1.2"
 	$(PIP) install -q "datasets==3.6.0" "pandas<2.3"  # Hugging Face's reader, the independent check of LeRobot output
+	# pinocchio (extra urdf) with the numpy the rest resolved: pin >= 3 would pull numpy 2 under the other pins
+	$(PIP) install -q -e ".[urdf]" "numpy==$$($(PY) -c 'import numpy; print(numpy.__version__)')"
 	touch $@ $(VENV)/.installed-sim
 
 $(LIBERO_PY): | system-deps
@@ -101,6 +104,20 @@ $(TOOL_VENVS)/lerobot-%/.installed: | $(LEROBOT_TORCH_VENV)/.installed
 	ln -sfn $(LEROBOT_V21_VENV) $@
 lerobot-venvs: .venv-lerobot-v30 .venv-lerobot-v21
 
+# Today's LeRobot (0.7.x, requirements/lerobot-v07.txt) needs Python >= 3.12, so it cannot share the 3.11 torch
+# venv above: its own torch (2.11, the smallest wheel LeRobot admits) goes in with it. Built and cached the same
+# way, from a python3.12 found on the machine: the system's, else pyenv's (this machine image has pyenv's 3.12.1,
+# whose shim on PATH refuses to run while pyenv's global version is another one).
+PYTHON312 ?= $(firstword $(wildcard /usr/bin/python3.12 /usr/local/bin/python3.12 $(HOME)/.pyenv/versions/3.12*/bin/python3.12) python3.12)
+LEROBOT_V07_VENV := $(TOOL_VENVS)/lerobot-v07-$(call pins_of,requirements/lerobot-v07.txt)
+$(LEROBOT_V07_VENV)/.installed: | system-deps
+	rm -rf $(@D) && $(PYTHON312) -m venv $(@D)
+	$(call LEROBOT_PIP,$(@D)) -r requirements/lerobot-v07.txt
+	touch $@
+.venv-lerobot-v07: $(LEROBOT_V07_VENV)/.installed
+	ln -sfn $(LEROBOT_V07_VENV) $@
+lerobot-venvs: .venv-lerobot-v07
+
 install-sim: system-deps $(VENV)/.installed-sim
 install-libero libero-venv: system-deps $(LIBERO_VENV)/.installed
 install: system-deps $(VENV)/.installed-all lerobot-venvs
@@ -119,6 +136,32 @@ $(LEROBOT_V30_CUES_VENV)/.installed: | $(LEROBOT_V30_VENV)/.installed
 	ln -sfn $(LEROBOT_V30_CUES_VENV) $@
 install: .venv-lerobot-v30-cues
 
+# The package on Python 3.12 too (LeRobot 0.7 needs >= 3.12, so users who train with it run aimbot there):
+# a venv with the dependencies of the core, datasets and robot extras and the test tools (aimbot itself runs from
+# src/ on PYTHONPATH), cached like the tool venvs above by the hash of pyproject.toml and linked as .venv-py312;
+# it runs a representative core + datasets subset of the tests (`make test-py312`, part of `make test`).
+PY312_VENV := $(TOOL_VENVS)/py312-$(call pins_of,pyproject.toml)
+PY312_TESTS := tests/test_render.py tests/test_trace.py tests/test_geometry.py tests/test_golden.py \
+	tests/test_camera.py tests/datasets/test_spec.py tests/datasets/test_joints_spec.py tests/datasets/test_lerobot.py \
+	tests/datasets/test_hdf5.py tests/datasets/test_video.py tests/robot/test_kinematics.py
+$(PY312_VENV)/.installed: | system-deps
+	rm -rf $(@D) && $(PYTHON312) -m venv $(@D)
+	$(call LEROBOT_PIP,$(@D)) ".[datasets,robot,dev]"
+	$(@D)/bin/python -m pip uninstall -q -y aimbot  # its dependencies stay; the tests import this checkout's src/
+	rm -rf build
+	touch $@
+.venv-py312: $(PY312_VENV)/.installed
+	ln -sfn $(PY312_VENV) $@
+install: .venv-py312
+
+# Deselected, a known difference (numpy 2.5 there, 1.26 in $(VENV)): calibration_noise seeds its noise from the exact
+# bytes of each frame's poses and camera pose, and there it draws other noise (660 of 120000 golden pixels differ,
+# as if some pose came out to other last bits). Every other golden image matches, the seeded `random` one included.
+PY312_KNOWN := --deselect "tests/test_golden.py::test_preset_matches_golden_image[calibration_noise]"
+test-py312: .venv-py312
+	PYTHONPATH=$(CURDIR)/src .venv-py312/bin/python -m pytest $(PY312_TESTS) $(PY312_KNOWN) -m "not slow" -q \
+		-p no:cacheprovider
+
 demo: install-sim
 	$(VENV)/bin/aimbot demo
 
@@ -134,6 +177,7 @@ typecheck: install
 test: install lint typecheck
 	$(PY) -m pytest -m "not slow and not libero" -q
 	$(MAKE) test-libero
+	$(MAKE) test-py312
 
 test-libero: install-libero
 	$(LIBERO_PY) -m pytest $(LIBERO_TESTS) -m "(libero or sim_both) and not slow" -q -p no:cacheprovider \
