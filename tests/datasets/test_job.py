@@ -411,5 +411,4 @@ def test_the_same_job_from_two_folders_writes_the_same_bytes(regenerated, tmp_pa
     assert any(name.endswith(".mp4") and "depth" in name for name in outputs[0])
     differ = [name for name in outputs[0] if outputs[0][name] != outputs[1][name]]
     assert differ == []
-    info = json.loads(outputs[0]["meta/info.json"])
-    assert info["aimbot"]["spec"] == str(spec.resolve())
+    assert LeRobotReader(tmp_path / "one" / "v30").metadata["aimbot"]["spec"] == str(spec.resolve())

@@ -406,6 +406,6 @@ def test_a_tenth_of_a_millimetre_depth_draws_as_millimetres(setup):
     assert counted.cameras["front"].depth_scale == 0.0001
     want, ee = episode_inputs(spec, episode, episode.attrs)
     got, _ = episode_inputs(counted, tenth, episode.attrs)
-    drawn = [aimbot.render_batch(c["front"].rgb, c["front"].depth, c["front"].camera, ee, "fixed",
+    drawn = [aimbot.render_batch(c["front"].rgb, c["front"].depth, c["front"].camera, ee, kind="fixed",
                                  depth_scale=c["front"].depth_scale) for c in (want, got)]  # fmt: skip
     np.testing.assert_array_equal(drawn[1], drawn[0])
