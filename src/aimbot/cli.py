@@ -11,7 +11,8 @@ from aimbot.errors import InputError
 
 STYLE_HELP = (
     "style preset: default, plain_color, grasp_sense, fixed_length, small_scale, bullseye, random, "
-    "calibration_noise, aimbot_libero, official_libero; or core style and extra cues joined with '+', e.g. "
+    "calibration_noise, aimbot_libero, official_libero, official_libero_regen; or core style and extra cues "
+    "joined with '+', e.g. "
     "default+trajectory+chunk (aimbot styles lists them)"
 )
 
@@ -26,7 +27,10 @@ STYLE_DESCRIPTIONS = {
     "random": "control: cues drawn from a misaligned pose (3 cm, 15 degrees noise)",
     "calibration_noise": "training-time robustness: each camera's extrinsics jittered (1 cm, 1 degree std)",
     "aimbot_libero": "the official AimBot LIBERO rendering as far as Style expresses it (docs/sim.md)",
-    "official_libero": "the official AimBot LIBERO rendering, exactly (docs/official-libero.md)",
+    "official_libero": "the official AimBot LIBERO rendering rule by rule, LIBERO evaluation constants "
+    "(0.4 m arm law, tolerance 18 / 12) (docs/official-libero.md)",
+    "official_libero_regen": "official_libero with openvla-mini's regeneration constants (0.7 m arm law, "
+    "tolerance 10 / 15)",
 }
 
 
@@ -58,18 +62,29 @@ def _render(args: argparse.Namespace) -> int:
 
 def _styles(args: argparse.Namespace) -> int:
     from aimbot.cues import COMBINED_PRESETS, CUE_PRESETS, EXTRA_CUES
+    from aimbot.describe import settings_lines
     from aimbot.style import PRESETS
 
     if args.names:
         print("\n".join([*PRESETS, *EXTRA_CUES, *COMBINED_PRESETS]))
         return 0
     width = max(map(len, [*PRESETS, *EXTRA_CUES, *COMBINED_PRESETS])) + 2
+
+    def settings(lines: list[str]) -> None:
+        if args.verbose:
+            print("\n".join(f"  {'':{width}s}  {line}" for line in lines))
+
     print("core styles (shooting line on fixed views, reticle on wrist views):")
     for name, style in PRESETS.items():
-        print(f"  {name:{width}s}{style if args.verbose else STYLE_DESCRIPTIONS.get(name, 'a core style preset')}")
+        print(f"  {name:{width}s}{STYLE_DESCRIPTIONS.get(name, 'a core style preset')}")
+        if name == "default":
+            settings(["every setting:", *settings_lines(style, every=True)])
+        else:
+            settings(["settings that differ from default:", *settings_lines(style, PRESETS["default"])[1:]])
     print("extra cues (alone they draw no shooting line or reticle; join to a core style with '+', e.g. default+axes):")
     for name, (cue, description) in EXTRA_CUES.items():
-        print(f"  {name:{width}s}{cue if args.verbose else description}")
+        print(f"  {name:{width}s}{description}")
+        settings([f"{type(cue).__name__}, every setting:", *settings_lines(cue, every=True)])
     print("combined presets:")
     for name in COMBINED_PRESETS:
         stack = CUE_PRESETS[name]
@@ -120,7 +135,12 @@ def build_parser() -> argparse.ArgumentParser:
     render.set_defaults(func=_render)
 
     styles = commands.add_parser("styles", help="list the style presets and extra cues")
-    styles.add_argument("--verbose", action="store_true", help="print every field")
+    styles.add_argument(
+        "--verbose",
+        action="store_true",
+        help="also print the settings, one a line: all of default's and of each extra cue's, "
+        "what differs from default for the other styles",
+    )
     styles.add_argument("--names", action="store_true", help="print the names only, one per line")
     styles.set_defaults(func=_styles)
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import Any, TypeVar
 
@@ -23,6 +23,7 @@ from aimbot.camera import Camera
 from aimbot.deprecation import warn_deprecated
 from aimbot.end_effector import EndEffector
 from aimbot.errors import fail, wrong_type
+from aimbot.render import render_view
 from aimbot.style import Style
 from aimbot.torch.jitter import jittered, sample_keys
 from aimbot.torch.march import RayMarch, march, metric_depth, projection_matrices, ray_pixels
@@ -61,6 +62,31 @@ def _batched(value: Any, name: str, tail: tuple[int, ...], batch: int, like: tor
         shape = ", ".join(map(str, tail))
         raise fail(name, f"has shape {tuple(tensor.shape)} for {batch} views", f"pass ({shape}) or ({batch}, {shape})")
     return tensor
+
+
+def row_text(row: int, leading: tuple[int, ...]) -> str:
+    """Row ``row`` of ``N = prod(leading)`` flattened rows as a user indexes it: ``"row 2"``, ``"row (1, 3)"``."""
+    index = np.unravel_index(row, leading)
+    return f"row {int(index[0])}" if len(leading) == 1 else f"row {tuple(int(i) for i in index)}"
+
+
+def check_finite_rows(
+    values: torch.Tensor, name: str, leading: tuple[int, ...], fix: str, problem: str = "holds NaN or infinity"
+) -> None:
+    """Raise naming ``name`` and the first row of ``values`` ``(N, ...)`` holding NaN or infinity (``problem``).
+
+    ``leading`` is the shape the ``N = prod(leading)`` rows come from (``()``: one sample, no row to name).
+    A non-finite pose or camera matrix would draw no cue on its row and say nothing, where the core raises.
+    """
+    bad = ~torch.isfinite(values.reshape(len(values), math.prod(values.shape[1:]))).all(1)
+    if not bool(bad.any()):
+        return
+    rows = bad.nonzero()[:, 0].tolist()
+    if not leading:
+        raise fail(name, problem, fix)
+    others = f" (and {len(rows) - 1} more rows)" if len(rows) > 1 else ""
+    total = leading[0] if len(leading) == 1 else leading
+    raise fail(name, f"{row_text(rows[0], leading)} of {total} {problem}{others}", fix)
 
 
 def _flags(value: Any, name: str, batch: int, device: torch.device) -> torch.Tensor:
@@ -275,6 +301,53 @@ def _draw_reticle(
     _draw_dot(canvas, centre, drawn, radius, _pick(colors["dot"], is_open), largest)
 
 
+@lru_cache(maxsize=64)
+def unjittered(style: Style) -> Style:
+    """``style`` without its jitter, cached (its kernel settings with it): for a pose misaligned already."""
+    return replace(style, jitter=None)
+
+
+def _render_by_core(
+    images: torch.Tensor,
+    depth_m: torch.Tensor,
+    K: Any,
+    cam_from_world: Any,
+    world_from_ee: Any,
+    is_open: Any,
+    kind: ViewKind,
+    style: Style,
+    gripper_width_m: Any,
+    last: bool,
+    inplace: bool,
+) -> torch.Tensor:
+    """:func:`render` for a style with ``TraceConfig.rules="official_libero"``: the numba core draws view by
+    view on the CPU (float64 geometry; the engine has no tensor version of those rules), into a copy of the
+    images (``images`` itself when ``inplace``) on their device. ``world_from_ee`` is already misaligned."""
+    batch = images.shape[0]
+    height, width = depth_m.shape[-2:]
+    like = torch.empty(0, dtype=torch.float64)
+    K64, cameras, poses = (t.numpy() for t in _pose_inputs(depth_m.cpu(), K, cam_from_world, world_from_ee, like.dtype))
+    opened = _flags(is_open, "is_open", batch, torch.device("cpu")).numpy()
+    widths = None
+    if style.grasp is not None and gripper_width_m is not None:
+        widths = _batched(gripper_width_m, "gripper_width_m", (), batch, like).clamp(min=0.0).numpy()
+    out = images if inplace else images.clone()
+    work = out.cpu() if out.dtype in (torch.uint8, torch.float32) else out.cpu().float()
+    depths = depth_m.detach().cpu().double().numpy()
+    for b in range(batch):
+        view = work[b] if last else work[b].permute(1, 2, 0)
+        ee = EndEffector.from_matrix(poses[b], bool(opened[b]), None if widths is None else float(widths[b]))
+        camera = Camera(K64[b], cameras[b], width, height)
+        float_canvas = view.dtype == torch.float32
+        canvas = view.numpy()
+        render_view(
+            kind, canvas, depths[b], camera, ee, unjittered(style), None, traced=False, float_canvas=float_canvas
+        )
+    if work.data_ptr() != out.data_ptr():
+        out.copy_(work)
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class CameraBatch:
     """The cameras of ``B`` views as tensors: what :class:`aimbot.Camera` is to the core.
@@ -383,11 +456,14 @@ def _pose_inputs(
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     batch = depth.shape[0]
     like = torch.empty(0, dtype=dtype, device=depth.device)
-    return (
+    inputs = (
         _batched(K, "K", (3, 3), batch, like),
         _batched(cam_from_world, "cam_from_world", (4, 4), batch, like),
         _batched(world_from_ee, "world_from_ee", (4, 4), batch, like),
     )
+    for tensor, name in zip(inputs, ("K", "cam_from_world", "world_from_ee"), strict=True):
+        check_finite_rows(tensor, name, (batch,), "pass finite values (repair or drop that view)")
+    return inputs
 
 
 @_six_tensor_form("kind", "config")
@@ -465,7 +541,8 @@ def render(
         style: a :class:`aimbot.Style`, a preset name, or None for the default.
         depth_scale: metres per unit of integer depth.
         jitter_keys: ``(B,)`` per-sample keys of the ``"random"`` control's noise
-            (:func:`aimbot.torch.sample_keys`); by default the keys of the poses ``world_from_ee``. Pass
+            (:func:`aimbot.torch.sample_keys`); by default the keys of the poses ``world_from_ee`` as given,
+            in float64, which are the core's (:func:`aimbot.render.jittered` draws the same noise). Pass
             the same keys for every camera of a sample: they then see the same misaligned pose.
         channels_last: the image layout, inferred from the shape when None.
         dtype: compute precision of the geometry (the images keep their own dtype).
@@ -477,11 +554,96 @@ def render(
         The images with cues: a new tensor of the input's shape, dtype and device (``images`` itself
         when ``inplace``).
     """
+    last = channels_last_of(images, channels_last)
+    return _draw(images, last, inplace, depth, camera, ee, kind, style, depth_scale, jitter_keys, dtype)
+
+
+def cue_layer(
+    depth: torch.Tensor,
+    camera: CameraBatch | Camera,
+    ee: EndEffectorBatch | EndEffector,
+    *,
+    kind: ViewKind = "fixed",
+    style: Style | str | None = None,
+    depth_scale: float | None = None,
+    jitter_keys: torch.Tensor | None = None,
+    channels_last: bool = False,
+    dtype: torch.dtype = torch.float32,
+) -> torch.Tensor:
+    """The cues of ``B`` views as layers of their own, beside the images rather than in them (e.g. as extra
+    input channels, AxisGuide's way).
+
+    The shapes :func:`render` draws, drawn by the same operations onto transparent layers: premultiplied
+    RGBA, zero wherever nothing is drawn. ``torch.cat([images, layers], dim=1)`` feeds them to a model;
+    :func:`composite` blends them over later, giving :func:`render`'s pixels within 1 level (uint8) or
+    float rounding (float images).
+
+    Convention:
+        As :func:`render`, without the images: ``depth`` ``(B, H, W)`` (or with a singleton channel) metric
+        z-depth, metres (integer with ``depth_scale``); ``camera`` / ``ee`` batches or core objects; OpenCV
+        camera axes; pixel centres at integers.
+
+    Args:
+        channels_last: the layers' layout, ``(B, H, W, 4)`` (True) or ``(B, 4, H, W)`` (False, PyTorch's).
+        kind, style, depth_scale, jitter_keys, dtype: as :func:`render`.
+
+    Returns:
+        ``(B, 4, H, W)`` (or ``(B, H, W, 4)``) float32 in ``[0, 1]`` on ``depth``'s device: premultiplied RGB
+        (colour times coverage), then alpha (the coverage; the straight colour is ``rgb / alpha`` where
+        alpha > 0).
+    """
+    depth_m = metric_depth(depth, depth_scale, dtype)
+    batch, height, width = depth_m.shape
+    shape = (batch, height, width, 4) if channels_last else (batch, 4, height, width)
+    layers = torch.zeros(shape, dtype=torch.float32, device=depth_m.device)
+    return _draw(layers, channels_last, True, depth_m, camera, ee, kind, style, None, jitter_keys, dtype)
+
+
+def composite(images: torch.Tensor, layers: torch.Tensor, channels_last: bool | None = None) -> torch.Tensor:
+    """``layers`` blended over ``images``: new images, what :func:`render` draws into them.
+
+    Premultiplied "over", ``images * (1 - alpha) + rgb``, in the images' scale and dtype (uint8 rounded half
+    up: within 1 level of :func:`render`, which rounds each blend to whole levels).
+
+    Convention:
+        ``images`` ``(B, 3, H, W)`` or ``(B, H, W, 3)``, uint8 or float in ``[0, 1]``; ``layers`` in the same
+        layout with 4 channels, premultiplied RGBA in ``[0, 1]`` (:func:`cue_layer`).
+    """
+    last = channels_last_of(images, channels_last)
+    channel = 3 if last else 1
+    if layers.ndim != 4 or layers.shape[channel] != 4 or not layers.is_floating_point():
+        raise fail("layers", f"is {tuple(layers.shape)} {layers.dtype}", "pass cue_layer's float layers in the "
+                   "images' layout")  # fmt: skip
+    expected = list(images.shape)
+    expected[channel] = 4
+    if list(layers.shape) != expected:
+        raise fail("layers", f"has shape {tuple(layers.shape)} for images {tuple(images.shape)}",
+                   f"pass layers of shape {tuple(expected)}")  # fmt: skip
+    colour, alpha = layers.narrow(channel, 0, 3), layers.narrow(channel, 3, 1)
+    if images.is_floating_point():
+        return (images * (1 - alpha) + colour).to(images.dtype)
+    blended = images.to(torch.float32) * (1 - alpha) + colour * 255.0
+    return torch.floor(blended + 0.5).clamp(0, 255).to(images.dtype)
+
+
+def _draw(
+    images: torch.Tensor,
+    last: bool,
+    inplace: bool,
+    depth: torch.Tensor,
+    camera: CameraBatch | Camera,
+    ee: EndEffectorBatch | EndEffector,
+    kind: ViewKind,
+    style: Style | str | None,
+    depth_scale: float | None,
+    jitter_keys: torch.Tensor | None,
+    dtype: torch.dtype,
+) -> torch.Tensor:
+    """:func:`render`'s work on ``images`` (channels ``last`` or first; RGB, or 4-channel cue layers)."""
     check_view_kind(kind)
     cameras, ees = _batches(camera, ee)
     gripper_width_m = ees.gripper_width_m
     style = Style.resolve(style)
-    last = channels_last_of(images, channels_last)
     batch = images.shape[0]
     height, width = (images.shape[1], images.shape[2]) if last else (images.shape[2], images.shape[3])
     depth_m = metric_depth(depth.to(images.device), depth_scale, dtype)
@@ -491,7 +653,17 @@ def render(
             f"is {tuple(depth_m.shape)} for images of {batch} views of {width}x{height} (WxH)",
             "pass one depth image per view, aligned to it",
         )
-    K, cam_from_world, pose = _pose_inputs(depth_m, cameras.K, cameras.cam_from_world, ees.world_from_ee, dtype)
+    world_from_ee = ees.world_from_ee
+    if style.jitter is not None:  # in float64 on the CPU, as the core misaligns the same poses
+        like = torch.empty(0, dtype=torch.float64)
+        given_pose = _batched(world_from_ee, "world_from_ee", (4, 4), batch, like)
+        given_camera = _batched(cameras.cam_from_world, "cam_from_world", (4, 4), batch, like)
+        keys = jitter_keys.cpu().expand(batch) if jitter_keys is not None else sample_keys(given_pose[:, :3, :])
+        world_from_ee = jittered(given_pose, style.jitter, keys, given_camera)
+    if style.trace.rules != "paper":
+        return _render_by_core(images, depth_m, cameras.K, cameras.cam_from_world, world_from_ee, ees.is_open, kind,
+                               style, gripper_width_m, last, inplace)  # fmt: skip
+    K, cam_from_world, pose = _pose_inputs(depth_m, cameras.K, cameras.cam_from_world, world_from_ee, dtype)
     is_open = _flags(ees.is_open, "is_open", batch, images.device)
     holding = torch.zeros_like(is_open)
     if style.grasp is not None and kind == "wrist":
@@ -502,10 +674,8 @@ def render(
                 "pass the finger opening in metres (robosuite: sum of robot0_gripper_qpos magnitudes)",
             )
         width_m = _batched(gripper_width_m, "gripper_width_m", (), batch, depth_m)
+        check_finite_rows(width_m, "gripper_width_m", (batch,), "pass finite finger openings in metres")
         holding = ~is_open & (width_m > style.grasp.min_width_m)
-    if style.jitter is not None:
-        keys = jitter_keys if jitter_keys is not None else sample_keys(pose[:, :3, :])
-        pose = jittered(pose, style.jitter, keys.to(images.device).expand(batch), cam_from_world)
     axis = torch.tensor(style.trace.pointing_axis, dtype=dtype, device=images.device)
     direction = pose[:, :3, :3] @ axis
     origin = pose[:, :3, 3]

@@ -30,9 +30,9 @@ constants (nested sequences) for cameras that never move.
 from __future__ import annotations
 
 import re
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
-from functools import lru_cache
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
@@ -41,10 +41,18 @@ import torch
 from aimbot.camera import Camera
 from aimbot.draw import check_rgb
 from aimbot.end_effector import EndEffector
-from aimbot.errors import fail
+from aimbot.errors import InputError, fail
 from aimbot.render import render_view
 from aimbot.style import Style
-from aimbot.torch.cues import CameraBatch, EndEffectorBatch, channels_last_of, render
+from aimbot.torch.cues import (
+    CameraBatch,
+    EndEffectorBatch,
+    channels_last_of,
+    check_finite_rows,
+    cue_layer,
+    render,
+    unjittered,
+)
 from aimbot.torch.geometry import axis_angle_to_matrix, invert_rigid, quat_to_matrix, rigid_transform
 from aimbot.torch.jitter import jittered, sample_keys
 from aimbot.torch.raster import dense_elements
@@ -63,6 +71,8 @@ def _matrix_or_key(value: Any, name: str, shape: tuple[int, int]) -> FeatureOrMa
     array = np.asarray(value, dtype=np.float64)
     if array.shape != shape:
         raise fail(name, f"has shape {array.shape}", f"pass a feature key or a constant {shape} matrix")
+    if not np.isfinite(array).all():
+        raise fail(name, "holds NaN or infinity", "pass a feature key or a constant matrix of finite values")
     return tuple(tuple(float(x) for x in row) for row in array)
 
 
@@ -199,7 +209,9 @@ class EndEffectorFeatures:
 
         def values(reference: str) -> torch.Tensor:
             selected = select(sample, reference, leading)
-            return selected.reshape(-1, selected.shape[-1])
+            flat = selected.reshape(-1, selected.shape[-1])
+            check_finite_rows(flat, reference, leading, _FINITE_FIX)
+            return flat
 
         if self.world_from_ee is not None:
             raw = values(self.world_from_ee)
@@ -241,35 +253,34 @@ class EndEffectorFeatures:
             else:
                 matrix = quat_to_matrix(rotation, self.stored_rotation[5:])
             pose = rigid_transform(matrix, raw[:, :3].to(dtype))
+            # Finite values can still make no rotation: a zero quaternion normalises to NaN.
+            check_finite_rows(
+                pose, self.rotation or "", leading, "store a rotation of norm > 0", "is no rotation (zero norm)"
+            )
         is_open = self.opened(gripper.to(device=device, dtype=dtype))
         width = None if width is None else width.to(device, dtype)
         return pose, raw, is_open, width, None if key is None else key.to(device)
 
-    def end_effector(
-        self, sample: Mapping[str, Any], style: Style, cam_from_world: torch.Tensor | None = None
-    ) -> tuple[EndEffector, EndEffector]:
-        """The core's end-effector of one sample (no leading axes), as stored and as drawn: misaligned by
-        the style's jitter with the tensor engine's per-sample noise (:func:`aimbot.torch.jittered`), so a
-        sample draws the same misaligned pose alone as in a batch. ``cam_from_world`` ``(4, 4)``: the view's
-        camera, which a ``Jitter(frame="camera")`` needs (its values join the noise's key)."""
-        raw, gripper, width, key = self.selected(sample, ())
+    def end_effector(self, sample: Mapping[str, Any], style: Style) -> EndEffector:
+        """The core's end-effector of one sample (no leading axes), as stored (the style decides whether
+        the gripper width is read: only grasp sensing needs it)."""
+        raw, gripper, width, _ = self.selected(sample, ())
         values = raw[0].double().numpy()
         is_open = bool(self.opened(float(gripper[0])))
         # Only grasp sensing reads the width; the core takes metres >= 0, the engine compares whatever it is.
         width_m = None if width is None or style.grasp is None else max(float(width[0]), 0.0)
         if self.world_from_ee is not None:
-            ee = EndEffector.from_matrix(values.reshape(4, 4), is_open, width_m)
-        elif self.rotation_format == "axis_angle":
-            ee = EndEffector.from_axis_angle(values[:3], values[3:], is_open, width_m)
-        elif self.rotation_format == "matrix":
-            ee = EndEffector.from_rotation_matrix(values[:3], values[3:].reshape(3, 3), is_open, width_m)
-        else:
-            ee = EndEffector(values[:3], values[3:], is_open, self.stored_rotation[5:], width_m)
-        if style.jitter is None:
-            return ee, ee
-        camera = None if cam_from_world is None else cam_from_world.reshape(1, 4, 4).double()
-        pose = jittered(torch.from_numpy(ee.world_from_ee)[None], style.jitter, sample_keys(raw, key), camera)
-        return ee, EndEffector.from_matrix(pose[0].numpy(), is_open, width_m)
+            return EndEffector.from_matrix(values.reshape(4, 4), is_open, width_m)
+        if self.rotation_format == "axis_angle":
+            return EndEffector.from_axis_angle(values[:3], values[3:], is_open, width_m)
+        if self.rotation_format == "matrix":
+            return EndEffector.from_rotation_matrix(values[:3], values[3:].reshape(3, 3), is_open, width_m)
+        return EndEffector(values[:3], values[3:], is_open, self.stored_rotation[5:], width_m)
+
+
+_FINITE_FIX = "store finite values (repair or drop that sample)"
+#: The key of a camera's cue layer beside its image's key (``DrawCues(output="layer")``).
+LAYER_SUFFIX = "_cues"
 
 
 def _reduce(values: torch.Tensor) -> torch.Tensor:
@@ -291,6 +302,10 @@ class DrawCues:
             use it where the sample or batch is fresh, as a dataset's ``__getitem__`` or a collate function
             makes it, and nothing else holds it).
         dtype: compute precision of the geometry.
+        output: ``"drawn"``: the cues drawn into each camera's image; ``"layer"``: the images left as they
+            are and each camera's cues added as a layer of their own under ``image + "_cues"``
+            (:data:`LAYER_SUFFIX`): premultiplied RGBA float32 in ``[0, 1]``, four channels in the image's
+            layout and leading axes, zero where nothing is drawn (:func:`aimbot.torch.cue_layer`).
     """
 
     cameras: tuple[CameraFeatures, ...]
@@ -299,6 +314,7 @@ class DrawCues:
     drop_depth: bool = False
     inplace: bool = False
     dtype: torch.dtype = torch.float32
+    output: Literal["drawn", "layer"] = "drawn"
 
     def __post_init__(self) -> None:
         cameras = tuple(self.cameras) if isinstance(self.cameras, Sequence) else (self.cameras,)
@@ -306,9 +322,16 @@ class DrawCues:
             raise fail("DrawCues.cameras", f"is {self.cameras!r}", "pass a tuple of CameraFeatures")
         object.__setattr__(self, "cameras", cameras)
         object.__setattr__(self, "style", Style.resolve(self.style))
+        if self.output not in ("drawn", "layer"):
+            raise fail("DrawCues.output", f"is {self.output!r}", 'use "drawn" (cues in the images) or "layer"')
+
+    def _output_key(self, camera: CameraFeatures) -> str:
+        """Where a camera's result goes: its image's key, or the layer's beside it."""
+        return camera.image + LAYER_SUFFIX if self.output == "layer" else camera.image
 
     def __call__(self, sample: Mapping[str, Any]) -> dict[str, Any]:
-        """The sample with cues drawn on every camera's image (same shapes, dtypes and devices).
+        """The sample with cues drawn on every camera's image (same shapes, dtypes and devices), or with
+        ``output="layer"`` the images as they are and each camera's cue layer beside them.
 
         One sample on the CPU (uint8 or float32 images) is drawn by the numba core, view by view into
         the images' own memory (tens of microseconds a view, where the tensor engine's hundreds of small
@@ -319,86 +342,170 @@ class DrawCues:
         leading = tuple(first.shape[:-3])
         if not leading and all(_core_canvas(_image(sample, camera.image)) for camera in self.cameras):
             return self._draw_by_core(sample)
-        out = dict(sample)
         device = first.device
-        pose, raw, is_open, width, extra = self.ee.read(sample, leading, self.dtype, device)
-        style: Style = self.style  # type: ignore[assignment]
-        keys = sample_keys(raw, extra) if style.jitter is not None else None
+        with self._naming_features():
+            pose, _, is_open, width, _ = self.ee.read(sample, leading, self.dtype, device)
+        return self._per_camera(
+            sample, lambda camera: self._draw_by_engine(sample, camera, leading, pose, is_open, width)
+        )
+
+    def _per_camera(self, sample: Mapping[str, Any], draw: Callable[[CameraFeatures], torch.Tensor]) -> dict[str, Any]:
+        """A copy of ``sample`` with ``draw(camera)`` (an image with cues, or a cue layer) put under each
+        camera's output key, and its depth dropped when asked; errors inside name the camera's features."""
+        out = dict(sample)
         for camera in self.cameras:
-            image = _image(sample, camera.image)
-            if tuple(image.shape[:-3]) != leading:
-                raise fail(
-                    camera.image, f"has shape {tuple(image.shape)}", f"pass leading axes {leading} as the others"
-                )
-            views = image.reshape(-1, *image.shape[-3:])
-            depth = _value(sample, camera.depth).to(device)
-            depth = depth.reshape(views.shape[0], *depth.shape[len(leading) :])
-            K = self._matrix(sample, camera.K, leading, (3, 3), device, self.dtype)
-            cam_from_world = self._cam_from_world(sample, camera, leading, pose, device)
-            drawn = render(
-                views,
+            with self._naming_features(camera):
+                out[self._output_key(camera)] = draw(camera)
+            if self.drop_depth:
+                out.pop(camera.depth, None)
+        return out
+
+    def _draw_by_engine(
+        self,
+        sample: Mapping[str, Any],
+        camera: CameraFeatures,
+        leading: tuple[int, ...],
+        pose: torch.Tensor,
+        is_open: torch.Tensor,
+        width: torch.Tensor | None,
+    ) -> torch.Tensor:
+        """One camera's images ``(*leading, ...)`` with cues drawn by the tensor engine, for the poses
+        ``(N, 4, 4)`` and gripper states ``(N,)`` of the ``N = prod(leading)`` frames, misaligned first by the
+        style's jitter as the core misaligns them (:meth:`_misaligned`)."""
+        image = _image(sample, camera.image)
+        if tuple(image.shape[:-3]) != leading:
+            raise fail(camera.image, f"has shape {tuple(image.shape)}", f"pass leading axes {leading} as the others")
+        views = image.reshape(-1, *image.shape[-3:])
+        depth = _value(sample, camera.depth).to(pose.device)
+        depth = depth.reshape(views.shape[0], *depth.shape[len(leading) :])
+        K = self._matrix(sample, camera.K, leading, (3, 3), pose.device, self.dtype)
+        cam_from_world = self._cam_from_world(sample, camera, leading, pose, pose.device, self.dtype)
+        if self.style.jitter is not None:  # type: ignore[union-attr]
+            pose = self._misaligned(sample, camera, leading).to(pose)
+        style = unjittered(self.style)
+        if self.output == "layer":
+            layers = cue_layer(
                 depth,
                 CameraBatch(K, cam_from_world),
                 EndEffectorBatch(pose, is_open, width),
                 kind=camera.kind,
                 style=style,
                 depth_scale=camera.depth_scale,
-                jitter_keys=keys,
+                channels_last=channels_last_of(views),
                 dtype=self.dtype,
-                inplace=self.inplace and dense_elements(views) is not None,
             )
-            out[camera.image] = drawn.reshape(image.shape)
-            if self.drop_depth:
-                out.pop(camera.depth, None)
-        return out
+            return layers.reshape(*leading, *layers.shape[1:])
+        drawn = render(
+            views,
+            depth,
+            CameraBatch(K, cam_from_world),
+            EndEffectorBatch(pose, is_open, width),
+            kind=camera.kind,
+            style=style,
+            depth_scale=camera.depth_scale,
+            dtype=self.dtype,
+            inplace=self.inplace and dense_elements(views) is not None,
+        )
+        return drawn.reshape(image.shape)
+
+    @contextmanager
+    def _naming_features(self, camera: CameraFeatures | None = None) -> Iterator[None]:
+        """Errors raised inside, naming an input by its role (``depth: ...``, as the engine and the core name
+        them), name the sample's feature instead, and the camera (``... (depth of camera '...'): ...``)."""
+        try:
+            yield
+        except InputError as error:
+            role, separator, rest = str(error).partition(": ")
+            label = self._feature_labels(camera).get(role) if separator else None
+            if label is None:
+                raise
+            raise type(error)(f"{label}: {rest}") from None
+
+    def _feature_labels(self, camera: CameraFeatures | None) -> dict[str, str]:
+        """Role of an input in the engine and the core -> the feature it comes from, as a user wrote it."""
+        ee = self.ee
+        pose = ee.world_from_ee or f"{ee.position} / {ee.rotation}"
+        labels = {
+            "world_from_ee": f"{pose} (the end-effector pose)",
+            "position": f"{ee.world_from_ee or ee.position} (the end-effector position)",
+            "quat": f"{ee.world_from_ee or ee.rotation} (the end-effector rotation)",
+            "rotation": f"{ee.world_from_ee or ee.rotation} (the end-effector rotation)",
+            "is_open": f"{ee.is_open} (the gripper state)",
+            "gripper_width_m": f"{ee.gripper_width_m} (the finger opening)",
+        }
+        if camera is None:
+            return labels
+        of_camera = f"of camera {camera.image!r}"
+
+        def feature(value: FeatureOrMatrix, name: str) -> str:
+            return value if isinstance(value, str) else f"the constant CameraFeatures.{name}"
+
+        geometry = (
+            feature(camera.cam_from_world, "cam_from_world")
+            if camera.cam_from_world is not None
+            else f"{feature(camera.ee_from_cam, 'ee_from_cam')} and the end-effector pose"
+        )
+        labels.update(
+            images=camera.image,
+            rgb=camera.image,
+            depth=f"{camera.depth} (the depth {of_camera})",
+            depth_scale=f"CameraFeatures.depth_scale {of_camera}",
+            K=f"{feature(camera.K, 'K')} (the intrinsics {of_camera})",
+            cam_from_world=f"{geometry} (the pose {of_camera})",
+            world_from_cam=f"{geometry} (the pose {of_camera})",
+        )
+        return labels
 
     def _draw_by_core(self, sample: Mapping[str, Any]) -> dict[str, Any]:
         """:meth:`__call__` for one CPU sample whose images are :func:`_core_canvas`: the numba core draws."""
-        out = dict(sample)
         style: Style = self.style  # type: ignore[assignment]
-        core_style = _unjittered(style)
-        per_camera = style.jitter is not None and style.jitter.frame == "camera"
-        ee, drawn_ee = self.ee.end_effector(sample, core_style if per_camera else style)
+        core_style = unjittered(style)
+        with self._naming_features():
+            ee = self.ee.end_effector(sample, style)
+        return self._per_camera(sample, lambda camera: self._draw_sample_view(sample, camera, ee, core_style))
+
+    def _draw_sample_view(
+        self, sample: Mapping[str, Any], camera: CameraFeatures, ee: EndEffector, core_style: Style
+    ) -> torch.Tensor:
+        """One camera's image of one CPU sample with its cue drawn by the numba core, for the end-effector
+        ``ee`` as stored, misaligned first by the style's jitter as :meth:`_misaligned` misaligns it."""
         cpu = torch.device("cpu")
-        # A camera-frame jitter keys its noise on the view's camera pose as the engine computes it (in the
-        # transform's dtype), so a sample gets the error of its row in a batch.
-        engine_pose = self.ee.read(sample, (), self.dtype, cpu)[0] if per_camera else None
-        for camera in self.cameras:
-            image = _image(sample, camera.image)
-            last = channels_last_of(image[None])
-            height, width = (image.shape[0], image.shape[1]) if last else (image.shape[1], image.shape[2])
-            depth = _value(sample, camera.depth).cpu()
-            if depth.ndim == 3 and depth.shape[0] == 1:  # LeRobot's (1, H, W)
-                depth = depth[0]
-            K = self._matrix(sample, camera.K, (), (3, 3), cpu, torch.float64).numpy().reshape(3, 3)
-            if camera.cam_from_world is not None:
-                pose = self._matrix(sample, camera.cam_from_world, (), (4, 4), cpu, torch.float64)
-                core_camera = Camera(K, pose.numpy().reshape(4, 4), width, height)
-            else:
-                ee_from_cam = self._matrix(sample, camera.ee_from_cam, (), (4, 4), cpu, torch.float64)
-                world_from_cam = ee.world_from_ee @ ee_from_cam.numpy().reshape(4, 4)
-                core_camera = Camera.from_world_from_cam(K, world_from_cam, width, height)
-            if engine_pose is not None:
-                key_pose = self._cam_from_world(sample, camera, (), engine_pose, cpu)
-                drawn_ee = self.ee.end_effector(sample, style, key_pose)[1]
+        image = _image(sample, camera.image)
+        last = channels_last_of(image[None])
+        height, width = (image.shape[0], image.shape[1]) if last else (image.shape[1], image.shape[2])
+        depth = _value(sample, camera.depth).cpu()
+        if depth.ndim == 3 and depth.shape[0] == 1:  # LeRobot's (1, H, W)
+            depth = depth[0]
+        K = self._matrix(sample, camera.K, (), (3, 3), cpu, torch.float64).numpy().reshape(3, 3)
+        if camera.cam_from_world is not None:
+            pose = self._matrix(sample, camera.cam_from_world, (), (4, 4), cpu, torch.float64)
+            core_camera = Camera(K, pose.numpy().reshape(4, 4), width, height)
+        else:
+            ee_from_cam = self._matrix(sample, camera.ee_from_cam, (), (4, 4), cpu, torch.float64)
+            world_from_cam = ee.world_from_ee @ ee_from_cam.numpy().reshape(4, 4)
+            core_camera = Camera.from_world_from_cam(K, world_from_cam, width, height)
+        drawn_ee = ee
+        if self.style.jitter is not None:  # type: ignore[union-attr]
+            misaligned = self._misaligned(sample, camera, ())[0].numpy()
+            drawn_ee = EndEffector.from_matrix(misaligned, ee.is_open, ee.gripper_width_m)
+        if self.output == "layer":
+            target = torch.zeros((height, width, 4) if last else (4, height, width), dtype=torch.float32)
+        else:
             target = image if self.inplace else image.clone()
-            canvas = (target if last else target.permute(1, 2, 0)).numpy()
-            float_canvas = target.dtype == torch.float32
-            render_view(
-                camera.kind,
-                canvas if float_canvas else check_rgb(canvas, name=camera.image),
-                depth.numpy(),
-                core_camera,
-                drawn_ee,
-                core_style,
-                camera.depth_scale,
-                traced=False,
-                float_canvas=float_canvas,
-            )
-            out[camera.image] = target
-            if self.drop_depth:
-                out.pop(camera.depth, None)
-        return out
+        canvas = (target if last else target.permute(1, 2, 0)).numpy()
+        float_canvas = target.dtype == torch.float32
+        render_view(
+            camera.kind,
+            canvas if float_canvas else check_rgb(canvas, name=camera.image),
+            depth.numpy(),
+            core_camera,
+            drawn_ee,
+            core_style,
+            camera.depth_scale,
+            traced=False,
+            float_canvas=float_canvas,
+        )
+        return target
 
     def _cam_from_world(
         self,
@@ -407,13 +514,27 @@ class DrawCues:
         leading: tuple[int, ...],
         pose: torch.Tensor,
         device: torch.device,
+        dtype: torch.dtype,
     ) -> torch.Tensor:
-        """The view's ``cam_from_world`` ``(N, 4, 4)`` (or ``(4, 4)`` from a constant) in the transform's dtype:
-        the camera's own feature, or ``inverse(world_from_ee @ ee_from_cam)`` of the poses ``pose`` ``(N, 4, 4)``."""
+        """The view's ``cam_from_world`` ``(N, 4, 4)`` (or ``(4, 4)`` from a constant) in ``dtype``: the
+        camera's own feature, or ``inverse(world_from_ee @ ee_from_cam)`` of the poses ``pose`` ``(N, 4, 4)``."""
         if camera.cam_from_world is not None:
-            return self._matrix(sample, camera.cam_from_world, leading, (4, 4), device, self.dtype)
-        ee_from_cam = self._matrix(sample, camera.ee_from_cam, leading, (4, 4), device, self.dtype)
+            return self._matrix(sample, camera.cam_from_world, leading, (4, 4), device, dtype)
+        ee_from_cam = self._matrix(sample, camera.ee_from_cam, leading, (4, 4), device, dtype)
         return invert_rigid(pose @ ee_from_cam)
+
+    def _misaligned(self, sample: Mapping[str, Any], camera: CameraFeatures, leading: tuple[int, ...]) -> torch.Tensor:
+        """The ``N`` poses ``(N, 4, 4)`` float64 on the CPU misaligned by the style's jitter as the core
+        misaligns them (:func:`aimbot.render.jittered`): keyed on the float64 pose, with ``frame="camera"``
+        also on the view's float64 ``cam_from_world``, and on the ``jitter_key`` feature when there is one."""
+        cpu = torch.device("cpu")
+        pose, _, _, _, extra = self.ee.read(sample, leading, torch.float64, cpu)
+        jitter = self.style.jitter  # type: ignore[union-attr]
+        assert jitter is not None
+        cam_from_world = None
+        if jitter.frame == "camera":
+            cam_from_world = self._cam_from_world(sample, camera, leading, pose, cpu, torch.float64)
+        return jittered(pose, jitter, sample_keys(pose[:, :3, :], extra), cam_from_world)
 
     def _matrix(
         self,
@@ -429,6 +550,7 @@ class DrawCues:
             values = select(sample, value, leading)
             if values.shape[-1] != shape[0] * shape[1]:
                 raise fail(value, f"holds {values.shape[-1]} values per frame", f"store {shape[0]}x{shape[1]} values")
+            check_finite_rows(values.reshape(-1, values.shape[-1]), value, leading, _FINITE_FIX)
             return values.reshape(-1, *shape).to(device=device, dtype=dtype)
         return torch.tensor(value, dtype=dtype, device=device)
 
@@ -441,12 +563,6 @@ def _core_canvas(image: torch.Tensor) -> bool:
         and image.dtype in (torch.uint8, torch.float32)
         and not image.requires_grad
     )
-
-
-@lru_cache(maxsize=64)
-def _unjittered(style: Style) -> Style:
-    """``style`` without its jitter: the transform misaligns the pose itself, as the tensor engine does."""
-    return replace(style, jitter=None)
 
 
 def _value(sample: Mapping[str, Any], key: str) -> torch.Tensor:
