@@ -99,7 +99,7 @@ def test_one_sample_on_the_cpu_gets_the_core_pixels(layout, inplace):
             assert (out[key] is given[key]) == inplace
             assert torch.equal(given[key], out[key] if inplace else before[key])
             state = sample["observation.state"].double().numpy()
-            ee = aimbot.EndEffector(state[:3], state[3:7], state[7] > 0.06, gripper_width_m=float(state[7]))
+            ee = aimbot.EndEffector(state[:3], state[3:7], state[7] > 0.06, "xyzw", gripper_width_m=float(state[7]))
             K = sample[key.replace("images.", "") + ".K"].double().numpy()
             if key == FRONT:
                 camera = aimbot.Camera(K, sample["observation.front.cam_from_world"].double().numpy(), 96, 72)
@@ -200,8 +200,11 @@ def test_misconfigured_features_are_rejected():
         CameraFeatures("image", "depth", K=np.eye(4), cam_from_world=np.eye(4))
     with pytest.raises(InputError, match="rotation_format"):
         EndEffectorFeatures(rotation_format="euler")
+    with pytest.raises(InputError, match=r"EndEffectorFeatures.rotation_format: is missing \(no quaternion order"):
+        EndEffectorFeatures(position="observation.state[0:3]", rotation="observation.state[3:7]")
+    EndEffectorFeatures(world_from_ee="observation.pose")  # a whole pose needs no rotation format
     with pytest.raises(InputError, match="cameras"):
-        DrawCues(cameras=())
+        DrawCues(cameras=(), ee=EndEffectorFeatures(rotation_format="quat_xyzw"))
 
 
 def test_drawing_in_place_reuses_the_batch_tensors():

@@ -39,22 +39,28 @@ def _augment(args: argparse.Namespace) -> int:
     from aimbot.datasets.episode import DatasetError
     from aimbot.datasets.inspect import open_dataset
     from aimbot.datasets.job import augment_dataset, open_sink
-    from aimbot.datasets.spec import load_spec
-    from aimbot.errors import InputError
+    from aimbot.datasets.spec import dataset_spec
+    from aimbot.errors import InputError, fail
     from aimbot.kernels import announce_compilation
 
     try:
         reader = open_dataset(args.source, "source")
-        spec = load_spec(args.spec)  # a missing or unreadable spec fails before the sink is created
+        # --spec, else the one the source carries; read before the sink is created
+        found = dataset_spec(args.source, args.spec, reader.metadata)
+        if found is None:
+            raise fail("--spec", f"is missing, and {args.source} carries no spec of its own (no "
+                       'aimbot["drawable"]["spec"], no <stem>.aimbot.toml beside it)',
+                       f"pass --spec, or write one: aimbot inspect {args.source} --write-spec spec.toml")  # fmt: skip
+        spec = found[0]
         writer, layout = open_sink(args.destination, args.format, reader.metadata, layout=args.layout,
                                    images=args.images, source=args.source, spec=spec)  # fmt: skip
         if not args.quiet:
             announce_compilation()
         report = augment_dataset(
-            reader, writer, args.spec, args.style,
+            reader, writer, spec, args.style,
             workers=args.workers, engine=args.engine, ray=_ray_options(args), limit=args.limit,
             keep_raw=args.keep_raw, layout=layout, progress=not args.quiet, verify=not args.no_verify,
-            output=args.destination, task=args.task,
+            output=args.destination, task=args.task, allow_nonempty=args.allow_nonempty,
         )  # fmt: skip
     except (DatasetError, InputError, EngineError, OSError) as error:
         from aimbot.cli import report_error
@@ -134,7 +140,11 @@ def add_commands(subparsers: Any) -> None:
     )
     augment.add_argument("source", help="robomimic/LIBERO .hdf5 file or LeRobot dataset directory")
     augment.add_argument("destination", help="output: LeRobot directory or .hdf5 file")
-    augment.add_argument("--spec", required=True, help="TOML spec mapping the source's keys (see aimbot inspect)")
+    augment.add_argument(
+        "--spec", default=None,
+        help="TOML spec mapping the source's keys (see aimbot inspect --write-spec); default: the spec the source "
+        'carries (an augment output\'s aimbot["drawable"]["spec"], or <stem>.aimbot.toml beside a regenerated file)',
+    )  # fmt: skip
     augment.add_argument("--style", default="default", help=STYLE_HELP)
     augment.add_argument("--format", choices=("lerobot-v21", "lerobot-v30", "libero-hdf5", "hdf5"),
                          default="lerobot-v21", help="sink format (default lerobot-v21)")  # fmt: skip
@@ -152,6 +162,12 @@ def add_commands(subparsers: Any) -> None:
     augment.add_argument("--keep-raw", action="store_true", help="also keep the unaugmented images as <key>_raw")
     augment.add_argument("--task", default=None,
                          help="language instruction for episodes without one (default: the env name)")  # fmt: skip
+    augment.add_argument(
+        "--allow-nonempty", action="store_true",
+        help="write into a destination folder that already holds files no augment of this output wrote "
+        "(files at the output's own paths are replaced); by default such a folder is refused. A destination "
+        "this job started (its meta/.aimbot_job.json or lock file) is always resumed",
+    )  # fmt: skip
     augment.add_argument("--no-verify", action="store_true", help="skip the final verification")
     _engine_arguments(augment)
     ray = augment.add_argument_group("Ray (--engine ray)")
