@@ -648,16 +648,17 @@ def calibrate(
             record.update(passed=False, frozen=None)
             write_json(path, record)
             return None
-        # The one adjustment rule, fixed before the run (README).
-        below = last["rate"] < cal.gate_low
+        # The one adjustment rule, fixed before the run (README): it reads the first attempt (also on a resume).
+        first = record["attempts"][0]
+        below = first["rate"] < cal.gate_low
         adjusted = (
             CellSettings(replace(config.train, steps=cal.train_steps_below), config.demos.episodes)
             if below
             else CellSettings(config.train, cal.demos_above)
         )
-        record["adjustment"] = (f"plain {last['successes']}/{last['n']} below the gate: {cal.train_steps_below} "
-                                "gradient steps" if below else f"plain {last['successes']}/{last['n']} above the gate: "
-                                f"the first {cal.demos_above} demonstrations")  # fmt: skip
+        record["adjustment"] = (f"plain {first['successes']}/{first['n']} below the gate: {cal.train_steps_below} "
+                                "gradient steps" if below else f"plain {first['successes']}/{first['n']} above the "
+                                f"gate: the first {cal.demos_above} demonstrations")  # fmt: skip
         log(f"calibration: {record['adjustment']}")
         candidates.append(adjusted)
 

@@ -144,6 +144,25 @@ def test_report_of_a_run_stopped_at_the_gate(tmp_path):
     assert "Stopped at the pre-registered calibration gate" in report.evidence_paragraph(summary)
 
 
+def test_calibration_resumed_after_a_failed_gate_keeps_the_rule_of_the_first_attempt(tmp_path):
+    from policy import report
+    from policy.run import Log, Paths, Runner, calibrate
+
+    paths = Paths.at(tmp_path)
+    config = load_config(CONFIG_PATH, False)
+
+    def attempt(successes: int, demos: int) -> dict:
+        return {"settings": {"train": {}, "demos_used": demos}, "successes": successes, "n": 20,
+                "rate": successes / 20, "inside_gate": False}  # fmt: skip
+
+    report.write_json(paths.results / "calibration.json", {"attempts": [attempt(20, 200), attempt(19, 100)]})
+    log = Log(paths.cache / "progress.log")
+    assert calibrate(config, paths, Runner(1, log), [], log) is None  # two attempts outside: failed, nothing rerun
+    record = json.loads((paths.results / "calibration.json").read_text())
+    assert record["passed"] is False and record["frozen"] is None
+    assert record["adjustment"] == "plain 20/20 above the gate: the first 100 demonstrations"
+
+
 def test_handoff_is_deterministic_and_holds_cube_a():
     env = make_scene(SceneConfig())
     try:
