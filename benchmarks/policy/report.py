@@ -106,16 +106,27 @@ def probe_summary(paths_results: Path, rounds: int) -> dict[str, Any]:
                 rows[name] = stats.episode_bootstrap(np.array(held[key])[select], episode[select], rounds)
         table[c] = {"train_loss": p["train_loss"], "held_out_loss": p["held_out_loss"], "rmse_cm": rows,
                     "train_seconds": p["train"]["train_seconds"]}  # fmt: skip
-    sanity = {}
-    for a, b in (("fixed_only", "aimbot"), ("wrist_only", "plain")):
-        if probes.get(a) and probes.get(b):
-            phase = np.array(probes[a]["held_out"]["phase"])
-            select = phase == "carry"
-            d = stats.paired_episode_bootstrap(np.array(probes[a]["held_out"]["place_squared_cm2"])[select],
-                                               np.array(probes[b]["held_out"]["place_squared_cm2"])[select],
-                                               np.array(probes[a]["held_out"]["episode"])[select], rounds)  # fmt: skip
-            sanity[f"{a} - {b}"] = {"difference_cm": d[0], "interval95": [d[1], d[2]], "matches": d[1] <= 0 <= d[2]}
-    return {"table": table, "sanity_carry_frames": sanity}
+
+    def difference(a: str, b: str, key: str, phases: tuple[str, ...]) -> dict[str, Any]:
+        """RMSE(a) - RMSE(b) on the same held-out frames, 95% interval over held-out episodes."""
+        held = probes[a]["held_out"]
+        select = np.isin(np.array(held["phase"]), phases)
+        d = stats.paired_episode_bootstrap(np.array(held[key])[select],
+                                           np.array(probes[b]["held_out"][key])[select],
+                                           np.array(held["episode"])[select], rounds)  # fmt: skip
+        return {"difference_cm": d[0], "interval95": [d[1], d[2]], "matches": d[1] <= 0 <= d[2]}
+
+    sanity = {
+        f"{a} - {b}": difference(a, b, "place_squared_cm2", ("carry",))
+        for a, b in (("fixed_only", "aimbot"), ("wrist_only", "plain"))
+        if probes.get(a) and probes.get(b)
+    }
+    versus_plain = {
+        f"{c} - plain": {name: difference(c, "plain", key, phases) for name, key, phases in PROBE_ROWS}
+        for c in CONDITIONS
+        if c != "plain" and probes.get(c) and probes.get("plain")
+    }
+    return {"table": table, "sanity_carry_frames": sanity, "versus_plain": versus_plain}
 
 
 def summarise(config: Any, paths: Any) -> dict[str, Any]:
@@ -338,6 +349,14 @@ def markdown(summary: dict[str, Any]) -> str:
             cols = [f"{t['rmse_cm'][n][0]:.2f} [{t['rmse_cm'][n][1]:.2f}, {t['rmse_cm'][n][2]:.2f}]"
                     if n in t["rmse_cm"] else "-" for n in names]  # fmt: skip
             lines.append(f"| {c} | {t['train_loss']:.4f} | {t['held_out_loss']:.4f} | " + " | ".join(cols) + " |")
+        if probe["versus_plain"]:
+            lines += ["", "| RMSE difference (cm), 95% interval over held-out episodes | "
+                      + " | ".join(names) + " |", "| --- |" + " --- |" * len(names)]  # fmt: skip
+            for pair, rows in probe["versus_plain"].items():
+                cells = [f"{rows[n]['difference_cm']:+.2f} [{rows[n]['interval95'][0]:+.2f}, "
+                         f"{rows[n]['interval95'][1]:+.2f}]" for n in names]  # fmt: skip
+                lines.append(f"| {pair} | " + " | ".join(cells) + " |")
+            lines.append("")
         for name, s in probe["sanity_carry_frames"].items():
             lines.append(f"- sanity, carry frames, RMSE {name}: {s['difference_cm']:+.2f} cm "
                          f"[{s['interval95'][0]:+.2f}, {s['interval95'][1]:+.2f}]: "

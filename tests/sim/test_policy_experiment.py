@@ -200,6 +200,8 @@ def test_smoke_run_end_to_end(tmp_path, capsys):
         assert {"carry", "approach"} <= set(probe["held_out"]["phase"])
     assert set(summary["comparisons"]) == {"aimbot - plain", "random - plain", "aimbot - random",
                                            "fixed_only - plain", "wrist_only - plain"}  # fmt: skip
+    assert set(summary["probe"]["versus_plain"]) == {f"{c} - plain" for c in CONDITIONS if c != "plain"}
+    assert set(summary["probe"]["sanity_carry_frames"]) == {"fixed_only - aimbot", "wrist_only - plain"}
     calibration = json.loads((results / "calibration.json").read_text())
     assert calibration["enforced"] is False and len(calibration["attempts"]) == 1
     report = (results / "report.md").read_text()
