@@ -7,13 +7,8 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from aimbot.cli_common import STYLE_HELP, AimbotParser, add_size_argument, report_error
 from aimbot.errors import InputError
-
-STYLE_HELP = (
-    "style preset: default, plain_color, grasp_sense, fixed_length, small_scale, bullseye, random, "
-    "calibration_noise, aimbot_libero, official_libero; or core style and extra cues joined with '+', e.g. "
-    "default+trajectory+chunk (aimbot styles lists them)"
-)
 
 #: One line per core style preset for ``aimbot styles``.
 STYLE_DESCRIPTIONS = {
@@ -25,13 +20,14 @@ STYLE_DESCRIPTIONS = {
     "bullseye": "ablation: concentric circles instead of the crosshair",
     "random": "control: cues drawn from a misaligned pose (3 cm, 15 degrees noise)",
     "calibration_noise": "training-time robustness: each camera's extrinsics jittered (1 cm, 1 degree std)",
-    "aimbot_libero": "the official AimBot LIBERO rendering as far as Style expresses it (docs/sim.md)",
+    "aimbot_libero": "the official AimBot LIBERO colours and sizes (1 px, green/magenta, 20-40 px arms) on the "
+    "paper's geometry; official_libero draws as the official code does",
     "official_libero": "the official AimBot LIBERO rendering, exactly (docs/official-libero.md)",
 }
 
 
 def _render(args: argparse.Namespace) -> int:
-    from aimbot.cues import CueInputs, cue_preset, draw_cues, load_cue_array
+    from aimbot.cues import CueInputs, cue_preset, draw_cues_inplace, load_cue_array
     from aimbot.io import camera_from_dict, end_effector_from_dict, load_depth, load_rgb, output_file, save_png
     from aimbot.kernels import announce_compilation
 
@@ -51,8 +47,28 @@ def _render(args: argparse.Namespace) -> int:
     if (camera.width, camera.height) != (rgb.shape[1], rgb.shape[0]):
         camera = camera.resized(rgb.shape[1], rgb.shape[0]) if args.resize_camera else camera
     announce_compilation()
-    out = draw_cues(rgb, depth, camera, ee, args.kind, stack, inputs, depth_scale=scale)
+    out = rgb.copy()
+    trace = draw_cues_inplace(out, depth, camera, ee, args.kind, stack, inputs, depth_scale=scale)
     print(f"wrote {save_png(args.out, out)}")
+    reason = None if trace is None else trace.undrawn_reason
+    if reason is not None:
+        cue = "shooting line" if args.kind == "fixed" else "reticle"
+        print(f"aimbot render: warning: no {cue} drawn: {reason}; check --ee and --camera (frame, units, quaternion "
+              "order) or pick the camera that sees the gripper", file=sys.stderr)  # fmt: skip
+    return 0
+
+
+def _example(args: argparse.Namespace) -> int:
+    import shlex
+
+    from aimbot.synthetic import write_example_frame
+
+    files = write_example_frame(args.folder, *args.size)
+    out = files["rgb"].with_name("out.png")
+    flags = [("--rgb", files["rgb"]), ("--depth", files["depth"]), ("--camera", files["camera"]), ("--ee", files["ee"]),
+             ("--out", out)]  # fmt: skip
+    print(f"wrote {', '.join(str(path) for path in files.values())}; draw the shooting line with:")
+    print(" ".join(["aimbot render", *(f"{flag} {shlex.quote(str(path))}" for flag, path in flags)]))
     return 0
 
 
@@ -88,9 +104,9 @@ def build_parser() -> argparse.ArgumentParser:
     from aimbot.sim import libero_cli
     from aimbot.viewer import cli as viewer_cli
 
-    parser = argparse.ArgumentParser(prog="aimbot", description="AimBot visual cues for robot camera images.")
+    parser = AimbotParser(prog="aimbot", description="AimBot visual cues for robot camera images.")
     parser.add_argument("--version", action="version", version=f"aimbot {__version__}")
-    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=AimbotParser)
 
     render = commands.add_parser(
         "render",
@@ -103,14 +119,18 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument(
         "--depth", required=True, help="aligned depth: .npy in metres, or 16-bit PNG with --depth-scale"
     )
-    render.add_argument("--depth-scale", type=float, default=None, help="metres per depth unit (RealSense: 0.001)")
+    render.add_argument("--depth-scale", type=float, default=None,
+                        help="metres per depth unit, RealSense: 0.001 (default: none, depth in metres)")  # fmt: skip
     render.add_argument("--camera", required=True, help='camera JSON: {"K", "width", "height", "cam_from_world"|...}')
     render.add_argument("--ee", required=True, help='end-effector JSON: {"position", "quat", "quat_order", "is_open"}')
     render.add_argument("--kind", choices=("fixed", "wrist"), default="fixed", help="shooting line or reticle")
     render.add_argument("--style", default="default", help=STYLE_HELP)
-    render.add_argument("--history", help="past end-effector positions (T, 3), world metres: .npy or JSON list")
-    render.add_argument("--chunk", help="predicted actions (T, D >= 3) for the chunk cues: .npy or JSON list")
-    render.add_argument("--world-from-base", help="robot base pose (4, 4) in the world: .npy or JSON list")
+    render.add_argument("--history", help="past end-effector positions (T, 3), world metres: .npy or JSON list "
+                        "(default: none)")  # fmt: skip
+    render.add_argument("--chunk", help="predicted actions (T, D >= 3) for the chunk cues: .npy or JSON list "
+                        "(default: none)")  # fmt: skip
+    render.add_argument("--world-from-base", help="robot base pose (4, 4) in the world: .npy or JSON list "
+                        "(default: the identity)")  # fmt: skip
     render.add_argument(
         "--resize-camera",
         action="store_true",
@@ -124,40 +144,34 @@ def build_parser() -> argparse.ArgumentParser:
     styles.add_argument("--names", action="store_true", help="print the names only, one per line")
     styles.set_defaults(func=_styles)
 
+    example = commands.add_parser(
+        "example",
+        help="write a synthetic frame (rgb.png, depth.npy, camera.json, ee.json) to try aimbot render on",
+        description="Write a small synthetic table-top frame (aimbot.synthetic: a box on a table, the gripper "
+        "above it) as the four files aimbot render reads: rgb.png, depth.npy (metres), camera.json, ee.json; then "
+        "print the aimbot render command that draws its shooting line. Needs no simulator.",
+    )
+    example.add_argument("folder", help="folder to write the files into (created when missing)")
+    add_size_argument(example, "256", "image size")
+    example.set_defaults(func=_example)
+
     for module in (sim_cli, libero_cli, datasets_cli, robot_cli, viewer_cli):
         module.add_commands(commands)
     return parser
 
 
-def report_error(command: str, error: BaseException) -> int:
-    """Print ``aimbot <command>: error: <argument>: <problem>; <fix>`` as one line on stderr; returns 2.
-
-    Every command reports bad input through this (the handlers of ``augment`` and ``regenerate`` too,
-    which also pass the file system's refusals, :class:`OSError`), so the format and the exit code are
-    the same everywhere.
-    """
-    if isinstance(error, OSError):  # the file system refused: a full disk, no permission
-        where = error.filename if error.filename is not None else "output"
-        text = f"{where}: {error.strerror or error}; check the path, its permissions and the free disk space"
-    else:
-        text = str(error)
-    message = " ".join(text.split())  # one line, whatever the message holds
-    print(f"aimbot {command}: error: {message}", file=sys.stderr)
-    return 2
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``aimbot`` command; returns the exit code.
 
-    Exit codes: 0 done, 2 bad input (one ``error:`` line naming the argument and the fix, no traceback),
-    130 interrupted; ``aimbot demo`` uses 3 when no offscreen OpenGL is available.
+    Exit codes: 0 done, 2 bad input or a refused write (one ``error:`` line naming the argument and the fix, no
+    traceback), 130 interrupted; ``aimbot demo`` uses 3 when no offscreen OpenGL is available.
     """
     from aimbot.datasets.episode import DatasetError
 
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
-    except (InputError, DatasetError) as error:
+    except (InputError, DatasetError, OSError) as error:  # bad input, or the file system refused a write
         return report_error(args.command, error)
     except KeyboardInterrupt:
         print(f"aimbot {args.command}: interrupted", file=sys.stderr)

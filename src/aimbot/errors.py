@@ -71,3 +71,35 @@ def check_choice(value: object, choices: tuple[str, ...], argument: str, fix: st
     if isinstance(value, str) and value in choices:
         return value
     raise fail(argument, f"is {value!r}", fix)
+
+
+#: The first words of the note a failure that is not bad input (a bug, a lost worker) carries with its traceback:
+#: ``aimbot``'s one-line error report prints such notes only on request (``AIMBOT_TRACEBACK=1``).
+TRACEBACK_NOTE = "worker traceback:"
+
+
+#: The fix of every file system refusal (disk full, file size limit, quota, read-only, no permission, ...).
+OS_ERROR_FIX = "check the path, its permissions, the free disk space and the file size limit (ulimit -f)"
+
+
+def describe_os_error(error: OSError) -> str:
+    """``<file>: <reason>; <fix>``: the one-line ``<argument>: <problem>; <fix>`` text of a file system refusal."""
+    where = error.filename if error.filename is not None else "output"
+    return f"{where}: {error.strerror or type(error).__name__}; {OS_ERROR_FIX}"
+
+
+def task_failure_detail(error: BaseException) -> str:
+    """The one-line text of the error a dataset task raised: bad input's own message (a :class:`ValueError`),
+    a file system refusal's :func:`describe_os_error`, else (a bug) the exception's repr."""
+    if isinstance(error, OSError):
+        return describe_os_error(error)
+    return str(error) if isinstance(error, ValueError) else repr(error)
+
+
+def note_task_traceback(report: BaseException, error: BaseException, traceback_text: str) -> BaseException:
+    """``report`` with ``traceback_text`` attached as a :data:`TRACEBACK_NOTE` note when ``error`` is a bug (not
+    bad input, not a file system refusal), so the one-line error stays one line and the traceback is there on
+    request."""
+    if traceback_text and not isinstance(error, ValueError | OSError):
+        report.add_note(f"{TRACEBACK_NOTE}\n{traceback_text}")
+    return report

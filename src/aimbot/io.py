@@ -10,7 +10,6 @@ write fails, so a failed command leaves nothing half-written behind.
 
 from __future__ import annotations
 
-import errno
 import json
 import os
 import secrets
@@ -23,7 +22,7 @@ import numpy as np
 
 from aimbot.camera import Camera
 from aimbot.end_effector import EndEffector
-from aimbot.errors import fail
+from aimbot.errors import OS_ERROR_FIX, fail
 
 CAMERA_POSE_KEYS = ("cam_from_world", "world_from_cam", "pose6")
 EE_ROTATION_KEYS = ("quat", "matrix", "rotation", "euler", "axis_angle")
@@ -475,7 +474,8 @@ def write_output(path: Path, write: Callable[[Path], None], argument: str = "out
     temporary file and the folders this call created are removed, so nothing half-written remains.
 
     Raises:
-        InputError: naming ``argument`` when the filesystem refuses the write (disk full, permissions).
+        InputError: naming ``argument`` when the filesystem refuses the write (any :class:`OSError`: disk full,
+        file size limit, quota, read-only, permissions).
     """
     to_create: list[Path] = []
     folder = path.parent
@@ -497,10 +497,9 @@ def write_output(path: Path, write: Callable[[Path], None], argument: str = "out
                 folder.rmdir()
             except OSError:
                 pass
-        if isinstance(error, OSError) and error.errno in (errno.ENOSPC, errno.EACCES, errno.EROFS, errno.EDQUOT):
-            raise fail(
-                argument, f"cannot write {path} ({error.strerror})", "free space or choose another folder"
-            ) from None
+        if isinstance(error, OSError):  # any refusal: disk full, file size limit (EFBIG), quota, read-only, ...
+            raise fail(argument, f"cannot write {path} ({error.strerror or type(error).__name__})",
+                       OS_ERROR_FIX) from None  # fmt: skip
         raise
     return path
 

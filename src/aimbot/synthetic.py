@@ -6,7 +6,10 @@ Used by the tests, the benchmarks, the golden images and the README pictures: a 
 
 from __future__ import annotations
 
+import json
+import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
@@ -105,3 +108,48 @@ def approach_chunk(steps: int = 10) -> NDArray[np.float64]:
     chunk[:, 2] = -0.007
     chunk[:, 6] = -1.0
     return chunk
+
+
+EXAMPLE_FILES = {"rgb": "rgb.png", "depth": "depth.npy", "camera": "camera.json", "ee": "ee.json"}
+
+
+def write_example_frame(folder: str | os.PathLike[str], width: int = 256, height: int = 256) -> dict[str, Path]:
+    """Write one frame of :class:`Scene` seen by :func:`fixed_camera`, with the open gripper of
+    :func:`gripper_pose` above the box, as the four files ``aimbot render`` reads; returns their paths by role
+    (``rgb``, ``depth``, ``camera``, ``ee``).
+
+    Convention:
+        ``rgb.png`` ``(height, width, 3)`` uint8; ``depth.npy`` ``(height, width)`` float32 metric z-depth in
+        metres (``inf`` where the ray leaves the scene); ``camera.json`` ``{"K", "width", "height",
+        "world_from_cam"}`` (OpenCV axes, world metres); ``ee.json`` ``{"position", "quat", "quat_order": "xyzw",
+        "is_open", "gripper_width_m"}`` (world frame, metres).
+
+    Raises:
+        InputError: naming ``folder`` when it is not a folder, already holds one of the files (nothing is
+        overwritten), or cannot be written.
+    """
+    from PIL import Image
+
+    from aimbot.errors import fail
+    from aimbot.io import writable_location, write_output
+
+    root = writable_location(folder, "folder")
+    if root.exists() and not root.is_dir():
+        raise fail("folder", f"{folder} is a file", "name a new or empty folder")
+    present = [name for name in EXAMPLE_FILES.values() if (root / name).exists()]
+    if present:
+        raise fail("folder", f"{folder} already holds {', '.join(present)}", "name a new or empty folder")
+    camera = fixed_camera(width, height)
+    rgb, depth = Scene().render(camera)
+    ee = gripper_pose()
+    camera_record = {"K": camera.K.tolist(), "width": width, "height": height,
+                     "world_from_cam": camera.world_from_cam.tolist()}  # fmt: skip
+    ee_record = {"position": ee.position.tolist(), "quat": ee.quat.tolist(), "quat_order": ee.quat_order,
+                 "is_open": True, "gripper_width_m": float(ee.gripper_width_m)}  # fmt: skip
+    writers = {
+        "rgb": lambda temporary: Image.fromarray(rgb).save(temporary, format="PNG"),
+        "depth": lambda temporary: np.save(temporary, depth),
+        "camera": lambda temporary: temporary.write_text(json.dumps(camera_record, indent=1)),
+        "ee": lambda temporary: temporary.write_text(json.dumps(ee_record, indent=1)),
+    }
+    return {role: write_output(root / EXAMPLE_FILES[role], write, "folder") for role, write in writers.items()}

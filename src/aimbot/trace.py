@@ -355,6 +355,7 @@ class Trace:
             origin included: ``0.0`` when the origin is visible but no marched point is (see
             ``surface_at_origin``), ``None`` when nothing is visible at all.
         stop_uv: ``(2,)`` pixel of the stop point (``start_uv`` at distance 0), ``None`` when none.
+        undrawn_reason: why no cue was drawn (behind the camera, outside the image, hidden in depth), or None.
         surface_at_origin: the stop point is the origin because a surface hides the first ray point
             (``step_m`` along): the gripper touches a surface (it lies within about ``step_m +
             depth_epsilon_m``) or its origin is inside or behind one, e.g. a held object. False when
@@ -397,6 +398,21 @@ class Trace:
         if not self.start_visible or self.last_visible >= 0 or len(self.visible) == 0:
             return False
         return bool(inside_image(self.points_uv[0], self.camera.width, self.camera.height))
+
+    @property
+    def undrawn_reason(self) -> str | None:
+        """Why no core cue (shooting line, reticle) was drawn for this ray, one clause naming the pixel; ``None``
+        when it was drawn (the cue is drawn exactly when the end-effector origin is visible)."""
+        if self.start_visible:
+            return None
+        uv = self.start_uv
+        if uv is None:
+            return "the end-effector is behind the camera"
+        where = f"pixel ({uv[0]:.1f}, {uv[1]:.1f})"
+        width, height = self.camera.width, self.camera.height
+        if not inside_image(uv, width, height):
+            return f"the end-effector projects to {where}, outside the {width}x{height} image"
+        return f"the end-effector at {where} is hidden: the depth image holds a nearer surface or no depth there"
 
     @cached_property
     def points_world(self) -> FloatArray:

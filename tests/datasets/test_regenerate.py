@@ -14,7 +14,6 @@ from aimbot.datasets.regenerate import (
     RegenerateConfig,
     env_spec_from_metadata,
     is_noop,
-    parse_size,
     regenerate_dataset,
     spec_path_for,
 )
@@ -157,9 +156,6 @@ def test_errors_name_the_key(recorded_demos: Path, tmp_path: Path) -> None:
         regenerate_dataset(
             recorded_demos, tmp_path / "o.hdf5", RegenerateConfig(("nosuchcam",), 16, 16), progress=False
         )
-    with pytest.raises(InputError, match="--size"):
-        parse_size("big")
-    assert parse_size("64x80") == (64, 80) and parse_size("256") == (256, 256)
 
 
 @pytest.mark.parametrize(

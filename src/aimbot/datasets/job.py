@@ -46,6 +46,7 @@ from typing import Any
 import numpy as np
 
 from aimbot.datasets.episode import DatasetError, DatasetReader, DatasetWriter, Episode, is_temporary
+from aimbot.errors import note_task_traceback, task_failure_detail
 
 #: Test hook: seconds each task sleeps after writing its episode (lets tests kill a job mid-way).
 DELAY_ENV = "AIMBOT_AUGMENT_EPISODE_DELAY_S"
@@ -758,7 +759,7 @@ def _augment_locked(
     if failure is not None:
         forget_empty_run(writer, created)
         error = failure.error
-        detail = str(error) if isinstance(error, ValueError) else f"{error!r}\n{failure.traceback}"
+        detail = task_failure_detail(error)
         # What is on disk, not what this loop saw: episodes running beside the failed one finish
         # (and are written) while the pool shuts down, after the loop has stopped listening.
         written_outputs = writer.finished_episodes()
@@ -774,7 +775,8 @@ def _augment_locked(
                 f"(not an input error; episodes {done} are written and kept; check the workers/cluster and run "
                 "the same command again to resume)"
             ) from error
-        raise AugmentError(f"episode {failure.task.index} failed: {detail}\n({kept})") from error
+        report = AugmentError(f"episode {failure.task.index} failed: {detail}\n({kept})")
+        raise note_task_traceback(report, error, failure.traceback) from error
     record = {
         "version": aimbot.__version__,
         "style": style_metadata(style),

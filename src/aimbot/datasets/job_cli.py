@@ -5,12 +5,15 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-STYLE_HELP = (
-    "style preset: default, plain_color, grasp_sense, fixed_length, small_scale, bullseye, random, "
-    "calibration_noise, aimbot_libero, official_libero; or core style and extra cues joined with '+', e.g. "
-    "default+trajectory (a chunk cue previews the recorded actions and needs the spec's [actions] table; aimbot "
-    "styles lists them)"
+from aimbot.cli_common import (
+    STYLE_HELP,
+    add_hidden_alias,
+    add_quiet_argument,
+    add_size_argument,
+    report_error,
 )
+
+AUGMENT_STYLE_HELP = STYLE_HELP + ("; a chunk cue previews the recorded actions and needs the spec's [actions] table")
 
 
 def _ray_options(args: argparse.Namespace) -> Any:
@@ -53,11 +56,9 @@ def _augment(args: argparse.Namespace) -> int:
             reader, writer, args.spec, args.style,
             workers=args.workers, engine=args.engine, ray=_ray_options(args), limit=args.limit,
             keep_raw=args.keep_raw, layout=layout, progress=not args.quiet, verify=not args.no_verify,
-            output=args.destination, task=args.task,
+            output=args.destination, task=args.instruction,
         )  # fmt: skip
     except (DatasetError, InputError, EngineError, OSError) as error:
-        from aimbot.cli import report_error
-
         return report_error("augment", error)
     verified = report.verified
     print(
@@ -79,22 +80,19 @@ def _regenerate(args: argparse.Namespace) -> int:
     from aimbot.datasets.regenerate import (
         RegenerateConfig,
         parse_cameras,
-        parse_size,
         regenerate_dataset,
         spec_path_for,
     )
     from aimbot.errors import InputError
 
     try:
-        width, height = parse_size(args.size)
+        width, height = args.size
         config = RegenerateConfig(cameras=parse_cameras(args.cameras), width=width, height=height, mode=args.mode,
                                   quiet=args.quiet, open_rule=args.open_rule)  # fmt: skip
         report = regenerate_dataset(args.source, args.destination, config, workers=args.workers,
                                     engine=args.engine, ray_address=args.ray_address, limit=args.limit,
                                     progress=not args.quiet, sink_format=args.format)  # fmt: skip
     except (DatasetError, InputError, OSError) as error:
-        from aimbot.cli import report_error
-
         return report_error("regenerate", error)
     spec = spec_path_for(args.destination) if args.format == "hdf5" else 'its meta/info.json["aimbot"]["drawable"]'
     print(
@@ -107,17 +105,17 @@ def _regenerate(args: argparse.Namespace) -> int:
 
 def _engine_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, default=None,
-                        help="worker processes (default 1); with --engine ray and a cluster address: "
-                        "tasks in flight (default: as many as the cluster's CPUs take)")  # fmt: skip
+                        help="worker processes (default: 1; with --engine ray and a cluster address: "
+                        "tasks in flight, as many as the cluster's CPUs take)")  # fmt: skip
     parser.add_argument("--engine", choices=("local", "ray"), default="local",
-                        help="local processes (default) or Ray tasks")  # fmt: skip
+                        help="local processes or Ray tasks")  # fmt: skip
     parser.add_argument(
         "--ray-address", default=None,
-        help="Ray cluster to join (auto, host:6379, ray://head:10001); default: $RAY_ADDRESS when set "
-        "(ray job submit), else a local Ray",
+        help="Ray cluster to join: auto, host:6379, ray://head:10001 (default: $RAY_ADDRESS when set, "
+        "as under ray job submit, else a local Ray)",
     )  # fmt: skip
-    parser.add_argument("--limit", type=int, default=None, help="only the first K episodes (a dry run)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar (regenerate: no simulator warnings)")
+    parser.add_argument("--limit", type=int, default=None,
+                        help="only the first K episodes, a dry run (default: every episode)")  # fmt: skip
 
 
 def add_commands(subparsers: Any) -> None:
@@ -132,9 +130,9 @@ def add_commands(subparsers: Any) -> None:
     augment.add_argument("source", help="robomimic/LIBERO .hdf5 file or LeRobot dataset directory")
     augment.add_argument("destination", help="output: LeRobot directory or .hdf5 file")
     augment.add_argument("--spec", required=True, help="TOML spec mapping the source's keys (see aimbot inspect)")
-    augment.add_argument("--style", default="default", help=STYLE_HELP)
+    augment.add_argument("--style", default="default", help=AUGMENT_STYLE_HELP)
     augment.add_argument("--format", choices=("lerobot-v21", "lerobot-v30", "libero-hdf5", "hdf5"),
-                         default="lerobot-v21", help="sink format (default lerobot-v21)")  # fmt: skip
+                         default="lerobot-v21", help="sink format")  # fmt: skip
     augment.add_argument("--layout", choices=("same", "openpi-libero"), default="same",
                          help="same: keep the source's keys; openpi-libero: openpi's LIBERO features "
                          "image, wrist_image, state, actions (LeRobot sinks)")  # fmt: skip
@@ -145,21 +143,24 @@ def add_commands(subparsers: Any) -> None:
         help="LeRobot image storage: mp4 video or PNG (default: video; PNG for openpi-libero)",
     )
     augment.add_argument("--keep-raw", action="store_true", help="also keep the unaugmented images as <key>_raw")
-    augment.add_argument("--task", default=None,
+    augment.add_argument("--instruction", default=None,
                          help="language instruction for episodes without one (default: the env name)")  # fmt: skip
+    add_hidden_alias(augment, "--task", "instruction")
     augment.add_argument("--no-verify", action="store_true", help="skip the final verification")
     _engine_arguments(augment)
+    add_quiet_argument(augment, "no progress bars, no compile notice")
     ray = augment.add_argument_group("Ray (--engine ray)")
-    ray.add_argument("--ray-cpus", type=float, default=1.0, help="CPUs per task (default 1)")
-    ray.add_argument("--ray-memory-mb", type=float, default=None, help="memory per task in MiB (default: none)")
-    ray.add_argument("--ray-resources", default=None, help="custom resources per task, JSON, e.g. '{\"ssd\": 1}'")
+    ray.add_argument("--ray-cpus", type=float, default=1.0, help="CPUs per task")
+    ray.add_argument("--ray-memory-mb", type=float, default=None, help="memory per task in MiB (default: no limit)")
+    ray.add_argument("--ray-resources", default=None,
+                     help="custom resources per task, JSON, e.g. '{\"ssd\": 1}' (default: none)")  # fmt: skip
     ray.add_argument("--ray-retries", type=int, default=3,
-                     help="retries of a task whose worker or node died (default 3; input errors never)")  # fmt: skip
+                     help="retries of a task whose worker or node died (input errors never)")  # fmt: skip
     ray.add_argument("--ray-runtime-env", default=None,
                      help="runtime_env of the workers, JSON (default: PYTHONPATH to this aimbot on the "
                      "shared file system)")  # fmt: skip
     ray.add_argument("--ray-connect-timeout", type=float, default=10.0,
-                     help="seconds to wait for the cluster address to answer (default 10)")  # fmt: skip
+                     help="seconds to wait for the cluster address to answer")  # fmt: skip
     augment.set_defaults(func=_augment)
 
     regenerate = subparsers.add_parser(
@@ -175,13 +176,14 @@ def add_commands(subparsers: Any) -> None:
                             help="hdf5: robomimic layout + spec beside it; lerobot-*: a drawable LeRobot dataset "
                             "(no cues, upright images, float32 depth images, the spec in info.json)")  # fmt: skip
     regenerate.add_argument("--cameras", default="agentview,robot0_eye_in_hand", help="comma-separated camera names")
-    regenerate.add_argument("--size", default="256", help="render size: N (square) or WIDTHxHEIGHT (default 256)")
+    add_size_argument(regenerate, "256", "render size of every camera")
     regenerate.add_argument("--mode", choices=("states", "actions"), default="states",
                             help="states: replay stored states (exact); actions: OpenVLA-style action replay "
                             "(10 wait steps, no-ops dropped, failed replays dropped)")  # fmt: skip
     regenerate.add_argument("--open-rule", choices=("action", "finger_qpos"), default="action",
-                            help="gripper rule of the written spec: action (commanded gripper action, default) "
+                            help="gripper rule of the written spec: action (commanded gripper action) "
                             "or finger_qpos (official AimBot LIBERO: both finger joints |qpos| > 0.035; "
                             "for aimbot augment --style official_libero)")  # fmt: skip
     _engine_arguments(regenerate)
+    add_quiet_argument(regenerate, "no progress bar, no simulator warnings")
     regenerate.set_defaults(func=_regenerate)

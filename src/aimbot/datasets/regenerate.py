@@ -44,6 +44,7 @@ from typing import Any, Literal
 import numpy as np
 
 from aimbot.datasets.episode import DatasetError, Episode, dataset_error
+from aimbot.errors import note_task_traceback, task_failure_detail
 
 RegenerateMode = Literal["states", "actions"]
 MODES: tuple[str, ...] = ("states", "actions")
@@ -110,7 +111,7 @@ class RegenerateConfig:
         if not self.cameras:
             raise fail("cameras", "is empty", "name at least one camera, e.g. agentview")
         if self.width < 2 or self.height < 2 or self.width % 2 or self.height % 2:
-            even = f"{self.width + self.width % 2}x{self.height + self.height % 2}"
+            even = f"{max(2, self.width + self.width % 2)}x{max(2, self.height + self.height % 2)}"
             raise fail("size", f"is {self.width}x{self.height}", f"use an even width and height (4:2:0 video "
                        f"halves them for colour; aimbot augment would fail), e.g. {even}")  # fmt: skip
 
@@ -575,8 +576,8 @@ def regenerate_dataset(
     outcomes.close()  # type: ignore[attr-defined]
     if first_error is not None:
         task, error, trace = first_error
-        message = str(error) if isinstance(error, DatasetError | ValueError) else f"{error!r}\n{trace}"
-        raise DatasetError(f"{src}: demo {task.index}: regeneration failed: {message}") from error
+        failed_report = DatasetError(f"{src}: demo {task.index}: regeneration failed: {task_failure_detail(error)}")
+        raise note_task_traceback(failed_report, error, trace) from error
     report = RegenerateReport(
         tuple(sorted(written)), tuple(sorted(i for i in indices if i in finished)), tuple(sorted(failed)),
         noops, frames,
@@ -783,22 +784,6 @@ def spec_path_for(destination: str | os.PathLike[str]) -> Path:
     """Where :func:`regenerate_dataset` writes the spec of ``destination``: ``<stem>.aimbot.toml``."""
     path = Path(destination)
     return path.with_name(path.stem + ".aimbot.toml")
-
-
-def parse_size(text: str) -> tuple[int, int]:
-    """``"256"`` -> (256, 256); ``"80x64"`` -> (80, 64) as ``(width, height)`` in pixels."""
-    from aimbot.errors import fail
-
-    parts = text.lower().split("x")
-    try:
-        values = [int(p) for p in parts]
-    except ValueError:
-        values = []
-    if len(values) == 1:
-        return values[0], values[0]
-    if len(values) == 2:
-        return values[0], values[1]
-    raise fail("--size", f"is {text!r}", "pass one number (square) or WIDTHxHEIGHT, e.g. 256 or 80x64")
 
 
 def parse_cameras(text: str | Sequence[str]) -> tuple[str, ...]:

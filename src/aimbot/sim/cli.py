@@ -4,6 +4,16 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
+
+from aimbot.cli_common import (
+    STYLE_HELP,
+    add_hidden_alias,
+    add_quiet_argument,
+    add_size_argument,
+    parse_libero_task,
+    report_error,
+)
 
 # Kept in sync with aimbot.sim.demo.DEFAULT_STEPS (checked by tests/sim/test_cli.py); duplicated here so
 # that building the parser imports nothing heavy.
@@ -16,8 +26,6 @@ GL_ERROR_WORDS = ("opengl", "egl", "osmesa", "glfw", "mujoco_gl", "display", "gl
 
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     """Register ``demo`` on the ``aimbot`` command's subparsers."""
-    from aimbot.cli import STYLE_HELP  # the one list of style names (aimbot.cli imports the standard library only)
-
     demo = subparsers.add_parser(
         "demo",
         help="scripted robosuite grasp with AimBot cues: writes an mp4 and a contact sheet",
@@ -28,19 +36,36 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
             f"at 256x256 take {DEFAULT_RUNTIME} (a first run also compiles the kernels once)."
         ),
     )
-    demo.add_argument("--task", default="Lift", help="robosuite environment (Lift, Stack, PickPlaceCan, ...)")
-    demo.add_argument("--scene", default=None, help="a LIBERO scene instead, SUITE:TASK_ID (e.g. libero_spatial:0; "
-                      "needs LIBERO: pip install 'aimbot[libero]')")  # fmt: skip
+    demo.add_argument("--env", default="Lift", help="robosuite environment (Lift, Stack, PickPlaceCan, ...)")
+    demo.add_argument("--task", type=demo_task, default=None, metavar="SUITE:TASK_ID",
+                      help="a LIBERO task instead of --env, e.g. libero_spatial:0 (default: none; needs LIBERO: "
+                      "pip install 'aimbot[libero]')")  # fmt: skip
+    add_hidden_alias(demo, "--scene", "task", type=libero_demo_task)
     demo.add_argument("--style", default="default", help=STYLE_HELP)
-    demo.add_argument("--width", type=int, default=256, help="render width in pixels (default 256)")
-    demo.add_argument("--height", type=int, default=256, help="render height in pixels (default 256)")
-    demo.add_argument("--steps", type=int, default=DEFAULT_STEPS, help=f"control steps (default {DEFAULT_STEPS})")
-    demo.add_argument("--out", default="aimbot_demo", help="output folder (default ./aimbot_demo)")
+    add_size_argument(demo, "256", "render size of both cameras")
+    add_hidden_alias(demo, "--width", "width", type=int, default=None)
+    add_hidden_alias(demo, "--height", "height", type=int, default=None)
+    demo.add_argument("--steps", type=int, default=DEFAULT_STEPS, help="control steps")
+    demo.add_argument("--out", default="aimbot_demo", help="output folder")
     demo.add_argument("--seed", type=int, default=0, help="scene seed")
-    demo.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    add_quiet_argument(demo, old=True)
     demo.add_argument("--view", action="store_true", help="also log the run to a rerun recording "
                       "<out>/<stem>.rrd (images, depth, frustums, EE path; pip install aimbot[view])")  # fmt: skip
     demo.set_defaults(func=run_demo_command)
+
+
+def demo_task(text: str) -> tuple[str, str]:
+    """``aimbot demo --task``: ``("libero", "SUITE:TASK_ID")``; a name without ``:`` is the old spelling of
+    ``--env`` (``--task Lift``), ``("env", name)``."""
+    if ":" not in text and not text.lower().startswith("libero"):
+        return "env", text
+    return libero_demo_task(text)
+
+
+def libero_demo_task(text: str) -> tuple[str, str]:
+    """``("libero", "SUITE:TASK_ID")`` of a LIBERO task ``text`` (``aimbot demo --task``, old ``--scene``)."""
+    suite, task_id = parse_libero_task(text)
+    return "libero", f"{suite}:{task_id}"
 
 
 def run_demo_command(args: argparse.Namespace) -> int:
@@ -52,14 +77,17 @@ def run_demo_command(args: argparse.Namespace) -> int:
     except GLUnavailableError as error:
         print(f"aimbot demo: error: {error}", file=sys.stderr)
         return 3
-    from aimbot.cli import report_error
     from aimbot.errors import InputError
     from aimbot.sim.demo import DemoConfig, run_demo
 
-    config = DemoConfig(task=args.task, scene=args.scene, style=args.style, width=args.width, height=args.height,
-                        steps=args.steps, out=args.out, seed=args.seed, view=args.view)  # fmt: skip
+    kind, name = args.task if args.task is not None else ("env", args.env)
+    width, height = args.size
+    config = DemoConfig(task=name if kind == "env" else args.env, scene=name if kind == "libero" else None,
+                        style=args.style, width=width if args.width is None else args.width,
+                        height=height if args.height is None else args.height, steps=args.steps, out=args.out,
+                        seed=args.seed, view=args.view)  # fmt: skip
     try:
-        result = run_demo(config, progress=not args.no_progress)
+        result = run_demo(config, progress=not args.quiet)
     except InputError as error:
         return report_error("demo", error)
     except (ImportError, RuntimeError, OSError, AttributeError) as error:
@@ -67,9 +95,19 @@ def run_demo_command(args: argparse.Namespace) -> int:
             raise
         print(f"aimbot demo: error: {explain_render_failure(error)}", file=sys.stderr)
         return 3
-    outcome = "success" if result.success else "not solved: the script only grasps and lifts"
-    print(f"aimbot demo: {result.steps} steps in {result.seconds:.0f} s ({args.scene or args.task}: {outcome}); "
+    print(f"aimbot demo: {result.steps} steps in {result.seconds:.0f} s ({config.scene or config.task}: "
+          f"{demo_outcome(result)}); "
           f"wrote {result.video} and {result.sheet}")  # fmt: skip
     if result.recording is not None:
         print(f"wrote {result.recording} (open it with: rerun {result.recording})")
     return 0
+
+
+def demo_outcome(result: Any) -> str:
+    """The demo's last words on the task: solved, cut short before the script's lift, or not this task's goal."""
+    if result.success:
+        return "success"
+    if result.final_phase != "lift":
+        return (f"not solved in {result.steps} steps: the script was still in its {result.final_phase} phase "
+                f"(it lifts by step ~60; the default is {DEFAULT_STEPS} steps)")  # fmt: skip
+    return "not solved: the script grasps and lifts, and this task's success check asks for more (Lift's does not)"

@@ -65,7 +65,8 @@ class DemoConfig:
 @dataclass(frozen=True)
 class DemoResult:
     """Files written by :func:`run_demo`, steps run, whether the task's own success check passed at the end
-    (Lift: the cube is lifted; the script does not stack or place), wall seconds, the rerun recording (``view``)."""
+    (Lift: the cube is lifted; the script does not stack or place), wall seconds, the rerun recording (``view``),
+    the phase the scripted controller ended in (``approach``, ``descend``, ``grasp`` or ``lift``)."""
 
     video: Path
     sheet: Path
@@ -73,6 +74,7 @@ class DemoResult:
     success: bool
     seconds: float
     recording: Path | None = None
+    final_phase: str = "lift"
 
 
 def object_position(obs: Mapping[str, Any], key: str | None = None) -> np.ndarray:
@@ -193,7 +195,7 @@ def run_demo(config: DemoConfig, progress: bool = True) -> DemoResult:
     if config.steps < 1:
         raise fail("--steps", f"is {config.steps}", "pass at least 1")
     if config.width < 8 or config.height < 8:
-        raise fail("--width/--height", f"is {config.width}x{config.height}", "pass at least 8x8 pixels")
+        raise fail("--size", f"is {config.width}x{config.height}", "pass at least 8x8 pixels")
     CueStack.resolve(config.style)  # an unknown preset or combination stops here, before the simulator starts
     start = time.perf_counter()
     out = Path(config.out)
@@ -279,7 +281,8 @@ def run_demo(config: DemoConfig, progress: bool = True) -> DemoResult:
         from aimbot.viewer.recording import write_recording
 
         recording = write_recording(recorder.track(), recording_path)
-    return DemoResult(video_path, sheet_path, config.steps, success, time.perf_counter() - start, recording)
+    return DemoResult(video_path, sheet_path, config.steps, success, time.perf_counter() - start, recording,
+                      controller.phase)  # fmt: skip
 
 
 def libero_scene(config: DemoConfig) -> tuple[Any, str, np.ndarray]:
@@ -289,9 +292,9 @@ def libero_scene(config: DemoConfig) -> tuple[Any, str, np.ndarray]:
 
     suite, _, task_id = str(config.scene).partition(":")
     if not task_id.isdigit():
-        raise fail("--scene", f"is {config.scene!r}", "pass <suite>:<task id>, e.g. libero_spatial:0")
+        raise fail("--task", f"is {config.scene!r}", "pass <suite>:<task id>, e.g. libero_spatial:0")
     if config.width != config.height:
-        raise fail("--width/--height", f"is {config.width}x{config.height}", "LIBERO scenes render square images")
+        raise fail("--size", f"is {config.width}x{config.height}", "LIBERO scenes render square images, e.g. 256")
     task = libero_tasks(suite, [int(task_id)], resolution=config.width)[0]
     env = task.make_env()
     env.seed(config.seed)

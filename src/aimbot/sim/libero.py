@@ -74,7 +74,8 @@ class EvalConfig:
     """Settings of :func:`evaluate`.
 
     Attributes:
-        out_dir: folder for ``<suite>/<task>.json``, ``summary.json`` and ``videos/``.
+        out_dir: folder for ``<suite>/<id>_<task name>.json`` (:func:`task_file_stem`), ``summary.json`` and
+            ``videos/``.
         num_trials_per_task: episodes per task (at most the number of initial states).
         replan_steps: actions executed from each predicted chunk before querying the policy again.
         num_steps_wait: dummy-action steps after reset while objects settle (LIBERO: 10).
@@ -454,7 +455,7 @@ def evaluate(
         results = []
         try:
             for episode in range(episodes):
-                stem = f"{task.task_id:02d}_{_safe(task.name)}_ep{episode:03d}"
+                stem = f"{task_file_stem(task.task_id, task.name)}_ep{episode:03d}"
                 video = out_dir / "videos" / task.suite / f"{stem}.mp4" if config.save_videos else None
                 results.append(run_episode(env, task, episode, run_policy, config, make_element, video))
                 bar.update(1)
@@ -471,7 +472,7 @@ def evaluate(
             "successes": sum(r.success for r in results),
             "success_rate": sum(r.success for r in results) / len(results) if results else 0.0,
         }
-        path = out_dir / task.suite / f"{task.task_id:02d}_{_safe(task.name)}.json"
+        path = out_dir / task.suite / f"{task_file_stem(task.task_id, task.name)}.json"
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(record, indent=2))
         per_task.append({k: record[k] for k in ("suite", "task_id", "task", "successes", "success_rate")})
@@ -499,6 +500,12 @@ def _rule_name(rule: Any) -> str:
     if isinstance(rule, int | float):
         return f"width > {float(rule)} m"
     return getattr(rule, "__name__", type(rule).__name__)
+
+
+def task_file_stem(task_id: int, name: str) -> str:
+    """``<id:02d>_<name>``, the name cut to 80 characters, each outside ``[A-Za-z0-9_-]`` as ``_``: the stem of a task's
+    result JSON (``<out>/<suite>/<stem>.json``) and of its episode videos (``<stem>_ep<NNN>.mp4``)."""
+    return f"{task_id:02d}_{_safe(name)}"
 
 
 def _safe(name: str) -> str:

@@ -7,12 +7,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-
-def _task_spec(text: str) -> tuple[str, int]:
-    suite, _, task_id = text.partition(":")
-    if not task_id.isdigit():
-        raise argparse.ArgumentTypeError(f"{text!r}: expected SUITE:TASK_ID, e.g. libero_object:0")
-    return suite, int(task_id)
+from aimbot.cli_common import add_hidden_alias, add_quiet_argument, add_size_argument, parse_libero_task, parse_size
 
 
 def _indices(text: str) -> list[int]:
@@ -26,6 +21,15 @@ def _indices(text: str) -> list[int]:
     return out
 
 
+def square_size(size: tuple[int, int]) -> int:
+    """The side of a square ``--size`` (LIBERO renders square images); raises naming ``--size`` otherwise."""
+    from aimbot.errors import fail
+
+    if size[0] != size[1]:
+        raise fail("--size", f"is {size[0]}x{size[1]}", f"LIBERO renders square images: pass N, e.g. {size[0]}")
+    return size[0]
+
+
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     """Register ``libero-eval`` and ``libero-record`` on the ``aimbot`` command's subparsers."""
     evaluate = subparsers.add_parser(
@@ -36,29 +40,34 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
             "--replan-steps) on real LIBERO tasks, drawing AimBot cues on the policy's images. The policy is an "
             "openpi websocket server (--host/--port), or --replay FILE: a loopback server playing back the "
             "actions of a LIBERO HDF5 file from its own initial states (it must score the file's successes). "
-            "Writes <out>/<suite>/<task>.json, <out>/summary.json and one mp4 per episode."
+            "Writes <out>/<suite>/<id>_<task name>.json (e.g. 00_pick_up_the_..._basket.json), <out>/summary.json "
+            "and one mp4 per episode under <out>/videos/<suite>/."
         ),
     )
-    evaluate.add_argument("--task", type=_task_spec, help="SUITE:TASK_ID (e.g. libero_object:0); with --replay "
-                          "the task the file was recorded in")  # fmt: skip
-    evaluate.add_argument("--suite", help="evaluate every task of a suite (libero_spatial, libero_object, ...)")
-    evaluate.add_argument("--host", default="127.0.0.1", help="openpi policy server host (default 127.0.0.1)")
-    evaluate.add_argument("--port", type=int, default=8000, help="openpi policy server port (default 8000)")
-    evaluate.add_argument("--replay", help="LIBERO HDF5 file whose actions a loopback server plays back")
-    evaluate.add_argument("--trials", type=int, default=50, help="episodes per task (default 50)")
-    evaluate.add_argument("--resolution", type=int, default=256, help="render size (default 256)")
+    evaluate.add_argument("--task", type=parse_libero_task, metavar="SUITE:TASK_ID",
+                          help="the LIBERO task, e.g. libero_object:0; with --replay the task the file was recorded "
+                          "in (default: none; pass it or --suite)")  # fmt: skip
+    evaluate.add_argument("--suite", help="evaluate every task of a suite (libero_spatial, libero_object, ...) "
+                          "(default: none; pass it or --task)")  # fmt: skip
+    evaluate.add_argument("--host", default="127.0.0.1", help="openpi policy server host")
+    evaluate.add_argument("--port", type=int, default=8000, help="openpi policy server port")
+    evaluate.add_argument("--replay", help="LIBERO HDF5 file whose actions a loopback server plays back "
+                          "(default: none, the policy server at --host/--port)")  # fmt: skip
+    evaluate.add_argument("--trials", type=int, default=50, help="episodes per task")
+    add_size_argument(evaluate, "256", "render size of both cameras (LIBERO renders square images)")
+    add_hidden_alias(evaluate, "--resolution", "size", type=parse_size)
     evaluate.add_argument("--max-steps", type=int, default=None, help="policy steps per episode (default: suite's)")
-    evaluate.add_argument("--replan-steps", type=int, default=5, help="actions run per policy answer (default 5)")
+    evaluate.add_argument("--replan-steps", type=int, default=5, help="actions run per policy answer")
     evaluate.add_argument("--no-augment", action="store_true", help="plain images (the baseline)")
-    evaluate.add_argument("--style", default="default", help="style preset (default; official_libero reproduces "
-                          "the official AimBot LIBERO renders) or cue stack, e.g. default+trajectory+chunk_osc "
-                          "(the chunk cue previews the rest of the policy's chunk)")  # fmt: skip
+    evaluate.add_argument("--style", default="default", help="style preset (official_libero reproduces the "
+                          "official AimBot LIBERO renders) or cue stack, e.g. default+trajectory+chunk_osc (the chunk "
+                          "cue previews the rest of the policy's chunk)")  # fmt: skip
     evaluate.add_argument("--open-rule", choices=("action", "finger_qpos"), default=None,
                           help="gripper state of the cues: the last commanded action, or both finger joints "
                           "|qpos| > 0.035 (default: finger_qpos for official_libero, else action)")  # fmt: skip
     evaluate.add_argument("--no-videos", action="store_true", help="write no mp4s")
-    evaluate.add_argument("--out", default="libero_eval", help="output folder (default ./libero_eval)")
-    evaluate.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    evaluate.add_argument("--out", default="libero_eval", help="output folder")
+    add_quiet_argument(evaluate, old=True)
     evaluate.set_defaults(func=run_eval_command)
 
     record = subparsers.add_parser(
@@ -70,11 +79,13 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
             "from the simulator, and write the successful demos to <out>/<suite>/<task>_demo.hdf5 (128x128)."
         ),
     )
-    record.add_argument("--task", type=_task_spec, required=True, help="SUITE:TASK_ID, e.g. libero_object:0")
-    record.add_argument("--states", type=_indices, default=[0, 1], help="initial states, e.g. 0-4 (default 0,1)")
-    record.add_argument("--resolution", type=int, default=128, help="image size (default 128, LIBERO's)")
-    record.add_argument("--out", default="libero_demos", help="output folder (default ./libero_demos)")
-    record.add_argument("--no-progress", action="store_true", help="hide the progress bars")
+    record.add_argument("--task", type=parse_libero_task, required=True, metavar="SUITE:TASK_ID",
+                        help="the LIBERO task, e.g. libero_object:0")  # fmt: skip
+    record.add_argument("--states", type=_indices, default="0,1", help="initial states, e.g. 0-4")
+    add_size_argument(record, "128", "image size, LIBERO's released 128 (LIBERO renders square images)")
+    add_hidden_alias(record, "--resolution", "size", type=parse_size)
+    record.add_argument("--out", default="libero_demos", help="output folder")
+    add_quiet_argument(record, "no progress bars", old=True)
     record.set_defaults(func=run_record_command)
 
 
@@ -98,7 +109,7 @@ def run_eval_command(args: argparse.Namespace) -> int:
         raise InputError("--replay needs --task: the task its file was recorded in")
     configure_headless_gl()
     suite, ids = (args.task[0], [args.task[1]]) if args.task else (args.suite, None)
-    tasks = libero_tasks(suite, ids, resolution=args.resolution, max_steps=args.max_steps)
+    tasks = libero_tasks(suite, ids, resolution=square_size(args.size), max_steps=args.max_steps)
     augment_config = AugmentConfig(views=dict(LIBERO_CAMERAS), style=args.style, open_rule=open_rule)
     config = EvalConfig(out_dir=args.out, num_trials_per_task=args.trials, replan_steps=args.replan_steps,
                         augment=not args.no_augment, save_videos=not args.no_videos,
@@ -119,7 +130,7 @@ def run_eval_command(args: argparse.Namespace) -> int:
         policy = connect_policy(host, port)
         if hasattr(policy, "close"):
             stack.callback(policy.close)
-        summary = evaluate(tasks, policy, config, progress=not args.no_progress)
+        summary = evaluate(tasks, policy, config, progress=not args.quiet)
     print(f"aimbot libero-eval: {summary['successes']}/{summary['episodes']} successes "
           f"({100 * summary['success_rate']:.0f}%); wrote {args.out}/summary.json")  # fmt: skip
     return 0
@@ -132,8 +143,8 @@ def run_record_command(args: argparse.Namespace) -> int:
 
     configure_headless_gl()
     suite, task_id = args.task
-    path, kept = record_expert_demos(suite, task_id, args.states, args.out, resolution=args.resolution,
-                                     progress=not args.no_progress)  # fmt: skip
+    path, kept = record_expert_demos(suite, task_id, args.states, args.out, resolution=square_size(args.size),
+                                     progress=not args.quiet)  # fmt: skip
     if path is None:
         print(f"aimbot libero-record: no successful demo of {suite}:{task_id} from states {args.states}",
               file=sys.stderr)  # fmt: skip
