@@ -156,3 +156,61 @@ def test_the_demo_runtime_is_stated_once():
         (root / "docs/sim.md").read_text(),
     ):
         assert DEFAULT_RUNTIME in " ".join(text.split())
+
+
+def test_render_says_when_the_end_effector_is_out_of_view(frame_files):
+    """A cue that cannot be drawn is not a silent no-op: the file is written as the input, and stderr says why."""
+    folder, rgb, *_ = frame_files
+    ee = json.loads((folder / "ee.json").read_text())
+    (folder / "ee.json").write_text(json.dumps({**ee, "position": [5.0, 5.0, 0.3]}))  # far outside the view
+    result = run_cli(*render_args(folder))
+    assert result.returncode == 0, result.stderr
+    assert np.array_equal(np.asarray(Image.open(folder / "out.png")), rgb)
+    warning = [line for line in result.stderr.splitlines() if "warning" in line]
+    assert len(warning) == 1 and warning[0].startswith("aimbot render: warning: no shooting line drawn: ")
+    assert "outside the 200x150 image" in warning[0]
+    (folder / "ee.json").write_text(json.dumps(ee))
+    assert "warning" not in run_cli(*render_args(folder)).stderr
+
+
+def test_example_writes_a_frame_and_the_render_line_that_draws_it(tmp_path):
+    import shlex
+
+    from aimbot.synthetic import fixed_camera, gripper_pose
+
+    result = run_cli("example", str(tmp_path / "sample"), "--size", "160x120")
+    assert result.returncode == 0, result.stderr
+    command = shlex.split(result.stdout.strip().splitlines()[-1])
+    assert command[:2] == ["aimbot", "render"]
+    drawn = run_cli(*command[1:])
+    assert drawn.returncode == 0 and "warning" not in drawn.stderr, drawn.stderr
+    raw = np.asarray(Image.open(tmp_path / "sample" / "rgb.png"))
+    out = np.asarray(Image.open(tmp_path / "sample" / "out.png"))
+    assert raw.shape == (120, 160, 3)
+    u, v = fixed_camera(160, 120).project(gripper_pose().position[None])[0][0]
+    patch = (slice(int(v) - 2, int(v) + 3), slice(int(u) - 2, int(u) + 3))
+    assert np.any(out[patch] != raw[patch])  # the cue starts where the end-effector projects
+    again = run_cli("example", str(tmp_path / "sample"))
+    assert again.returncode == 2 and "already holds rgb.png" in again.stderr and "Traceback" not in again.stderr
+
+
+def test_render_refused_by_the_file_size_limit_is_one_error_line(frame_files):
+    """EFBIG (``ulimit -f``) is an OSError like a full disk: one error line, exit 2, nothing left behind."""
+    import resource
+    import signal
+
+    folder, *_ = frame_files
+    assert run_cli(*render_args(folder)).returncode == 0  # the kernels are cached: the limited run writes no cache
+
+    def limit_file_size():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the limit fails with EFBIG instead of a kill
+        resource.setrlimit(resource.RLIMIT_FSIZE, (2048, 2048))
+
+    (folder / "out.png").unlink()
+    done = subprocess.run([sys.executable, "-m", "aimbot.cli", *render_args(folder)], capture_output=True, text=True,
+                          timeout=120, preexec_fn=limit_file_size)  # fmt: skip
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("aimbot render: error: out: cannot write "), done.stderr
+    assert "File too large" in lines[0] and "ulimit -f" in lines[0]
+    assert not any(folder.glob("*out*.png")) and not any(folder.glob(".aimbot-*"))

@@ -207,3 +207,33 @@ def test_the_finger_qpos_spec_reads_the_official_libero_open_rule(regenerated, t
     assert not np.array_equal(is_open, by_action)  # the rules disagree while the fingers move
     with pytest.raises(InputError, match="open_rule: is 'width'"):
         RegenerateConfig(CAMERAS, open_rule="width")
+
+
+@pytest.mark.parametrize(
+    ("failure", "expected"),
+    [
+        (OSError(27, "File too large", "/data/out.hdf5"), "/data/out.hdf5: File too large; check the path"),
+        (RuntimeError("mujoco exploded"), "RuntimeError('mujoco exploded') (set AIMBOT_TRACEBACK=1"),
+    ],
+)
+def test_a_failed_demo_is_one_error_line_without_a_traceback(recorded_demos, tmp_path, monkeypatch, capsys,
+                                                             failure, expected):  # fmt: skip
+    """A write refused in a task (EFBIG, a full disk) reads like any other refused write; a bug's traceback is
+    kept for ``AIMBOT_TRACEBACK=1`` instead of being flattened into the error line."""
+    import aimbot.datasets.regenerate as regenerate
+    from aimbot.cli import main
+
+    def fail(task):
+        raise failure
+
+    monkeypatch.setattr(regenerate, "regenerate_episode", fail)
+    monkeypatch.delenv("AIMBOT_TRACEBACK", raising=False)
+    argv = ["regenerate", str(recorded_demos), str(tmp_path / "out.hdf5"), "--size", "16", "--quiet"]
+    assert main(argv) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("aimbot regenerate: error: ") and expected in lines[0], lines
+    assert "Traceback" not in lines[0]
+    monkeypatch.setenv("AIMBOT_TRACEBACK", "1")
+    assert main(argv) == 2
+    shown = capsys.readouterr().err
+    assert ("Traceback (most recent call last)" in shown) == isinstance(failure, RuntimeError), shown

@@ -37,7 +37,8 @@ def add_commands(subparsers: Any) -> None:
         "the first problem; the report lists them all).",
     )
     p.add_argument("dataset", help="robomimic/LIBERO .hdf5 file or LeRobot dataset directory (v2.1 or v3.0)")
-    p.add_argument("--spec", default=None, help="TOML spec mapping the dataset's keys to AimBot's inputs")
+    p.add_argument("--spec", default=None, help="TOML spec mapping the dataset's keys to AimBot's inputs "
+                   "(default: none, list the features only)")  # fmt: skip
     p.set_defaults(func=_inspect)
     if importlib.util.find_spec("aimbot.datasets.job_cli") is not None:
         from aimbot.datasets import job_cli

@@ -503,8 +503,8 @@ def _rule_name(rule: Any) -> str:
 
 
 def task_file_stem(task_id: int, name: str) -> str:
-    """``<id:02d>_<name>``, the name cut to 80 characters, each outside ``[A-Za-z0-9_-]`` as ``_``: the stem of a task's
-    result JSON (``<out>/<suite>/<stem>.json``) and of its episode videos (``<stem>_ep<NNN>.mp4``)."""
+    """``<id:02d>_<name>``, the name cut to 80 characters, each one neither alphanumeric nor ``-``/``_`` as ``_``:
+    the stem of a task's result JSON (``<out>/<suite>/<stem>.json``) and of its videos (``<stem>_ep<NNN>.mp4``)."""
     return f"{task_id:02d}_{_safe(name)}"
 
 

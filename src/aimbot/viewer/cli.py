@@ -60,7 +60,8 @@ def add_commands(subparsers: Any) -> None:
     )
     p.add_argument("dataset", help="robomimic/LIBERO .hdf5 file or LeRobot dataset directory (v2.1 or v3.0)")
     p.add_argument("--episode", type=int, default=None, help="episode index (default: the first)")
-    p.add_argument("--spec", default=None, help="TOML spec mapping the dataset's keys to AimBot's inputs")
+    p.add_argument("--spec", default=None, help="TOML spec mapping the dataset's keys to AimBot's inputs "
+                   "(default: the dataset's own, else the <stem>.aimbot.toml beside it)")  # fmt: skip
     p.add_argument("--style", default=None, help="draw the cues with this style preset or stack, e.g. "
                    "default+trajectory+axes (default: the dataset's own augmented frames, else 'default'; "
                    "aimbot styles lists them)")  # fmt: skip
