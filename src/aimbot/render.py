@@ -272,13 +272,14 @@ def _cue_frame(kind, image, depth, scale, k, cam_from_world, origin, quat, wxyz,
 
 
 @kernel
-def _cue_frames(kind, images, depth, scale, k, poses, origins, quats, wxyz, p, is_open, holding, max_steps):
-    """:func:`_cue_frame` over ``F`` frames; ``poses`` ``(C, 4, 4)``, C = 1 (static camera) or ``F``."""
+def _cue_frames(kind, images, depth, scale, k, poses, origins, quats, wxyz, p, is_open, holding, max_steps, drawn):
+    """:func:`_cue_frame` over ``F`` frames; ``poses`` ``(C, 4, 4)``, C = 1 (static camera) or ``F``; writes
+    ``drawn`` ``(F,)``: whether each frame's cue was drawn (its end-effector origin visible)."""
     moving = poses.shape[0] > 1
     visible = np.empty(max_steps, dtype=np.bool_)
     ray = np.empty(6)
     for f in range(images.shape[0]):
-        _cue_frame(
+        _, _, drawn[f] = _cue_frame(
             kind,
             images[f],
             depth[f],
@@ -523,14 +524,16 @@ def _render_frames(
     ee: EndEffector,
     style: Style,
     depth_scale: float | None,
+    drawn: NDArray[np.bool_],
 ) -> None:
-    """Draw the cues of ``F`` frames into ``images`` ``(F, H, W, 3)`` in place."""
+    """Draw the cues of ``F`` frames into ``images`` ``(F, H, W, 3)`` in place; ``drawn`` ``(F,)`` says which
+    frames got their cue."""
     check_camera_and_ee(camera, ee)
     depth_array, scale = kernel_depth(depth, depth_scale, batched=True)
     _check_frames(images, depth_array, camera, ee, batched=True)
     if not images.flags.c_contiguous:  # the kernels take C-contiguous images: draw on a copy, write it back
         contiguous = np.ascontiguousarray(images)
-        _render_frames(kind, contiguous, depth, camera, ee, style, depth_scale)
+        _render_frames(kind, contiguous, depth, camera, ee, style, depth_scale, drawn)
         images[...] = contiguous
         return
     ee = jittered(ee, style, camera)
@@ -551,6 +554,7 @@ def _render_frames(
         is_open,
         holding,
         settings.max_steps,
+        drawn,
     )
 
 
@@ -652,6 +656,7 @@ def render_batch(
     *,
     depth_scale: float | None = None,
     inplace: bool = False,
+    drawn: NDArray[np.bool_] | None = None,
 ) -> Image:
     """Cues on ``F`` frames of one camera in one compiled loop.
 
@@ -663,6 +668,8 @@ def render_batch(
     Args:
         kind: ``"fixed"`` (shooting line) or ``"wrist"`` (reticle).
         inplace: draw into ``rgb`` (must be a writable uint8 array) instead of a copy.
+        drawn: a writable ``(F,)`` bool array that receives whether each frame's cue was drawn (False where the
+            end-effector is behind the camera, outside the image or hidden in depth: that frame is left as it was).
 
     Returns:
         The augmented images ``(F, H, W, 3)`` (``rgb`` itself when ``inplace``).
@@ -671,8 +678,13 @@ def render_batch(
     style = Style.resolve(style)
     check_instance(inplace, bool | np.bool_, "inplace", "True or False")
     images = check_rgb(rgb, batched=True)
+    flags = np.empty(len(images), dtype=np.bool_) if drawn is None else drawn
+    check_instance(flags, np.ndarray, "drawn", "a (F,) bool numpy array or None")
+    if flags.dtype != np.bool_ or flags.shape != (len(images),) or not flags.flags.writeable:
+        raise fail("drawn", f"is a {flags.dtype} array of shape {flags.shape}",
+                   f"pass a writable bool array of shape ({len(images)},) or None")  # fmt: skip
     out = images if inplace else images.copy()
-    _render_frames(kind, out, depth, camera, ee, style, depth_scale)
+    _render_frames(kind, out, depth, camera, ee, style, depth_scale, flags)
     return out
 
 

@@ -328,3 +328,22 @@ def test_failure_with_two_workers_lists_every_written_episode(regenerated_copy, 
     written = open_sink(out, "hdf5", reader.metadata)[0].finished_episodes()
     assert 1 in written and 2 not in written
     assert f"episodes {sorted(written)} are written and kept" in str(info.value)
+
+
+def test_frames_without_a_cue_are_counted_per_camera(regenerated, regenerated_copy, tmp_path, capsys) -> None:
+    """Frames whose end-effector is out of view are written unchanged and counted, per camera, not passed over."""
+    source, spec = regenerated_copy
+    _, before = hdf5_job(regenerated[0], spec, tmp_path / "before.hdf5", verify=False)
+    with h5py.File(source, "r+") as f:
+        position = f["data/demo_2/obs/robot0_eef_pos"]
+        moved = position[()]
+        moved[:5] += [10.0, 0.0, 0.0]  # ten metres away: behind or beside every camera
+        position[...] = moved
+    argv = ["augment", str(source), str(tmp_path / "after.hdf5"), "--spec", str(spec), "--format", "hdf5",
+            "--quiet", "--no-verify"]  # fmt: skip
+    assert aimbot_main(argv) == 0
+    err = capsys.readouterr().err
+    warning = [line for line in err.splitlines() if line.startswith("aimbot augment: warning: no cue drawn on ")]
+    assert len(warning) == 1, err
+    for camera, count in before.undrawn_frames.items():
+        assert f"{camera} {count + 5} of {EPISODES * STEPS} frames" in warning[0], (warning, before.undrawn_frames)

@@ -40,7 +40,7 @@ def test_gym_observation_wrapper_augments_only_the_images(robosuite_env) -> None
     obs, _ = wrapped.reset(seed=0)
     assert set(obs) == set(gym_env.keys)
     full = current_obs(robosuite_env)
-    # Before any action the width rule decides the gripper state.
+    # Before any action the gripper counts as open (augment_obs reads the same from the freshly reset env).
     expected = sim.augment_obs(robosuite_env, full)
     for key in IMAGES:
         assert np.array_equal(obs[key], expected[key])
@@ -84,3 +84,55 @@ def test_libero_wrapper_keeps_keys_and_augments_every_observation() -> None:
         assert env.sim is raw_env.sim  # other attributes pass through
     finally:
         env.close()
+
+
+def test_a_freshly_reset_lift_gets_the_open_cue(robosuite_env) -> None:
+    """augment_obs and the wrappers share one default gripper rule: open right after a reset (robosuite's gripper
+    starts open, 0.042 m wide, which the 6 cm width rule called closed), then the last commanded action."""
+    from robosuite.wrappers import GymWrapper
+
+    obs = robosuite_env.reset()
+    drawn = sim.augment_obs(robosuite_env, obs)
+    as_open = sim.augment_obs(robosuite_env, obs, open_rule=lambda _obs: True)
+    as_closed = sim.augment_obs(robosuite_env, obs, open_rule=lambda _obs: False)
+    for key in IMAGES:
+        assert np.array_equal(drawn[key], as_open[key]), key
+    assert not np.array_equal(drawn["agentview_image"], as_closed["agentview_image"])  # the closed colour differs
+    wrapped = AimBotObservationWrapper(GymWrapper(robosuite_env, keys=list(IMAGES), flatten_obs=False))
+    reset_obs, _ = wrapped.reset(seed=0)
+    full = current_obs(robosuite_env)
+    assert np.array_equal(reset_obs["agentview_image"],
+                          sim.augment_obs(robosuite_env, full, open_rule=lambda _obs: True)["agentview_image"])  # fmt: skip
+    # After a step, augment_obs reads the commanded gripper action from the env, as the wrappers record it.
+    stepped, _, _, _, _ = wrapped.step(np.array([0, 0, 0, 0, 0, 0, 1.0]))  # +1 closes
+    full = current_obs(robosuite_env)
+    assert np.array_equal(stepped["agentview_image"], sim.augment_obs(robosuite_env, full)["agentview_image"])
+    assert np.array_equal(stepped["agentview_image"],
+                          sim.augment_obs(robosuite_env, full, open_rule=lambda _obs: False)["agentview_image"])  # fmt: skip
+
+
+def test_the_views_error_names_the_views_parameter(robosuite_env) -> None:
+    obs = robosuite_env.reset()
+    no_cameras = {key: value for key, value in obs.items() if not key.endswith(("_image", "_depth"))}
+    with pytest.raises(InputError, match=r"^views: .*pass views=\{"):
+        sim.augment_obs(robosuite_env, no_cameras)
+
+
+def test_a_cue_out_of_view_is_counted_and_warned_once(robosuite_env) -> None:
+    """An end-effector outside a camera's view leaves that image as it was, not silently: augment_obs warns (once
+    per camera) and the augmenter counts the frames per camera."""
+    from aimbot.sim.obs import UndrawnCueWarning
+    from aimbot.sim.wrappers import ObservationAugmenter
+
+    obs = robosuite_env.reset()
+    away = {**obs, "robot0_eef_pos": obs["robot0_eef_pos"] + np.array([0.0, 0.0, -10.0])}  # ten metres under the floor
+    views = {"agentview": "fixed"}
+    with pytest.warns(UndrawnCueWarning, match="no cue drawn on camera 'agentview'"):
+        drawn = sim.augment_obs(robosuite_env, away, views)
+    assert np.array_equal(drawn["agentview_image"], obs["agentview_image"])
+    augmenter = ObservationAugmenter(AugmentConfig(views=views))
+    with pytest.warns(UndrawnCueWarning):
+        for _ in range(3):
+            augmenter(robosuite_env, away)
+        augmenter(robosuite_env, obs)
+    assert augmenter.undrawn_frames == {"agentview": 3} and augmenter.frames == 4

@@ -104,6 +104,8 @@ class EpisodeResult:
         render_s: seconds spent in the AimBot core (building inputs and drawing).
         total_s: seconds for the whole task (read, augment, encode, write).
         changed_pixels: per camera, the fraction of pixels the cue changed (over all frames).
+        undrawn_frames: per camera, the frames that got no core cue (end-effector behind the camera, outside
+            the image or hidden in depth): left as they were.
         startup_s: seconds the task spent loading the core's compiled kernels (numba's on-disk
             cache; compiling them when the cache is cold): the first task of each worker process only.
         cpu_s: CPU seconds (user + system, all threads) of the task's process during the task.
@@ -116,6 +118,7 @@ class EpisodeResult:
     changed_pixels: dict[str, float]
     startup_s: float = 0.0
     cpu_s: float = 0.0
+    undrawn_frames: dict[str, int] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -131,6 +134,8 @@ class AugmentReport:
         cpu_s: summed per-task CPU seconds of the episode tasks (in whichever process ran them).
         verify_cpu_s: summed CPU seconds of the verification's tasks (0 when not verified).
         changed_pixels: per camera, mean fraction of pixels changed over this run's episodes.
+        undrawn_frames: per camera, this run's frames that got no core cue (end-effector behind the camera,
+            outside the image or hidden in depth): written as they were.
         verified: the :class:`~aimbot.datasets.verify.VerifyReport`, or None when not verified.
     """
 
@@ -146,6 +151,7 @@ class AugmentReport:
     verify_s: float = 0.0
     cpu_s: float = 0.0
     verify_cpu_s: float = 0.0
+    undrawn_frames: dict[str, int] = field(default_factory=dict)
 
     @property
     def frames_per_s(self) -> float:
@@ -179,9 +185,14 @@ def output_columns(episode: Episode, spec: Any, augmented: Mapping[str, np.ndarr
 
 
 def augment_columns(
-    episode: Episode, spec: Any, style: Any, metadata: Mapping[str, Any] | None = None
+    episode: Episode,
+    spec: Any,
+    style: Any,
+    metadata: Mapping[str, Any] | None = None,
+    undrawn: dict[str, int] | None = None,
 ) -> dict[str, np.ndarray]:
-    """Augmented RGB frames ``(T, H, W, 3)`` uint8 per spec RGB key, in the stored orientation.
+    """Augmented RGB frames ``(T, H, W, 3)`` uint8 per spec RGB key, in the stored orientation; ``undrawn`` as
+    :func:`draw_upright`'s (per camera name).
 
     Convention:
         As :func:`aimbot.datasets.spec.episode_inputs`: the spec's ``K`` and poses describe the
@@ -194,7 +205,7 @@ def augment_columns(
     from aimbot.datasets.spec import episode_inputs, reorient
 
     cameras, ee = episode_inputs(spec, episode, metadata)
-    drawn = draw_upright(cameras, ee, style, spec, episode, metadata, inplace=True)
+    drawn = draw_upright(cameras, ee, style, spec, episode, metadata, inplace=True, undrawn=undrawn)
     return {
         spec.cameras[name].rgb: np.ascontiguousarray(reorient(drawn[name], inputs.orientation))
         for name, inputs in cameras.items()
@@ -209,31 +220,33 @@ def draw_upright(
     episode: Episode,
     metadata: Mapping[str, Any] | None,
     inplace: bool,
+    undrawn: dict[str, int] | None = None,
 ) -> dict[str, np.ndarray]:
     """Upright augmented frames ``(T, H, W, 3)`` uint8 per camera name, from the ``cameras`` and ``ee`` of
     :func:`aimbot.datasets.spec.episode_inputs`: a core style by :func:`aimbot.render_batch` (into the
     inputs' own RGB when ``inplace``), a cue stack with extra cues frame by frame from the episode's poses
-    and actions (a stack without extras is its core style)."""
+    and actions (a stack without extras is its core style). ``undrawn``, when given, receives per camera the
+    number of frames whose core cue was not drawn (end-effector behind the camera, outside the image or hidden)."""
     import aimbot
     from aimbot.datasets.stacks import draw_stack_columns
 
+    counts: dict[str, int] = {name: 0 for name in cameras}
     if type(style) is aimbot.CueStack:
         if style.extras:
-            return draw_stack_columns(cameras, ee, style, spec, episode, metadata)
+            out = draw_stack_columns(cameras, ee, style, spec, episode, metadata, counts)
+            if undrawn is not None:
+                undrawn.update(counts)
+            return out
         style = style.style
-    return {
-        name: aimbot.render_batch(
-            inputs.rgb,
-            inputs.depth,
-            inputs.camera,
-            ee,
-            inputs.kind,
-            style,
-            depth_scale=inputs.depth_scale,
-            inplace=inplace,
-        )  # fmt: skip
-        for name, inputs in cameras.items()
-    }
+    drawn: dict[str, np.ndarray] = {}
+    for name, inputs in cameras.items():
+        flags = np.empty(len(inputs.rgb), dtype=np.bool_)
+        drawn[name] = aimbot.render_batch(inputs.rgb, inputs.depth, inputs.camera, ee, inputs.kind, style,
+                                          depth_scale=inputs.depth_scale, inplace=inplace, drawn=flags)  # fmt: skip
+        counts[name] = int(np.count_nonzero(~flags))
+    if undrawn is not None:
+        undrawn.update(counts)
+    return drawn
 
 
 _WARM_STYLES: set[int] = set()
@@ -322,7 +335,8 @@ def augment_episode(task: AugmentTask) -> EpisodeResult:
     episode.check_lengths(f"{task.spec.source} (episode {task.index})")
     raw = {camera.rgb: episode.columns.get(camera.rgb) for camera in task.spec.cameras.values()}
     render_start = time.perf_counter()
-    augmented = augment_columns(episode, task.spec, task.style, task.metadata)
+    undrawn: dict[str, int] = {}
+    augmented = augment_columns(episode, task.spec, task.style, task.metadata, undrawn)
     render_s = time.perf_counter() - render_start
     changed = {}
     for name, camera in task.spec.cameras.items():
@@ -334,7 +348,7 @@ def augment_episode(task: AugmentTask) -> EpisodeResult:
     if delay > 0:
         time.sleep(delay)
     total_s, cpu_s = time.perf_counter() - start, time.process_time() - cpu_start
-    return EpisodeResult(task.index, episode.length, render_s, total_s, changed, startup_s, cpu_s)
+    return EpisodeResult(task.index, episode.length, render_s, total_s, changed, startup_s, cpu_s, undrawn)
 
 
 # --------------------------------------------------------------------------- the job
@@ -815,6 +829,7 @@ def _augment_locked(
         verify_s=time.perf_counter() - verify_start if verify else 0.0,
         cpu_s=sum(r.cpu_s for r in results),
         verify_cpu_s=verified.cpu_s if verified is not None else 0.0,
+        undrawn_frames={c: sum(r.undrawn_frames.get(c, 0) for r in results) for c in cams},
     )
 
 

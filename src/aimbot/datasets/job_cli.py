@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 from aimbot.cli_common import (
@@ -72,6 +73,11 @@ def _augment(args: argparse.Namespace) -> int:
         )  # fmt: skip
         + f" -> {args.destination}"
     )
+    undrawn = {camera: count for camera, count in report.undrawn_frames.items() if count}
+    if undrawn:
+        counts = ", ".join(f"{camera} {count} of {report.frames} frames" for camera, count in undrawn.items())
+        print(f"aimbot augment: warning: no cue drawn on {counts} (the end-effector behind the camera, outside "
+              "the image or hidden in depth; those frames are written as they were)", file=sys.stderr)  # fmt: skip
     return 0
 
 

@@ -52,9 +52,11 @@ def draw_stack_columns(
     spec: Spec,
     episode: Episode,
     metadata: Mapping[str, Any] | None = None,
+    undrawn: dict[str, int] | None = None,
 ) -> dict[str, np.ndarray]:
     """Per camera the upright frames ``(T, H, W, 3)`` uint8 with ``stack`` drawn, frame by frame with
-    :func:`aimbot.annotate` (every view of a frame sees the same jittered pose, as in the closed loop).
+    :func:`aimbot.annotate` (every view of a frame sees the same jittered pose, as in the closed loop); adds to
+    ``undrawn[camera]`` the frames whose core cue was not drawn (end-effector out of view or hidden).
 
     Convention:
         As :func:`aimbot.datasets.spec.episode_inputs` (upright images); ``ee`` the episode's batched
@@ -84,4 +86,7 @@ def draw_stack_columns(
         result = annotate(views, ee.frame(t), stack, inputs)
         for name, image in result.images.items():
             out[name][t] = image
+            trace = result.traces[name]
+            if undrawn is not None and trace is not None and not trace.start_visible:
+                undrawn[name] = undrawn.get(name, 0) + 1
     return out

@@ -69,6 +69,64 @@ def open_rule_for_style(style: Any) -> str:
 OpenRule = float | WidthOpenRule | Callable[[Mapping[str, Any]], Any]
 
 
+def open_from_gripper_action(action: float | None) -> bool:
+    """The ``"action"`` open rule: open while the last commanded gripper action is ``< 0`` (robosuite/LIBERO's
+    sign: -1 opens, +1 closes), and open before the episode's first action (robosuite and LIBERO grippers start
+    open at reset)."""
+    return action is None or action < 0
+
+
+def check_open_rule(open_rule: Any) -> None:
+    """Raise naming ``open_rule`` when it is a string other than ``"action"`` and ``"finger_qpos"``."""
+    if isinstance(open_rule, str) and open_rule not in (ACTION_OPEN_RULE, FINGER_QPOS_OPEN_RULE):
+        raise fail("open_rule", f"is {open_rule!r}",
+                   f'pass "{ACTION_OPEN_RULE}", "{FINGER_QPOS_OPEN_RULE}", metres, or a callable')  # fmt: skip
+
+
+def resolved_open_rule(
+    open_rule: OpenRule | str, prefix: str, gripper_action: Callable[[], float | None]
+) -> OpenRule:
+    """The rule :func:`ee_from_obs` takes for ``open_rule``: ``"action"`` becomes the state
+    :func:`open_from_gripper_action` gives for ``gripper_action()`` (the last commanded gripper action, None
+    before the first), ``"finger_qpos"`` :func:`aimbot_libero_open_rule` for ``prefix``; other rules unchanged."""
+    check_open_rule(open_rule)
+    if open_rule == ACTION_OPEN_RULE:
+        is_open = open_from_gripper_action(gripper_action())
+        return lambda _obs: is_open
+    if open_rule == FINGER_QPOS_OPEN_RULE:
+        return lambda obs: aimbot_libero_open_rule(obs, prefix)
+    assert not isinstance(open_rule, str)
+    return open_rule
+
+
+def last_gripper_action(env: Any, prefix: str = "robot0_") -> float | None:
+    """The gripper entry (the last) of the action the robot named by ``prefix`` was last commanded, read from the
+    robosuite env behind ``env`` (``robots[i].recent_actions``); None when the env has not stepped since its reset.
+
+    Raises:
+        InputError: naming ``open_rule`` when ``env`` keeps no robots' recent actions (not robosuite or LIBERO).
+    """
+    current = env
+    for _ in range(16):
+        if hasattr(current, "robots") and hasattr(current, "timestep"):
+            break
+        current = getattr(current, "env", None)
+        if current is None:
+            break
+    digits = "".join(c for c in prefix if c.isdigit())
+    robots = getattr(current, "robots", None)
+    index = int(digits) if digits else 0
+    recent = getattr(robots[index], "recent_actions", None) if robots is not None and len(robots) > index else None
+    if recent is None:
+        raise fail("open_rule", f"is {ACTION_OPEN_RULE!r} (the last commanded gripper action) but "
+                   f"{type(env).__name__} keeps no robots[{index}].recent_actions",
+                   f"pass open_rule={FINGER_QPOS_OPEN_RULE!r}, a finger width in metres or a callable obs -> bool")  # fmt: skip
+    if current.timestep == 0:
+        return None
+    action = np.asarray(recent.current, dtype=np.float64).reshape(-1)
+    return float(action[-1]) if action.size else None
+
+
 def obs_key(obs: Mapping[str, Any], key: str, hint: str) -> np.ndarray:
     """``np.asarray(obs[key])``; a missing key raises InputError naming it and ``hint`` (the fix)."""
     if key not in obs:
@@ -170,6 +228,16 @@ def default_views(obs: Mapping[str, Any]) -> dict[str, str]:
     return views
 
 
+def chosen_views(obs: Mapping[str, Any], views: Mapping[str, str] | None, argument: str) -> Mapping[str, str]:
+    """``views``, or :func:`default_views` of ``obs`` when None; raises naming ``argument`` (the caller's parameter)
+    when that leaves no camera."""
+    chosen = default_views(obs) if views is None else views
+    if not chosen:
+        raise fail(argument, "is empty and obs has no <camera>_image with <camera>_depth",
+                   f"create the env with camera_depths=True or pass {argument}={{name: 'fixed'|'wrist'}}")  # fmt: skip
+    return chosen
+
+
 def resolve_orientation(orientation: Orientation | None) -> Orientation:
     """``orientation``, or the running robosuite's ``macros.IMAGE_CONVENTION`` without rotation."""
     if orientation is not None:
@@ -206,10 +274,7 @@ def views_from_obs(
     from aimbot.trace import check_view_kind
 
     orientation = resolve_orientation(orientation)
-    cameras = default_views(obs) if cameras is None else cameras
-    if not cameras:
-        raise fail("cameras", "is empty and obs has no <camera>_image with <camera>_depth",
-                   "create the env with camera_depths=True or pass cameras={name: 'fixed'|'wrist'}")  # fmt: skip
+    cameras = chosen_views(obs, cameras, "cameras")
     sim = sim_of(env)
     views = {}
     for name, requested in cameras.items():
@@ -231,14 +296,17 @@ def augment_obs(
     orientation: Orientation | None = None,
     ee: Any = None,
     prefix: str = "robot0_",
-    open_rule: OpenRule = DEFAULT_OPEN_RULE,
+    open_rule: OpenRule | str = ACTION_OPEN_RULE,
     strict: bool = True,
     inputs: Any = None,
 ) -> dict[str, Any]:
     """The observation dict with AimBot cues drawn on the chosen camera images; other keys untouched.
 
     Returns a new dict holding the same objects as ``obs`` except ``<camera>_image`` of each camera in
-    ``views``, which becomes a new ``(H, W, 3)`` uint8 array laid out like the input (same orientation).
+    ``views``, which becomes a new ``(H, W, 3)`` uint8 array laid out like the input (same orientation). A camera
+    whose cue cannot be drawn (the end-effector behind it, outside its image or hidden in depth) keeps its image,
+    and a :class:`UndrawnCueWarning` says so (once per camera; :class:`~aimbot.sim.ObservationAugmenter` also
+    counts such frames).
 
     Convention:
         As :func:`views_from_obs` (orientation of the observation images) and :func:`ee_from_obs`
@@ -252,16 +320,69 @@ def augment_obs(
             (``"default+trajectory"``, see ``aimbot styles``), or None for the default style.
         orientation: layout of the observation images (default robosuite's ``macros.IMAGE_CONVENTION``).
         ee: an :class:`aimbot.EndEffector` to use instead of reading it from ``obs``.
-        prefix, open_rule: passed to :func:`ee_from_obs`.
+        prefix: robot key prefix, ``"robot0_"`` for the first robot.
+        open_rule: ``"action"`` (default, as the wrappers': the gripper is open while the last commanded gripper
+            action is < 0, read from the env's robot, and open right after a reset), ``"finger_qpos"`` (the
+            official LIBERO rule), or a rule :func:`ee_from_obs` takes (metres, ``WidthOpenRule``, callable).
         strict: False leaves a camera's image unaugmented instead of raising when its cue cannot be drawn.
         inputs: the :class:`aimbot.CueInputs` (history, chunk, base pose) of a stack's extra cues.
     """
+    out, result = draw_obs(env, obs, views, style, orientation=orientation, ee=ee, prefix=prefix,
+                           open_rule=open_rule, strict=strict, inputs=inputs, argument="views")  # fmt: skip
+    warn_undrawn(result)
+    return out
+
+
+class UndrawnCueWarning(UserWarning):
+    """A camera's cue was not drawn (the end-effector behind it, outside its image or hidden in depth): its image
+    is returned as it was."""
+
+
+def undrawn_views(result: Any) -> dict[str, str]:
+    """``{view: reason}`` of the views of an :class:`aimbot.Augmented` whose core cue was not drawn."""
+    return {
+        name: trace.undrawn_reason
+        for name, trace in result.traces.items()
+        if trace is not None and trace.undrawn_reason is not None
+    }
+
+
+def warn_undrawn(result: Any) -> None:
+    """One :class:`UndrawnCueWarning` per view of ``result`` without its cue (Python shows each camera's once)."""
+    import warnings
+
+    for name in undrawn_views(result):
+        warnings.warn(f"aimbot.sim: no cue drawn on camera {name!r}: the end-effector is behind the camera, outside "
+                      "its image or hidden in depth; its image is left as it was (shown once per camera; "
+                      "ObservationAugmenter.undrawn_frames counts them)", UndrawnCueWarning, stacklevel=3)  # fmt: skip
+
+
+def draw_obs(
+    env: Any,
+    obs: Mapping[str, Any],
+    views: Mapping[str, str] | None,
+    style: Any,
+    *,
+    orientation: Orientation | None,
+    ee: Any,
+    prefix: str,
+    open_rule: OpenRule | str,
+    strict: bool,
+    inputs: Any,
+    argument: str,
+) -> tuple[dict[str, Any], Any]:
+    """:func:`augment_obs`'s dict and the :class:`aimbot.Augmented` it came from (traces, errors); ``argument``
+    names the caller's parameter for ``views`` in errors."""
     import aimbot
 
     stack = aimbot.CueStack.resolve(style)
     orientation = resolve_orientation(orientation)
-    aim_views = views_from_obs(env, obs, views, orientation)
-    end_effector = ee if ee is not None else ee_from_obs(obs, prefix=prefix, open_rule=open_rule)
+    aim_views = views_from_obs(env, obs, chosen_views(obs, views, argument), orientation)
+    if ee is not None:
+        end_effector = ee
+    else:
+        rule = resolved_open_rule(open_rule, prefix, lambda: last_gripper_action(env, prefix))
+        end_effector = ee_from_obs(obs, prefix=prefix, open_rule=rule)
     if stack.extras:
         result = aimbot.annotate(aim_views, end_effector, stack, inputs, strict=strict)
     else:
@@ -269,7 +390,7 @@ def augment_obs(
     out = dict(obs)
     for name, image in result.images.items():
         out[f"{name}_image"] = np.ascontiguousarray(orientation.from_top_down(image))
-    return out
+    return out, result
 
 
 def check_obs_layout(

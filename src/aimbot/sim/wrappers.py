@@ -18,12 +18,13 @@ from aimbot.cues import EPISODE_HISTORY_LENGTH, CueInputs, CueStack, PoseHistory
 from aimbot.errors import check_integer, fail
 from aimbot.sim.obs import (
     ACTION_OPEN_RULE,
-    DEFAULT_OPEN_RULE,
-    FINGER_QPOS_OPEN_RULE,
     OpenRule,
-    aimbot_libero_open_rule,
-    augment_obs,
+    check_open_rule,
+    draw_obs,
     ee_from_obs,
+    resolved_open_rule,
+    undrawn_views,
+    warn_undrawn,
 )
 from aimbot.sim.orientation import Orientation
 
@@ -40,7 +41,7 @@ class AugmentConfig:
         orientation: layout of the env's images; None: robosuite's ``macros.IMAGE_CONVENTION``.
         prefix: robot key prefix.
         open_rule: ``"action"`` (open while the last commanded gripper action is < 0, robosuite/LIBERO's
-            sign; the width rule until the first action), ``"finger_qpos"`` (the official LIBERO rule:
+            sign; open after a reset, until the first action: grippers start open; as ``augment_obs``), ``"finger_qpos"`` (the official LIBERO rule:
             both finger joints ``|qpos| > 0.035``, :func:`aimbot.sim.obs.aimbot_libero_open_rule`; pair it
             with the ``official_libero`` style), a width threshold in metres, a ``WidthOpenRule`` or a
             callable ``obs -> bool``.
@@ -81,6 +82,10 @@ class ObservationAugmenter:
     last_gripper_action: float | None = field(default=None)
     history: PoseHistory = field(init=False)
     chunk: CueInputs = field(init=False)
+    #: Per camera, the observations whose cue was not drawn (end-effector behind the camera, outside its image or
+    #: hidden in depth; the image is returned as it was), over the augmenter's life; ``frames``: all of them.
+    undrawn_frames: dict[str, int] = field(init=False, default_factory=dict)
+    frames: int = field(init=False, default=0)
 
     def __post_init__(self) -> None:
         _fix_render_contexts()
@@ -92,13 +97,7 @@ class ObservationAugmenter:
         # Validated once here; CueInputs checks the pose (rigid, 4x4) and names the argument.
         self._base = CueInputs(world_from_base=self.config.world_from_base).world_from_base
         self.set_chunk(None)
-        rule = self.config.open_rule
-        if isinstance(rule, str) and rule not in (ACTION_OPEN_RULE, FINGER_QPOS_OPEN_RULE):
-            raise fail(
-                "open_rule",
-                f"is {rule!r}",
-                f'pass "{ACTION_OPEN_RULE}", "{FINGER_QPOS_OPEN_RULE}", metres, or a callable',
-            )
+        check_open_rule(self.config.open_rule)
 
     def record_action(self, action: Any) -> None:
         """Remember the gripper command of ``action`` (its last entry; robosuite: ``< 0`` opens), which
@@ -122,34 +121,19 @@ class ObservationAugmenter:
         """``obs`` (robosuite's dict: ``<camera>_image`` / ``_depth``, ``<prefix>eef_pos`` / ``_quat``, ...) with
         the configured views' images augmented (orientation unchanged; a new dict, the input untouched);
         the camera poses are read from ``env``'s simulator now."""
-        rule = self.config.open_rule
-        if rule == FINGER_QPOS_OPEN_RULE:
-            rule = aimbot_libero_open_rule
-        ee: Any = None
-        if rule == ACTION_OPEN_RULE:
-            if self.last_gripper_action is None:
-                ee = ee_from_obs(obs, prefix=self.config.prefix, open_rule=DEFAULT_OPEN_RULE)
-            else:
-                is_open = self.last_gripper_action < 0
-                ee = ee_from_obs(obs, prefix=self.config.prefix, open_rule=lambda _obs: is_open)
-        open_rule = DEFAULT_OPEN_RULE if isinstance(rule, str) else rule
+        prefix = self.config.prefix
+        rule = resolved_open_rule(self.config.open_rule, prefix, lambda: self.last_gripper_action)
+        ee = ee_from_obs(obs, prefix=prefix, open_rule=rule)
         inputs = None
         if self.style.extras:
-            if ee is None:
-                ee = ee_from_obs(obs, prefix=self.config.prefix, open_rule=open_rule)
             inputs = CueInputs(self.history.positions(), self.chunk.chunk, self.chunk.world_from_base)
-        out = augment_obs(
-            env,
-            obs,
-            views=self.config.views,
-            style=self.style,
-            orientation=self.config.orientation,
-            ee=ee,
-            prefix=self.config.prefix,
-            open_rule=open_rule,
-            strict=self.config.strict,
-            inputs=inputs,
-        )
+        out, result = draw_obs(env, obs, self.config.views, self.style, orientation=self.config.orientation, ee=ee,
+                               prefix=prefix, open_rule=rule, strict=self.config.strict, inputs=inputs,
+                               argument="views")  # fmt: skip
+        self.frames += 1
+        for name in undrawn_views(result):
+            self.undrawn_frames[name] = self.undrawn_frames.get(name, 0) + 1
+        warn_undrawn(result)
         if inputs is not None:
             self.history.push(ee)  # drawn first, pushed after: the trajectory holds the past frames only
         return out
