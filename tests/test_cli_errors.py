@@ -259,8 +259,8 @@ SCENARIOS: list[tuple[str, list[str], str]] = [
     # regenerate
     ("regenerate-size-odd", regenerate("demo.hdf5", "new/regen.hdf5", "--size", "63"), "size: is 63x63"),
     ("regenerate-size-odd-height", regenerate("demo.hdf5", "new/regen.hdf5", "--size", "64x63"), "e.g. 64x64"),
-    ("regenerate-size-zero", regenerate("demo.hdf5", "new/regen.hdf5", "--size", "0"), "size: is 0x0"),
-    ("regenerate-size-text", regenerate("demo.hdf5", "new/regen.hdf5", "--size", "big"), "--size: is 'big'"),
+    ("regenerate-size-zero", regenerate("demo.hdf5", "new/regen.hdf5", "--size", "0"), "'0' is not an image size"),
+    ("regenerate-size-text", regenerate("demo.hdf5", "new/regen.hdf5", "--size", "big"), "'big' is not an image size"),
     ("regenerate-no-cameras", regenerate("demo.hdf5", "new/regen.hdf5", "--cameras", ","), "cameras: is empty"),
     ("regenerate-source-missing", regenerate(source="missing.hdf5"), "source: "),
     ("regenerate-source-directory", regenerate(source="folder"), "is a directory"),

@@ -140,8 +140,10 @@ def test_demo_width_and_height_still_set_the_size(monkeypatch, capsys):
 def test_a_bad_size_is_one_error_line_without_a_nonsense_example(size, capsys):
     with pytest.raises(SystemExit) as stopped:
         main(["regenerate", "a.hdf5", "b.hdf5", "--size", size])
-    error = capsys.readouterr().err.strip().splitlines()[-1]
-    assert stopped.value.code == 2 and error.startswith("aimbot regenerate: error: argument --size")
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1, lines
+    error = lines[0]
+    assert stopped.value.code == 2 and error.startswith(f"aimbot regenerate: error: --size: '{size}' is not an")
     assert "0x0" not in error.replace(f"'{size}'", "") and "e.g. 256" in error
 
 

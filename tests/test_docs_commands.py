@@ -19,7 +19,7 @@ DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 COMMAND = re.compile(r"(?<![\w./-])aimbot ([a-z][a-z0-9-]*)")
 FLAG = re.compile(r"(?<![\w-])(--[a-z][a-z0-9-]*)")
 # Code whose flags belong to another program (python scripts, make, pip, ...), not to aimbot.
-OTHER_PROGRAM = re.compile(r"^\s*(?:\$ )?(?:python3?|pip|make|uv|ray|rerun|git|ffmpeg|bash|huggingface-cli|[\w./-]+\.py)\s")
+OTHER_PROGRAM = re.compile(r"^\s*(?:\$ )?(?:python3?|pip|make|uv|ray|rerun|git|ffmpeg|bash|[\w./-]+\.py)\s")
 FENCE = re.compile(r"^\s*```(\w*)")
 ANY_COMMAND = ("*",)  # a bare flag in a paragraph that names no command: some command must document it
 PARAGRAPH_START = re.compile(r"^\s*(?:[-*] |\d+\. |#|\|)")

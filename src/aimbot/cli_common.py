@@ -1,7 +1,7 @@
 """What every ``aimbot`` subcommand shares: the error line, the help formatter that shows every default, the one
 spelling of each common flag (``--size``, ``--quiet``, ``--style``) with the old spellings as hidden aliases.
 
-Imports only the standard library: the top-level :mod:`aimbot.cli` and the subcommand modules
+Imports only the standard library at import time: the top-level :mod:`aimbot.cli` and the subcommand modules
 (:mod:`aimbot.datasets.job_cli`, :mod:`aimbot.sim.cli`, ...) all import this module, and it imports none of them.
 """
 
@@ -10,9 +10,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from typing import Any
-
-from aimbot.errors import TRACEBACK_NOTE, describe_os_error
+from typing import Any, NoReturn
 
 STYLE_HELP = (
     "style preset: default, plain_color, grasp_sense, fixed_length, small_scale, bullseye, random, "
@@ -46,11 +44,22 @@ class DefaultsHelpFormatter(argparse.HelpFormatter):
 
 class AimbotParser(argparse.ArgumentParser):
     """The ``aimbot`` command's parser class, its subcommands' too: :class:`DefaultsHelpFormatter` for every
-    help text."""
+    help text, and argparse's own errors (a missing argument, a bad ``--size``) as the one documented line
+    ``aimbot <command>: error: <argument>: <problem>; <fix>`` with exit code 2."""
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         kwargs.setdefault("formatter_class", DefaultsHelpFormatter)
         super().__init__(*args, **kwargs)
+
+    def error(self, message: str) -> NoReturn:
+        """Print ``message`` as the one error line (no usage block) and exit with 2."""
+        text = message.removeprefix("argument ")  # "argument --size: ..." -> "--size: ..."
+        required = "the following arguments are required: "
+        if text.startswith(required):
+            text = f"{text.removeprefix(required)}: missing; pass them"
+        if ";" not in text:
+            text += f"; see {self.prog} --help"
+        self.exit(2, f"{self.prog}: error: {' '.join(text.split())}\n")
 
 
 def report_error(command: str, error: BaseException) -> int:
@@ -61,6 +70,8 @@ def report_error(command: str, error: BaseException) -> int:
     travels as a note of the error (:data:`TRACEBACK_NOTE`), printed below the line only when the environment
     variable ``AIMBOT_TRACEBACK`` is set.
     """
+    from aimbot.errors import TRACEBACK_NOTE, describe_os_error
+
     text = describe_os_error(error) if isinstance(error, OSError) else str(error)
     message = " ".join(text.split())  # one line, whatever the message holds
     notes = [note for note in getattr(error, "__notes__", ()) if note.startswith(TRACEBACK_NOTE)]

@@ -30,10 +30,11 @@ def test_demo_is_registered_with_defaults() -> None:
 
     args = parser().parse_args(["demo"])
     assert args.func is cli.run_demo_command
-    assert (args.task, args.style, args.width, args.height, args.out) == ("Lift", "default", 256, 256, "aimbot_demo")
+    defaults = (args.env, args.task, args.style, args.size, args.out)
+    assert defaults == ("Lift", None, "default", (256, 256), "aimbot_demo")
     assert args.steps == cli.DEFAULT_STEPS == DEFAULT_STEPS == DemoConfig().steps
-    args = parser().parse_args(["demo", "--task", "Stack", "--style", "bullseye", "--width", "128", "--steps", "5"])
-    assert (args.task, args.style, args.width, args.steps) == ("Stack", "bullseye", 128, 5)
+    args = parser().parse_args(["demo", "--env", "Stack", "--style", "bullseye", "--size", "128x96", "--steps", "5"])
+    assert (args.env, args.style, args.size, args.steps) == ("Stack", "bullseye", (128, 96), 5)
 
 
 def test_cli_module_imports_only_the_standard_library() -> None:

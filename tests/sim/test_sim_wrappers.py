@@ -101,14 +101,14 @@ def test_a_freshly_reset_lift_gets_the_open_cue(robosuite_env) -> None:
     wrapped = AimBotObservationWrapper(GymWrapper(robosuite_env, keys=list(IMAGES), flatten_obs=False))
     reset_obs, _ = wrapped.reset(seed=0)
     full = current_obs(robosuite_env)
-    assert np.array_equal(reset_obs["agentview_image"],
-                          sim.augment_obs(robosuite_env, full, open_rule=lambda _obs: True)["agentview_image"])  # fmt: skip
+    opened = sim.augment_obs(robosuite_env, full, open_rule=lambda _obs: True)
+    assert np.array_equal(reset_obs["agentview_image"], opened["agentview_image"])
     # After a step, augment_obs reads the commanded gripper action from the env, as the wrappers record it.
     stepped, _, _, _, _ = wrapped.step(np.array([0, 0, 0, 0, 0, 0, 1.0]))  # +1 closes
     full = current_obs(robosuite_env)
     assert np.array_equal(stepped["agentview_image"], sim.augment_obs(robosuite_env, full)["agentview_image"])
-    assert np.array_equal(stepped["agentview_image"],
-                          sim.augment_obs(robosuite_env, full, open_rule=lambda _obs: False)["agentview_image"])  # fmt: skip
+    closed = sim.augment_obs(robosuite_env, full, open_rule=lambda _obs: False)
+    assert np.array_equal(stepped["agentview_image"], closed["agentview_image"])
 
 
 def test_the_views_error_names_the_views_parameter(robosuite_env) -> None:

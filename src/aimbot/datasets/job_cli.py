@@ -6,16 +6,6 @@ import argparse
 import sys
 from typing import Any
 
-from aimbot.cli_common import (
-    STYLE_HELP,
-    add_hidden_alias,
-    add_quiet_argument,
-    add_size_argument,
-    report_error,
-)
-
-AUGMENT_STYLE_HELP = STYLE_HELP + ("; a chunk cue previews the recorded actions and needs the spec's [actions] table")
-
 
 def _ray_options(args: argparse.Namespace) -> Any:
     """The :class:`~aimbot.datasets.engines.RayOptions` of the ``--ray-*`` flags."""
@@ -60,6 +50,8 @@ def _augment(args: argparse.Namespace) -> int:
             output=args.destination, task=args.instruction,
         )  # fmt: skip
     except (DatasetError, InputError, EngineError, OSError) as error:
+        from aimbot.cli_common import report_error
+
         return report_error("augment", error)
     verified = report.verified
     print(
@@ -99,6 +91,8 @@ def _regenerate(args: argparse.Namespace) -> int:
                                     engine=args.engine, ray_address=args.ray_address, limit=args.limit,
                                     progress=not args.quiet, sink_format=args.format)  # fmt: skip
     except (DatasetError, InputError, OSError) as error:
+        from aimbot.cli_common import report_error
+
         return report_error("regenerate", error)
     spec = spec_path_for(args.destination) if args.format == "hdf5" else 'its meta/info.json["aimbot"]["drawable"]'
     print(
@@ -126,6 +120,10 @@ def _engine_arguments(parser: argparse.ArgumentParser) -> None:
 
 def add_commands(subparsers: Any) -> None:
     """Register ``augment`` and ``regenerate`` on the ``aimbot`` command's subparsers."""
+    # imported here: building the parser imports nothing heavy (importing aimbot.cli_common loads aimbot)
+    from aimbot.cli_common import STYLE_HELP, add_hidden_alias, add_quiet_argument, add_size_argument
+
+    augment_style_help = STYLE_HELP + "; a chunk cue previews the recorded actions and needs the spec's [actions] table"
     augment = subparsers.add_parser(
         "augment",
         help="write an AimBot-augmented copy of a dataset",
@@ -136,7 +134,7 @@ def add_commands(subparsers: Any) -> None:
     augment.add_argument("source", help="robomimic/LIBERO .hdf5 file or LeRobot dataset directory")
     augment.add_argument("destination", help="output: LeRobot directory or .hdf5 file")
     augment.add_argument("--spec", required=True, help="TOML spec mapping the source's keys (see aimbot inspect)")
-    augment.add_argument("--style", default="default", help=AUGMENT_STYLE_HELP)
+    augment.add_argument("--style", default="default", help=augment_style_help)
     augment.add_argument("--format", choices=("lerobot-v21", "lerobot-v30", "libero-hdf5", "hdf5"),
                          default="lerobot-v21", help="sink format")  # fmt: skip
     augment.add_argument("--layout", choices=("same", "openpi-libero"), default="same",

@@ -6,15 +6,6 @@ import argparse
 import sys
 from typing import Any
 
-from aimbot.cli_common import (
-    STYLE_HELP,
-    add_hidden_alias,
-    add_quiet_argument,
-    add_size_argument,
-    parse_libero_task,
-    report_error,
-)
-
 # Kept in sync with aimbot.sim.demo.DEFAULT_STEPS (checked by tests/sim/test_cli.py); duplicated here so
 # that building the parser imports nothing heavy.
 DEFAULT_STEPS = 100
@@ -26,6 +17,9 @@ GL_ERROR_WORDS = ("opengl", "egl", "osmesa", "glfw", "mujoco_gl", "display", "gl
 
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     """Register ``demo`` on the ``aimbot`` command's subparsers."""
+    # imported here: building the parser imports nothing heavy (importing aimbot.cli_common loads aimbot)
+    from aimbot.cli_common import STYLE_HELP, add_hidden_alias, add_quiet_argument, add_size_argument
+
     demo = subparsers.add_parser(
         "demo",
         help="scripted robosuite grasp with AimBot cues: writes an mp4 and a contact sheet",
@@ -64,6 +58,8 @@ def demo_task(text: str) -> tuple[str, str]:
 
 def libero_demo_task(text: str) -> tuple[str, str]:
     """``("libero", "SUITE:TASK_ID")`` of a LIBERO task ``text`` (``aimbot demo --task``, old ``--scene``)."""
+    from aimbot.cli_common import parse_libero_task
+
     suite, task_id = parse_libero_task(text)
     return "libero", f"{suite}:{task_id}"
 
@@ -77,6 +73,7 @@ def run_demo_command(args: argparse.Namespace) -> int:
     except GLUnavailableError as error:
         print(f"aimbot demo: error: {error}", file=sys.stderr)
         return 3
+    from aimbot.cli_common import report_error
     from aimbot.errors import InputError
     from aimbot.sim.demo import DemoConfig, run_demo
 

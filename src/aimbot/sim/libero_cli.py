@@ -7,8 +7,6 @@ from __future__ import annotations
 import argparse
 import sys
 
-from aimbot.cli_common import add_hidden_alias, add_quiet_argument, add_size_argument, parse_libero_task, parse_size
-
 
 def _indices(text: str) -> list[int]:
     """``"0-4,7"`` -> ``[0, 1, 2, 3, 4, 7]``."""
@@ -32,6 +30,8 @@ def square_size(size: tuple[int, int]) -> int:
 
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     """Register ``libero-eval`` and ``libero-record`` on the ``aimbot`` command's subparsers."""
+    from aimbot.cli_common import add_hidden_alias, add_quiet_argument, add_size_argument, parse_libero_task, parse_size
+
     evaluate = subparsers.add_parser(
         "libero-eval",
         help="LIBERO closed-loop evaluation with AimBot cues, policy behind an openpi websocket server",

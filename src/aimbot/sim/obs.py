@@ -83,9 +83,7 @@ def check_open_rule(open_rule: Any) -> None:
                    f'pass "{ACTION_OPEN_RULE}", "{FINGER_QPOS_OPEN_RULE}", metres, or a callable')  # fmt: skip
 
 
-def resolved_open_rule(
-    open_rule: OpenRule | str, prefix: str, gripper_action: Callable[[], float | None]
-) -> OpenRule:
+def resolved_open_rule(open_rule: OpenRule | str, prefix: str, gripper_action: Callable[[], float | None]) -> OpenRule:
     """The rule :func:`ee_from_obs` takes for ``open_rule``: ``"action"`` becomes the state
     :func:`open_from_gripper_action` gives for ``gripper_action()`` (the last commanded gripper action, None
     before the first), ``"finger_qpos"`` :func:`aimbot_libero_open_rule` for ``prefix``; other rules unchanged."""
@@ -120,7 +118,7 @@ def last_gripper_action(env: Any, prefix: str = "robot0_") -> float | None:
     if recent is None:
         raise fail("open_rule", f"is {ACTION_OPEN_RULE!r} (the last commanded gripper action) but "
                    f"{type(env).__name__} keeps no robots[{index}].recent_actions",
-                   f"pass open_rule={FINGER_QPOS_OPEN_RULE!r}, a finger width in metres or a callable obs -> bool")  # fmt: skip
+                   f"pass open_rule={FINGER_QPOS_OPEN_RULE!r}, a finger width in metres or a callable")  # fmt: skip
     if current.timestep == 0:
         return None
     action = np.asarray(recent.current, dtype=np.float64).reshape(-1)

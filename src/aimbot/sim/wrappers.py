@@ -41,10 +41,10 @@ class AugmentConfig:
         orientation: layout of the env's images; None: robosuite's ``macros.IMAGE_CONVENTION``.
         prefix: robot key prefix.
         open_rule: ``"action"`` (open while the last commanded gripper action is < 0, robosuite/LIBERO's
-            sign; open after a reset, until the first action: grippers start open; as ``augment_obs``), ``"finger_qpos"`` (the official LIBERO rule:
-            both finger joints ``|qpos| > 0.035``, :func:`aimbot.sim.obs.aimbot_libero_open_rule`; pair it
-            with the ``official_libero`` style), a width threshold in metres, a ``WidthOpenRule`` or a
-            callable ``obs -> bool``.
+            sign; open after a reset, until the first action: grippers start open; as ``augment_obs``),
+            ``"finger_qpos"`` (the official LIBERO rule: both finger joints ``|qpos| > 0.035``,
+            :func:`aimbot.sim.obs.aimbot_libero_open_rule`; pair it with the ``official_libero`` style), a width
+            threshold in metres, a ``WidthOpenRule`` or a callable ``obs -> bool``.
         strict: False leaves an image raw instead of raising when its cue cannot be drawn.
         history_length: how many past end-effector positions of the episode the trajectory cue can draw
             (its ``max_points`` may draw fewer).
