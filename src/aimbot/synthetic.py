@@ -141,11 +141,12 @@ def write_example_frame(folder: str | os.PathLike[str], width: int = 256, height
         raise fail("folder", f"{folder} already holds {', '.join(present)}", "name a new or empty folder")
     camera = fixed_camera(width, height)
     rgb, depth = Scene().render(camera)
-    ee = gripper_pose()
+    opening_m = 0.08
+    ee = gripper_pose(gripper_width_m=opening_m)
     camera_record = {"K": camera.K.tolist(), "width": width, "height": height,
                      "world_from_cam": camera.world_from_cam.tolist()}  # fmt: skip
     ee_record = {"position": ee.position.tolist(), "quat": ee.quat.tolist(), "quat_order": ee.quat_order,
-                 "is_open": True, "gripper_width_m": float(ee.gripper_width_m)}  # fmt: skip
+                 "is_open": True, "gripper_width_m": opening_m}  # fmt: skip
     writers = {
         "rgb": lambda temporary: Image.fromarray(rgb).save(temporary, format="PNG"),
         "depth": lambda temporary: np.save(temporary, depth),

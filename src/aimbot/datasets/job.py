@@ -773,6 +773,7 @@ def _augment_locked(
     if failure is not None:
         forget_empty_run(writer, created)
         error = failure.error
+        assert error is not None  # a failure is an outcome with an error
         detail = task_failure_detail(error)
         # What is on disk, not what this loop saw: episodes running beside the failed one finish
         # (and are written) while the pool shuts down, after the loop has stopped listening.
