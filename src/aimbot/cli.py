@@ -48,7 +48,7 @@ def _render(args: argparse.Namespace) -> int:
         camera = camera.resized(rgb.shape[1], rgb.shape[0]) if args.resize_camera else camera
     announce_compilation()
     out = rgb.copy()
-    trace = draw_cues_inplace(out, depth, camera, ee, args.kind, stack, inputs, depth_scale=scale)
+    trace = draw_cues_inplace(out, depth, camera, ee, kind=args.kind, style=stack, inputs=inputs, depth_scale=scale)
     print(f"wrote {save_png(args.out, out)}")
     reason = None if trace is None else trace.undrawn_reason
     if reason is not None:

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from aimbot.cues import EPISODE_HISTORY_LENGTH, ChunkCue, CueInputs, CueStack, TrajectoryCue, annotate
+from aimbot.cues import EPISODE_HISTORY_LENGTH, ChunkCue, CueInputs, CueStack, TrajectoryCue, augment
 from aimbot.datasets.episode import Episode
 from aimbot.datasets.spec import CameraInputs, Spec, SpecError, episode_actions
 from aimbot.render import View
@@ -55,7 +55,7 @@ def draw_stack_columns(
     undrawn: dict[str, int] | None = None,
 ) -> dict[str, np.ndarray]:
     """Per camera the upright frames ``(T, H, W, 3)`` uint8 with ``stack`` drawn, frame by frame with
-    :func:`aimbot.annotate` (every view of a frame sees the same jittered pose, as in the closed loop); adds to
+    :func:`aimbot.augment` (every view of a frame sees the same jittered pose, as in the closed loop); adds to
     ``undrawn[camera]`` the frames whose core cue was not drawn (end-effector out of view or hidden).
 
     Convention:
@@ -83,7 +83,7 @@ def draw_stack_columns(
             )  # fmt: skip
             for name, c in cameras.items()
         }
-        result = annotate(views, ee.frame(t), stack, inputs)
+        result = augment(views, ee.frame(t), style=stack, inputs=inputs)
         for name, image in result.images.items():
             out[name][t] = image
             trace = result.traces[name]
