@@ -176,3 +176,31 @@ def test_official_open_rule_by_name_and_by_style() -> None:
         aimbot_libero_open_rule({"robot0_gripper_qpos": np.zeros(3)})
     with pytest.raises(InputError, match="obs\\['robot0_gripper_qpos'\\]: missing"):
         aimbot_libero_open_rule({})
+
+
+def test_augment_obs_reads_the_commanded_gripper_from_the_env() -> None:
+    """The "action" rule without a wrapper, on robosuite 1.4 and 1.5: open after a reset, then the sign of the last
+    commanded gripper action, as the env's robot recorded it (``robots[0].recent_actions``)."""
+    pytest.importorskip("robosuite", reason="robosuite (aimbot[sim]) is not installed")
+    from simkit import make_env
+
+    from aimbot.sim.obs import last_gripper_action
+
+    env = make_env("Lift")
+    try:
+        obs = env.reset()
+        assert last_gripper_action(env) is None
+        views = {"agentview": "fixed"}
+        drawn = sim.augment_obs(env, obs, views)["agentview_image"]
+        assert np.array_equal(drawn, sim.augment_obs(env, obs, views, open_rule=lambda _o: True)["agentview_image"])
+        for gripper, is_open in ((1.0, False), (-1.0, True)):
+            obs, *_ = env.step(np.array([0, 0, 0, 0, 0, 0, gripper]))
+            assert last_gripper_action(env) == gripper
+            drawn = sim.augment_obs(env, obs, views)["agentview_image"]
+            expected = sim.augment_obs(env, obs, views, open_rule=lambda _o, o=is_open: o)["agentview_image"]
+            other = sim.augment_obs(env, obs, views, open_rule=lambda _o, o=is_open: not o)["agentview_image"]
+            assert np.array_equal(drawn, expected) and not np.array_equal(drawn, other)
+    finally:
+        env.close()
+    with pytest.raises(InputError, match=r"^open_rule: is 'action' .* keeps no robots\[0\]\.recent_actions"):
+        last_gripper_action(object())

@@ -35,7 +35,8 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     pose.add_argument("--joints", nargs=7, type=float, metavar="Q", help="7 Panda joint angles (radians)")
     parser.add_argument(
         "--quat-order", choices=("xyzw", "wxyz"), default=None,
-        help="order of the quaternion of a 7-number pose (required with one): xyzw (ROS, SciPy) or wxyz (MuJoCo)",
+        help="order of the quaternion of a 7-number pose: xyzw (ROS, SciPy) or wxyz (MuJoCo) (default: none, "
+        "required with a 7-number pose)",
     )  # fmt: skip
     parser.add_argument("--euler-axes", default="xyz", help="Euler axes of a 6-number pose (lower-case extrinsic)")
     parser.add_argument("--degrees", action="store_true", help="Euler angles of --ee-pose are in degrees")
