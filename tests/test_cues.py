@@ -512,7 +512,14 @@ def test_render_draws_a_combined_preset_from_files(tmp_path, fixed_view, ee_open
     camera_json = {"K": camera.K.tolist(), "width": camera.width, "height": camera.height}
     (tmp_path / "camera.json").write_text(json.dumps({**camera_json, "cam_from_world": camera.cam_from_world.tolist()}))
     (tmp_path / "ee.json").write_text(
-        json.dumps({"position": ee_open.position.tolist(), "quat": ee_open.quat.tolist(), "is_open": True})
+        json.dumps(
+            {
+                "position": ee_open.position.tolist(),
+                "quat": ee_open.quat.tolist(),
+                "quat_order": ee_open.quat_order,
+                "is_open": True,
+            }
+        )
     )
     history = approach_history(ee_open)
     (tmp_path / "history.json").write_text(json.dumps(history.tolist()))
