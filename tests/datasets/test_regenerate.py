@@ -178,7 +178,10 @@ def test_regenerate_checks_every_argument_before_any_work(
     shutil.copy(recorded_demos, source)
     out = source if destination == "recorded" else tmp_path / destination
     before = {p: p.stat().st_mtime_ns for p in tmp_path.rglob("*")}
-    code = main(["regenerate", str(source), str(out), "--cameras", "agentview", "--size", "16", "--quiet", *extra])
+    try:
+        code = main(["regenerate", str(source), str(out), "--cameras", "agentview", "--size", "16", "--quiet", *extra])
+    except SystemExit as usage_error:  # argparse's own check of a flag's value (--size)
+        code = usage_error.code
     err = capsys.readouterr().err
     assert code == 2
     assert err.startswith(f"aimbot regenerate: error: {argument}: ") and problem in err and "; " in err, err
