@@ -516,7 +516,7 @@ def test_render_draws_a_combined_preset_from_files(tmp_path, fixed_view, ee_open
             {
                 "position": ee_open.position.tolist(),
                 "quat": ee_open.quat.tolist(),
-                "quat_order": ee_open.quat_order,
+                "quat_order": "xyzw",
                 "is_open": True,
             }
         )
