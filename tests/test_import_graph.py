@@ -105,14 +105,6 @@ def test_the_graph_sees_lazy_imports():
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
 
 
-# The one circle left on main when this test landed, owned by another change (issue 21 item 4, "compile"):
-# kernels.announce_compilation imports render, which imports kernels. Drop the entry once that lands.
-PENDING_EDGES = {("aimbot.kernels", "aimbot.render")}
-
-
 def test_no_module_imports_itself_through_others():
-    graph = {
-        module: {t for t in targets if (module, t) not in PENDING_EDGES} for module, targets in import_graph().items()
-    }
-    found = cycles(graph)
+    found = cycles(import_graph())
     assert not found, "import cycles: " + "; ".join(" <-> ".join(component) for component in found)

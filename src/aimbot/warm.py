@@ -48,18 +48,25 @@ def warmup() -> float:
 
 def _call_every_kernel() -> None:
     """Each public call that runs a kernel, once per argument layout it passes to one (tiny inputs)."""
-    import aimbot
-    from aimbot.render import render_view
+    # From the defining modules, not the package: aimbot/__init__ imports this module (no import circle).
+    from aimbot.camera import Camera
+    from aimbot.cues import ChunkCue, CueInputs, chunk_positions, draw_cues
+    from aimbot.draw import draw_circle, draw_disc, draw_line
+    from aimbot.end_effector import EndEffector
+    from aimbot.geometry import matrix_to_quat
+    from aimbot.render import render_batch, render_view, reticle, shooting_line
+    from aimbot.style import DEFAULT_STYLE
+    from aimbot.trace import trace, trace_batch
 
     size = 8
     k = np.array([[8.0, 0.0, 3.5], [0.0, 8.0, 3.5], [0.0, 0.0, 1.0]])
-    camera = aimbot.Camera(k, np.eye(4), size, size)
-    moving = aimbot.Camera(k, np.stack([np.eye(4)] * 2), size, size)
-    aimbot.Camera.from_world_from_cam(k, np.eye(4), size, size)
-    ee = aimbot.EndEffector([0.0, 0.0, 0.5], [0.0, 0.0, 0.0, 1.0], True, gripper_width_m=0.08)
-    aimbot.EndEffector([0.0, 0.0, 0.5], [1.0, 0.0, 0.0, 0.0], False, quat_order="wxyz")
-    aimbot.EndEffector.from_rotation_matrix([0.0, 0.0, 0.5], np.eye(3), True)
-    frames = aimbot.EndEffector(
+    camera = Camera(k, np.eye(4), size, size)
+    moving = Camera(k, np.stack([np.eye(4)] * 2), size, size)
+    Camera.from_world_from_cam(k, np.eye(4), size, size)
+    ee = EndEffector([0.0, 0.0, 0.5], [0.0, 0.0, 0.0, 1.0], True, gripper_width_m=0.08)
+    EndEffector([0.0, 0.0, 0.5], [1.0, 0.0, 0.0, 0.0], False, quat_order="wxyz")
+    EndEffector.from_rotation_matrix([0.0, 0.0, 0.5], np.eye(3), True)
+    frames = EndEffector(
         np.array([[0.0, 0.0, 0.5]] * 2), np.array([[0.0, 0.0, 0.0, 1.0]] * 2), np.array([True, False]),
         gripper_width_m=np.array([0.08, 0.04]),
     )  # fmt: skip
@@ -70,22 +77,22 @@ def _call_every_kernel() -> None:
     stack, depths = np.zeros((2, size, size, 3), np.uint8), np.ones((2, size, size), np.float32)
     strided_depths = np.broadcast_to(depth, (2, size, size))  # a static depth, read in place
     floats: Any = np.zeros((3, size, size), np.float32).transpose(1, 2, 0)  # a (3, H, W) tensor's memory
-    inputs = aimbot.CueInputs(history=np.zeros((2, 3)), chunk=np.zeros((2, 3)))
+    inputs = CueInputs(history=np.zeros((2, 3)), chunk=np.zeros((2, 3)))
     for kind in ("fixed", "wrist"):
-        aimbot.shooting_line(rgb, depth, camera, ee) if kind == "fixed" else aimbot.reticle(rgb, depth, camera, ee)
-        aimbot.trace(depth, camera, ee, kind=kind)
-        aimbot.trace_batch(depths, moving, frames, kind=kind)
+        shooting_line(rgb, depth, camera, ee) if kind == "fixed" else reticle(rgb, depth, camera, ee)
+        trace(depth, camera, ee, kind=kind)
+        trace_batch(depths, moving, frames, kind=kind)
         for cameras in (camera, moving):
-            aimbot.render_batch(stack, depths, cameras, frames, kind=kind)
-            aimbot.render_batch(stack, strided_depths, cameras, frames, kind=kind)
-        aimbot.draw_cues(rgb, depth, camera, ee, kind=kind, style="grasp_sense+trajectory+axes+chunk", inputs=inputs)
-        render_view(kind, floats, depth, camera, ee, aimbot.DEFAULT_STYLE, None, traced=False, float_canvas=True)
-    aimbot.chunk_positions(np.zeros((2, 3)), ee.position, aimbot.ChunkCue())
-    aimbot.matrix_to_quat(np.eye(3))
+            render_batch(stack, depths, cameras, frames, kind=kind)
+            render_batch(stack, strided_depths, cameras, frames, kind=kind)
+        draw_cues(rgb, depth, camera, ee, kind=kind, style="grasp_sense+trajectory+axes+chunk", inputs=inputs)
+        render_view(kind, floats, depth, camera, ee, DEFAULT_STYLE, None, traced=False, float_canvas=True)
+    chunk_positions(np.zeros((2, 3)), ee.position, ChunkCue())
+    matrix_to_quat(np.eye(3))
     image = rgb.copy()
-    aimbot.draw_line(image, (1.0, 1.0), (6.0, 5.0), 2.0, (255, 0, 0))
-    aimbot.draw_disc(image, (4.0, 4.0), 2.0, (0, 255, 0))
-    aimbot.draw_circle(image, (4.0, 4.0), 3.0, 1.0, (0, 0, 255))
+    draw_line(image, (1.0, 1.0), (6.0, 5.0), 2.0, (255, 0, 0))
+    draw_disc(image, (4.0, 4.0), 2.0, (0, 255, 0))
+    draw_circle(image, (4.0, 4.0), 3.0, 1.0, (0, 0, 255))
 
 
 def main(argv: list[str]) -> int:
