@@ -21,7 +21,8 @@ def warmup() -> float:
 
     What it compiles: the shooting line and the reticle (one view, and a batch with a contiguous and a strided
     depth stack), the march of :func:`aimbot.trace` / :func:`aimbot.trace_batch`, the extra cues of
-    :func:`aimbot.draw_cues` and :func:`aimbot.chunk_positions`, the drawing primitives (:func:`aimbot.draw_line`,
+    :func:`aimbot.draw_cues` and :func:`aimbot.chunk_positions`, the cue layers of :func:`aimbot.cue_layer` and
+    :func:`aimbot.cue_layer_batch`, the drawing primitives (:func:`aimbot.draw_line`,
     ``draw_disc``, ``draw_circle``), the float-image route of :class:`aimbot.torch.DrawCues`, and the checks and
     derived matrices of :class:`aimbot.Camera` and :class:`aimbot.EndEffector` (one frame and many): each for
     the argument types those calls pass, on tiny 8x8 inputs.
@@ -50,11 +51,11 @@ def _call_every_kernel() -> None:
     """Each public call that runs a kernel, once per argument layout it passes to one (tiny inputs)."""
     # From the defining modules, not the package: aimbot/__init__ imports this module (no import circle).
     from aimbot.camera import Camera
-    from aimbot.cues import ChunkCue, CueInputs, chunk_positions, draw_cues
+    from aimbot.cues import ChunkCue, CueInputs, chunk_positions, cue_layer, draw_cues
     from aimbot.draw import draw_circle, draw_disc, draw_line
     from aimbot.end_effector import EndEffector
     from aimbot.geometry import matrix_to_quat
-    from aimbot.render import render_batch, render_view, reticle, shooting_line
+    from aimbot.render import cue_layer_batch, render_batch, render_view, reticle, shooting_line
     from aimbot.style import DEFAULT_STYLE
     from aimbot.trace import trace, trace_batch
 
@@ -77,6 +78,7 @@ def _call_every_kernel() -> None:
     stack, depths = np.zeros((2, size, size, 3), np.uint8), np.ones((2, size, size), np.float32)
     strided_depths = np.broadcast_to(depth, (2, size, size))  # a static depth, read in place
     floats: Any = np.zeros((3, size, size), np.float32).transpose(1, 2, 0)  # a (3, H, W) tensor's memory
+    layer_canvas: Any = np.zeros((4, size, size), np.float32).transpose(1, 2, 0)  # DrawCues(output="layer")
     inputs = CueInputs(history=np.zeros((2, 3)), chunk=np.zeros((2, 3)))
     for kind in ("fixed", "wrist"):
         shooting_line(rgb, depth, camera, ee) if kind == "fixed" else reticle(rgb, depth, camera, ee)
@@ -86,7 +88,12 @@ def _call_every_kernel() -> None:
             render_batch(stack, depths, cameras, frames, kind=kind)
             render_batch(stack, strided_depths, cameras, frames, kind=kind)
         draw_cues(rgb, depth, camera, ee, kind=kind, style="grasp_sense+trajectory+axes+chunk", inputs=inputs)
-        render_view(kind, floats, depth, camera, ee, DEFAULT_STYLE, None, traced=False, float_canvas=True)
+        cue_layer(depth, camera, ee, kind=kind, style="grasp_sense+trajectory+axes+chunk", inputs=inputs)
+        for cameras in (camera, moving):
+            cue_layer_batch(depths, cameras, frames, kind=kind)
+            cue_layer_batch(strided_depths, cameras, frames, kind=kind)
+        for canvas in (floats, layer_canvas):
+            render_view(kind, canvas, depth, camera, ee, DEFAULT_STYLE, None, traced=False, float_canvas=True)
     chunk_positions(np.zeros((2, 3)), ee.position, ChunkCue())
     matrix_to_quat(np.eye(3))
     image = rgb.copy()

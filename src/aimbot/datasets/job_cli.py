@@ -38,9 +38,9 @@ def _augment(args: argparse.Namespace) -> int:
 
     try:
         reader = open_dataset(args.source, "source")
-        load_spec(args.spec)  # a missing or unreadable spec fails before the sink is created
+        spec = load_spec(args.spec)  # a missing or unreadable spec fails before the sink is created
         writer, layout = open_sink(args.destination, args.format, reader.metadata, layout=args.layout,
-                                   images=args.images, source=args.source)  # fmt: skip
+                                   images=args.images, source=args.source, spec=spec)  # fmt: skip
         if not args.quiet:
             announce_compilation()
         report = augment_dataset(
@@ -94,7 +94,9 @@ def _regenerate(args: argparse.Namespace) -> int:
         from aimbot.cli_common import report_error
 
         return report_error("regenerate", error)
-    spec = spec_path_for(args.destination) if args.format == "hdf5" else 'its meta/info.json["aimbot"]["drawable"]'
+    spec = (
+        spec_path_for(args.destination) if args.format == "hdf5" else 'its aimbot["drawable"] record (meta/info.json)'
+    )
     print(
         f"regenerated {len(report.written)} demos ({report.frames} frames), skipped {len(report.skipped)} "
         f"finished, dropped {len(report.failed_replays)} failed replays {list(report.failed_replays)}, "
@@ -137,9 +139,11 @@ def add_commands(subparsers: Any) -> None:
     augment.add_argument("--style", default="default", help=augment_style_help)
     augment.add_argument("--format", choices=("lerobot-v21", "lerobot-v30", "libero-hdf5", "hdf5"),
                          default="lerobot-v21", help="sink format")  # fmt: skip
-    augment.add_argument("--layout", choices=("same", "openpi-libero"), default="same",
-                         help="same: keep the source's keys; openpi-libero: openpi's LIBERO features "
-                         "image, wrist_image, state, actions (LeRobot sinks)")  # fmt: skip
+    augment.add_argument("--layout", choices=("same", "lerobot", "openpi-libero"), default="same",
+                         help="same: keep the source's keys; lerobot: LeRobot's feature names (observation.images."
+                         "<cam>, observation.images.<cam>_depth, observation.state, action; what LeRobot's policies "
+                         "and editing tools expect); openpi-libero: openpi's LIBERO features image, wrist_image, "
+                         "state, actions (LeRobot sinks)")  # fmt: skip
     augment.add_argument(
         "--images",
         choices=("video", "image"),
