@@ -14,8 +14,8 @@ from typing import Any, NoReturn
 
 STYLE_HELP = (
     "style preset: default, plain_color, grasp_sense, fixed_length, small_scale, bullseye, random, "
-    "calibration_noise, aimbot_libero, official_libero; or core style and extra cues joined with '+', e.g. "
-    "default+trajectory+chunk (aimbot styles lists them)"
+    "calibration_noise, aimbot_libero, official_libero, official_libero_regen; or core style and extra cues "
+    "joined with '+', e.g. default+trajectory+chunk (aimbot styles lists them)"
 )
 
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import Any, TypeVar
 
@@ -23,6 +23,7 @@ from aimbot.camera import Camera
 from aimbot.deprecation import warn_deprecated
 from aimbot.end_effector import EndEffector
 from aimbot.errors import fail, wrong_type
+from aimbot.render import render_view
 from aimbot.style import Style
 from aimbot.torch.jitter import jittered, sample_keys
 from aimbot.torch.march import RayMarch, march, metric_depth, projection_matrices, ray_pixels
@@ -300,6 +301,53 @@ def _draw_reticle(
     _draw_dot(canvas, centre, drawn, radius, _pick(colors["dot"], is_open), largest)
 
 
+@lru_cache(maxsize=64)
+def unjittered(style: Style) -> Style:
+    """``style`` without its jitter, cached (its kernel settings with it): for a pose misaligned already."""
+    return replace(style, jitter=None)
+
+
+def _render_by_core(
+    images: torch.Tensor,
+    depth_m: torch.Tensor,
+    K: Any,
+    cam_from_world: Any,
+    world_from_ee: Any,
+    is_open: Any,
+    kind: ViewKind,
+    style: Style,
+    gripper_width_m: Any,
+    last: bool,
+    inplace: bool,
+) -> torch.Tensor:
+    """:func:`render` for a style with ``TraceConfig.rules="official_libero"``: the numba core draws view by
+    view on the CPU (float64 geometry; the engine has no tensor version of those rules), into a copy of the
+    images (``images`` itself when ``inplace``) on their device. ``world_from_ee`` is already misaligned."""
+    batch = images.shape[0]
+    height, width = depth_m.shape[-2:]
+    like = torch.empty(0, dtype=torch.float64)
+    K64, cameras, poses = (t.numpy() for t in _pose_inputs(depth_m.cpu(), K, cam_from_world, world_from_ee, like.dtype))
+    opened = _flags(is_open, "is_open", batch, torch.device("cpu")).numpy()
+    widths = None
+    if style.grasp is not None and gripper_width_m is not None:
+        widths = _batched(gripper_width_m, "gripper_width_m", (), batch, like).clamp(min=0.0).numpy()
+    out = images if inplace else images.clone()
+    work = out.cpu() if out.dtype in (torch.uint8, torch.float32) else out.cpu().float()
+    depths = depth_m.detach().cpu().double().numpy()
+    for b in range(batch):
+        view = work[b] if last else work[b].permute(1, 2, 0)
+        ee = EndEffector.from_matrix(poses[b], bool(opened[b]), None if widths is None else float(widths[b]))
+        camera = Camera(K64[b], cameras[b], width, height)
+        float_canvas = view.dtype == torch.float32
+        canvas = view.numpy()
+        render_view(
+            kind, canvas, depths[b], camera, ee, unjittered(style), None, traced=False, float_canvas=float_canvas
+        )
+    if work.data_ptr() != out.data_ptr():
+        out.copy_(work)
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class CameraBatch:
     """The cameras of ``B`` views as tensors: what :class:`aimbot.Camera` is to the core.
@@ -493,7 +541,8 @@ def render(
         style: a :class:`aimbot.Style`, a preset name, or None for the default.
         depth_scale: metres per unit of integer depth.
         jitter_keys: ``(B,)`` per-sample keys of the ``"random"`` control's noise
-            (:func:`aimbot.torch.sample_keys`); by default the keys of the poses ``world_from_ee``. Pass
+            (:func:`aimbot.torch.sample_keys`); by default the keys of the poses ``world_from_ee`` as given,
+            in float64, which are the core's (:func:`aimbot.render.jittered` draws the same noise). Pass
             the same keys for every camera of a sample: they then see the same misaligned pose.
         channels_last: the image layout, inferred from the shape when None.
         dtype: compute precision of the geometry (the images keep their own dtype).
@@ -604,7 +653,17 @@ def _draw(
             f"is {tuple(depth_m.shape)} for images of {batch} views of {width}x{height} (WxH)",
             "pass one depth image per view, aligned to it",
         )
-    K, cam_from_world, pose = _pose_inputs(depth_m, cameras.K, cameras.cam_from_world, ees.world_from_ee, dtype)
+    world_from_ee = ees.world_from_ee
+    if style.jitter is not None:  # in float64 on the CPU, as the core misaligns the same poses
+        like = torch.empty(0, dtype=torch.float64)
+        given_pose = _batched(world_from_ee, "world_from_ee", (4, 4), batch, like)
+        given_camera = _batched(cameras.cam_from_world, "cam_from_world", (4, 4), batch, like)
+        keys = jitter_keys.cpu().expand(batch) if jitter_keys is not None else sample_keys(given_pose[:, :3, :])
+        world_from_ee = jittered(given_pose, style.jitter, keys, given_camera)
+    if style.trace.rules != "paper":
+        return _render_by_core(images, depth_m, cameras.K, cameras.cam_from_world, world_from_ee, ees.is_open, kind,
+                               style, gripper_width_m, last, inplace)  # fmt: skip
+    K, cam_from_world, pose = _pose_inputs(depth_m, cameras.K, cameras.cam_from_world, world_from_ee, dtype)
     is_open = _flags(ees.is_open, "is_open", batch, images.device)
     holding = torch.zeros_like(is_open)
     if style.grasp is not None and kind == "wrist":
@@ -617,9 +676,6 @@ def _draw(
         width_m = _batched(gripper_width_m, "gripper_width_m", (), batch, depth_m)
         check_finite_rows(width_m, "gripper_width_m", (batch,), "pass finite finger openings in metres")
         holding = ~is_open & (width_m > style.grasp.min_width_m)
-    if style.jitter is not None:
-        keys = jitter_keys if jitter_keys is not None else sample_keys(pose[:, :3, :])
-        pose = jittered(pose, style.jitter, keys.to(images.device).expand(batch), cam_from_world)
     axis = torch.tensor(style.trace.pointing_axis, dtype=dtype, device=images.device)
     direction = pose[:, :3, :3] @ axis
     origin = pose[:, :3, 3]

@@ -32,8 +32,7 @@ from __future__ import annotations
 import re
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass, field, replace
-from functools import lru_cache
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
@@ -45,7 +44,15 @@ from aimbot.end_effector import EndEffector
 from aimbot.errors import InputError, fail
 from aimbot.render import render_view
 from aimbot.style import Style
-from aimbot.torch.cues import CameraBatch, EndEffectorBatch, channels_last_of, check_finite_rows, cue_layer, render
+from aimbot.torch.cues import (
+    CameraBatch,
+    EndEffectorBatch,
+    channels_last_of,
+    check_finite_rows,
+    cue_layer,
+    render,
+    unjittered,
+)
 from aimbot.torch.geometry import axis_angle_to_matrix, invert_rigid, quat_to_matrix, rigid_transform
 from aimbot.torch.jitter import jittered, sample_keys
 from aimbot.torch.raster import dense_elements
@@ -245,31 +252,21 @@ class EndEffectorFeatures:
         width = None if width is None else width.to(device, dtype)
         return pose, raw, is_open, width, None if key is None else key.to(device)
 
-    def end_effector(
-        self, sample: Mapping[str, Any], style: Style, cam_from_world: torch.Tensor | None = None
-    ) -> tuple[EndEffector, EndEffector]:
-        """The core's end-effector of one sample (no leading axes), as stored and as drawn: misaligned by
-        the style's jitter with the tensor engine's per-sample noise (:func:`aimbot.torch.jittered`), so a
-        sample draws the same misaligned pose alone as in a batch. ``cam_from_world`` ``(4, 4)``: the view's
-        camera, which a ``Jitter(frame="camera")`` needs (its values join the noise's key)."""
-        raw, gripper, width, key = self.selected(sample, ())
+    def end_effector(self, sample: Mapping[str, Any], style: Style) -> EndEffector:
+        """The core's end-effector of one sample (no leading axes), as stored (the style decides whether
+        the gripper width is read: only grasp sensing needs it)."""
+        raw, gripper, width, _ = self.selected(sample, ())
         values = raw[0].double().numpy()
         is_open = bool(self.opened(float(gripper[0])))
         # Only grasp sensing reads the width; the core takes metres >= 0, the engine compares whatever it is.
         width_m = None if width is None or style.grasp is None else max(float(width[0]), 0.0)
         if self.world_from_ee is not None:
-            ee = EndEffector.from_matrix(values.reshape(4, 4), is_open, width_m)
-        elif self.rotation_format == "axis_angle":
-            ee = EndEffector.from_axis_angle(values[:3], values[3:], is_open, width_m)
-        elif self.rotation_format == "matrix":
-            ee = EndEffector.from_rotation_matrix(values[:3], values[3:].reshape(3, 3), is_open, width_m)
-        else:
-            ee = EndEffector(values[:3], values[3:], is_open, self.rotation_format[5:], width_m)
-        if style.jitter is None:
-            return ee, ee
-        camera = None if cam_from_world is None else cam_from_world.reshape(1, 4, 4).double()
-        pose = jittered(torch.from_numpy(ee.world_from_ee)[None], style.jitter, sample_keys(raw, key), camera)
-        return ee, EndEffector.from_matrix(pose[0].numpy(), is_open, width_m)
+            return EndEffector.from_matrix(values.reshape(4, 4), is_open, width_m)
+        if self.rotation_format == "axis_angle":
+            return EndEffector.from_axis_angle(values[:3], values[3:], is_open, width_m)
+        if self.rotation_format == "matrix":
+            return EndEffector.from_rotation_matrix(values[:3], values[3:].reshape(3, 3), is_open, width_m)
+        return EndEffector(values[:3], values[3:], is_open, self.rotation_format[5:], width_m)
 
 
 _FINITE_FIX = "store finite values (repair or drop that sample)"
@@ -338,11 +335,9 @@ class DrawCues:
             return self._draw_by_core(sample)
         device = first.device
         with self._naming_features():
-            pose, raw, is_open, width, extra = self.ee.read(sample, leading, self.dtype, device)
-        style: Style = self.style  # type: ignore[assignment]
-        keys = sample_keys(raw, extra) if style.jitter is not None else None
+            pose, _, is_open, width, _ = self.ee.read(sample, leading, self.dtype, device)
         return self._per_camera(
-            sample, lambda camera: self._draw_by_engine(sample, camera, leading, pose, is_open, width, keys)
+            sample, lambda camera: self._draw_by_engine(sample, camera, leading, pose, is_open, width)
         )
 
     def _per_camera(self, sample: Mapping[str, Any], draw: Callable[[CameraFeatures], torch.Tensor]) -> dict[str, Any]:
@@ -364,10 +359,10 @@ class DrawCues:
         pose: torch.Tensor,
         is_open: torch.Tensor,
         width: torch.Tensor | None,
-        keys: torch.Tensor | None,
     ) -> torch.Tensor:
         """One camera's images ``(*leading, ...)`` with cues drawn by the tensor engine, for the poses
-        ``(N, 4, 4)`` and gripper states ``(N,)`` of the ``N = prod(leading)`` frames."""
+        ``(N, 4, 4)`` and gripper states ``(N,)`` of the ``N = prod(leading)`` frames, misaligned first by the
+        style's jitter as the core misaligns them (:meth:`_misaligned`)."""
         image = _image(sample, camera.image)
         if tuple(image.shape[:-3]) != leading:
             raise fail(camera.image, f"has shape {tuple(image.shape)}", f"pass leading axes {leading} as the others")
@@ -375,16 +370,18 @@ class DrawCues:
         depth = _value(sample, camera.depth).to(pose.device)
         depth = depth.reshape(views.shape[0], *depth.shape[len(leading) :])
         K = self._matrix(sample, camera.K, leading, (3, 3), pose.device, self.dtype)
-        cam_from_world = self._cam_from_world(sample, camera, leading, pose, pose.device)
+        cam_from_world = self._cam_from_world(sample, camera, leading, pose, pose.device, self.dtype)
+        if self.style.jitter is not None:  # type: ignore[union-attr]
+            pose = self._misaligned(sample, camera, leading).to(pose)
+        style = unjittered(self.style)
         if self.output == "layer":
             layers = cue_layer(
                 depth,
                 CameraBatch(K, cam_from_world),
                 EndEffectorBatch(pose, is_open, width),
                 kind=camera.kind,
-                style=self.style,
+                style=style,
                 depth_scale=camera.depth_scale,
-                jitter_keys=keys,
                 channels_last=channels_last_of(views),
                 dtype=self.dtype,
             )
@@ -395,9 +392,8 @@ class DrawCues:
             CameraBatch(K, cam_from_world),
             EndEffectorBatch(pose, is_open, width),
             kind=camera.kind,
-            style=self.style,
+            style=style,
             depth_scale=camera.depth_scale,
-            jitter_keys=keys,
             dtype=self.dtype,
             inplace=self.inplace and dense_elements(views) is not None,
         )
@@ -454,30 +450,16 @@ class DrawCues:
     def _draw_by_core(self, sample: Mapping[str, Any]) -> dict[str, Any]:
         """:meth:`__call__` for one CPU sample whose images are :func:`_core_canvas`: the numba core draws."""
         style: Style = self.style  # type: ignore[assignment]
-        core_style = _unjittered(style)
-        per_camera = style.jitter is not None and style.jitter.frame == "camera"
-        cpu = torch.device("cpu")
+        core_style = unjittered(style)
         with self._naming_features():
-            ee, drawn_ee = self.ee.end_effector(sample, core_style if per_camera else style)
-            # A camera-frame jitter keys its noise on the view's camera pose as the engine computes it (in the
-            # transform's dtype), so a sample gets the error of its row in a batch.
-            engine_pose = self.ee.read(sample, (), self.dtype, cpu)[0] if per_camera else None
-        return self._per_camera(
-            sample, lambda camera: self._draw_sample_view(sample, camera, ee, drawn_ee, core_style, engine_pose)
-        )
+            ee = self.ee.end_effector(sample, style)
+        return self._per_camera(sample, lambda camera: self._draw_sample_view(sample, camera, ee, core_style))
 
     def _draw_sample_view(
-        self,
-        sample: Mapping[str, Any],
-        camera: CameraFeatures,
-        ee: EndEffector,
-        drawn_ee: EndEffector,
-        core_style: Style,
-        engine_pose: torch.Tensor | None,
+        self, sample: Mapping[str, Any], camera: CameraFeatures, ee: EndEffector, core_style: Style
     ) -> torch.Tensor:
         """One camera's image of one CPU sample with its cue drawn by the numba core, for the end-effector
-        ``ee`` as stored and ``drawn_ee`` as drawn (misaligned by the style's jitter); ``engine_pose``
-        ``(1, 4, 4)``: the pose in the engine's dtype, given where a camera-frame jitter keys on it."""
+        ``ee`` as stored, misaligned first by the style's jitter as :meth:`_misaligned` misaligns it."""
         cpu = torch.device("cpu")
         image = _image(sample, camera.image)
         last = channels_last_of(image[None])
@@ -493,9 +475,10 @@ class DrawCues:
             ee_from_cam = self._matrix(sample, camera.ee_from_cam, (), (4, 4), cpu, torch.float64)
             world_from_cam = ee.world_from_ee @ ee_from_cam.numpy().reshape(4, 4)
             core_camera = Camera.from_world_from_cam(K, world_from_cam, width, height)
-        if engine_pose is not None:
-            key_pose = self._cam_from_world(sample, camera, (), engine_pose, cpu)
-            drawn_ee = self.ee.end_effector(sample, self.style, key_pose)[1]  # type: ignore[arg-type]
+        drawn_ee = ee
+        if self.style.jitter is not None:  # type: ignore[union-attr]
+            misaligned = self._misaligned(sample, camera, ())[0].numpy()
+            drawn_ee = EndEffector.from_matrix(misaligned, ee.is_open, ee.gripper_width_m)
         if self.output == "layer":
             target = torch.zeros((height, width, 4) if last else (4, height, width), dtype=torch.float32)
         else:
@@ -522,13 +505,27 @@ class DrawCues:
         leading: tuple[int, ...],
         pose: torch.Tensor,
         device: torch.device,
+        dtype: torch.dtype,
     ) -> torch.Tensor:
-        """The view's ``cam_from_world`` ``(N, 4, 4)`` (or ``(4, 4)`` from a constant) in the transform's dtype:
-        the camera's own feature, or ``inverse(world_from_ee @ ee_from_cam)`` of the poses ``pose`` ``(N, 4, 4)``."""
+        """The view's ``cam_from_world`` ``(N, 4, 4)`` (or ``(4, 4)`` from a constant) in ``dtype``: the
+        camera's own feature, or ``inverse(world_from_ee @ ee_from_cam)`` of the poses ``pose`` ``(N, 4, 4)``."""
         if camera.cam_from_world is not None:
-            return self._matrix(sample, camera.cam_from_world, leading, (4, 4), device, self.dtype)
-        ee_from_cam = self._matrix(sample, camera.ee_from_cam, leading, (4, 4), device, self.dtype)
+            return self._matrix(sample, camera.cam_from_world, leading, (4, 4), device, dtype)
+        ee_from_cam = self._matrix(sample, camera.ee_from_cam, leading, (4, 4), device, dtype)
         return invert_rigid(pose @ ee_from_cam)
+
+    def _misaligned(self, sample: Mapping[str, Any], camera: CameraFeatures, leading: tuple[int, ...]) -> torch.Tensor:
+        """The ``N`` poses ``(N, 4, 4)`` float64 on the CPU misaligned by the style's jitter as the core
+        misaligns them (:func:`aimbot.render.jittered`): keyed on the float64 pose, with ``frame="camera"``
+        also on the view's float64 ``cam_from_world``, and on the ``jitter_key`` feature when there is one."""
+        cpu = torch.device("cpu")
+        pose, _, _, _, extra = self.ee.read(sample, leading, torch.float64, cpu)
+        jitter = self.style.jitter  # type: ignore[union-attr]
+        assert jitter is not None
+        cam_from_world = None
+        if jitter.frame == "camera":
+            cam_from_world = self._cam_from_world(sample, camera, leading, pose, cpu, torch.float64)
+        return jittered(pose, jitter, sample_keys(pose[:, :3, :], extra), cam_from_world)
 
     def _matrix(
         self,
@@ -557,12 +554,6 @@ def _core_canvas(image: torch.Tensor) -> bool:
         and image.dtype in (torch.uint8, torch.float32)
         and not image.requires_grad
     )
-
-
-@lru_cache(maxsize=64)
-def _unjittered(style: Style) -> Style:
-    """``style`` without its jitter: the transform misaligns the pose itself, as the tensor engine does."""
-    return replace(style, jitter=None)
 
 
 def _value(sample: Mapping[str, Any], key: str) -> torch.Tensor:
