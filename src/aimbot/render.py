@@ -698,7 +698,6 @@ def render_batch(
     style: Style | str | None = DEFAULT_STYLE,
     depth_scale: float | None = None,
     inplace: bool = False,
-    drawn: NDArray[np.bool_] | None = None,
 ) -> Image:
     """Cues on ``F`` frames of one camera in one compiled loop.
 
@@ -710,24 +709,41 @@ def render_batch(
     Args:
         kind: ``"fixed"`` (shooting line) or ``"wrist"`` (reticle).
         inplace: draw into ``rgb`` (must be a writable uint8 array) instead of a copy.
-        drawn: a writable ``(F,)`` bool array that receives whether each frame's cue was drawn (False where the
-            end-effector is behind the camera, outside the image or hidden in depth: that frame is left as it was).
 
     Returns:
-        The augmented images ``(F, H, W, 3)`` (``rgb`` itself when ``inplace``).
+        The augmented images ``(F, H, W, 3)`` (``rgb`` itself when ``inplace``); :func:`render_batch_drawn` also
+        says which frames got their cue.
+    """
+    return render_batch_drawn(rgb, depth, camera, ee, kind=kind, style=style, depth_scale=depth_scale,
+                              inplace=inplace)[0]  # fmt: skip
+
+
+def render_batch_drawn(
+    rgb: ArrayLike,
+    depth: ArrayLike,
+    camera: Camera,
+    ee: EndEffector,
+    *,
+    kind: ViewKind = "fixed",
+    style: Style | str | None = DEFAULT_STYLE,
+    depth_scale: float | None = None,
+    inplace: bool = False,
+) -> tuple[Image, NDArray[np.bool_]]:
+    """:func:`render_batch`'s images ``(F, H, W, 3)`` and ``(F,)`` bools: whether each frame's cue was drawn (False
+    where the end-effector is behind the camera, outside the image or hidden in depth: that frame is left as it
+    was).
+
+    Convention:
+        As :func:`render_batch`.
     """
     check_view_kind(kind)
     style = Style.resolve(style)
     check_instance(inplace, bool | np.bool_, "inplace", "True or False")
     images = check_rgb(rgb, batched=True)
-    flags = np.empty(len(images), dtype=np.bool_) if drawn is None else drawn
-    check_instance(flags, np.ndarray, "drawn", "a (F,) bool numpy array or None")
-    if flags.dtype != np.bool_ or flags.shape != (len(images),) or not flags.flags.writeable:
-        raise fail("drawn", f"is a {flags.dtype} array of shape {flags.shape}",
-                   f"pass a writable bool array of shape ({len(images)},) or None")  # fmt: skip
+    drawn = np.empty(len(images), dtype=np.bool_)
     out = images if inplace else images.copy()
-    _render_frames(kind, out, depth, camera, ee, style, depth_scale, flags)
-    return out
+    _render_frames(kind, out, depth, camera, ee, style, depth_scale, drawn)
+    return out, drawn
 
 
 def cue_layer_batch(

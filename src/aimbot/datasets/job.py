@@ -229,6 +229,7 @@ def draw_upright(
     number of frames whose core cue was not drawn (end-effector behind the camera, outside the image or hidden)."""
     import aimbot
     from aimbot.datasets.stacks import draw_stack_columns
+    from aimbot.render import render_batch_drawn
 
     counts: dict[str, int] = {name: 0 for name in cameras}
     if type(style) is aimbot.CueStack:
@@ -240,9 +241,9 @@ def draw_upright(
         style = style.style
     drawn: dict[str, np.ndarray] = {}
     for name, inputs in cameras.items():
-        flags = np.empty(len(inputs.rgb), dtype=np.bool_)
-        drawn[name] = aimbot.render_batch(inputs.rgb, inputs.depth, inputs.camera, ee, kind=inputs.kind, style=style,
-                                          depth_scale=inputs.depth_scale, inplace=inplace, drawn=flags)  # fmt: skip
+        drawn[name], flags = render_batch_drawn(inputs.rgb, inputs.depth, inputs.camera, ee, kind=inputs.kind,
+                                                style=style, depth_scale=inputs.depth_scale,
+                                                inplace=inplace)  # fmt: skip
         counts[name] = int(np.count_nonzero(~flags))
     if undrawn is not None:
         undrawn.update(counts)
