@@ -21,8 +21,7 @@ STYLE_DESCRIPTIONS = {
     "random": "control: cues drawn from a misaligned pose (3 cm, 15 degrees noise)",
     "calibration_noise": "training-time robustness: each camera's extrinsics jittered (1 cm, 1 degree std)",
     "aimbot_libero": "official AimBot LIBERO colours and sizes (1 px, 20-40 px arms) on the paper's geometry",
-    "official_libero": "the official AimBot LIBERO rendering rule by rule, LIBERO evaluation constants "
-    "(0.4 m arm law, tolerance 18 / 12) (docs/official-libero.md)",
+    "official_libero": "the official LIBERO rendering, rule by rule (0.4 m, tolerance 18/12; docs/official-libero.md)",
     "official_libero_regen": "official_libero with openvla-mini's regeneration constants (0.7 m arm law, "
     "tolerance 10 / 15)",
 }
