@@ -80,6 +80,7 @@ def main() -> None:
         np.stack([f[0].position for f in frames]),
         np.stack([f[0].quat for f in frames]),
         np.array([f[0].is_open for f in frames]),
+        "xyzw",
     )
     batches = {
         "fixed": (np.broadcast_to(fixed_rgb, (count, size, size, 3)), np.stack([fixed_depth] * count), fixed),

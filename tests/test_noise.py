@@ -25,7 +25,7 @@ def random_frames(count, seed=0):
     rng = np.random.default_rng(seed)
     positions = rng.uniform([-0.3, -0.3, 0.05], [0.3, 0.3, 0.5], (count, 3))
     quats = rng.normal(size=(count, 4))
-    return EndEffector(positions, quats, np.ones(count, bool))
+    return EndEffector(positions, quats, np.ones(count, bool), "xyzw")
 
 
 @pytest.mark.parametrize("name", NOISY_PRESETS)
@@ -35,7 +35,7 @@ def test_a_pose_and_camera_a_few_ulps_away_draw_the_same_noise(name):
     camera = synthetic.fixed_camera(64, 64)
     moved = jittered(frames, style, camera)
     for steps in (1, 3):
-        near = EndEffector(ulp_away(frames.position, steps), ulp_away(frames.quat, steps), frames.is_open)
+        near = EndEffector(ulp_away(frames.position, steps), ulp_away(frames.quat, steps), frames.is_open, "xyzw")
         pose = ulp_away(camera.cam_from_world, steps)
         near_camera = aimbot.Camera(camera.K, pose, camera.width, camera.height)
         again = jittered(near, style, near_camera)
@@ -49,7 +49,7 @@ def test_other_frames_draw_other_noise_and_the_same_frame_the_same_noise_on_each
     frames = random_frames(50, seed=1)
     shifts = jittered(frames, style).position - frames.position
     assert len({tuple(np.round(s, 12)) for s in shifts}) == 50
-    a_mm_away = EndEffector(frames.position + 0.001, frames.quat, frames.is_open)
+    a_mm_away = EndEffector(frames.position + 0.001, frames.quat, frames.is_open, frames.quat_order)
     assert np.abs(jittered(a_mm_away, style).position - a_mm_away.position - shifts).min() > 1e-6
     # one frame alone, and the same frame within a batch, get the same noise
     for f in (0, 17, 49):
@@ -63,7 +63,7 @@ def test_quaternion_order_and_sign_do_not_change_the_noise():
     x, y, z, w = ee.quat
     variants = [
         EndEffector(ee.position, [w, x, y, z], True, "wxyz"),
-        EndEffector(ee.position, -ee.quat, True),
+        EndEffector(ee.position, -ee.quat, True, "xyzw"),
         EndEffector.from_matrix(ee.world_from_ee, True),
     ]
     expected = jittered(ee, style)
@@ -80,6 +80,7 @@ def test_render_batch_misaligns_each_frame_as_a_single_view_does():
         np.array([[0.05, -0.1, 0.2], [0.06, -0.11, 0.21], [0.04, -0.12, 0.22]]),
         np.tile(synthetic.gripper_pose().quat, (3, 1)),
         np.ones(3, bool),
+        "xyzw",
     )
     batch = aimbot.render_batch(np.stack([rgb] * 3), np.stack([depth] * 3), camera, frames, kind="fixed", style=style)
     for f in range(3):

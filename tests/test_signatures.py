@@ -74,7 +74,7 @@ def test_the_old_positional_forms_warn_and_draw_the_same_pixels(fixed_view, wris
     with pytest.warns(DeprecationWarning, match=r"pass kind=, style= by keyword"):
         aimbot.draw_cues_inplace(image, depth, camera, ee_open, "fixed", "bullseye")
     assert np.array_equal(image, aimbot.draw_cues(rgb, depth, camera, ee_open, style="bullseye"))
-    batch_ee = aimbot.EndEffector(ee_open.position[None], ee_open.quat[None], np.array([True]))
+    batch_ee = aimbot.EndEffector(ee_open.position[None], ee_open.quat[None], np.array([True]), ee_open.quat_order)
     with pytest.warns(DeprecationWarning, match=r"pass kind=, style= by keyword"):
         old = aimbot.render_batch(wrist_rgb[None], wrist_depth[None], wrist_camera, batch_ee, "wrist", "bullseye")
     new = aimbot.render_batch(

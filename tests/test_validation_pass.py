@@ -50,7 +50,7 @@ def counted(monkeypatch):
 def episode_cameras(scene) -> tuple[dict[str, CameraInputs], aimbot.EndEffector]:
     ees = [synthetic.gripper_pose(position=(0.05 + 0.01 * t, -0.12, 0.22)) for t in range(FRAMES)]
     ee = aimbot.EndEffector(
-        np.stack([e.position for e in ees]), np.stack([e.quat for e in ees]), np.ones(FRAMES, dtype=bool)
+        np.stack([e.position for e in ees]), np.stack([e.quat for e in ees]), np.ones(FRAMES, dtype=bool), "xyzw"
     )
     fixed = synthetic.fixed_camera(64, 48)
     wrists = [synthetic.wrist_camera(e, 64, 48) for e in ees]

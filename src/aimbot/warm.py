@@ -64,11 +64,11 @@ def _call_every_kernel() -> None:
     camera = Camera(k, np.eye(4), size, size)
     moving = Camera(k, np.stack([np.eye(4)] * 2), size, size)
     Camera.from_world_from_cam(k, np.eye(4), size, size)
-    ee = EndEffector([0.0, 0.0, 0.5], [0.0, 0.0, 0.0, 1.0], True, gripper_width_m=0.08)
+    ee = EndEffector([0.0, 0.0, 0.5], [0.0, 0.0, 0.0, 1.0], True, "xyzw", gripper_width_m=0.08)
     EndEffector([0.0, 0.0, 0.5], [1.0, 0.0, 0.0, 0.0], False, quat_order="wxyz")
     EndEffector.from_rotation_matrix([0.0, 0.0, 0.5], np.eye(3), True)
     frames = EndEffector(
-        np.array([[0.0, 0.0, 0.5]] * 2), np.array([[0.0, 0.0, 0.0, 1.0]] * 2), np.array([True, False]),
+        np.array([[0.0, 0.0, 0.5]] * 2), np.array([[0.0, 0.0, 0.0, 1.0]] * 2), np.array([True, False]), "xyzw",
         gripper_width_m=np.array([0.08, 0.04]),
     )  # fmt: skip
     for derived in (camera, moving):

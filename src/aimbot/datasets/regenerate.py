@@ -44,6 +44,7 @@ from typing import Any, Literal
 import numpy as np
 
 from aimbot.datasets.episode import DatasetError, Episode, dataset_error
+from aimbot.datasets.spec import spec_path_for  # where the spec beside an output goes; re-exported here
 from aimbot.errors import note_task_traceback, task_failure_detail
 
 RegenerateMode = Literal["states", "actions"]
@@ -778,12 +779,6 @@ def scratch_path_for(destination: str | os.PathLike[str]) -> Path:
     ``.<name>.regenerated.hdf5`` beside the dataset folder."""
     path = Path(destination)
     return path.with_name(f".{path.name}.regenerated.hdf5")
-
-
-def spec_path_for(destination: str | os.PathLike[str]) -> Path:
-    """Where :func:`regenerate_dataset` writes the spec of ``destination``: ``<stem>.aimbot.toml``."""
-    path = Path(destination)
-    return path.with_name(path.stem + ".aimbot.toml")
 
 
 def parse_cameras(text: str | Sequence[str]) -> tuple[str, ...]:
