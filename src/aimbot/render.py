@@ -359,13 +359,15 @@ def _untraced_cue_frame(
 
 
 @kernel
-def _cue_frames(kind, images, depth, scale, k, poses, origins, quats, wxyz, settings, is_open, holding, max_steps):
-    """:func:`_cue_frame` over ``F`` frames; ``poses`` ``(C, 4, 4)``, C = 1 (static camera) or ``F``."""
+def _cue_frames(kind, images, depth, scale, k, poses, origins, quats, wxyz, settings, is_open, holding, max_steps,
+                drawn):  # fmt: skip
+    """:func:`_cue_frame` over ``F`` frames; ``poses`` ``(C, 4, 4)``, C = 1 (static camera) or ``F``; writes
+    ``drawn`` ``(F,)``: whether each frame's cue was drawn (its end-effector origin visible)."""
     moving = poses.shape[0] > 1
     visible = np.empty(max_steps, dtype=np.bool_)
     ray = np.empty(6)
     for f in range(images.shape[0]):
-        _cue_frame(
+        _, _, drawn[f] = _cue_frame(
             kind,
             images[f],
             depth[f],
@@ -557,9 +559,10 @@ def _render_frames(
     ee: EndEffector,
     style: Style,
     depth_scale: float | None,
+    drawn: NDArray[np.bool_] | None = None,
 ) -> None:
     """Check ``F`` frames of one camera once, then draw their cues into ``images`` ``(F, H, W, 3)`` (or cue
-    layers ``(F, H, W, 4)``) in place."""
+    layers ``(F, H, W, 4)``) in place; ``drawn`` ``(F,)``, when given, says which frames got their cue."""
     check_camera_and_ee(camera, ee)
     depth_array, scale = kernel_depth(depth, depth_scale, batched=True)
     _check_sizes(images, depth_array, camera)
@@ -586,6 +589,7 @@ def _render_frames(
         np.asarray(ee.is_open, dtype=np.bool_),
         holding,
         settings.max_steps,
+        np.empty(frames, dtype=np.bool_) if drawn is None else drawn,
     )
     if target is not images:
         images[...] = target
@@ -707,15 +711,39 @@ def render_batch(
         inplace: draw into ``rgb`` (must be a writable uint8 array) instead of a copy.
 
     Returns:
-        The augmented images ``(F, H, W, 3)`` (``rgb`` itself when ``inplace``).
+        The augmented images ``(F, H, W, 3)`` (``rgb`` itself when ``inplace``); :func:`render_batch_drawn` also
+        says which frames got their cue.
+    """
+    return render_batch_drawn(rgb, depth, camera, ee, kind=kind, style=style, depth_scale=depth_scale,
+                              inplace=inplace)[0]  # fmt: skip
+
+
+def render_batch_drawn(
+    rgb: ArrayLike,
+    depth: ArrayLike,
+    camera: Camera,
+    ee: EndEffector,
+    *,
+    kind: ViewKind = "fixed",
+    style: Style | str | None = DEFAULT_STYLE,
+    depth_scale: float | None = None,
+    inplace: bool = False,
+) -> tuple[Image, NDArray[np.bool_]]:
+    """:func:`render_batch`'s images ``(F, H, W, 3)`` and ``(F,)`` bools: whether each frame's cue was drawn (False
+    where the end-effector is behind the camera, outside the image or hidden in depth: that frame is left as it
+    was).
+
+    Convention:
+        As :func:`render_batch`.
     """
     check_view_kind(kind)
     style = Style.resolve(style)
     check_instance(inplace, bool | np.bool_, "inplace", "True or False")
     images = check_rgb(rgb, batched=True)
+    drawn = np.empty(len(images), dtype=np.bool_)
     out = images if inplace else images.copy()
-    _render_frames(kind, out, depth, camera, ee, style, depth_scale)
-    return out
+    _render_frames(kind, out, depth, camera, ee, style, depth_scale, drawn)
+    return out, drawn
 
 
 def cue_layer_batch(

@@ -14,7 +14,6 @@ from aimbot.datasets.regenerate import (
     RegenerateConfig,
     env_spec_from_metadata,
     is_noop,
-    parse_size,
     regenerate_dataset,
     spec_path_for,
 )
@@ -162,9 +161,6 @@ def test_errors_name_the_key(recorded_demos: Path, tmp_path: Path) -> None:
         regenerate_dataset(
             recorded_demos, tmp_path / "o.hdf5", RegenerateConfig(("nosuchcam",), 16, 16), progress=False
         )
-    with pytest.raises(InputError, match="--size"):
-        parse_size("big")
-    assert parse_size("64x80") == (64, 80) and parse_size("256") == (256, 256)
 
 
 @pytest.mark.parametrize(
@@ -187,7 +183,10 @@ def test_regenerate_checks_every_argument_before_any_work(
     shutil.copy(recorded_demos, source)
     out = source if destination == "recorded" else tmp_path / destination
     before = {p: p.stat().st_mtime_ns for p in tmp_path.rglob("*")}
-    code = main(["regenerate", str(source), str(out), "--cameras", "agentview", "--size", "16", "--quiet", *extra])
+    try:
+        code = main(["regenerate", str(source), str(out), "--cameras", "agentview", "--size", "16", "--quiet", *extra])
+    except SystemExit as usage_error:  # argparse's own check of a flag's value (--size)
+        code = usage_error.code
     err = capsys.readouterr().err
     assert code == 2
     assert err.startswith(f"aimbot regenerate: error: {argument}: ") and problem in err and "; " in err, err
@@ -216,3 +215,33 @@ def test_the_finger_qpos_spec_reads_the_official_libero_open_rule(regenerated, t
     assert not np.array_equal(is_open, by_action)  # the rules disagree while the fingers move
     with pytest.raises(InputError, match="open_rule: is 'width'"):
         RegenerateConfig(CAMERAS, open_rule="width")
+
+
+@pytest.mark.parametrize(
+    ("failure", "expected"),
+    [
+        (OSError(27, "File too large", "/data/out.hdf5"), "/data/out.hdf5: File too large; check the path"),
+        (RuntimeError("mujoco exploded"), "RuntimeError('mujoco exploded') (set AIMBOT_TRACEBACK=1"),
+    ],
+)
+def test_a_failed_demo_is_one_error_line_without_a_traceback(recorded_demos, tmp_path, monkeypatch, capsys,
+                                                             failure, expected):  # fmt: skip
+    """A write refused in a task (EFBIG, a full disk) reads like any other refused write; a bug's traceback is
+    kept for ``AIMBOT_TRACEBACK=1`` instead of being flattened into the error line."""
+    import aimbot.datasets.regenerate as regenerate
+    from aimbot.cli import main
+
+    def fail(task):
+        raise failure
+
+    monkeypatch.setattr(regenerate, "regenerate_episode", fail)
+    monkeypatch.delenv("AIMBOT_TRACEBACK", raising=False)
+    argv = ["regenerate", str(recorded_demos), str(tmp_path / "out.hdf5"), "--size", "16", "--quiet"]
+    assert main(argv) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("aimbot regenerate: error: ") and expected in lines[0], lines
+    assert "Traceback" not in lines[0]
+    monkeypatch.setenv("AIMBOT_TRACEBACK", "1")
+    assert main(argv) == 2
+    shown = capsys.readouterr().err
+    assert ("Traceback (most recent call last)" in shown) == isinstance(failure, RuntimeError), shown

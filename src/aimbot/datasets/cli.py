@@ -42,11 +42,12 @@ def add_commands(subparsers: Any) -> None:
         "the first problem; the report lists them all).",
     )
     p.add_argument("dataset", help="robomimic/LIBERO .hdf5 file or LeRobot dataset directory (v2.1 or v3.0)")
-    p.add_argument("--spec", default=None, help="TOML spec mapping the dataset's keys to AimBot's inputs")
+    p.add_argument("--spec", default=None, help="TOML spec mapping the dataset's keys to AimBot's inputs "
+                   "(default: none, list the features only)")  # fmt: skip
     p.add_argument(
         "--write-spec", default=None, metavar="SPEC.toml",
         help="write a spec template guessed from the dataset's features (cameras, depth, K, poses, EE, gripper); "
-        'values only a person can know are "TODO: ..." and refused until filled in',
+        'values only a person can know are "TODO: ..." and refused until filled in (default: none)',
     )  # fmt: skip
     p.set_defaults(func=_inspect)
     if importlib.util.find_spec("aimbot.datasets.job_cli") is not None:

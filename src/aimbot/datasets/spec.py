@@ -78,6 +78,7 @@ Convention:
 
 from __future__ import annotations
 
+import os
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
@@ -648,6 +649,13 @@ def own_spec(metadata: Mapping[str, Any]) -> tuple[Spec, bool] | None:
     return parse_spec(document, source=OWN_SPEC_SOURCE), bool(drawable.get("rgb_has_cues", False))
 
 
+def spec_path_for(destination: str | os.PathLike[str]) -> Path:
+    """Where :func:`aimbot.datasets.regenerate.regenerate_dataset` writes the spec of ``destination``:
+    ``<stem>.aimbot.toml`` beside it."""
+    path = Path(destination)
+    return path.with_name(path.stem + ".aimbot.toml")
+
+
 def dataset_spec(
     dataset: str | Path, spec_path: str | Path | None, metadata: Mapping[str, Any]
 ) -> tuple[Spec, bool] | None:
@@ -656,8 +664,6 @@ def dataset_spec(
     (an ``aimbot augment`` output, :func:`own_spec`); the ``<stem>.aimbot.toml`` that ``aimbot regenerate``
     writes beside an HDF5 file; None when there is none.
     """
-    from aimbot.datasets.regenerate import spec_path_for
-
     if spec_path is not None:
         return load_spec(spec_path), False
     own = own_spec(metadata)
