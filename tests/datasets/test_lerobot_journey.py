@@ -85,14 +85,14 @@ SPEC = """
 [cameras.front]
 rgb = "observation.images.front"
 depth = "observation.images.front_depth"
-K = "file:calibration.json#cameras.front.intrinsics.K"
+K = "file:calibration.json#cameras.front.intrinsics"
 world_from_cam = "file:calibration.json#cameras.front.world_from_cam"
 
 [cameras.wrist]
 rgb = "observation.images.wrist"
 depth = "observation.images.wrist_depth"
 kind = "wrist"
-K = "file:calibration.json#cameras.wrist.intrinsics.K"
+K = "file:calibration.json#cameras.wrist.intrinsics"
 ee_from_cam = "file:calibration.json#cameras.wrist.ee_from_cam"
 
 [end_effector]
