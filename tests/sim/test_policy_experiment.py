@@ -1,18 +1,26 @@
 """benchmarks/policy: the learned-policy experiment end to end at a tiny budget (real robosuite Stack-place, real
 training, the project's wrappers in closed loop, the probe, the analysis), and its parts against known values."""
 
+import importlib.util
 import json
 import math
 
 import numpy as np
 import pytest
-import torch
-from scipy.stats import binomtest
 
-from policy import stats
-from policy.bc import ChunkPolicy, EnsembleActor, chunk_labels
-from policy.run import CONFIG_PATH, load_config, main
-from policy.stack import CONDITIONS, SceneConfig, make_scene, run_to_handoff, sim_positions
+# tests/ is on sys.path (tests/conftest.py), so without PyTorch `import torch` would find tests/torch as a namespace
+# package and break SciPy's torch detection for the rest of the session (LIBERO's venv has no torch): skip before.
+_TORCH = importlib.util.find_spec("torch")
+if _TORCH is None or _TORCH.origin is None:
+    pytest.skip("needs PyTorch (extra torch), not installed in this venv", allow_module_level=True)
+
+import torch  # noqa: E402
+from scipy.stats import binomtest  # noqa: E402
+
+from policy import stats  # noqa: E402
+from policy.bc import ChunkPolicy, EnsembleActor, chunk_labels  # noqa: E402
+from policy.run import CONFIG_PATH, load_config, main  # noqa: E402
+from policy.stack import CONDITIONS, SceneConfig, make_scene, run_to_handoff, sim_positions  # noqa: E402
 
 
 def test_wilson_interval_known_values():
