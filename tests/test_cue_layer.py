@@ -40,8 +40,7 @@ def check_layer(layer, rgb, draw):
     assert layer.dtype == np.float32 and layer.shape == (*rgb.shape[:-1], 4)
     assert layer.min() >= 0.0 and layer.max() <= 1.0
     assert np.all(layer[..., :3] <= layer[..., 3:] + 1e-6)  # premultiplied: colour at most the coverage
-    covered = layer[..., 3] > 0
-    assert covered.sum() > 0
+    covered = layer[..., 3] > 0  # may be empty: a misaligned (random) cue can leave the view
     for image in (rgb, np.zeros_like(rgb), np.full_like(rgb, 255)):
         expected = draw(image)
         difference = np.abs(aimbot.composite(image, layer).astype(int) - expected)
