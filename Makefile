@@ -158,6 +158,9 @@ install: .venv-py312
 # bytes of each frame's poses and camera pose, and there it draws other noise (660 of 120000 golden pixels differ,
 # as if some pose came out to other last bits). Every other golden image matches, the seeded `random` one included.
 PY312_KNOWN := --deselect "tests/test_golden.py::test_preset_matches_golden_image[calibration_noise]"
+# Hugging Face's `datasets` reader is not in the 3.12 venv (it runs in .venv), and with tests/ on sys.path
+# `import datasets` would find tests/datasets instead: that reader's check runs in .venv only.
+PY312_KNOWN += --deselect "tests/datasets/test_lerobot.py::test_hugging_face_datasets_loads_v21_like_lerobot"
 test-py312: .venv-py312
 	PYTHONPATH=$(CURDIR)/src .venv-py312/bin/python -m pytest $(PY312_TESTS) $(PY312_KNOWN) -m "not slow" -q \
 		-p no:cacheprovider
