@@ -366,16 +366,24 @@ def drawable_record(
     (:func:`aimbot.datasets.spec.spec_document`; RGB = the unaugmented ``_raw`` copies with ``keep_raw``)
     and whether those RGB columns already carry cues. For the ``same`` layout, which keeps the keys, and LeRobot's
     naming (:class:`aimbot.datasets.lerobot.LeRobotNames`, references renamed); None for other layouts."""
+    raw = {cam.rgb: cam.rgb + RAW_SUFFIX for cam in spec.cameras.values()} if keep_raw else None
+    document = output_spec_document(spec, metadata, layout, rgb_keys=raw)
+    return None if document is None else {"spec": document, "rgb_has_cues": not keep_raw}
+
+
+def output_spec_document(
+    spec: Any, metadata: Mapping[str, Any], layout: Layout, rgb_keys: Mapping[str, str] | None = None
+) -> dict[str, Any] | None:
+    """The spec of an output's own columns (:func:`aimbot.datasets.spec.spec_document`, ``rgb_keys`` as there) as
+    ``layout`` names them: the source's keys for the ``same`` layout, LeRobot's names for
+    :class:`aimbot.datasets.lerobot.LeRobotNames` (references renamed); None for other layouts."""
     from aimbot.datasets.lerobot import LeRobotNames
     from aimbot.datasets.spec import renamed_document, spec_document
 
-    raw = {cam.rgb: cam.rgb + RAW_SUFFIX for cam in spec.cameras.values()} if keep_raw else None
-    document = spec_document(spec, metadata, rgb_keys=raw)
-    if isinstance(layout, LeRobotNames):
-        document = renamed_document(document, layout.rename)
-    elif layout is not same_layout:
+    if layout is not same_layout and not isinstance(layout, LeRobotNames):
         return None
-    return {"spec": document, "rgb_has_cues": not keep_raw}
+    document = spec_document(spec, metadata, rgb_keys=rgb_keys)
+    return renamed_document(document, layout.rename) if isinstance(layout, LeRobotNames) else document
 
 
 def output_cue_columns(spec: Any, layout: Layout) -> list[str]:
@@ -597,6 +605,21 @@ def _new_folders(writer: Any) -> list[Path]:
     return sorted(set(candidates), key=lambda p: len(p.parts), reverse=True)
 
 
+def default_layout(writer: Any, spec: Any) -> Layout:
+    """The layout a sink gets when none is named: LeRobot's feature names
+    (:class:`aimbot.datasets.lerobot.LeRobotNames`) for a :class:`aimbot.datasets.lerobot.LeRobotWriter`, so that
+    LeRobot's policies, statistics and editing tools take the output whatever the source's names; the source's
+    names (:func:`same_layout`) for every other sink (HDF5 keeps robomimic's or LIBERO's own naming).
+
+    Args:
+        writer: the sink.
+        spec: the source's :class:`aimbot.datasets.spec.Spec` (names the cameras).
+    """
+    from aimbot.datasets.lerobot import LeRobotNames, LeRobotWriter
+
+    return LeRobotNames.for_spec(spec) if isinstance(writer, LeRobotWriter) else same_layout
+
+
 def check_keep_raw(keep_raw: bool, layout: Layout) -> None:
     """Refuse ``keep_raw`` with LeRobot's naming (:class:`aimbot.datasets.lerobot.LeRobotNames`).
 
@@ -611,8 +634,10 @@ def check_keep_raw(keep_raw: bool, layout: Layout) -> None:
 
     if keep_raw and isinstance(layout, LeRobotNames):
         raise fail("keep_raw", "LeRobot takes every image feature as a policy input camera, so the raw copy would be "
-                   "a second camera of each view", "drop --keep-raw (for cues drawn at training time write the "
-                   "uncued dataset with aimbot regenerate --format lerobot-v30) or use --layout same")  # fmt: skip
+                   "a second camera of each view (LeRobot sinks name features as LeRobot does by default)",
+                   "drop --keep-raw (for cues drawn at training time write the uncued dataset with aimbot "
+                   "regenerate --format lerobot-v30), or pass --layout same to keep the source's names and the raw "
+                   "copy")  # fmt: skip
 
 
 def check_limit(limit: int | None) -> None:
@@ -739,7 +764,7 @@ def augment_dataset(
     ray: Any = None,
     limit: int | None = None,
     keep_raw: bool = False,
-    layout: Layout = same_layout,
+    layout: Layout | None = None,
     progress: bool = True,
     verify: bool = True,
     output: str | os.PathLike[str] | None = None,
@@ -765,7 +790,9 @@ def augment_dataset(
         limit: process only the first ``limit`` episodes (a dry run; verified like a full run).
         keep_raw: also write the unaugmented images as ``<key>_raw``.
         layout: maps each augmented episode to the sink's columns (a picklable module-level
-            function, e.g. :func:`aimbot.datasets.lerobot.to_openpi_libero`); default unchanged.
+            function or :class:`aimbot.datasets.lerobot.LeRobotNames`, e.g.
+            :func:`aimbot.datasets.lerobot.to_openpi_libero`); None: :func:`default_layout` (LeRobot's feature
+            names for a LeRobot sink, the source's names otherwise); :func:`same_layout` keeps the source's names.
         progress: show a tqdm bar (episodes, frames/s, ETA).
         verify: read the output back independently after finalizing and check it.
         output: the output path for verification (default: the writer's ``root`` or ``path``).
@@ -802,6 +829,8 @@ def augment_dataset(
     check_limit(limit)
     if not isinstance(spec, Spec):
         spec = load_spec(spec)
+    if layout is None:
+        layout = default_layout(writer, spec)
     check_keep_raw(keep_raw, layout)
     stack = dataset_stack(style, spec)  # a chunk cue without the spec's [actions] stops here
     style = stack if stack.extras else stack.style
@@ -1079,12 +1108,19 @@ SINK_FORMATS: tuple[str, ...] = ("lerobot-v21", "lerobot-v30", "libero-hdf5", "h
 LAYOUTS: tuple[str, ...] = ("same", "lerobot", "openpi-libero")
 
 
+def default_layout_name(sink_format: str) -> str:
+    """The layout (:data:`LAYOUTS`) a sink format gets when none is named: ``"lerobot"`` for the LeRobot formats
+    (LeRobot's own feature names, which its policies, statistics and editing tools expect), ``"same"`` for the
+    HDF5 ones (robomimic's or LIBERO's own naming); as :func:`default_layout` for a writer."""
+    return "lerobot" if sink_format.startswith("lerobot") else "same"
+
+
 def open_sink(
     path: str | os.PathLike[str],
     sink_format: str,
     source_metadata: Mapping[str, Any],
     *,
-    layout: str = "same",
+    layout: str | None = None,
     images: str | None = None,
     source: str | os.PathLike[str] | None = None,
     libero_image_size: tuple[int, int] | None = (256, 256),
@@ -1097,15 +1133,17 @@ def open_sink(
         sink_format: ``"lerobot-v21"``, ``"lerobot-v30"``, ``"libero-hdf5"`` (LIBERO keys, 256x256, one
             file per task, as OpenVLA's RLDS builders read them) or ``"hdf5"`` (robomimic keys, unchanged).
         source_metadata: the reader's metadata (``fps``, ``tasks``, HDF5 attributes to carry over).
-        layout: ``"same"`` (keep the source's keys), ``"lerobot"`` (LeRobot's feature names
-            ``observation.images.<cam>``, ``observation.images.<cam>_depth``, ``observation.state``, ``action``:
-            :class:`aimbot.datasets.lerobot.LeRobotNames`; needs ``spec``) or ``"openpi-libero"`` (openpi's LIBERO
-            features ``image``, ``wrist_image``, ``state``, ``actions``); the last two for LeRobot sinks only.
+        layout: ``"lerobot"`` (LeRobot's feature names ``observation.images.<cam>``,
+            ``observation.images.<cam>_depth``, ``observation.state``, ``action``:
+            :class:`aimbot.datasets.lerobot.LeRobotNames`; needs ``spec``), ``"same"`` (keep the source's keys,
+            ``/`` included) or ``"openpi-libero"`` (openpi's LIBERO features ``image``, ``wrist_image``,
+            ``state``, ``actions``); ``"lerobot"`` and ``"openpi-libero"`` for LeRobot sinks only. None:
+            :func:`default_layout_name` (``"lerobot"`` for LeRobot sinks, ``"same"`` for HDF5 ones).
         images: LeRobot image storage, ``"video"`` or ``"image"`` (PNG); default ``"video"``, and
             ``"image"`` for ``openpi-libero`` (what openpi's LIBERO conversion writes).
         source: the input dataset's path; the output may not be it.
         spec: the source's :class:`aimbot.datasets.spec.Spec` (or its path), which names the cameras for
-            ``layout="lerobot"``.
+            ``layout="lerobot"`` (a LeRobot sink's default).
         libero_image_size: ``(height, width)`` the libero-hdf5 sink requires (OpenVLA's RLDS builders
             declare 256x256); None accepts any size.
 
@@ -1118,10 +1156,13 @@ def open_sink(
 
     if sink_format not in SINK_FORMATS:
         raise fail("format", f"is {sink_format!r}", f"use one of {', '.join(SINK_FORMATS)}")
+    if layout is None:
+        layout = default_layout_name(sink_format)
     if layout not in LAYOUTS:
         raise fail("layout", f"is {layout!r}", f"use one of {', '.join(LAYOUTS)}")
     if layout == "lerobot" and spec is None:
-        raise fail("spec", "layout 'lerobot' names features after the spec's cameras", "pass the source's spec")
+        raise fail("spec", "layout 'lerobot' (a LeRobot sink's default) names features after the spec's cameras",
+                   "pass the source's spec, or layout='same' to keep the source's names")  # fmt: skip
     if images not in (None, "video", "image"):
         raise fail("images", f"is {images!r}", "use video or image")
     if images is not None and not sink_format.startswith("lerobot"):

@@ -95,7 +95,7 @@ def _regenerate(args: argparse.Namespace) -> int:
                                   quiet=args.quiet, open_rule=args.open_rule)  # fmt: skip
         report = regenerate_dataset(args.source, args.destination, config, workers=args.workers,
                                     engine=args.engine, ray_address=args.ray_address, limit=args.limit,
-                                    progress=not args.quiet, sink_format=args.format)  # fmt: skip
+                                    progress=not args.quiet, sink_format=args.format, layout=args.layout)  # fmt: skip
     except (DatasetError, InputError, OSError) as error:
         from aimbot.cli_common import report_error
 
@@ -149,11 +149,13 @@ def add_commands(subparsers: Any) -> None:
     augment.add_argument("--style", default="default", help=augment_style_help)
     augment.add_argument("--format", choices=("lerobot-v21", "lerobot-v30", "libero-hdf5", "hdf5"),
                          default="lerobot-v21", help="sink format")  # fmt: skip
-    augment.add_argument("--layout", choices=("same", "lerobot", "openpi-libero"), default="same",
-                         help="same: keep the source's keys; lerobot: LeRobot's feature names (observation.images."
-                         "<cam>, observation.images.<cam>_depth, observation.state, action; what LeRobot's policies "
-                         "and editing tools expect); openpi-libero: openpi's LIBERO features image, wrist_image, "
-                         "state, actions (LeRobot sinks)")  # fmt: skip
+    augment.add_argument("--layout", choices=("lerobot", "same", "openpi-libero"), default=None,
+                         help="lerobot (default for lerobot-*): LeRobot's feature names (observation.images.<cam>, "
+                         "observation.images.<cam>_depth, observation.state, action; what LeRobot's policies, stats "
+                         "and editing tools expect), whatever the source's names; same (default for hdf5 and "
+                         "libero-hdf5): keep the source's keys, '/' included (for tools that read those keys, and "
+                         "for --keep-raw); openpi-libero: openpi's LIBERO features image, wrist_image, state, "
+                         "actions (LeRobot sinks)")  # fmt: skip
     augment.add_argument(
         "--images",
         choices=("video", "image"),
@@ -199,6 +201,11 @@ def add_commands(subparsers: Any) -> None:
     regenerate.add_argument("--format", choices=("hdf5", "lerobot-v30", "lerobot-v21"), default="hdf5",
                             help="hdf5: robomimic layout + spec beside it; lerobot-*: a drawable LeRobot dataset "
                             "(no cues, upright images, float32 depth images, the spec in info.json)")  # fmt: skip
+    regenerate.add_argument("--layout", choices=("lerobot", "same"), default=None,
+                            help="feature names of a lerobot-* output: lerobot (default): LeRobot's own "
+                            "(observation.images.<cam>, observation.images.<cam>_depth, observation.state, action; "
+                            "what LeRobot's policies, stats and editing tools expect); same: the regenerated "
+                            "file's keys (obs/<cam>_image, ...). hdf5 keeps robomimic's keys")  # fmt: skip
     regenerate.add_argument("--cameras", default="agentview,robot0_eye_in_hand", help="comma-separated camera names")
     add_size_argument(regenerate, "256", "render size of every camera")
     regenerate.add_argument("--mode", choices=("states", "actions"), default="states",

@@ -613,6 +613,21 @@ LEROBOT_STATE = "observation.state"
 LEROBOT_ACTION = "action"
 
 
+def _renamed(key: str, names: Mapping[str, str]) -> str | None:
+    """:meth:`LeRobotNames.rename` with the spec's own ``names``."""
+    if key in names:
+        return names[key]
+    if key.startswith("next_obs/"):
+        return None
+    if key in ("state", LEROBOT_STATE):
+        return LEROBOT_STATE
+    if key in ("actions", LEROBOT_ACTION):
+        return LEROBOT_ACTION
+    if key.startswith("obs/"):
+        key = "observation." + key[len("obs/") :]
+    return key.replace("/", ".")
+
+
 @dataclass(frozen=True, eq=False)
 class LeRobotNames:
     """Layout ``lerobot``: an episode's columns named the way LeRobot names features, whatever the source layout.
@@ -621,7 +636,8 @@ class LeRobotNames:
       (LeRobot's depth naming; a depth feature is flagged ``is_depth_map``), a whole-column ``K`` / pose ->
       ``camera.<cam>.K`` / ``camera.<cam>.<pose>`` (outside ``observation.``: no policy takes them as state);
     - ``state`` -> ``observation.state``; without one, ``observation.state`` is the float32 concatenation of
-      the columns the spec's end effector and gripper read (each also kept under its own name);
+      the columns the spec's end effector and gripper read (each also kept under its own name), the action
+      column excepted (a gripper rule on the commanded action must not put the action into the state);
       ``actions`` -> ``action``;
     - every other column: ``obs/<x>`` -> ``observation.<x>``, other ``/`` -> ``.`` (LeRobot refuses ``/`` in a
       feature name); robomimic's ``next_obs/*`` (the next frame's observation, a copy) is dropped;
@@ -660,22 +676,16 @@ class LeRobotNames:
             gripper.key,
             gripper.width,
         ]
-        state = tuple(dict.fromkeys(k for k in (column_of(r) for r in refs) if k is not None))
+        # A gripper rule on the commanded action (regenerated files: "actions[-1]") reads the action: a state
+        # holding it would hand the policy its own target.
+        actions = {column_of(spec.actions.key)} if spec.actions is not None else set()
+        read = [k for k in (column_of(r) for r in refs) if k is not None]
+        state = tuple(dict.fromkeys(k for k in read if k not in actions and _renamed(k, names) != LEROBOT_ACTION))
         return cls(names=names, state=state)
 
     def rename(self, key: str) -> str | None:
         """The output name of source column ``key``; None for a column the layout drops."""
-        if key in self.names:
-            return self.names[key]
-        if key.startswith("next_obs/"):
-            return None
-        if key in ("state", LEROBOT_STATE):
-            return LEROBOT_STATE
-        if key in ("actions", LEROBOT_ACTION):
-            return LEROBOT_ACTION
-        if key.startswith("obs/"):
-            key = "observation." + key[len("obs/") :]
-        return key.replace("/", ".")
+        return _renamed(key, self.names)
 
     def __call__(self, episode: Episode) -> Episode:
         from aimbot.datasets.hdf5 import classify

@@ -493,6 +493,7 @@ def regenerate_dataset(
     limit: int | None = None,
     progress: bool = True,
     sink_format: str = "hdf5",
+    layout: str | None = None,
 ) -> RegenerateReport:
     """Regenerate the demos of a robomimic/LIBERO HDF5 file with RGB, depth and cameras.
 
@@ -505,7 +506,9 @@ def regenerate_dataset(
     With a LeRobot ``sink_format`` the destination is a "drawable" LeRobot dataset instead
     (:mod:`aimbot.datasets.drawable`: no cues drawn, the spec of its own features in ``info.json``);
     the HDF5 file is regenerated first beside it (:func:`scratch_path_for`, kept until the dataset is
-    written, so an interrupted run resumes) and removed after.
+    written, so an interrupted run resumes) and removed after. Its features are named as LeRobot names them
+    (``observation.images.<cam>``, ``observation.images.<cam>_depth``, ``observation.state``, ``action``) unless
+    ``layout="same"`` keeps the regenerated file's names.
 
     Args:
         source: robomimic/LIBERO/robosuite HDF5 file with ``data/demo_N/{states, actions}`` and the
@@ -516,6 +519,8 @@ def regenerate_dataset(
         limit: regenerate only the first ``limit`` demos (a dry run).
         progress: show a tqdm progress bar.
         sink_format: ``"hdf5"``, ``"lerobot-v30"`` or ``"lerobot-v21"``.
+        layout: a LeRobot sink's feature names (:data:`aimbot.datasets.drawable.DRAWABLE_LAYOUTS`): ``"lerobot"``
+            (the default there) or ``"same"``; the HDF5 sink keeps robomimic's names (None or ``"same"``).
 
     Raises:
         aimbot.InputError: an argument is invalid (named; checked before any work).
@@ -524,27 +529,33 @@ def regenerate_dataset(
     """
     from aimbot.datasets.engines import check_engine_arguments, progress_bar, run_tasks
     from aimbot.datasets.hdf5 import Hdf5Reader, Hdf5Writer
-    from aimbot.datasets.job import check_limit, check_output_path
+    from aimbot.datasets.job import check_limit, check_output_path, default_layout_name
+    from aimbot.errors import fail
     from aimbot.io import hdf5_file, output_file
 
     src, dst = os.path.abspath(source), os.path.abspath(destination)  # workers run in other directories
     if sink_format != "hdf5":
-        from aimbot.datasets.drawable import DRAWABLE_FORMATS, write_drawable_lerobot
-        from aimbot.errors import fail
+        from aimbot.datasets.drawable import DRAWABLE_FORMATS, DRAWABLE_LAYOUTS, write_drawable_lerobot
 
         if sink_format not in DRAWABLE_FORMATS:
             raise fail("format", f"is {sink_format!r}", f"use hdf5 or one of {', '.join(DRAWABLE_FORMATS)}")
+        layout = layout or default_layout_name(sink_format)
+        if layout not in DRAWABLE_LAYOUTS:
+            raise fail("layout", f"is {layout!r}", f"use one of {', '.join(DRAWABLE_LAYOUTS)}")
         check_output_path(dst, "directory", source=src)
         scratch = scratch_path_for(dst)
         report = regenerate_dataset(
             src, scratch, config, workers=workers, engine=engine, ray_address=ray_address, limit=limit,
             progress=progress,
         )  # fmt: skip
-        write_drawable_lerobot(scratch, spec_path_for(scratch), dst, sink_format, progress=progress)
+        write_drawable_lerobot(scratch, spec_path_for(scratch), dst, sink_format, layout=layout, progress=progress)
         scratch.unlink()
         spec_path_for(scratch).unlink()
         return report
     # Every argument is checked before anything is written.
+    if layout not in (None, "same"):
+        raise fail("layout", f"{layout!r} is for LeRobot formats; the hdf5 format keeps robomimic's names",
+                   "use --format lerobot-v30 or lerobot-v21, or drop --layout")  # fmt: skip
     check_engine_arguments(engine, workers, ray_address)
     check_limit(limit)
     hdf5_file(src, "source")
