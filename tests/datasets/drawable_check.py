@@ -61,9 +61,12 @@ for name, cam in spec["cameras"].items():
     for i, sample in enumerate(samples):
         rgb = (sample[cam["rgb"]].permute(1, 2, 0) * 255).round().to(torch.uint8).numpy()
         depth = sample[cam["depth"]][0].numpy()
-        camera = aimbot.Camera(
-            feature(sample, cam["K"]), feature(sample, cam["cam_from_world"]), rgb.shape[1], rgb.shape[0]
+        # LeRobot's naming stores K and poses flat, (9,) and (16,) row-major
+        K, cam_from_world = (
+            feature(sample, cam["K"]).reshape(3, 3),
+            feature(sample, cam["cam_from_world"]).reshape(4, 4),
         )
+        camera = aimbot.Camera(K, cam_from_world, rgb.shape[1], rgb.shape[0])
         command = feature(sample, gripper["key"])
         is_open = bool(
             command < gripper["threshold"] if gripper["open_when"] == "below" else command > gripper["threshold"]
