@@ -172,6 +172,6 @@ def augmented_v30(regenerated: tuple[Path, Path], tmp_path_factory: pytest.TempP
     source, spec = regenerated
     reader = Hdf5Reader(source)
     out = tmp_path_factory.mktemp("augmented") / "v30"
-    writer, layout = open_sink(out, "lerobot-v30", reader.metadata)
+    writer, layout = open_sink(out, "lerobot-v30", reader.metadata, layout="same")  # --keep-raw needs `same`
     augment_dataset(reader, writer, spec, "default", keep_raw=True, layout=layout, progress=False)
     return out

@@ -2,11 +2,12 @@
 
 Runs inside the isolated LeRobot 0.7 venv (``make .venv-lerobot-v07``); it imports nothing from aimbot. Usage::
 
-    python lerobot_edit.py ROOT WORK
+    python lerobot_edit.py ROOT WORK [ROOT WORK ...]
 
-Writes ``WORK/dump`` (``lerobot_dump.py``'s frames and metadata of ROOT) and ``WORK/edits.json``: every warning
-LeRobot logged, the feature names ``load_stats`` finds, ``delete_episodes`` (episode 0 into ``WORK/deleted``,
-then loaded, then ``recompute_stats`` on it) and ``modify_tasks`` (on a copy in ``WORK/retasked``).
+One process edits several datasets (importing LeRobot takes most of the time). For each it writes ``WORK/dump``
+(``lerobot_dump.py``'s frames and metadata of ROOT) and ``WORK/edits.json``: every warning LeRobot logged while
+loading and editing that dataset, the feature names ``load_stats`` finds, ``delete_episodes`` (episode 0 into
+``WORK/deleted``, then loaded, then ``recompute_stats`` on it) and ``modify_tasks`` (on a copy in ``WORK/retasked``).
 """
 
 from __future__ import annotations
@@ -36,12 +37,22 @@ class Collect(logging.Handler):
 
 
 def main() -> int:
-    root, work = Path(sys.argv[1]), Path(sys.argv[2])
-    warnings = Collect()
-    logging.getLogger().addHandler(warnings)
+    paths = [Path(arg) for arg in sys.argv[1:]]
+    if not paths or len(paths) % 2:
+        print("usage: lerobot_edit.py ROOT WORK [ROOT WORK ...]", file=sys.stderr)
+        return 2
     import warnings as python_warnings
 
     python_warnings.simplefilter("ignore", DeprecationWarning)
+    for root, work in zip(paths[::2], paths[1::2], strict=True):
+        edit(root, work)
+    return 0
+
+
+def edit(root: Path, work: Path) -> None:
+    """Load ``root``, run LeRobot's editing tools on it, write ``work/edits.json`` (module docstring)."""
+    warnings = Collect()
+    logging.getLogger().addHandler(warnings)
     from lerobot.datasets.dataset_tools import delete_episodes, modify_tasks, recompute_stats
     from lerobot.datasets.io_utils import load_stats
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -56,9 +67,9 @@ def main() -> int:
     report["recomputed_stats_keys"] = sorted(recomputed.meta.stats or {})
     shutil.copytree(root, work / "retasked")
     modify_tasks(LeRobotDataset("aimbot/retasked", root=work / "retasked"), new_task=NEW_TASK)
+    logging.getLogger().removeHandler(warnings)
     report["warnings"] = warnings.messages
     (work / "edits.json").write_text(json.dumps(report))
-    return 0
 
 
 if __name__ == "__main__":

@@ -1,16 +1,18 @@
 """A dataset no one here wrote, end to end: recorded by LeRobot's own writer (today's LeRobot, 0.7), with two cameras,
-native depth features, joint angles only and a calibration file beside it; checked with ``aimbot inspect``, augmented
-by ``aimbot augment --layout lerobot``, and read back by LeRobot itself (0.7 and 0.4 for v3.0, 0.3 for v2.1), whose
-editing tools (delete an episode, recompute statistics, change the task) then run on the output.
+native depth features, joint angles only and a calibration file beside it. The journey a user takes: a spec template
+from the dataset (``aimbot inspect DATASET --write-spec``), its TODOs filled in by hand (:data:`ANSWERS`, a small and
+explicit edit), ``aimbot inspect`` with it, ``aimbot augment`` with the default layout (LeRobot's own names), and the
+output read back by LeRobot itself (0.7 and 0.4 for v3.0, 0.3 for v2.1), whose editing tools (delete an episode,
+recompute statistics, change the task) then run on it.
 
-The spec is written by hand: ``aimbot inspect --write-spec`` (issue 19, item 7) had not landed when this was
-written. Every LeRobot runs in its own venv (``make install`` builds them; see test_lerobot_own_reader.py).
+Every LeRobot runs in its own venv (``make install`` builds them; see test_lerobot_own_reader.py).
 """
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 from pathlib import Path
 
@@ -27,6 +29,8 @@ from aimbot.datasets.spec import check_spec, episode_inputs, load_spec, parse_sp
 from aimbot.robot.kinematics import FRANKA_HAND_TCP, panda_forward_kinematics  # noqa: E402
 
 from .test_joints_spec import joint_episode  # noqa: E402
+from .test_lerobot_names import robomimic_file  # noqa: E402
+from .test_spec import T as ROBOMIMIC_LENGTH  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).parent
@@ -81,35 +85,55 @@ def lerobot_features() -> dict:
     return features
 
 
-SPEC = """
-[cameras.front]
-rgb = "observation.images.front"
-depth = "observation.images.front_depth"
-K = "file:calibration.json#cameras.front.intrinsics"
-world_from_cam = "file:calibration.json#cameras.front.world_from_cam"
+#: What a person writes over each ``"TODO: ..."`` line of the template, by table and key: the line(s) replacing it.
+#: The cameras' images are stored upright, their calibration is in calibration.json (the fixed camera's pose as
+#: world_from_cam, the wrist camera's hand-eye pose), the arm logs joint angles only (the end effector is posed by
+#: the built-in Panda's forward kinematics) and the gripper width is the state's last entry.
+ANSWERS = {
+    "cameras.front": {
+        "orientation": 'orientation = "none"',
+        "K": 'K = "file:calibration.json#cameras.front.intrinsics"',
+        "cam_from_world": 'world_from_cam = "file:calibration.json#cameras.front.world_from_cam"',
+    },
+    "cameras.wrist": {
+        "orientation": 'orientation = "none"',
+        "K": 'K = "file:calibration.json#cameras.wrist.intrinsics"',
+        "ee_from_cam": 'ee_from_cam = "file:calibration.json#cameras.wrist.ee_from_cam"',
+    },
+    "end_effector": {
+        "position": 'joints = "observation.state[0:7]"\nrobot = "panda"',
+        "rotation": "link_from_ee = {link_from_ee}",
+        "rotation_convention": "world_from_base = {world_from_base}",
+    },
+    "gripper": {
+        "key": 'key = "observation.state[7]"',
+        "open_when": 'open_when = "above"',
+        "threshold": "threshold = 0.04",
+    },
+}
 
-[cameras.wrist]
-rgb = "observation.images.wrist"
-depth = "observation.images.wrist_depth"
-kind = "wrist"
-K = "file:calibration.json#cameras.wrist.intrinsics"
-ee_from_cam = "file:calibration.json#cameras.wrist.ee_from_cam"
 
-[end_effector]
-joints = "observation.state[0:7]"
-robot = "panda"
-link_from_ee = {link_from_ee}
-world_from_base = {world_from_base}
-
-[gripper]
-key = "observation.state[7]"
-threshold = 0.04
-"""
+def filled_in(template: str, answers: dict[str, dict[str, str]]) -> str:
+    """``template`` with each ``key = "TODO: ..."`` line replaced by ``answers[table][key]``; every TODO must be
+    answered and every answer used, so a template that asks for more (or less) fails here, not later."""
+    table, out, used = "", [], set()
+    for line in template.splitlines():
+        header = re.fullmatch(r"\[(.+)\]", line.strip())
+        table = header[1] if header else table
+        todo = re.fullmatch(r'(\w+) = "TODO: .*"', line.strip())
+        if todo:
+            assert todo[1] in answers.get(table, {}), f"the template asks for {table}.{todo[1]}: {line}"
+            used.add((table, todo[1]))
+            line = answers[table][todo[1]]
+        out.append(line)
+    assert used == {(t, k) for t, keys in answers.items() for k in keys}, "answers the template did not ask for"
+    return "\n".join(out) + "\n"
 
 
 @pytest.fixture(scope="module")
 def journey(tmp_path_factory, cli):
-    """Record with LeRobot 0.7, write the calibration file and the spec, inspect, augment to v3.0 and v2.1."""
+    """Record with LeRobot 0.7, write the calibration file, template the spec and fill it in, inspect, augment to
+    v3.0 and v2.1 with the default layout."""
     v07 = tool_venv(".venv-lerobot-v07")
     base = tmp_path_factory.mktemp("journey")
     episodes, fixed, world_from_base = recorded_episodes()
@@ -130,23 +154,61 @@ def journey(tmp_path_factory, cli):
     }}  # fmt: skip
     (base / "calibration.json").write_text(json.dumps(calibration))
     aimbot.robot.load_calibration(base / "calibration.json")  # the project's own calibration format, as-is
-    (base / "spec.toml").write_text(
-        SPEC.replace("{link_from_ee}", json.dumps(FRANKA_HAND_TCP.flange_from_ee().tolist())).replace(
-            "{world_from_base}", json.dumps(world_from_base.tolist())
-        )
-    )
-    inspected = cli.run("inspect", str(root), "--spec", str(base / "spec.toml"))
+    spec = base / "spec.toml"
+    templated = cli.run("inspect", str(root), "--write-spec", str(spec))
+    assert templated.returncode == 0, templated.stderr + templated.stdout
+    template = spec.read_text()
+    # What the features tell is guessed: both cameras, their depth (float, metres), the wrist camera by its name.
+    for camera in CAMERAS:
+        assert f'rgb = "observation.images.{camera}"' in template, template
+        assert f'depth = "observation.images.{camera}_depth"' in template, template
+    assert 'kind = "wrist"' in template
+    refused = cli.run("inspect", str(root), "--spec", str(spec))
+    assert refused.returncode == 2 and "TODO" in refused.stderr, refused.stderr
+    poses = {"{link_from_ee}": FRANKA_HAND_TCP.flange_from_ee(), "{world_from_base}": world_from_base}
+    answers = {table: dict(keys) for table, keys in ANSWERS.items()}
+    for key, line in answers["end_effector"].items():
+        for name, pose in poses.items():
+            line = line.replace(name, json.dumps(pose.tolist()))
+        answers["end_effector"][key] = line
+    spec.write_text(filled_in(template, answers))
+    inspected = cli.run("inspect", str(root), "--spec", str(spec))
     assert inspected.returncode == 0, inspected.stderr + inspected.stdout
     outputs = {}
     for sink in ("lerobot-v30", "lerobot-v21"):
         out = base / f"augmented-{sink}"
         # v3.0 with PNG images: LeRobot then returns exactly the pixels aimbot drew (depth stays a 12-bit video)
         images = ["--images", "image"] if sink == "lerobot-v30" else []
-        done = cli.run("augment", str(root), str(out), "--spec", str(base / "spec.toml"), "--format", sink,
-                       "--layout", "lerobot", "--task", TASK, *images)  # fmt: skip
+        done = cli.run("augment", str(root), str(out), "--spec", str(spec), "--format", sink, "--task", TASK, *images)
         assert done.returncode == 0, done.stderr[-3000:] + done.stdout[-2000:]
         outputs[sink] = out
     return base, root, outputs, episodes, fixed
+
+
+@pytest.fixture(scope="module")
+def robomimic_outputs(tmp_path_factory, cli):
+    """A robomimic-style source (``obs/...`` keys: ``/`` in every name, 4x4 poses per frame, integer depth in
+    millimetres), two demos, augmented to v3.0 and v2.1 with the default layout: ``{sink: output}``."""
+    base = tmp_path_factory.mktemp("robomimic")
+    source, spec = robomimic_file(base, episodes=2)
+    outputs = {}
+    for sink in ("lerobot-v30", "lerobot-v21"):
+        outputs[sink] = base / sink
+        done = cli.run("augment", str(source), str(outputs[sink]), "--spec", str(spec), "--format", sink, "--quiet")
+        assert done.returncode == 0, done.stderr[-3000:] + done.stdout[-2000:]
+    return outputs
+
+
+@pytest.fixture(scope="module")
+def lerobot_07_edits(journey, robomimic_outputs):
+    """LeRobot 0.7 loads both v3.0 outputs and runs its editing tools on them, in one process (``lerobot_edit.py``):
+    ``{"journey" | "robomimic": its work folder}``."""
+    v07 = tool_venv(".venv-lerobot-v07")
+    base = journey[0]
+    work = {"journey": base / "edits", "robomimic": base / "edits-robomimic"}
+    roots = {"journey": journey[2]["lerobot-v30"], "robomimic": robomimic_outputs["lerobot-v30"]}
+    run_in(v07, "lerobot_edit.py", *(str(p) for name in work for p in (roots[name], work[name])), base=base)
+    return work
 
 
 def expected_augmented(root: Path, spec_path: Path):
@@ -164,7 +226,7 @@ def expected_augmented(root: Path, spec_path: Path):
     return out
 
 
-def test_recorded_dataset_goes_through_inspect_augment_and_lerobot(journey):
+def test_recorded_dataset_goes_through_template_inspect_augment_and_lerobot(journey, lerobot_07_edits):
     base, root, outputs, episodes, fixed = journey
     out = outputs["lerobot-v30"]
     info = json.loads((out / "meta/info.json").read_text())
@@ -185,9 +247,7 @@ def test_recorded_dataset_goes_through_inspect_augment_and_lerobot(journey):
     assert record["image_layout"] == {f"observation.images.{c}": "flipud" for c in CAMERAS}
 
     # LeRobot 0.7 loads it: every frame, no warning, depth in the millimetres its default promises.
-    v07 = tool_venv(".venv-lerobot-v07")
-    work = base / "edits"
-    run_in(v07, "lerobot_edit.py", str(out), str(work), base=base)
+    work = lerobot_07_edits["journey"]
     edits = json.loads((work / "edits.json").read_text())
     meta = json.loads((work / "dump/meta.json").read_text())
     frames = np.load(work / "dump/frames.npz")
@@ -229,15 +289,49 @@ def test_recorded_dataset_goes_through_inspect_augment_and_lerobot(journey):
     assert set(cameras) == set(CAMERAS)
 
 
+ROBOMIMIC_CAMERAS = {f"observation.images.{c}{s}" for c in ("front", "wrist") for s in ("", "_depth")}
+
+
+def test_default_names_of_a_robomimic_source_are_what_lerobot_07_loads_and_edits(robomimic_outputs, lerobot_07_edits):
+    """The old default kept ``obs/front_image`` & co.: LeRobot's ``delete_episodes`` refused the names, ``load_stats``
+    split them at ``/`` and ``recompute_stats`` failed on the 4x4 poses."""
+    out = robomimic_outputs["lerobot-v30"]
+    info = json.loads((out / "meta/info.json").read_text())
+    assert ROBOMIMIC_CAMERAS | {"observation.state", "action", "camera.front.cam_from_world"} <= set(info["features"])
+    assert not any("/" in name for name in info["features"])
+    work = lerobot_07_edits["robomimic"]
+    meta = json.loads((work / "dump/meta.json").read_text())
+    edits = json.loads((work / "edits.json").read_text())
+    assert meta["lerobot_version"].startswith("0.7.") and meta["num_frames"] == 2 * ROBOMIMIC_LENGTH
+    assert set(meta["camera_keys"]) == ROBOMIMIC_CAMERAS
+    assert not [w for w in edits["warnings"] if "depth_unit" in w or "Unknown fields" in w], edits["warnings"]
+    # Statistics by feature name, depth included: what LeRobot finds is what aimbot wrote under that name.
+    depth = ["observation.images.front_depth", "observation.images.wrist_depth"]
+    assert {*depth, "observation.state", "camera.front.cam_from_world"} <= set(edits["stats_keys"])
+    written = json.loads((out / "meta/stats.json").read_text())
+    for key in depth:
+        np.testing.assert_allclose(np.ravel(meta["stats"][key]["mean"]), np.ravel(written[key]["mean"]), err_msg=key)
+    assert (edits["deleted"]["episodes"], edits["deleted"]["frames"]) == (1, ROBOMIMIC_LENGTH)
+    assert {"observation.state", "action", "camera.front.cam_from_world"} <= set(edits["recomputed_stats_keys"])
+
+
 @pytest.mark.parametrize(("sink", "venv", "version"), [("lerobot-v30", ".venv-lerobot-v30", "0.4."),
                                                        ("lerobot-v21", ".venv-lerobot-v21", "0.3.")])  # fmt: skip
-def test_older_lerobot_reads_the_lerobot_layout(journey, sink, venv, version):
+def test_older_lerobot_reads_the_default_layout(journey, robomimic_outputs, sink, venv, version):
+    """0.4 (v3.0) and openpi's 0.3 (v2.1) load both outputs of the default layout, cameras by LeRobot's names."""
     base, _, outputs, episodes, _ = journey
-    work = base / f"dump-{sink}"
-    run_in(tool_venv(venv), "lerobot_dump.py", str(outputs[sink]), str(work), base=base)
-    meta = json.loads((work / "meta.json").read_text())
+    work = {"journey": base / f"dump-{sink}", "robomimic": base / f"dump-robomimic-{sink}"}
+    roots = {"journey": outputs[sink], "robomimic": robomimic_outputs[sink]}
+    run_in(tool_venv(venv), "lerobot_dump.py", *(str(p) for name in work for p in (roots[name], work[name])), base=base)
+    meta = json.loads((work["journey"] / "meta.json").read_text())
     assert meta["lerobot_version"].startswith(version) and meta["num_frames"] == sum(LENGTHS)
     assert set(meta["camera_keys"]) == {f"observation.images.{c}{s}" for c in CAMERAS for s in ("", "_depth")}
-    frames = np.load(work / "frames.npz")
+    frames = np.load(work["journey"] / "frames.npz")
     state = np.concatenate([f["observation.state"] for f, _ in episodes])
     np.testing.assert_array_equal(frames["observation.state"], state)
+    # The robomimic-style source: its `state` column is LeRobot's observation.state, its cameras LeRobot's cameras.
+    meta = json.loads((work["robomimic"] / "meta.json").read_text())
+    assert meta["num_frames"] == 2 * ROBOMIMIC_LENGTH and set(meta["camera_keys"]) == ROBOMIMIC_CAMERAS
+    written = LeRobotReader(robomimic_outputs[sink]).read_episode(0).columns["observation.state"]
+    loaded = np.load(work["robomimic"] / "frames.npz")["observation.state"]
+    np.testing.assert_array_equal(loaded[: len(written)], written)

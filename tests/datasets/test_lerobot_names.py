@@ -10,9 +10,10 @@ pytest.importorskip("h5py", reason="h5py is needed for HDF5 datasets (pip instal
 pytest.importorskip("pyarrow", reason="pyarrow is needed for LeRobot datasets (pip install aimbot[datasets])")
 pytest.importorskip("av", reason="PyAV is needed for LeRobot videos (pip install aimbot[datasets])")
 
+from aimbot.cli import main as aimbot_main  # noqa: E402
 from aimbot.datasets.episode import Episode  # noqa: E402
-from aimbot.datasets.hdf5 import Hdf5Reader, Hdf5Writer  # noqa: E402
-from aimbot.datasets.job import augment_dataset, open_sink  # noqa: E402
+from aimbot.datasets.hdf5 import Hdf5Reader, Hdf5Writer, to_libero_layout  # noqa: E402
+from aimbot.datasets.job import augment_dataset, open_sink, same_layout  # noqa: E402
 from aimbot.datasets.lerobot import LeRobotNames, LeRobotReader  # noqa: E402
 from aimbot.datasets.spec import check_spec, episode_inputs, load_spec, parse_spec  # noqa: E402
 from aimbot.errors import InputError  # noqa: E402
@@ -20,22 +21,28 @@ from aimbot.errors import InputError  # noqa: E402
 from .test_spec import SPEC_TOML, scene_episode  # noqa: E402
 
 
-@pytest.fixture
-def robomimic_source(tmp_path):
-    """The spec tests' synthetic episode as a robomimic HDF5 file (``obs/...`` keys, a 4x4 pose per frame, a
-    ``next_obs`` copy, actions), its spec and calibration file beside it."""
+def robomimic_file(folder, episodes=1):
+    """The spec tests' synthetic episode as a robomimic HDF5 file of ``episodes`` demos (``obs/...`` keys, a 4x4 pose
+    per frame, a ``next_obs`` copy, actions), its spec and calibration file beside it: ``(source, spec path)``."""
     episode, fixed, _, ee_from_cam = scene_episode()
     columns = dict(episode.columns)
     columns["next_obs/front_image"] = columns["obs/front_image"]
     columns["actions"] = np.zeros((episode.length, 7), np.float32)
-    Hdf5Writer(tmp_path / "src.hdf5").write_episode(Episode(0, columns, attrs=episode.attrs))
-    writer = Hdf5Writer(tmp_path / "src.hdf5", data_attrs={"wrist_K": episode.attrs["wrist_K"]})
+    for index in range(episodes):
+        Hdf5Writer(folder / "src.hdf5").write_episode(Episode(index, columns, attrs=episode.attrs))
+    writer = Hdf5Writer(folder / "src.hdf5", data_attrs={"wrist_K": episode.attrs["wrist_K"]})
     writer.finalize({})
-    (tmp_path / "calib.json").write_text(
+    (folder / "calib.json").write_text(
         json.dumps({"front": {"K": fixed.K.tolist()}, "wrist": {"ee_from_cam": ee_from_cam.tolist()}})
     )
-    (tmp_path / "spec.toml").write_text(SPEC_TOML)
-    return tmp_path / "src.hdf5", tmp_path / "spec.toml"
+    (folder / "spec.toml").write_text(SPEC_TOML)
+    return folder / "src.hdf5", folder / "spec.toml"
+
+
+@pytest.fixture
+def robomimic_source(tmp_path):
+    """:func:`robomimic_file` with one demo."""
+    return robomimic_file(tmp_path)
 
 
 def test_lerobot_layout_names_features_as_lerobot_does(robomimic_source, tmp_path):
@@ -105,3 +112,35 @@ def _moved_state(spec_path):
             if isinstance(value, str) and value.startswith("file:"):
                 camera[key] = value.replace("file:", f"file:{spec_path.parent}/")
     return document
+
+
+def test_lerobot_sinks_name_features_as_lerobot_does_by_default(robomimic_source, tmp_path):
+    """No layout named: LeRobot's names for every LeRobot sink (``open_sink`` and ``augment_dataset`` with a
+    ``LeRobotWriter``), the source's for HDF5 ones; ``same`` keeps the source's names when asked for."""
+    source, spec_path = robomimic_source
+    reader = Hdf5Reader(source)
+    spec = load_spec(spec_path)
+    for sink in ("lerobot-v21", "lerobot-v30"):
+        assert isinstance(open_sink(tmp_path / sink, sink, reader.metadata, spec=spec)[1], LeRobotNames), sink
+    assert open_sink(tmp_path / "same", "lerobot-v30", reader.metadata, layout="same")[1] is same_layout
+    assert open_sink(tmp_path / "out.hdf5", "hdf5", reader.metadata)[1] is same_layout
+    assert open_sink(tmp_path / "libero", "libero-hdf5", reader.metadata)[1] is to_libero_layout
+    # Without the spec the names wait for the one augment_dataset draws with (None: the writer's default).
+    writer, layout = open_sink(tmp_path / "api", "lerobot-v30", reader.metadata)
+    assert layout is None
+    augment_dataset(reader, writer, spec, layout=layout, progress=False)
+    features = LeRobotReader(tmp_path / "api").features()
+    named = {"observation.images.front", "observation.images.wrist_depth", "observation.state", "action"}
+    assert named <= set(features)
+    assert not any("/" in name for name in features)
+
+
+def test_keep_raw_with_the_default_layout_is_one_line_naming_the_way_out(robomimic_source, tmp_path, capsys):
+    source, spec_path = robomimic_source
+    out = tmp_path / "out"
+    code = aimbot_main(["augment", str(source), str(out), "--spec", str(spec_path), "--keep-raw", "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1, err
+    assert err.startswith("aimbot augment: error: keep_raw: LeRobot takes every image feature as a policy input")
+    assert "--layout same" in err and "aimbot regenerate --format lerobot-v30" in err
+    assert not out.exists()

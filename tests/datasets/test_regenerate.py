@@ -172,6 +172,7 @@ def test_errors_name_the_key(recorded_demos: Path, tmp_path: Path) -> None:
         (["--limit", "-1"], "out.hdf5", "limit", "integer >= 1, got -1"),
         (["--ray-address", "auto"], "out.hdf5", "ray_address", "engine is 'local'"),
         (["--size", "big"], "out.hdf5", "--size", "'big'"),
+        (["--layout", "lerobot"], "out.hdf5", "layout", "is for LeRobot formats"),
     ],
 )
 def test_regenerate_checks_every_argument_before_any_work(
