@@ -155,7 +155,7 @@ def lerobot_source(regenerated, tmp_path_factory) -> Path:
     source, _ = regenerated
     reader = Hdf5Reader(source)
     root = tmp_path_factory.mktemp("lerobot") / "lift_v21"
-    writer, _ = open_sink(root, "lerobot-v21", reader.metadata)
+    writer, _ = open_sink(root, "lerobot-v21", reader.metadata, layout="same")  # a source with the regenerated names
     for position, index in enumerate(reader.episode_indices()):  # LeRobot numbers episodes from 0
         episode = reader.read_episode(index)
         writer.write_episode(Episode(position, episode.columns, task="lift the cube"))
@@ -167,7 +167,7 @@ def test_lerobot_source_with_depth_video(lerobot_source, regenerated, tmp_path) 
     _, spec = regenerated
     reader = LeRobotReader(lerobot_source)
     out = tmp_path / "from_lerobot"
-    writer, layout = open_sink(out, "lerobot-v30", reader.metadata)
+    writer, layout = open_sink(out, "lerobot-v30", reader.metadata, spec=spec)
     report = augment_dataset(reader, writer, spec, "default", layout=layout, progress=False)
     assert report.written == tuple(range(EPISODES)) and report.verified.decoded_videos > 0
     assert report.changed_pixels["agentview"] > 0 and report.changed_pixels["robot0_eye_in_hand"] > 0
@@ -184,7 +184,7 @@ def test_undecodable_video_names_episode_and_key(lerobot_source, regenerated, tm
     video.write_bytes(video.read_bytes()[:200])  # cut off after the header
     reader = LeRobotReader(broken)
     out = tmp_path / "out"
-    writer, layout = open_sink(out, "lerobot-v21", reader.metadata)
+    writer, layout = open_sink(out, "lerobot-v21", reader.metadata, spec=spec)
     with pytest.raises(AugmentError, match=r"episode 1.*obs/agentview_image"):
         augment_dataset(reader, writer, spec, "default", layout=layout, progress=False)
     assert writer.finished_episodes() == {0}
@@ -305,7 +305,7 @@ def test_a_run_that_wrote_nothing_leaves_nothing(regenerated, regenerated_copy, 
     with h5py.File(source, "r+") as f:
         f["data/demo_1"].attrs["num_samples"] = STEPS + 5  # the first episode fails: no episode is written
     out = tmp_path / "out"
-    writer, layout = open_sink(out, "lerobot-v21", Hdf5Reader(source).metadata)
+    writer, layout = open_sink(out, "lerobot-v21", Hdf5Reader(source).metadata, spec=spec)
     with pytest.raises(AugmentError, match=r"(?s)episode 1.*num_samples.*\(no episode was written, nothing is kept"):
         augment_dataset(Hdf5Reader(source), writer, spec, "default", layout=layout, progress=False, limit=1)
     assert not out.exists() and not job_manifest_path(writer).exists()
@@ -357,7 +357,7 @@ def test_an_unrelated_destination_is_refused_unless_allowed(regenerated, tmp_pat
     folder = tmp_path / "someone_elses"
     folder.mkdir()
     (folder / "notes.txt").write_text("mine")
-    writer, layout = open_sink(folder, "lerobot-v21", reader.metadata)
+    writer, layout = open_sink(folder, "lerobot-v21", reader.metadata, spec=spec)
     with pytest.raises(InputError, match=r"destination: .*someone_elses is a folder that already holds files.*"
                        r"pass --allow-nonempty"):  # fmt: skip
         augment_dataset(reader, writer, spec, "default", layout=layout, progress=False, limit=1)
@@ -381,7 +381,7 @@ def test_a_killed_run_that_left_only_its_lock_resumes(regenerated, tmp_path) -> 
     source, spec = regenerated
     reader = Hdf5Reader(source)
     out = tmp_path / "out"
-    writer, layout = open_sink(out, "lerobot-v21", reader.metadata)
+    writer, layout = open_sink(out, "lerobot-v21", reader.metadata, spec=spec)
     lock = job_manifest_path(writer).with_suffix(".lock")
     lock.parent.mkdir(parents=True)
     lock.write_text(json.dumps({"host": "elsewhere", "pid": 1, "started": 0.0, "token": "dead"}))

@@ -14,7 +14,7 @@ from aimbot.cli import main as aimbot_main  # noqa: E402
 from aimbot.datasets.episode import Episode  # noqa: E402
 from aimbot.datasets.hdf5 import Hdf5Reader, Hdf5Writer, to_libero_layout  # noqa: E402
 from aimbot.datasets.job import augment_dataset, open_sink, same_layout  # noqa: E402
-from aimbot.datasets.lerobot import LeRobotNames, LeRobotReader  # noqa: E402
+from aimbot.datasets.lerobot import LeRobotFormat, LeRobotNames, LeRobotReader, LeRobotWriter  # noqa: E402
 from aimbot.datasets.spec import check_spec, episode_inputs, load_spec, parse_spec  # noqa: E402
 from aimbot.errors import InputError  # noqa: E402
 
@@ -98,7 +98,7 @@ def test_lerobot_layout_builds_a_state_and_refuses_keep_raw(robomimic_source, tm
     with pytest.raises(InputError, match=r"^keep_raw: LeRobot takes every image feature as a policy input camera"):
         augment_dataset(reader, writer, spec, layout=layout, keep_raw=True, progress=False)
     assert not (tmp_path / "raw").exists()
-    with pytest.raises(InputError, match=r"^spec: layout 'lerobot' names features after the spec's cameras"):
+    with pytest.raises(InputError, match=r"^spec: layout 'lerobot' \(a LeRobot sink's default\) names features after"):
         open_sink(tmp_path / "x", "lerobot-v30", reader.metadata, layout="lerobot")
 
 
@@ -125,10 +125,10 @@ def test_lerobot_sinks_name_features_as_lerobot_does_by_default(robomimic_source
     assert open_sink(tmp_path / "same", "lerobot-v30", reader.metadata, layout="same")[1] is same_layout
     assert open_sink(tmp_path / "out.hdf5", "hdf5", reader.metadata)[1] is same_layout
     assert open_sink(tmp_path / "libero", "libero-hdf5", reader.metadata)[1] is to_libero_layout
-    # Without the spec the names wait for the one augment_dataset draws with (None: the writer's default).
-    writer, layout = open_sink(tmp_path / "api", "lerobot-v30", reader.metadata)
-    assert layout is None
-    augment_dataset(reader, writer, spec, layout=layout, progress=False)
+    with pytest.raises(InputError, match=r"^spec: .* pass the source's spec, or layout='same'"):
+        open_sink(tmp_path / "x", "lerobot-v30", reader.metadata)  # the default needs the spec's camera names
+    writer = LeRobotWriter(tmp_path / "api", LeRobotFormat(version="v3.0"))
+    augment_dataset(reader, writer, spec, progress=False)  # no layout: the writer's default
     features = LeRobotReader(tmp_path / "api").features()
     named = {"observation.images.front", "observation.images.wrist_depth", "observation.state", "action"}
     assert named <= set(features)

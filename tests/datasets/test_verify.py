@@ -44,7 +44,7 @@ def written(regenerated, tmp_path_factory):
     outputs = {}
     for name, fmt in (("out.hdf5", "hdf5"), ("v21", "lerobot-v21"), ("v30", "lerobot-v30")):
         out = tmp_path_factory.mktemp("written") / name
-        writer, layout = open_sink(out, fmt, reader.metadata)
+        writer, layout = open_sink(out, fmt, reader.metadata, spec=spec)  # LeRobot sinks: LeRobot's names
         augment_dataset(reader, writer, spec, "default", layout=layout, progress=False)
         outputs[fmt] = (out, layout)
     return outputs
@@ -89,27 +89,27 @@ def test_undecodable_or_short_video_is_named(written, regenerated, tmp_path) -> 
     out, layout = written["lerobot-v21"]
     copy = tmp_path / "v21"
     shutil.copytree(out, copy)
-    video = copy / "videos/chunk-000/obs/agentview_image/episode_000001.mp4"
+    video = copy / "videos/chunk-000/observation.images.agentview/episode_000001.mp4"
     video.write_bytes(b"not an mp4 at all")
     with pytest.raises(VerificationError, match=r"episode_000001.mp4.*cannot be decoded"):
         check(copy, *regenerated, layout)
     shutil.copy(
-        out / "videos/chunk-000/obs/agentview_image/episode_000000.mp4", video
+        out / "videos/chunk-000/observation.images.agentview/episode_000000.mp4", video
     )  # 40 frames of the wrong episode
     table = pq.read_table(copy / "data/chunk-000/episode_000002.parquet")
     pq.write_table(table.slice(0, 35), copy / "data/chunk-000/episode_000002.parquet")
     with pytest.raises(VerificationError) as info:
         check(copy, *regenerated, layout)
-    assert "episode 2, key 'actions': 35 frames" in str(info.value)
+    assert "episode 2, key 'action': 35 frames" in str(info.value)
 
 
 def test_independent_reader_matches_the_files(written) -> None:
     out, _ = written["lerobot-v21"]
     episodes = dict(read_output(out))
     assert sorted(episodes) == [0, 1, 2]  # LeRobot numbers the source's demos 1..3 from 0
-    agent = episodes[0]["obs/agentview_image"]
+    agent = episodes[0]["observation.images.agentview"]
     assert agent.values.shape == (40, 80, 64, 3) and not agent.lossless
-    depth = decode_video(out / "videos/chunk-000/obs/agentview_depth/episode_000000.mp4")
+    depth = decode_video(out / "videos/chunk-000/observation.images.agentview_depth/episode_000000.mp4")
     assert depth.shape == (40, 80, 64) and depth.dtype == np.uint16 and depth.max() < 4096
 
 
@@ -119,7 +119,7 @@ def test_v30_read_back_decodes_each_video_file_once(regenerated, tmp_path, monke
     source, spec = regenerated
     reader = Hdf5Reader(source)
     out = tmp_path / "v30"
-    writer, layout = open_sink(out, "lerobot-v30", reader.metadata)
+    writer, layout = open_sink(out, "lerobot-v30", reader.metadata, spec=spec)
     augment_dataset(reader, writer, spec, "default", layout=layout, progress=False, verify=False)
     video_files = sorted((out / "videos").rglob("*.mp4"))
     assert len(video_files) == 4  # 4 video keys, 3 episodes each in one file
@@ -191,7 +191,7 @@ def test_parallel_verification_of_a_v30_file_reads_each_episode_from_its_own_key
     rows = {r["episode_index"]: r for r in pq.read_table(out / "meta/episodes/chunk-000/file-000.parquet").to_pylist()}
     later = dict(read_output(out, episodes=[1, 2]))  # what the second and third of three tasks read
     whole = dict(read_output(out))
-    assert sorted(later) == [1, 2] and rows[1]["videos/obs/agentview_image/from_timestamp"] > 0
+    assert sorted(later) == [1, 2] and rows[1]["videos/observation.images.agentview/from_timestamp"] > 0
     for index in (1, 2):
         for key, column in whole[index].items():
             np.testing.assert_array_equal(later[index][key].values, column.values)

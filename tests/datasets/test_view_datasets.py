@@ -83,12 +83,12 @@ def test_view_of_an_augment_output_without_raw_images(regenerated, tmp_path: Pat
     source, spec = regenerated
     reader = Hdf5Reader(source)
     dataset = tmp_path / "v21"
-    writer, layout = open_sink(dataset, "lerobot-v21", reader.metadata, images="image")
+    writer, layout = open_sink(dataset, "lerobot-v21", reader.metadata, images="image", spec=spec)
     augment_dataset(reader, writer, spec, "default", layout=layout, limit=1, progress=False)
     out = tmp_path / "v21.rrd"
     assert aimbot_main(["view", str(dataset), "--out", str(out)]) == 0
     rrd = read_rrd(out)
-    stored = LeRobotReader(dataset).read_episode(0).columns[AGENT]
+    stored = LeRobotReader(dataset).read_episode(0).columns["observation.images.agentview"]  # LeRobot's names
     assert np.array_equal(rrd.images(f"{FIXED}/augmented"), stored[:, ::-1])
     assert not [entity for entity, _ in rrd.rows if entity.endswith("/raw")]
     # Drawing again would draw over the stored cues: refused, naming --style.

@@ -1125,7 +1125,7 @@ def open_sink(
     source: str | os.PathLike[str] | None = None,
     libero_image_size: tuple[int, int] | None = (256, 256),
     spec: Any = None,
-) -> tuple[DatasetWriter, Layout | None]:
+) -> tuple[DatasetWriter, Layout]:
     """The writer and layout function for a sink named as on the command line.
 
     Args:
@@ -1138,9 +1138,7 @@ def open_sink(
             :class:`aimbot.datasets.lerobot.LeRobotNames`; needs ``spec``), ``"same"`` (keep the source's keys,
             ``/`` included) or ``"openpi-libero"`` (openpi's LIBERO features ``image``, ``wrist_image``,
             ``state``, ``actions``); ``"lerobot"`` and ``"openpi-libero"`` for LeRobot sinks only. None:
-            :func:`default_layout_name` (``"lerobot"`` for LeRobot sinks, ``"same"`` for HDF5 ones); for a LeRobot
-            sink without ``spec`` the layout returned is then None, which :func:`augment_dataset` resolves with
-            the spec it draws with (:func:`default_layout`).
+            :func:`default_layout_name` (``"lerobot"`` for LeRobot sinks, ``"same"`` for HDF5 ones).
         images: LeRobot image storage, ``"video"`` or ``"image"`` (PNG); default ``"video"``, and
             ``"image"`` for ``openpi-libero`` (what openpi's LIBERO conversion writes).
         source: the input dataset's path; the output may not be it.
@@ -1158,14 +1156,13 @@ def open_sink(
 
     if sink_format not in SINK_FORMATS:
         raise fail("format", f"is {sink_format!r}", f"use one of {', '.join(SINK_FORMATS)}")
-    deferred = layout is None and spec is None  # LeRobot's names need the spec's cameras: augment_dataset has them
     if layout is None:
         layout = default_layout_name(sink_format)
     if layout not in LAYOUTS:
         raise fail("layout", f"is {layout!r}", f"use one of {', '.join(LAYOUTS)}")
-    if layout == "lerobot" and spec is None and not deferred:
-        raise fail("spec", "layout 'lerobot' names features after the spec's cameras",
-                   "pass the source's spec (or no layout: augment_dataset then names them after its spec)")  # fmt: skip
+    if layout == "lerobot" and spec is None:
+        raise fail("spec", "layout 'lerobot' (a LeRobot sink's default) names features after the spec's cameras",
+                   "pass the source's spec, or layout='same' to keep the source's names")  # fmt: skip
     if images not in (None, "video", "image"):
         raise fail("images", f"is {images!r}", "use video or image")
     if images is not None and not sink_format.startswith("lerobot"):
@@ -1187,16 +1184,14 @@ def open_sink(
         from aimbot.datasets.spec import Spec, load_spec
 
         version = "v2.1" if sink_format == "lerobot-v21" else "v3.0"
-        function: Layout | None = same_layout
         if layout == "openpi-libero":
             fmt = dataclasses.replace(OPENPI_LIBERO_FORMAT, version=version, fps=fps, images=images or "image")  # type: ignore[arg-type]
-            function = to_openpi_libero
+            function: Layout = to_openpi_libero
         else:
             fmt = LeRobotFormat(version=version, fps=fps, images=images or "video")  # type: ignore[arg-type]
+            function = same_layout
             if layout == "lerobot":
-                function = (
-                    None if deferred else LeRobotNames.for_spec(spec if isinstance(spec, Spec) else load_spec(spec))
-                )
+                function = LeRobotNames.for_spec(spec if isinstance(spec, Spec) else load_spec(spec))
         return LeRobotWriter(Path(path), fmt, tasks=list(source_metadata.get("tasks") or ())), function
     if layout != "same":
         raise fail("layout", f"{layout!r} needs a LeRobot format", "use --format lerobot-v21 or lerobot-v30")
