@@ -34,6 +34,10 @@ def test_the_drawable_dataset_holds_the_regenerated_frames_upright(drawable, reg
     from aimbot.datasets.spec import episode_inputs, load_spec, parse_spec
 
     info = with_feature_metadata(json.loads((drawable / "meta/info.json").read_text()))
+    # LeRobot's names by default: its policies classify them and its editing tools take them (no '/')
+    cameras = {f"observation.images.{name}{suffix}" for name in CAMERAS for suffix in ("", "_depth")}
+    assert cameras | {"observation.state", "action", "camera.agentview.cam_from_world"} <= set(info["features"])
+    assert not any("/" in name for name in info["features"])
     record = info["aimbot"]["drawable"]
     assert record["rgb_has_cues"] is False
     spec = parse_spec(record["spec"], source="info.json")
@@ -71,15 +75,17 @@ def test_lerobot_reads_it_and_draw_cues_draws_the_core_pixels(drawable, tmp_path
 
 def test_the_finger_qpos_rule_travels_into_the_drawable_dataset(recorded_demos: Path, tmp_path: Path):
     """``--open-rule finger_qpos`` with ``--format lerobot-v30``: the spec in info.json keeps the official
-    LIBERO gripper rule and reads it from the dataset's own columns."""
+    LIBERO gripper rule and reads it from the dataset's own columns; here with ``layout="same"``, which keeps the
+    regenerated file's names."""
     from aimbot.datasets.lerobot import LeRobotReader, with_feature_metadata
     from aimbot.datasets.regenerate import RegenerateConfig, regenerate_dataset
     from aimbot.datasets.spec import end_effector_poses, parse_spec, resolve
 
     out = tmp_path / "official"
     config = RegenerateConfig(CAMERAS, WIDTH, HEIGHT, "states", open_rule="finger_qpos")
-    regenerate_dataset(recorded_demos, out, config, progress=False, limit=1, sink_format="lerobot-v30")
+    regenerate_dataset(recorded_demos, out, config, progress=False, limit=1, sink_format="lerobot-v30", layout="same")
     info = with_feature_metadata(json.loads((out / "meta/info.json").read_text()))
+    assert {"obs/agentview_image", "obs/robot0_gripper_qpos", "actions"} <= set(info["features"])
     spec = parse_spec(info["aimbot"]["drawable"]["spec"])
     assert (spec.gripper.reduce, spec.gripper.open_when, spec.gripper.threshold) == ("min_abs", "above", 0.035)
     episode = LeRobotReader(out).read_episode(0)
