@@ -194,7 +194,9 @@ def robomimic_outputs(tmp_path_factory, cli):
     outputs = {}
     for sink in ("lerobot-v30", "lerobot-v21"):
         outputs[sink] = base / sink
-        done = cli.run("augment", str(source), str(outputs[sink]), "--spec", str(spec), "--format", sink, "--quiet")
+        # a source without language or environment name gets no task, which LeRobot cannot load: name one
+        done = cli.run("augment", str(source), str(outputs[sink]), "--spec", str(spec), "--format", sink,
+                       "--instruction", TASK, "--quiet")  # fmt: skip
         assert done.returncode == 0, done.stderr[-3000:] + done.stdout[-2000:]
     return outputs
 
@@ -305,12 +307,14 @@ def test_default_names_of_a_robomimic_source_are_what_lerobot_07_loads_and_edits
     assert meta["lerobot_version"].startswith("0.7.") and meta["num_frames"] == 2 * ROBOMIMIC_LENGTH
     assert set(meta["camera_keys"]) == ROBOMIMIC_CAMERAS
     assert not [w for w in edits["warnings"] if "depth_unit" in w or "Unknown fields" in w], edits["warnings"]
-    # Statistics by feature name, depth included: what LeRobot finds is what aimbot wrote under that name.
+    # Statistics by feature name, depth included: what LeRobot finds is what aimbot wrote under that name (metres),
+    # in the millimetres LeRobot's depth default promises (the feature's depth_unit tells it how to convert).
     depth = ["observation.images.front_depth", "observation.images.wrist_depth"]
     assert {*depth, "observation.state", "camera.front.cam_from_world"} <= set(edits["stats_keys"])
     written = json.loads((out / "meta/stats.json").read_text())
     for key in depth:
-        np.testing.assert_allclose(np.ravel(meta["stats"][key]["mean"]), np.ravel(written[key]["mean"]), err_msg=key)
+        found, metres = np.ravel(meta["stats"][key]["mean"]), np.ravel(written[key]["mean"])
+        np.testing.assert_allclose(found, 1000.0 * metres, rtol=1e-6, err_msg=key)
     assert (edits["deleted"]["episodes"], edits["deleted"]["frames"]) == (1, ROBOMIMIC_LENGTH)
     assert {"observation.state", "action", "camera.front.cam_from_world"} <= set(edits["recomputed_stats_keys"])
 
@@ -334,4 +338,4 @@ def test_older_lerobot_reads_the_default_layout(journey, robomimic_outputs, sink
     assert meta["num_frames"] == 2 * ROBOMIMIC_LENGTH and set(meta["camera_keys"]) == ROBOMIMIC_CAMERAS
     written = LeRobotReader(robomimic_outputs[sink]).read_episode(0).columns["observation.state"]
     loaded = np.load(work["robomimic"] / "frames.npz")["observation.state"]
-    np.testing.assert_array_equal(loaded[: len(written)], written)
+    np.testing.assert_array_equal(loaded[: len(written)], written.astype(np.float32))  # LeRobot's float32 tensors
