@@ -152,17 +152,19 @@ def add_commands(subparsers: Any) -> None:
     augment.add_argument("--layout", choices=("lerobot", "same", "openpi-libero"), default=None,
                          help="lerobot (default for lerobot-*): LeRobot's feature names (observation.images.<cam>, "
                          "observation.images.<cam>_depth, observation.state, action; what LeRobot's policies, stats "
-                         "and editing tools expect), whatever the source's names; same (default for hdf5 and "
-                         "libero-hdf5): keep the source's keys, '/' included (for tools that read those keys, and "
-                         "for --keep-raw); openpi-libero: openpi's LIBERO features image, wrist_image, state, "
-                         "actions (LeRobot sinks)")  # fmt: skip
+                         "and editing tools expect), whatever the source's names; same: keep the source's keys, '/' "
+                         "included (for tools that read those keys, and for --keep-raw; the hdf5 formats' only "
+                         "layout: robomimic's keys, LIBERO's for libero-hdf5); openpi-libero: openpi's LIBERO "
+                         "features image, wrist_image, state, actions (LeRobot sinks)")  # fmt: skip
     augment.add_argument(
         "--images",
         choices=("video", "image"),
         default=None,
         help="LeRobot image storage: mp4 video or PNG (default: video; PNG for openpi-libero)",
     )
-    augment.add_argument("--keep-raw", action="store_true", help="also keep the unaugmented images as <key>_raw")
+    augment.add_argument("--keep-raw", action="store_true",
+                         help="also keep the unaugmented images as <key>_raw (with --layout same or an hdf5 format: "
+                         "LeRobot would take the copy as another camera)")  # fmt: skip
     augment.add_argument("--instruction", default=None,
                          help="language instruction for episodes without one (default: the env name)")  # fmt: skip
     add_hidden_alias(augment, "--task", "instruction")
