@@ -154,6 +154,7 @@ def main() -> None:
     size = args.size
     draws = {"fixed": aimbot.shooting_line, "wrist": aimbot.reticle}
     draws_inplace = {"fixed": aimbot.shooting_line_inplace, "wrist": aimbot.reticle_inplace}
+    drawers = {kind: aimbot.ViewDrawer(kind=kind, quat_order="xyzw") for kind in ("fixed", "wrist")}
     baselines = {"fixed": render_on_fixed_camera, "wrist": render_on_wrist_camera}
 
     def aimbot_view(name: str, draw):
@@ -172,6 +173,16 @@ def main() -> None:
             ee = aimbot.EndEffector(f["position"], f["quat"], f["is_open"], "xyzw")
             draw(view["scratch"], view["depth"], camera, ee)
             return int(view["scratch"][0, 0, 0])
+
+        return run
+
+    def drawer_view(name: str, drawer, inplace: bool = False):
+        def run(f: dict) -> int:
+            view = f[name]
+            image = view["scratch"] if inplace else view["rgb"]
+            out = drawer.draw(image, view["depth"], view["K"], view["pose"], f["position"], f["quat"], f["is_open"],
+                              inplace=inplace)  # fmt: skip
+            return int(out[0, 0, 0])
 
         return run
 
@@ -209,8 +220,10 @@ def main() -> None:
         cases = {
             "baseline (paper transcription)": baseline_view(name, baselines[kind]),
             "copy floor (rgb.copy())": copy_floor(name),
-            "aimbot, new image": aimbot_view(name, draws[kind]),
-            "aimbot, in place": aimbot_inplace(name, draws_inplace[kind]),
+            "ViewDrawer, new image": drawer_view(name, drawers[kind]),
+            "ViewDrawer, in place": drawer_view(name, drawers[kind], inplace=True),
+            "objects + cue, new image": aimbot_view(name, draws[kind]),
+            "objects + cue, in place": aimbot_inplace(name, draws_inplace[kind]),
         }
         seconds = {}
         for label, fn in cases.items():
@@ -220,7 +233,7 @@ def main() -> None:
         baseline_s, floor_s = seconds["baseline (paper transcription)"], seconds["copy floor (rgb.copy())"]
         for label, value in seconds.items():
             line = f"    {name:18s} {kind:5s} {label:31s}: {value * 1e6:8.1f} us/view"
-            if label.startswith("aimbot"):
+            if label.startswith(("ViewDrawer", "objects")):
                 form = label.split(", ")[1]
                 within = value / floor_s
                 verdict = "ok" if within <= FLOOR_TARGETS[form] else "ABOVE TARGET"
@@ -231,15 +244,20 @@ def main() -> None:
             print(line)
     print(f"  repeat way: per frame the fastest of {args.repeats} back-to-back calls, averaged over the frames")
     for name, kind in CAMERAS.items():
-        baseline, ours = baseline_view(name, baselines[kind]), aimbot_view(name, draws[kind])
-        baseline_s = per_view_seconds(baseline, frames, args.repeats)
-        ours_s = per_view_seconds(ours, frames, args.repeats)
-        ratio = baseline_s / ours_s
-        verdict = "ok" if ratio >= TARGET else "BELOW TARGET"
-        print(
-            f"    {name:18s} {kind:5s} baseline {baseline_s * 1e6:7.1f} us/view, aimbot (new image) "
-            f"{ours_s * 1e6:6.1f} us/view  {ratio:5.1f}x faster (target >= {TARGET:.0f}x: {verdict})"
-        )
+        baseline_s = per_view_seconds(baseline_view(name, baselines[kind]), frames, args.repeats)
+        floor_s = per_view_seconds(copy_floor(name), frames, args.repeats)
+        print(f"    {name:18s} {kind:5s} baseline {baseline_s * 1e6:7.1f} us/view, copy floor {floor_s * 1e6:4.1f} us")
+        for label, fn in (
+            ("ViewDrawer", drawer_view(name, drawers[kind])),
+            ("objects + cue", aimbot_view(name, draws[kind])),
+        ):
+            ours_s = per_view_seconds(fn, frames, args.repeats)
+            ratio = baseline_s / ours_s
+            verdict = "ok" if ratio >= TARGET else "BELOW TARGET"
+            print(
+                f"      {label} (new image) {ours_s * 1e6:6.1f} us/view  {ratio:5.1f}x faster "
+                f"(target >= {TARGET:.0f}x: {verdict}), {ours_s / floor_s:4.2f}x the copy floor"
+            )
     # Where the time goes, per view, in the stream way (each part timed alone on the same frames): the wrist
     # view's objects, the output image, and each cue given prebuilt objects (copy included); what the cue
     # adds to the copy is the march, the drawing and the checks around them.
@@ -278,8 +296,16 @@ def main() -> None:
         return (code, view["scratch"], depth, scale, camera.K, camera.cam_from_world, ee.position, ee.quat,
                 False, settings.record, ee.is_open, False, settings.max_steps)  # fmt: skip
 
+    from aimbot.stream import _stream_view
+
+    def stream_arguments(f: dict, name: str, code: int) -> tuple:
+        view = f[name]
+        return (code, view["scratch"], view["depth"], view["K"], view["pose"], f["position"], f["quat"], False,
+                settings.record, f["is_open"], settings.max_steps)  # fmt: skip
+
     for f in frames:
         f["kernel"] = {"agentview": kernel_arguments(f, "agentview", LINE), wrist: kernel_arguments(f, wrist, RETICLE)}
+        f["stream"] = {"agentview": stream_arguments(f, "agentview", LINE), wrist: stream_arguments(f, wrist, RETICLE)}
     parts = {
         "Camera(K, cam_from_world, W, H)": lambda f: aimbot.Camera(f[wrist]["K"], f[wrist]["pose"], size, size),
         "EndEffector(position, quat, is_open, order)": lambda f: aimbot.EndEffector(
@@ -290,6 +316,9 @@ def main() -> None:
         "shooting_line kernel alone": lambda f: _untraced_cue_frame(*f["kernel"]["agentview"]),
         "reticle kernel alone": lambda f: _untraced_cue_frame(*f["kernel"][wrist]),
         "dispatch alone (same argument types)": lambda f: returns_at_once(*f["kernel"]["agentview"]),
+        "ViewDrawer's kernel alone, line": lambda f: _stream_view(*f["stream"]["agentview"]),
+        "ViewDrawer's kernel alone, reticle": lambda f: _stream_view(*f["stream"][wrist]),
+        "its dispatch alone (same argument types)": lambda f: returns_at_once(*f["stream"]["agentview"]),
     }
     print("  parts (stream way):")
     part_s = {}
@@ -301,6 +330,13 @@ def main() -> None:
     for cue in ("shooting_line", "reticle"):
         python_s = part_s[f"{cue}, prebuilt objects"] - part_s[f"{cue} kernel alone"] - floor_s
         print(f"    {cue}: Python around the kernel (prebuilt - kernel alone - copy floor): {python_s * 1e6:5.1f} us")
+    for name, kind in CAMERAS.items():
+        cue = "line" if kind == "fixed" else "reticle"
+        inplace_s = stream_seconds(drawer_view(name, drawers[kind], inplace=True), frames, args.calls)
+        python_s = inplace_s - part_s[f"ViewDrawer's kernel alone, {cue}"]
+        print(
+            f"    ViewDrawer.draw, {cue}: Python around its kernel (in place - kernel alone): {python_s * 1e6:4.1f} us"
+        )
 
 
 if __name__ == "__main__":

@@ -24,7 +24,7 @@ from make_golden import CUE_NAMES, GOLDEN_SIZE, cue_panel, preset_panel  # noqa:
 def panels() -> dict[str, np.ndarray]:
     """Every preset's golden panel (fixed and wrist views, open and closed), every extra cue's, the batch path
     (both kinds, a moving camera, a strided depth stack), the cue layers (one view, a batch, DrawCues' layer
-    canvas), the float-image route of aimbot.torch and the traces."""
+    canvas), the float-image route of aimbot.torch, ViewDrawer's compiled call and the traces."""
     out = {f"preset/{name}": preset_panel(name, *GOLDEN_SIZE) for name in PRESETS}
     out.update({f"cues/{name}": cue_panel(name, *GOLDEN_SIZE) for name in CUE_NAMES})
     scene = synthetic.Scene()
@@ -59,6 +59,11 @@ def panels() -> dict[str, np.ndarray]:
         render_view(kind, layer_canvas, depth_map, camera, ee.frame(0), PRESETS["default"], None, traced=False,
                     float_canvas=True)  # fmt: skip
         out[f"layer_canvas/{kind}"] = layer_canvas
+        first = ee.frame(0)
+        out[f"stream/{kind}"] = aimbot.ViewDrawer(kind=kind, quat_order=first.quat_order).draw(
+            np.array(image), np.array(depth_map, dtype=np.float32), np.array(camera.K), np.array(camera.cam_from_world),
+            np.array(first.position), np.array(first.quat), bool(first.is_open),
+        )  # fmt: skip
         traced = aimbot.trace(depth_map, camera, ee.frame(0), kind=kind)
         out[f"trace/{kind}"] = np.concatenate([traced.ray, traced.visible, [traced.last_visible]])
     batch = aimbot.trace_batch(wrist_depth, moving, ee, kind="wrist")

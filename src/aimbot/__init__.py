@@ -43,6 +43,7 @@ from aimbot.render import (
     shooting_line,
     shooting_line_inplace,
 )
+from aimbot.stream import ViewDrawer
 from aimbot.style import DEFAULT_STYLE, PRESETS, CenterDotSizes, Color, GraspSense, Jitter, Style
 from aimbot.trace import Trace, TraceBatch, TraceConfig, trace, trace_batch
 from aimbot.warm import warmup
@@ -75,6 +76,7 @@ __all__ = [
     "TraceConfig",
     "TrajectoryCue",
     "View",
+    "ViewDrawer",
     "annotate",
     "augment",
     "axis_angle_to_matrix",

@@ -67,27 +67,44 @@ BACKGROUND_NOTICE = (
 _KERNELS: dict[Kernel, bool] = {}  # every kernel, in definition order: whether it is inlined
 
 
+class Refused(Exception):  # noqa: N818 - not an error: the caller takes its general path
+    """Raised by a call of a :class:`Kernel` with ``accepts`` whose arguments it does not accept."""
+
+
 class Kernel(CPUDispatcher):
     """numba's CPU dispatcher whose calls without compiled code go through :data:`FIRST_CALLS`.
 
     numba calls ``_compile_for_args`` when no compiled version matches the argument types, and calls what it
-    returns with the arguments: compiled code, or (here) the kernel's uncompiled twin.
+    returns with the arguments: compiled code, or (here) the kernel's uncompiled twin. A kernel given
+    ``accepts`` (:func:`kernel`) raises :class:`Refused` there instead for arguments that predicate refuses:
+    such a kernel is compiled for one set of argument types only, and numba's own C-level match of the types
+    is its gate on a warm call, at no cost.
     """
 
+    accepts: Callable[[tuple[Any, ...]], bool] | None = None
+
     def _compile_for_args(self, *args: Any, **kws: Any) -> Any:
+        if self.accepts is not None and not self.accepts(args):
+            raise Refused(self.py_func.__qualname__)
         return FIRST_CALLS.route(self, args, kws)
 
     def _compile_now(self, args: tuple[Any, ...], kws: dict[str, Any]) -> Any:
         return super()._compile_for_args(*args, **kws)  # type: ignore[misc]
 
 
-def kernel(function: F | None = None, *, inline: bool = False) -> Any:
+def kernel(
+    function: F | None = None, *, inline: bool = False, accepts: Callable[[tuple[Any, ...]], bool] | None = None
+) -> Any:
     """Compile ``function`` with numba (``@kernel`` or ``@kernel(inline=True)`` for small helpers).
 
     Options: cached on disk (no recompilation per process), the GIL released (threads can run kernels
     side by side), and NumPy's error model: float division follows IEEE (the kernels guard every
     divisor), which spares a zero check per division in the inner loops (about a tenth of the time
     of a shooting line). The first call without compiled code runs as :class:`Kernel` says.
+
+    ``accepts``: for a kernel compiled for one set of argument types only (a public entry point's fast path),
+    the predicate on a call's arguments saying whether they have those types; a call whose types have no
+    compiled code and that it refuses raises :class:`Refused` rather than compiling another version.
     """
 
     def decorate(python_function: F) -> Kernel:
@@ -100,6 +117,7 @@ def kernel(function: F | None = None, *, inline: bool = False) -> Any:
         }
         dispatcher = Kernel(py_func=python_function, locals={}, targetoptions=options)
         dispatcher.enable_caching()
+        dispatcher.accepts = accepts
         _KERNELS[dispatcher] = inline
         return dispatcher
 

@@ -19,13 +19,14 @@ def warmup() -> float:
     """Compile every kernel behind aimbot's cue calls now, or load it from numba's on-disk cache, so that no later
     call of this process waits for a compiler or draws with the slower uncompiled kernels.
 
-    What it compiles: the shooting line and the reticle (one view, and a batch with a contiguous and a strided
-    depth stack), the march of :func:`aimbot.trace` / :func:`aimbot.trace_batch`, the extra cues of
-    :func:`aimbot.draw_cues` and :func:`aimbot.chunk_positions`, the cue layers of :func:`aimbot.cue_layer` and
-    :func:`aimbot.cue_layer_batch`, the drawing primitives (:func:`aimbot.draw_line`,
-    ``draw_disc``, ``draw_circle``), the float-image route of :class:`aimbot.torch.DrawCues`, and the checks and
-    derived matrices of :class:`aimbot.Camera` and :class:`aimbot.EndEffector` (one frame and many): each for
-    the argument types those calls pass, on tiny 8x8 inputs.
+    What it compiles: the shooting line and the reticle (one view, one view from raw arrays by
+    :class:`aimbot.ViewDrawer`, and a batch with a contiguous and a strided depth stack), the march of
+    :func:`aimbot.trace` / :func:`aimbot.trace_batch`, the extra cues of :func:`aimbot.draw_cues` and
+    :func:`aimbot.chunk_positions`, the cue layers of :func:`aimbot.cue_layer` and :func:`aimbot.cue_layer_batch`,
+    the drawing primitives (:func:`aimbot.draw_line`, ``draw_disc``, ``draw_circle``), the float-image route of
+    :class:`aimbot.torch.DrawCues`, and the checks and derived matrices of :class:`aimbot.Camera` and
+    :class:`aimbot.EndEffector` (one frame and many): each for the argument types those calls pass, on tiny 8x8
+    inputs.
 
     How long it takes (benchmarks/bench_first_call.py): with an empty cache about a minute on 2 idle cores, 289 s
     on 2 cores under a load of 12-17 (the machine's one background compile, if one is running, is waited for instead of
@@ -56,6 +57,7 @@ def _call_every_kernel() -> None:
     from aimbot.end_effector import EndEffector
     from aimbot.geometry import matrix_to_quat
     from aimbot.render import cue_layer_batch, render_batch, render_view, reticle, shooting_line
+    from aimbot.stream import ViewDrawer
     from aimbot.style import DEFAULT_STYLE
     from aimbot.trace import trace, trace_batch
 
@@ -82,6 +84,8 @@ def _call_every_kernel() -> None:
     inputs = CueInputs(history=np.zeros((2, 3)), chunk=np.zeros((2, 3)))
     for kind in ("fixed", "wrist"):
         shooting_line(rgb, depth, camera, ee) if kind == "fixed" else reticle(rgb, depth, camera, ee)
+        ViewDrawer(kind=kind, quat_order="xyzw").draw(rgb, depth.copy(), k, np.eye(4), np.array([0.0, 0.0, 0.5]),
+                                                     np.array([0.0, 0.0, 0.0, 1.0]), True)  # fmt: skip
         trace(depth, camera, ee, kind=kind)
         trace_batch(depths, moving, frames, kind=kind)
         for cameras in (camera, moving):
