@@ -27,6 +27,8 @@ DATA_PARAMETERS = {
     aimbot.trace_batch: ("depth", "camera", "ee"),
     aimbot.metric_depth: ("depth",),
     aimbot.sim.metric_depth: ("depth_buffer",),
+    aimbot.ViewDrawer: (),  # options only, bound for a stream
+    aimbot.ViewDrawer.draw: ("self", "rgb", "depth", "K", "cam_from_world", "position", "quat", "is_open"),
 }
 
 
