@@ -776,28 +776,12 @@ def _draw_stack(
     if stack.extras:
         _check_data(stack, inputs)
     holding = core is not None and core.grasp is not None and bool(grasped(ee, core)[0])
-    return _draw_stack_trusted(kind, image, depth_array, scale, camera, ee, stack, inputs, holding)
-
-
-def _draw_stack_trusted(
-    kind: ViewKind,
-    image: Image,
-    depth: NDArray[np.float32],
-    scale: float,
-    camera: Camera,
-    ee: EndEffector,
-    stack: CueStack,
-    inputs: CueInputs,
-    holding: bool,
-) -> Trace | None:
-    """Draw the extras of ``stack``, then its core cue, into ``image``; trusts every input, checks none
-    (:func:`_draw_stack` checked them: :func:`aimbot.render.check_view` for the image, ``depth`` and ``scale``;
-    the data ``inputs`` the extras need; ``holding`` the core style's grasp state)."""
+    # The kernels take C-contiguous images: draw the extras and the core cue on one copy, write it back once.
+    target = image if image.flags.c_contiguous else np.ascontiguousarray(image)
     if stack.extras:
-        target = image if image.flags.c_contiguous else np.ascontiguousarray(image)
         _draw_extras(
             target,
-            depth,
+            depth_array,
             scale,
             camera.projection,
             ee.position,
@@ -806,11 +790,10 @@ def _draw_stack_trusted(
             inputs.base_pose,
             stack.params(camera.shape),
         )
-        if target is not image:
-            image[...] = target
-    if stack.style is None:
-        return None
-    return draw_view_trusted(kind, image, depth, scale, camera, ee, stack.style, holding)
+    trace = None if core is None else draw_view_trusted(kind, target, depth_array, scale, camera, ee, core, holding)
+    if target is not image:
+        image[...] = target
+    return trace
 
 
 #: The batch function a single-view error about a frame axis points to.
