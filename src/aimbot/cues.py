@@ -13,7 +13,7 @@ is sampled every ``Occlusion.step_m`` metres and only its visible runs are drawn
 from __future__ import annotations
 
 import json
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -965,15 +965,27 @@ def augment(
     core = stack.style
     per_camera = core is not None and core.jitter is not None and core.jitter.frame == "camera"
     drawn_ee = ee if core is None or per_camera else jittered(ee, core)
-
-    def draw(view: View, out: Image) -> Trace | None:
-        if view.camera.num_frames is not None or drawn_ee.num_frames is not None:
-            check_single_frame(view.camera, drawn_ee, SEVERAL_FRAMES)
-        # Camera-frame jitter: each camera its own error.
-        view_ee = jittered(ee, core, view.camera) if core is not None and per_camera else drawn_ee
-        return _draw_stack(view.kind, out, view.depth, view.camera, view_ee, stack, checked, view.depth_scale)
-
-    return _augment_views(views, draw, strict)
+    images: dict[str, Image] = {}
+    traces: dict[str, Trace | None] = {}
+    errors: dict[str, str] = {}
+    for name, view in views.items():
+        try:
+            out = check_rgb(view.rgb, name=f"views[{name!r}].rgb").copy()
+            if view.camera.num_frames is not None or drawn_ee.num_frames is not None:
+                check_single_frame(view.camera, drawn_ee, SEVERAL_FRAMES)
+            # Camera-frame jitter: each camera its own error.
+            view_ee = jittered(ee, core, view.camera) if core is not None and per_camera else drawn_ee
+            traces[name] = _draw_stack(
+                view.kind, out, view.depth, view.camera, view_ee, stack, checked, view.depth_scale
+            )
+            images[name] = out
+        except InputError as error:  # a bad view raises naming it, or is returned unchanged with its reason
+            if strict:
+                raise type(error)(f"views[{name!r}]: {error}") from None
+            images[name] = np.asarray(view.rgb)
+            traces[name] = None
+            errors[name] = str(error)
+    return Augmented(images, traces, errors)
 
 
 def annotate(
@@ -991,27 +1003,6 @@ def annotate(
     """
     warn_deprecated("aimbot.annotate()", "call aimbot.augment(views, ee, style=..., inputs=...)")
     return augment(views, ee, style=cues, inputs=inputs, strict=strict)
-
-
-def _augment_views(views: Mapping[str, View], draw: Callable[[View, Image], Trace | None], strict: bool) -> Augmented:
-    """``draw(view, out)`` into a copy ``out`` of each view's RGB; the :class:`~aimbot.Augmented` of
-    :func:`augment`: a bad view raises naming it, or with ``strict=False`` is returned unchanged with its
-    reason."""
-    images: dict[str, Image] = {}
-    traces: dict[str, Trace | None] = {}
-    errors: dict[str, str] = {}
-    for name, view in views.items():
-        try:
-            out = check_rgb(view.rgb, name=f"views[{name!r}].rgb").copy()
-            traces[name] = draw(view, out)
-            images[name] = out
-        except InputError as error:
-            if strict:
-                raise type(error)(f"views[{name!r}]: {error}") from None
-            images[name] = np.asarray(view.rgb)
-            traces[name] = None
-            errors[name] = str(error)
-    return Augmented(images, traces, errors)
 
 
 __all__ = [
