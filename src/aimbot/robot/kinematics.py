@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from aimbot.errors import fail
+from aimbot.geometry import rigid_transform
 
 # Craig-convention (modified) DH parameters of the Panda, one row per joint: (a_{i-1} [m], d_i [m],
 # alpha_{i-1} [rad]), from Franka's "Robot and interface specifications".
@@ -206,13 +207,6 @@ def _panda_model() -> KinematicModel:
     )
 
 
-def _pose_of(position: np.ndarray, rotation: np.ndarray) -> np.ndarray:
-    out = np.eye(4)
-    out[:3, :3] = np.asarray(rotation).reshape(3, 3)
-    out[:3, 3] = position
-    return out
-
-
 def _robosuite_model(robot: str) -> KinematicModel:
     """robosuite's MJCF of ``robot`` with its default gripper, run by MuJoCo (extra ``sim``)."""
     try:
@@ -249,8 +243,8 @@ def _robosuite_model(robot: str) -> KinematicModel:
         for row, values in enumerate(q):
             data.qpos[addresses] = values
             mujoco.mj_kinematics(model, data)
-            world_from_root = _pose_of(data.xpos[root], data.xmat[root])
-            world_from_link = _pose_of(data.site_xpos[site], data.xmat[hand])
+            world_from_root = rigid_transform(data.xmat[root].reshape(3, 3), data.xpos[root])
+            world_from_link = rigid_transform(data.xmat[hand].reshape(3, 3), data.site_xpos[site])
             out[row] = np.linalg.inv(world_from_root) @ world_from_link
         return out
 
