@@ -279,6 +279,8 @@ class EndEffectorFeatures:
 
 
 _FINITE_FIX = "store finite values (repair or drop that sample)"
+#: A camera -> the misaligned end-effector poses its cue is drawn for (:meth:`DrawCues._misalignment`).
+Misalignment = Callable[[CameraFeatures], torch.Tensor]
 #: The key of a camera's cue layer beside its image's key (``DrawCues(output="layer")``).
 LAYER_SUFFIX = "_cues"
 
@@ -345,8 +347,9 @@ class DrawCues:
         device = first.device
         with self._naming_features():
             pose, _, is_open, width, _ = self.ee.read(sample, leading, self.dtype, device)
+            misalign = self._misalignment(sample, leading)
         return self._per_camera(
-            sample, lambda camera: self._draw_by_engine(sample, camera, leading, pose, is_open, width)
+            sample, lambda camera: self._draw_by_engine(sample, camera, leading, pose, is_open, width, misalign)
         )
 
     def _per_camera(self, sample: Mapping[str, Any], draw: Callable[[CameraFeatures], torch.Tensor]) -> dict[str, Any]:
@@ -368,10 +371,11 @@ class DrawCues:
         pose: torch.Tensor,
         is_open: torch.Tensor,
         width: torch.Tensor | None,
+        misalign: Misalignment | None,
     ) -> torch.Tensor:
         """One camera's images ``(*leading, ...)`` with cues drawn by the tensor engine, for the poses
         ``(N, 4, 4)`` and gripper states ``(N,)`` of the ``N = prod(leading)`` frames, misaligned first by the
-        style's jitter as the core misaligns them (:meth:`_misaligned`)."""
+        style's jitter as the core misaligns them (``misalign``, from :meth:`_misalignment`)."""
         image = _image(sample, camera.image)
         if tuple(image.shape[:-3]) != leading:
             raise fail(camera.image, f"has shape {tuple(image.shape)}", f"pass leading axes {leading} as the others")
@@ -380,8 +384,8 @@ class DrawCues:
         depth = depth.reshape(views.shape[0], *depth.shape[len(leading) :])
         K = self._matrix(sample, camera.K, leading, (3, 3), pose.device, self.dtype)
         cam_from_world = self._cam_from_world(sample, camera, leading, pose, pose.device, self.dtype)
-        if self.style.jitter is not None:  # type: ignore[union-attr]
-            pose = self._misaligned(sample, camera, leading).to(pose)
+        if misalign is not None:
+            pose = misalign(camera).to(pose)
         style = unjittered(self.style)
         if self.output == "layer":
             layers = cue_layer(
@@ -462,13 +466,19 @@ class DrawCues:
         core_style = unjittered(style)
         with self._naming_features():
             ee = self.ee.end_effector(sample, style)
-        return self._per_camera(sample, lambda camera: self._draw_sample_view(sample, camera, ee, core_style))
+            misalign = self._misalignment(sample, ())
+        return self._per_camera(sample, lambda camera: self._draw_sample_view(sample, camera, ee, core_style, misalign))
 
     def _draw_sample_view(
-        self, sample: Mapping[str, Any], camera: CameraFeatures, ee: EndEffector, core_style: Style
+        self,
+        sample: Mapping[str, Any],
+        camera: CameraFeatures,
+        ee: EndEffector,
+        core_style: Style,
+        misalign: Misalignment | None,
     ) -> torch.Tensor:
         """One camera's image of one CPU sample with its cue drawn by the numba core, for the end-effector
-        ``ee`` as stored, misaligned first by the style's jitter as :meth:`_misaligned` misaligns it."""
+        ``ee`` as stored, misaligned first by the style's jitter (``misalign``, from :meth:`_misalignment`)."""
         cpu = torch.device("cpu")
         image = _image(sample, camera.image)
         last = channels_last_of(image[None])
@@ -485,9 +495,8 @@ class DrawCues:
             world_from_cam = ee.world_from_ee @ ee_from_cam.numpy().reshape(4, 4)
             core_camera = Camera.from_world_from_cam(K, world_from_cam, width, height)
         drawn_ee = ee
-        if self.style.jitter is not None:  # type: ignore[union-attr]
-            misaligned = self._misaligned(sample, camera, ())[0].numpy()
-            drawn_ee = EndEffector.from_matrix(misaligned, ee.is_open, ee.gripper_width_m)
+        if misalign is not None:
+            drawn_ee = EndEffector.from_matrix(misalign(camera)[0].numpy(), ee.is_open, ee.gripper_width_m)
         if self.output == "layer":
             target = torch.zeros((height, width, 4) if last else (4, height, width), dtype=torch.float32)
         else:
@@ -523,18 +532,29 @@ class DrawCues:
         ee_from_cam = self._matrix(sample, camera.ee_from_cam, leading, (4, 4), device, dtype)
         return invert_rigid(pose @ ee_from_cam)
 
-    def _misaligned(self, sample: Mapping[str, Any], camera: CameraFeatures, leading: tuple[int, ...]) -> torch.Tensor:
-        """The ``N`` poses ``(N, 4, 4)`` float64 on the CPU misaligned by the style's jitter as the core
-        misaligns them (:func:`aimbot.render.jittered`): keyed on the float64 pose, with ``frame="camera"``
-        also on the view's float64 ``cam_from_world``, and on the ``jitter_key`` feature when there is one."""
+    def _misalignment(self, sample: Mapping[str, Any], leading: tuple[int, ...]) -> Misalignment | None:
+        """The style's jitter on the ``N = prod(leading)`` frames (None for a style without one): a function
+        of a camera giving the poses ``(N, 4, 4)`` float64 on the CPU misaligned as the core misaligns them
+        (:func:`aimbot.render.jittered`): keyed on the float64 pose, with ``frame="camera"`` also on the
+        view's float64 ``cam_from_world``, and on the ``jitter_key`` feature when there is one.
+
+        The poses and keys are read once per call; with ``frame="ee"`` every camera sees the same
+        misaligned poses, drawn once."""
+        jitter = self.style.jitter  # type: ignore[union-attr]
+        if jitter is None:
+            return None
         cpu = torch.device("cpu")
         pose, _, _, _, extra = self.ee.read(sample, leading, torch.float64, cpu)
-        jitter = self.style.jitter  # type: ignore[union-attr]
-        assert jitter is not None
-        cam_from_world = None
-        if jitter.frame == "camera":
+        keys = sample_keys(pose[:, :3, :], extra)
+        if jitter.frame == "ee":
+            moved = jittered(pose, jitter, keys)
+            return lambda camera: moved
+
+        def per_camera(camera: CameraFeatures) -> torch.Tensor:
             cam_from_world = self._cam_from_world(sample, camera, leading, pose, cpu, torch.float64)
-        return jittered(pose, jitter, sample_keys(pose[:, :3, :], extra), cam_from_world)
+            return jittered(pose, jitter, keys, cam_from_world)
+
+        return per_camera
 
     def _matrix(
         self,
