@@ -35,7 +35,20 @@ def poses(count: int, seed: int = 0) -> list[aimbot.EndEffector]:
     return out
 
 
-def scene_frames(size: int, count: int) -> tuple[aimbot.Camera, np.ndarray, np.ndarray, list[tuple]]:
+def stacked(frame_poses: list[aimbot.EndEffector]) -> aimbot.EndEffector:
+    """One batched :class:`aimbot.EndEffector` ``(F, ...)`` of single poses (those of :func:`poses`), in order."""
+    return aimbot.EndEffector(
+        np.stack([p.position for p in frame_poses]),
+        np.stack([p.quat for p in frame_poses]),
+        np.array([p.is_open for p in frame_poses]),
+        "xyzw",
+    )
+
+
+SceneFrames = tuple[aimbot.Camera, np.ndarray, np.ndarray, list[tuple]]
+
+
+def scene_frames(size: int, count: int) -> SceneFrames:
     """The fixed camera, its RGB and depth, and ``count`` wrist frames ``(ee, wrist camera, rgb, depth)`` of
     the synthetic scene at ``size x size``, one per pose of :func:`poses`."""
     scene = synthetic.Scene()
@@ -49,12 +62,14 @@ def scene_frames(size: int, count: int) -> tuple[aimbot.Camera, np.ndarray, np.n
 
 
 def per_view_seconds(fn, items, repeats: int = 5) -> float:
-    """Mean over frames of each frame's fastest of ``repeats`` back-to-back calls.
+    """Mean over frames of each frame's fastest of ``repeats`` back-to-back calls, after one untimed call on the
+    first frame (it compiles or loads the kernels).
 
     Each frame is timed warm, as it is right after the camera, renderer or decoder wrote it (a loop over
     hundreds of distinct 256x256 frames otherwise times DRAM reads of cold images, not the code); the
     baseline is timed the same way.
     """
+    fn(items[0])
     total = 0.0
     for item in items:
         best = float("inf")
@@ -66,14 +81,11 @@ def per_view_seconds(fn, items, repeats: int = 5) -> float:
     return total / len(items)
 
 
-def measure(frames: int = 200, size: int = 256) -> dict[str, dict[str, float]]:
+def measure(scene: SceneFrames) -> dict[str, dict[str, float]]:
     """Seconds per view of each cue (``shooting_line``, ``reticle``) for the paper transcription
-    (``"baseline"``) and aimbot (``"new image"``, ``"in place"``), timed on the same frames in one run."""
-    fixed, fixed_rgb, fixed_depth, items = scene_frames(size, frames)
-
-    def warm(fn):
-        fn(items[0])
-        return fn
+    (``"baseline"``) and aimbot (``"new image"``, ``"in place"``), timed on the frames of ``scene``
+    (:func:`scene_frames`) in one run."""
+    fixed, fixed_rgb, fixed_depth, items = scene
 
     scratch = fixed_rgb.copy()
     cases = {
@@ -93,7 +105,7 @@ def measure(frames: int = 200, size: int = 256) -> dict[str, dict[str, float]]:
         },
     }
     return {
-        cue: {variant: per_view_seconds(warm(fn), items) for variant, fn in variants.items()}
+        cue: {variant: per_view_seconds(fn, items) for variant, fn in variants.items()}
         for cue, variants in cases.items()
     }
 
@@ -105,17 +117,15 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=20_000)
     args = parser.parse_args()
     size = args.size
-    scene = synthetic.Scene()
-    fixed = synthetic.fixed_camera(size, size)
-    fixed_rgb, fixed_depth = scene.render(fixed)
-    frame_poses = poses(args.frames)
-    visible = np.mean([aimbot.trace(fixed_depth, fixed, ee).start_visible for ee in frame_poses])
-    lengths = np.mean([len(aimbot.trace(fixed_depth, fixed, ee).visible) for ee in frame_poses])
+    scene = scene_frames(size, args.frames)
+    fixed, fixed_rgb, fixed_depth, frames = scene
+    visible = np.mean([aimbot.trace(fixed_depth, fixed, ee).start_visible for ee, *_ in frames])
+    lengths = np.mean([len(aimbot.trace(fixed_depth, fixed, ee).visible) for ee, *_ in frames])
     print(
         f"aimbot core benchmark: {size}x{size}, {args.frames} frames, one core; EE visible on the fixed view in "
         f"{visible:.0%} of frames, {lengths:.0f} ray points marched on average"
     )
-    for cue, seconds in measure(args.frames, size).items():
+    for cue, seconds in measure(scene).items():
         baseline = seconds["baseline"]
         print(f"  {cue:14s} baseline (paper transcription, Python loop + PIL): {baseline * 1e6:9.1f} us/view")
         for variant in ("new image", "in place"):
@@ -127,16 +137,9 @@ def main() -> None:
             )
 
     batch_poses = poses(args.batch, seed=1)
-    ee = aimbot.EndEffector(
-        np.stack([p.position for p in batch_poses]),
-        np.stack([p.quat for p in batch_poses]),
-        np.array([p.is_open for p in batch_poses]),
-        "xyzw",
-    )
+    ee = stacked(batch_poses)
     depths = np.broadcast_to(fixed_depth, (args.batch, size, size))
-    aimbot.trace_batch(
-        depths[:10], fixed, aimbot.EndEffector(ee.position[:10], ee.quat[:10], ee.is_open[:10], ee.quat_order)
-    )
+    aimbot.trace_batch(depths[:10], fixed, stacked(batch_poses[:10]))
     start = time.perf_counter()
     batch = aimbot.trace_batch(depths, fixed, ee)
     seconds = time.perf_counter() - start
@@ -147,15 +150,8 @@ def main() -> None:
         f"mean {batch.num_points.mean():.0f} points/ray"
     )
     images = np.broadcast_to(fixed_rgb, (1000, size, size, 3)).copy()
-    aimbot.render_batch(
-        images[:2],
-        depths[:2],
-        fixed,
-        aimbot.EndEffector(ee.position[:2], ee.quat[:2], ee.is_open[:2], ee.quat_order),
-        kind="fixed",
-        inplace=True,
-    )
-    sub = aimbot.EndEffector(ee.position[:1000], ee.quat[:1000], ee.is_open[:1000], ee.quat_order)
+    aimbot.render_batch(images[:2], depths[:2], fixed, stacked(batch_poses[:2]), kind="fixed", inplace=True)
+    sub = stacked(batch_poses[:1000])
     start = time.perf_counter()
     aimbot.render_batch(images, depths[:1000], fixed, sub, kind="fixed", inplace=True)
     seconds = time.perf_counter() - start

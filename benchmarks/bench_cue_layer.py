@@ -23,7 +23,7 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 import aimbot  # noqa: E402
-from bench_core import per_view_seconds, scene_frames  # noqa: E402
+from bench_core import per_view_seconds, scene_frames, stacked  # noqa: E402
 
 
 def batch_seconds(run: Callable[[], object], repeats: int = 5) -> float:
@@ -70,18 +70,11 @@ def main() -> None:
         ),
     }
     for label, calls in one_view.items():
-        for call in calls:
-            call(frames[0])  # compile or load the kernels
         drawn, layer, blended = (per_view_seconds(call, frames) for call in calls)
         report(label, drawn, layer, blended)
 
     count = len(frames)
-    ees = aimbot.EndEffector(
-        np.stack([f[0].position for f in frames]),
-        np.stack([f[0].quat for f in frames]),
-        np.array([f[0].is_open for f in frames]),
-        "xyzw",
-    )
+    ees = stacked([f[0] for f in frames])
     batches = {
         "fixed": (np.broadcast_to(fixed_rgb, (count, size, size, 3)), np.stack([fixed_depth] * count), fixed),
         "wrist": (

@@ -19,7 +19,7 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import aimbot  # noqa: E402
 from aimbot import synthetic  # noqa: E402
-from bench_core import per_view_seconds, poses  # noqa: E402
+from bench_core import per_view_seconds, scene_frames  # noqa: E402
 
 HISTORY_POINTS, CHUNK_STEPS = 30, 16
 STACKS = ("trajectory", "axes", "chunk", "default+trajectory", "default+trajectory+axes+chunk")
@@ -31,19 +31,9 @@ def main() -> None:
     parser.add_argument("--size", type=int, default=256)
     args = parser.parse_args()
     size = args.size
-    scene = synthetic.Scene()
-    fixed = synthetic.fixed_camera(size, size)
-    fixed_rgb, fixed_depth = scene.render(fixed)
+    fixed, fixed_rgb, fixed_depth, wrist_frames = scene_frames(size, args.frames)
     chunk = synthetic.approach_chunk(CHUNK_STEPS)
-    frames = []
-    for ee in poses(args.frames):
-        wrist = synthetic.wrist_camera(ee, size, size)
-        frames.append((ee, wrist, *scene.render(wrist), synthetic.approach_history(ee, HISTORY_POINTS)))
-
-    def warm(fn):
-        fn(frames[0])
-        return fn
-
+    frames = [(*f, synthetic.approach_history(f[0], HISTORY_POINTS)) for f in wrist_frames]
     views = {
         "fixed": (lambda f: (fixed_rgb, fixed_depth, fixed), aimbot.shooting_line, "shooting_line"),
         "wrist": (lambda f: (f[2], f[3], f[1]), aimbot.reticle, "reticle"),
@@ -53,7 +43,7 @@ def main() -> None:
         f"history {HISTORY_POINTS} positions, chunk {CHUNK_STEPS} steps"
     )
     for kind, (view, core, core_name) in views.items():
-        core_seconds = per_view_seconds(warm(lambda f, core=core, view=view: core(*view(f), f[0])), frames)
+        core_seconds = per_view_seconds(lambda f, core=core, view=view: core(*view(f), f[0]), frames)
         print(f"  {kind:5s} {core_name:31s}: {core_seconds * 1e6:8.1f} us/view  (core, the reference)")
         for name in STACKS:
 
@@ -61,7 +51,7 @@ def main() -> None:
                 inputs = aimbot.CueInputs(history=f[4], chunk=chunk)
                 return aimbot.draw_cues(*view(f), f[0], kind=kind, style=name, inputs=inputs)
 
-            seconds = per_view_seconds(warm(draw), frames)
+            seconds = per_view_seconds(draw, frames)
             print(f"  {kind:5s} {name:31s}: {seconds * 1e6:8.1f} us/view  {seconds / core_seconds:5.2f}x the core")
 
 

@@ -256,7 +256,7 @@ def make_speed(frames: int = 100) -> Path:
     sys.path.insert(0, str(ROOT / "benchmarks"))
     import bench_core
 
-    seconds = bench_core.measure(frames=frames, size=256)
+    seconds = bench_core.measure(bench_core.scene_frames(256, frames))
     names = [f"{cue} ({variant})" for cue in seconds for variant in ("new image", "in place")]
     baseline = [seconds[cue]["baseline"] * 1e6 for cue in seconds for _ in range(2)]
     ours = [seconds[cue][variant] * 1e6 for cue in seconds for variant in ("new image", "in place")]
