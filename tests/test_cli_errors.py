@@ -189,6 +189,11 @@ def check_calibration(
             "--ee-pose", "@pose", "--out", out]  # fmt: skip
 
 
+def inspect_with_spec(spec: str) -> list[str]:
+    """``aimbot inspect`` of the good HDF5 file with ``--spec spec``."""
+    return ["inspect", "demo.hdf5", "--spec", spec]
+
+
 def regenerate(source: str = "demo.hdf5", destination: str = "new/regen.hdf5", *extra: str) -> list[str]:
     return ["regenerate", source, destination, "--cameras", "agentview", "--quiet", *extra]
 
@@ -265,39 +270,39 @@ SCENARIOS: list[tuple[str, list[str], str]] = [
     ("inspect-missing", ["inspect", "missing.hdf5"], "no such file or directory"),
     ("inspect-text-hdf5", ["inspect", "text.hdf5"], "is not an HDF5 file"),
     ("inspect-unknown-file-type", ["inspect", "text.txt"], "unknown dataset file type"),
-    ("inspect-spec-binary", ["inspect", "demo.hdf5", "--spec", "rgb.png"], "is not a text file"),
-    ("inspect-spec-directory", ["inspect", "demo.hdf5", "--spec", "folder"], "is a directory"),
-    ("inspect-spec-missing", ["inspect", "demo.hdf5", "--spec", "missing.toml"], "does not exist"),
-    ("inspect-spec-invalid", ["inspect", "demo.hdf5", "--spec", "spec_invalid.toml"], "is not valid TOML"),
-    ("inspect-spec-mismatch", ["inspect", "demo.hdf5", "--spec", "spec_mismatch.toml"], "key 'obs/agentview_dpth'"),
+    ("inspect-spec-binary", inspect_with_spec("rgb.png"), "is not a text file"),
+    ("inspect-spec-directory", inspect_with_spec("folder"), "is a directory"),
+    ("inspect-spec-missing", inspect_with_spec("missing.toml"), "does not exist"),
+    ("inspect-spec-invalid", inspect_with_spec("spec_invalid.toml"), "is not valid TOML"),
+    ("inspect-spec-mismatch", inspect_with_spec("spec_mismatch.toml"), "key 'obs/agentview_dpth'"),
     (
         "inspect-spec-kind-typo",
-        ["inspect", "demo.hdf5", "--spec", "spec_typo_kindd.toml"],
+        inspect_with_spec("spec_typo_kindd.toml"),
         "spec_typo_kindd.toml: cameras.agentview.kindd: unknown key; did you mean 'kind'?",
     ),
     (
         "inspect-spec-rotation-typo",
-        ["inspect", "demo.hdf5", "--spec", "spec_typo_rotation.toml"],
+        inspect_with_spec("spec_typo_rotation.toml"),
         "spec_typo_rotation.toml: end_effector.rotation_conventoin: unknown key; did you mean 'rotation_convention'?",
     ),
     (
         "inspect-spec-table-typo",
-        ["inspect", "demo.hdf5", "--spec", "spec_typo_gripperr.toml"],
+        inspect_with_spec("spec_typo_gripperr.toml"),
         "spec_typo_gripperr.toml: gripperr: unknown table; did you mean 'gripper'?",
     ),
     (
         "inspect-spec-no-rotation-convention",
-        ["inspect", "demo.hdf5", "--spec", "spec_no_rotation_convention.toml"],
+        inspect_with_spec("spec_no_rotation_convention.toml"),
         "end_effector.rotation_convention is missing",
     ),
     (
         "inspect-spec-calibration-invalid-json",
-        ["inspect", "demo.hdf5", "--spec", "spec_calibration_invalid.toml"],
+        inspect_with_spec("spec_calibration_invalid.toml"),
         "spec_calibration_invalid.toml: cameras.agentview.K: cell_invalid.json is not valid JSON",
     ),
     (
         "inspect-spec-calibration-camera-typo",
-        ["inspect", "demo.hdf5", "--spec", "spec_calibration_camera.toml"],
+        inspect_with_spec("spec_calibration_camera.toml"),
         "cameras.agentview.K: cell.json cameras.frnt: unknown key; did you mean 'front'?",
     ),
     (
@@ -440,7 +445,7 @@ def test_the_scenarios_cover_every_class() -> None:
 
 
 def test_inspect_still_prints_the_report_on_a_mismatch(directories: Path, monkeypatch, capsys) -> None:
-    assert run_in(directories, ["inspect", "demo.hdf5", "--spec", "spec_mismatch.toml"], monkeypatch) == 2
+    assert run_in(directories, inspect_with_spec("spec_mismatch.toml"), monkeypatch) == 2
     captured = capsys.readouterr()
     assert "obs/agentview_image" in captured.out and "1 problem(s)" in captured.out
     assert "cameras.agentview.depth: key 'obs/agentview_dpth' not found" in captured.out
