@@ -8,6 +8,7 @@ wraps a robosuite env instead of being one. Everything version-specific lives he
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 from aimbot.errors import fail
@@ -62,20 +63,31 @@ def gripper_joint_pos_indexes(robot: Any) -> list[int]:
     return list(single_arm(robot._ref_gripper_joint_pos_indexes))
 
 
+def inner_env(env: Any, holds: Callable[[Any], bool]) -> Any | None:
+    """The first of ``env``, ``env.env``, ``env.env.env``, ... (16 at most) for which ``holds`` is true: through
+    gymnasium wrappers, robosuite's ``GymWrapper`` and LIBERO's ``OffScreenRenderEnv`` to the env that has what the
+    caller needs; None when none has."""
+    current = env
+    for _ in range(16):
+        if holds(current):
+            return current
+        inner = getattr(current, "env", None)
+        if inner is None or inner is current:
+            return None
+        current = inner
+    return None
+
+
 def robosuite_env(env: Any) -> Any:
     """The robosuite env itself: ``env``, or the one inside LIBERO's ``OffScreenRenderEnv`` (``env.env``).
 
     LIBERO's wrapper forwards ``sim``, ``robots`` and ``reset_from_xml_string`` but not the observables,
     so the robosuite env is the first one with ``_observables``.
     """
-    current = env
-    for _ in range(8):
-        if hasattr(current, "_observables") and hasattr(current, "sim"):
-            return current
-        current = getattr(current, "env", None)
-        if current is None:
-            break
-    raise fail("env", f"is a {type(env).__name__} without a robosuite env inside", "pass a robosuite or LIBERO env")
+    found = inner_env(env, lambda e: hasattr(e, "_observables") and hasattr(e, "sim"))
+    if found is None:
+        raise fail("env", f"is a {type(env).__name__} without a robosuite env inside", "pass a robosuite or LIBERO env")
+    return found
 
 
 def is_libero_env(env: Any) -> bool:

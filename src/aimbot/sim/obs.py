@@ -10,6 +10,7 @@ import numpy as np
 
 from aimbot.errors import InputError, fail
 from aimbot.sim.camera import camera_from_sim, metric_depth
+from aimbot.sim.compat import inner_env
 from aimbot.sim.orientation import Orientation
 
 WRIST_CAMERA_MARKERS = ("eye_in_hand", "wrist")
@@ -105,18 +106,12 @@ def last_gripper_action(env: Any, prefix: str = "robot0_") -> float | None:
     Raises:
         InputError: naming ``open_rule`` when ``env`` keeps no robots' recent actions (not robosuite or LIBERO).
     """
-    current = env
-    for _ in range(16):
-        if hasattr(current, "robots") and hasattr(current, "timestep"):
-            break
-        current = getattr(current, "env", None)
-        if current is None:
-            break
+    current = inner_env(env, lambda e: hasattr(e, "robots") and hasattr(e, "timestep"))
     digits = "".join(c for c in prefix if c.isdigit())
     robots = getattr(current, "robots", None)
     index = int(digits) if digits else 0
     recent = getattr(robots[index], "recent_actions", None) if robots is not None and len(robots) > index else None
-    if recent is None:
+    if current is None or recent is None:
         raise fail("open_rule", f"is {ACTION_OPEN_RULE!r} (the last commanded gripper action) but "
                    f"{type(env).__name__} keeps no robots[{index}].recent_actions",
                    f"pass open_rule={FINGER_QPOS_OPEN_RULE!r}, a finger width in metres or a callable")  # fmt: skip
@@ -204,15 +199,9 @@ def ee_from_obs(
 def sim_of(env: Any) -> Any:
     """The MuJoCo sim behind ``env``: a robosuite env, robosuite's GymWrapper, LIBERO's env, or a gymnasium
     wrapper stack around one of them."""
-    current = env
-    for _ in range(16):
-        sim = getattr(current, "sim", None)
-        if sim is not None:
-            return sim
-        nxt = getattr(current, "env", None)
-        if nxt is None or nxt is current:
-            break
-        current = nxt
+    found = inner_env(env, lambda e: getattr(e, "sim", None) is not None)
+    if found is not None:
+        return found.sim
     raise fail("env", f"is a {type(env).__name__} without a MuJoCo sim", "pass a robosuite or LIBERO env")
 
 
@@ -327,7 +316,7 @@ def augment_obs(
         inputs: the :class:`aimbot.CueInputs` (history, chunk, base pose) of a stack's extra cues.
     """
     out, result = draw_obs(env, obs, views, style, orientation=orientation, ee=ee, prefix=prefix,
-                           open_rule=open_rule, strict=strict, inputs=inputs, argument="views")  # fmt: skip
+                           open_rule=open_rule, strict=strict, inputs=inputs)  # fmt: skip
     warn_undrawn(result)
     return out
 
@@ -368,15 +357,13 @@ def draw_obs(
     open_rule: OpenRule | str,
     strict: bool,
     inputs: Any,
-    argument: str,
 ) -> tuple[dict[str, Any], Any]:
-    """:func:`augment_obs`'s dict and the :class:`aimbot.Augmented` it came from (traces, errors); ``argument``
-    names the caller's parameter for ``views`` in errors."""
+    """:func:`augment_obs`'s dict and the :class:`aimbot.Augmented` it came from (traces, errors)."""
     import aimbot
 
     stack = aimbot.CueStack.resolve(style)
     orientation = resolve_orientation(orientation)
-    aim_views = views_from_obs(env, obs, chosen_views(obs, views, argument), orientation)
+    aim_views = views_from_obs(env, obs, chosen_views(obs, views, "views"), orientation)
     if ee is not None:
         end_effector = ee
     else:

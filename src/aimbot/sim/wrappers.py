@@ -128,8 +128,7 @@ class ObservationAugmenter:
         if self.style.extras:
             inputs = CueInputs(self.history.positions(), self.chunk.chunk, self.chunk.world_from_base)
         out, result = draw_obs(env, obs, self.config.views, self.style, orientation=self.config.orientation, ee=ee,
-                               prefix=prefix, open_rule=rule, strict=self.config.strict, inputs=inputs,
-                               argument="views")  # fmt: skip
+                               prefix=prefix, open_rule=rule, strict=self.config.strict, inputs=inputs)  # fmt: skip
         self.frames += 1
         for name in undrawn_views(result):
             self.undrawn_frames[name] = self.undrawn_frames.get(name, 0) + 1
