@@ -86,6 +86,10 @@ def test_the_compiled_call_draws_stream_arrays(views, monkeypatch):
     arrays = raw(rgb, depth, camera, ee)
     drawer = ViewDrawer(kind="fixed", quat_order="xyzw")
     assert np.array_equal(drawer.draw(*arrays), aimbot.shooting_line(rgb, depth, camera, ee))
+    assert np.array_equal(drawer.draw(*arrays[:6], np.True_), aimbot.shooting_line(rgb, depth, camera, ee))
+    read_only = arrays[0].copy()
+    read_only.setflags(write=False)  # a new image copies it: the compiled call draws on the copy
+    assert np.array_equal(drawer.draw(read_only, *arrays[1:]), aimbot.shooting_line(rgb, depth, camera, ee))
     drawer.draw(arrays[0], *arrays[1:], inplace=True)
 
 

@@ -117,11 +117,13 @@ class ViewDrawer:
         style: a core :class:`aimbot.Style` or a preset name (``None``: the default style).
         quat_order: the order of every ``quat`` passed to :meth:`draw`.
 
-    Speed: one compiled call per view for a style without ``jitter`` or ``grasp`` and arrays in the layout a
-    stream usually holds: C-contiguous writable uint8 ``rgb``, float32 ``depth`` in metres, float64 ``K``,
-    ``cam_from_world``, ``position`` and ``quat``, a bool ``is_open``. Any other input (other dtypes or layouts,
-    read-only arrays, lists, ``depth_scale``, ``gripper_width_m``) or style takes the general path of
-    :func:`aimbot.shooting_line`, which is correct for all of them and as fast as building the objects per view.
+    Speed: one compiled call per view (after the copy of ``rgb`` a new image needs) for a style without
+    ``jitter`` or ``grasp`` and arrays in the layout a stream usually holds: uint8 ``rgb`` (C-contiguous and
+    writable when drawn in place), float32 ``depth`` in metres, float64 ``K``, ``cam_from_world``, ``position`` and
+    ``quat``, all C-contiguous and writable, and a bool ``is_open``. Any other input (other dtypes or layouts,
+    read-only or non-contiguous arrays, lists, ``depth_scale``, ``gripper_width_m``) or style takes the general
+    path, ``Camera`` + ``EndEffector`` + :func:`aimbot.shooting_line` / :func:`aimbot.reticle`: correct for all of
+    them, at the speed of building the objects per view (benchmarks/bench_raw_arrays.py, README "Speed").
     """
 
     __slots__ = ("_code", "_compiled", "_settings", "_wxyz", "kind", "quat_order", "style")
