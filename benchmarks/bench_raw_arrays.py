@@ -1,30 +1,30 @@
 """Per-view cost from raw arrays on real simulator frames, as a data stream, beside the paper transcription
 (benchmarks/baseline.py) and the copy floor, all timed the same way in one process.
 
-What a user with raw arrays per frame pays: ``Camera(K, cam_from_world, W, H)``, ``EndEffector(position,
-quat, is_open, "xyzw")`` and the cue, every view, for a fixed camera (agentview: shooting line) and a moving wrist
-camera (robot0_eye_in_hand: reticle). Frames: robosuite Lift with a Panda at 256x256, recorded once at the
-start (RGB, metric depth, K, cam_from_world, end-effector position and quaternion, gripper state), the arm
-driven towards the cube and back with noise so rays hit the cube, the table and the gripper's own fingers.
-Both sides start from the raw quaternion: the baseline converts it with the textbook formula in NumPy.
+What a user with raw arrays per frame pays for one view's cue, for a fixed camera (agentview: shooting line) and a
+moving wrist camera (robot0_eye_in_hand: reticle), two ways: ``aimbot.ViewDrawer(kind=..., quat_order="xyzw")``
+bound once and ``drawer.draw(rgb, depth, K, cam_from_world, position, quat, is_open)`` per view (one compiled call:
+the checks, the march and the drawing), and, as before it, ``Camera(K, cam_from_world, W, H)``,
+``EndEffector(position, quat, is_open, "xyzw")`` and ``shooting_line`` / ``reticle`` per view ("objects + cue").
+Frames: robosuite Lift with a Panda at 256x256, recorded once at the start (RGB, metric depth, K,
+cam_from_world, end-effector position and quaternion, gripper state), the arm driven towards the cube and back
+with noise so rays hit the cube, the table and the gripper's own fingers. Both sides start from the raw
+quaternion: the baseline converts it with the textbook formula in NumPy.
 
-The headline is the stream: ``--calls`` calls cycling over the ``--frames`` recorded frames, every view built
+The headline is the stream: ``--calls`` calls cycling over the ``--frames`` recorded frames, every view drawn
 from that frame's own arrays, each output consumed (one pixel read) and freed before the next call, the median
-over all calls. Beside it, timed the same way: the paper transcription, and the copy floor (``rgb.copy()``:
-the output image a new-image call must write). In place draws into a copy of the frame made before the timer
-(the caller's own image). Then the repeat way of earlier reports (per frame the fastest of ``--repeats``
-back-to-back calls on the same arrays, averaged over the frames: warm caches), and where the time goes.
+over all calls, one case after the other. Beside it, timed the same way: the paper transcription, and the copy
+floor (``rgb.copy()``: the output image a new-image call must write). In place draws into a copy of the frame
+made before the timer (the caller's own image). Then the repeat way of earlier reports (per frame the fastest of
+``--repeats`` back-to-back calls on the same arrays, averaged over the frames: warm caches), and where the time
+goes.
 
     python benchmarks/bench_raw_arrays.py [--frames 40] [--calls 4000] [--size 256]
 
 Targets (issue 21): a new image within 2x of the copy floor, in place within 1x of it (about 13 and 7 us at
 256x256 on idle cores); and >= 20x the baseline per view, construction included.
 
-Last run (2026-12-23, 2 CPUs at load 4.3 from other work, ``--calls 3000``): fixed view 27.6 us new image /
-16.3 us in place against a copy floor of 8.7 us and a baseline of 400 us (14.5x / 24.5x); wrist 31.2 / 17.6 us
-against 7.6 and 453 us (14.5x / 25.7x): not within the targets. Parts: Camera() 3.4 us, EndEffector() 2.9 us,
-the kernel alone 3.1 (line) / 4.6 us (reticle) of which numba's dispatch is 1.1 us, and 5-7 us of Python
-around it in the public call (README, Speed).
+FIGURES
 """
 
 from __future__ import annotations
