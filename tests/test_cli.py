@@ -1,6 +1,7 @@
 """`aimbot render` and the JSON/PNG/NPY readers it uses, run as a user would."""
 
 import json
+import re
 import subprocess
 import sys
 
@@ -65,7 +66,10 @@ def test_render_reports_a_bad_file_clearly(frame_files):
     (folder / "bad.json").write_text(json.dumps({"K": np.eye(3).tolist(), "width": 200, "height": 150}))
     result = run_cli(*render_args(folder, camera="bad.json"))
     assert result.returncode == 2
-    assert "camera: gives poses none; give exactly one of cam_from_world, world_from_cam, pose6" in result.stderr
+    assert (
+        f"{folder / 'bad.json'}: gives poses none; give exactly one of cam_from_world, world_from_cam, pose6"
+        in result.stderr
+    )
 
 
 def test_styles_lists_every_preset():
@@ -105,8 +109,19 @@ def test_camera_and_end_effector_formats_agree():
     ]
     for form in forms:
         np.testing.assert_allclose(end_effector_from_dict(form).rotation, ee.rotation, atol=1e-9)
-    with pytest.raises(InputError, match='lacks "is_open"'):
+    with pytest.raises(InputError, match='^ee: lacks "is_open"'):
         end_effector_from_dict({"position": [0, 0, 0], "quat": [0, 0, 0, 1]})
+
+
+def test_ee_file_errors_name_the_file(tmp_path):
+    # Every error about an end-effector file's keys names the file, as the missing quat_order's always did.
+    bad = {"position": [0, 0, 0], "quat": [0, 0, 0, 1], "quat_order": "xyzw"}
+    path = tmp_path / "ee.json"
+    for data, problem in ((bad, 'lacks "is_open"'), (bad | {"is_open": "yes"}, '"is_open" is "yes"'),
+                          (bad | {"is_open": True, "position": [0, 0]}, "position")):  # fmt: skip
+        path.write_text(json.dumps(data))
+        with pytest.raises(InputError, match=f"^{re.escape(str(path))}: .*{re.escape(problem)}"):
+            end_effector_from_dict(path)
 
 
 def test_load_depth_errors(tmp_path):

@@ -234,9 +234,9 @@ def json_optional_number(data: Mapping[str, Any], key: str, argument: str) -> fl
     return None if data.get(key) is None else json_number(data, key, argument)
 
 
-def _file_label(argument: str, source: str | os.PathLike[str] | Mapping[str, Any]) -> str:
-    """How errors about a key name where it is: the file (``"cam.json:"``), else the argument (``"camera:"``)."""
-    return f"{argument}:" if isinstance(source, Mapping) else f"{source}:"
+def _source_label(argument: str, source: str | os.PathLike[str] | Mapping[str, Any]) -> str:
+    """What errors about a JSON object's keys name: its file (``"cam.json"``), else the argument (``"camera"``)."""
+    return argument if isinstance(source, Mapping) else str(source)
 
 
 def camera_from_dict(data: str | os.PathLike[str] | Mapping[str, Any]) -> Camera:
@@ -251,25 +251,27 @@ def camera_from_dict(data: str | os.PathLike[str] | Mapping[str, Any]) -> Camera
         OpenCV camera axes, pixel centres at integers, metres, radians unless ``"degrees": true``.
 
     Raises:
-        InputError: naming ``camera`` and the key for a missing key or a value of the wrong type or shape.
+        InputError: naming the file (``camera`` for a mapping) and the key for a missing key or a value of the
+        wrong type or shape.
     """
     d = read_json_object(data, "camera", "a camera JSON file")
-    where = _file_label("camera", data)
+    label = _source_label("camera", data)
+    where = f"{label}:"
     poses = [key for key in CAMERA_POSE_KEYS if key in d]
     euler_keys = ("euler_axes", "degrees") if poses == ["pose6"] else ()
     check_known_keys(d, ("K", "width", "height", *CAMERA_POSE_KEYS, *euler_keys), where)
     missing = [key for key in ("K", "width", "height") if key not in d]
     if missing:
-        raise fail("camera", f"lacks {', '.join(missing)}", 'give "K" (3x3), "width" and "height" in pixels')
+        raise fail(label, f"lacks {', '.join(missing)}", 'give "K" (3x3), "width" and "height" in pixels')
     if len(poses) != 1:
-        raise fail("camera", f"gives poses {poses or 'none'}", f"give exactly one of {', '.join(CAMERA_POSE_KEYS)}")
-    K, pose = json_array(d, "K", "camera"), json_array(d, poses[0], "camera")
-    width, height = json_size(d, "width", "camera"), json_size(d, "height", "camera")
+        raise fail(label, f"gives poses {poses or 'none'}", f"give exactly one of {', '.join(CAMERA_POSE_KEYS)}")
+    K, pose = json_array(d, "K", label), json_array(d, poses[0], label)
+    width, height = json_size(d, "width", label), json_size(d, "height", label)
     if poses[0] == "cam_from_world":
         return Camera(K, pose, width, height)
     if poses[0] == "world_from_cam":
         return Camera.from_world_from_cam(K, pose, width, height)
-    axes, degrees = json_string(d, "euler_axes", "camera", "xyz"), json_boolean(d, "degrees", "camera", False)
+    axes, degrees = json_string(d, "euler_axes", label, "xyz"), json_boolean(d, "degrees", label, False)
     return Camera.from_pose6(K, pose, width, height, axes, degrees)
 
 
@@ -285,35 +287,39 @@ def end_effector_from_dict(data: str | os.PathLike[str] | Mapping[str, Any]) -> 
         World frame, metres; quaternion order explicit; SciPy Euler naming.
 
     Raises:
-        InputError: naming ``ee`` and the key for a missing key or a value of the wrong type or shape.
+        InputError: naming the file (``ee`` for a mapping) and the key for a missing key or a value of the wrong
+        type or shape.
     """
     d = read_json_object(data, "ee", "an end-effector JSON file")
-    where = _file_label("ee", data)
+    label = _source_label("ee", data)
+    where = f"{label}:"
     rotations = [key for key in EE_ROTATION_KEYS if key in d]
     form_keys = {"matrix": (), "quat": ("position", "quat_order"), "euler": ("position", "axes", "degrees")}
     extra = form_keys.get(rotations[0], ("position",)) if len(rotations) == 1 else ("position",)
     check_known_keys(d, ("is_open", "gripper_width_m", *EE_ROTATION_KEYS, *extra), where)
     if "is_open" not in d:
-        raise fail("ee", 'lacks "is_open"', 'give "is_open": true (open) or false (closed)')
-    is_open, width = json_boolean(d, "is_open", "ee", True), json_optional_number(d, "gripper_width_m", "ee")
+        raise fail(label, 'lacks "is_open"', 'give "is_open": true (open) or false (closed)')
+    is_open, width = json_boolean(d, "is_open", label, True), json_optional_number(d, "gripper_width_m", label)
     if len(rotations) != 1:
-        raise fail("ee", f"gives rotations {rotations or 'none'}", f"give exactly one of {', '.join(EE_ROTATION_KEYS)}")
+        raise fail(
+            label, f"gives rotations {rotations or 'none'}", f"give exactly one of {', '.join(EE_ROTATION_KEYS)}"
+        )
     kind = rotations[0]
-    rotation = json_array(d, kind, "ee")
+    rotation = json_array(d, kind, label)
     if kind == "matrix":
         return EndEffector.from_matrix(rotation, is_open, width)
     if "position" not in d:
-        raise fail("ee", 'lacks "position"', 'give "position": [x, y, z] in metres (world frame)')
-    position = json_array(d, "position", "ee")
+        raise fail(label, 'lacks "position"', 'give "position": [x, y, z] in metres (world frame)')
+    position = json_array(d, "position", label)
     if kind == "quat":
         if "quat_order" not in d:
             raise fail(key_path(where, "quat_order"), "is missing (a quaternion is read in its stated order only)",
                        'add "quat_order": "xyzw" (ROS, SciPy, robosuite) or "wxyz" (MuJoCo)')  # fmt: skip
-        return EndEffector(position, rotation, is_open, json_string(d, "quat_order", "ee", "xyzw"), width)
+        return EndEffector(position, rotation, is_open, json_string(d, "quat_order", label, "xyzw"), width)
     if kind == "rotation":
         return EndEffector.from_rotation_matrix(position, rotation, is_open, width)
     if kind == "euler":
-        axes, degrees = json_string(d, "axes", "ee", "xyz"), json_boolean(d, "degrees", "ee", False)
+        axes, degrees = json_string(d, "axes", label, "xyz"), json_boolean(d, "degrees", label, False)
         return EndEffector.from_euler(position, rotation, is_open, axes, degrees, width)
     return EndEffector.from_axis_angle(position, rotation, is_open, width)
 
