@@ -197,3 +197,28 @@ def test_a_short_demo_says_why_it_did_not_solve_lift():
     lifted = DemoResult("v.mp4", "s.png", 100, False, 1.0, None, "lift")
     assert "success check" in demo_outcome(lifted)
     assert demo_outcome(DemoResult("v.mp4", "s.png", 100, True, 1.0)) == "success"
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["augment", "in", "out", "--layuot", "lerobot"],
+         "aimbot augment: error: --layuot: is not an option of aimbot augment; did you mean --layout?"),
+        (["styles", "--verbsoe=1"], "aimbot styles: error: --verbsoe: is not an option of aimbot styles; did you mean "
+         "--verbose?"),
+        (["styles", "extra"], "aimbot styles: error: extra: extra argument(s) of aimbot styles; see aimbot styles "
+         "--help"),
+    ],
+)  # fmt: skip
+def test_an_unknown_option_is_refused_by_its_command_with_the_nearest_option(argv, expected, capsys):
+    with pytest.raises(SystemExit) as stopped:
+        main(argv)
+    assert stopped.value.code == 2
+    assert capsys.readouterr().err == expected + "\n"
+
+
+def test_a_hidden_alias_is_not_offered_for_a_typo(capsys):
+    with pytest.raises(SystemExit):
+        main(["augment", "in", "out", "--no-progres"])
+    error = capsys.readouterr().err
+    assert error.startswith("aimbot augment: error: --no-progres: is not an option") and "--no-progress" not in error

@@ -8,8 +8,10 @@ Imports only the standard library at import time: the top-level :mod:`aimbot.cli
 from __future__ import annotations
 
 import argparse
+import difflib
 import os
 import sys
+from collections.abc import Sequence
 from typing import Any, NoReturn
 
 STYLE_HELP = (
@@ -60,6 +62,33 @@ class AimbotParser(argparse.ArgumentParser):
         if ";" not in text:
             text += f"; see {self.prog} --help"
         self.exit(2, f"{self.prog}: error: {' '.join(text.split())}\n")
+
+    def parse_args(self, args: Sequence[str] | None = None, namespace: Any = None) -> Any:  # type: ignore[override]
+        """argparse's, but an unknown option is refused by its subcommand's parser, with the nearest option."""
+        parsed, unknown = self.parse_known_args(args, namespace)
+        if unknown:
+            self._command_parser(parsed).refuse_unknown(unknown)
+        return parsed
+
+    def _command_parser(self, parsed: argparse.Namespace) -> AimbotParser:
+        """The parser of the subcommand ``parsed`` ran (this one when there is none)."""
+        for action in self._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                chosen = action.choices.get(getattr(parsed, action.dest, None) or "")
+                if isinstance(chosen, AimbotParser):
+                    return chosen._command_parser(parsed)
+        return self
+
+    def refuse_unknown(self, unknown: Sequence[str]) -> NoReturn:
+        """Exit with the one error line for arguments no option of this parser takes, naming the nearest
+        documented option (hidden aliases are not offered)."""
+        first = unknown[0]
+        options = [o for a in self._actions if a.help != argparse.SUPPRESS for o in a.option_strings]
+        nearest = difflib.get_close_matches(first.split("=", 1)[0], options, n=1)
+        fix = f"did you mean {nearest[0]}?" if nearest else f"see {self.prog} --help"
+        if first.startswith("-"):
+            self.error(f"{first.split('=', 1)[0]}: is not an option of {self.prog}; {fix}")
+        self.error(f"{' '.join(unknown)}: extra argument(s) of {self.prog}; see {self.prog} --help")
 
 
 def report_error(command: str, error: BaseException) -> int:
