@@ -178,12 +178,12 @@ typecheck: install
 # What CI runs: lint, type check, every test except those marked slow on robosuite 1.5, then the LIBERO tests
 # and the version-agnostic robosuite tests on LIBERO's robosuite 1.4 (`test-libero`).
 test: install lint typecheck
-	$(PY) -m pytest -m "not slow and not libero" -q
+	$(PY) -m pytest -m "not slow and not libero" -q --durations=25
 	$(MAKE) test-libero
 	$(MAKE) test-py312
 
 test-libero: install-libero
-	$(LIBERO_PY) -m pytest $(LIBERO_TESTS) -m "(libero or sim_both) and not slow" -q -p no:cacheprovider \
+	$(LIBERO_PY) -m pytest $(LIBERO_TESTS) -m "(libero or sim_both) and not slow" -q -p no:cacheprovider --durations=15 \
 		-W ignore::DeprecationWarning --timeout=1200
 
 # Everything, the long simulator sweeps included.
