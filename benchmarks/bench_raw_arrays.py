@@ -1,30 +1,36 @@
 """Per-view cost from raw arrays on real simulator frames, as a data stream, beside the paper transcription
 (benchmarks/baseline.py) and the copy floor, all timed the same way in one process.
 
-What a user with raw arrays per frame pays: ``Camera(K, cam_from_world, W, H)``, ``EndEffector(position,
-quat, is_open, "xyzw")`` and the cue, every view, for a fixed camera (agentview: shooting line) and a moving wrist
-camera (robot0_eye_in_hand: reticle). Frames: robosuite Lift with a Panda at 256x256, recorded once at the
-start (RGB, metric depth, K, cam_from_world, end-effector position and quaternion, gripper state), the arm
-driven towards the cube and back with noise so rays hit the cube, the table and the gripper's own fingers.
-Both sides start from the raw quaternion: the baseline converts it with the textbook formula in NumPy.
+What a user with raw arrays per frame pays for one view's cue, for a fixed camera (agentview: shooting line) and a
+moving wrist camera (robot0_eye_in_hand: reticle), two ways: ``aimbot.ViewDrawer(kind=..., quat_order="xyzw")``
+bound once and ``drawer.draw(rgb, depth, K, cam_from_world, position, quat, is_open)`` per view (one compiled call:
+the checks, the march and the drawing), and, as before it, ``Camera(K, cam_from_world, W, H)``,
+``EndEffector(position, quat, is_open, "xyzw")`` and ``shooting_line`` / ``reticle`` per view ("objects + cue").
+Frames: robosuite Lift with a Panda at 256x256, recorded once at the start (RGB, metric depth, K,
+cam_from_world, end-effector position and quaternion, gripper state), the arm driven towards the cube and back
+with noise so rays hit the cube, the table and the gripper's own fingers. Both sides start from the raw
+quaternion: the baseline converts it with the textbook formula in NumPy.
 
-The headline is the stream: ``--calls`` calls cycling over the ``--frames`` recorded frames, every view built
+The headline is the stream: ``--calls`` calls cycling over the ``--frames`` recorded frames, every view drawn
 from that frame's own arrays, each output consumed (one pixel read) and freed before the next call, the median
-over all calls. Beside it, timed the same way: the paper transcription, and the copy floor (``rgb.copy()``:
-the output image a new-image call must write). In place draws into a copy of the frame made before the timer
-(the caller's own image). Then the repeat way of earlier reports (per frame the fastest of ``--repeats``
-back-to-back calls on the same arrays, averaged over the frames: warm caches), and where the time goes.
+over all calls, one case after the other. Beside it, timed the same way: the paper transcription, and the copy
+floor (``rgb.copy()``: the output image a new-image call must write). In place draws into a copy of the frame
+made before the timer (the caller's own image). Then the repeat way of earlier reports (per frame the fastest of
+``--repeats`` back-to-back calls on the same arrays, averaged over the frames: warm caches), and where the time
+goes.
 
     python benchmarks/bench_raw_arrays.py [--frames 40] [--calls 4000] [--size 256]
 
 Targets (issue 21): a new image within 2x of the copy floor, in place within 1x of it (about 13 and 7 us at
 256x256 on idle cores); and >= 20x the baseline per view, construction included.
 
-Last run (2026-12-23, 2 CPUs at load 4.3 from other work, ``--calls 3000``): fixed view 27.6 us new image /
-16.3 us in place against a copy floor of 8.7 us and a baseline of 400 us (14.5x / 24.5x); wrist 31.2 / 17.6 us
-against 7.6 and 453 us (14.5x / 25.7x): not within the targets. Parts: Camera() 3.4 us, EndEffector() 2.9 us,
-the kernel alone 3.1 (line) / 4.6 us (reticle) of which numba's dispatch is 1.1 us, and 5-7 us of Python
-around it in the public call (README, Speed).
+Last runs (2026-12-23, 2 CPUs at load 6.2-6.8 from other work, ``--calls 3000``, three runs; ranges):
+ViewDrawer, fixed view: 23.7-39.8 us new image / 4.5-9.6 us in place against a copy floor of 13.0-15.7 us and
+a baseline of 490-838 us (1.66-2.54x / 0.31-0.62x the floor); wrist: 45.1-47.3 / 6.7-13.8 us against 19.5-28.5
+and 807-1009 us (1.66-2.31x / 0.31-0.71x). Objects + cue in the same runs: 65.9-70.2 / 35.1-38.9 us (fixed),
+48.3-71.4 / 42.5-53.9 us (wrist). In place is within its target in every run; a new image within 2x of the floor
+in some runs only (fixed 3 of 5, wrist 1 of 5 over five runs at load 6-9): README, "Speed", says where its
+time goes.
 """
 
 from __future__ import annotations
@@ -154,6 +160,7 @@ def main() -> None:
     size = args.size
     draws = {"fixed": aimbot.shooting_line, "wrist": aimbot.reticle}
     draws_inplace = {"fixed": aimbot.shooting_line_inplace, "wrist": aimbot.reticle_inplace}
+    drawers = {kind: aimbot.ViewDrawer(kind=kind, quat_order="xyzw") for kind in ("fixed", "wrist")}
     baselines = {"fixed": render_on_fixed_camera, "wrist": render_on_wrist_camera}
 
     def aimbot_view(name: str, draw):
@@ -172,6 +179,16 @@ def main() -> None:
             ee = aimbot.EndEffector(f["position"], f["quat"], f["is_open"], "xyzw")
             draw(view["scratch"], view["depth"], camera, ee)
             return int(view["scratch"][0, 0, 0])
+
+        return run
+
+    def drawer_view(name: str, drawer, inplace: bool = False):
+        def run(f: dict) -> int:
+            view = f[name]
+            image = view["scratch"] if inplace else view["rgb"]
+            out = drawer.draw(image, view["depth"], view["K"], view["pose"], f["position"], f["quat"], f["is_open"],
+                              inplace=inplace)  # fmt: skip
+            return int(out[0, 0, 0])
 
         return run
 
@@ -209,8 +226,10 @@ def main() -> None:
         cases = {
             "baseline (paper transcription)": baseline_view(name, baselines[kind]),
             "copy floor (rgb.copy())": copy_floor(name),
-            "aimbot, new image": aimbot_view(name, draws[kind]),
-            "aimbot, in place": aimbot_inplace(name, draws_inplace[kind]),
+            "ViewDrawer, new image": drawer_view(name, drawers[kind]),
+            "ViewDrawer, in place": drawer_view(name, drawers[kind], inplace=True),
+            "objects + cue, new image": aimbot_view(name, draws[kind]),
+            "objects + cue, in place": aimbot_inplace(name, draws_inplace[kind]),
         }
         seconds = {}
         for label, fn in cases.items():
@@ -220,7 +239,7 @@ def main() -> None:
         baseline_s, floor_s = seconds["baseline (paper transcription)"], seconds["copy floor (rgb.copy())"]
         for label, value in seconds.items():
             line = f"    {name:18s} {kind:5s} {label:31s}: {value * 1e6:8.1f} us/view"
-            if label.startswith("aimbot"):
+            if label.startswith(("ViewDrawer", "objects")):
                 form = label.split(", ")[1]
                 within = value / floor_s
                 verdict = "ok" if within <= FLOOR_TARGETS[form] else "ABOVE TARGET"
@@ -231,15 +250,20 @@ def main() -> None:
             print(line)
     print(f"  repeat way: per frame the fastest of {args.repeats} back-to-back calls, averaged over the frames")
     for name, kind in CAMERAS.items():
-        baseline, ours = baseline_view(name, baselines[kind]), aimbot_view(name, draws[kind])
-        baseline_s = per_view_seconds(baseline, frames, args.repeats)
-        ours_s = per_view_seconds(ours, frames, args.repeats)
-        ratio = baseline_s / ours_s
-        verdict = "ok" if ratio >= TARGET else "BELOW TARGET"
-        print(
-            f"    {name:18s} {kind:5s} baseline {baseline_s * 1e6:7.1f} us/view, aimbot (new image) "
-            f"{ours_s * 1e6:6.1f} us/view  {ratio:5.1f}x faster (target >= {TARGET:.0f}x: {verdict})"
-        )
+        baseline_s = per_view_seconds(baseline_view(name, baselines[kind]), frames, args.repeats)
+        floor_s = per_view_seconds(copy_floor(name), frames, args.repeats)
+        print(f"    {name:18s} {kind:5s} baseline {baseline_s * 1e6:7.1f} us/view, copy floor {floor_s * 1e6:4.1f} us")
+        for label, fn in (
+            ("ViewDrawer", drawer_view(name, drawers[kind])),
+            ("objects + cue", aimbot_view(name, draws[kind])),
+        ):
+            ours_s = per_view_seconds(fn, frames, args.repeats)
+            ratio = baseline_s / ours_s
+            verdict = "ok" if ratio >= TARGET else "BELOW TARGET"
+            print(
+                f"      {label} (new image) {ours_s * 1e6:6.1f} us/view  {ratio:5.1f}x faster "
+                f"(target >= {TARGET:.0f}x: {verdict}), {ours_s / floor_s:4.2f}x the copy floor"
+            )
     # Where the time goes, per view, in the stream way (each part timed alone on the same frames): the wrist
     # view's objects, the output image, and each cue given prebuilt objects (copy included); what the cue
     # adds to the copy is the march, the drawing and the checks around them.
@@ -278,8 +302,16 @@ def main() -> None:
         return (code, view["scratch"], depth, scale, camera.K, camera.cam_from_world, ee.position, ee.quat,
                 False, settings.record, ee.is_open, False, settings.max_steps)  # fmt: skip
 
+    from aimbot.stream import _stream_view
+
+    def stream_arguments(f: dict, name: str, code: int) -> tuple:
+        view = f[name]
+        return (code, view["scratch"], view["depth"], view["K"], view["pose"], f["position"], f["quat"], False,
+                settings.record, f["is_open"], settings.max_steps)  # fmt: skip
+
     for f in frames:
         f["kernel"] = {"agentview": kernel_arguments(f, "agentview", LINE), wrist: kernel_arguments(f, wrist, RETICLE)}
+        f["stream"] = {"agentview": stream_arguments(f, "agentview", LINE), wrist: stream_arguments(f, wrist, RETICLE)}
     parts = {
         "Camera(K, cam_from_world, W, H)": lambda f: aimbot.Camera(f[wrist]["K"], f[wrist]["pose"], size, size),
         "EndEffector(position, quat, is_open, order)": lambda f: aimbot.EndEffector(
@@ -290,6 +322,9 @@ def main() -> None:
         "shooting_line kernel alone": lambda f: _untraced_cue_frame(*f["kernel"]["agentview"]),
         "reticle kernel alone": lambda f: _untraced_cue_frame(*f["kernel"][wrist]),
         "dispatch alone (same argument types)": lambda f: returns_at_once(*f["kernel"]["agentview"]),
+        "ViewDrawer's kernel alone, line": lambda f: _stream_view(*f["stream"]["agentview"]),
+        "ViewDrawer's kernel alone, reticle": lambda f: _stream_view(*f["stream"][wrist]),
+        "its dispatch alone (same argument types)": lambda f: returns_at_once(*f["stream"]["agentview"]),
     }
     print("  parts (stream way):")
     part_s = {}
@@ -301,6 +336,13 @@ def main() -> None:
     for cue in ("shooting_line", "reticle"):
         python_s = part_s[f"{cue}, prebuilt objects"] - part_s[f"{cue} kernel alone"] - floor_s
         print(f"    {cue}: Python around the kernel (prebuilt - kernel alone - copy floor): {python_s * 1e6:5.1f} us")
+    for name, kind in CAMERAS.items():
+        cue = "line" if kind == "fixed" else "reticle"
+        inplace_s = stream_seconds(drawer_view(name, drawers[kind], inplace=True), frames, args.calls)
+        python_s = inplace_s - part_s[f"ViewDrawer's kernel alone, {cue}"]
+        print(
+            f"    ViewDrawer.draw, {cue}: Python around its kernel (in place - kernel alone): {python_s * 1e6:4.1f} us"
+        )
 
 
 if __name__ == "__main__":
