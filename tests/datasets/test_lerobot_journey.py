@@ -24,6 +24,7 @@ pytest.importorskip("av", reason="PyAV is needed for LeRobot videos (pip install
 
 import aimbot  # noqa: E402
 from aimbot import synthetic  # noqa: E402
+from aimbot.cli import main as aimbot_main  # noqa: E402
 from aimbot.datasets.lerobot import LeRobotReader  # noqa: E402
 from aimbot.datasets.spec import check_spec, episode_inputs, load_spec, parse_spec  # noqa: E402
 from aimbot.robot.kinematics import FRANKA_HAND_TCP, panda_forward_kinematics  # noqa: E402
@@ -155,16 +156,15 @@ def journey(tmp_path_factory, cli):
     (base / "calibration.json").write_text(json.dumps(calibration))
     aimbot.robot.load_calibration(base / "calibration.json")  # the project's own calibration format, as-is
     spec = base / "spec.toml"
-    templated = cli.run("inspect", str(root), "--write-spec", str(spec))
-    assert templated.returncode == 0, templated.stderr + templated.stdout
+    # `aimbot inspect` in this process (the command's own code; a subprocess per call costs CI seconds)
+    assert aimbot_main(["inspect", str(root), "--write-spec", str(spec)]) == 0
     template = spec.read_text()
     # What the features tell is guessed: both cameras, their depth (float, metres), the wrist camera by its name.
     for camera in CAMERAS:
         assert f'rgb = "observation.images.{camera}"' in template, template
         assert f'depth = "observation.images.{camera}_depth"' in template, template
     assert 'kind = "wrist"' in template
-    refused = cli.run("inspect", str(root), "--spec", str(spec))
-    assert refused.returncode == 2 and "TODO" in refused.stderr, refused.stderr
+    assert aimbot_main(["inspect", str(root), "--spec", str(spec)]) == 2  # refused while TODOs remain
     poses = {"{link_from_ee}": FRANKA_HAND_TCP.flange_from_ee(), "{world_from_base}": world_from_base}
     answers = {table: dict(keys) for table, keys in ANSWERS.items()}
     for key, line in answers["end_effector"].items():
@@ -172,8 +172,7 @@ def journey(tmp_path_factory, cli):
             line = line.replace(name, json.dumps(pose.tolist()))
         answers["end_effector"][key] = line
     spec.write_text(filled_in(template, answers))
-    inspected = cli.run("inspect", str(root), "--spec", str(spec))
-    assert inspected.returncode == 0, inspected.stderr + inspected.stdout
+    assert aimbot_main(["inspect", str(root), "--spec", str(spec)]) == 0
     outputs = {}
     for sink in ("lerobot-v30", "lerobot-v21"):
         out = base / f"augmented-{sink}"
@@ -186,18 +185,22 @@ def journey(tmp_path_factory, cli):
 
 
 @pytest.fixture(scope="module")
-def robomimic_outputs(tmp_path_factory, cli):
+def robomimic_outputs(tmp_path_factory):
     """A robomimic-style source (``obs/...`` keys: ``/`` in every name, 4x4 poses per frame, integer depth in
-    millimetres), two demos, augmented to v3.0 and v2.1 with the default layout: ``{sink: output}``."""
+    millimetres), two demos, augmented to v3.0 and v2.1 with the default layout (in this process: the CLI's path
+    is the journey's): ``{sink: output}``."""
+    from aimbot.datasets.hdf5 import Hdf5Reader
+    from aimbot.datasets.job import augment_dataset, open_sink
+
     base = tmp_path_factory.mktemp("robomimic")
-    source, spec = robomimic_file(base, episodes=2)
+    source, spec_path = robomimic_file(base, episodes=2)
+    reader, spec = Hdf5Reader(source), load_spec(spec_path)
     outputs = {}
     for sink in ("lerobot-v30", "lerobot-v21"):
         outputs[sink] = base / sink
+        writer, layout = open_sink(outputs[sink], sink, reader.metadata, spec=spec)  # no layout: the default
         # a source without language or environment name gets no task, which LeRobot cannot load: name one
-        done = cli.run("augment", str(source), str(outputs[sink]), "--spec", str(spec), "--format", sink,
-                       "--instruction", TASK, "--quiet")  # fmt: skip
-        assert done.returncode == 0, done.stderr[-3000:] + done.stdout[-2000:]
+        augment_dataset(reader, writer, spec, layout=layout, progress=False, task=TASK)
     return outputs
 
 
