@@ -1,0 +1,255 @@
+"""Where the presets ``official_libero`` and ``official_libero_regen`` put each cue, against the official AimBot
+LIBERO renderer (openvla-mini's ``experiments/robot/libero/reticle_builder.py``, transcribed in
+tests/official_source.py), on real libero_spatial frames (issue 21 item 6).
+
+Runs in the LIBERO venv:
+
+    MUJOCO_GL=osmesa nice -n 10 .venv-libero/bin/python benchmarks/bench_official_agreement.py
+        [--tasks 0 1 2 3 4 5] [--frames-per-task 14] [--refresh]
+
+Frames: for each task, the scripted expert (:func:`aimbot.sim.libero_expert.run_expert`, physics only, from the
+task's first benchmark initial state after the 10 settle steps) picks, grasps, carries and places; its
+states at ``--frames-per-task`` evenly spaced steps from the last settle step to the end are rendered at
+256x256 (``set_init_state``: one render per frame). Each frame keeps both inputs: aimbot's (``views_from_obs``,
+``ee_from_obs`` with ``aimbot_libero_open_rule``) and the official ones, prepared as
+``regenerate_libero_dataset_reticle.py`` prepares them (``np.flipud`` of the observations,
+``get_real_depth_map``, ``inv(get_camera_extrinsic_matrix)``, ``get_camera_intrinsic_matrix``, the eef pose and
+finger qpos). They are cached in benchmarks/cache/ (git-ignored); ``--refresh`` records them again.
+
+Each frame's agentview and wrist view are drawn by each preset (``aimbot.shooting_line`` / ``aimbot.reticle``)
+and by the transcription at the constants the preset names (below), on a black image so that every cue is
+read off the pixels the same way for both drawings: the EE dot and the reticle's centre dot as the centroid of
+the pixels of exactly the dot colour, the line end as the line-coloured pixel (at least half strength) farthest
+from the dot, each reticle arm's two ends as its nearest and farthest arm pixels from the centre. The same
+reading of the transcription's drawing is checked against the points it drew with (``reader error``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent / "tests"))
+
+from official_source import (  # noqa: E402
+    FixedReading,
+    WristReading,
+    distance,
+    exact_fixed,
+    exact_wrist,
+    official_fixed_cue,
+    official_wrist_cue,
+    read_fixed,
+    read_wrist,
+)
+
+CACHE = HERE / "cache" / "official_agreement_frames.npz"
+SUITE = "libero_spatial"
+SIZE = 256
+FIXED, WRIST = "agentview", "robot0_eye_in_hand"
+SETTLE_STEPS = 10  # the regeneration script's settle steps
+# (fixed tolerance, wrist tolerance, arm-law distance in m) of the official code each preset follows: the LIBERO
+# evaluation code's, and the regeneration script's (tolerance=10; render_on_wst_camera's default 15, L314;
+# reticle_builder.py L362's 0.7 m).
+VARIANTS = {"official_libero": (18, 12, 0.4), "official_libero_regen": (10, 15, 0.7)}
+# Criteria of the issue: (quantity, pixels); a quantity agrees on a frame when both drawings lack it or both
+# have it within that distance.
+CRITERIA = (("EE dot", 1.0), ("line end", 2.0), ("reticle centre", 1.0), ("reticle arm ends", 1.0))
+# aimbot's PIXEL_SNAP: the second run breaks the source's pixel-edge ties as aimbot does.
+TIE_PX = 1e-9
+POSE_KEYS = ("robot0_eef_pos", "robot0_eef_quat", "robot0_gripper_qpos")
+
+
+# ------------------------------------------------------------------------------------------------ frames
+
+
+def record_frames(task_ids: list[int], per_task: int) -> dict[str, np.ndarray]:
+    """Render the frames (see the module docstring); arrays stacked over frames."""
+    from robosuite.utils.camera_utils import (
+        get_camera_extrinsic_matrix,
+        get_camera_intrinsic_matrix,
+        get_real_depth_map,
+    )
+
+    from aimbot.sim.gl import configure_headless_gl
+    from aimbot.sim.libero import LIBERO_CAMERAS, libero_tasks
+    from aimbot.sim.libero_data import bddl_path
+    from aimbot.sim.libero_expert import make_physics_env, run_expert
+    from aimbot.sim.obs import views_from_obs
+
+    configure_headless_gl()
+    columns: dict[str, list[np.ndarray]] = {}
+
+    def keep(name: str, value: np.ndarray) -> None:
+        columns.setdefault(name, []).append(np.asarray(value))
+
+    for task in libero_tasks(SUITE, task_ids=task_ids, resolution=SIZE):
+        started = time.perf_counter()
+        physics = make_physics_env(str(bddl_path(SUITE, task.task_id)))
+        try:
+            episode = run_expert(physics, task.initial_states[0], settle_steps=SETTLE_STEPS)
+            physics.reset()
+            physics.set_init_state(task.initial_states[0])
+            states = []
+            for action in episode.actions:
+                physics.step(action.tolist())
+                states.append(physics.sim.get_state().flatten())
+        finally:
+            physics.close()
+        chosen = np.linspace(SETTLE_STEPS - 1, len(states) - 1, per_task).round().astype(int)
+        env = task.make_env()
+        try:
+            env.reset()
+            for step in chosen:
+                obs = env.set_init_state(states[step])
+                views = views_from_obs(env, obs, LIBERO_CAMERAS)
+                keep("task", task.task_id)
+                keep("step", step)
+                for key in POSE_KEYS:
+                    keep(key, obs[key])
+                for name in (FIXED, WRIST):
+                    view = views[name]
+                    keep(f"{name}/depth", view.depth)
+                    keep(f"{name}/K", view.camera.K)
+                    keep(f"{name}/cam_from_world", view.camera.cam_from_world)
+                    keep(f"{name}/official_rgb", np.flipud(obs[f"{name}_image"]).astype(np.uint8))
+                    buffer = np.flipud(obs[f"{name}_depth"]).squeeze()
+                    keep(f"{name}/official_depth", get_real_depth_map(env.sim, buffer))
+                    keep(f"{name}/official_extrinsics", np.linalg.inv(get_camera_extrinsic_matrix(env.sim, name)))
+                    keep(f"{name}/official_intrinsics", get_camera_intrinsic_matrix(env.sim, name, SIZE, SIZE))
+                    keep(f"{name}/rgb", view.rgb)
+        finally:
+            env.close()
+        print(f"  task {task.task_id}: {len(states)} steps (expert success {episode.success}), "
+              f"frames at steps {chosen.tolist()}, {time.perf_counter() - started:.0f} s", flush=True)  # fmt: skip
+    return {name: np.stack(values) for name, values in columns.items()}
+
+
+def load_frames(task_ids: list[int], per_task: int, refresh: bool) -> dict[str, np.ndarray]:
+    """The cached frames when they were recorded with these settings, else recorded now and cached."""
+    settings = np.array([SIZE, per_task, *task_ids])
+    if CACHE.exists() and not refresh:
+        with np.load(CACHE) as cached:
+            if np.array_equal(cached["settings"], settings):
+                print(f"frames: {CACHE} (cached; --refresh records them again)")
+                return {name: cached[name] for name in cached.files}
+    print(f"recording {per_task} frames of each of {SUITE} tasks {task_ids} at {SIZE}x{SIZE} ...", flush=True)
+    frames = record_frames(task_ids, per_task)
+    CACHE.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(CACHE, settings=settings, **frames)
+    return frames
+
+
+# ----------------------------------------------------------------------------------------------- figures
+
+
+def distances(fixed: tuple[FixedReading, FixedReading], wrist: tuple[WristReading, WristReading]) -> list[float]:
+    """Per criterion of :data:`CRITERIA`, the distance between two readings of one frame."""
+    (fa, fb), (wa, wb) = fixed, wrist
+    return [distance(fa.dot, fb.dot), distance(fa.line_end, fb.line_end), distance(wa.centre, wb.centre),
+            distance(wa.arm_ends, wb.arm_ends)]  # fmt: skip
+
+
+def colours(fixed: tuple[FixedReading, FixedReading], wrist: tuple[WristReading, WristReading]) -> list[bool]:
+    """Whether the line, the EE dot and the reticle centre have the same colour in both readings."""
+    (fa, fb), (wa, wb) = fixed, wrist
+    return [fa.line_rgb == fb.line_rgb, fa.dot_rgb == fb.dot_rgb, wa.centre_rgb == wb.centre_rgb]
+
+
+def frame_inputs(frames: dict[str, np.ndarray], i: int, name: str) -> tuple:
+    """The official inputs of frame ``i``'s camera ``name`` on a black image, then the pose."""
+    black = np.zeros((SIZE, SIZE, 3), np.uint8)
+    pose = [frames[key][i] for key in POSE_KEYS]
+    prefix = f"{name}/official_"
+    return (black, frames[prefix + "depth"][i], frames[prefix + "extrinsics"][i], frames[prefix + "intrinsics"][i],
+            *pose)  # fmt: skip
+
+
+def compare(
+    frames: dict[str, np.ndarray], preset: str, tie_px: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
+    """Distances ``(F, 4)`` and colour agreement ``(F, 3)`` between the preset's and the transcription's
+    drawings, the reader's error on the transcription's drawings ``(F, 4)``, and a line per disagreeing frame.
+    ``tie_px``: the transcription's (:func:`official_source.official_project`)."""
+    import aimbot
+    from aimbot.sim.obs import aimbot_libero_open_rule, ee_from_obs
+
+    fixed_tolerance, wrist_tolerance, law_m = VARIANTS[preset]
+    style = aimbot.Style.preset(preset)
+    black = np.zeros((SIZE, SIZE, 3), np.uint8)
+    found, agree, reader, notes = [], [], [], []
+    for i in range(len(frames["task"])):
+        ee = ee_from_obs({key: frames[key][i] for key in POSE_KEYS}, open_rule=aimbot_libero_open_rule)
+        drawn = {}
+        for name in (FIXED, WRIST):
+            camera = aimbot.Camera(frames[f"{name}/K"][i], frames[f"{name}/cam_from_world"][i], SIZE, SIZE)
+            draw = aimbot.shooting_line if name == FIXED else aimbot.reticle
+            drawn[name] = draw(black, frames[f"{name}/depth"][i], camera, ee, style=style)
+        official_fixed = official_fixed_cue(*frame_inputs(frames, i, FIXED), fixed_tolerance, tie_px)
+        official_wrist = official_wrist_cue(*frame_inputs(frames, i, WRIST), wrist_tolerance, law_m, tie_px)
+        fixed = (read_fixed(drawn[FIXED]), read_fixed(official_fixed.image))
+        wrist = (read_wrist(drawn[WRIST], official_wrist.theta), read_wrist(official_wrist.image, official_wrist.theta))
+        found.append(distances(fixed, wrist))
+        agree.append(colours(fixed, wrist))
+        reader.append(distances((fixed[1], exact_fixed(official_fixed)), (wrist[1], exact_wrist(official_wrist))))
+        failed = [label for (label, limit), value in zip(CRITERIA, found[-1], strict=True) if not value <= limit]
+        failed += [label for label, same in zip(("line colour", "dot colour", "centre colour"), agree[-1],
+                                                strict=True) if not same]  # fmt: skip
+        if failed:
+            notes.append(f"  task {frames['task'][i]} step {frames['step'][i]}: {', '.join(failed)} "
+                         f"({', '.join(f'{v:.2f}' for v in found[-1])} px)")  # fmt: skip
+    return np.array(found), np.array(agree), np.array(reader), notes
+
+
+def print_figures(
+    preset: str, tie_px: float, found: np.ndarray, agree: np.ndarray, reader: np.ndarray, notes: list[str]
+) -> None:
+    frames = len(found)
+    tolerance = VARIANTS[preset]
+    ties = "as the source breaks them" if tie_px == 0 else f"broken upward (+{tie_px:g} px before int())"
+    print(f"\n{preset} vs the transcription at tolerance {tolerance[0]} / {tolerance[1]}, arm law "
+          f"{tolerance[2]} m, pixel-edge ties {ties} ({frames} frames):")  # fmt: skip
+    print(f"  {'quantity':<18} {'within':>7} {'agree':>12} {'exact':>12} {'worst px':>9} {'reader worst':>13}")
+    for column, (label, limit) in enumerate(CRITERIA):
+        values = found[:, column]
+        within = int((values <= limit).sum())
+        exact = int((values == 0).sum())
+        print(f"  {label:<18} {limit:>5.0f}px {within:>4}/{frames} {within / frames:>4.0%} {exact:>4}/{frames} "
+              f"{exact / frames:>4.0%} {values.max():>9.2f} {reader[:, column].max():>13.2f}")  # fmt: skip
+    print(f"  {'gripper colours':<18} {'':>7} {int(agree.sum()):>4}/{agree.size} {agree.mean():>4.0%}"
+          f"   (line, EE dot, reticle centre of each frame)")  # fmt: skip
+    for line in notes:
+        print(line)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--tasks", type=int, nargs="+", default=[0, 1, 2, 3, 4, 5], help="libero_spatial tasks")
+    parser.add_argument("--frames-per-task", type=int, default=14, help="frames of each task (default 14)")
+    parser.add_argument("--refresh", action="store_true", help="record the frames again")
+    args = parser.parse_args()
+
+    load = ", ".join(f"{value:.1f}" for value in os.getloadavg())
+    print(f"{datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC, load average {load}, "
+          f"{os.cpu_count()} cores")  # fmt: skip
+    frames = load_frames(args.tasks, args.frames_per_task, args.refresh)
+    same_rgb = all(np.array_equal(frames[f"{n}/rgb"], frames[f"{n}/official_rgb"]) for n in (FIXED, WRIST))
+    print(
+        f"{len(frames['task'])} frames; aimbot's views hold the official (flipud) images: {same_rgb}; open "
+        f"(official rule) in {sum(abs(q[0]) > 0.035 and abs(q[1]) > 0.035 for q in frames['robot0_gripper_qpos'])}"
+    )
+    for tie_px in (0.0, TIE_PX):
+        for preset in VARIANTS:
+            print_figures(preset, tie_px, *compare(frames, preset, tie_px))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
