@@ -45,6 +45,7 @@ from official_source import (  # noqa: E402
     exact_fixed,
     exact_wrist,
     official_fixed_cue,
+    official_gripper_open,
     official_wrist_cue,
     read_fixed,
     read_wrist,
@@ -150,11 +151,14 @@ def load_frames(task_ids: list[int], per_task: int, refresh: bool) -> dict[str, 
 # ----------------------------------------------------------------------------------------------- figures
 
 
-def distances(fixed: tuple[FixedReading, FixedReading], wrist: tuple[WristReading, WristReading]) -> list[float]:
-    """Per criterion of :data:`CRITERIA`, the distance between two readings of one frame."""
+def distances(
+    fixed: tuple[FixedReading, FixedReading], wrist: tuple[WristReading, WristReading], unchecked_nan: bool = False
+) -> list[float]:
+    """Per criterion of :data:`CRITERIA`, the distance between two readings of one frame
+    (:func:`official_source.distance`)."""
     (fa, fb), (wa, wb) = fixed, wrist
     return [distance(fa.dot, fb.dot), distance(fa.line_end, fb.line_end), distance(wa.centre, wb.centre),
-            distance(wa.arm_ends, wb.arm_ends)]  # fmt: skip
+            distance(wa.arm_ends, wb.arm_ends, unchecked_nan)]  # fmt: skip
 
 
 def colours(fixed: tuple[FixedReading, FixedReading], wrist: tuple[WristReading, WristReading]) -> list[bool]:
@@ -198,7 +202,8 @@ def compare(
         wrist = (read_wrist(drawn[WRIST], official_wrist.theta), read_wrist(official_wrist.image, official_wrist.theta))
         found.append(distances(fixed, wrist))
         agree.append(colours(fixed, wrist))
-        reader.append(distances((fixed[1], exact_fixed(official_fixed)), (wrist[1], exact_wrist(official_wrist))))
+        exact = (fixed[1], exact_fixed(official_fixed)), (wrist[1], exact_wrist(official_wrist, SIZE))
+        reader.append(distances(*exact, unchecked_nan=True))  # arm ends off the image are not drawn
         failed = [label for (label, limit), value in zip(CRITERIA, found[-1], strict=True) if not value <= limit]
         failed += [label for label, same in zip(("line colour", "dot colour", "centre colour"), agree[-1],
                                                 strict=True) if not same]  # fmt: skip
@@ -229,6 +234,18 @@ def print_figures(
         print(line)
 
 
+def wrist_ray_offset_m(frames: dict[str, np.ndarray]) -> float:
+    """Largest camera-frame ``|x|`` of the gripper's ray within 1 m of the end-effector over the wrist views, in
+    metres (the official inputs): the LIBERO wrist camera sits in the plane of the ray."""
+    from scipy.spatial.transform import Rotation
+
+    extrinsics = frames[f"{WRIST}/official_extrinsics"]
+    origins = np.einsum("fij,fj->fi", extrinsics[:, :3, :3], frames["robot0_eef_pos"]) + extrinsics[:, :3, 3]
+    axes = Rotation.from_quat(frames["robot0_eef_quat"]).as_matrix()[:, :, 2]
+    directions = np.einsum("fij,fj->fi", extrinsics[:, :3, :3], axes)
+    return float(np.max(np.abs(origins[:, 0]) + np.abs(directions[:, 0])))
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--tasks", type=int, nargs="+", default=[0, 1, 2, 3, 4, 5], help="libero_spatial tasks")
@@ -241,10 +258,11 @@ def main() -> int:
           f"{os.cpu_count()} cores")  # fmt: skip
     frames = load_frames(args.tasks, args.frames_per_task, args.refresh)
     same_rgb = all(np.array_equal(frames[f"{n}/rgb"], frames[f"{n}/official_rgb"]) for n in (FIXED, WRIST))
-    print(
-        f"{len(frames['task'])} frames; aimbot's views hold the official (flipud) images: {same_rgb}; open "
-        f"(official rule) in {sum(abs(q[0]) > 0.035 and abs(q[1]) > 0.035 for q in frames['robot0_gripper_qpos'])}"
-    )
+    opened = sum(official_gripper_open(qpos) for qpos in frames["robot0_gripper_qpos"])
+    print(f"{len(frames['task'])} frames, {opened} open by the official rule; aimbot's views hold the official "
+          f"(flipud) images: {same_rgb}")  # fmt: skip
+    print(f"the gripper's ray in the wrist camera's frame: |x| <= {wrist_ray_offset_m(frames):.1e} m, i.e. on the "
+          "pixel edge u = cx (robosuite) up to rounding noise in every frame")  # fmt: skip
     for tie_px in (0.0, TIE_PX):
         for preset in VARIANTS:
             print_figures(preset, tie_px, *compare(frames, preset, tie_px))

@@ -306,16 +306,24 @@ def exact_fixed(cue: OfficialCue) -> FixedReading:
     return FixedReading(dot, cue.dot_rgb, ends[np.argmax(np.linalg.norm(ends - dot, axis=1))], cue.segment_rgb)
 
 
-def exact_wrist(cue: OfficialCue) -> WristReading:
+def exact_wrist(cue: OfficialCue, size: int) -> WristReading:
+    """What the transcription drew with, in the terms of :func:`read_wrist`; arm ends outside the ``size x size``
+    image (not drawn) are NaN."""
     if cue.dot is None:
         return WristReading(None, None, None)
-    return WristReading(np.array(cue.dot, dtype=np.float64), cue.dot_rgb, np.array(cue.segments, dtype=np.float64))
+    ends = np.array(cue.segments, dtype=np.float64)
+    ends[np.any((ends < 0) | (ends >= size), axis=-1)] = np.nan
+    return WristReading(np.array(cue.dot, dtype=np.float64), cue.dot_rgb, ends)
 
 
-def distance(a: np.ndarray | None, b: np.ndarray | None) -> float:
-    """Largest pixel distance between two readings of one quantity: 0 when both lack it, inf when one does."""
+def distance(a: np.ndarray | None, b: np.ndarray | None, unchecked_nan: bool = False) -> float:
+    """Largest pixel distance between two readings of one quantity: 0 when both lack it, inf when one does. A
+    point missing (NaN) on either side counts as infinitely far, or, with ``unchecked_nan``, is not checked."""
     if a is None and b is None:
         return 0.0
     if a is None or b is None:
         return float("inf")
-    return float(np.nanmax(np.linalg.norm(np.reshape(a - b, (-1, 2)), axis=1)))
+    norms = np.linalg.norm(np.reshape(a - b, (-1, 2)), axis=1)
+    if unchecked_nan:
+        norms = norms[~np.isnan(norms)]
+    return float(np.max(np.where(np.isnan(norms), np.inf, norms), initial=0.0))

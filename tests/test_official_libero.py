@@ -421,6 +421,21 @@ def test_probe_g_reticle_arms_split_one_pixel_apart_by_truncation():
     assert right == left
 
 
+@pytest.mark.parametrize("roll_deg", [1e-11, -1e-11])
+def test_arm_ends_on_a_pixel_edge_are_snapped_as_the_centre(roll_deg):
+    """A roll of ~1e-13 rad, the rounding noise of LIBERO's wrist reticle (its arms lie along the image axes in
+    every frame, bench_official_agreement.py), puts the truncated arm ends ``int(centre + r cos a)`` 1e-12 px
+    below a pixel edge: snapped as :func:`aimbot.trace.official_pixel` they stay where the unrolled arms end
+    (unsnapped, two arms moved by one pixel)."""
+    rgb = np.zeros((SIZE, SIZE, 3), np.uint8)
+    camera, ee, depth = wrist_scene()
+    unrolled = reticle(rgb, depth, camera, ee, style=OFFICIAL)
+    camera, ee, depth = wrist_scene(roll_deg)
+    assert np.array_equal(reticle(rgb, depth, camera, ee, style=OFFICIAL), unrolled)
+    arms = arm_mask(unrolled, rgb)
+    assert arms[107:125, 128].all() and not arms[107:125, 127].any()  # the upward arm on the centre's column
+
+
 @pytest.mark.parametrize("wall_sample", [14, 34])
 def test_probe_h_reticle_centre_is_the_end_of_the_first_run_unless_the_second_is_much_longer(wall_sample):
     """A wrist view across a thin occluder (sample 6) and a wall further on: the centre is the first run's

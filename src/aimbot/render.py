@@ -20,6 +20,7 @@ from aimbot.noise import camera_values, frame_keys, motions, pose_values
 from aimbot.settings import core_settings
 from aimbot.style import DEFAULT_STYLE, Style
 from aimbot.trace import (
+    PIXEL_SNAP,
     Trace,
     ViewKind,
     _project,
@@ -246,12 +247,14 @@ def _draw_official_reticle_cue(
     arm_color = p.arms_rgb[holding]
     for angle in (theta, theta + np.pi, theta + np.pi / 2, theta - np.pi / 2):
         cos, sin = np.cos(angle), np.sin(angle)
+        # snapped as official_pixel: an arm along the image axes ends on its centre's column or row whatever
+        # the rounding noise of cos and sin (LIBERO's wrist reticle does, every frame)
         blend_segment(
             image,
-            float(int(col + gap * cos)),
-            float(int(row + gap * sin)),
-            float(int(col + length * cos)),
-            float(int(row + length * sin)),
+            float(int(col + gap * cos + PIXEL_SNAP)),
+            float(int(row + gap * sin + PIXEL_SNAP)),
+            float(int(col + length * cos + PIXEL_SNAP)),
+            float(int(row + length * sin + PIXEL_SNAP)),
             p.reticle_half_width_px,
             arm_color,
             1.0,
