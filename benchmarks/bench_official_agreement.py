@@ -39,6 +39,8 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "tests"))
 
 from official_source import (  # noqa: E402
+    OFFICIAL_CONSTANTS,
+    TIE_PX,
     FixedReading,
     WristReading,
     distance,
@@ -46,25 +48,21 @@ from official_source import (  # noqa: E402
     exact_wrist,
     official_fixed_cue,
     official_gripper_open,
+    official_inputs,
     official_wrist_cue,
     read_fixed,
     read_wrist,
 )
 
-CACHE = HERE / "cache" / "official_agreement_frames.npz"
+CACHE_DIR = HERE / "cache"
 SUITE = "libero_spatial"
 SIZE = 256
 FIXED, WRIST = "agentview", "robot0_eye_in_hand"
 SETTLE_STEPS = 10  # the regeneration script's settle steps
-# (fixed tolerance, wrist tolerance, arm-law distance in m) of the official code each preset follows: the LIBERO
-# evaluation code's, and the regeneration script's (tolerance=10; render_on_wst_camera's default 15, L314;
-# reticle_builder.py L362's 0.7 m).
-VARIANTS = {"official_libero": (18, 12, 0.4), "official_libero_regen": (10, 15, 0.7)}
 # Criteria of the issue: (quantity, pixels); a quantity agrees on a frame when both drawings lack it or both
 # have it within that distance.
 CRITERIA = (("EE dot", 1.0), ("line end", 2.0), ("reticle centre", 1.0), ("reticle arm ends", 1.0))
-# aimbot's PIXEL_SNAP: the second run breaks the source's pixel-edge ties as aimbot does.
-TIE_PX = 1e-9
+OFFICIAL_PARTS = ("rgb", "depth", "extrinsics", "intrinsics")  # official_inputs' order
 POSE_KEYS = ("robot0_eef_pos", "robot0_eef_quat", "robot0_gripper_qpos")
 
 
@@ -73,12 +71,6 @@ POSE_KEYS = ("robot0_eef_pos", "robot0_eef_quat", "robot0_gripper_qpos")
 
 def record_frames(task_ids: list[int], per_task: int) -> dict[str, np.ndarray]:
     """Render the frames (see the module docstring); arrays stacked over frames."""
-    from robosuite.utils.camera_utils import (
-        get_camera_extrinsic_matrix,
-        get_camera_intrinsic_matrix,
-        get_real_depth_map,
-    )
-
     from aimbot.sim.gl import configure_headless_gl
     from aimbot.sim.libero import LIBERO_CAMERAS, libero_tasks
     from aimbot.sim.libero_data import bddl_path
@@ -120,11 +112,8 @@ def record_frames(task_ids: list[int], per_task: int) -> dict[str, np.ndarray]:
                     keep(f"{name}/depth", view.depth)
                     keep(f"{name}/K", view.camera.K)
                     keep(f"{name}/cam_from_world", view.camera.cam_from_world)
-                    keep(f"{name}/official_rgb", np.flipud(obs[f"{name}_image"]).astype(np.uint8))
-                    buffer = np.flipud(obs[f"{name}_depth"]).squeeze()
-                    keep(f"{name}/official_depth", get_real_depth_map(env.sim, buffer))
-                    keep(f"{name}/official_extrinsics", np.linalg.inv(get_camera_extrinsic_matrix(env.sim, name)))
-                    keep(f"{name}/official_intrinsics", get_camera_intrinsic_matrix(env.sim, name, SIZE, SIZE))
+                    for part, value in zip(OFFICIAL_PARTS, official_inputs(env, obs, name), strict=True):
+                        keep(f"{name}/official_{part}", value)
                     keep(f"{name}/rgb", view.rgb)
         finally:
             env.close()
@@ -135,16 +124,15 @@ def record_frames(task_ids: list[int], per_task: int) -> dict[str, np.ndarray]:
 
 def load_frames(task_ids: list[int], per_task: int, refresh: bool) -> dict[str, np.ndarray]:
     """The cached frames when they were recorded with these settings, else recorded now and cached."""
-    settings = np.array([SIZE, per_task, *task_ids])
-    if CACHE.exists() and not refresh:
-        with np.load(CACHE) as cached:
-            if np.array_equal(cached["settings"], settings):
-                print(f"frames: {CACHE} (cached; --refresh records them again)")
-                return {name: cached[name] for name in cached.files}
+    cache = CACHE_DIR / f"official_agreement_{SUITE}_{SIZE}px_tasks{'-'.join(map(str, task_ids))}_{per_task}.npz"
+    if cache.exists() and not refresh:
+        print(f"frames: {cache} (cached; --refresh records them again)")
+        with np.load(cache) as cached:
+            return {name: cached[name] for name in cached.files}
     print(f"recording {per_task} frames of each of {SUITE} tasks {task_ids} at {SIZE}x{SIZE} ...", flush=True)
     frames = record_frames(task_ids, per_task)
-    CACHE.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(CACHE, settings=settings, **frames)
+    cache.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(cache, **frames)
     return frames
 
 
@@ -185,7 +173,7 @@ def compare(
     import aimbot
     from aimbot.sim.obs import aimbot_libero_open_rule, ee_from_obs
 
-    fixed_tolerance, wrist_tolerance, law_m = VARIANTS[preset]
+    fixed_tolerance, wrist_tolerance, law_m = OFFICIAL_CONSTANTS[preset]
     style = aimbot.Style.preset(preset)
     black = np.zeros((SIZE, SIZE, 3), np.uint8)
     found, agree, reader, notes = [], [], [], []
@@ -217,7 +205,7 @@ def print_figures(
     preset: str, tie_px: float, found: np.ndarray, agree: np.ndarray, reader: np.ndarray, notes: list[str]
 ) -> None:
     frames = len(found)
-    tolerance = VARIANTS[preset]
+    tolerance = OFFICIAL_CONSTANTS[preset]
     ties = "as the source breaks them" if tie_px == 0 else f"broken upward (+{tie_px:g} px before int())"
     print(f"\n{preset} vs the transcription at tolerance {tolerance[0]} / {tolerance[1]}, arm law "
           f"{tolerance[2]} m, pixel-edge ties {ties} ({frames} frames):")  # fmt: skip
@@ -264,7 +252,7 @@ def main() -> int:
     print(f"the gripper's ray in the wrist camera's frame: |x| <= {wrist_ray_offset_m(frames):.1e} m, i.e. on the "
           "pixel edge u = cx (robosuite) up to rounding noise in every frame")  # fmt: skip
     for tie_px in (0.0, TIE_PX):
-        for preset in VARIANTS:
+        for preset in OFFICIAL_CONSTANTS:
             print_figures(preset, tie_px, *compare(frames, preset, tie_px))
     return 0
 

@@ -29,6 +29,28 @@ RETICLE_ARMS = (0, 255, 0)
 FIXED_STEP_M, WRIST_STEP_M = 0.01, 0.003  # _find_stop_point's default (L122); render_on_wst_camera's (L336)
 # The source marches until a sample stops it (L138); this many samples is far past any LIBERO surface.
 MAX_SAMPLES = 2000
+# (fixed-view tolerance, wrist tolerance, arm-law distance in m) of the official code each preset follows: the
+# LIBERO evaluation code's, and the regeneration script's (tolerance=10; render_on_wst_camera's default 15,
+# L314; reticle_builder.py L362's 0.7 m).
+OFFICIAL_CONSTANTS = {"official_libero": (18, 12, 0.4), "official_libero_regen": (10, 15, 0.7)}
+# aimbot's PIXEL_SNAP: ``tie_px`` that breaks the source's pixel-edge ties as aimbot does.
+TIE_PX = 1e-9
+
+
+def official_inputs(env, obs, camera: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(rgb, depth, extrinsics, intrinsics)`` of ``camera`` as ``regenerate_libero_dataset_reticle.py`` prepares
+    them from a LIBERO env and its observation at the observation's size."""
+    from robosuite.utils.camera_utils import (
+        get_camera_extrinsic_matrix,
+        get_camera_intrinsic_matrix,
+        get_real_depth_map,
+    )
+
+    rgb = np.flipud(obs[f"{camera}_image"]).astype(np.uint8)
+    depth = get_real_depth_map(env.sim, np.flipud(obs[f"{camera}_depth"]).squeeze())
+    extrinsics = np.linalg.inv(get_camera_extrinsic_matrix(env.sim, camera))
+    intrinsics = get_camera_intrinsic_matrix(env.sim, camera, rgb.shape[0], rgb.shape[1])
+    return rgb, depth, extrinsics, intrinsics
 
 
 def official_gripper_open(qpos) -> bool:

@@ -7,7 +7,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from official_source import official_centre_sample, official_march
+from official_source import (
+    OFFICIAL_CONSTANTS,
+    TIE_PX,
+    distance,
+    official_centre_sample,
+    official_fixed_cue,
+    official_inputs,
+    official_march,
+    official_wrist_cue,
+    read_fixed,
+    read_wrist,
+)
 
 pytestmark = pytest.mark.libero
 
@@ -102,3 +113,35 @@ def test_official_cues_on_the_libero_frame(libero_frame):
     again = wrapped.augmenter(env, obs)
     for name in LIBERO_CAMERAS:
         assert np.array_equal(again[f"{name}_image"], augmented[f"{name}_image"]), name
+
+
+def test_presets_draw_every_cue_where_the_transcribed_source_does(libero_frame):
+    """Both presets against the whole transcribed renderer at their constants, on the official inputs, every cue
+    read off the drawings: the same pixels for the EE dot, line end, reticle centre and arm ends, the same
+    colours (the source's pixel-edge ties broken upward as aimbot breaks them; as the source breaks them, and
+    on 84 frames: benchmarks/bench_official_agreement.py)."""
+    import aimbot
+    from aimbot.sim.obs import aimbot_libero_open_rule, ee_from_obs, views_from_obs
+
+    env, obs = libero_frame
+    views = views_from_obs(env, obs, {"agentview": "fixed", "robot0_eye_in_hand": "wrist"})
+    ee = ee_from_obs(obs, open_rule=aimbot_libero_open_rule)
+    pose = (obs["robot0_eef_pos"], obs["robot0_eef_quat"], obs["robot0_gripper_qpos"])
+    black = np.zeros((RESOLUTION, RESOLUTION, 3), np.uint8)
+    _, fixed_depth, fixed_extrinsics, fixed_intrinsics = official_inputs(env, obs, "agentview")
+    _, wrist_depth, wrist_extrinsics, wrist_intrinsics = official_inputs(env, obs, "robot0_eye_in_hand")
+    for preset, (fixed_tolerance, wrist_tolerance, law_m) in OFFICIAL_CONSTANTS.items():
+        style = aimbot.Style.preset(preset)
+        fixed, wrist = views["agentview"], views["robot0_eye_in_hand"]
+        ours = read_fixed(aimbot.shooting_line(black, fixed.depth, fixed.camera, ee, style=style))
+        source = official_fixed_cue(black, fixed_depth, fixed_extrinsics, fixed_intrinsics, *pose, fixed_tolerance,
+                                    TIE_PX)  # fmt: skip
+        theirs = read_fixed(source.image)
+        assert ours.line_end is not None and (ours.dot_rgb, ours.line_rgb) == (theirs.dot_rgb, theirs.line_rgb)
+        assert distance(ours.dot, theirs.dot) == 0 and distance(ours.line_end, theirs.line_end) == 0, preset
+        source = official_wrist_cue(black, wrist_depth, wrist_extrinsics, wrist_intrinsics, *pose, wrist_tolerance,
+                                    law_m, TIE_PX)  # fmt: skip
+        ours = read_wrist(aimbot.reticle(black, wrist.depth, wrist.camera, ee, style=style), source.theta)
+        theirs = read_wrist(source.image, source.theta)
+        assert ours.centre_rgb == theirs.centre_rgb and distance(ours.centre, theirs.centre) == 0, preset
+        assert distance(ours.arm_ends, theirs.arm_ends) == 0, preset
