@@ -211,10 +211,12 @@ bench: install
 policy-experiment: install
 	MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa nice -n 15 $(PY) benchmarks/policy/run.py
 
-# LIBERO figures (its own venv): wrapper overhead on a real LIBERO step, regeneration frames/s, and the scripted
-# expert's success rate over 20 benchmark initial states of two tasks (~15 min on 2 cores).
+# LIBERO figures (its own venv): wrapper overhead on a real LIBERO step, regeneration frames/s, the scripted
+# expert's success rate over 20 benchmark initial states of two tasks (~15 min on 2 cores), and where the
+# official_libero* presets draw against the official renderer on 84 frames (~12 min once, then cached: 1 min).
 bench-libero: install-libero
 	$(LIBERO_PY) benchmarks/bench_libero_step.py
+	$(LIBERO_PY) benchmarks/bench_official_agreement.py
 	$(LIBERO_PY) benchmarks/bench_libero_expert.py --task libero_object:0 --task libero_object:5 --states 20
 
 # numba's on-disk cache checks only a kernel's own file: a kernel that inlines an edited helper from another
