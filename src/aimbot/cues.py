@@ -13,7 +13,7 @@ is sampled every ``Occlusion.step_m`` metres and only its visible runs are drawn
 from __future__ import annotations
 
 import json
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -776,28 +776,12 @@ def _draw_stack(
     if stack.extras:
         _check_data(stack, inputs)
     holding = core is not None and core.grasp is not None and bool(grasped(ee, core)[0])
-    return _draw_stack_trusted(kind, image, depth_array, scale, camera, ee, stack, inputs, holding)
-
-
-def _draw_stack_trusted(
-    kind: ViewKind,
-    image: Image,
-    depth: NDArray[np.float32],
-    scale: float,
-    camera: Camera,
-    ee: EndEffector,
-    stack: CueStack,
-    inputs: CueInputs,
-    holding: bool,
-) -> Trace | None:
-    """Draw the extras of ``stack``, then its core cue, into ``image``; trusts every input, checks none
-    (:func:`_draw_stack` checked them: :func:`aimbot.render.check_view` for the image, ``depth`` and ``scale``;
-    the data ``inputs`` the extras need; ``holding`` the core style's grasp state)."""
+    # The kernels take C-contiguous images: draw the extras and the core cue on one copy, write it back once.
+    target = image if image.flags.c_contiguous else np.ascontiguousarray(image)
     if stack.extras:
-        target = image if image.flags.c_contiguous else np.ascontiguousarray(image)
         _draw_extras(
             target,
-            depth,
+            depth_array,
             scale,
             camera.projection,
             ee.position,
@@ -806,11 +790,10 @@ def _draw_stack_trusted(
             inputs.base_pose,
             stack.params(camera.shape),
         )
-        if target is not image:
-            image[...] = target
-    if stack.style is None:
-        return None
-    return draw_view_trusted(kind, image, depth, scale, camera, ee, stack.style, holding)
+    trace = None if core is None else draw_view_trusted(kind, target, depth_array, scale, camera, ee, core, holding)
+    if target is not image:
+        image[...] = target
+    return trace
 
 
 #: The batch function a single-view error about a frame axis points to.
@@ -982,15 +965,27 @@ def augment(
     core = stack.style
     per_camera = core is not None and core.jitter is not None and core.jitter.frame == "camera"
     drawn_ee = ee if core is None or per_camera else jittered(ee, core)
-
-    def draw(view: View, out: Image) -> Trace | None:
-        if view.camera.num_frames is not None or drawn_ee.num_frames is not None:
-            check_single_frame(view.camera, drawn_ee, SEVERAL_FRAMES)
-        # Camera-frame jitter: each camera its own error.
-        view_ee = jittered(ee, core, view.camera) if core is not None and per_camera else drawn_ee
-        return _draw_stack(view.kind, out, view.depth, view.camera, view_ee, stack, checked, view.depth_scale)
-
-    return _augment_views(views, draw, strict)
+    images: dict[str, Image] = {}
+    traces: dict[str, Trace | None] = {}
+    errors: dict[str, str] = {}
+    for name, view in views.items():
+        try:
+            out = check_rgb(view.rgb, name=f"views[{name!r}].rgb").copy()
+            if view.camera.num_frames is not None or drawn_ee.num_frames is not None:
+                check_single_frame(view.camera, drawn_ee, SEVERAL_FRAMES)
+            # Camera-frame jitter: each camera its own error.
+            view_ee = jittered(ee, core, view.camera) if core is not None and per_camera else drawn_ee
+            traces[name] = _draw_stack(
+                view.kind, out, view.depth, view.camera, view_ee, stack, checked, view.depth_scale
+            )
+            images[name] = out
+        except InputError as error:  # a bad view raises naming it, or is returned unchanged with its reason
+            if strict:
+                raise type(error)(f"views[{name!r}]: {error}") from None
+            images[name] = np.asarray(view.rgb)
+            traces[name] = None
+            errors[name] = str(error)
+    return Augmented(images, traces, errors)
 
 
 def annotate(
@@ -1008,27 +1003,6 @@ def annotate(
     """
     warn_deprecated("aimbot.annotate()", "call aimbot.augment(views, ee, style=..., inputs=...)")
     return augment(views, ee, style=cues, inputs=inputs, strict=strict)
-
-
-def _augment_views(views: Mapping[str, View], draw: Callable[[View, Image], Trace | None], strict: bool) -> Augmented:
-    """``draw(view, out)`` into a copy ``out`` of each view's RGB; the :class:`~aimbot.Augmented` of
-    :func:`augment`: a bad view raises naming it, or with ``strict=False`` is returned unchanged with its
-    reason."""
-    images: dict[str, Image] = {}
-    traces: dict[str, Trace | None] = {}
-    errors: dict[str, str] = {}
-    for name, view in views.items():
-        try:
-            out = check_rgb(view.rgb, name=f"views[{name!r}].rgb").copy()
-            traces[name] = draw(view, out)
-            images[name] = out
-        except InputError as error:
-            if strict:
-                raise type(error)(f"views[{name!r}]: {error}") from None
-            images[name] = np.asarray(view.rgb)
-            traces[name] = None
-            errors[name] = str(error)
-    return Augmented(images, traces, errors)
 
 
 __all__ = [
