@@ -267,9 +267,9 @@ def markdown(summary: dict[str, Any]) -> str:
     lines = []
     if stopped:
         lines.append(f"**Run stopped at the calibration gate, as pre-registered: {status['cells_done']} of "
-                     f"{status['cells_total']} cells.** The plain policy was outside the 30-70% gate after the one "
-                     "adjustment, so no cell was run and there is no reading of the cues' effect; the probe, which "
-                     "involves no policy, was run.")  # fmt: skip
+                     f"{status['cells_total']} cells.** The plain policy was outside the 30-70% gate after the "
+                     "adjustment rule, so no cell was run and there is no reading of the cues' effect; the probe, "
+                     "which involves no policy, was run.")  # fmt: skip
     elif status["complete"]:
         lines.append(f"**Run complete: {status['cells_done']} of {status['cells_total']} cells.**")
     else:
@@ -287,7 +287,7 @@ def markdown(summary: dict[str, Any]) -> str:
                          f"states; gate {cal['gate'][0] * 100:.0f}-{cal['gate'][1] * 100:.0f}%: "
                          f"{'inside' if a['inside_gate'] else 'outside'}")  # fmt: skip
         if cal.get("adjustment"):
-            lines.append(f"- adjustment (the pre-registered rule): {cal['adjustment']}")
+            lines.append(f"- adjustment (the pre-registered rule, README): {cal['adjustment']}")
         verdict = "passed" if cal.get("passed") else ("FAILED: the run stopped" if cal.get("frozen") is None
                                                       else "not passed (smoke run: not enforced)")  # fmt: skip
         lines.append(f"- gate: **{verdict}**")

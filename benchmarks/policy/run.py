@@ -83,7 +83,9 @@ class EvalConfig:
 
 @dataclass(frozen=True)
 class CalibrationConfig:
-    """The calibration gate (``[calibration]``) and its one adjustment rule (README)."""
+    """The calibration gate (``[calibration]``) and its adjustment rule (README): below the gate, one retry with
+    ``train_steps_below`` steps; above it, the first ``demos_ladder[k]`` demonstrations, rung by rung, up to the
+    first rung inside the gate (a rung below it ends the ladder: failed)."""
 
     states: int = 20
     state_seed: int = 600_000
@@ -91,7 +93,7 @@ class CalibrationConfig:
     gate_low: float = 0.30
     gate_high: float = 0.70
     train_steps_below: int = 6000
-    demos_above: int = 100
+    demos_ladder: tuple[int, ...] = (100, 70, 50, 35, 25, 18, 12)
 
 
 @dataclass(frozen=True)
@@ -137,6 +139,8 @@ def load_config(path: Path, smoke: bool) -> RunConfig:
             )
         if "condition_order" in values:
             values["condition_order"] = tuple(tuple(group) for group in values["condition_order"])
+        if "demos_ladder" in values:
+            values["demos_ladder"] = tuple(values["demos_ladder"])
         sections[name] = kind(**values)
     order = [c for group in sections["evaluation"].condition_order for c in group]
     if sorted(order) != sorted(CONDITIONS):
@@ -610,57 +614,66 @@ def calibrate(
     config: RunConfig, paths: Paths, runner: Runner, calibration_states: list[int], log: Log
 ) -> CellSettings | None:
     """The calibration gate: the plain policy of the calibration seed on the calibration states, with the
-    configured settings, then at most one adjustment by the rule (README). Returns the frozen settings, or None when
-    the gate failed (both recorded in results/calibration.json). The smoke run records the gate without enforcing
-    it (its tiny budget cannot pass it)."""
+    configured settings, then the adjustment rule (README, :class:`CalibrationConfig`). Returns the frozen
+    settings, or None when the gate failed (both recorded in results/calibration.json). The smoke run records the
+    gate without enforcing it (its tiny budget cannot pass it)."""
     path = paths.results / "calibration.json"
     record = json.loads(path.read_text()) if path.exists() else {"attempts": []}
     cal = config.calibration
-    candidates = [CellSettings(config.train, config.demos.episodes)]
+    attempts = record["attempts"]
     while True:
-        attempts = record["attempts"]
-        if len(attempts) < len(candidates):
-            settings = candidates[len(attempts)]
-            log(f"calibration attempt {len(attempts) + 1}: plain seed {cal.seed}, {settings.train.steps} steps, "
-                f"{settings.demos_used} demos, {len(calibration_states)} calibration states")  # fmt: skip
-            results: list[dict[str, Any]] = []
-            runner.submit("calibration", run_cell, ("plain", cal.seed, config, paths, settings, calibration_states),
-                          results.append)  # fmt: skip
-            runner.wait()
-            if not results:
-                raise RuntimeError("the calibration cell failed (progress.log)")
-            cell = results[0]
-            rate = cell["successes"] / cell["n"]
-            attempts.append({"settings": asdict(settings), "successes": cell["successes"], "n": cell["n"],
-                             "rate": rate, "wilson95": stats.wilson_interval(cell["successes"], cell["n"]),
-                             "inside_gate": cal.gate_low <= rate <= cal.gate_high, "cell": cell})  # fmt: skip
-            record.update(gate=[cal.gate_low, cal.gate_high], enforced=not config.smoke)
-            write_json(path, record)
-        last = record["attempts"][-1]
-        if last["inside_gate"] or config.smoke:
+        if attempts and (attempts[-1]["inside_gate"] or config.smoke):
+            last = attempts[-1]
             settings = CellSettings(TrainConfig(**last["settings"]["train"]), last["settings"]["demos_used"])
             record.update(passed=bool(last["inside_gate"]), frozen=asdict(settings))
             write_json(path, record)
             if not last["inside_gate"]:
                 log(f"smoke: calibration {last['successes']}/{last['n']} outside the gate, not enforced")
             return settings
-        if len(candidates) == 2:
+        settings = next_calibration(config, attempts, record)
+        if settings is None:
             record.update(passed=False, frozen=None)
             write_json(path, record)
             return None
-        # The one adjustment rule, fixed before the run (README): it reads the first attempt (also on a resume).
-        first = record["attempts"][0]
-        below = first["rate"] < cal.gate_low
-        adjusted = (
-            CellSettings(replace(config.train, steps=cal.train_steps_below), config.demos.episodes)
-            if below
-            else CellSettings(config.train, cal.demos_above)
-        )
+        log(f"calibration attempt {len(attempts) + 1}: plain seed {cal.seed}, {settings.train.steps} steps, "
+            f"{settings.demos_used} demos, {len(calibration_states)} calibration states")  # fmt: skip
+        results: list[dict[str, Any]] = []
+        runner.submit("calibration", run_cell, ("plain", cal.seed, config, paths, settings, calibration_states),
+                      results.append)  # fmt: skip
+        runner.wait()
+        if not results:
+            raise RuntimeError("the calibration cell failed (progress.log)")
+        cell = results[0]
+        rate = cell["successes"] / cell["n"]
+        attempts.append({"settings": asdict(settings), "successes": cell["successes"], "n": cell["n"],
+                         "rate": rate, "wilson95": stats.wilson_interval(cell["successes"], cell["n"]),
+                         "inside_gate": cal.gate_low <= rate <= cal.gate_high, "cell": cell})  # fmt: skip
+        record.update(gate=[cal.gate_low, cal.gate_high], enforced=not config.smoke)
+        write_json(path, record)
+
+
+def next_calibration(config: RunConfig, attempts: list[dict[str, Any]], record: dict[str, Any]) -> CellSettings | None:
+    """The settings of the next calibration attempt after ``attempts`` (none inside the gate), or None when the rule
+    is exhausted. The rule reads the first attempt (also on a resume): below the gate, one retry with more steps;
+    above it, the demonstration ladder rung by rung, stopping at a rung that falls below the gate. Writes the rule
+    applied into ``record["adjustment"]``."""
+    cal = config.calibration
+    if not attempts:
+        return CellSettings(config.train, config.demos.episodes)
+    first = attempts[0]
+    if first["rate"] < cal.gate_low:
         record["adjustment"] = (f"plain {first['successes']}/{first['n']} below the gate: {cal.train_steps_below} "
-                                "gradient steps" if below else f"plain {first['successes']}/{first['n']} above the "
-                                f"gate: the first {cal.demos_above} demonstrations")  # fmt: skip
-        log(f"calibration: {record['adjustment']}")
-        candidates.append(adjusted)
+                                "gradient steps")  # fmt: skip
+        if len(attempts) > 1:
+            return None
+        return CellSettings(replace(config.train, steps=cal.train_steps_below), config.demos.episodes)
+    record["adjustment"] = (f"plain {first['successes']}/{first['n']} above the gate: the first N demonstrations, N "
+                            f"down the ladder {', '.join(map(str, cal.demos_ladder))} to the first rung inside the "
+                            "gate")  # fmt: skip
+    rung = len(attempts) - 1
+    if rung >= len(cal.demos_ladder) or attempts[-1]["rate"] < cal.gate_low:
+        return None
+    return CellSettings(config.train, cal.demos_ladder[rung])
 
 
 if __name__ == "__main__":

@@ -152,23 +152,71 @@ def test_report_of_a_run_stopped_at_the_gate(tmp_path):
     assert "Stopped at the pre-registered calibration gate" in report.evidence_paragraph(summary)
 
 
-def test_calibration_resumed_after_a_failed_gate_keeps_the_rule_of_the_first_attempt(tmp_path):
+def _attempt(successes: int, demos: int, steps: int = 3000) -> dict:
+    return {"settings": {"train": {"steps": steps}, "demos_used": demos}, "successes": successes, "n": 20,
+            "rate": successes / 20, "inside_gate": 0.3 <= successes / 20 <= 0.7}  # fmt: skip
+
+
+def test_calibration_resumed_above_the_gate_walks_the_demonstration_ladder_to_the_first_rung_inside(
+    tmp_path, monkeypatch
+):
+    from policy import report, run
+    from policy.run import Log, Paths, Runner, calibrate
+
+    paths = Paths.at(tmp_path)
+    config = load_config(CONFIG_PATH, False)
+    assert config.calibration.demos_ladder == (100, 70, 50, 35, 25, 18, 12)
+    # The v2 record: 20/20 with 200 demos, 19/20 on the ladder's first rung (100); the ladder goes on at 70.
+    report.write_json(paths.results / "calibration.json", {"attempts": [_attempt(20, 200), _attempt(19, 100)]})
+    successes_by_demos = {70: 17, 50: 12}  # 85%: above; 60%: inside
+    trained: list[int] = []
+
+    def fake_cell(condition, seed, config, paths, settings, states):
+        assert condition == "plain" and seed == config.calibration.seed and settings.train.steps == 3000
+        trained.append(settings.demos_used)
+        return {"successes": successes_by_demos[settings.demos_used], "n": 20}
+
+    monkeypatch.setattr(run, "run_cell", fake_cell)
+    log = Log(paths.cache / "progress.log")
+    settings = calibrate(config, paths, Runner(1, log), [], log)
+    assert trained == [70, 50] and settings is not None and settings.demos_used == 50
+    record = json.loads((paths.results / "calibration.json").read_text())
+    assert record["passed"] is True and record["frozen"]["demos_used"] == 50
+    assert [a["inside_gate"] for a in record["attempts"]] == [False, False, False, True]
+    assert record["adjustment"].startswith("plain 20/20 above the gate: the first N demonstrations")
+    # Resumed once more: nothing is retrained, the same settings come back.
+    assert calibrate(config, paths, Runner(1, log), [], log) == settings and trained == [70, 50]
+
+
+@pytest.mark.parametrize(
+    ("attempts", "reason"),
+    [
+        ([_attempt(20, 200), _attempt(19, 100), _attempt(4, 70)], "a rung fell below the gate"),
+        ([_attempt(20, 200)] + [_attempt(19, n) for n in (100, 70, 50, 35, 25, 18, 12)], "the ladder is exhausted"),
+        ([_attempt(2, 200), _attempt(5, 200, steps=6000)], "below the gate: one retry only"),
+    ],
+)
+def test_calibration_fails_without_training_when_the_rule_is_exhausted(tmp_path, attempts, reason):
     from policy import report
     from policy.run import Log, Paths, Runner, calibrate
 
     paths = Paths.at(tmp_path)
     config = load_config(CONFIG_PATH, False)
-
-    def attempt(successes: int, demos: int) -> dict:
-        return {"settings": {"train": {}, "demos_used": demos}, "successes": successes, "n": 20,
-                "rate": successes / 20, "inside_gate": False}  # fmt: skip
-
-    report.write_json(paths.results / "calibration.json", {"attempts": [attempt(20, 200), attempt(19, 100)]})
+    report.write_json(paths.results / "calibration.json", {"attempts": attempts})
     log = Log(paths.cache / "progress.log")
-    assert calibrate(config, paths, Runner(1, log), [], log) is None  # two attempts outside: failed, nothing rerun
+    assert calibrate(config, paths, Runner(1, log), [], log) is None, reason  # nothing run: run_cell needs a cache
     record = json.loads((paths.results / "calibration.json").read_text())
-    assert record["passed"] is False and record["frozen"] is None
-    assert record["adjustment"] == "plain 20/20 above the gate: the first 100 demonstrations"
+    assert record["passed"] is False and record["frozen"] is None and len(record["attempts"]) == len(attempts)
+
+
+def test_calibration_below_the_gate_retries_once_with_more_steps(tmp_path):
+    from policy.run import next_calibration
+
+    config = load_config(CONFIG_PATH, False)
+    record: dict = {}
+    settings = next_calibration(config, [_attempt(2, 200)], record)
+    assert settings is not None and settings.train.steps == 6000 and settings.demos_used == 200
+    assert record["adjustment"] == "plain 2/20 below the gate: 6000 gradient steps"
 
 
 def test_handoff_is_deterministic_and_holds_cube_a():
