@@ -93,3 +93,11 @@ def test_the_finger_qpos_rule_travels_into_the_drawable_dataset(recorded_demos: 
     is_open = end_effector_poses(spec, episode).is_open
     np.testing.assert_array_equal(is_open, (qpos > 0.035).all(axis=-1))
     assert is_open.any() and not is_open.all()
+    # Resumed (or rerun) with LeRobot's names, the default: refused, it would mix two namings in one dataset.
+    from aimbot.datasets.job import AugmentError
+
+    with pytest.raises(AugmentError, match=r"drawable_layout 'same' then, 'lerobot' now"):
+        regenerate_dataset(recorded_demos, out, config, progress=False, limit=1, sink_format="lerobot-v30")
+    assert set(with_feature_metadata(json.loads((out / "meta/info.json").read_text()))["features"]) == set(
+        info["features"]
+    )

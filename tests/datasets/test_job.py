@@ -239,11 +239,13 @@ def test_a_second_job_on_the_same_output_is_refused_and_touches_nothing(regenera
 
 
 def test_files_of_an_unfinished_episode_are_removed(regenerated, tmp_path) -> None:
+    from aimbot.datasets.episode import Episode
     from aimbot.datasets.job import remove_stale_temporaries
     from aimbot.datasets.lerobot import LeRobotFormat, LeRobotWriter
 
     source, _ = regenerated
-    episode = Hdf5Reader(source).read_episode(1)
+    read = Hdf5Reader(source).read_episode(1)
+    episode = Episode(read.index, read.columns, task="lift the cube")  # a LeRobot episode needs its task
     for version in ("v2.1", "v3.0"):
         writer = LeRobotWriter(tmp_path / version, LeRobotFormat(version=version))
         writer.write_episode(episode)  # finished: has its record

@@ -199,7 +199,7 @@ def robomimic_outputs(tmp_path_factory):
     for sink in ("lerobot-v30", "lerobot-v21"):
         outputs[sink] = base / sink
         writer, layout = open_sink(outputs[sink], sink, reader.metadata, spec=spec)  # no layout: the default
-        # a source without language or environment name gets no task, which LeRobot cannot load: name one
+        # the instruction the journey names (without it the source's env name, "Lift", would be the task)
         augment_dataset(reader, writer, spec, layout=layout, progress=False, task=TASK)
     return outputs
 

@@ -21,16 +21,20 @@ from aimbot.errors import InputError  # noqa: E402
 from .test_spec import SPEC_TOML, scene_episode  # noqa: E402
 
 
-def robomimic_file(folder, episodes=1):
+def robomimic_file(folder, episodes=1, env_name="Lift"):
     """The spec tests' synthetic episode as a robomimic HDF5 file of ``episodes`` demos (``obs/...`` keys, a 4x4 pose
-    per frame, a ``next_obs`` copy, actions), its spec and calibration file beside it: ``(source, spec path)``."""
+    per frame, a ``next_obs`` copy, actions, robomimic's ``env_args`` naming ``env_name`` unless it is None), its
+    spec and calibration file beside it: ``(source, spec path)``."""
     episode, fixed, _, ee_from_cam = scene_episode()
     columns = dict(episode.columns)
     columns["next_obs/front_image"] = columns["obs/front_image"]
     columns["actions"] = np.zeros((episode.length, 7), np.float32)
     for index in range(episodes):
         Hdf5Writer(folder / "src.hdf5").write_episode(Episode(index, columns, attrs=episode.attrs))
-    writer = Hdf5Writer(folder / "src.hdf5", data_attrs={"wrist_K": episode.attrs["wrist_K"]})
+    attrs = {"wrist_K": episode.attrs["wrist_K"]}
+    if env_name is not None:
+        attrs["env_args"] = {"env_name": env_name, "type": 1, "env_kwargs": {"control_freq": 20}}
+    writer = Hdf5Writer(folder / "src.hdf5", data_attrs=attrs)
     writer.finalize({})
     (folder / "calib.json").write_text(
         json.dumps({"front": {"K": fixed.K.tolist()}, "wrist": {"ee_from_cam": ee_from_cam.tolist()}})
@@ -144,3 +148,20 @@ def test_keep_raw_with_the_default_layout_is_one_line_naming_the_way_out(robomim
     assert err.startswith("aimbot augment: error: keep_raw: LeRobot takes every image feature as a policy input")
     assert "--layout same" in err and "aimbot regenerate --format lerobot-v30" in err
     assert not out.exists()
+
+
+def test_a_lerobot_output_without_any_instruction_is_refused_before_anything_is_written(tmp_path):
+    # A source without language instruction or environment name: LeRobot 0.4 and 0.7 would not load the output (an
+    # episode without a task), so the job stops first, naming what to pass.
+    source, spec_path = robomimic_file(tmp_path, env_name=None)
+    reader, spec = Hdf5Reader(source), load_spec(spec_path)
+    for sink in ("lerobot-v30", "lerobot-v21"):
+        writer, layout = open_sink(tmp_path / sink, sink, reader.metadata, spec=spec)
+        with pytest.raises(InputError, match=r"^task: is not given .* --instruction TEXT"):
+            augment_dataset(reader, writer, spec, layout=layout, progress=False)
+        assert not (tmp_path / sink).exists() or not any((tmp_path / sink).iterdir())
+    with pytest.raises(Exception, match="episode 0: has no language instruction; pass the instruction"):
+        LeRobotWriter(tmp_path / "direct", LeRobotFormat(fps=10)).write_episode(Episode(0, {"x": np.zeros((2, 3))}))
+    augment_dataset(reader, open_sink(tmp_path / "named", "lerobot-v30", reader.metadata, spec=spec)[0], spec,
+                    progress=False, task="lift the cube")  # fmt: skip
+    assert LeRobotReader(tmp_path / "named").read_episode(0).task == "lift the cube"

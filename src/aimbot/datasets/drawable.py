@@ -78,7 +78,14 @@ def write_drawable_lerobot(
     import aimbot
     from aimbot.datasets.engines import progress_bar
     from aimbot.datasets.hdf5 import Hdf5Reader
-    from aimbot.datasets.job import Layout, default_task, output_image_layouts, output_spec_document, same_layout
+    from aimbot.datasets.job import (
+        Layout,
+        check_job_manifest,
+        default_task,
+        output_image_layouts,
+        output_spec_document,
+        same_layout,
+    )
     from aimbot.datasets.lerobot import LeRobotFormat, LeRobotNames, LeRobotWriter
     from aimbot.datasets.spec import load_spec, validate_spec
     from aimbot.errors import fail
@@ -98,6 +105,7 @@ def write_drawable_lerobot(
     fmt = LeRobotFormat(version=version, fps=float(metadata.get("fps") or 20.0), depth="image")
     depth_keys = [camera.depth if names is None else names.names[camera.depth] for camera in spec.cameras.values()]
     writer = LeRobotWriter(Path(destination), fmt, tasks=list(metadata.get("tasks") or ()), depth_keys=depth_keys)
+    check_job_manifest(writer, {"drawable_layout": layout, "format": sink_format})  # a resumed run: same names
     task = default_task(metadata)
     indices = reader.episode_indices()
     finished = writer.finished_episodes()

@@ -296,6 +296,26 @@ def writer_numbers_from_zero(writer: Any) -> bool:
     return bool(getattr(writer, "numbers_episodes_from_zero", False))
 
 
+def check_task_for(writer: Any, task: str | None, metadata: Mapping[str, Any]) -> None:
+    """Refuse, before anything is written, a job whose sink needs a task per episode (``writer.needs_task``:
+    LeRobot) when neither ``task``, the source's tasks nor its environment name can give one.
+
+    Raises:
+        aimbot.InputError: naming ``task``.
+    """
+    from aimbot.datasets.lerobot import NO_TASK_FIX
+    from aimbot.errors import fail
+
+    if (
+        getattr(writer, "needs_task", False)
+        and task is None
+        and not metadata.get("tasks")
+        and not default_task(metadata)
+    ):
+        raise fail("task", "is not given and the source has no language instruction (no tasks, no env name): "
+                   "LeRobot would not load the output", NO_TASK_FIX)  # fmt: skip
+
+
 def default_task(metadata: Mapping[str, Any]) -> str | None:
     """The task to write for episodes without one: the source's environment name (robomimic ``env_args``)."""
     env_args = metadata.get("env_args")
@@ -837,6 +857,7 @@ def augment_dataset(
     metadata = reader.metadata
     validate_spec(spec, reader.features(), metadata)
     check_source_without_cues(spec, metadata)
+    check_task_for(writer, task, metadata)
     check_destination_is_new_or_ours(writer, allow_nonempty=allow_nonempty)
     indices = reader.episode_indices()
     # LeRobot numbers episodes 0..N-1; HDF5 sinks keep the source's demo numbers.

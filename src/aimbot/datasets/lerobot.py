@@ -68,6 +68,8 @@ from aimbot.datasets.video import (
 )
 
 FRAME_COLUMNS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
+#: What to do about an episode without a language instruction, which LeRobot 0.4 and 0.7 cannot load.
+NO_TASK_FIX = "pass the instruction its episodes are for (aimbot augment --instruction TEXT; task= in Python)"
 V21_DATA_PATH = "data/chunk-{episode_chunk:03d}/episode_{episode_index:06d}.parquet"
 V21_VIDEO_PATH = "videos/chunk-{episode_chunk:03d}/{video_key}/episode_{episode_index:06d}.mp4"
 V30_DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
@@ -741,6 +743,8 @@ class LeRobotWriter:
 
     #: LeRobot (and openpi's loader) expect ``episode_index`` 0..N-1 without gaps.
     numbers_episodes_from_zero = True
+    #: LeRobot 0.4 and 0.7 load no dataset with an episode without a task: every episode needs an instruction.
+    needs_task = True
 
     def __init__(
         self,
@@ -860,6 +864,8 @@ class LeRobotWriter:
         n = episode.length
         if n == 0:
             raise dataset_error(where, episode.index, None, "has no frames")
+        if episode.task is None:
+            raise dataset_error(where, episode.index, None, f"has no language instruction; {NO_TASK_FIX}")
         index = episode.index
         fps = self.fmt.fps
         chunk = index // self.fmt.chunks_size
