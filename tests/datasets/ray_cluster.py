@@ -170,6 +170,10 @@ class LoopbackCluster:
             self.ray(), "start", "--head", "--block", f"--node-ip-address={LOOPBACK}", f"--port={self.port}",
             f"--num-cpus={self.num_cpus}", f"--dashboard-host={LOOPBACK}", f"--dashboard-port={self.dashboard_port}",
             f"--temp-dir={self.folder / 't'}", "--disable-usage-stats",
+            # Ray's fixed defaults (agent 52365, client server 10001) would meet any other Ray on the machine
+            # (another test run, a stale cluster): its job agent then never registers, and a submission fails with
+            # "No available agent to submit job".
+            f"--dashboard-agent-listen-port={free_port()}", f"--ray-client-server-port={free_port()}",
         ]  # fmt: skip
         head = self._start_node(command)
         deadline = time.monotonic() + timeout_s
