@@ -74,26 +74,25 @@ def _level_overload(old, level):
 
 
 @kernel(inline=True)
-def _blend_pixel(row: np.ndarray, u: int, red: np.int32, green: np.int32, blue: np.int32, alpha: float) -> None:
-    """Blend pixel ``u`` of an image row towards an integer colour by ``alpha`` in [0, 1] (see :func:`_mix`).
+def _blend_weight(alpha: float) -> np.int32:
+    """The weight (in 1/256 steps, see :func:`_mix`) of a blend by ``alpha`` in [0, 1].
 
     Weights round at odd multiples of 1/512, away from the simple fractions (1/2, 1/4) that symmetric
     geometry produces, so rounding noise in coordinates rarely changes a pixel.
     """
-    weight = np.int32(alpha * 256.0 + 0.5)
-    row[u, 0] = _mix(row[u, 0], red, weight)
-    row[u, 1] = _mix(row[u, 1], green, weight)
-    row[u, 2] = _mix(row[u, 2], blue, weight)
-    if row.shape[1] > 3:  # a cue layer's alpha: "over" adds the coverage to what the pixel holds
-        row[u, 3] = _mix(row[u, 3], 255, weight)
+    return np.int32(alpha * 256.0 + 0.5)
 
 
 @kernel(inline=True)
-def _fill_pixel(row: np.ndarray, u: int, red: np.int32, green: np.int32, blue: np.int32) -> None:
-    """Set pixel ``u`` of an image row to an integer colour, opaque (a cue layer's alpha to 1)."""
-    row[u, 0], row[u, 1], row[u, 2] = _level(row[u, 0], red), _level(row[u, 1], green), _level(row[u, 2], blue)
-    if row.shape[1] > 3:
-        row[u, 3] = _level(row[u, 3], 255)
+def _mixed(red0, green0, blue0, red, green, blue, weight):
+    """A pixel's channels ``red0, green0, blue0`` blended towards the integer colour ``red, green, blue`` by
+    ``weight`` (:func:`_blend_weight`).
+
+    The pixel loops read and write the channels themselves and pass scalars here: a helper given the image
+    row, even inlined, costs numba a reference-count increment and decrement of the image per pixel, which
+    were half the time of a line.
+    """
+    return _mix(red0, red, weight), _mix(green0, green, weight), _mix(blue0, blue, weight)
 
 
 @kernel(inline=True)
@@ -187,6 +186,7 @@ def _blend_capsule_rows(image, x0, y0, x1, y1, half_width, color, opacity):
     if not (np.isfinite(x0) and np.isfinite(y0) and np.isfinite(x1) and np.isfinite(y1)):
         return
     height, width = image.shape[0], image.shape[1]
+    layer = image.shape[2] > 3  # a cue layer, premultiplied RGBA
     outer = half_width + 0.5  # coverage reaches zero at this distance
     outer2 = outer * outer
     inner2 = (outer - 1.0) ** 2 if outer >= 1.0 else -1.0  # full coverage within this squared distance
@@ -238,9 +238,18 @@ def _blend_capsule_rows(image, x0, y0, x1, y1, half_width, color, opacity):
                 distance2 = ex * ex + ey * ey
                 coverage = 1.0 if distance2 <= inner2 else outer - np.sqrt(distance2)
             if coverage >= 1.0 and opaque:  # the common case inside the shape: skip the blend
-                _fill_pixel(row, u, red, green, blue)
+                row[u, 0], row[u, 1], row[u, 2] = (
+                    _level(row[u, 0], red),
+                    _level(row[u, 1], green),
+                    _level(row[u, 2], blue),
+                )
+                if layer:  # a cue layer's alpha: opaque
+                    row[u, 3] = _level(row[u, 3], 255)
             elif coverage > 0.0:
-                _blend_pixel(row, u, red, green, blue, min(coverage, 1.0) * opacity)
+                weight = _blend_weight(min(coverage, 1.0) * opacity)
+                row[u, 0], row[u, 1], row[u, 2] = _mixed(row[u, 0], row[u, 1], row[u, 2], red, green, blue, weight)
+                if layer:  # a cue layer's alpha: "over" adds the coverage to what the pixel holds
+                    row[u, 3] = _mix(row[u, 3], 255, weight)
             dot += dx
             cross += dy
 
@@ -259,6 +268,7 @@ def blend_ring(
     if not (np.isfinite(cx) and np.isfinite(cy) and np.isfinite(radius)):
         return
     height, width = image.shape[0], image.shape[1]
+    layer = image.shape[2] > 3
     red, green, blue = _integer_rgb(color)
     reach = radius + half_width + 1.0
     v_first, v_last = int(max(0.0, np.floor(cy - reach))), int(min(height - 1.0, np.ceil(cy + reach)))
@@ -269,7 +279,10 @@ def blend_ring(
             distance = np.sqrt((u - cx) ** 2 + (v - cy) ** 2)
             coverage = half_width + 0.5 - abs(distance - radius)
             if coverage > 0.0:
-                _blend_pixel(row, u, red, green, blue, min(coverage, 1.0) * opacity)
+                weight = _blend_weight(min(coverage, 1.0) * opacity)
+                row[u, 0], row[u, 1], row[u, 2] = _mixed(row[u, 0], row[u, 1], row[u, 2], red, green, blue, weight)
+                if layer:  # a cue layer's alpha: "over" adds the coverage to what the pixel holds
+                    row[u, 3] = _mix(row[u, 3], 255, weight)
 
 
 def _color_array(color: ArrayLike) -> np.ndarray:
