@@ -24,13 +24,12 @@ goes.
 Targets (issue 21): a new image within 2x of the copy floor, in place within 1x of it (about 13 and 7 us at
 256x256 on idle cores); and >= 20x the baseline per view, construction included.
 
-Last runs (2026-12-23, 2 CPUs at load 6.2-6.8 from other work, ``--calls 3000``, three runs; ranges):
-ViewDrawer, fixed view: 23.7-39.8 us new image / 4.5-9.6 us in place against a copy floor of 13.0-15.7 us and
-a baseline of 490-838 us (1.66-2.54x / 0.31-0.62x the floor); wrist: 45.1-47.3 / 6.7-13.8 us against 19.5-28.5
-and 807-1009 us (1.66-2.31x / 0.31-0.71x). Objects + cue in the same runs: 65.9-70.2 / 35.1-38.9 us (fixed),
-48.3-71.4 / 42.5-53.9 us (wrist). In place is within its target in every run; a new image within 2x of the floor
-in some runs only (fixed 3 of 5, wrist 1 of 5 over five runs at load 6-9): README, "Speed", says where its
-time goes.
+Last runs (2026-12-23, three of commit 293ee85 alternating with three of the code before its pixel-loop change,
+on the same warm machine, ``--calls 3000``; ranges): ViewDrawer, fixed view: 16.5-26.2 us new image / 4.2-7.8 us
+in place against a copy floor of 7.6-11.3 us and a baseline of 439-793 us (2.18-2.32x / 0.53-0.69x the floor;
+before: 1.64-2.86x / 0.54-0.86x); wrist: 15.4-20.4 / 5.7-5.8 us against 7.9-9.6 and 423-486 us (1.86-2.44x /
+0.60-0.72x; before: 2.02-3.32x / 0.96-1.24x). In place is within its target in every run; a new image within 2x of
+the floor in some runs only (README, "Speed", says where its time goes).
 """
 
 from __future__ import annotations
