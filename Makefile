@@ -141,7 +141,7 @@ install: .venv-lerobot-v30-cues
 # src/ on PYTHONPATH), cached like the tool venvs above by the hash of pyproject.toml and linked as .venv-py312;
 # it runs a representative core + datasets subset of the tests (`make test-py312`, part of `make test`).
 PY312_VENV := $(TOOL_VENVS)/py312-$(call pins_of,pyproject.toml)
-PY312_TESTS := tests/test_render.py tests/test_trace.py tests/test_geometry.py tests/test_golden.py \
+PY312_TESTS := tests/test_render.py tests/test_trace.py tests/test_geometry.py tests/test_golden.py tests/test_noise.py \
 	tests/test_camera.py tests/datasets/test_spec.py tests/datasets/test_joints_spec.py tests/datasets/test_lerobot.py \
 	tests/datasets/test_hdf5.py tests/datasets/test_video.py tests/robot/test_kinematics.py
 $(PY312_VENV)/.installed: | system-deps
@@ -154,13 +154,9 @@ $(PY312_VENV)/.installed: | system-deps
 	ln -sfn $(PY312_VENV) $@
 install: .venv-py312
 
-# Deselected, a known difference (numpy 2.5 there, 1.26 in $(VENV)): calibration_noise seeds its noise from the exact
-# bytes of each frame's poses and camera pose, and there it draws other noise (660 of 120000 golden pixels differ,
-# as if some pose came out to other last bits). Every other golden image matches, the seeded `random` one included.
-PY312_KNOWN := --deselect "tests/test_golden.py::test_preset_matches_golden_image[calibration_noise]"
 # Hugging Face's `datasets` reader is not in the 3.12 venv (it runs in .venv), and with tests/ on sys.path
 # `import datasets` would find tests/datasets instead: that reader's check runs in .venv only.
-PY312_KNOWN += --deselect "tests/datasets/test_lerobot.py::test_hugging_face_datasets_loads_v21_like_lerobot"
+PY312_KNOWN := --deselect "tests/datasets/test_lerobot.py::test_hugging_face_datasets_loads_v21_like_lerobot"
 test-py312: .venv-py312
 	PYTHONPATH=$(CURDIR)/src .venv-py312/bin/python -m pytest $(PY312_TESTS) $(PY312_KNOWN) -m "not slow" -q \
 		-p no:cacheprovider
