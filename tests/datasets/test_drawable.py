@@ -58,6 +58,10 @@ def test_the_drawable_dataset_holds_the_regenerated_frames_upright(drawable, reg
         np.testing.assert_array_equal(got_ee.is_open, want_ee.is_open)
 
 
+# Slow (about 110 s on 2 cores, 100 of them compiling the kernels afresh in LeRobot's environment): `make test-all`.
+# In CI, tests/datasets/test_lerobot_own_reader.py loads the same drawable output with LeRobot's own reader and
+# tests/torch/test_lerobot_example.py runs DrawCues as a LeRobot processor step there.
+@pytest.mark.slow
 def test_lerobot_reads_it_and_draw_cues_draws_the_core_pixels(drawable, tmp_path, run_in_lerobot):
     out = tmp_path / "check.json"
     run_in_lerobot([str(CHECK), str(drawable), str(out)])
