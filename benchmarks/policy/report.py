@@ -145,8 +145,10 @@ def summarise(config: Any, paths: Any) -> dict[str, Any]:
             continue
         v = stats.verdict(outcome_matrix(cells, treated, seeds), outcome_matrix(cells, baseline, seeds),
                           ev.bootstrap_rounds, ev.permutation_rounds)  # fmt: skip
+        # Final once both conditions have every seed: later cells (other conditions) cannot change it.
         comparisons[f"{treated} - {baseline}"] = {"seeds": seeds, "difference": v.difference, "p_permutation": v.p,
-                                                  "interval95": list(v.interval), "reading": v.outcome}  # fmt: skip
+                                                  "interval95": list(v.interval), "reading": v.outcome,
+                                                  "final": len(seeds) == ev.seeds}  # fmt: skip
     plain_seeds = sorted(s for c, s in cells if c == "plain")
     if len(plain_seeds) >= 2:
         spread = stats.estimate_spread(outcome_matrix(cells, "plain", plain_seeds))
@@ -214,11 +216,18 @@ def plot_success(summary: dict[str, Any], path: Path) -> None:
     ax.set_ylim(0, 1)
     ax.set_ylabel("success (95% CI, seeds x states; dots: seeds)", fontsize=8)
     status = summary["status"]
-    head = "" if status["complete"] else f"INTERIM {status['cells_done']}/{status['cells_total']} cells: "
+    progress = f"{status['cells_done']}/{status['cells_total']} cells"
     cmp = summary["comparisons"].get("aimbot - plain")
+    head = "" if status["complete"] else f"INTERIM {progress}"
     if cmp:
-        head += f"aimbot - plain = {cmp['difference'] * 100:+.1f} pts [{cmp['interval95'][0] * 100:+.1f}, " \
-                f"{cmp['interval95'][1] * 100:+.1f}], p = {cmp['p_permutation']:.3f}"  # fmt: skip
+        result = f"aimbot - plain = {cmp['difference'] * 100:+.1f} pts [{cmp['interval95'][0] * 100:+.1f}, " \
+                 f"{cmp['interval95'][1] * 100:+.1f}], p = {cmp['p_permutation']:.3f}"  # fmt: skip
+        if status["complete"]:
+            head = result
+        elif cmp.get("final"):
+            head = f"{result} ({len(cmp['seeds'])} pairs, final)\nother conditions INTERIM, {progress}"
+        else:
+            head = f"{head}: {result}"
     ax.set_title(f"Stack-place, image BC. {head}", fontsize=8)
     fig.tight_layout()
     fig.savefig(path)
@@ -273,9 +282,10 @@ def markdown(summary: dict[str, Any]) -> str:
     elif status["complete"]:
         lines.append(f"**Run complete: {status['cells_done']} of {status['cells_total']} cells.**")
     else:
-        lines.append(f"**Run in progress: {status['cells_done']} of {status['cells_total']} cells.** Every number "
-                     "below is INTERIM (the cells finished so far), not the result; the reading is stated only "
-                     "once the run is complete.")  # fmt: skip
+        lines.append(f"**Run in progress: {status['cells_done']} of {status['cells_total']} cells.** A comparison's "
+                     "reading is stated once both of its conditions have all their seeds (no later cell can "
+                     "change it); every other number below is INTERIM (the cells finished so far), not the "
+                     "result.")  # fmt: skip
     lines.append("")
     lines.append("**Gates.**")
     if cal:
@@ -322,7 +332,7 @@ def markdown(summary: dict[str, Any]) -> str:
     lines += ["", "| comparison | paired seeds | difference (points) | seed permutation p | 95% interval (seeds x "
               "states bootstrap) | pre-registered reading |", "| --- | --- | --- | --- | --- | --- |"]  # fmt: skip
     for name, cmp in summary["comparisons"].items():
-        reading = cmp["reading"] if status["complete"] else f"(interim: {cmp['reading']})"
+        reading = cmp["reading"] if cmp.get("final", status["complete"]) else f"(interim: {cmp['reading']})"
         lines.append(f"| {name} | {len(cmp['seeds'])} | {_pts(cmp['difference'])} | {cmp['p_permutation']:.3f} | "
                      f"{_interval(cmp['interval95'])} | {reading} |")  # fmt: skip
     power = summary["power"]
@@ -370,10 +380,12 @@ def markdown(summary: dict[str, Any]) -> str:
                   "cells run two at a time; per-cell times and load averages in results/cells/)."]  # fmt: skip
     lines.append("")
     main = summary["comparisons"].get("aimbot - plain")
-    if status["complete"] and main:
+    if main and (status["complete"] or main.get("final")):
         lines.append(f"**Reading (pre-registered criteria): {main['reading']}.** aimbot - plain = "
                      f"{_pts(main['difference'])} points, 95% interval {_interval(main['interval95'])}, seed "
-                     f"permutation p = {main['p_permutation']:.3f}.")  # fmt: skip
+                     f"permutation p = {main['p_permutation']:.3f}, over all {len(main['seeds'])} paired seeds"
+                     + ("." if status["complete"] else "; the primary comparison is complete, the secondary "
+                        "conditions' cells are still running."))  # fmt: skip
     elif stopped:
         rates = ", ".join(f"{a['successes']}/{a['n']}" for a in cal["attempts"])
         lines.append(f"**Reading:** none of the three outcomes: the calibration gate failed (plain {rates} on the "
@@ -400,9 +412,15 @@ def evidence_paragraph(summary: dict[str, Any]) -> str:
         text += (f"**Stopped at the pre-registered calibration gate**: the plain policy stacked {rates} "
                  "calibration states (gate 30-70%), a ceiling that leaves no room for the cues to help; no cells "
                  "were run.")  # fmt: skip
-    elif status["complete"] and main:
+    elif main and (status["complete"] or main.get("final")):
         text += (f"Outcome (pre-registered): **{main['reading']}**: aimbot - plain = {_pts(main['difference'])} points "
-                 f"{_interval(main['interval95'])}, p = {main['p_permutation']:.3f}.")  # fmt: skip
+                 f"{_interval(main['interval95'])}, p = {main['p_permutation']:.3f}, {len(main['seeds'])} paired "
+                 "seeds.")  # fmt: skip
+        if not status["complete"]:
+            text += (
+                f" The other conditions' cells are still running ({status['cells_done']} of "
+                f"{status['cells_total']} cells)."
+            )
     else:
         text += f"Run in progress: {status['cells_done']} of {status['cells_total']} cells; interim numbers only."
     return text + ("\n\n![policy experiment](benchmarks/policy/plot.png)\n" if summary["conditions"] else "\n")

@@ -1,9 +1,11 @@
 """benchmarks/policy: the learned-policy experiment end to end at a tiny budget (real robosuite Stack-place, real
 training, the project's wrappers in closed loop, the probe, the analysis), and its parts against known values."""
 
+import dataclasses
 import importlib.util
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -150,6 +152,37 @@ def test_report_of_a_run_stopped_at_the_gate(tmp_path):
     assert "Run stopped at the calibration gate" in text and "Run in progress" not in text
     assert "none of the three outcomes" in text and "gate: **FAILED" in text
     assert "Stopped at the pre-registered calibration gate" in report.evidence_paragraph(summary)
+
+
+def test_report_states_the_primary_reading_once_its_pairs_are_all_in(tmp_path):
+    """aimbot - plain is final when both conditions have every seed, before the other conditions' cells: its
+    reading is stated; a comparison still short of seeds stays interim."""
+    import shutil
+
+    from policy import report
+    from policy.run import Paths
+
+    committed = Path(report.__file__).parent / "results"
+    paths = Paths.at(tmp_path)
+    (paths.results / "cells").mkdir(parents=True)
+    for name in ("states.json", "demos.json", "cells/plain_seed0.json", "cells/aimbot_seed0.json",
+                 "cells/random_seed0.json"):  # fmt: skip
+        shutil.copy(committed / name, paths.results / name)
+    config = load_config(CONFIG_PATH, True)  # one seed per condition
+    config = dataclasses.replace(config, evaluation=dataclasses.replace(config.evaluation, seeds=1))
+    summary = report.summarise(config, paths)
+    assert summary["status"]["complete"] is False and summary["comparisons"]["aimbot - plain"]["final"] is True
+    text = report.markdown(summary)
+    main = summary["comparisons"]["aimbot - plain"]
+    assert f"**Reading (pre-registered criteria): {main['reading']}.**" in text
+    assert "the primary comparison is complete, the secondary conditions' cells are still running" in text
+    assert f"Outcome (pre-registered): **{main['reading']}**" in report.evidence_paragraph(summary)
+    # With a second seed required, the same cells are interim and no reading is stated.
+    two = dataclasses.replace(config, evaluation=dataclasses.replace(config.evaluation, seeds=2))
+    interim = report.summarise(two, paths)
+    assert interim["comparisons"]["aimbot - plain"]["final"] is False
+    assert "**Reading:** none yet (run in progress)." in report.markdown(interim)
+    assert "(interim: " in report.markdown(interim) and "Run in progress" in report.evidence_paragraph(interim)
 
 
 def _attempt(successes: int, demos: int, steps: int = 3000) -> dict:
