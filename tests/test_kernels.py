@@ -14,7 +14,7 @@ import numpy as np
 
 import aimbot
 from aimbot import PRESETS, synthetic
-from aimbot.kernels import _KERNELS, BACKGROUND_NOTICE, COMPILE_SECONDS, MACHINE_LOCK, MODE_VARIABLE
+from aimbot.kernels import _KERNELS, BACKGROUND_NOTICE, COMPILE_SECONDS, KERNEL_MODULES, MACHINE_LOCK, MODE_VARIABLE
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "scripts"))
@@ -229,3 +229,44 @@ def test_installs_filling_different_caches_take_different_compile_locks(tmp_path
 
     assert lock_path(None) == lock_path(None)
     assert lock_path(str(tmp_path / "a")) != lock_path(None) != lock_path(str(tmp_path / "b"))
+
+
+def test_every_module_defining_kernels_keys_the_cache():
+    """KERNEL_MODULES lists exactly the package's files that define kernels (a kernel's compiled code includes the
+    kernels it calls from the others, so an edit of any of them must make every cached kernel stale)."""
+    package = ROOT / "src" / "aimbot"
+    defining = {path.stem for path in package.glob("*.py") if "\n@kernel" in path.read_text()}
+    assert set(KERNEL_MODULES) == defining | {"kernels"}
+    assert not [path for path in package.glob("*/*.py") if "\n@kernel" in path.read_text()]
+    assert {k.py_func.__module__.removeprefix("aimbot.") for k in _KERNELS} <= set(KERNEL_MODULES)
+
+
+def test_an_edit_of_a_called_module_makes_the_callers_cache_stale(tmp_path):
+    """A kernel compiled to the cache reads as compiled in a new process; after an edit of draw.py (another file,
+    here its timestamp) it reads as not compiled, and its next call compiles it again (numba alone would keep it)."""
+    import shutil
+
+    shutil.copytree(ROOT / "src" / "aimbot", tmp_path / "aimbot", ignore=shutil.ignore_patterns("__pycache__"))
+    code = """
+import sys, numpy as np
+from aimbot.camera import _camera_problem
+from aimbot.kernels import compiled_on_disk
+print(compiled_on_disk(_camera_problem))
+if sys.argv[-1] == "call":
+    _camera_problem(np.eye(3), np.eye(4), 1e-6)
+"""
+    env = {"PYTHONPATH": str(tmp_path), "NUMBA_CACHE_DIR": str(tmp_path / "cache"), MODE_VARIABLE: "compiled"}
+
+    def run(*args: str) -> str:
+        done = subprocess.run([sys.executable, "-c", code, *args], env={**os.environ, **env}, capture_output=True,
+                              text=True, timeout=600, cwd=tmp_path)  # fmt: skip
+        assert done.returncode == 0, done.stderr
+        return done.stdout.strip()
+
+    assert run("call") == "False"  # compiles and caches
+    assert run() == "True"
+    draw = tmp_path / "aimbot" / "draw.py"
+    stat = draw.stat()
+    os.utime(draw, (stat.st_atime, stat.st_mtime + 10))
+    assert run("call") == "False"  # stale: compiled again
+    assert run() == "True"

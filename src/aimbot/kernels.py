@@ -66,6 +66,25 @@ BACKGROUND_NOTICE = (
 
 _KERNELS: dict[Kernel, bool] = {}  # every kernel, in definition order: whether it is inlined
 
+#: The modules that define kernels. numba keys a kernel's cache on its own file's timestamp and size, but a kernel's
+#: compiled code includes the kernels it calls from other files: after an edit of draw.py, render.py's cached
+#: kernels would still draw with the old code. So every kernel's cache is keyed on all of these files
+#: (:func:`_key_on_every_kernel_module`); tests/test_kernels.py checks the list against the sources.
+KERNEL_MODULES = ("camera", "cues", "draw", "end_effector", "geometry", "kernels", "render", "stream", "trace")
+_KERNEL_SOURCES_STAMP = tuple(
+    (stat.st_mtime, stat.st_size)
+    for stat in (os.stat(Path(__file__).resolve().parent / f"{name}.py") for name in KERNEL_MODULES)
+)
+
+
+def _key_on_every_kernel_module(dispatcher: CPUDispatcher) -> None:
+    """Make ``dispatcher``'s on-disk cache stale when any of :data:`KERNEL_MODULES` changes, not only its own file
+    (numba compares the stamp its index was saved with to this one). A numba whose internals differ keeps its own
+    stamp."""
+    cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
+    if cache_file is not None and hasattr(cache_file, "_source_stamp"):
+        cache_file._source_stamp = _KERNEL_SOURCES_STAMP  # noqa: SLF001
+
 
 class Refused(Exception):  # noqa: N818 - not an error: the caller takes its general path
     """Raised by a call of a :class:`Kernel` with ``accepts`` whose arguments it does not accept."""
@@ -117,6 +136,7 @@ def kernel(
         }
         dispatcher = Kernel(py_func=python_function, locals={}, targetoptions=options)
         dispatcher.enable_caching()
+        _key_on_every_kernel_module(dispatcher)
         dispatcher.accepts = accepts
         _KERNELS[dispatcher] = inline
         return dispatcher
@@ -225,9 +245,10 @@ def _signature_cached(dispatcher: Kernel, args: tuple[Any, ...]) -> bool:
 def compiled_on_disk(*dispatchers: Any) -> bool:
     """Whether each kernel has compiled code, in this process or in numba's on-disk cache (any signature).
 
-    Reads numba's cache index of each dispatcher (microseconds; the index is keyed on the source file's
-    timestamp, so an edited kernel reads as not compiled). A dispatcher without a cache, or a numba whose
-    internals differ, counts as compiled: the check only decides whether to print a notice.
+    Reads numba's cache index of each dispatcher (microseconds; the index is keyed on the timestamps of
+    :data:`KERNEL_MODULES`, so a kernel reads as not compiled after an edit of any of them). A dispatcher without
+    a cache, or a numba whose internals differ, counts as compiled: the check only decides whether to print a
+    notice.
     """
     for dispatcher in dispatchers:
         if getattr(dispatcher, "overloads", None):
