@@ -224,7 +224,7 @@ def plot_success(summary: dict[str, Any], path: Path) -> None:
                  f"{cmp['interval95'][1] * 100:+.1f}], p = {cmp['p_permutation']:.3f}"  # fmt: skip
         if status["complete"]:
             head = result
-        elif cmp.get("final"):
+        elif cmp["final"]:
             head = f"{result} ({len(cmp['seeds'])} pairs, final)\nother conditions INTERIM, {progress}"
         else:
             head = f"{head}: {result}"
@@ -332,7 +332,7 @@ def markdown(summary: dict[str, Any]) -> str:
     lines += ["", "| comparison | paired seeds | difference (points) | seed permutation p | 95% interval (seeds x "
               "states bootstrap) | pre-registered reading |", "| --- | --- | --- | --- | --- | --- |"]  # fmt: skip
     for name, cmp in summary["comparisons"].items():
-        reading = cmp["reading"] if cmp.get("final", status["complete"]) else f"(interim: {cmp['reading']})"
+        reading = cmp["reading"] if cmp["final"] else f"(interim: {cmp['reading']})"
         lines.append(f"| {name} | {len(cmp['seeds'])} | {_pts(cmp['difference'])} | {cmp['p_permutation']:.3f} | "
                      f"{_interval(cmp['interval95'])} | {reading} |")  # fmt: skip
     power = summary["power"]
@@ -380,7 +380,7 @@ def markdown(summary: dict[str, Any]) -> str:
                   "cells run two at a time; per-cell times and load averages in results/cells/)."]  # fmt: skip
     lines.append("")
     main = summary["comparisons"].get("aimbot - plain")
-    if main and (status["complete"] or main.get("final")):
+    if main and main["final"]:
         lines.append(f"**Reading (pre-registered criteria): {main['reading']}.** aimbot - plain = "
                      f"{_pts(main['difference'])} points, 95% interval {_interval(main['interval95'])}, seed "
                      f"permutation p = {main['p_permutation']:.3f}, over all {len(main['seeds'])} paired seeds"
@@ -412,7 +412,7 @@ def evidence_paragraph(summary: dict[str, Any]) -> str:
         text += (f"**Stopped at the pre-registered calibration gate**: the plain policy stacked {rates} "
                  "calibration states (gate 30-70%), a ceiling that leaves no room for the cues to help; no cells "
                  "were run.")  # fmt: skip
-    elif main and (status["complete"] or main.get("final")):
+    elif main and main["final"]:
         text += (f"Outcome (pre-registered): **{main['reading']}**: aimbot - plain = {_pts(main['difference'])} points "
                  f"{_interval(main['interval95'])}, p = {main['p_permutation']:.3f}, {len(main['seeds'])} paired "
                  "seeds.")  # fmt: skip
