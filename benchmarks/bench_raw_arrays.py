@@ -29,7 +29,9 @@ on the same warm machine, ``--calls 3000``; ranges): ViewDrawer, fixed view: 16.
 in place against a copy floor of 7.6-11.3 us and a baseline of 439-793 us (2.18-2.32x / 0.53-0.69x the floor;
 before: 1.64-2.86x / 0.54-0.86x); wrist: 15.4-20.4 / 5.7-5.8 us against 7.9-9.6 and 423-486 us (1.86-2.44x /
 0.60-0.72x; before: 2.02-3.32x / 0.96-1.24x). In place is within its target in every run; a new image within 2x of
-the floor in some runs only (README, "Speed", says where its time goes).
+the floor in some runs only (README, "Speed", says where its time goes). On a quieter machine (2026-12-24, four
+runs of c47cadf, the other job paused): fixed 12.6-13.4 us new image (1.72-1.83x the floor) / 4.0-4.4 us in
+place (0.53-0.60x); wrist 13.2-14.0 us (1.69-2.01x) / 5.4-5.6 us (0.69-0.81x); 28-49x the baseline.
 """
 
 from __future__ import annotations

@@ -168,6 +168,7 @@ def test_ray_job_submit_with_a_worker_killed_mid_job_completes_identically(
     assert cluster.check_loopback() == []
 
 
+@pytest.mark.slow  # 20 s; CI keeps the killed-worker recovery above (make test-all runs this one)
 def test_killing_the_second_node_mid_job_completes_identically_on_the_head(
     cluster, local_output, regenerated, tmp_path
 ) -> None:
