@@ -373,7 +373,8 @@ def markdown(summary: dict[str, Any]) -> str:
                          f"{'matches (interval holds 0)' if s['matches'] else 'DOES NOT match'}")  # fmt: skip
     timing = summary["timing"]
     if timing["cell_seconds_mean"] is not None:
-        lines += ["", f"**Wall time** so far: {timing['wall_seconds_sum'] / 3600:.1f} h summed over stages "
+        so_far = "" if summary["status"]["complete"] else " so far"
+        lines += ["", f"**Wall time**{so_far}: {timing['wall_seconds_sum'] / 3600:.1f} h summed over stages "
                   f"(demos, probe episodes, calibration, cells, probe); a cell "
                   f"{timing['cell_seconds_mean'] / 60:.0f} min on average "
                   f"({timing['cell_seconds_range'][0] / 60:.0f}-{timing['cell_seconds_range'][1] / 60:.0f} min; "
@@ -416,6 +417,12 @@ def evidence_paragraph(summary: dict[str, Any]) -> str:
         text += (f"Outcome (pre-registered): **{main['reading']}**: aimbot - plain = {_pts(main['difference'])} points "
                  f"{_interval(main['interval95'])}, p = {main['p_permutation']:.3f}, {len(main['seeds'])} paired "
                  "seeds.")  # fmt: skip
+        others = [(name, c) for name, c in summary["comparisons"].items() if name != "aimbot - plain" and c["final"]]
+        secondary = [
+            f"{name} = {_pts(c['difference'])} {_interval(c['interval95'])} ({c['reading']})" for name, c in others
+        ]
+        if secondary:
+            text += " Secondary (pre-registered criteria, points): " + "; ".join(secondary) + "."
         if not status["complete"]:
             text += (
                 f" The other conditions' cells are still running ({status['cells_done']} of "

@@ -176,7 +176,12 @@ def test_report_states_the_primary_reading_once_its_pairs_are_all_in(tmp_path):
     main = summary["comparisons"]["aimbot - plain"]
     assert f"**Reading (pre-registered criteria): {main['reading']}.**" in text
     assert "the primary comparison is complete, the secondary conditions' cells are still running" in text
-    assert f"Outcome (pre-registered): **{main['reading']}**" in report.evidence_paragraph(summary)
+    evidence = report.evidence_paragraph(summary)
+    assert f"Outcome (pre-registered): **{main['reading']}**" in evidence
+    secondary = summary["comparisons"]["aimbot - random"]
+    assert secondary["final"] and f"aimbot - random = {report._pts(secondary['difference'])}" in evidence
+    assert "fixed_only" not in evidence  # none of its cells here: no reading of it
+    assert "**Wall time** so far:" in text  # not complete
     # With a second seed required, the same cells are interim and no reading is stated.
     two = dataclasses.replace(config, evaluation=dataclasses.replace(config.evaluation, seeds=2))
     interim = report.summarise(two, paths)
