@@ -157,8 +157,9 @@ install: .venv-py312
 # Hugging Face's `datasets` reader is not in the 3.12 venv (it runs in .venv), and with tests/ on sys.path
 # `import datasets` would find tests/datasets instead: that reader's check runs in .venv only.
 PY312_KNOWN := --deselect "tests/datasets/test_lerobot.py::test_hugging_face_datasets_loads_v21_like_lerobot"
+# AIMBOT_TEST_WARMUP=0: compile only the kernels this subset calls (tests/conftest.py), not all of them.
 test-py312: .venv-py312
-	PYTHONPATH=$(CURDIR)/src .venv-py312/bin/python -m pytest $(PY312_TESTS) $(PY312_KNOWN) -m "not slow" -q \
+	AIMBOT_TEST_WARMUP=0 PYTHONPATH=$(CURDIR)/src .venv-py312/bin/python -m pytest $(PY312_TESTS) $(PY312_KNOWN) -m "not slow" -q \
 		-p no:cacheprovider
 
 demo: install-sim

@@ -11,12 +11,15 @@ from hypothesis import settings
 # The suite tests the compiled kernels (tests/test_kernels.py runs the twins in processes of their own), all
 # compiled (or loaded from numba's cache) before the first test, in this process: no background compile, and the
 # one compile notice is printed before any test captures stderr. Set before aimbot is imported, which reads it.
+# AIMBOT_TEST_WARMUP=0 (`make test-py312`: a small subset on a cache of its own) compiles each kernel at its first
+# call instead, only those the subset calls: 93 instead of 207 s from a cold cache on 2 idle cores.
 os.environ.setdefault("AIMBOT_KERNELS", "compiled")
 
 import aimbot  # noqa: E402
 from aimbot import synthetic  # noqa: E402
 
-aimbot.warmup()
+if os.environ.get("AIMBOT_TEST_WARMUP", "1") != "0":
+    aimbot.warmup()
 
 ROOT = Path(__file__).resolve().parents[1]
 # The paper transcription in benchmarks/ is the reference for the compiled march; tests/official_source.py, the
