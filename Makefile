@@ -216,12 +216,12 @@ bench-libero: install-libero
 	$(LIBERO_PY) benchmarks/bench_official_agreement.py
 	$(LIBERO_PY) benchmarks/bench_libero_expert.py --task libero_object:0 --task libero_object:5 --states 20
 
-# numba's on-disk cache checks only a kernel's own file: a kernel that inlines an edited helper from another
-# module (render.py from draw.py, say) would run stale code. Clear it after editing kernels.
+# Drop numba's on-disk cache (to time a cold start, say). Editing kernels needs no such step: every kernel's cache is
+# keyed on all the files that define kernels (aimbot.kernels.KERNEL_MODULES), so an edit of any of them recompiles.
 clean-kernels:
 	find src -name '*.nbi' -delete -o -name '*.nbc' -delete
 
-golden: clean-kernels install
+golden: install
 	$(PY) scripts/make_golden.py
 
 # The README/docs pictures from robosuite and LIBERO (scripts/make_doc_pictures.py): the viewer screenshot needs

@@ -373,7 +373,7 @@ def markdown(summary: dict[str, Any]) -> str:
                          f"{'matches (interval holds 0)' if s['matches'] else 'DOES NOT match'}")  # fmt: skip
     timing = summary["timing"]
     if timing["cell_seconds_mean"] is not None:
-        so_far = "" if summary["status"]["complete"] else " so far"
+        so_far = "" if status["complete"] else " so far"
         lines += ["", f"**Wall time**{so_far}: {timing['wall_seconds_sum'] / 3600:.1f} h summed over stages "
                   f"(demos, probe episodes, calibration, cells, probe); a cell "
                   f"{timing['cell_seconds_mean'] / 60:.0f} min on average "
@@ -417,9 +417,10 @@ def evidence_paragraph(summary: dict[str, Any]) -> str:
         text += (f"Outcome (pre-registered): **{main['reading']}**: aimbot - plain = {_pts(main['difference'])} points "
                  f"{_interval(main['interval95'])}, p = {main['p_permutation']:.3f}, {len(main['seeds'])} paired "
                  "seeds.")  # fmt: skip
-        others = [(name, c) for name, c in summary["comparisons"].items() if name != "aimbot - plain" and c["final"]]
         secondary = [
-            f"{name} = {_pts(c['difference'])} {_interval(c['interval95'])} ({c['reading']})" for name, c in others
+            f"{name} = {_pts(c['difference'])} {_interval(c['interval95'])} ({c['reading']})"
+            for name, c in summary["comparisons"].items()
+            if name != "aimbot - plain" and c["final"]
         ]
         if secondary:
             text += " Secondary (pre-registered criteria, points): " + "; ".join(secondary) + "."
