@@ -24,14 +24,13 @@ goes.
 Targets (issue 21): a new image within 2x of the copy floor, in place within 1x of it (about 13 and 7 us at
 256x256 on idle cores); and >= 20x the baseline per view, construction included.
 
-Last runs (2026-12-23, three of commit 293ee85 alternating with three of the code before its pixel-loop change,
-on the same warm machine, ``--calls 3000``; ranges): ViewDrawer, fixed view: 16.5-26.2 us new image / 4.2-7.8 us
-in place against a copy floor of 7.6-11.3 us and a baseline of 439-793 us (2.18-2.32x / 0.53-0.69x the floor;
-before: 1.64-2.86x / 0.54-0.86x); wrist: 15.4-20.4 / 5.7-5.8 us against 7.9-9.6 and 423-486 us (1.86-2.44x /
-0.60-0.72x; before: 2.02-3.32x / 0.96-1.24x). In place is within its target in every run; a new image within 2x of
-the floor in some runs only (README, "Speed", says where its time goes). On a quieter machine (2026-12-24, four
-runs of c47cadf, the other job paused): fixed 12.6-13.4 us new image (1.72-1.83x the floor) / 4.0-4.4 us in
-place (0.53-0.60x); wrist 13.2-14.0 us (1.69-2.01x) / 5.4-5.6 us (0.69-0.81x); 28-49x the baseline.
+Last runs (2026-12-24, five of the row-run change alternating with five of the code before it, 7ad5448, on a
+quiet machine; ranges): ViewDrawer, fixed view: 5.5-5.8 us new image / 2.3-2.4 us in place against a copy floor
+of 3.2-3.4 us and a baseline of 161-167 us (1.72-1.79x / 0.69-0.74x the floor; before: 1.69-1.81x / 0.70-0.75x);
+wrist: 6.0-6.4 / 2.7-2.9 us against 3.2-3.9 and 162-167 us (1.63-1.87x / 0.74-0.85x; before: 1.93-2.02x /
+0.91-1.00x); 26-29x the baseline. Both targets met in every run, and in three more with two nice-19 busy loops
+on both cores (at most 1.84x / 0.84x). On the slower, busier host of 2026-12-23 (copy floor 7-11 us) a new
+image was within 2x of the floor in some runs only (README, "Speed").
 """
 
 from __future__ import annotations

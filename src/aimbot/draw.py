@@ -174,6 +174,26 @@ def _clip_segment(x0, y0, x1, y1, u_lo, u_hi, v_lo, v_hi):
     return ends[0], ends[1], ends[2], ends[3]
 
 
+@kernel(inline=True)
+def _cover_pixel(row, u, coverage, opaque, opacity, layer, red, green, blue):
+    """Pixel ``u`` of image row ``row`` blended towards the colour ``red, green, blue`` by ``coverage`` (in
+    ``[0, 1]``, more is clipped, none or less leaves it) times ``opacity``; set to it where both are full.
+
+    The index is unsigned: numba then emits no negative-index check per access, which also kept LLVM from
+    simplifying the pixel loops (about a tenth of a horizontal arm's time).
+    """
+    i = np.uint64(u)
+    if coverage >= 1.0 and opaque:  # the common case inside the shape: skip the blend
+        row[i, 0], row[i, 1], row[i, 2] = _level(row[i, 0], red), _level(row[i, 1], green), _level(row[i, 2], blue)
+        if layer:  # a cue layer's alpha: opaque
+            row[i, 3] = _level(row[i, 3], 255)
+    elif coverage > 0.0:
+        weight = _blend_weight(min(coverage, 1.0) * opacity)
+        row[i, 0], row[i, 1], row[i, 2] = _mixed(row[i, 0], row[i, 1], row[i, 2], red, green, blue, weight)
+        if layer:  # a cue layer's alpha: "over" adds the coverage to what the pixel holds
+            row[i, 3] = _mix(row[i, 3], 255, weight)
+
+
 @kernel
 def _blend_capsule_rows(image, x0, y0, x1, y1, half_width, color, opacity):
     """:func:`blend_segment` (same arguments) scanning rows.
@@ -181,7 +201,10 @@ def _blend_capsule_rows(image, x0, y0, x1, y1, half_width, color, opacity):
     Each row of the capsule is one interval (it is convex): the hull of the rows of the two end discs and
     of the band beside the segment (``|cross| <= outer * length`` and ``0 <= dot <= length^2``). Along a
     row the dot and cross products with the segment grow linearly, so beside the segment the distance
-    is ``|cross| / length`` without a square root; only the round caps need one.
+    is ``|cross| / length`` without a square root; only the round caps need one. A segment along the rows
+    (``dy == 0``: every horizontal one, and every vertical one through the transposed view) is the same
+    distance from every pixel of a row beside it, so that run takes one coverage, computed once: a 20-30 px
+    arm draws in 62-68% of the time of the per-pixel test (README, "Speed").
     """
     if not (np.isfinite(x0) and np.isfinite(y0) and np.isfinite(x1) and np.isfinite(y1)):
         return
@@ -226,32 +249,37 @@ def _blend_capsule_rows(image, x0, y0, x1, y1, half_width, color, opacity):
         if not lo <= hi:
             continue
         u_first = int(max(0.0, np.ceil(lo)))
+        u_last = int(min(width - 1.0, np.floor(hi)))
         row = image[v]
-        dot = (u_first - x0) * dx + dot_offset
-        cross = (u_first - x0) * dy + cross_offset
-        for u in range(u_first, int(min(width - 1.0, np.floor(hi))) + 1):
-            if length2 > 0.0 and 0.0 <= dot <= length2:
-                distance = abs(cross) * inverse_length
-                coverage = outer - distance
-            else:
-                ex, ey = (u - x0, v - y0) if dot <= 0.0 else (u - x1, v - y1)
-                distance2 = ex * ex + ey * ey
-                coverage = 1.0 if distance2 <= inner2 else outer - np.sqrt(distance2)
-            if coverage >= 1.0 and opaque:  # the common case inside the shape: skip the blend
-                row[u, 0], row[u, 1], row[u, 2] = (
-                    _level(row[u, 0], red),
-                    _level(row[u, 1], green),
-                    _level(row[u, 2], blue),
-                )
-                if layer:  # a cue layer's alpha: opaque
-                    row[u, 3] = _level(row[u, 3], 255)
-            elif coverage > 0.0:
-                weight = _blend_weight(min(coverage, 1.0) * opacity)
-                row[u, 0], row[u, 1], row[u, 2] = _mixed(row[u, 0], row[u, 1], row[u, 2], red, green, blue, weight)
-                if layer:  # a cue layer's alpha: "over" adds the coverage to what the pixel holds
-                    row[u, 3] = _mix(row[u, 3], 255, weight)
-            dot += dx
-            cross += dy
+        # The run beside a segment along the rows: the pixels whose dot lies in [0, length^2], found from an
+        # estimate and then the per-pixel test itself (so each pixel is drawn as the loop below would draw it).
+        run_first, run_last = u_last + 1, u_last
+        if dy == 0.0 and length2 > 0.0:
+            p, q = -dot_offset * inverse_dx, (length2 - dot_offset) * inverse_dx
+            run_first = max(u_first, int(np.ceil(x0 + min(p, q))) - 1)
+            run_last = min(u_last, int(np.floor(x0 + max(p, q))) + 1)
+            while run_first <= run_last and not 0.0 <= (run_first - x0) * dx + dot_offset <= length2:
+                run_first += 1
+            while run_last >= run_first and not 0.0 <= (run_last - x0) * dx + dot_offset <= length2:
+                run_last -= 1
+            coverage = outer - abs(cross_offset) * inverse_length
+            for u in range(run_first, run_last + 1):
+                _cover_pixel(row, u, coverage, opaque, opacity, layer, red, green, blue)
+            if run_first > run_last:
+                run_first, run_last = u_last + 1, u_last
+        for start, stop in ((u_first, run_first), (run_last + 1, u_last + 1)):
+            dot = (start - x0) * dx + dot_offset
+            cross = (start - x0) * dy + cross_offset
+            for u in range(start, stop):
+                if length2 > 0.0 and 0.0 <= dot <= length2:
+                    coverage = outer - abs(cross) * inverse_length
+                else:
+                    ex, ey = (u - x0, v - y0) if dot <= 0.0 else (u - x1, v - y1)
+                    distance2 = ex * ex + ey * ey
+                    coverage = 1.0 if distance2 <= inner2 else outer - np.sqrt(distance2)
+                _cover_pixel(row, u, coverage, opaque, opacity, layer, red, green, blue)
+                dot += dx
+                cross += dy
 
 
 @kernel
