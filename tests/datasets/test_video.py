@@ -232,3 +232,45 @@ def test_lossless_depth_repeats_its_bytes_across_processes(tmp_path):
                        timeout=120, env=env)  # fmt: skip
         digests.add(hashlib.sha256(out.read_bytes()).hexdigest())
     assert len(digests) == 1
+
+
+def moving_frames(n: int = 24, size: int = 64) -> np.ndarray:
+    """Colour ramps with a block of noise moving across them: enough motion for x264's B-frames and
+    macroblock-tree lookahead (the code whose CPU-specific versions differ)."""
+    rng = np.random.default_rng(0)
+    yy, xx = np.mgrid[0:size, 0:size]
+    frames = np.empty((n, size, size, 3), np.uint8)
+    for t in range(n):
+        frames[t, ..., 0] = (xx * 4 + t * 9) % 256
+        frames[t, ..., 1] = (yy * 3 + t * 5) % 256
+        frames[t, ..., 2] = (xx + yy) % 256
+        frames[t, 20:40, 10 + t : 30 + t] = rng.integers(0, 256, (20, 20, 3))
+    return frames
+
+
+def test_rgb_video_bytes_are_the_same_on_every_cpu_and_in_every_run(tmp_path):
+    """libx264 runs CPU-independent: ``encode_rgb`` writes what x264's plain C code writes (``asm=0``, the
+    same on every CPU), in a process whose heap holds other bytes each run (``MALLOC_PERTURB_``: x264's
+    AVX-512 code read uninitialised memory, so two runs of one job on an AVX-512 machine differed)."""
+    import subprocess
+    import sys
+
+    import aimbot
+    from aimbot.datasets.video import X264_PARAMS, _encode
+
+    frames = moving_frames()
+    np.save(tmp_path / "frames.npy", frames)
+    codec = VideoCodec()
+    plain_c = tmp_path / "plain_c.mp4"
+    options = {"crf": str(codec.crf), "preset": codec.preset, "threads": "1", "x264-params": "asm=0"}
+    _encode(plain_c, frames, 10, 64, 64, "libx264", codec.pix_fmt, options, None, "rgb24")
+    assert "cpu-independent=1" in X264_PARAMS
+    script = "import sys, numpy as np; from aimbot.datasets.video import encode_rgb; " \
+             "encode_rgb(sys.argv[2], np.load(sys.argv[1]), 10)"  # fmt: skip
+    src = str(Path(aimbot.__file__).resolve().parents[1])
+    for perturb in ("", "1", "77", "200"):
+        out = tmp_path / f"rgb_{perturb or 'none'}.mp4"
+        env = {**os.environ, "PYTHONPATH": src, "MALLOC_PERTURB_": perturb}
+        subprocess.run([sys.executable, "-c", script, str(tmp_path / "frames.npy"), str(out)], check=True,
+                       timeout=120, env=env)  # fmt: skip
+        assert out.read_bytes() == plain_c.read_bytes(), f"MALLOC_PERTURB_={perturb!r}"

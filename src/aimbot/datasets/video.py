@@ -31,6 +31,13 @@ from aimbot.datasets.episode import DatasetError, dataset_error
 
 DEPTH_QMAX = 4095  # 12-bit codes
 
+#: libx264's own parameters for RGB video. ``cpu-independent``: the same bytes on every CPU and in every run, at
+#: no measurable cost (40 frames at 256x256: 78-85 ms, 78-79 ms without). Without it x264 picks its code by the
+#: CPU (the bytes then differ between kinds of CPU), and the AVX-512 code of the x264 in PyAV 18 (FFmpeg 8.1)
+#: reads uninitialised memory: on an AMD EPYC with AVX-512 two runs of one job wrote RGB videos that differed
+#: from one frame to the next keyframe (the bytes changed with ``MALLOC_PERTURB_``).
+X264_PARAMS = "cpu-independent=1"
+
 
 @dataclass(frozen=True)
 class VideoCodec:
@@ -50,7 +57,8 @@ class VideoCodec:
             than it saves (40 frames at 128x128: libx264 47 ms CPU and 43 ms wall threaded, 29 / 29 ms
             single-threaded; at 256-512 px single-threaded is still no slower), while N workers with
             threaded encoders oversubscribe the cores. Single-threaded encoders also give the same
-            bytes on every machine, whatever its core count.
+            bytes on every machine, whatever its core count; libx264 also runs CPU-independent
+            (:data:`X264_PARAMS`), so they do on every kind of CPU and in every run.
     """
 
     codec: str = "libx264"
@@ -201,7 +209,9 @@ def encode_rgb(path: str | Path, frames: np.ndarray, fps: float, codec: VideoCod
     if frames.dtype != np.uint8 or frames.shape[3] != 3:
         raise ValueError(f"frames: expected (T, H, W, 3) uint8 RGB, got {frames.shape} {frames.dtype}")
     options = {"crf": str(codec.crf), "preset": codec.preset, "threads": str(codec.threads)}
-    if codec.codec == "libx265":
+    if codec.codec == "libx264":
+        options["x264-params"] = X264_PARAMS
+    elif codec.codec == "libx265":
         options["x265-params"] = "log-level=error" + _x265_threads(codec.threads)
     _encode(
         Path(path),
