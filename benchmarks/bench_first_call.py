@@ -28,7 +28,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from aimbot.kernels import MACHINE_LOCK, MODE_VARIABLE  # noqa: E402
+from aimbot.kernels import MODE_VARIABLE  # noqa: E402
 
 CHILD = r"""
 import json, sys, time
@@ -48,7 +48,7 @@ aimbot.shooting_line(rgb, depth, camera, ee)
 marks["shooting_line"] = time.time()
 aimbot.reticle(wrist_rgb, wrist_depth, wrist, ee)
 marks["reticle"] = time.time()
-frames = aimbot.EndEffector(np.stack([ee.position] * 4), np.stack([ee.quat] * 4), np.array([True] * 4))
+frames = aimbot.EndEffector(np.stack([ee.position] * 4), np.stack([ee.quat] * 4), np.array([True] * 4), ee.quat_order)
 aimbot.render_batch(np.stack([rgb] * 4), np.stack([depth] * 4), camera, frames, kind="fixed")
 marks["render_batch"] = time.time()
 inputs = aimbot.CueInputs(history=synthetic.approach_history(ee), chunk=synthetic.approach_chunk())
@@ -71,9 +71,21 @@ print(json.dumps(marks))
 """
 
 
+def child_env(mode: str, cache: str) -> dict[str, str]:
+    """The environment of a fresh process on the kernel cache ``cache``."""
+    return {**os.environ, MODE_VARIABLE: mode, "NUMBA_CACHE_DIR": cache, "PYTHONPATH": str(ROOT / "src")}
+
+
+def wait_for_background_compile(cache: str) -> None:
+    """Wait until the background compile into ``cache`` has finished: take and release its lock, in a process
+    on that cache (the lock's path is keyed on the cache, so this process's own lock is another file)."""
+    wait = "from aimbot.kernels import MACHINE_LOCK; MACHINE_LOCK.release(MACHINE_LOCK.acquire())"
+    subprocess.run([sys.executable, "-c", wait], env=child_env("auto", cache), check=True)
+
+
 def run(mode: str, cache: str) -> dict[str, float]:
     """One fresh process: its marks as seconds since it was started."""
-    env = {**os.environ, MODE_VARIABLE: mode, "NUMBA_CACHE_DIR": cache, "PYTHONPATH": str(ROOT / "src")}
+    env = child_env(mode, cache)
     started = time.time()
     result = subprocess.run([sys.executable, "-c", CHILD], env=env, capture_output=True, text=True)
     if result.returncode != 0:
@@ -100,7 +112,7 @@ def main() -> None:
         show("before", run("compiled", before_cache))
         started = time.time()
         show("after", run("auto", after_cache))
-        MACHINE_LOCK.release(MACHINE_LOCK.acquire())  # waits for the background compile the run started
+        wait_for_background_compile(after_cache)
         print(f"{'':8s} compiled after {time.time() - started:.1f} s (the background process's end)", flush=True)
         show("warm", run("auto", after_cache))
     print(f"load average at end: {os.getloadavg()[0]:.2f}", flush=True)
