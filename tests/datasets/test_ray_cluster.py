@@ -223,6 +223,12 @@ def test_without_retries_a_killed_worker_is_reported_as_lost_not_as_bad_input(
     command = joining(cluster, source, spec, out, "--ray-retries", "0")
     env = {**cluster.env, "AIMBOT_AUGMENT_EPISODE_DELAY_S": "6"}
     job = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # Kill a worker once some episode is on disk (its task sleeps 6 s after writing it): the run then leaves a
+    # written episode and its manifest to resume from. Killed before any was written, the run would rightly
+    # leave nothing, and which of the two happens would depend on the machine's speed.
+    deadline = time.monotonic() + 240
+    while job.poll() is None and time.monotonic() < deadline and not list(tmp_path.glob("out.hdf5.parts/demo_*.hdf5")):
+        time.sleep(0.1)
     killed = episode_worker(cluster, job)
     if killed:
         killed[0].send_signal(signal.SIGKILL)
