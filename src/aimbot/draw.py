@@ -176,8 +176,8 @@ def _clip_segment(x0, y0, x1, y1, u_lo, u_hi, v_lo, v_hi):
 
 @kernel(inline=True)
 def _cover_pixel(row, u, coverage, opaque, opacity, layer, red, green, blue):
-    """Pixel ``u`` of image row ``row`` blended towards the colour ``red, green, blue`` by ``coverage`` (in
-    ``[0, 1]``, more is clipped, none or less leaves it) times ``opacity``; set to it where both are full.
+    """Pixel ``u`` of image row ``row`` blended towards the colour ``red, green, blue`` by ``coverage`` (clipped
+    to 1; 0 or less leaves the pixel as it is) times ``opacity``, and set to the colour where both are full.
 
     The index is unsigned: numba then emits no negative-index check per access, which also kept LLVM from
     simplifying the pixel loops (about a tenth of a horizontal arm's time).
