@@ -231,6 +231,7 @@ def _blend_capsule_rows(image, x0, y0, x1, y1, half_width, color, opacity):
         lo, hi = _disc_row_span(x1, y1, outer2, v, lo, hi)
         cross_offset = -(v - y0) * dx  # cross((u, v) - p0, d) = (u - x0) dy + cross_offset
         dot_offset = (v - y0) * dy  # dot((u, v) - p0, d) = (u - x0) dx + dot_offset
+        dot_lo, dot_hi = -np.inf, np.inf  # where along the row 0 <= dot <= length^2 (when dx != 0)
         if length2 > 0.0:
             band_lo, band_hi = -np.inf, np.inf
             inside = True
@@ -241,7 +242,8 @@ def _blend_capsule_rows(image, x0, y0, x1, y1, half_width, color, opacity):
                 inside = False
             if dx != 0.0:
                 p, q = -dot_offset * inverse_dx, (length2 - dot_offset) * inverse_dx
-                band_lo, band_hi = max(band_lo, x0 + min(p, q)), min(band_hi, x0 + max(p, q))
+                dot_lo, dot_hi = x0 + min(p, q), x0 + max(p, q)
+                band_lo, band_hi = max(band_lo, dot_lo), min(band_hi, dot_hi)
             elif not 0.0 <= dot_offset <= length2:
                 inside = False
             if inside and band_lo <= band_hi:
@@ -251,13 +253,13 @@ def _blend_capsule_rows(image, x0, y0, x1, y1, half_width, color, opacity):
         u_first = int(max(0.0, np.ceil(lo)))
         u_last = int(min(width - 1.0, np.floor(hi)))
         row = image[v]
-        # The run beside a segment along the rows: the pixels whose dot lies in [0, length^2], found from an
-        # estimate and then the per-pixel test itself (so each pixel is drawn as the loop below would draw it).
+        # The run beside a segment along the rows (dx != 0 there): the pixels whose dot lies in [0, length^2],
+        # from the band's limits widened by a pixel, then the per-pixel test itself (so each pixel is drawn as
+        # the loop below would draw it).
         run_first, run_last = u_last + 1, u_last
         if dy == 0.0 and length2 > 0.0:
-            p, q = -dot_offset * inverse_dx, (length2 - dot_offset) * inverse_dx
-            run_first = max(u_first, int(np.ceil(x0 + min(p, q))) - 1)
-            run_last = min(u_last, int(np.floor(x0 + max(p, q))) + 1)
+            run_first = max(u_first, int(np.ceil(dot_lo)) - 1)
+            run_last = min(u_last, int(np.floor(dot_hi)) + 1)
             while run_first <= run_last and not 0.0 <= (run_first - x0) * dx + dot_offset <= length2:
                 run_first += 1
             while run_last >= run_first and not 0.0 <= (run_last - x0) * dx + dot_offset <= length2:
