@@ -130,13 +130,17 @@ def test_joining_with_ray_address_from_another_directory_equals_local_and_uses_b
 
 
 def episode_worker(
-    cluster: LoopbackCluster, job: subprocess.Popen[str], node: int | None = None
+    cluster: LoopbackCluster, job: subprocess.Popen[str], node: int | None = None, after: Path | None = None
 ) -> tuple[psutil.Process, str] | None:
     """``(process, title)`` of the first of the cluster's Ray workers (of node ``node`` only, when given;
     never another Ray's on the machine) seen running an episode task (title ``ray::augment_episode[i]``)
-    while ``job`` runs; None when the job ends or 240 s pass first."""
+    while ``job`` runs, once the part folder ``after`` (when given) holds a written episode; None when the job
+    ends or 240 s pass first."""
     deadline = time.monotonic() + 240
     while job.poll() is None and time.monotonic() < deadline:
+        if after is not None and not list(after.glob("demo_*.hdf5")):
+            time.sleep(0.1)
+            continue
         for process in cluster.processes() if node is None else cluster.nodes[node].processes():
             try:
                 title = (process.cmdline() or [""])[0]
@@ -226,10 +230,7 @@ def test_without_retries_a_killed_worker_is_reported_as_lost_not_as_bad_input(
     # Kill a worker once some episode is on disk (its task sleeps 6 s after writing it): the run then leaves a
     # written episode and its manifest to resume from. Killed before any was written, the run would rightly
     # leave nothing, and which of the two happens would depend on the machine's speed.
-    deadline = time.monotonic() + 240
-    while job.poll() is None and time.monotonic() < deadline and not list(tmp_path.glob("out.hdf5.parts/demo_*.hdf5")):
-        time.sleep(0.1)
-    killed = episode_worker(cluster, job)
+    killed = episode_worker(cluster, job, after=tmp_path / "out.hdf5.parts")
     if killed:
         killed[0].send_signal(signal.SIGKILL)
     _, stderr = job.communicate(timeout=600)
