@@ -29,8 +29,9 @@ quiet machine; ranges): ViewDrawer, fixed view: 5.5-5.8 us new image / 2.3-2.4 u
 of 3.2-3.4 us and a baseline of 161-167 us (1.72-1.79x / 0.69-0.74x the floor; before: 1.69-1.81x / 0.70-0.75x);
 wrist: 6.0-6.4 / 2.7-2.9 us against 3.2-3.9 and 162-167 us (1.63-1.87x / 0.74-0.85x; before: 1.93-2.02x /
 0.91-1.00x); 26-29x the baseline. Both targets met in every run, and in three more with two nice-19 busy loops
-on both cores (at most 1.84x / 0.84x). On the slower, busier host of 2026-12-23 (copy floor 7-11 us) a new
-image was within 2x of the floor in some runs only (README, "Speed").
+on both cores (at most 1.84x / 0.84x); later, with the host busier, 3 of 11 more runs read 2.01-2.12x for a new
+image (in place at most 0.94x). On the slower, busier host of 2026-12-23 (copy floor 7-11 us) a new image was
+within 2x of the floor in some runs only (README, "Speed").
 """
 
 from __future__ import annotations
