@@ -64,3 +64,22 @@ def test_fully_covered_pixels_take_the_colour_exactly():
     image = np.zeros((20, 20, 3), dtype=np.uint8)
     draw_line(image, (2.0, 10.0), (17.0, 10.0), 5.0, (10.4, 200.6, 255.0))
     np.testing.assert_array_equal(image[10, 5], [10, 201, 255])
+
+
+def test_shapes_far_larger_than_the_image_fill_it_and_write_nothing_beside_it():
+    # Radii and widths beyond the int64 range once squared or summed: pixel limits are clamped as floats before
+    # they become integers (an out-of-range conversion once wrote outside the image).
+    guarded = np.full((3 * 12, 17, 3), 7, dtype=np.uint8)
+    image = guarded[12:24]  # rows of a larger array: C-contiguous, with 12 guard rows above and below
+    for size in (1e300, 1.7e308, 1e20, 5e18):
+        for draw, args in (
+            (draw_disc, ((1.0, 2.0), size)),
+            (draw_disc, ((-3e6, 5.0), size)),
+            (draw_line, ((0.0, 5.0), (16.0, 5.0), size)),
+            (draw_line, ((4.0, -2.0), (4.0, 30.0), size)),
+        ):
+            image[...] = 90
+            draw(image, *args, COLOR)
+            np.testing.assert_array_equal(image, np.broadcast_to(np.round(COLOR), image.shape))
+            np.testing.assert_array_equal(guarded[:12], 7)
+            np.testing.assert_array_equal(guarded[24:], 7)

@@ -204,7 +204,8 @@ def _blend_capsule_rows(image, x0, y0, x1, y1, half_width, color, opacity):
     is ``|cross| / length`` without a square root; only the round caps need one. A segment along the rows
     (``dy == 0``: every horizontal one, and every vertical one through the transposed view) is the same
     distance from every pixel of a row beside it, so that run takes one coverage, computed once: a 20-30 px
-    arm draws in 62-68% of the time of the per-pixel test (README, "Speed").
+    arm draws in 62-68% of the time of the per-pixel test. In a point's disc the run within full coverage
+    takes the colour without a square root per pixel: a 3-3.5 px dot in 85% of the time (README, "Speed").
     """
     if not (np.isfinite(x0) and np.isfinite(y0) and np.isfinite(x1) and np.isfinite(y1)):
         return
@@ -253,13 +254,27 @@ def _blend_capsule_rows(image, x0, y0, x1, y1, half_width, color, opacity):
         u_first = int(max(0.0, np.ceil(lo)))
         u_last = int(min(width - 1.0, np.floor(hi)))
         row = image[v]
-        # The run beside a segment along the rows (dx != 0 there): the pixels whose dot lies in [0, length^2],
-        # from the band's limits widened by a pixel, then the per-pixel test itself (so each pixel is drawn as
-        # the loop below would draw it).
+        # A run of pixels of one coverage, found from an estimate widened by a pixel and then the per-pixel
+        # test itself (so each pixel is drawn as the loop below would draw it): beside a segment along the rows
+        # (dx != 0 there) the pixels whose dot lies in [0, length^2]; in a point's disc those within inner2.
         run_first, run_last = u_last + 1, u_last
-        if dy == 0.0 and length2 > 0.0:
-            run_first = max(u_first, int(np.ceil(dot_lo)) - 1)
-            run_last = min(u_last, int(np.floor(dot_hi)) + 1)
+        if dx == 0.0 and dy == 0.0:
+            ey = v - y0
+            if inner2 - ey * ey >= 0.0:
+                half_run = np.sqrt(inner2 - ey * ey)
+                run_first = int(max(u_first, np.ceil(x0 - half_run) - 1.0))  # clamped as floats, as above
+                run_last = int(min(u_last, np.floor(x0 + half_run) + 1.0))
+                while run_first <= run_last and not (run_first - x0) * (run_first - x0) + ey * ey <= inner2:
+                    run_first += 1
+                while run_last >= run_first and not (run_last - x0) * (run_last - x0) + ey * ey <= inner2:
+                    run_last -= 1
+                for u in range(run_first, run_last + 1):
+                    _cover_pixel(row, u, 1.0, opaque, opacity, layer, red, green, blue)
+                if run_first > run_last:
+                    run_first, run_last = u_last + 1, u_last
+        elif dy == 0.0 and length2 > 0.0:
+            run_first = int(max(u_first, np.ceil(dot_lo) - 1.0))
+            run_last = int(min(u_last, np.floor(dot_hi) + 1.0))
             while run_first <= run_last and not 0.0 <= (run_first - x0) * dx + dot_offset <= length2:
                 run_first += 1
             while run_last >= run_first and not 0.0 <= (run_last - x0) * dx + dot_offset <= length2:
