@@ -13,25 +13,27 @@ quaternion: the baseline converts it with the textbook formula in NumPy.
 
 The headline is the stream: ``--calls`` calls cycling over the ``--frames`` recorded frames, every view drawn
 from that frame's own arrays, each output consumed (one pixel read) and freed before the next call, the median
-over all calls, one case after the other. Beside it, timed the same way: the paper transcription, and the copy
+over all calls; the cases of one view take turns in ``--rounds`` rounds, so a machine that gets busier or quieter
+during the run moves them alike. Beside it, timed the same way: the paper transcription, and the copy
 floor (``rgb.copy()``: the output image a new-image call must write). In place draws into a copy of the frame
 made before the timer (the caller's own image). Then the repeat way of earlier reports (per frame the fastest of
 ``--repeats`` back-to-back calls on the same arrays, averaged over the frames: warm caches), and where the time
 goes.
 
-    python benchmarks/bench_raw_arrays.py [--frames 40] [--calls 4000] [--size 256]
+    python benchmarks/bench_raw_arrays.py [--frames 40] [--calls 4000] [--size 256] [--rounds 20]
 
 Targets (issue 21): a new image within 2x of the copy floor, in place within 1x of it (about 13 and 7 us at
 256x256 on idle cores); and >= 20x the baseline per view, construction included.
 
-Last runs (2026-12-24, five of the row-run change alternating with five of the code before it, 7ad5448, on a
-quiet machine; ranges): ViewDrawer, fixed view: 5.5-5.8 us new image / 2.3-2.4 us in place against a copy floor
-of 3.2-3.4 us and a baseline of 161-167 us (1.72-1.79x / 0.69-0.74x the floor; before: 1.69-1.81x / 0.70-0.75x);
-wrist: 6.0-6.4 / 2.7-2.9 us against 3.2-3.9 and 162-167 us (1.63-1.87x / 0.74-0.85x; before: 1.93-2.02x /
-0.91-1.00x); 26-29x the baseline. Both targets met in every run, and in three more with two nice-19 busy loops
-on both cores (at most 1.84x / 0.84x); later, with the host busier, 3 of 11 more runs read 2.01-2.12x for a new
-image (in place at most 0.94x). On the slower, busier host of 2026-12-23 (copy floor 7-11 us) a new image was
-within 2x of the floor in some runs only (README, "Speed").
+Last runs (2026-12-24, four rounds alternating the code before the disc run (c7fbd97, timing in blocks) with the
+current code timed in blocks (``--rounds 1``) and in 20 rounds, load average 1.0-1.4; ranges): ViewDrawer, fixed
+view: 5.6-6.2 us new image / 2.3-2.6 us in place against a copy floor of 3.2-3.5 us and a baseline of 160-188 us
+(1.74-1.83x / 0.72-0.78x the floor in all three); wrist: 6.0-6.6 / 2.7-3.0 us against 3.1-3.5 and 159-185 us
+(1.83-1.90x / 0.83-0.92x); 27-31x the baseline. Both targets met in every run, and in six more beside a
+memory-streaming process (at most 1.95x / 0.88x); the wrist view's margin is thin: 3 of 11 runs on a busier host
+earlier that day read 2.01-2.12x for a new image, and the floor itself moves with where the copy's source and
+output lie (2.7-4.2 us for the same copy). On the slower, busier host of 2026-12-23 (copy floor 7-11 us) a new
+image was within 2x of the floor in some runs only (README, "Speed").
 """
 
 from __future__ import annotations
@@ -127,19 +129,36 @@ def stream_seconds(fn, frames: list, calls: int) -> float:
     ``fn`` consumes its output before it returns, and drops it: each call allocates and frees its own.
     The garbage collector is paused while timing (it would run inside some calls, and the same in all).
     """
-    times = np.empty(calls)
+    return stream_medians({"": (fn, calls)}, frames, rounds=1)[""]
+
+
+def stream_medians(cases: dict, frames: list, rounds: int) -> dict:
+    """Per case ``label: (fn, calls)``, the median of its ``calls`` calls of ``fn(frame)``, the cases taking
+    turns: ``rounds`` rounds, in each every case makes its share of its calls (each case cycles over ``frames``
+    on its own). So a machine that gets busier or quieter during the run moves every case alike, and a ratio
+    of two cases compares calls made in the same seconds. Each turn starts with one untimed pass over the frames:
+    the case before it evicted this case's arrays from the caches (the first copies of a 256x256 frame after the
+    baseline's turn take up to half as long again), and without that pass the case after the baseline would pay
+    for it, in every round.
+    """
+    times = {label: np.empty(calls) for label, (_, calls) in cases.items()}
     count = len(frames)
     gc.collect()
     gc.disable()
     try:
-        for call in range(calls):
-            frame = frames[call % count]
-            start = time.perf_counter()
-            fn(frame)
-            times[call] = time.perf_counter() - start
+        for turn in range(rounds):
+            for label, (fn, calls) in cases.items():
+                out = times[label]
+                for frame in frames:
+                    fn(frame)
+                for call in range(turn * calls // rounds, (turn + 1) * calls // rounds):
+                    frame = frames[call % count]
+                    start = time.perf_counter()
+                    fn(frame)
+                    out[call] = time.perf_counter() - start
     finally:
         gc.enable()
-    return float(np.median(times))
+    return {label: float(np.median(out)) for label, out in times.items()}
 
 
 def main() -> None:
@@ -148,6 +167,7 @@ def main() -> None:
     parser.add_argument("--calls", type=int, default=4000, help="stream calls per case (the baseline: a tenth)")
     parser.add_argument("--size", type=int, default=256)
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--rounds", type=int, default=20, help="stream: rounds in which the cases take turns")
     args = parser.parse_args()
     from aimbot.sim.gl import configure_headless_gl
 
@@ -222,7 +242,10 @@ def main() -> None:
         f"{np.mean([len(t.visible) for t in shown]):.0f} ray points marched on average; one core; "
         f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs"
     )
-    print(f"  stream: median of {args.calls} calls cycling over the frames (baseline: {args.calls // 10})")
+    print(
+        f"  stream: median of {args.calls} calls cycling over the frames (baseline: {args.calls // 10}), the cases "
+        f"of a view taking turns in {args.rounds} rounds"
+    )
     for name, kind in CAMERAS.items():
         cases = {
             "baseline (paper transcription)": baseline_view(name, baselines[kind]),
@@ -232,11 +255,10 @@ def main() -> None:
             "objects + cue, new image": aimbot_view(name, draws[kind]),
             "objects + cue, in place": aimbot_inplace(name, draws_inplace[kind]),
         }
-        seconds = {}
-        for label, fn in cases.items():
+        for fn in cases.values():
             fn(frames[0])  # warm-up (numba compilation, PIL import)
-            calls = args.calls // 10 if label.startswith("baseline") else args.calls
-            seconds[label] = stream_seconds(fn, frames, calls)
+        calls = {label: args.calls // 10 if label.startswith("baseline") else args.calls for label in cases}
+        seconds = stream_medians({label: (fn, calls[label]) for label, fn in cases.items()}, frames, args.rounds)
         baseline_s, floor_s = seconds["baseline (paper transcription)"], seconds["copy floor (rgb.copy())"]
         for label, value in seconds.items():
             line = f"    {name:18s} {kind:5s} {label:31s}: {value * 1e6:8.1f} us/view"
