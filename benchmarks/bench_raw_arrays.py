@@ -29,11 +29,12 @@ Last runs (2026-12-24, four rounds alternating the code before the disc run (c7f
 current code timed in blocks (``--rounds 1``) and in 20 rounds, load average 1.0-1.4; ranges): ViewDrawer, fixed
 view: 5.6-6.2 us new image / 2.3-2.6 us in place against a copy floor of 3.2-3.5 us and a baseline of 160-188 us
 (1.74-1.83x / 0.72-0.78x the floor in all three); wrist: 6.0-6.6 / 2.7-3.0 us against 3.1-3.5 and 159-185 us
-(1.83-1.90x / 0.83-0.92x); 27-31x the baseline. Both targets met in every run, and in six more beside a
-memory-streaming process (at most 1.95x / 0.88x); the wrist view's margin is thin: 3 of 11 runs on a busier host
-earlier that day read 2.01-2.12x for a new image, and the floor itself moves with where the copy's source and
-output lie (2.7-4.2 us for the same copy). On the slower, busier host of 2026-12-23 (copy floor 7-11 us) a new
-image was within 2x of the floor in some runs only (README, "Speed").
+(1.83-1.90x / 0.83-0.92x); 27-31x the baseline. Both targets met in every run, and in all of that day's others
+(about 40, some beside a memory-streaming process or two busy loops: at most 1.95x, once 1.99x / 0.92x); the wrist
+view's margin is thin: 3 of 11 runs earlier that day, the host busier, read 2.01-2.12x for a new image, and the
+floor itself moves with where the copy's source and output lie (2.7-4.2 us for the same copy). On the slower,
+busier host of 2026-12-23 (copy floor 7-11 us) a new image was within 2x of the floor in some runs only (README,
+"Speed").
 """
 
 from __future__ import annotations
