@@ -257,21 +257,18 @@ def _blend_capsule_rows(image, x0, y0, x1, y1, half_width, color, opacity):
         # A run of pixels of one coverage, found from an estimate widened by a pixel and then the per-pixel
         # test itself (so each pixel is drawn as the loop below would draw it): beside a segment along the rows
         # (dx != 0 there) the pixels whose dot lies in [0, length^2]; in a point's disc those within inner2.
-        run_first, run_last = u_last + 1, u_last
+        run_first, run_last, run_coverage = u_last + 1, u_last, 0.0  # none
         if dx == 0.0 and dy == 0.0:
-            ey = v - y0
-            if inner2 - ey * ey >= 0.0:
-                half_run = np.sqrt(inner2 - ey * ey)
+            ey2 = (v - y0) * (v - y0)
+            if inner2 - ey2 >= 0.0:
+                half_run = np.sqrt(inner2 - ey2)
                 run_first = int(max(u_first, np.ceil(x0 - half_run) - 1.0))  # clamped as floats, as above
                 run_last = int(min(u_last, np.floor(x0 + half_run) + 1.0))
-                while run_first <= run_last and not (run_first - x0) * (run_first - x0) + ey * ey <= inner2:
+                while run_first <= run_last and not (run_first - x0) * (run_first - x0) + ey2 <= inner2:
                     run_first += 1
-                while run_last >= run_first and not (run_last - x0) * (run_last - x0) + ey * ey <= inner2:
+                while run_last >= run_first and not (run_last - x0) * (run_last - x0) + ey2 <= inner2:
                     run_last -= 1
-                for u in range(run_first, run_last + 1):
-                    _cover_pixel(row, u, 1.0, opaque, opacity, layer, red, green, blue)
-                if run_first > run_last:
-                    run_first, run_last = u_last + 1, u_last
+                run_coverage = 1.0
         elif dy == 0.0 and length2 > 0.0:
             run_first = int(max(u_first, np.ceil(dot_lo) - 1.0))
             run_last = int(min(u_last, np.floor(dot_hi) + 1.0))
@@ -279,11 +276,11 @@ def _blend_capsule_rows(image, x0, y0, x1, y1, half_width, color, opacity):
                 run_first += 1
             while run_last >= run_first and not 0.0 <= (run_last - x0) * dx + dot_offset <= length2:
                 run_last -= 1
-            coverage = outer - abs(cross_offset) * inverse_length
-            for u in range(run_first, run_last + 1):
-                _cover_pixel(row, u, coverage, opaque, opacity, layer, red, green, blue)
-            if run_first > run_last:
-                run_first, run_last = u_last + 1, u_last
+            run_coverage = outer - abs(cross_offset) * inverse_length
+        for u in range(run_first, run_last + 1):
+            _cover_pixel(row, u, run_coverage, opaque, opacity, layer, red, green, blue)
+        if run_first > run_last:  # no run: the loop below takes the whole row, once
+            run_first, run_last = u_last + 1, u_last
         for start, stop in ((u_first, run_first), (run_last + 1, u_last + 1)):
             dot = (start - x0) * dx + dot_offset
             cross = (start - x0) * dy + cross_offset
